@@ -1,0 +1,164 @@
+"""All rotation maths of Kirin, vectorised over leading axes (numpy 1.26 and 2.x).
+
+Conventions (DESIGN.md §2): quaternions are ``(w, x, y, z)``; rotation matrices act on column vectors; the 6D
+representation is the first two matrix *columns* ``[c0, c1]`` (Zhou et al. 2019) and maps back to SO(3) by
+Gram–Schmidt; axis-angle is a 3-vector whose norm is the angle in radians. Every other module calls these functions
+and never re-derives a conversion.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+_EPS = 1e-12
+
+
+def _f(a: np.ndarray) -> np.ndarray:
+    a = np.asarray(a)
+    return a if a.dtype in (np.float32, np.float64) else a.astype(np.float64)
+
+
+def quat_normalize(q: np.ndarray) -> np.ndarray:
+    """Unit quaternions with a non-negative w (the canonical hemisphere)."""
+    q = _f(q)
+    q = q / np.maximum(np.linalg.norm(q, axis=-1, keepdims=True), _EPS)
+    return np.where(q[..., :1] < 0, -q, q)
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a * b`` (apply ``b`` first, then ``a``)."""
+    a, b = _f(a), _f(b)
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack([
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    ], axis=-1)
+
+
+def quat_conjugate(q: np.ndarray) -> np.ndarray:
+    """The inverse of a unit quaternion."""
+    q = _f(q)
+    return q * np.array([1.0, -1.0, -1.0, -1.0], dtype=q.dtype)
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """(..., 4) quaternions (need not be unit) → (..., 3, 3) rotation matrices."""
+    q = _f(q)
+    q = q / np.maximum(np.linalg.norm(q, axis=-1, keepdims=True), _EPS)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
+    m = np.stack([
+        1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy),
+        2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx),
+        2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy),
+    ], axis=-1)
+    return m.reshape(q.shape[:-1] + (3, 3))
+
+
+def matrix_to_quat(m: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotation matrices → (..., 4) unit quaternions with w ≥ 0 (Shepperd's stable method)."""
+    m = _f(m)
+    m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
+    tr = m00 + m11 + m22
+    # Four candidate solutions; pick the numerically largest denominator per element.
+    cands = np.stack([
+        np.stack([1 + tr, m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1),
+        np.stack([m[..., 2, 1] - m[..., 1, 2], 1 + m00 - m11 - m22, m[..., 0, 1] + m[..., 1, 0],
+                  m[..., 0, 2] + m[..., 2, 0]], -1),
+        np.stack([m[..., 0, 2] - m[..., 2, 0], m[..., 0, 1] + m[..., 1, 0], 1 - m00 + m11 - m22,
+                  m[..., 1, 2] + m[..., 2, 1]], -1),
+        np.stack([m[..., 1, 0] - m[..., 0, 1], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1],
+                  1 - m00 - m11 + m22], -1),
+    ], axis=-2)
+    choice = np.argmax(np.stack([tr, m00, m11, m22], -1), axis=-1)
+    q = np.take_along_axis(cands, choice[..., None, None], axis=-2)[..., 0, :]
+    return quat_normalize(q)
+
+
+def axis_angle_to_matrix(aa: np.ndarray) -> np.ndarray:
+    """(..., 3) axis-angle → (..., 3, 3) by Rodrigues' formula (exact at zero)."""
+    return quat_to_matrix(axis_angle_to_quat(aa))
+
+
+def axis_angle_to_quat(aa: np.ndarray) -> np.ndarray:
+    """(..., 3) axis-angle → (..., 4) unit quaternions."""
+    aa = _f(aa)
+    angle = np.linalg.norm(aa, axis=-1, keepdims=True)
+    half = 0.5 * angle
+    # sin(x/2)/x with its Taylor series near zero.
+    small = angle < 1e-6
+    safe = np.where(small, 1.0, angle)
+    k = np.where(small, 0.5 - angle * angle / 48.0, np.sin(half) / safe)
+    return np.concatenate([np.cos(half), aa * k], axis=-1)
+
+
+def quat_to_axis_angle(q: np.ndarray) -> np.ndarray:
+    """(..., 4) quaternions → (..., 3) axis-angle with angle in [0, π]."""
+    q = quat_normalize(q)
+    v = q[..., 1:]
+    s = np.linalg.norm(v, axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(s, q[..., :1])
+    small = s < 1e-7
+    k = np.where(small, 2.0, angle / np.where(small, 1.0, s))
+    return v * k
+
+
+def matrix_to_axis_angle(m: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) → (..., 3) axis-angle."""
+    return quat_to_axis_angle(matrix_to_quat(m))
+
+
+def matrix_to_6d(m: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) → (..., 6): the first two columns, concatenated."""
+    m = _f(m)
+    return np.concatenate([m[..., :, 0], m[..., :, 1]], axis=-1)
+
+
+def sixd_to_matrix(r: np.ndarray) -> np.ndarray:
+    """(..., 6) → (..., 3, 3) in SO(3) by Gram–Schmidt on the two columns (Zhou et al.'s map)."""
+    r = _f(r)
+    a1, a2 = r[..., :3], r[..., 3:6]
+    b1 = a1 / np.maximum(np.linalg.norm(a1, axis=-1, keepdims=True), _EPS)
+    a2 = a2 - np.sum(b1 * a2, axis=-1, keepdims=True) * b1
+    b2 = a2 / np.maximum(np.linalg.norm(a2, axis=-1, keepdims=True), _EPS)
+    b3 = np.cross(b1, b2)
+    return np.stack([b1, b2, b3], axis=-1)
+
+
+def quat_slerp(q0: np.ndarray, q1: np.ndarray, t: np.ndarray | float) -> np.ndarray:
+    """Spherical interpolation from ``q0`` to ``q1`` at fraction ``t`` (broadcast against the leading axes), along
+    the shorter arc."""
+    q0, q1 = quat_normalize(q0), quat_normalize(q1)
+    t = np.asarray(t, dtype=q0.dtype)[..., None]
+    d = np.sum(q0 * q1, axis=-1, keepdims=True)
+    q1 = np.where(d < 0, -q1, q1)
+    d = np.clip(np.abs(d), 0.0, 1.0)
+    theta = np.arccos(d)
+    sin_t = np.sin(theta)
+    near = sin_t < 1e-6
+    safe = np.where(near, 1.0, sin_t)
+    w0 = np.where(near, 1.0 - t, np.sin((1.0 - t) * theta) / safe)
+    w1 = np.where(near, t, np.sin(t * theta) / safe)
+    return quat_normalize(w0 * q0 + w1 * q1)
+
+
+def geodesic_angle(r1: np.ndarray, r2: np.ndarray) -> np.ndarray:
+    """Angle in [0, π] of the relative rotation ``r1ᵀ r2`` for (..., 3, 3) matrices.
+
+    Uses atan2(sin, cos) of the relative rotation, so it is exactly 0 for equal inputs and accurate near 0 and π."""
+    rel = np.swapaxes(_f(r1), -1, -2) @ _f(r2)
+    cos = 0.5 * (np.trace(rel, axis1=-2, axis2=-1) - 1.0)
+    vee = np.stack([rel[..., 2, 1] - rel[..., 1, 2], rel[..., 0, 2] - rel[..., 2, 0], rel[..., 1, 0] - rel[..., 0, 1]], -1)
+    sin = 0.5 * np.linalg.norm(vee, axis=-1)
+    return np.arctan2(sin, cos)
+
+
+def random_rotations(shape: tuple[int, ...], rng: np.random.Generator, max_angle: float = np.pi) -> np.ndarray:
+    """Random rotation matrices: uniform axes, angles uniform in [0, max_angle]."""
+    axis = rng.normal(size=shape + (3,))
+    axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+    angle = rng.uniform(0.0, max_angle, size=shape + (1,))
+    return axis_angle_to_matrix(axis * angle)

@@ -1,0 +1,72 @@
+"""`kirin …` / `python -m kirin_core …`: the command-line entry of Kirin.
+
+Every subcommand imports its implementation lazily, so `kirin --help` stays instant and importing kirin_core never
+pulls torch or bpy. Bad input ends with one sentence on stderr and exit code 2 (DESIGN.md §11).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from .errors import KirinError
+
+# subcommand path → (module, function, help). The function takes the parsed args and returns an exit code.
+COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
+    ("template", "build"): ("kirin_core.data.template", "cli_build", "build models/kirin_quadruped.npz from CC0 data"),
+    ("template", "eval"): ("kirin_core.data.template", "cli_eval", "per-species Chamfer table of the shipped template"),
+    ("template", "render"): ("kirin_addon.render_presets", "cli_render", "render the template presets picture (bpy)"),
+    ("model", "info"): ("kirin_core.body.info", "cli_info", "describe a body-model file or SMAL pickle"),
+    ("demo",): ("kirin_addon.demo", "cli_demo", "the main job on the shipped defaults → rigged, animated GLB + PNG"),
+}
+
+# Arguments of each subcommand: name → list of (flags, kwargs).
+ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
+    ("template", "build"): [(("--out",), dict(default=None, help="output .npz (default models/kirin_quadruped.npz)")),
+                            (("--overwrite",), dict(action="store_true"))],
+    ("template", "eval"): [(("--model",), dict(default=None)), (("--json",), dict(action="store_true"))],
+    ("template", "render"): [(("--model",), dict(default=None)), (("--out",), dict(default="docs/template_presets.png")),
+                             (("--overwrite",), dict(action="store_true"))],
+    ("model", "info"): [(("path",), dict())],
+    ("demo",): [(("--out",), dict(default="out")), (("--overwrite",), dict(action="store_true")),
+                (("--seconds",), dict(type=float, default=4.0))],
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="kirin", description="Kirin: rigged, animated quadrupeds from a prompt.")
+    sub = parser.add_subparsers(dest="cmd", metavar="COMMAND")
+    groups: dict[str, argparse._SubParsersAction] = {}
+    for path, (_, _, help_text) in COMMANDS.items():
+        if len(path) == 1:
+            p = sub.add_parser(path[0], help=help_text)
+        else:
+            if path[0] not in groups:
+                g = sub.add_parser(path[0], help=f"{path[0]} commands")
+                groups[path[0]] = g.add_subparsers(dest="subcmd", metavar="SUBCOMMAND")
+            p = groups[path[0]].add_parser(path[1], help=help_text)
+        for flags, kwargs in ARGUMENTS.get(path, []):
+            p.add_argument(*flags, **kwargs)
+        p.set_defaults(_command=path)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not hasattr(args, "_command"):
+        parser.print_help()
+        return 0 if not argv and argv is not None else 2
+    module, func, _ = COMMANDS[args._command]
+    try:
+        return int(getattr(importlib.import_module(module), func)(args) or 0)
+    except KirinError as exc:
+        print(f"kirin: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("kirin: cancelled.", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

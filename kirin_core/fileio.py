@@ -1,0 +1,68 @@
+"""Atomic file writing and safe npz reading: the one place Kirin touches files for its own formats.
+
+A leaf module (imports only ``errors``). Outputs are written to a temporary file beside the target and moved into place
+with ``os.replace``, so a crash or a cancel never leaves a half-written file, and an existing file is never
+overwritten unless the caller says so (DESIGN.md §11).
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+
+from .errors import KirinError
+
+
+def check_writable(path: str | os.PathLike, overwrite: bool) -> Path:
+    """Validate an output path before any work is done; returns it as a Path."""
+    path = Path(path)
+    if path.exists() and not overwrite:
+        raise KirinError(f"{path} already exists; pass overwrite to replace it.")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.exists():
+        raise KirinError(f"The folder {parent} does not exist.")
+    if not os.access(parent, os.W_OK):
+        raise KirinError(f"The folder {parent} is not writable.")
+    return path
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike, overwrite: bool = False) -> Iterator[Path]:
+    """Yield a temporary path to write; on success it replaces ``path`` atomically, on error it is removed."""
+    path = check_writable(path, overwrite)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix or ".tmp", dir=path.parent or ".")
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        if path.exists() and not overwrite:
+            raise KirinError(f"{path} appeared while writing; it was left untouched.")
+        os.replace(tmp_path, path)
+    finally:
+        if tmp_path.exists():
+            tmp_path.unlink()
+
+
+def save_npz(path: str | os.PathLike, arrays: dict[str, Any], overwrite: bool = False, compress: bool = True) -> Path:
+    """Write arrays to an .npz file atomically."""
+    with atomic_path(path, overwrite) as tmp:
+        with open(tmp, "wb") as fh:
+            (np.savez_compressed if compress else np.savez)(fh, **arrays)
+    return Path(path)
+
+
+def load_npz(path: str | os.PathLike, what: str) -> dict[str, np.ndarray]:
+    """Read every array of an .npz file into memory, or raise KirinError naming ``what`` the file should be."""
+    path = Path(path)
+    if not path.is_file():
+        raise KirinError(f"The {what} file {path} does not exist.")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
+        raise KirinError(f"{path} is not a readable {what} file (it is truncated or corrupt: {exc}).") from None
