@@ -1,0 +1,160 @@
+"""Skin-weight transfer from a fitted template to an arbitrary mesh (the paper's Sec. 3.3, "Skinning transfer").
+
+The reference mode is exactly the paper's: for each asset vertex v, its k = 10 nearest fitted-template vertices ṽ_i,
+``α_i = 1 / (‖v − ṽ_i‖² + ε)`` with ε = 1e-8, normalised, and ``w(v) = Σ α̂_i W[i]``.
+
+Beyond the paper, two optional clean-ups (each measured by ``kirin eval rig``):
+
+* ``max_influences``: keep the n largest weights per vertex (glTF engines take 4) and renormalise.
+* ``regions``: stop weights bleeding between body parts that merely lie close in space (left and right legs, legs and
+  belly, tail and hind legs). Every template vertex carries a region label (the limb or part its dominant joint
+  belongs to). Each asset vertex takes the label voted by its neighbours whose normals face the same way, the labels
+  are smoothed over the asset's edge graph, and weights of joints that belong to *another limb* are removed.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy import sparse
+from scipy.spatial import cKDTree
+
+from ..body.skeleton import JOINT_INDEX, JOINT_NAMES, NUM_JOINTS
+
+PAPER_K = 10
+PAPER_EPS = 1e-8
+_CHUNK = 131072
+
+# Body parts whose joints must not influence each other's vertices. Joints not listed are "trunk" and shared.
+LIMBS: dict[str, tuple[str, ...]] = {
+    "front_left": ("LLeg1", "LLeg2", "LLeg3", "LFoot"),
+    "front_right": ("RLeg1", "RLeg2", "RLeg3", "RFoot"),
+    "hind_left": ("LLegBack1", "LLegBack2", "LLegBack3", "LFootBack"),
+    "hind_right": ("RLegBack1", "RLegBack2", "RLegBack3", "RFootBack"),
+    "tail": ("Tail2", "Tail3", "Tail4", "Tail5", "Tail6", "Tail7"),
+}
+REGION_NAMES: tuple[str, ...] = ("trunk",) + tuple(LIMBS)
+# Joints that sit on a limb's boundary with the trunk may influence both (the shoulder and hip blend into the body).
+_BOUNDARY = {"LLeg1", "RLeg1", "LLegBack1", "RLegBack1"}
+
+
+def joint_regions() -> np.ndarray:
+    """(35,) region index of each joint (0 = trunk)."""
+    reg = np.zeros(NUM_JOINTS, dtype=np.int64)
+    for r, name in enumerate(REGION_NAMES[1:], start=1):
+        for j in LIMBS[name]:
+            reg[JOINT_INDEX[j]] = r
+    return reg
+
+
+def knn_weights(points: np.ndarray, template_vertices: np.ndarray, template_weights, k: int = PAPER_K,
+                eps: float = PAPER_EPS, workers: int = -1) -> np.ndarray:
+    """The paper's kNN inverse-squared-distance transfer. Returns (N, 35) float32 weights, rows summing to 1."""
+    points = np.asarray(points, dtype=np.float64)
+    tw = template_weights.toarray() if sparse.issparse(template_weights) else np.asarray(template_weights)
+    tw = tw.astype(np.float32)
+    k = int(min(k, len(template_vertices)))
+    tree = cKDTree(np.asarray(template_vertices, dtype=np.float64))
+    out = np.zeros((len(points), tw.shape[1]), dtype=np.float32)
+    for s in range(0, len(points), _CHUNK):
+        d, idx = tree.query(points[s:s + _CHUNK], k=k, workers=workers)
+        if k == 1:
+            d, idx = d[:, None], idx[:, None]
+        alpha = 1.0 / (d * d + eps)
+        alpha /= alpha.sum(axis=1, keepdims=True)
+        block = out[s:s + _CHUNK]
+        for i in range(k):
+            block += alpha[:, i, None].astype(np.float32) * tw[idx[:, i]]
+    out /= np.maximum(out.sum(axis=1, keepdims=True), 1e-12)
+    return out
+
+
+def limit_influences(weights: np.ndarray, max_influences: int = 4) -> np.ndarray:
+    """Keep the ``max_influences`` largest weights of each row and renormalise (ties broken by joint order)."""
+    w = np.asarray(weights, dtype=np.float32)
+    if max_influences >= w.shape[1]:
+        return w.copy()
+    keep = np.argpartition(-w, max_influences - 1, axis=1)[:, :max_influences]
+    out = np.zeros_like(w)
+    rows = np.arange(len(w))[:, None]
+    out[rows, keep] = w[rows, keep]
+    out /= np.maximum(out.sum(axis=1, keepdims=True), 1e-12)
+    return out
+
+
+def vertex_regions(weights: np.ndarray) -> np.ndarray:
+    """Region of each vertex from its dominant joint."""
+    return joint_regions()[np.argmax(weights, axis=1)]
+
+
+def region_labels(points: np.ndarray, normals: np.ndarray | None, faces: np.ndarray | None,
+                  template_vertices: np.ndarray, template_normals: np.ndarray | None, template_regions: np.ndarray,
+                  k: int = 8, smooth_iterations: int = 4) -> np.ndarray:
+    """A region label per asset vertex: a normal-compatible vote among template neighbours, smoothed over edges."""
+    n_regions = len(REGION_NAMES)
+    tree = cKDTree(template_vertices)
+    k = int(min(k, len(template_vertices)))
+    d, idx = tree.query(points, k=k, workers=-1)
+    vote = 1.0 / (d * d + 1e-8)
+    if normals is not None and template_normals is not None:
+        agree = np.einsum("nc,nkc->nk", normals, template_normals[idx])
+        vote *= np.clip(agree, 0.05, None)           # opposite-facing neighbours (the other leg) barely count
+    scores = np.zeros((len(points), n_regions))
+    np.add.at(scores, (np.repeat(np.arange(len(points)), k), template_regions[idx].ravel()), vote.ravel())
+    scores /= scores.sum(axis=1, keepdims=True)
+    if faces is not None and len(faces) and smooth_iterations:
+        f = np.asarray(faces, dtype=np.int64)
+        rows = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
+        cols = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
+        adj = sparse.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(len(points),) * 2).tocsr()
+        adj.data[:] = 1.0
+        adj = adj + sparse.identity(len(points), format="csr")
+        deg = np.asarray(adj.sum(axis=1)).ravel()
+        for _ in range(smooth_iterations):
+            scores = (adj @ scores) / deg[:, None]
+    return np.argmax(scores, axis=1)
+
+
+def remove_cross_region_bleed(weights: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """Zero the weights of joints of a limb other than the vertex's own, then renormalise.
+
+    Trunk vertices keep weights of limb boundary joints (shoulders, hips) but drop deeper limb joints; a row that would
+    become empty keeps its original weights."""
+    w = np.asarray(weights, dtype=np.float32).copy()
+    jreg = joint_regions()
+    allowed = (jreg[None, :] == 0) | (jreg[None, :] == labels[:, None])
+    boundary = np.array([n in _BOUNDARY for n in JOINT_NAMES])
+    allowed |= (labels[:, None] == 0) & boundary[None, :]
+    cleaned = np.where(allowed, w, 0.0)
+    s = cleaned.sum(axis=1, keepdims=True)
+    ok = s[:, 0] > 1e-6
+    w[ok] = cleaned[ok] / s[ok]
+    return w
+
+
+def cross_leg_bleed(weights: np.ndarray, labels: np.ndarray, threshold: float = 0.01) -> float:
+    """Fraction of vertices that carry more than ``threshold`` weight from a limb other than their own label's."""
+    jreg = joint_regions()
+    foreign = np.zeros(len(weights))
+    for r in range(1, len(REGION_NAMES)):
+        cols = jreg == r
+        foreign += np.where(labels != r, weights[:, cols].sum(axis=1), 0.0)
+    return float(np.mean(foreign > threshold))
+
+
+def transfer_weights(points: np.ndarray, template_vertices: np.ndarray, template_weights: np.ndarray, *,
+                     faces: np.ndarray | None = None, normals: np.ndarray | None = None,
+                     template_normals: np.ndarray | None = None, mode: str = "clean",
+                     max_influences: int | None = 4) -> np.ndarray:
+    """Skin weights for an asset from its fitted template.
+
+    ``mode="paper"`` is the exact kNN formula; ``mode="clean"`` adds the region constraint. ``max_influences``
+    (None to keep all) limits the influences per vertex afterwards."""
+    if mode not in ("paper", "clean"):
+        raise ValueError(f"unknown skin-transfer mode {mode!r}")
+    w = knn_weights(points, template_vertices, template_weights)
+    if mode == "clean":
+        labels = region_labels(points, normals, faces, template_vertices, template_normals,
+                               vertex_regions(np.asarray(template_weights)))
+        w = remove_cross_region_bleed(w, labels)
+    if max_influences is not None:
+        w = limit_influences(w, max_influences)
+    return w

@@ -1,0 +1,57 @@
+"""Skin transfer: the paper's kNN formula exactly, influence limiting, and the anti-bleed region constraint."""
+import numpy as np
+
+from kirin_core.body.skeleton import JOINT_INDEX
+from kirin_core.rig import skin_transfer as st
+
+
+def test_knn_matches_paper_formula_brute_force():
+    rng = np.random.default_rng(1)
+    tv = rng.normal(size=(300, 3))
+    tw = rng.dirichlet(np.full(35, 0.2), size=300)
+    pts = rng.normal(size=(50, 3))
+    got = st.knn_weights(pts, tv, tw)
+    d2 = ((pts[:, None, :] - tv[None]) ** 2).sum(-1)
+    ref = np.zeros((50, 35))
+    for i in range(50):
+        nn = np.argsort(d2[i])[:10]
+        a = 1.0 / (d2[i, nn] + 1e-8)
+        ref[i] = (a / a.sum()) @ tw[nn]
+    np.testing.assert_allclose(got, ref, atol=2e-6)
+    # A point on a template vertex takes (almost exactly) that vertex's weights.
+    on = st.knn_weights(tv[:5], tv, tw)
+    np.testing.assert_allclose(on, tw[:5], atol=1e-4)
+
+
+def test_limit_influences_keeps_largest_four():
+    rng = np.random.default_rng(2)
+    w = rng.dirichlet(np.ones(35), size=200).astype(np.float32)
+    w4 = st.limit_influences(w, 4)
+    assert ((w4 > 0).sum(1) == 4).all()
+    np.testing.assert_allclose(w4.sum(1), 1, atol=1e-6)
+    top = np.sort(w, axis=1)[:, -4:]
+    np.testing.assert_allclose(np.sort(w4, axis=1)[:, -4:], top / top.sum(1, keepdims=True), rtol=1e-5)
+    kept = w4 > 0
+    assert (w[kept].reshape(200, 4).min(1) >= np.sort(w, axis=1)[:, -5]).all()
+
+
+def test_region_constraint_removes_bleed_between_close_legs():
+    # Two parallel "legs" 2 cm apart: left leg template vertices face +X... the right leg faces −X.
+    rng = np.random.default_rng(3)
+    z = rng.uniform(0, 0.5, 400)
+    left = np.c_[np.full(400, 0.01), rng.uniform(-0.01, 0.01, 400), z]
+    right = left * [-1, 1, 1]
+    tv = np.r_[left, right]
+    tn = np.r_[np.tile([[-1.0, 0, 0]], (400, 1)), np.tile([[1.0, 0, 0]], (400, 1))]  # inner faces point at each other
+    tw = np.zeros((800, 35))
+    tw[:400, JOINT_INDEX["LLeg2"]] = 1
+    tw[400:, JOINT_INDEX["RLeg2"]] = 1
+    # Asset vertices on the inner face of the left leg, slightly offset towards the right one.
+    pts = np.c_[np.full(100, 0.002), rng.uniform(-0.01, 0.01, 100), rng.uniform(0.05, 0.45, 100)]
+    normals = np.tile([[-1.0, 0, 0]], (100, 1))
+    paper = st.transfer_weights(pts, tv, tw, mode="paper", max_influences=None)
+    clean = st.transfer_weights(pts, tv, tw, normals=normals, template_normals=tn, mode="clean", max_influences=None)
+    labels = np.full(100, st.REGION_NAMES.index("front_left"))
+    assert st.cross_leg_bleed(paper, labels) > 0.5          # the paper's formula bleeds here
+    assert st.cross_leg_bleed(clean, labels) == 0.0         # the region constraint does not
+    np.testing.assert_allclose(clean[:, JOINT_INDEX["LLeg2"]], 1.0, atol=1e-6)
