@@ -162,3 +162,55 @@ def random_rotations(shape: tuple[int, ...], rng: np.random.Generator, max_angle
     axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
     angle = rng.uniform(0.0, max_angle, size=shape + (1,))
     return axis_angle_to_matrix(axis * angle)
+
+
+_AXIS = {"X": 0, "Y": 1, "Z": 2}
+
+
+def _euler_axes(order: str) -> tuple[int, int, int]:
+    axes = tuple(_AXIS.get(c, -1) for c in order.upper())
+    if len(axes) != 3 or sorted(axes) != [0, 1, 2]:
+        raise ValueError(f"Euler order must be a permutation of XYZ, got {order!r}")
+    return axes  # type: ignore[return-value]
+
+
+def _axis_rotation(axis: int, angle: np.ndarray) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    m = np.zeros(np.shape(angle) + (3, 3))
+    i, j, k = axis, (axis + 1) % 3, (axis + 2) % 3
+    m[..., i, i] = 1.0
+    m[..., j, j] = c
+    m[..., k, k] = c
+    m[..., k, j] = s
+    m[..., j, k] = -s
+    return m
+
+
+def euler_to_matrix(angles: np.ndarray, order: str) -> np.ndarray:
+    """(..., 3) Euler angles in radians → (..., 3, 3), *intrinsic* in the given order (BVH's channel order):
+    ``order="ZXY"`` with angles ``(a, b, c)`` is ``Rz(a) · Rx(b) · Ry(c)`` (the last axis is applied first).
+
+    Blender names the same rotation by the reversed string (Euler order ``'YXZ'``)."""
+    angles = _f(angles)
+    i, j, k = _euler_axes(order)
+    return _axis_rotation(i, angles[..., 0]) @ _axis_rotation(j, angles[..., 1]) @ _axis_rotation(k, angles[..., 2])
+
+
+def matrix_to_euler(m: np.ndarray, order: str) -> np.ndarray:
+    """Inverse of :func:`euler_to_matrix`: (..., 3, 3) → (..., 3) angles in radians, the middle one in [-π/2, π/2].
+
+    At gimbal lock (middle angle ±π/2) the last angle is set to 0 and the first carries the whole rotation."""
+    m = _f(m)
+    i, j, k = _euler_axes(order)
+    s = 1.0 if (j - i) % 3 == 1 else -1.0        # +1 for cyclic orders (XYZ, YZX, ZXY)
+    mid = np.arcsin(np.clip(s * m[..., i, k], -1.0, 1.0))
+    first = np.arctan2(-s * m[..., j, k], m[..., k, k])
+    last = np.arctan2(-s * m[..., i, j], m[..., i, i])
+    lock = np.sqrt(m[..., j, k] ** 2 + m[..., k, k] ** 2) < 1e-9
+    if np.any(lock):
+        # last = 0 → m = R_i(first) R_j(mid): read ``first`` from the rotation about axis i.
+        ri = m @ np.swapaxes(_axis_rotation(j, mid), -1, -2)
+        a, b = (i + 1) % 3, (i + 2) % 3
+        first = np.where(lock, np.arctan2(ri[..., b, a], ri[..., a, a]), first)
+        last = np.where(lock, 0.0, last)
+    return np.stack([first, mid, last], axis=-1)
