@@ -1,0 +1,339 @@
+"""Template fitting (the paper's Sec. 3.3 (i)): recover a mesh's shape β̂, bind rotations θ̂_bind and placement.
+
+Minimises ``λ_ch · D_ch(V_tmpl(β, θ_bind), V) + λ_e · E_edge`` — bidirectional Chamfer between the posed template and
+points sampled on the asset, plus edge-length preservation on the template topology — over β, per-joint bind rotations
+and a similarity ``x_asset = s·R·x + t``, from several orientation hypotheses.
+
+Solver: Gauss–Newton (Levenberg–Marquardt damping) with correspondences re-found every iteration (ICP style) and
+analytic Jacobians, numpy/scipy only (it runs inside Blender, where torch is not available):
+
+* β enters the posed vertices linearly when rotations are held fixed (shaped vertices and FK joint positions are both
+  linear in β), so its Jacobian column is an LBS of the shape direction with the current transforms.
+* A world-frame rotation δ of joint j about its position moves every vertex by ``δ × (y_j − s_j p_j)`` where
+  ``y_j`` is the part of the vertex contributed by j's subtree and ``s_j`` that subtree's total weight.
+* The similarity's Jacobian is the usual one.
+
+A coarse stage fits only similarity and β from every orientation hypothesis; the best few go on to the full fit.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import sparse
+from scipy.spatial import cKDTree
+
+from ..body.kinematics import forward_kinematics, skinning_transforms
+from ..body.model import BodyModel, body_length
+from ..body.rotations import axis_angle_to_matrix
+from ..body.skeleton import JOINT_INDEX, NUM_JOINTS, PARENTS, children
+from ..body.skinning import linear_blend_skinning
+
+
+@dataclass
+class FitConfig:
+    """Weights and iteration counts of the fit (defaults tuned on the synthetic benchmark)."""
+
+    n_samples: int = 3000            # points sampled on the asset surface
+    n_template: int = 2500           # template vertices used in the Chamfer term
+    coarse_iterations: int = 8
+    fine_iterations: int = 30
+    keep_hypotheses: int = 2
+    w_edge: float = 0.1              # λ_e relative to λ_ch = 1 (both per point, in units of body length)
+    w_beta: float = 1e-6             # β prior
+    w_pose: float = 1e-6             # bind-pose prior (radians)
+    damping: float = 1e-4
+    seed: int = 0
+    # Joints whose bind rotation is free; the others stay at identity (their effect is tiny or redundant).
+    pose_joints: tuple[str, ...] = (
+        "root", "pelvis0", "spine1", "spine3", "Neck", "Head",
+        "LLeg1", "LLeg2", "LLeg3", "RLeg1", "RLeg2", "RLeg3",
+        "LLegBack1", "LLegBack2", "LLegBack3", "RLegBack1", "RLegBack2", "RLegBack3",
+        "Tail1", "Tail3", "Tail5", "LEar", "REar",
+    )
+
+
+@dataclass
+class FitResult:
+    """The fitted template in the asset's frame and everything needed to rig it."""
+
+    beta: np.ndarray                 # (S,)
+    bind_rotmats: np.ndarray         # (35, 3, 3) local bind rotations θ̂_bind
+    scale: float                     # s of x_asset = s·R·x + t
+    rotation: np.ndarray             # (3, 3) R
+    translation: np.ndarray          # (3,) t
+    joints: np.ndarray               # (35, 3) fitted bind-pose joints in the asset frame
+    vertices: np.ndarray             # (V, 3) fitted template vertices in the asset frame
+    residual: float                  # RMS bidirectional Chamfer distance / body length
+    confidence: float                # 0..1
+    hypothesis: int                  # index of the winning orientation hypothesis
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def body_length(self) -> float:
+        return float(body_length(self.joints))
+
+
+def axis_rotations() -> np.ndarray:
+    """The 24 proper rotations that map coordinate axes onto coordinate axes."""
+    mats = []
+    for perm in ((0, 1, 2), (0, 2, 1), (1, 0, 2), (1, 2, 0), (2, 0, 1), (2, 1, 0)):
+        for signs in np.ndindex(2, 2, 2):
+            m = np.zeros((3, 3))
+            for r, c in enumerate(perm):
+                m[r, c] = 1.0 if signs[r] == 0 else -1.0
+            if np.linalg.det(m) > 0:
+                mats.append(m)
+    return np.array(mats)
+
+
+def orientation_hypotheses(points: np.ndarray) -> np.ndarray:
+    """Candidate rotations R (asset ← template): the 24 axis-aligned ones and the 24 of the asset's principal frame."""
+    axis = axis_rotations()
+    c = points - points.mean(0)
+    _, _, vt = np.linalg.svd(c[:: max(1, len(c) // 4000)], full_matrices=False)
+    frame = vt.T
+    if np.linalg.det(frame) < 0:
+        frame[:, 2] *= -1
+    # Template principal order is (length=Y, height=Z, width=X) roughly; map its axes onto the asset's.
+    tmpl_frame = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # columns: Y, Z, X in template
+    pca = np.array([frame @ a @ tmpl_frame.T for a in axis])
+    hyps = np.concatenate([axis, pca])
+    # Drop near-duplicates (an already axis-aligned asset gives the same set twice).
+    keep: list[np.ndarray] = []
+    for h in hyps:
+        if all(np.abs(h - k).max() > 1e-3 for k in keep):
+            keep.append(h)
+    return np.array(keep)
+
+
+def _skew_apply(d: np.ndarray) -> np.ndarray:
+    """For vectors d (..., 3), the (..., 3, 3) matrix M with M @ ω = ω × d  (i.e. −[d]×)."""
+    z = np.zeros(d.shape[:-1])
+    return np.stack([
+        np.stack([z, d[..., 2], -d[..., 1]], -1),
+        np.stack([-d[..., 2], z, d[..., 0]], -1),
+        np.stack([d[..., 1], -d[..., 0], z], -1),
+    ], -2)
+
+
+def _subtree_masks() -> np.ndarray:
+    """(35, 35) boolean: mask[j, k] is True when k is j or one of its descendants."""
+    kids = children()
+    mask = np.eye(NUM_JOINTS, dtype=bool)
+    for j in reversed(range(NUM_JOINTS)):
+        for c in kids[j]:
+            mask[j] |= mask[c]
+    return mask
+
+
+class _Problem:
+    """The template side of the fit: a vertex subset, its weights, edges and shape basis."""
+
+    def __init__(self, model: BodyModel, cfg: FitConfig):
+        rng = np.random.default_rng(cfg.seed)
+        n = model.num_vertices
+        self.model = model
+        self.idx = np.sort(rng.choice(n, size=min(cfg.n_template, n), replace=False))
+        self.w_full = model.weights
+        self.w = sparse.csr_matrix(model.weights[self.idx])
+        self.w_dense = model.weights[self.idx]
+        self.dirs = model.shapedirs[self.idx]                  # (v, 3, S)
+        self.jdirs = np.einsum("jv,vcs->sjc", model.J_regressor, model.shapedirs)  # (S, 35, 3)
+        self.v0 = model.v_template[self.idx]
+        self.j0 = model.J_regressor @ model.v_template
+        f = model.faces
+        e = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1), axis=0)
+        # Edges with both ends in the subset (the subset is random, so use full-mesh edges mapped where possible).
+        pos = -np.ones(n, dtype=np.int64)
+        pos[self.idx] = np.arange(len(self.idx))
+        e = pos[e]
+        self.edges = e[(e >= 0).all(1)]
+        self.subtree = _subtree_masks()
+        self.pose_joints = np.array([JOINT_INDEX[j] for j in cfg.pose_joints], dtype=np.int64)
+        self.S = model.num_shapes
+
+    @staticmethod
+    def is_rest(rot: np.ndarray) -> bool:
+        return bool(np.all(rot == np.eye(3)))
+
+    def pose(self, beta: np.ndarray, rot: np.ndarray):
+        """Template-frame vertices (subset), global rotations, joint positions, and per-joint contributions."""
+        v = self.v0 + self.dirs @ beta
+        j = self.j0 + np.einsum("sjc,s->jc", self.jdirs, beta)
+        g_rot, g_pos = forward_kinematics(rot, j)
+        tr = skinning_transforms(g_rot, g_pos, j)                    # (35, 3, 4)
+        per_joint = (v @ tr[:, :, :3].reshape(-1, 3).T).reshape(len(v), NUM_JOINTS, 3) + tr[None, :, :, 3]
+        x = np.matmul(self.w_dense[:, None, :], per_joint)[:, 0]
+        return x, g_rot, g_pos, j, tr, per_joint
+
+    def rest_edge_lengths(self, beta: np.ndarray) -> np.ndarray:
+        v = self.v0 + self.dirs @ beta
+        return np.linalg.norm(v[self.edges[:, 0]] - v[self.edges[:, 1]], axis=1)
+
+
+def _jacobian(prob: _Problem, beta, rot, s, R, free_pose: bool):
+    """Posed subset vertices in the asset frame and their Jacobian (v, 3, P) over [σ, ω(3), t(3), β, δ_pose]."""
+    if not free_pose and prob.is_rest(rot):
+        # Rest pose: the vertices are exactly the shaped vertices and linear in β.
+        x = prob.v0 + prob.dirs @ beta
+        jb = prob.dirs
+        g_rot = rot
+    else:
+        x, g_rot, g_pos, j, tr, per_joint = prob.pose(beta, rot)
+        # β: LBS of each shape direction with the current rotations (exact: vertices are linear in β).
+        _, dpos = forward_kinematics(np.broadcast_to(rot, (prob.S,) + rot.shape), prob.jdirs)
+        trk = skinning_transforms(np.broadcast_to(g_rot, (prob.S,) + g_rot.shape), dpos, prob.jdirs)  # (S,35,3,4)
+        blend = (prob.w_dense @ trk.transpose(1, 0, 2, 3).reshape(NUM_JOINTS, -1)).reshape(len(x), prob.S, 3, 4)
+        jb = np.einsum("vsab,vbs->vas", blend[..., :3], prob.dirs) + blend[..., 3].transpose(0, 2, 1)
+    xa = s * x @ R.T
+    cols = [xa[..., None], _skew_apply(xa), np.broadcast_to(np.eye(3), x.shape + (3,))]
+    cols.append(s * np.einsum("ab,vbk->vak", R, jb))
+    if free_pose:
+        pj = prob.pose_joints
+        sub = prob.subtree[pj].astype(np.float64)                       # (p, 35)
+        wsub = prob.w_dense @ sub.T                                      # (v, p) subtree weight
+        ysub = np.matmul(prob.w_dense[:, None, :] * sub[None], per_joint)  # (v, p, 3)
+        d = ysub - wsub[..., None] * g_pos[pj][None]                    # (v, p, 3)
+        jp = _skew_apply(d)                                              # (v, p, 3, 3): δ ↦ δ × d
+        jp = (s * np.einsum("ab,vpbc->vapc", R, jp)).reshape(len(x), 3, -1)
+        cols.append(jp)
+    return xa, np.concatenate(cols, axis=-1), g_rot
+
+
+def _apply_pose_update(rot, g_rot, pose_joints, delta):
+    """Local update R_j ← exp(G_parentᵀ δ_j) R_j for world-frame rotation increments δ_j."""
+    rot = rot.copy()
+    for i, jidx in enumerate(pose_joints):
+        p = PARENTS[jidx]
+        gp = g_rot[p] if p >= 0 else np.eye(3)
+        rot[jidx] = axis_angle_to_matrix(gp.T @ delta[i]) @ rot[jidx]
+    return rot
+
+
+def _chamfer(xa: np.ndarray, target: np.ndarray, tree_t: cKDTree):
+    d_tx, nn_t = tree_t.query(xa, workers=-1)
+    tree_x = cKDTree(xa)
+    d_xt, nn_x = tree_x.query(target, workers=-1)
+    return d_tx, nn_t, d_xt, nn_x
+
+
+def _fit_one(prob: _Problem, target: np.ndarray, tree_t: cKDTree, R0: np.ndarray, cfg: FitConfig, scale_ref: float,
+             iterations: int, free_pose: bool, init=None):
+    S = prob.S
+    if init is None:
+        beta = np.zeros(S)
+        rot = np.broadcast_to(np.eye(3), (NUM_JOINTS, 3, 3)).copy()
+        x, *_ = prob.pose(beta, rot)
+        xr = x @ R0.T
+        s = np.sqrt(((target - target.mean(0)) ** 2).sum(1).mean() / ((xr - xr.mean(0)) ** 2).sum(1).mean())
+        t = target.mean(0) - s * xr.mean(0)
+        R = R0.copy()
+    else:
+        beta, rot, s, R, t = (np.array(a, dtype=np.float64, copy=True) if not np.isscalar(a) else a for a in init)
+    n_pose = 3 * len(prob.pose_joints) if free_pose else 0
+    P = 7 + S + n_pose
+    lam = cfg.damping
+    pose_vec = np.zeros(n_pose)
+    cost = np.inf
+    for _ in range(iterations):
+        xa, J, g_rot = _jacobian(prob, beta, rot, s, R, free_pose)
+        xa = xa + t
+        d_tx, nn_t, d_xt, nn_x = _chamfer(xa, target, tree_t)
+        unit = 1.0 / (scale_ref * np.sqrt(len(xa) + len(target)))
+        r1 = ((xa - target[nn_t]) * unit).ravel()
+        J1 = (J * unit).reshape(-1, P)
+        r2 = ((xa[nn_x] - target) * unit).ravel()
+        J2 = (J[nn_x] * unit).reshape(-1, P)
+        # Edge-length preservation: posed edge lengths equal s × rest edge lengths (of the current β).
+        ea, eb = prob.edges[:, 0], prob.edges[:, 1]
+        ev = xa[ea] - xa[eb]
+        el = np.linalg.norm(ev, axis=1)
+        rest = s * prob.rest_edge_lengths(beta)
+        u = ev / np.maximum(el[:, None], 1e-12)
+        we = np.sqrt(cfg.w_edge / len(ea)) / (scale_ref * 0.05)
+        r3 = (el - rest) * we
+        J3 = np.einsum("ea,eap->ep", u, J[ea] - J[eb]) * we
+        J3[:, 0] -= rest * we                   # d(s·rest)/dσ
+        rows_r = [r1, r2, r3, np.sqrt(cfg.w_beta) * beta]
+        Jb = np.zeros((S, P))
+        Jb[:, 7:7 + S] = np.sqrt(cfg.w_beta) * np.eye(S)
+        rows_J = [J1, J2, J3, Jb]
+        if free_pose:
+            rows_r.append(np.sqrt(cfg.w_pose) * pose_vec)
+            Jp = np.zeros((n_pose, P))
+            Jp[:, 7 + S:] = np.sqrt(cfg.w_pose) * np.eye(n_pose)
+            rows_J.append(Jp)
+        r = np.concatenate(rows_r)
+        A = np.concatenate(rows_J)
+        cost = float(r @ r)
+        H = A.T @ A
+        g = A.T @ r
+        step = -np.linalg.solve(H + lam * np.diag(np.diag(H) + 1e-9), g)
+        # Apply the step.
+        s = s * np.exp(step[0])
+        dR = axis_angle_to_matrix(step[1:4])
+        t = t + step[4:7]
+        R = dR @ R                              # ω rotates s·R·x about the asset origin; t is separate
+        beta = beta + step[7:7 + S]
+        if free_pose:
+            delta = step[7 + S:].reshape(-1, 3)
+            rot = _apply_pose_update(rot, g_rot, prob.pose_joints, delta)
+            pose_vec = pose_vec + step[7 + S:]
+    return (beta, rot, s, R, t), cost
+
+
+def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = None,
+                 hypotheses: np.ndarray | None = None, progress=None) -> FitResult:
+    """Fit ``model`` to asset surface ``points`` (N, 3). ``progress(fraction, message)`` is called as work advances."""
+    cfg = cfg or FitConfig()
+    rng = np.random.default_rng(cfg.seed)
+    pts = np.asarray(points, dtype=np.float64)
+    if len(pts) > cfg.n_samples:
+        pts = pts[rng.choice(len(pts), cfg.n_samples, replace=False)]
+    tree_t = cKDTree(pts)
+    prob = _Problem(model, cfg)
+    hyps = orientation_hypotheses(pts) if hypotheses is None else np.asarray(hypotheses)
+    scale_ref = float(np.sqrt(((pts - pts.mean(0)) ** 2).sum(1).mean())) * 2.0
+    # Coarse search over orientations: a few similarity+β steps for all, more for the most promising.
+    coarse = []
+    for i, R0 in enumerate(hyps):
+        params, cost = _fit_one(prob, pts, tree_t, R0, cfg, scale_ref, 3, free_pose=False)
+        coarse.append((cost, i, params))
+        if progress:
+            progress(0.4 * (i + 1) / len(hyps), f"orientation {i + 1}/{len(hyps)}")
+    coarse.sort(key=lambda c: c[0])
+    refined = []
+    for cost, i, params in coarse[:3 * cfg.keep_hypotheses]:
+        params, cost = _fit_one(prob, pts, tree_t, hyps[i], cfg, scale_ref, cfg.coarse_iterations, free_pose=False,
+                                init=params)
+        refined.append((cost, i, params))
+    coarse = sorted(refined, key=lambda c: c[0])
+    best = None
+    for rank, (cost, i, params) in enumerate(coarse[:cfg.keep_hypotheses]):
+        params, cost = _fit_one(prob, pts, tree_t, hyps[i], cfg, scale_ref, cfg.fine_iterations, free_pose=True,
+                                init=params)
+        if best is None or cost < best[0]:
+            best = (cost, i, params)
+        if progress:
+            progress(0.6 + 0.4 * (rank + 1) / cfg.keep_hypotheses, "refining the fit")
+    _, hyp, (beta, rot, s, R, t) = best
+    # Evaluate on the full template.
+    v_shaped = model.shaped_vertices(beta)
+    rest = model.rest_joints(vertices=v_shaped)
+    g_rot, g_pos = forward_kinematics(rot, rest)
+    verts = linear_blend_skinning(v_shaped, model.weights, skinning_transforms(g_rot, g_pos, rest))
+    verts_a = s * verts @ R.T + t
+    joints_a = s * g_pos @ R.T + t
+    d1, _ = cKDTree(pts).query(verts_a, workers=-1)
+    d2, _ = cKDTree(verts_a).query(pts, workers=-1)
+    bl = float(body_length(joints_a))
+    residual = float(np.sqrt(0.5 * (np.mean(d1 ** 2) + np.mean(d2 ** 2)))) / max(bl, 1e-12)
+    confidence = float(np.clip(1.0 - (residual - 0.02) / 0.06, 0.0, 1.0))
+    warnings = []
+    if residual > 0.06:
+        warnings.append(f"The mesh does not look like a quadruped (fit residual {100 * residual:.1f} % of body "
+                        "length); the rig may be unusable.")
+    return FitResult(beta=beta, bind_rotmats=rot, scale=float(s), rotation=R, translation=t, joints=joints_a,
+                     vertices=verts_a, residual=residual, confidence=confidence, hypothesis=int(hyp),
+                     warnings=warnings)
