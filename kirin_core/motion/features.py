@@ -78,13 +78,14 @@ def heading_yaw(root_rotmats: np.ndarray) -> np.ndarray:
     """(..., 3, 3) root rotations → (...,) heading yaw ψ in (−π, π] (see the module docstring).
 
     Where the forward axis is (nearly) vertical the heading is taken from the root's up axis instead (a rearing
-    animal's back points backwards)."""
+    animal's back faces backwards, a diving one's forwards)."""
     r = np.asarray(root_rotmats, dtype=np.float64)
     fwd = -r[..., :, 1]
     up = r[..., :, 2]
     flat = np.hypot(fwd[..., 0], fwd[..., 1]) < 1e-6
-    dx = np.where(flat, -up[..., 0], fwd[..., 0])
-    dy = np.where(flat, -up[..., 1], fwd[..., 1])
+    back = np.where(fwd[..., 2] >= 0, -1.0, 1.0)        # nose up: the back faces backwards; nose down: forwards
+    dx = np.where(flat, back * up[..., 0], fwd[..., 0])
+    dy = np.where(flat, back * up[..., 1], fwd[..., 1])
     return np.arctan2(dx, -dy)
 
 
@@ -124,11 +125,15 @@ def canonicalize(clip: MotionClip) -> MotionClip:
 
 # ---- encode / decode ----------------------------------------------------------------------------------------
 def _forward_diff(x: np.ndarray, fps: float) -> np.ndarray:
-    """Forward differences × fps along axis 0, the last frame repeating the previous one (zeros for one frame)."""
-    if x.shape[0] < 2:
-        return np.zeros_like(x)
-    d = (x[1:] - x[:-1]) * fps
-    return np.concatenate([d, d[-1:]], axis=0)
+    """Forward differences × fps along axis 0: (T-1, ...)."""
+    return (x[1:] - x[:-1]) * fps
+
+
+def _repeat_last(x: np.ndarray, t_len: int) -> np.ndarray:
+    """(T-1, ...) per-frame velocities → (T, ...): the last frame repeats the previous one (zeros for one frame)."""
+    if t_len < 2:
+        return np.zeros((1,) + x.shape[1:])
+    return np.concatenate([x, x[-1:]], axis=0)
 
 
 def foot_contacts(positions: np.ndarray, rest_joints: np.ndarray, fps: float,
@@ -137,7 +142,7 @@ def foot_contacts(positions: np.ndarray, rest_joints: np.ndarray, fps: float,
     """(T, 4) contacts (1.0/0.0) of the four feet from world joint positions (T, 35, 3)."""
     scale = float(body_length(rest_joints))
     feet = positions[:, FOOT_INDICES]
-    speed = np.linalg.norm(_forward_diff(feet, fps), axis=-1)
+    speed = np.linalg.norm(_repeat_last(_forward_diff(feet, fps), feet.shape[0]), axis=-1)
     rest_h = np.maximum(np.asarray(rest_joints)[FOOT_INDICES, 2], 0.0)
     return ((speed < contact_velocity * scale) & (feet[..., 2] < rest_h + contact_height * scale)).astype(np.float64)
 
@@ -152,16 +157,12 @@ def encode(clip: MotionClip, contact_velocity: float = DEFAULT_CONTACT_VELOCITY,
     to_heading = rot_z(-yaw)                                             # (T, 3, 3)
     root = pos[:, 0]
 
-    if t_len > 1:
-        dyaw = wrap_angle(yaw[1:] - yaw[:-1]) * fps
-        dyaw = np.concatenate([dyaw, dyaw[-1:]])
-    else:
-        dyaw = np.zeros(1)
-    root_vel = np.einsum("tab,tb->ta", to_heading, _forward_diff(root, fps))[:, :2]
+    dyaw = _repeat_last(wrap_angle(yaw[1:] - yaw[:-1]) * fps, t_len)
+    root_vel = _repeat_last(np.einsum("tab,tb->ta", to_heading[:-1], _forward_diff(root, fps))[:, :2], t_len)
     rel = np.einsum("tab,tjb->tja", to_heading, pos[:, 1:] - root[:, None])
     local = rot.copy()
     local[:, 0] = to_heading @ rot[:, 0]
-    joint_vel = np.einsum("tab,tjb->tja", to_heading, _forward_diff(pos, fps))
+    joint_vel = _repeat_last(np.einsum("tab,tjb->tja", to_heading[:-1], _forward_diff(pos, fps)), t_len)
     contacts = foot_contacts(pos, clip.rest_joints, fps, contact_velocity, contact_height)
 
     out = np.empty((t_len, FEATURE_DIM))
