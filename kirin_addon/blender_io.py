@@ -213,23 +213,39 @@ def write_vertex_groups(obj, weights, threshold: float = 1e-6, method: str = "au
 def _groups_by_attribute(obj, w: np.ndarray, keep: np.ndarray) -> int:
     mesh = obj.data
     _object_mode()
+    # Every operator call updates the view layer, which re-evaluates a linked mesh each time; with the object
+    # briefly out of its collections that update is free (the cost drops about 4x). Links, selection and the
+    # active object are restored afterwards.
+    view_layer = bpy.context.view_layer
+    collections = list(obj.users_collection)
+    was_active = view_layer.objects.active == obj
+    was_selected = obj.select_get() if obj.name in view_layer.objects else False
+    for coll in collections:
+        coll.objects.unlink(obj)
     count = 0
-    with bpy.context.temp_override(object=obj, active_object=obj, selected_objects=[obj],
-                                   selected_editable_objects=[obj]):
-        for j, name in enumerate(JOINT_NAMES):
-            if name in obj.vertex_groups:
-                obj.vertex_groups.remove(obj.vertex_groups[name])
-            col = np.where(keep[:, j], w[:, j], 0.0).astype(np.float32)
-            if name in mesh.attributes:
-                mesh.attributes.remove(mesh.attributes[name])
-            attr = mesh.attributes.new(name, "FLOAT", "POINT")
-            attr.data.foreach_set("value", col)
-            mesh.attributes.active = attr
-            res = bpy.ops.geometry.attribute_convert(mode="VERTEX_GROUP")
-            if "FINISHED" not in res or name not in obj.vertex_groups:
-                raise RuntimeError(f"attribute_convert did not make the vertex group {name}")
-            count += int(keep[:, j].sum())
-    # Keep the group order equal to the joint order (attribute_convert appends, so it already is).
+    try:
+        with bpy.context.temp_override(object=obj, active_object=obj, selected_objects=[obj],
+                                       selected_editable_objects=[obj]):
+            for j, name in enumerate(JOINT_NAMES):
+                if name in obj.vertex_groups:
+                    obj.vertex_groups.remove(obj.vertex_groups[name])
+                col = np.where(keep[:, j], w[:, j], 0.0).astype(np.float32)
+                if name in mesh.attributes:
+                    mesh.attributes.remove(mesh.attributes[name])
+                attr = mesh.attributes.new(name, "FLOAT", "POINT")
+                attr.data.foreach_set("value", col)
+                mesh.attributes.active = attr
+                res = bpy.ops.geometry.attribute_convert(mode="VERTEX_GROUP")
+                if "FINISHED" not in res or name not in obj.vertex_groups:
+                    raise RuntimeError(f"attribute_convert did not make the vertex group {name}")
+                count += int(keep[:, j].sum())
+    finally:
+        for coll in collections:
+            coll.objects.link(obj)
+        if was_selected:
+            obj.select_set(True)
+        if was_active:
+            view_layer.objects.active = obj
     return count
 
 

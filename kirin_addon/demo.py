@@ -1,0 +1,136 @@
+"""`kirin demo`: the most complete real job that exists today, through the PyPI ``bpy`` module (or ``blender -b``).
+
+Loads the shipped template (``models/kirin_quadruped.npz``), shapes it with a species preset, poses it with the
+built-in walk cycle, builds the 35-bone armature + skinned mesh + material in Blender, bakes the action, exports
+``OUT/kirin_demo.glb`` (skinned, animated, 4 influences, Y-up by the exporter) and renders ``OUT/kirin_demo.png``
+(Cycles CPU, small), then re-imports the GLB into an empty scene and prints what it holds. Outputs are written
+atomically; existing ones are refused unless ``--overwrite``.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import bpy
+import numpy as np
+
+from . import blender_io, render_utils
+from ._core import core
+
+_fileio = core("fileio")
+_model = core("body.model")
+_walk = core("motion.walk_cycle")
+KirinError = core("errors").KirinError
+
+DEFAULT_PRESETS = ("horse", "dog", "cow")
+GLB_NAME = "kirin_demo.glb"
+PNG_NAME = "kirin_demo.png"
+FPS = 20
+
+
+def _pick_preset(model, preset: str | None) -> str | None:
+    if preset:
+        model.preset(preset)                    # raises a clear KirinError if unknown
+        return preset
+    names = {n.lower(): n for n in model.presets}
+    for p in DEFAULT_PRESETS:
+        if p in names:
+            return names[p]
+    return None
+
+
+def export_glb(path: Path, overwrite: bool = False, objects=None) -> Path:
+    """Export the given objects (default: all) as a binary glTF with skins and animations, atomically."""
+    with _fileio.atomic_path(path, overwrite=overwrite) as tmp:
+        if objects is not None:
+            for o in bpy.context.view_layer.objects:
+                o.select_set(o in objects)
+        bpy.ops.export_scene.gltf(
+            filepath=str(tmp), export_format="GLB", use_selection=objects is not None,
+            export_yup=True, export_apply=False, export_skins=True, export_influence_nb=4,
+            export_all_influences=False, export_animations=True, export_animation_mode="ACTIONS",
+            export_force_sampling=True, export_materials="EXPORT", export_cameras=False, export_lights=False)
+        if not tmp.exists() or tmp.stat().st_size == 0:
+            raise KirinError(f"The glTF exporter wrote nothing for {path}.")
+    return path
+
+
+def inspect_glb(path: Path) -> dict:
+    """Import a GLB into an empty scene; count its armature bones, animation frames, meshes and vertex groups."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.import_scene.gltf(filepath=str(path))
+    arms = [o for o in bpy.data.objects if o.type == "ARMATURE"]
+    # (the importer adds an "Icosphere" bone-shape mesh outside the scene; count only the scene's meshes)
+    meshes = [o for o in bpy.context.scene.objects if o.type == "MESH"]
+    info = {"armatures": len(arms), "bones": len(arms[0].data.bones) if arms else 0,
+            "bone_names": [b.name for b in arms[0].data.bones] if arms else [],
+            "meshes": len(meshes), "vertex_groups": max((len(m.vertex_groups) for m in meshes), default=0),
+            "actions": [a.name for a in bpy.data.actions], "frames": 0}
+    for a in bpy.data.actions:      # frames = keys of the longest F-curve (the exporter samples every frame)
+        keys = [len(fc.keyframe_points) for fc in blender_io.action_fcurves(a)]
+        info["frames"] = max([info["frames"], *keys])
+    return info
+
+
+def run_demo(out_dir: str | Path = "out", seconds: float = 4.0, overwrite: bool = False, model=None,
+             preset: str | None = None, render: bool = True, resolution=(480, 320), samples: int = 16,
+             verbose: bool = True) -> dict:
+    """The demo job; returns the paths written and the re-import check."""
+    t0 = time.perf_counter()
+    say = print if verbose else (lambda *a, **k: None)
+    if not seconds > 0:
+        raise KirinError(f"--seconds must be positive, got {seconds}.")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    glb, png = out / GLB_NAME, out / PNG_NAME
+    for p in (glb, png) if render else (glb,):
+        _fileio.check_writable(p, overwrite)
+
+    model = model if model is not None else _model.load_default_model()
+    preset = _pick_preset(model, preset)
+    verts = model.shaped_vertices(preset)
+    joints = model.rest_joints(vertices=verts)
+    ground = float(verts[:, 2].min())           # stand the animal on z = 0
+    verts = verts - [0.0, 0.0, ground]
+    joints = joints - [0.0, 0.0, ground]
+    length = float(_model.body_length(joints))
+    rotmats, root = _walk.walk_cycle(joints, seconds, fps=FPS)
+    say(f"kirin demo: {model.name} under preset {preset or '(mean shape)'}: {len(verts)} vertices, "
+        f"body length {length:.2f} m; walk cycle {len(rotmats)} frames at {FPS} fps.")
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = FPS, 1.0
+    name = f"Kirin_{preset or 'template'}"
+    arm, mesh = blender_io.rigged_mesh(name, verts, model.faces, model.weights, joints)
+    render_utils.assign_material(mesh, render_utils.material("Kirin_coat", (0.42, 0.27, 0.15), roughness=0.7))
+    action = blender_io.bake_motion(arm, rotmats, root, fps=FPS, action_name=f"{name}_walk")
+    export_glb(glb, overwrite, objects=[arm, mesh])
+    say(f"  wrote {glb} ({glb.stat().st_size / 1e6:.2f} MB; action {action.name!r}, frames "
+        f"{scene.frame_start}–{scene.frame_end})")
+
+    if render:
+        frame = scene.frame_start + (scene.frame_end - scene.frame_start) // 2
+        posed = blender_io.evaluated_vertices(mesh, frame)
+        render_utils.setup_cycles(scene, *resolution, samples=samples)
+        centre = posed.mean(0)
+        g = render_utils.add_ground(max(20.0, 20 * length))
+        g.location = (centre[0], centre[1], 0.0)
+        render_utils.add_sun()
+        render_utils.frame_camera(posed, view_dir=(1.0, -0.6, 0.35))
+        render_utils.render_to(png, overwrite)
+        say(f"  wrote {png} ({resolution[0]}×{resolution[1]}, Cycles CPU, {samples} samples, frame {frame})")
+
+    info = inspect_glb(glb)
+    say(f"  re-imported {glb.name}: {info['armatures']} armature, {info['bones']} bones, {info['meshes']} mesh "
+        f"with {info['vertex_groups']} vertex groups, actions {info['actions']}, {info['frames']} frames")
+    if info["bones"] != len(blender_io.JOINT_NAMES) or info["frames"] < 2:
+        raise KirinError(f"The exported {glb} did not re-import as a 35-bone animated armature.")
+    say(f"kirin demo: done in {time.perf_counter() - t0:.1f} s — {glb}" + (f" and {png}" if render else ""))
+    return {"glb": glb, "png": png if render else None, "check": info, "preset": preset}
+
+
+def cli_demo(args) -> int:
+    run_demo(out_dir=getattr(args, "out", "out"), seconds=float(getattr(args, "seconds", 4.0)),
+             overwrite=bool(getattr(args, "overwrite", False)))
+    return 0
