@@ -214,3 +214,25 @@ def matrix_to_euler(m: np.ndarray, order: str) -> np.ndarray:
         first = np.where(lock, np.arctan2(ri[..., b, a], ri[..., a, a]), first)
         last = np.where(lock, 0.0, last)
     return np.stack([first, mid, last], axis=-1)
+
+
+def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) shortest-arc rotations taking the directions of ``a`` onto those of ``b`` (..., 3).
+
+    Zero vectors give the identity; opposite directions turn by π about an axis perpendicular to ``a``."""
+    a, b = _f(a), _f(b)
+    na, nb = np.linalg.norm(a, axis=-1, keepdims=True), np.linalg.norm(b, axis=-1, keepdims=True)
+    degenerate = (na[..., 0] < _EPS) | (nb[..., 0] < _EPS)
+    a = a / np.maximum(na, _EPS)
+    b = b / np.maximum(nb, _EPS)
+    w = 1.0 + np.sum(a * b, axis=-1, keepdims=True)
+    v = np.cross(a, b)
+    opposite = w[..., 0] < 1e-9
+    if np.any(opposite):
+        ref = np.where(np.abs(a[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
+        perp = np.cross(a, ref)
+        v = np.where(opposite[..., None], perp / np.maximum(np.linalg.norm(perp, axis=-1, keepdims=True), _EPS), v)
+        w = np.where(opposite[..., None], 0.0, w)
+    q = np.concatenate([w, v], axis=-1)
+    q = np.where(degenerate[..., None], np.array([1.0, 0.0, 0.0, 0.0]), q)
+    return quat_to_matrix(q)
