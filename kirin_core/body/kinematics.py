@@ -10,6 +10,8 @@ import numpy as np
 
 from .skeleton import PARENTS
 
+_EYE = np.eye(3)
+
 
 def forward_kinematics(rotmats: np.ndarray, rest_joints: np.ndarray, root_translation: np.ndarray | None = None,
                        parents: tuple[int, ...] | np.ndarray = PARENTS) -> tuple[np.ndarray, np.ndarray]:
@@ -33,7 +35,10 @@ def forward_kinematics(rotmats: np.ndarray, rest_joints: np.ndarray, root_transl
         else:
             g_rot[..., j, :, :] = g_rot[..., p, :, :] @ rotmats[..., j, :, :]
             offset = rest[..., j, :] - rest[..., p, :]
-            g_pos[..., j, :] = g_pos[..., p, :] + np.einsum("...ab,...b->...a", g_rot[..., p, :, :], offset)
+            # g_p + G_p·o, written as J_j + (g_p − J_p) + (G_p − I)·o so that the rest pose gives back exactly J_j
+            # (a + (b − a) is not b in floating point; the must-show "zero pose gives v_template exactly" needs it).
+            g_pos[..., j, :] = (rest[..., j, :] + (g_pos[..., p, :] - rest[..., p, :])
+                                + np.einsum("...ab,...b->...a", g_rot[..., p, :, :] - _EYE, offset))
     return g_rot, g_pos
 
 
