@@ -185,5 +185,5 @@ def skeleton_proxies(joints: np.ndarray, parents, radius: float, name: str = "Sk
     for j in range(len(joints)):
         add(joints[j] + sph * radius * 2.0, sf)
     obj = blender_io.mesh_object_from_arrays(name, np.concatenate(verts), np.concatenate(faces))
-    assign_material(obj, material(f"{name}_mat", color, roughness=0.4, emission=1.5))
+    assign_material(obj, material(f"{name}_mat", color, roughness=0.4, emission=0.6))
     return obj
