@@ -3,6 +3,8 @@ mesh, and a PNG that is a real picture. Uses the shipped template when it exists
 from __future__ import annotations
 
 import argparse
+import json
+import struct
 
 import bpy
 import numpy as np
@@ -26,6 +28,17 @@ def test_demo_writes_glb_and_png(tmp_path, demo_model):
     glb, png = result["glb"], result["png"]
     assert glb.exists() and png.exists()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")], "temporary files left behind"
+    # The file itself: glTF 2.0 binary, one skin of 35 joints, 4 influences per vertex, one animation.
+    data = glb.read_bytes()
+    magic, version, _ = struct.unpack_from("<4sII", data, 0)
+    assert magic == b"glTF" and version == 2
+    chunk_len, chunk_type = struct.unpack_from("<I4s", data, 12)
+    gltf = json.loads(data[20:20 + chunk_len])
+    assert chunk_type == b"JSON"
+    assert len(gltf["skins"]) == 1 and len(gltf["skins"][0]["joints"]) == 35
+    assert len(gltf["animations"]) == 1
+    prims = [p for m in gltf["meshes"] for p in m["primitives"]]
+    assert all("JOINTS_0" in p["attributes"] and "JOINTS_1" not in p["attributes"] for p in prims)
     # Fresh scene, re-import the GLB.
     bpy.ops.wm.read_factory_settings(use_empty=True)
     bpy.ops.import_scene.gltf(filepath=str(glb))
