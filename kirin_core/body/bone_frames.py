@@ -48,9 +48,14 @@ def bone_rest_frames(rest_joints: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
     return frames, joints.copy(), joints + y * lengths[:, None]
 
 
-def local_to_pose_quaternions(rotmats: np.ndarray, frames: np.ndarray) -> np.ndarray:
-    """(..., 35, 3, 3) core local rotations → (..., 35, 4) pose-bone quaternions (w, x, y, z)."""
-    return matrix_to_quat(np.swapaxes(frames, -1, -2) @ rotmats @ frames)
+def local_to_pose_quaternions(rotmats: np.ndarray, frames: np.ndarray,
+                              bind_rotmats: np.ndarray | None = None) -> np.ndarray:
+    """(..., 35, 3, 3) core local rotations → (..., 35, 4) pose-bone quaternions (w, x, y, z).
+
+    ``frames`` are the zero-pose frames F of :func:`bone_rest_frames`. For a rig bound in pose θ_bind (see
+    :func:`bind_bone_frames`) pass ``bind_rotmats``: the quaternion is then ``Fᵀ · θ_bind_jᵀ · R_j · F``."""
+    rel = rotmats if bind_rotmats is None else np.swapaxes(bind_rotmats, -1, -2) @ rotmats
+    return matrix_to_quat(np.swapaxes(frames, -1, -2) @ rel @ frames)
 
 
 def pose_quaternions_to_local(quats: np.ndarray, frames: np.ndarray) -> np.ndarray:
@@ -61,3 +66,19 @@ def pose_quaternions_to_local(quats: np.ndarray, frames: np.ndarray) -> np.ndarr
 def root_location(root_translation: np.ndarray, frames: np.ndarray) -> np.ndarray:
     """(..., 3) root translation in world axes → the root pose bone's ``location`` (its own rest frame)."""
     return np.einsum("ba,...b->...a", frames[0], root_translation)
+
+
+def bind_bone_frames(rest_joints: np.ndarray, bind_rotmats: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Bone rest matrices for a mesh bound in a non-zero pose θ_bind (auto-rigged assets, DESIGN.md §7).
+
+    The bones sit at the bind-pose joints ``FK(J, θ_bind)`` and their frames are the zero-pose frames carried along by
+    the bind rotations, ``E_j = G_bind_j · F_j``. Returns (frames, heads, tails) like :func:`bone_rest_frames`.
+    Pose quaternions for such a rig come from :func:`local_to_pose_quaternions` with ``bind_rotmats``.
+    """
+    from .kinematics import forward_kinematics
+
+    frames, heads, tails = bone_rest_frames(rest_joints)
+    g_rot, g_pos = forward_kinematics(bind_rotmats, rest_joints)
+    lengths = np.linalg.norm(tails - heads, axis=1)
+    bind_frames = g_rot @ frames
+    return bind_frames, g_pos, g_pos + bind_frames[:, :, 1] * lengths[:, None]
