@@ -17,17 +17,14 @@ def linear_blend_skinning(vertices: np.ndarray, weights, transforms: np.ndarray)
     transforms = np.asarray(transforms, dtype=np.float64)
     lead = transforms.shape[:-3]
     n_joints = transforms.shape[-3]
-    flat = (transforms - np.eye(3, 4)).reshape((-1, n_joints, 12))
+    flat = (transforms - np.eye(3, 4)).reshape((-1, n_joints, 12))   # A_j − [I|0]
     n_frames, n_verts = flat.shape[0], vertices.shape[0]
     out = np.empty((n_frames, n_verts, 3))
     step = max(1, _CHUNK_FLOATS // max(1, n_verts * 12))
-    # Blend displacements, v + Σ w_j ((R_j − I) v + t_j), rather than Σ w_j (R_j v + t_j): equal for normalised
-    # weights, exact (bit for bit) in the rest pose, and insensitive to weights that sum to 1 only to float32 precision.
-    identity = np.concatenate([np.eye(3), np.zeros((3, 1))], axis=1).reshape(12)
     for s in range(0, n_frames, step):
-        chunk = flat[s:s + step] - identity                        # (c, J, 12)
+        chunk = flat[s:s + step]                                   # (c, J, 12)
         a = np.ascontiguousarray(chunk.transpose(1, 0, 2)).reshape(n_joints, -1)
         blended = np.asarray(weights @ a).reshape(n_verts, -1, 3, 4)  # (V, c, 3, 4)
         posed = vertices + np.einsum("vcab,vb->cva", blended[..., :3], vertices) + blended[..., 3].transpose(1, 0, 2)
-        out[s:s + step] = vertices + posed
+        out[s:s + step] = posed
     return out.reshape(lead + (n_verts, 3))
