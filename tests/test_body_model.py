@@ -107,6 +107,16 @@ def test_unknown_version(tmp_path, toy_model):
     one_sentence(e)
 
 
+def test_garbled_version(tmp_path, toy_model):
+    arrays = toy_model.to_arrays()
+    arrays["version"] = np.array("one")
+    p = tmp_path / "vx.npz"
+    write_arrays(p, arrays)
+    with pytest.raises(KirinError, match="unreadable format version") as e:
+        load_body_model(p)
+    one_sentence(e)
+
+
 def test_wrong_joint_count(tmp_path, toy_model):
     arrays = toy_model.to_arrays()
     arrays["joint_names"] = arrays["joint_names"][:24]

@@ -195,7 +195,10 @@ def load_body_model(path: str | os.PathLike) -> BodyModel:
     d = load_npz(path, "body-model")
     if "format" not in d or _str(d["format"]) != FORMAT_NAME:
         raise KirinError(f"{path} is not a Kirin body-model file (its 'format' field is missing or different).")
-    version = int(d["version"]) if "version" in d else -1
+    try:
+        version = int(d["version"]) if "version" in d else -1
+    except (TypeError, ValueError):
+        raise KirinError(f"{path} has an unreadable format version ({_str(d['version'])!r}).") from None
     if version != FORMAT_VERSION:
         raise KirinError(f"{path} is body-model format version {version}; this Kirin reads version {FORMAT_VERSION}.")
     missing = [k for k in _REQUIRED if k not in d]
