@@ -18,6 +18,7 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
     ("template", "render"): ("kirin_addon.render_presets", "cli_render", "render the template presets picture (bpy)"),
     ("model", "info"): ("kirin_core.body.info", "cli_info", "describe a body-model file or SMAL pickle"),
     ("demo",): ("kirin_addon.demo", "cli_demo", "the main job on the shipped defaults → rigged, animated GLB + PNG"),
+    ("eval", "rig"): ("kirin_core.rig.evaluate", "cli_eval", "auto-rig accuracy on synthetic and real meshes"),
 }
 
 # Arguments of each subcommand: name → list of (flags, kwargs).
@@ -28,6 +29,8 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
     ("template", "render"): [(("--model",), dict(default=None)), (("--out",), dict(default="docs/template_presets.png")),
                              (("--overwrite",), dict(action="store_true"))],
     ("model", "info"): [(("path",), dict())],
+    ("eval", "rig"): [(("--model",), dict(default=None)), (("--quick",), dict(action="store_true")),
+                      (("--json",), dict(action="store_true"))],
     ("demo",): [(("--out",), dict(default="out")), (("--overwrite",), dict(action="store_true")),
                 (("--seconds",), dict(type=float, default=4.0))],
 }

@@ -1,0 +1,205 @@
+"""`kirin eval rig`: how well auto-rigging works, on synthetic ground truth and on the real Quaternius meshes.
+
+Synthetic: the template under random presets and bind poses, re-triangulated to another topology (Loop-subdivided
+and/or quadric-decimated to 5k–200k vertices), turned into any of the 24 axis-aligned orientations plus a random yaw,
+scaled and shifted. Measured: mean joint error / body length, and whether up and forward were recovered.
+
+Real: each shared species' mesh (its rig ignored), fitted from scratch; compared with the artist's joints through the
+one bone map (:mod:`kirin_core.data.quaternius`), dominant-joint agreement with the artist's skin weights by surface
+area (at the joint granularity both rigs share, :data:`SHARED_GROUPS`), and cross-leg bleed.
+"""
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ..body.model import BodyModel, body_length, load_body_model, load_default_model
+from ..body.rotations import axis_angle_to_matrix, geodesic_angle
+from ..body.skeleton import JOINT_INDEX, JOINT_NAMES, NUM_JOINTS
+from .autorig import rig_mesh
+from .fit import FitConfig, axis_rotations
+from .mesh_io import check_mesh
+from .skin_transfer import REGION_NAMES, cross_leg_bleed, joint_regions
+
+# The finest partition of our joints that the artist rigs resolve too (their 4 spine bones, one neck/head chain,
+# no jaw, ears as one bone each); dominant-joint agreement is measured on these groups.
+SHARED_GROUPS: tuple[tuple[str, ...], ...] = (
+    ("root",), ("pelvis0", "spine"), ("spine0", "spine1"), ("spine2",), ("spine3",), ("Neck",), ("Head", "Mouth"),
+    ("LEar",), ("REar",),
+    ("LLeg1",), ("LLeg2",), ("LLeg3", "LFoot"), ("RLeg1",), ("RLeg2",), ("RLeg3", "RFoot"),
+    ("LLegBack1",), ("LLegBack2",), ("LLegBack3", "LFootBack"), ("RLegBack1",), ("RLegBack2",), ("RLegBack3", "RFootBack"),
+    ("Tail1", "Tail2", "Tail3"), ("Tail4", "Tail5", "Tail6", "Tail7"),
+)
+_BLEED_POSE_JOINTS = ("LLeg1", "LLeg2", "LLeg3", "RLeg1", "RLeg2", "RLeg3", "LLegBack1", "LLegBack2", "LLegBack3",
+                      "RLegBack1", "RLegBack2", "RLegBack3", "Neck", "Head", "Tail1", "Tail3")
+
+
+def group_weights(weights: np.ndarray) -> np.ndarray:
+    """(V, 35) → (V, G) weights summed over :data:`SHARED_GROUPS`."""
+    out = np.zeros((len(weights), len(SHARED_GROUPS)))
+    for g, names in enumerate(SHARED_GROUPS):
+        out[:, g] = weights[:, [JOINT_INDEX[n] for n in names]].sum(1)
+    return out
+
+
+def vertex_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Surface area attributed to each vertex (a third of each adjacent triangle)."""
+    tri = vertices[faces]
+    a = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    out = np.zeros(len(vertices))
+    for k in range(3):
+        np.add.at(out, faces[:, k], a / 3.0)
+    return out
+
+
+def retriangulate(vertices: np.ndarray, faces: np.ndarray, target: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Another topology with about ``target`` vertices: Loop subdivision up, quadric decimation down."""
+    import fast_simplification
+    import trimesh
+
+    v, f = np.asarray(vertices, np.float64), np.asarray(faces, np.int64)
+    while len(v) < target:
+        v, f = trimesh.remesh.subdivide_loop(v, f, iterations=1)
+    if len(v) > 1.05 * target:
+        v32, f32 = fast_simplification.simplify(v.astype(np.float32), f.astype(np.int32),
+                                                target_reduction=1.0 - target / len(v))
+        v, f = v32.astype(np.float64), f32.astype(np.int64)
+    return v, f
+
+
+@dataclass
+class SyntheticRow:
+    case: int
+    preset: str
+    vertices: int
+    joint_error_pct: float
+    orientation_ok: bool
+    residual_pct: float
+    seconds: float
+
+
+@dataclass
+class RealRow:
+    species: str
+    joint_error_pct: float
+    dominant_agreement_pct: float
+    cross_leg_bleed_pct: float
+    cross_leg_bleed_paper_pct: float
+    residual_pct: float
+    seconds: float
+
+
+def synthetic_benchmark(model: BodyModel, cases: int = 12, seed: int = 0,
+                        vertex_counts: tuple[int, ...] = (5_000, 20_000, 50_000, 200_000),
+                        progress=None) -> list[SyntheticRow]:
+    """Rig randomly posed, re-triangulated, re-oriented template instances and compare with the truth."""
+    rng = np.random.default_rng(seed)
+    names = sorted(model.presets)
+    axes = axis_rotations()
+    rows = []
+    for c in range(cases):
+        preset = names[rng.integers(len(names))]
+        beta = model.preset(preset) + rng.normal(size=model.num_shapes) * 0.05
+        rot = np.broadcast_to(np.eye(3), (NUM_JOINTS, 3, 3)).copy()
+        for j in _BLEED_POSE_JOINTS:
+            rot[JOINT_INDEX[j]] = axis_angle_to_matrix(rng.normal(size=3) * 0.12)
+        verts, joints = model.pose(rot, beta)
+        target = int(vertex_counts[c % len(vertex_counts)])
+        v2, f2 = retriangulate(verts, model.faces, target, seed=c)
+        A = axes[rng.integers(24)] @ axis_angle_to_matrix(np.array([0.0, 0.0, rng.uniform(-np.pi, np.pi)]))
+        s = float(np.exp(rng.uniform(np.log(0.05), np.log(20.0))))
+        t = rng.normal(size=3) * 3.0 * s
+        mesh = check_mesh(s * v2 @ A.T + t, f2, f"synthetic case {c}")
+        t0 = time.perf_counter()
+        rig = rig_mesh(mesh, model)
+        dt = time.perf_counter() - t0
+        true_joints = s * joints @ A.T + t
+        err = np.linalg.norm(rig.fit.joints - true_joints, axis=1).mean() / body_length(true_joints)
+        # Up (+Z) and forward (−Y) of the rig frame must land where the truth puts them (within 30°).
+        up_ok = float(geodesic_angle(rig.fit.rotation, A)) < np.radians(30.0)
+        rows.append(SyntheticRow(c, preset, len(v2), 100 * float(err), bool(up_ok), 100 * rig.fit.residual, dt))
+        if progress:
+            progress((c + 1) / cases, f"synthetic case {c + 1}/{cases}")
+    return rows
+
+
+def real_benchmark(model: BodyModel, species: tuple[str, ...] | None = None, progress=None) -> list[RealRow]:
+    """Rig each shared Quaternius mesh from scratch and compare with the artist's rig."""
+    from ..data import quaternius
+
+    rows = []
+    species = species or quaternius.SPECIES
+    regions = joint_regions()
+    for i, sp in enumerate(species):
+        asset = quaternius.load_asset(sp)
+        mesh = check_mesh(asset.vertices, asset.faces, sp)
+        t0 = time.perf_counter()
+        rig = rig_mesh(mesh, model)
+        dt = time.perf_counter() - t0
+        bl = float(body_length(asset.joints))
+        jerr = np.linalg.norm(rig.fit.joints - asset.joints, axis=1).mean() / bl
+        artist = asset.joint_weights()
+        covered = artist.sum(1) > 0.5
+        area = vertex_areas(mesh.vertices, mesh.faces) * covered
+        agree = np.argmax(group_weights(rig.weights), 1) == np.argmax(group_weights(artist), 1)
+        labels = regions[np.argmax(artist, 1)]
+        paper = rig_mesh_weights_paper(rig, model)
+        rows.append(RealRow(sp, 100 * float(jerr), 100 * float((area * agree).sum() / area.sum()),
+                            100 * cross_leg_bleed(rig.weights, labels), 100 * cross_leg_bleed(paper, labels),
+                            100 * rig.fit.residual, dt))
+        if progress:
+            progress((i + 1) / len(species), sp)
+    return rows
+
+
+def rig_mesh_weights_paper(rig, model: BodyModel) -> np.ndarray:
+    """The paper's plain kNN weights for an already fitted rig (for the bleed comparison)."""
+    from .skin_transfer import knn_weights
+    return knn_weights(rig.vertices, rig.fit.vertices, model.weights)
+
+
+def _table(rows, columns) -> str:
+    head = "| " + " | ".join(columns) + " |"
+    sep = "|" + "|".join("---" for _ in columns) + "|"
+    body = []
+    for r in rows:
+        d = asdict(r)
+        body.append("| " + " | ".join(f"{d[c]:.2f}" if isinstance(d[c], float) else str(d[c]) for c in columns) + " |")
+    return "\n".join([head, sep, *body])
+
+
+def cli_eval(args) -> int:
+    """`kirin eval rig [--quick] [--json] [--model PATH]`."""
+    model = load_body_model(args.model) if getattr(args, "model", None) else load_default_model()
+    quick = bool(getattr(args, "quick", False))
+    synth = synthetic_benchmark(model, cases=4 if quick else 24,
+                                vertex_counts=(5_000, 20_000) if quick else (5_000, 20_000, 50_000, 200_000))
+    real = real_benchmark(model, species=("horse", "wolf") if quick else None)
+    summary = {
+        "synthetic_mean_joint_error_pct": float(np.mean([r.joint_error_pct for r in synth])),
+        "synthetic_orientation_ok_pct": 100.0 * float(np.mean([r.orientation_ok for r in synth])),
+        "real_max_joint_error_pct": float(max(r.joint_error_pct for r in real)),
+        "real_min_dominant_agreement_pct": float(min(r.dominant_agreement_pct for r in real)),
+        "real_max_cross_leg_bleed_pct": float(max(r.cross_leg_bleed_pct for r in real)),
+    }
+    if getattr(args, "json", False):
+        print(json.dumps({"synthetic": [asdict(r) for r in synth], "real": [asdict(r) for r in real],
+                          "summary": summary}, indent=1))
+        return 0
+    print("Synthetic ground truth (template presets, random bind pose, re-triangulated, re-oriented, rescaled)")
+    print(_table(synth, ["case", "preset", "vertices", "joint_error_pct", "orientation_ok", "residual_pct",
+                         "seconds"]))
+    print()
+    print("Real meshes (Quaternius, CC0; artist rigs ignored while fitting)")
+    print(_table(real, ["species", "joint_error_pct", "dominant_agreement_pct", "cross_leg_bleed_pct",
+                        "cross_leg_bleed_paper_pct", "residual_pct", "seconds"]))
+    print()
+    for k, v in summary.items():
+        print(f"{k}: {v:.2f}")
+    return 0
+
+
+__all__ = ["SHARED_GROUPS", "REGION_NAMES", "cli_eval", "real_benchmark", "retriangulate", "synthetic_benchmark"]
