@@ -64,6 +64,12 @@ def test_own_bvh_round_trip(tmp_path, order, forward, up):
         B.write_bvh(clip, path)
 
 
+def test_fps_survives_the_frame_time():
+    for fps in (30.0, 24.0, 20.0, 60.0, 12.5):
+        clip = smooth_clip(0, num_frames=3, fps=fps)
+        assert B.bvh_to_clip(B.parse_bvh(B.clip_to_bvh_text(clip))).fps == fps
+
+
 def test_export_layout():
     clip = smooth_clip(22, num_frames=3)
     bvh = B.parse_bvh(B.clip_to_bvh_text(clip))

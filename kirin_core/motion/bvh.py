@@ -92,7 +92,9 @@ class Bvh:
 
     @property
     def fps(self) -> float:
-        return 1.0 / self.frame_time
+        """Frames per second (snapped to a whole number when the frame time is a rounded 1/n)."""
+        fps = 1.0 / self.frame_time
+        return float(round(fps)) if abs(fps - round(fps)) < 1e-6 * fps else fps
 
     def local_transforms(self, frames: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Local rotations (F, J, 3, 3) and translations (F, J, 3) of every joint (End Sites included)."""
