@@ -372,6 +372,13 @@ def _weights(V, F, label, J, T, mirror):
     for a, b in MIRROR_PAIRS:
         perm[JI[a]], perm[JI[b]] = JI[b], JI[a]
     W = 0.5 * (W + W[mirror][:, perm])  # exact symmetry of the weights
+    # Symmetrising can pair a chain with its mirror on midline vertices: keep the dominant chain again (a mirror
+    # pair of vertices picks mirrored chains), and midline vertices take no leg at all.
+    tot = np.stack([W[:, c].sum(1) for c in chains], axis=1)
+    keep = np.argmax(tot, axis=1)
+    for k, c in enumerate(chains):
+        W[np.ix_(keep != k, c)] = 0.0
+    W[np.ix_(mirror == np.arange(len(V)), sum(chains, []))] = 0.0
     return W / W.sum(1, keepdims=True)
 
 
