@@ -60,8 +60,8 @@ def inspect_glb(path: Path) -> dict:
     bpy.ops.wm.read_factory_settings(use_empty=True)
     bpy.ops.import_scene.gltf(filepath=str(path))
     arms = [o for o in bpy.data.objects if o.type == "ARMATURE"]
-    # (the importer adds an "Icosphere" bone-shape mesh outside the scene; count only the scene's meshes)
-    meshes = [o for o in bpy.context.scene.objects if o.type == "MESH"]
+    # (the importer also adds an "Icosphere" bone-shape mesh; count only the skinned meshes)
+    meshes = [o for o in bpy.context.scene.objects if o.type == "MESH" and len(o.vertex_groups)]
     info = {"armatures": len(arms), "bones": len(arms[0].data.bones) if arms else 0,
             "bone_names": [b.name for b in arms[0].data.bones] if arms else [],
             "meshes": len(meshes), "vertex_groups": max((len(m.vertex_groups) for m in meshes), default=0),
@@ -122,7 +122,7 @@ def run_demo(out_dir: str | Path = "out", seconds: float = 4.0, overwrite: bool 
         say(f"  wrote {png} ({resolution[0]}×{resolution[1]}, Cycles CPU, {samples} samples, frame {frame})")
 
     info = inspect_glb(glb)
-    say(f"  re-imported {glb.name}: {info['armatures']} armature, {info['bones']} bones, {info['meshes']} mesh "
+    say(f"  re-imported {glb.name}: {info['armatures']} armature, {info['bones']} bones, {info['meshes']} skinned mesh "
         f"with {info['vertex_groups']} vertex groups, actions {info['actions']}, {info['frames']} frames")
     if info["bones"] != len(blender_io.JOINT_NAMES) or info["frames"] < 2:
         raise KirinError(f"The exported {glb} did not re-import as a 35-bone animated armature.")

@@ -56,7 +56,7 @@ def _render_tile(model, preset: str | None, path: Path, size, samples: int, skel
     g = render_utils.add_ground(40.0 * length)
     g.location = (centre[0], centre[1], 0.0)
     render_utils.add_sun()
-    render_utils.frame_camera(verts, view_dir=view, margin=1.1)
+    render_utils.frame_camera(verts, view_dir=view, margin=1.15)
     render_utils.render_to(path, overwrite=True)
     return length
 
@@ -100,26 +100,24 @@ def render_presets(model, out: str | Path, overwrite: bool = False, presets=PRES
         for i, (preset, skel) in enumerate(jobs):
             path = Path(tmp) / f"tile_{i}.png"
             length = _render_tile(model, preset, path, tile, samples, skeleton=skel)
-            label = f"{preset} + skeleton" if skel else preset
+            label = f"{preset}: skeleton" if skel else preset
             tiles.append((Image.open(path).convert("RGB"), label, length))
             say(f"  {label:18s} body length {length:.2f} m")
         rows = -(-len(tiles) // columns)
         w, h = tile
-        foot = 26
-        sheet = Image.new("RGB", (columns * w, rows * h + foot), (255, 255, 255))
+        bar, foot = 30, 24
+        sheet = Image.new("RGB", (columns * w, rows * (h + bar) + foot), (255, 255, 255))
         draw = ImageDraw.Draw(sheet)
-        big, small = _font(20), _font(13)
+        big, small = _font(19), _font(12)
         for k, (im, label, length) in enumerate(tiles):
-            x, y = (k % columns) * w, (k // columns) * h
-            sheet.paste(im, (x, y))
-            text = f"{label}"
-            draw.rectangle([x + 6, y + 6, x + 14 + draw.textlength(text, font=big), y + 32], fill=(255, 255, 255))
-            draw.text((x + 10, y + 8), text, fill=(20, 20, 20), font=big)
-            sub = f"{length:.2f} m jaw–tail base"
-            draw.text((x + 10, y + h - 20), sub, fill=(30, 30, 30), font=small)
+            x, y = (k % columns) * w, (k // columns) * (h + bar)
+            draw.text((x + 8, y + 5), label, fill=(20, 20, 20), font=big)
+            sub = "35 joints, 34 bones" if label.endswith("skeleton") else f"{length:.2f} m jaw to tail base"
+            draw.text((x + w - 8 - draw.textlength(sub, font=small), y + 11), sub, fill=(90, 90, 90), font=small)
+            sheet.paste(im, (x, y + bar))
         caption = (f"{model.name}: {model.num_vertices} vertices, {model.num_shapes} shape directions, "
-                   f"{len(model.presets)} presets — rest pose, Cycles CPU {samples} spp; skeleton = 35 SMAL joints")
-        draw.text((8, rows * h + 6), caption, fill=(40, 40, 40), font=small)
+                   f"{len(model.presets)} presets; rest pose; skeleton = the 35 SMAL joints")
+        draw.text((8, rows * (h + bar) + 5), caption, fill=(40, 40, 40), font=small)
         with _fileio.atomic_path(out, overwrite=overwrite) as tmp_out:
             sheet.save(tmp_out, format="PNG")
     bpy.ops.wm.read_factory_settings(use_empty=True)
