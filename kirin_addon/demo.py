@@ -131,6 +131,11 @@ def run_demo(out_dir: str | Path = "out", seconds: float = 4.0, overwrite: bool 
 
 
 def cli_demo(args) -> int:
+    out = Path(getattr(args, "out", "out"))
+    if not getattr(args, "overwrite", False):
+        for name in (GLB_NAME, PNG_NAME):
+            if (out / name).exists():
+                raise KirinError(f"{out / name} already exists; pass --overwrite to replace it.")
     run_demo(out_dir=getattr(args, "out", "out"), seconds=float(getattr(args, "seconds", 4.0)),
              overwrite=bool(getattr(args, "overwrite", False)))
     return 0

@@ -127,6 +127,9 @@ def render_presets(model, out: str | Path, overwrite: bool = False, presets=PRES
 
 def cli_render(args) -> int:
     path = getattr(args, "model", None)
+    out = Path(getattr(args, "out", "docs/template_presets.png"))
+    if out.exists() and not getattr(args, "overwrite", False):
+        raise KirinError(f"{out} already exists; pass --overwrite to replace it.")
     model = _model.load_body_model(path) if path else _model.load_default_model()
     render_presets(model, getattr(args, "out", "docs/template_presets.png"),
                    overwrite=bool(getattr(args, "overwrite", False)))
