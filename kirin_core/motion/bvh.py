@@ -21,7 +21,8 @@ position, so additive and replacing readers agree); every other joint has 3 rota
 over time; leaves get an End Site half their parent bone long.
 
 Import (:func:`read_bvh` parses any BVH: hierarchy, offsets, channels in any order and number, End Sites;
-:func:`bvh_to_clip` retargets it onto the 35 joints). FK runs in the file's own skeleton; then, for each of our
+:func:`bvh_to_clip` retargets it onto the 35 joints with :func:`kirin_core.motion.retarget.retarget_global_motion`,
+the one retargeter, shared with the glTF clips). FK runs in the file's own skeleton; then, for each of our
 joints j mapped to their joint b by the bone map (``{our_joint: their_joint}``), the global rotation is
 
     ``G_j(t) = S_j(t) · A_b(t) · A_b(rest)ᵀ · Q_j``
@@ -45,20 +46,17 @@ from pathlib import Path
 
 import numpy as np
 
-from ..body.rotations import axis_angle_to_matrix, matrix_to_euler, rotation_between
-from ..body.skeleton import JOINT_INDEX, JOINT_NAMES, MAIN_CHILD, NUM_JOINTS, PARENTS, children
+from ..body.rotations import axis_angle_to_matrix, matrix_to_euler
+from ..body.skeleton import JOINT_INDEX, JOINT_NAMES, NUM_JOINTS, PARENTS, children
 from ..errors import KirinError
 from ..fileio import atomic_path
 from .clip import MotionClip
+from .retarget import LEGS, leg_length_ratio, retarget_global_motion  # noqa: F401  (LEGS, leg_length_ratio: re-exported)
 
 _POS = ("xposition", "yposition", "zposition")
 _ROT = ("xrotation", "yrotation", "zrotation")
 _CANON = {c.lower(): c for c in ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")}
 _AXES = {"X": np.array([1.0, 0, 0]), "Y": np.array([0, 1.0, 0]), "Z": np.array([0, 0, 1.0])}
-
-# The legs used for the leg-length scale: (hip, foot) of our skeleton.
-LEGS = (("LLeg1", "LFoot"), ("RLeg1", "RFoot"), ("LLegBack1", "LFootBack"), ("RLegBack1", "RFootBack"))
-
 
 # ---- the parsed file ----------------------------------------------------------------------------------------
 @dataclass
@@ -408,20 +406,6 @@ def identity_bone_map(bvh: Bvh) -> dict[str, str] | None:
     return None
 
 
-def _main_chain_target(j: int, mapped: np.ndarray) -> int | None:
-    """The first mapped joint down our main chain from j (the joint j's bone points at), or None."""
-    kids = children()
-    c = j
-    while True:
-        ks = kids[c]
-        if not ks:
-            return None
-        name = JOINT_NAMES[c]
-        c = JOINT_INDEX[MAIN_CHILD[name]] if name in MAIN_CHILD else ks[0]
-        if mapped[c]:
-            return c
-
-
 def bvh_to_clip(bvh: Bvh, bone_map: dict[str, str] | None = None, rest_joints: np.ndarray | None = None,
                 axis_forward: str = "-Z", axis_up: str = "Y", scale: float | None = None,
                 rest_frame: int | None = None, beta: np.ndarray | None = None, **meta) -> MotionClip:
@@ -452,8 +436,6 @@ def bvh_to_clip(bvh: Bvh, bone_map: dict[str, str] | None = None, rest_joints: n
     theirs = np.full(NUM_JOINTS, -1, dtype=np.int64)
     for ours, their in bone_map.items():
         theirs[JOINT_INDEX[ours]] = index[their]
-    mapped = theirs >= 0
-
     conv = axis_conversion(axis_forward, axis_up)
     g_rot, g_pos = bvh.forward_kinematics()
     g_rot = conv @ g_rot @ conv.T
@@ -466,57 +448,10 @@ def bvh_to_clip(bvh: Bvh, bone_map: dict[str, str] | None = None, rest_joints: n
             raise KirinError(f"The rest frame {rest_frame} is outside the file's {bvh.num_frames} frames.")
         r_rot, r_pos = g_rot[rest_frame], g_pos[rest_frame]
 
-    unit = 1.0 if scale is None else float(scale)
-    if rest_joints is None:
-        if not mapped.all():
-            lacking = JOINT_NAMES[int(np.argmin(mapped))]
-            raise KirinError(f"The bone map leaves {lacking!r} unmapped, so the skeleton cannot be taken from "
-                             f"{where}; pass rest joints (e.g. the template's) to retarget onto.")
-        rest = unit * r_pos[theirs]
-        s = unit
-    else:
-        rest = np.asarray(rest_joints, dtype=np.float64)
-        if rest.shape != (NUM_JOINTS, 3) or not np.all(np.isfinite(rest)):
-            raise KirinError(f"The rest joints to retarget onto must be a finite ({NUM_JOINTS}, 3) array.")
-        s = leg_length_ratio(rest, r_pos, theirs) if scale is None else unit
-
-    n_f = bvh.num_frames
-    glob = np.empty((n_f, NUM_JOINTS, 3, 3))
-    for j in range(NUM_JOINTS):
-        p = PARENTS[j]
-        b = theirs[j]
-        if b < 0:
-            glob[:, j] = np.eye(3) if p < 0 else glob[:, p]
-            continue
-        g = g_rot[:, b] @ np.swapaxes(r_rot[b], -1, -2)
-        c = _main_chain_target(j, mapped)
-        if c is not None:
-            ours_dir = rest[c] - rest[j]
-            their_rest_dir = r_pos[theirs[c]] - r_pos[b]
-            g = g @ rotation_between(ours_dir, their_rest_dir)
-            now = np.einsum("fab,b->fa", g, ours_dir)
-            target = g_pos[:, theirs[c]] - g_pos[:, b]
-            g = rotation_between(now, target) @ g
-        glob[:, j] = g
-    local = glob.copy()
-    for j in range(1, NUM_JOINTS):
-        local[:, j] = np.swapaxes(glob[:, PARENTS[j]], -1, -2) @ glob[:, j]
-    root_world = s * g_pos[:, theirs[0]]
+    local, root_translation, rest, _ = retarget_global_motion(g_rot, g_pos, r_rot, r_pos, theirs, rest_joints,
+                                                              scale, where)
     meta.setdefault("source", where)
-    return MotionClip.from_matrices(bvh.fps, local, root_world - rest[0], rest, beta=beta, **meta)
-
-
-def leg_length_ratio(rest_joints: np.ndarray, their_rest: np.ndarray, theirs: np.ndarray) -> float:
-    """Our mean hip-to-foot distance over theirs, over legs whose hip and foot are both mapped (1 if none is)."""
-    ours_l, theirs_l = [], []
-    for hip, foot in LEGS:
-        h, f = JOINT_INDEX[hip], JOINT_INDEX[foot]
-        if theirs[h] >= 0 and theirs[f] >= 0:
-            ours_l.append(np.linalg.norm(rest_joints[h] - rest_joints[f]))
-            theirs_l.append(np.linalg.norm(their_rest[theirs[h]] - their_rest[theirs[f]]))
-    if not ours_l or sum(theirs_l) < 1e-12:
-        return 1.0
-    return float(sum(ours_l) / sum(theirs_l))
+    return MotionClip.from_matrices(bvh.fps, local, root_translation, rest, beta=beta, **meta)
 
 
 def import_bvh(path: str | os.PathLike, bone_map: dict[str, str] | None = None,
