@@ -44,6 +44,8 @@ class FitConfig:
     w_pose: float = 1e-6             # bind-pose prior (radians)
     damping: float = 1e-4
     seed: int = 0
+    # Shape presets tried as starting points for the most promising orientations (those the model has).
+    preset_starts: tuple[str, ...] = ("cats", "dogs", "horses", "cows", "hippos", "rabbit", "elephant")
     # Joints whose bind rotation is free; the others stay at identity (their effect is tiny or redundant).
     pose_joints: tuple[str, ...] = (
         "root", "pelvis0", "spine1", "spine3", "Neck", "Head",
@@ -304,10 +306,18 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
             progress(0.4 * (i + 1) / len(hyps), f"orientation {i + 1}/{len(hyps)}")
     coarse.sort(key=lambda c: c[0])
     refined = []
+    starts = [model.preset(n) for n in cfg.preset_starts if n in model.presets]
     for cost, i, params in coarse[:3 * cfg.keep_hypotheses]:
         params, cost = _fit_one(prob, pts, tree_t, hyps[i], cfg, scale_ref, cfg.coarse_iterations, free_pose=False,
                                 init=params)
         refined.append((cost, i, params))
+    # From the best orientations, also start from shape presets: extreme shapes (rabbit, elephant) are far from β = 0.
+    for cost, i, params in sorted(refined, key=lambda c: c[0])[:cfg.keep_hypotheses]:
+        for b0 in starts:
+            init = (b0, params[1], params[2], params[3], params[4])
+            p2, c2 = _fit_one(prob, pts, tree_t, hyps[i], cfg, scale_ref, cfg.coarse_iterations, free_pose=False,
+                              init=init)
+            refined.append((c2, i, p2))
     coarse = sorted(refined, key=lambda c: c[0])
     best = None
     for rank, (cost, i, params) in enumerate(coarse[:cfg.keep_hypotheses]):
