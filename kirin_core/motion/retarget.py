@@ -54,12 +54,16 @@ def leg_length_ratio(rest_joints: np.ndarray, their_rest: np.ndarray, theirs: np
 
 def retarget_global_motion(g_rot: np.ndarray, g_pos: np.ndarray, r_rot: np.ndarray, r_pos: np.ndarray,
                            theirs: np.ndarray, rest_joints: np.ndarray | None = None, scale: float | None = None,
-                           where: str = "the source") -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+                           where: str = "the source", track_positions: tuple[str, ...] | list[str] = ()
+                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """Retarget source global motion onto the 35 joints (method in the module docstring).
 
     g_rot (F, B, 3, 3), g_pos (F, B, 3): the source joints' global rotations and positions over F frames;
     r_rot (B, 3, 3), r_pos (B, 3): their rest values; theirs (35,): source joint index per our joint, −1 = unmapped.
     rest_joints: the skeleton to put the motion on; None takes ``scale · r_pos[theirs]`` (needs every joint mapped).
+    track_positions: our joints whose bone aims at the source child's scaled *position* from where our FK put the
+    joint (instead of parallel to the source bone): on a skeleton with the source's proportions this makes a chain
+    (a leg) end where the source's ends even when its first joint sits elsewhere in our coarser tree.
     Returns (local rotations (F, 35, 3, 3), root translation (F, 3), rest joints (35, 3), the scale used).
     """
     theirs = np.asarray(theirs, dtype=np.int64)
@@ -82,9 +86,14 @@ def retarget_global_motion(g_rot: np.ndarray, g_pos: np.ndarray, r_rot: np.ndarr
 
     n_f = g_rot.shape[0]
     glob = np.empty((n_f, NUM_JOINTS, 3, 3))
+    track = {JOINT_INDEX[n] for n in track_positions}
+    pos = np.empty((n_f, NUM_JOINTS, 3))            # our FK positions, built as we go (only for tracking)
+    pos[:, 0] = s * g_pos[:, theirs[0]]
     for j in range(NUM_JOINTS):
         p = PARENTS[j]
         b = theirs[j]
+        if p >= 0:
+            pos[:, j] = pos[:, p] + np.einsum("fab,b->fa", glob[:, p], rest[j] - rest[p])
         if b < 0:
             glob[:, j] = np.eye(3) if p < 0 else glob[:, p]
             continue
@@ -95,7 +104,7 @@ def retarget_global_motion(g_rot: np.ndarray, g_pos: np.ndarray, r_rot: np.ndarr
             their_rest_dir = r_pos[theirs[c]] - r_pos[b]
             g = g @ rotation_between(ours_dir, their_rest_dir)
             now = np.einsum("fab,b->fa", g, ours_dir)
-            target = g_pos[:, theirs[c]] - g_pos[:, b]
+            target = (s * g_pos[:, theirs[c]] - pos[:, j]) if j in track else g_pos[:, theirs[c]] - g_pos[:, b]
             g = rotation_between(now, target) @ g
         glob[:, j] = g
     local = glob.copy()

@@ -1,0 +1,71 @@
+"""Quaternius clips: retarget agreement (foot and head paths), clip names and counts, loops, captions."""
+import numpy as np
+import pytest
+
+from kirin_core.body.skeleton import JOINT_INDEX
+from kirin_core.data import quaternius_clips as qc
+from kirin_core.data.quaternius import data_dir
+
+pytestmark = pytest.mark.skipif(not (data_dir() / "Husky.glb").is_file(), reason="shared Quaternius data missing")
+
+HUSKY = ["Attack", "Death", "Eating", "Gallop", "Gallop_Jump", "Idle", "Idle_2", "Idle_2_HeadLow", "Idle_HitReact1",
+         "Idle_HitReact2", "Jump_ToIdle", "Walk"]
+
+
+def test_clip_names_and_count():
+    assert qc.clip_names("husky") == HUSKY
+    assert len(qc.clip_names("horse")) == 13
+
+
+@pytest.mark.parametrize("species,clip", [("husky", "Walk"), ("horse", "Gallop")])
+def test_retarget_follows_source_paths(species, clip):
+    # Thresholds (percent of the hip-to-foot leg length): on the asset's own skeleton the only error left is what the
+    # 35-joint tree cannot express (shoulder/hip bones, a 3-bone neck) — the table gives 0.1-0.9 % mean for these
+    # clips, so 1.5 % mean / 5 % worst frame catches any frame, scale or axis mistake (those give tens of percent).
+    # On the template the path shapes (mean removed) must agree within 5 % (table: 1.8 and 2.4 %).
+    row = qc.check_source(qc._AssetSource(species).sample(clip))
+    assert row["asset_feet_mean_pct"] < 1.5 and row["asset_feet_max_pct"] < 5.0
+    assert row["asset_head_mean_pct"] < 1.0
+    assert row["tmpl_feet_path_mean_pct"] < 5.0 and row["tmpl_head_path_mean_pct"] < 5.0
+    # the retarget adds (almost) no foot skating to what the artist's in-place animation has
+    assert row["skate_out_pct_s"] < row["skate_src_pct_s"] * 1.2 + 1.0
+
+
+def test_walk_loops_seamlessly_and_travels_forward():
+    clip = next(qc.quaternius_clips("husky", clips=["Walk"]))
+    assert clip.fps == 20.0 and clip.name == "quaternius_husky_walk" and clip.category == "dog"
+    src = qc._AssetSource("husky").sample("Walk")
+    assert src.cycles >= 2 and clip.num_frames == int(round(src.cycles * src.period * 20))
+    pos = clip.joint_positions()
+    # forward is −Y: the root travels that way at the stance feet's speed
+    assert pos[-1, 0, 1] - pos[0, 0, 1] < -0.5 * src.speed * clip.duration
+    # seamless joins: no frame-to-frame jump (root motion removed) larger than the clip's own largest step
+    rel = pos - pos[:, :1]
+    steps = np.linalg.norm(np.diff(rel, axis=0), axis=-1).max(1)
+    k = int(round(src.period * 20))
+    assert steps.max() < 3.0 * np.median(steps) + 1e-3
+    assert np.all(np.isfinite(pos))
+    # feet on the ground: the lowest foot reaches z≈0 and never goes much below
+    feet = pos[:, [JOINT_INDEX[f] for f in qc.FEET], 2]
+    assert feet.min() > -0.02 * clip.body_length()
+    assert k > 0
+
+
+def test_one_shot_kept_once_and_template_skeleton():
+    clip = next(qc.quaternius_clips("wolf", skeleton="template", clips=["Death"]))
+    assert clip.num_frames == 21 and clip.beta is not None
+    assert clip.name.endswith("_template")
+    from kirin_core.body.model import load_default_model
+    m = load_default_model()
+    assert np.allclose(clip.rest_joints, m.rest_joints(m.preset("wolf")))
+
+
+@pytest.mark.parametrize("species", qc.SPECIES)
+def test_captions_six_and_name_species(species):
+    for clip in qc.clip_names(species):
+        caps = qc.captions_for(species, clip)
+        assert len(caps) == 6 and len(set(caps)) == 6
+        word, alt = qc.SPECIES_WORDS[species]
+        assert all(word in c.lower() or alt in c.lower() for c in caps)
+        assert sum(word in c.lower() for c in caps) >= 5
+    assert "eats grass" in " ".join(qc.captions_for(species, "Eating"))
