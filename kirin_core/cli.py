@@ -19,6 +19,10 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
     ("model", "info"): ("kirin_core.body.info", "cli_info", "describe a body-model file or SMAL pickle"),
     ("demo",): ("kirin_addon.demo", "cli_demo", "the main job on the shipped defaults → rigged, animated GLB + PNG"),
     ("eval", "rig"): ("kirin_core.rig.evaluate", "cli_eval", "auto-rig accuracy on synthetic and real meshes"),
+    ("data", "check-quaternius"): ("kirin_core.data.quaternius_clips", "cli_check",
+                                   "retarget check of the Quaternius clips (foot/head path errors per clip)"),
+    ("data", "render"): ("kirin_core.motion.picture", "cli_render", "render a clip to an animated GIF or a contact sheet"),
+    ("data", "images"): ("kirin_addon.render_images", "cli_images", "render reference images per category (bpy)"),
 }
 
 # Arguments of each subcommand: name → list of (flags, kwargs).
@@ -31,6 +35,18 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
     ("model", "info"): [(("path",), dict())],
     ("eval", "rig"): [(("--model",), dict(default=None)), (("--quick",), dict(action="store_true")),
                       (("--json",), dict(action="store_true"))],
+    ("data", "check-quaternius"): [(("--species",), dict(nargs="*", default=None)),
+                                   (("--json",), dict(action="store_true"))],
+    ("data", "render"): [(("clip",), dict(help="clip .npz, BVH, or quaternius:SPECIES:CLIP")),
+                         (("--out",), dict(required=True, help=".gif (animation) or .png (contact sheet)")),
+                         (("--mode",), dict(default="mesh", choices=["mesh", "skeleton", "both"])),
+                         (("--preset",), dict(default=None)), (("--frames",), dict(type=int, default=8)),
+                         (("--fps",), dict(type=float, default=10.0)), (("--seconds",), dict(type=float, default=6.0)),
+                         (("--size",), dict(default="200x160")), (("--azimuth",), dict(type=float, default=35.0)),
+                         (("--elevation",), dict(type=float, default=18.0)), (("--overwrite",), dict(action="store_true"))],
+    ("data", "images"): [(("--out",), dict(required=True)), (("--per-category",), dict(type=int, default=2)),
+                         (("--categories",), dict(nargs="*", default=None)), (("--seed",), dict(type=int, default=0)),
+                         (("--samples",), dict(type=int, default=8)), (("--overwrite",), dict(action="store_true"))],
     ("demo",): [(("--out",), dict(default="out")), (("--overwrite",), dict(action="store_true")),
                 (("--seconds",), dict(type=float, default=4.0))],
 }
