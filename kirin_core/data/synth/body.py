@@ -1,0 +1,67 @@
+"""The trunk, neck, head and tail: local rotations from the pose channels, the gait's rhythmic motion and lagged
+secondary motion (a critically damped spring per tail/head channel).
+
+Local rotations use SMAL's convention (rest-world axes) as ZXY Euler angles ``Rz(yaw)·Rx(−pitch)·Ry(roll)`` (so a
+positive pitch channel lifts the nose, Rx being nose-down positive). The spine's channels are shared by its six
+joints (pelvis0 … spine3), the tail's grow toward the tip.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ...body.rotations import euler_to_matrix
+from ...body.skeleton import JOINT_INDEX, NUM_JOINTS
+from .channels import CH
+
+SPINE = [JOINT_INDEX[n] for n in ("pelvis0", "spine", "spine0", "spine1", "spine2", "spine3")]
+TAIL = [JOINT_INDEX[f"Tail{i}"] for i in range(1, 8)]
+NECK, HEAD = JOINT_INDEX["Neck"], JOINT_INDEX["Head"]
+_TAIL_W = np.linspace(0.6, 1.4, 7) / 7.0
+
+
+def spring(u: np.ndarray, fps: float, freq: float = 2.0, zeta: float = 0.7) -> np.ndarray:
+    """Response of a damped spring (natural frequency ``freq`` Hz) driven toward ``u`` (N,): lag and overshoot."""
+    w = 2 * np.pi * freq
+    dt = 1.0 / fps
+    x, v = float(u[0]), 0.0
+    out = np.empty_like(u)
+    for t in range(len(u)):
+        a = w * w * (u[t] - x) - 2 * zeta * w * v
+        v += a * dt
+        x += v * dt
+        out[t] = x
+    return out
+
+
+def compose(ch: np.ndarray, yaw: np.ndarray, times: np.ndarray, fps: float, yaw_rate: np.ndarray,
+            vert_acc: np.ndarray) -> np.ndarray:
+    """(N, 35, 3, 3) local rotations of every joint but the legs (identity there) from channels (N, C)."""
+    n = len(yaw)
+    eul = np.zeros((n, NUM_JOINTS, 3))                    # (yaw, Rx angle, roll) per joint, ZXY
+    c = lambda name: ch[:, CH[name]]                      # noqa: E731
+    t = times
+    eul[:, 0] = np.stack([yaw, -c("pitch"), c("roll")], axis=-1)
+    breath = c("breath") * 0.015 * np.sin(2 * np.pi * 0.35 * t)
+    for i, j in enumerate(SPINE):
+        shake = c("shake") * 0.22 * np.sin(2 * np.pi * 4.5 * t + 0.9 * i)
+        eul[:, j, 0] = c("spine_yaw") / 6.0
+        eul[:, j, 1] = -(c("spine_pitch") / 6.0 + breath)
+        eul[:, j, 2] = c("spine_roll") / 6.0 + shake
+    # Head: lagged follow of the commanded neck channels, with sniffing and chewing.
+    sniff = c("sniff") * (0.06 * np.sin(2 * np.pi * 4.0 * t) )
+    chew = c("chew") * 0.07 * np.sin(2 * np.pi * 1.6 * t)
+    neck_yaw = spring(c("neck_yaw") + 0.12 * np.clip(yaw_rate, -2, 2), fps, 1.6, 0.8)
+    neck_pitch = spring(c("neck_pitch"), fps, 1.8, 0.8) - 0.01 * np.clip(vert_acc, -20, 20)
+    eul[:, NECK] = np.stack([neck_yaw, -neck_pitch,
+                             c("neck_roll") + c("shake") * 0.3 * np.sin(2 * np.pi * 4.5 * t + 6.0)], axis=-1)
+    eul[:, HEAD] = np.stack([c("head_yaw") + sniff * 0.5, -(c("head_pitch") + sniff + chew),
+                             c("shake") * 0.25 * np.sin(2 * np.pi * 4.5 * t + 6.8)], axis=-1)
+    # Tail: spring-lagged reaction to turning and bouncing, plus wagging travelling to the tip.
+    t_yaw = spring(c("tail_yaw") - 0.18 * np.clip(yaw_rate, -3, 3), fps, 1.5, 0.5)
+    t_pitch = spring(c("tail_pitch") - 0.012 * np.clip(vert_acc, -30, 30), fps, 1.5, 0.5)
+    for i, j in enumerate(TAIL):
+        wag = c("wag") * 0.35 * np.sin(2 * np.pi * 2.8 * t - 0.55 * i)
+        sh = c("shake") * 0.3 * np.sin(2 * np.pi * 4.5 * t - 0.6 * i)
+        eul[:, j, 0] = t_yaw * _TAIL_W[i] * 7 / 7.0 + wag / 7.0 * (1 + i * 0.3) + sh / 7.0
+        eul[:, j, 1] = t_pitch * _TAIL_W[i]            # the tail points backwards: +Rx lifts its tip
+    return euler_to_matrix(eul, "ZXY")

@@ -1,0 +1,205 @@
+"""The synthesiser: a program of segments → a MotionClip at 20 fps on a given skeleton (seeded, deterministic).
+
+Order of work: pose channels from the keyframes of every segment (continuity: each segment starts from the state the
+previous one left) → root trajectory and gait phases (:mod:`.trajectory`) → the gait's trunk motion (height bob,
+pitch/roll, spine flexion, lean into turns) → trunk/neck/head/tail rotations with secondary motion (:mod:`.body`) →
+foot plan (:mod:`.footsteps`) → the root lowered where a stance foot would be out of reach → leg IK (:mod:`.ik`)
+blended with posed legs → the root raised where anything would go below the ground (or lowered to rest the body on
+it while lying) → IK again. The clip is synthesised with one second of lead-in and lead-out and cropped, so it may
+start and end mid-stride like a clip cut from a video.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ...body.kinematics import forward_kinematics
+from ...body.rotations import matrix_to_quat, quat_slerp, quat_to_matrix
+from ...body.skeleton import JOINT_INDEX, NUM_JOINTS
+from ..synth import behaviours as beh
+from .channels import CH, NUM_CHANNELS, interpolate_keys, leg_channel, neutral
+from .footsteps import _runs, gait_stance, plan_feet
+from .gaits import GAITS
+from .ik import _rx, _ry, parent_pitch, solve_leg
+from .morphology import FORE, LEG_CHAIN_INDEX, Morphology, morphology
+from .program import Segment, normalise
+from .trajectory import _smooth, plan
+from ...motion.clip import MotionClip
+
+FPS = 20.0
+PAD_SECONDS = 1.0
+_PARENT = {0: JOINT_INDEX["spine3"], 1: JOINT_INDEX["spine3"], 2: 0, 3: 0}
+SWING_FOLD = np.array([1.1, 1.1, 0.5, 0.5])          # distal bone's backward fold at mid-swing (rad)
+
+
+@dataclass
+class SynthResult:
+    clip: MotionClip
+    segments: list[dict]                      # executed segments: name, kind, start, end (s, clip time), params
+    planted: np.ndarray                       # (4, T) planned stance of each foot
+    targets: np.ndarray                       # (4, T, 3) planned paw positions
+    info: dict = field(default_factory=dict)
+
+
+def _leg_posed(ch: np.ndarray, leg: int, times: np.ndarray) -> np.ndarray:
+    a0 = ch[:, leg_channel(leg, "a0")]
+    if leg >= 2:
+        a0 = a0 + ch[:, CH["scratch"]] * 0.35 * np.sin(2 * np.pi * 5.0 * times) * ch[:, leg_channel(leg, "w")]
+    rot = np.empty((len(times), 4, 3, 3))
+    rot[:, 0] = _ry(ch[:, leg_channel(leg, "abd")]) @ _rx(a0)
+    rot[:, 1] = _rx(ch[:, leg_channel(leg, "a1")])
+    rot[:, 2] = _rx(ch[:, leg_channel(leg, "a2")])
+    rot[:, 3] = np.eye(3)
+    return rot
+
+
+def _solve_legs(rot: np.ndarray, rest: np.ndarray, root_t: np.ndarray, targets: np.ndarray, planted: np.ndarray,
+                phi_world: np.ndarray, posed: list[np.ndarray], wpose: np.ndarray) -> np.ndarray:
+    """Fill the leg rotations of ``rot`` in place (IK blended with the posed legs); returns (4, N) residuals."""
+    g_rot, g_pos = forward_kinematics(rot, rest, root_t)
+    res = np.zeros(targets.shape[:2])
+    for leg in range(4):
+        chain = LEG_CHAIN_INDEX[leg]
+        gp = g_rot[:, _PARENT[leg]]
+        phi = phi_world[leg] - parent_pitch(gp)
+        ik_rot, res[leg] = solve_leg(rest[chain], gp, g_pos[:, chain[0]], targets[leg], phi,
+                                     follow=np.where(planted[leg], 0.8, 0.0))
+        w = wpose[leg]
+        if np.any(w > 0):
+            q = quat_slerp(matrix_to_quat(ik_rot), matrix_to_quat(posed[leg]), w[:, None])
+            ik_rot = quat_to_matrix(q)
+        rot[:, chain] = ik_rot
+    return res
+
+
+def _max_filter(x: np.ndarray, k: int) -> np.ndarray:
+    pad = np.pad(x, k, mode="edge")
+    return np.max(np.stack([pad[i:i + len(x)] for i in range(2 * k + 1)]), axis=0)
+
+
+def synthesize(program, rest_joints: np.ndarray, category: str = "", seed: int = 0, fps: float = FPS,
+               beta: np.ndarray | None = None, name: str = "") -> SynthResult:
+    """Synthesise one clip from a program (Segments, dicts or (name, seconds) pairs) on ``rest_joints``."""
+    segs: list[Segment] = normalise(program)
+    morph: Morphology = morphology(rest_joints)
+    rng = np.random.default_rng(seed)
+    rest = morph.rest_joints
+    bl, leg_len = morph.body_length, morph.leg_length
+    durations = np.array([s.duration for s in segs])
+    starts = np.concatenate([[0.0], np.cumsum(durations)[:-1]])
+    total = float(durations.sum())
+    n_clip = max(2, int(round(total * fps)) + 1)
+    pad = int(round(PAD_SECONDS * fps))
+    times = (np.arange(n_clip + 2 * pad) - pad) / fps
+    seg_index = np.clip(np.searchsorted(starts, times, side="right") - 1, 0, len(segs) - 1)
+    n = len(times)
+
+    # 1. pose channels, segment by segment from the previous state; forward travel accumulated.
+    ch = np.zeros((n, NUM_CHANNELS))
+    state = neutral()
+    facts: list[dict] = []
+    fwd = np.zeros(n)
+    fwd_base = 0.0
+    for i, s in enumerate(segs):
+        m = seg_index == i
+        if s.is_gait:
+            keys, f = beh.locomotion_keys(s.duration), {}
+        else:
+            keys, f = beh.behaviour_keys(s.name, s.duration, rng, morph)
+        facts.append(f)
+        state = state.copy()
+        state[CH["fwd"]] = 0.0
+        ch[m] = interpolate_keys(state, keys, times[m] - starts[i])
+        fwd[m] = fwd_base + ch[m, CH["fwd"]] * bl
+        state = interpolate_keys(state, keys, np.array([s.duration]))[0]
+        fwd_base += state[CH["fwd"]] * bl
+
+    # 2. trajectory
+    traj = plan(segs, morph, fps, times, seg_index, starts, fwd)
+    gw = traj.gait_w
+    names = list(GAITS)
+    gval = lambda attr: gw @ np.array([getattr(GAITS[k], attr) for k in names], dtype=np.float64)  # noqa: E731
+    vmin = np.array([np.sqrt(GAITS[k].froude[0] * 9.81 * leg_len) for k in names]) @ gw.T
+    amp = np.where(traj.loco, np.clip(np.abs(traj.speed) / np.maximum(vmin, 1e-6), 0.0, 1.0), 0.0)
+    amp = _smooth(amp, fps, 0.2)
+    harm = gval("bob_harmonic")
+    cyc = 2 * np.pi * traj.phase
+    mid_lh = traj.offsets[:, 2] + 0.5 * traj.duty
+    bob = -gval("bob") * leg_len * amp * np.cos(harm * (cyc - 2 * np.pi * mid_lh))
+    flex = gval("spine_flex") * amp
+    ch[:, CH["spine_pitch"]] += flex * np.sin(cyc - 2 * np.pi * mid_lh)
+    ch[:, CH["pitch"]] += 0.3 * flex * np.sin(cyc - 2 * np.pi * mid_lh + 0.5)
+    lateral = gw[:, names.index("walk")] + gw[:, names.index("pace")]
+    ch[:, CH["roll"]] += 0.04 * amp * lateral * np.sin(cyc - 2 * np.pi * traj.offsets[:, 2])
+    ch[:, CH["spine_yaw"]] += 0.03 * amp * lateral * np.sin(cyc - 2 * np.pi * traj.offsets[:, 2] + 1.0)
+    ch[:, CH["neck_pitch"]] += 0.04 * amp * np.sin(harm * (cyc - 2 * np.pi * mid_lh) + 1.2)
+    ch[:, CH["spine_yaw"]] += np.clip(0.12 * traj.yaw_rate, -0.35, 0.35)
+    lean = np.arctan(np.clip(traj.speed * traj.yaw_rate / 9.81, -0.6, 0.6))
+    ch[:, CH["roll"]] += 0.5 * lean
+    ch[:, CH["head_pitch"]] -= 0.5 * (ch[:, CH["pitch"]] - _smooth(ch[:, CH["pitch"]], fps, 0.5)) * traj.loco
+
+    # 3. root and trunk
+    root_t = np.zeros((n, 3))
+    root_t[:, :2] = traj.xy
+    root_t[:, 2] = ch[:, CH["dz"]] * morph.hip_height + bob
+    vert_acc = np.gradient(np.gradient(root_t[:, 2], 1 / fps), 1 / fps)
+    rot = beh_rot = None
+    from .body import compose
+    rot = compose(ch, traj.yaw, times, fps, traj.yaw_rate, vert_acc)
+
+    # 4. feet
+    stance = gait_stance(traj.phase, traj.offsets, traj.duty)
+    wpose = np.stack([np.clip(ch[:, leg_channel(k, "w")], 0.0, 1.0) for k in range(4)])
+    step_h = gval("step_height") * leg_len * np.maximum(amp, 0.4)
+    targets, planted = plan_feet(morph, traj.xy, traj.yaw, traj.loco, stance, wpose >= 0.5, step_h)
+    phi_world = np.stack([ch[:, leg_channel(k, "phi")] for k in range(4)])
+    for leg in range(4):
+        for a, b in _runs(~planted[leg]):
+            u = (np.arange(a, b) - a + 1) / (b - a + 1)
+            phi_world[leg, a:b] += SWING_FOLD[leg] * np.sin(np.pi * u) * (1 - wpose[leg, a:b])
+    posed = [_leg_posed(ch, k, times) for k in range(4)]
+
+    # 5. lower the root where a planted paw is out of reach
+    g_rot, g_pos = forward_kinematics(rot, rest, root_t)
+    reach = 0.96 * morph.leg_lengths()
+    drop = np.zeros(n)
+    for leg in range(4):
+        top = g_pos[:, LEG_CHAIN_INDEX[leg, 0]]
+        horiz = np.linalg.norm(top[:, :2] - targets[leg, :, :2], axis=1)
+        allowed = np.sqrt(np.maximum(reach[leg] ** 2 - horiz ** 2, 0.0))
+        need = (top[:, 2] - targets[leg, :, 2]) - allowed
+        drop = np.maximum(drop, np.where(planted[leg], need, 0.0))
+    drop = np.minimum(_max_filter(np.maximum(drop, 0.0), 2), 0.5 * morph.hip_height)
+    drop = np.maximum(_smooth(drop, fps, 0.15), drop)
+    root_t[:, 2] -= drop
+    _solve_legs(rot, rest, root_t, targets, planted, phi_world, posed, wpose)
+
+    # 6. ground: raise what is below it, lower a lying body onto it
+    _, pos = forward_kinematics(rot, rest, root_t)
+    floor = np.zeros(NUM_JOINTS)
+    floor[LEG_CHAIN_INDEX[:, 3]] = np.maximum(morph.foot_rest[:, 2], 0.0)
+    clearance = np.min(pos[..., 2] - floor, axis=1)                     # (N,) lowest point above its floor
+    raise_ = np.maximum(-clearance, 0.0)
+    lower = ch[:, CH["ground"]] * np.maximum(clearance - 0.004 * bl, 0.0)
+    adj = _max_filter(raise_, 1) - lower
+    adj = np.where(adj > 0, np.maximum(_smooth(adj, fps, 0.1), adj), adj)
+    root_t[:, 2] += adj
+    residual = _solve_legs(rot, rest, root_t, targets, planted, phi_world, posed, wpose)
+    _, pos = forward_kinematics(rot, rest, root_t)                      # a last raise for IK that fell short
+    lift = np.maximum(-np.min(pos[..., 2] - floor, axis=1), 0.0)
+    if np.any(lift > 0):
+        root_t[:, 2] += np.maximum(_smooth(_max_filter(lift, 1), fps, 0.1), lift)
+
+    # 7. crop
+    sl = slice(pad, pad + n_clip)
+    clip = MotionClip.from_matrices(fps, rot[sl], root_t[sl], rest, beta=beta, category=category,
+                                    source="procedural", licence="CC0", name=name)
+    executed = []
+    for i, s in enumerate(segs):
+        d = s.to_dict()
+        d.update(kind="gait" if s.is_gait else "behaviour", start=float(starts[i]),
+                 end=float(starts[i] + s.duration), **({"facts": facts[i]} if facts[i] else {}))
+        executed.append(d)
+    return SynthResult(clip=clip, segments=executed, planted=planted[:, sl], targets=targets[:, sl],
+                       info={"ik_residual": residual[:, sl], "morphology": morph})

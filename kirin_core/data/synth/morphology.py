@@ -1,0 +1,71 @@
+"""Morphology of a skeleton: the lengths and heights the synthesiser scales everything by.
+
+Measured from the rest joints alone (the rest pose stands on the ground, z = 0, facing −Y): fore and hind leg lengths
+(sum of the three bones shoulder→elbow→wrist→paw and hip→stifle→hock→paw), hip and shoulder heights, body length
+(:func:`kirin_core.body.model.body_length`), the fore–hind distance along the body, and each foot's rest position and
+height. ``leg_length`` (the mean hip/shoulder height) is Alexander's characteristic length for Froude-number speeds.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...body.model import body_length
+from ...body.skeleton import JOINT_INDEX, NUM_JOINTS
+from ...errors import KirinError
+
+# Per leg, in FOOT_JOINTS order (LFoot, RFoot, LFootBack, RFootBack): the chain of four joints top → paw.
+LEG_CHAINS: tuple[tuple[str, str, str, str], ...] = (
+    ("LLeg1", "LLeg2", "LLeg3", "LFoot"),
+    ("RLeg1", "RLeg2", "RLeg3", "RFoot"),
+    ("LLegBack1", "LLegBack2", "LLegBack3", "LFootBack"),
+    ("RLegBack1", "RLegBack2", "RLegBack3", "RFootBack"),
+)
+LEG_NAMES: tuple[str, ...] = ("LF", "RF", "LH", "RH")
+LEG_CHAIN_INDEX = np.array([[JOINT_INDEX[n] for n in chain] for chain in LEG_CHAINS])   # (4, 4)
+FORE = np.array([True, True, False, False])
+
+
+@dataclass(frozen=True)
+class Morphology:
+    rest_joints: np.ndarray        # (35, 3)
+    body_length: float             # jaw tip to tail base, m
+    fore_leg_length: float         # sum of the fore leg's three bones, m
+    hind_leg_length: float
+    shoulder_height: float         # z of the shoulder joints at rest, m
+    hip_height: float
+    wheelbase: float               # horizontal distance from hip to shoulder, m
+    foot_rest: np.ndarray          # (4, 3) rest positions of the four paws
+    leg_top_rest: np.ndarray       # (4, 3) rest positions of shoulders/hips
+
+    @property
+    def leg_length(self) -> float:
+        """Characteristic leg length (mean shoulder/hip height above the paws) for dynamic similarity."""
+        return float(0.5 * (self.shoulder_height + self.hip_height) - np.mean(np.maximum(self.foot_rest[:, 2], 0.0)))
+
+    def leg_lengths(self) -> np.ndarray:
+        """(4,) bone-length sums per leg in FOOT_JOINTS order."""
+        return np.array([self.fore_leg_length] * 2 + [self.hind_leg_length] * 2)
+
+
+def _chain_length(rest: np.ndarray, chain: np.ndarray) -> float:
+    return float(np.sum(np.linalg.norm(np.diff(rest[chain], axis=0), axis=1)))
+
+
+def morphology(rest_joints: np.ndarray) -> Morphology:
+    """The morphology of a (35, 3) rest skeleton standing on z = 0 and facing −Y."""
+    rest = np.asarray(rest_joints, dtype=np.float64)
+    if rest.shape != (NUM_JOINTS, 3) or not np.all(np.isfinite(rest)):
+        raise KirinError(f"The synthesiser needs ({NUM_JOINTS}, 3) finite rest joints; got shape {rest.shape}.")
+    bl = float(body_length(rest))
+    fore = 0.5 * (_chain_length(rest, LEG_CHAIN_INDEX[0]) + _chain_length(rest, LEG_CHAIN_INDEX[1]))
+    hind = 0.5 * (_chain_length(rest, LEG_CHAIN_INDEX[2]) + _chain_length(rest, LEG_CHAIN_INDEX[3]))
+    tops = rest[LEG_CHAIN_INDEX[:, 0]]
+    feet = rest[LEG_CHAIN_INDEX[:, 3]]
+    if bl <= 0 or fore <= 0 or hind <= 0 or np.any(tops[:, 2] <= feet[:, 2]):
+        raise KirinError("The rest skeleton has no legs standing below their shoulders and hips, so it cannot walk.")
+    return Morphology(rest_joints=rest, body_length=bl, fore_leg_length=fore, hind_leg_length=hind,
+                      shoulder_height=float(tops[:2, 2].mean()), hip_height=float(tops[2:, 2].mean()),
+                      wheelbase=float(abs(tops[:2, 1].mean() - tops[2:, 1].mean())), foot_rest=feet.copy(),
+                      leg_top_rest=tops.copy())
