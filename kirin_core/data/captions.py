@@ -9,7 +9,7 @@ drawn from a seeded generator; the subject is the species word or a generic "ani
 Measured facts (:func:`measure`): for every locomotion segment the heading change of the root (left = + =
 counterclockwise seen from above, Z up; :mod:`kirin_core.data.motion_checks`), whether it went forward or backed up,
 and its speed in body lengths per second → speed words; actions keep the order they happen in. Turn phrases always
-use a turning verb (turn, curve, circle, veer, bear, arc, swing) with "left"/"right" or "(counter)clockwise", and head
+use a turning verb (turn, curve, circle, veer, arc, swing; never "bear", a species) with "left"/"right" or "(counter)clockwise", and head
 movements never do ("looks to its left"), so :func:`caption_turns` can read turns back for the agreement check;
 :func:`kirin_core.motion.mirror.mirror_caption` swaps them for a mirrored clip.
 """
@@ -100,7 +100,7 @@ def _turn_phrase(path: str, rng, style: str = "verb") -> str:
         return str(rng.choice([f"circles to the {side}", f"turns in a full circle to the {side}",
                                f"circles {clock}"]))
     return str(rng.choice([f"turns {side}", f"turns to the {side}", f"curves to the {side}", f"veers {side}",
-                           f"bears {side}"]))
+                           f"swings {side}"]))
 
 
 def _path_noun(path: str, backward: bool) -> str:
@@ -205,7 +205,7 @@ def make_captions(clip: MotionClip, segments: list[dict], rng: np.random.Generat
 
 
 # ---- reading turns back from captions (the agreement check) ---------------------------------------------------
-_TURN_RE = re.compile(r"\b(?:turn\w*|curv\w*|circl\w*|veer\w*|bear\w*|arc\w*|swing\w*)\b[^.;,:]*?"
+_TURN_RE = re.compile(r"\b(?:turn\w*|curv\w*|circl\w*|veer\w*|arc\w*|swing\w*)\b[^.;,:]*?"
                       r"\b(left|right|counterclockwise|clockwise)\b", re.IGNORECASE)
 
 
@@ -218,13 +218,16 @@ def caption_turns(text: str) -> set[str]:
     return out
 
 
-def turns_agree(captions: list[str], measured: list[dict]) -> bool | None:
+def turns_agree(captions: list[str], measured: list[dict], margin: float = 0.2) -> bool | None:
     """Whether the captions' turn words match the measured turns (None: the clip does not turn).
 
-    Every direction a caption names must be one the clip turns, and, where the clip turns one way only, at least one
-    caption must say so."""
-    dirs = {m["path"].split("_")[-1] for m in measured if m["kind"] == "gait" and m["path"] != "straight"}
+    Every direction a caption names must be one the clip turns (by at least (1 − margin)·TURN_MIN_DEG), and where
+    the clip clearly turns one way only (by (1 + margin)·TURN_MIN_DEG or more) at least one caption must say so."""
+    loco = [m for m in measured if m["kind"] == "gait"]
+    side = lambda m: "left" if m["turn"] > 0 else "right"  # noqa: E731
+    loose = {side(m) for m in loco if abs(m["turn"]) >= (1 - margin) * TURN_MIN_DEG}
+    strict = {side(m) for m in loco if abs(m["turn"]) >= (1 + margin) * TURN_MIN_DEG}
     said = set().union(*(caption_turns(c) for c in captions)) if captions else set()
-    if not dirs:
-        return None if not said else False
-    return said <= dirs and (len(dirs) > 1 or bool(said))
+    if not strict and not said:
+        return None
+    return said <= loose and (len(strict) != 1 or bool(said))

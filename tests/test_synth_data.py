@@ -1,0 +1,157 @@
+"""Procedural synthesiser, captions, dataset builder and the MDM-layout reader (tiny configs)."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from kirin_core.body.model import load_default_model
+from kirin_core.data.captions import caption_turns, make_captions, measure, turns_agree
+from kirin_core.data.dataset import build, check_dataset, dataset_stats
+from kirin_core.data.mdm import load_mdm_dataset
+from kirin_core.data.motion_checks import (clip_contacts, footfall_error, pair_phases, penetration, relative_phases,
+                                           skating)
+from kirin_core.data.synth import GAITS, Segment, sample_program, synthesize
+from kirin_core.errors import KirinError
+from kirin_core.motion.mirror import mirror
+
+
+@pytest.fixture(scope="module")
+def dog():
+    m = load_default_model()
+    return m.rest_joints(m.preset("dog"))
+
+
+@pytest.mark.parametrize("gait", list(GAITS))
+def test_footfall_patterns(dog, gait):
+    res = synthesize([Segment(gait, 6.0, lead="left" if GAITS[gait].lead else "right")], dog, seed=1)
+    con, pos = clip_contacts(res.clip)
+    ph = relative_phases(con)
+    assert ph is not None
+    err, lead = footfall_error(gait, ph)
+    assert err < 0.05, (gait, ph)
+    pp = pair_phases(ph)
+    if gait == "trot":
+        assert pp["diagonal"] < 0.05 and abs(pp["lateral"] - 0.5) < 0.05
+    if gait == "pace":
+        assert pp["lateral_max"] < 0.05 and abs(pp["diagonal"] - 0.5) < 0.05
+    if gait == "walk":                      # LH → LF → RH → RF, a quarter cycle apart
+        order = np.argsort(ph[[2, 0, 3, 1]])
+        assert list(order) == [0, 1, 2, 3]
+    if GAITS[gait].lead:
+        assert lead == "left"
+    assert np.median(skating(res.clip, con, pos)) < 0.02
+    assert penetration(res.clip, pos) < 0.005
+
+
+def test_behaviours_ground_and_determinism(dog):
+    prog = [Segment("walk", 1.0), Segment("lie_down", 2.0), Segment("jump_over", 1.6), Segment("rear_up", 1.6),
+            Segment("scratch", 2.0)]
+    a = synthesize(prog, dog, seed=5)
+    b = synthesize(prog, dog, seed=5)
+    # identical up to round-off (the first call in a process can differ in the last bit, ~5e-16)
+    assert np.allclose(a.clip.rotations, b.clip.rotations, rtol=0, atol=1e-12)
+    assert np.allclose(a.clip.root_translation, b.clip.root_translation, rtol=0, atol=1e-12)
+    c = synthesize(prog, dog, seed=6)
+    assert not np.allclose(c.clip.rotations, b.clip.rotations, atol=1e-6)
+    _, pos = clip_contacts(a.clip)
+    assert penetration(a.clip, pos) < 0.005
+    assert a.clip.fps == 20 and a.clip.source == "procedural" and a.clip.licence == "CC0"
+
+
+@pytest.mark.parametrize("prog", [[("fly", 1.0)], [("walk", 0.0)], [("sit", -1.0)], [("trot", float("nan"))], []])
+def test_bad_programs(dog, prog):
+    with pytest.raises(KirinError) as e:
+        synthesize(prog, dog)
+    assert "\n" not in str(e.value)
+
+
+def test_left_turn_goes_to_plus_x_and_captions_say_left(dog):
+    res = synthesize([Segment("walk", 4.0, turn=90)], dog, seed=0)
+    root = res.clip.root_positions()
+    assert root[-1, 0] - root[0, 0] > 0.3        # facing −Y, a left turn heads toward +X (the animal's left)
+    caps = make_captions(res.clip, res.segments, np.random.default_rng(0), "dog")
+    assert len(caps) == 6
+    said = set().union(*(caption_turns(c) for c in caps))
+    assert said == {"left"}
+    m = mirror(res.clip.copy(captions=caps))
+    assert set().union(*(caption_turns(c) for c in m.captions)) == {"right"}
+    assert m.root_positions()[-1, 0] - m.root_positions()[0, 0] < -0.3
+
+
+def test_caption_turn_agreement_over_many_clips(dog):
+    rng = np.random.default_rng(0)
+    turning = agree = mirrored = 0
+    for i in range(200):
+        prog = sample_program(rng, "dog", max_seconds=5.0)
+        res = synthesize(prog, dog, seed=i)
+        caps = make_captions(res.clip, res.segments, rng, "dog")
+        ok = turns_agree(caps, measure(res.clip, res.segments))
+        if ok is None:
+            continue
+        turning += 1
+        agree += ok
+        mc = mirror(res.clip.copy(captions=caps))
+        mirrored += bool(turns_agree(mc.captions, measure(mc, res.segments)))
+    assert turning > 40
+    assert agree == turning and mirrored == turning
+
+
+def test_dataset_build_resume_refuse_stats_check(tmp_path):
+    out = tmp_path / "ds"
+    s = build(out, 30, seed=1, workers=1, progress=False)
+    assert s["clips"] == 30 and s["test"] >= 1
+    lines = [json.loads(x) for x in (out / "index.jsonl").read_text().splitlines()]
+    assert all(len(e["captions"]) == 6 for e in lines)
+    test_cats = {e["category"] for e in lines if e["split"] == "test"}
+    assert test_cats and all(e["split"] == "train" or e["category"] in test_cats for e in lines)
+    # resume after losing some clips: only those are made again, identical
+    victim = out / lines[3]["file"]
+    before = victim.read_bytes()
+    victim.unlink()
+    s2 = build(out, 30, seed=1, progress=False)
+    assert s2["new"] == 1 and victim.read_bytes() == before
+    with pytest.raises(KirinError, match="different dataset"):
+        build(out, 30, seed=2, progress=False)
+    st = dataset_stats(out)
+    assert st["clips"] == 30 and sum(st["category"].values()) == 30
+    rep = check_dataset(out)
+    assert rep["skating_median_pct_bl_per_s"] < 2.0 and rep["penetration_max_pct_bl"] <= 0.5
+    assert rep["caption_turn_agreement"]["rate"] == 1.0
+
+
+def test_extra_source_hook(tmp_path, dog):
+    from kirin_core.motion.clip import MotionClip
+
+    def source(seed):
+        clip = MotionClip.rest(dog, 10, category="cow", source="quaternius", licence="CC0", captions=["a cow stands"] * 6)
+        yield clip, {"images": ["images/cow.png"]}
+
+    s = build(tmp_path / "ds", 3, seed=0, progress=False, extra_sources={"toy": source})
+    assert s["clips"] == 4
+    e = [json.loads(x) for x in (tmp_path / "ds" / "index.jsonl").read_text().splitlines()][-1]
+    assert e["id"] == "toy-000000" and e["images"] == ["images/cow.png"]
+
+
+def test_mdm_layout_reader(tmp_path):
+    root = tmp_path / "mdm"
+    (root / "new_joint_vecs").mkdir(parents=True)
+    (root / "texts").mkdir()
+    for k in ("000001", "000002"):
+        np.save(root / "new_joint_vecs" / f"{k}.npy", np.zeros((12, 425), dtype=np.float32))
+        (root / "texts" / f"{k}.txt").write_text("a dog walks forward#a/DET dog/NOUN walk/VERB#0.0#0.0\n"
+                                                 "the dog turns left#the/DET dog/NOUN turn/VERB#0.5#1.5\n")
+    (root / "train.txt").write_text("000001\n")
+    (root / "test.txt").write_text("000002\n")
+    np.save(root / "Mean.npy", np.zeros(425))
+    np.save(root / "Std.npy", np.ones(425))
+    ds = load_mdm_dataset(root)
+    assert ds.ids("train") == ["000001"] and ds.ids("test") == ["000002"]
+    assert ds.motion("000002").shape == (12, 425)
+    caps = ds.texts["000001"]
+    assert caps[0].caption == "a dog walks forward" and caps[0].start is None
+    assert caps[1].start == 0.5 and caps[1].end == 1.5 and caps[1].tokens[1] == "dog/NOUN"
+    assert dataset_stats(root)["layout"] == "mdm"
+    with pytest.raises(KirinError):
+        load_mdm_dataset(tmp_path)
