@@ -83,20 +83,34 @@ def mesh_arrays(obj) -> tuple[np.ndarray, np.ndarray]:
 
 
 # ---- armature --------------------------------------------------------------------------------------------------
-def build_armature(name: str, rest_joints: np.ndarray, collection=None, tolerance: float = 1e-4):
+def build_armature(name: str, rest_joints: np.ndarray, collection=None, tolerance: float = 1e-4,
+                   bind_rotmats: np.ndarray | None = None, matrix_world: np.ndarray | None = None):
     """An armature object with the 35 SMAL bones (names, parents), built in one edit-mode pass.
 
     Each edit bone gets the head, tail and roll of ``bone_frames.bone_rest_frames`` (set through ``EditBone.matrix``),
-    and after leaving edit mode every ``bone.matrix_local`` rotation is checked against the core frames.
+    and after leaving edit mode every ``bone.matrix_local`` rotation is checked against the core frames. An
+    auto-rigged asset passes its bind pose θ_bind: the rest pose is then the bind pose (``bone_frames.bind_bone_frames``)
+    and the zero-pose joints and θ_bind are stored on the armature data (``kirin_rest_joints``,
+    ``kirin_bind_rotmats``) so that :func:`bake_motion` writes quaternions relative to the bind pose.
+    ``matrix_world`` (4×4, e.g. the rig→asset similarity) places the armature object.
     """
     rest_joints = np.asarray(rest_joints, dtype=np.float64)
     if rest_joints.shape != (NUM_JOINTS, 3) or not np.all(np.isfinite(rest_joints)):
         raise KirinError(f"An armature needs ({NUM_JOINTS}, 3) finite rest joints, got shape {rest_joints.shape}.")
     from mathutils import Matrix
 
-    frames, heads, tails = _bf.bone_rest_frames(rest_joints)
+    if bind_rotmats is None:
+        frames, heads, tails = _bf.bone_rest_frames(rest_joints)
+    else:
+        bind_rotmats = np.asarray(bind_rotmats, dtype=np.float64)
+        frames, heads, tails = _bf.bind_bone_frames(rest_joints, bind_rotmats)
     arm = bpy.data.armatures.new(name)
+    arm["kirin_rest_joints"] = rest_joints.ravel().tolist()
+    if bind_rotmats is not None:
+        arm["kirin_bind_rotmats"] = bind_rotmats.ravel().tolist()
     obj = bpy.data.objects.new(name, arm)
+    if matrix_world is not None:
+        obj.matrix_world = Matrix(np.asarray(matrix_world, dtype=np.float64).tolist())
     _collection(collection).objects.link(obj)
     _object_mode()
     _make_active(obj)
@@ -155,6 +169,20 @@ def _check_bones(arm_obj) -> None:
 def armature_rest_frames(arm_obj) -> np.ndarray:
     """(35, 3, 3) rest rotations (``bone.matrix_local``) of the Kirin bones, in JOINT_NAMES order."""
     return _bone_matrices(arm_obj)[:, :3, :3]
+
+
+def armature_bind_rotmats(arm_obj) -> np.ndarray | None:
+    """θ_bind (35, 3, 3) stored by :func:`build_armature` for an auto-rigged asset, or None (bound at zero pose)."""
+    data = arm_obj.data.get("kirin_bind_rotmats")
+    return None if data is None else np.asarray(list(data), dtype=np.float64).reshape(NUM_JOINTS, 3, 3)
+
+
+def armature_zero_pose_joints(arm_obj) -> np.ndarray:
+    """(35, 3) zero-pose joints stored by :func:`build_armature` (falls back to the bone heads)."""
+    data = arm_obj.data.get("kirin_rest_joints")
+    if data is None:
+        return armature_rest_heads(arm_obj)
+    return np.asarray(list(data), dtype=np.float64).reshape(NUM_JOINTS, 3)
 
 
 def armature_rest_heads(arm_obj) -> np.ndarray:
@@ -319,7 +347,12 @@ def bake_motion(arm_obj, rotmats, root_translation=None, fps: float = 20.0, acti
     scene = bpy.context.scene
     scene_fps = scene.render.fps / scene.render.fps_base
     frames = armature_rest_frames(arm_obj)
-    quats = _continuous(_bf.local_to_pose_quaternions(rotmats, frames))         # (T, 35, 4)
+    bind = armature_bind_rotmats(arm_obj)
+    if bind is None:
+        quats = _continuous(_bf.local_to_pose_quaternions(rotmats, frames))     # (T, 35, 4)
+    else:
+        zero_frames = _bf.bone_rest_frames(armature_zero_pose_joints(arm_obj))[0]
+        quats = _continuous(_bf.local_to_pose_quaternions(rotmats, zero_frames, bind))
     key_frames = frame_start + np.arange(n) * (scene_fps / fps)
 
     channels: list[tuple[str, str, int, np.ndarray]] = []

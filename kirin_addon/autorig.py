@@ -1,0 +1,106 @@
+"""Auto-rig a Blender mesh object: arrays out, ``kirin_core.rig.autorig.rig_mesh``, armature + groups + modifier in.
+
+No algorithm here (DESIGN.md §1): the fit and the weights come from the core. The user's mesh data is never moved or
+rewritten: the armature object carries the rig→asset similarity as its matrix, the mesh is parented to it keeping its
+world placement, and our vertex groups are added next to any others. Nothing is left behind when rigging fails or is
+cancelled (:func:`remove_rig` undoes exactly what :func:`apply_rig` created).
+"""
+from __future__ import annotations
+
+import bpy
+import numpy as np
+
+from . import blender_io
+from ._core import core
+
+KirinError = core("errors").KirinError
+JOINT_NAMES = blender_io.JOINT_NAMES
+
+
+def check_rig_target(obj) -> None:
+    """One clear sentence when ``obj`` cannot be auto-rigged (nothing is changed)."""
+    if obj is None:
+        raise KirinError("Select a mesh object to auto-rig.")
+    if obj.type != "MESH":
+        raise KirinError(f"{obj.name!r} is a {obj.type.lower()}, not a mesh; select the animal's mesh.")
+    if len(obj.data.polygons) == 0:
+        raise KirinError(f"{obj.name!r} has no faces; a point cloud cannot be rigged.")
+    if any(m.type == "ARMATURE" for m in obj.modifiers):
+        raise KirinError(f"{obj.name!r} is already rigged (it has an Armature modifier); remove it first or use a "
+                         "copy — Kirin never replaces an existing rig.")
+    clash = [g.name for g in obj.vertex_groups if g.name in JOINT_NAMES]
+    if clash:
+        raise KirinError(f"{obj.name!r} already has vertex groups named like Kirin's bones ({', '.join(clash[:3])}); "
+                         "rename or remove them first.")
+
+
+def world_mesh_arrays(obj) -> tuple[np.ndarray, np.ndarray]:
+    """The base mesh's vertices in world space and its triangles (vertex order = the mesh's, for vertex groups)."""
+    verts, tris = blender_io.mesh_arrays(obj)
+    mw = np.array(obj.matrix_world, dtype=np.float64)
+    return verts @ mw[:3, :3].T + mw[:3, 3], tris
+
+
+def compute_rig(obj, model=None, progress=None, mode: str = "clean"):
+    """The core rig of a mesh object (no Blender data is changed)."""
+    check_rig_target(obj)
+    mesh_io = core("rig.mesh_io")
+    autorig = core("rig.autorig")
+    if model is None:
+        model = core("body.model").load_default_model()
+    verts, tris = world_mesh_arrays(obj)
+    mesh = mesh_io.check_mesh(verts, tris, repr(obj.name))
+    return autorig.rig_mesh(mesh, model, mode=mode, progress=progress)
+
+
+def apply_rig(obj, rig, name: str | None = None):
+    """Create the armature for a computed rig and skin ``obj`` to it; returns the armature object.
+
+    On any error everything created so far is removed again and the error re-raised."""
+    check_rig_target(obj)
+    name = name or f"{obj.name}_rig"
+    created = {"armature": None, "groups": [], "modifier": None, "parent": (obj.parent, obj.matrix_parent_inverse.copy(),
+                                                                             obj.matrix_world.copy())}
+    try:
+        collection = obj.users_collection[0] if obj.users_collection else None
+        arm = blender_io.build_armature(name, rig.rest_joints, collection, bind_rotmats=rig.bind_rotmats,
+                                        matrix_world=rig.placement)
+        created["armature"] = arm
+        before = {g.name for g in obj.vertex_groups}
+        blender_io.write_vertex_groups(obj, rig.weights)
+        created["groups"] = [g.name for g in obj.vertex_groups if g.name not in before]
+        mod = blender_io.skin_to_armature(obj, arm, modifier_name="Kirin Armature")
+        created["modifier"] = mod.name
+        arm["kirin_rig_residual"] = float(rig.fit.residual)
+        arm["kirin_rig_confidence"] = float(rig.fit.confidence)
+        arm["kirin_beta"] = [float(b) for b in rig.beta]
+        return arm
+    except BaseException:
+        remove_rig(obj, created)
+        raise
+
+
+def remove_rig(obj, created: dict) -> None:
+    """Undo :func:`apply_rig`'s changes recorded in ``created``."""
+    if created.get("modifier") and created["modifier"] in obj.modifiers:
+        obj.modifiers.remove(obj.modifiers[created["modifier"]])
+    for g in created.get("groups", []):
+        if g in obj.vertex_groups:
+            obj.vertex_groups.remove(obj.vertex_groups[g])
+    parent, inverse, world = created.get("parent", (None, None, None))
+    if world is not None:
+        obj.parent = parent
+        obj.matrix_parent_inverse = inverse
+        obj.matrix_world = world
+    arm = created.get("armature")
+    if arm is not None:
+        data = arm.data
+        bpy.data.objects.remove(arm)
+        if data.users == 0:
+            bpy.data.armatures.remove(data)
+
+
+def rig_object(obj, model=None, progress=None, mode: str = "clean"):
+    """Synchronous auto-rig (background mode, batch, CLI): returns (armature object, core rig)."""
+    rig = compute_rig(obj, model, progress, mode)
+    return apply_rig(obj, rig), rig
