@@ -22,7 +22,7 @@ from ..body.skeleton import JOINT_INDEX, JOINT_NAMES, NUM_JOINTS
 from .autorig import rig_mesh
 from .fit import FitConfig, axis_rotations
 from .mesh_io import check_mesh
-from .skin_transfer import REGION_NAMES, cross_leg_bleed, joint_regions
+from .skin_transfer import REGION_NAMES, bleed_report, cross_leg_bleed, joint_regions
 
 # The finest partition of our joints that the artist rigs resolve too (their 4 spine bones, one neck/head chain,
 # no jaw, ears as one bone each); dominant-joint agreement is measured on these groups.
@@ -88,6 +88,8 @@ class RealRow:
     dominant_agreement_pct: float
     cross_leg_bleed_pct: float
     cross_leg_bleed_paper_pct: float
+    leg_belly_bleed_pct: float
+    tail_hind_bleed_pct: float
     residual_pct: float
     seconds: float
 
@@ -147,9 +149,10 @@ def real_benchmark(model: BodyModel, species: tuple[str, ...] | None = None, pro
         agree = np.argmax(group_weights(rig.weights), 1) == np.argmax(group_weights(artist), 1)
         labels = regions[np.argmax(artist, 1)]
         paper = rig_mesh_weights_paper(rig, model)
+        bleed = bleed_report(rig.weights, labels)
         rows.append(RealRow(sp, 100 * float(jerr), 100 * float((area * agree).sum() / area.sum()),
-                            100 * cross_leg_bleed(rig.weights, labels), 100 * cross_leg_bleed(paper, labels),
-                            100 * rig.fit.residual, dt))
+                            100 * bleed["leg_leg"], 100 * cross_leg_bleed(paper, labels),
+                            100 * bleed["leg_belly"], 100 * bleed["tail_hind"], 100 * rig.fit.residual, dt))
         if progress:
             progress((i + 1) / len(species), sp)
     return rows
@@ -195,7 +198,8 @@ def cli_eval(args) -> int:
     print()
     print("Real meshes (Quaternius, CC0; artist rigs ignored while fitting)")
     print(_table(real, ["species", "joint_error_pct", "dominant_agreement_pct", "cross_leg_bleed_pct",
-                        "cross_leg_bleed_paper_pct", "residual_pct", "seconds"]))
+                        "cross_leg_bleed_paper_pct", "leg_belly_bleed_pct", "tail_hind_bleed_pct", "residual_pct",
+                        "seconds"]))
     print()
     for k, v in summary.items():
         print(f"{k}: {v:.2f}")

@@ -130,14 +130,41 @@ def remove_cross_region_bleed(weights: np.ndarray, labels: np.ndarray) -> np.nda
     return w
 
 
-def cross_leg_bleed(weights: np.ndarray, labels: np.ndarray, threshold: float = 0.01) -> float:
-    """Fraction of vertices that carry more than ``threshold`` weight from a limb other than their own label's."""
+_LEGS = ("front_left", "front_right", "hind_left", "hind_right")
+
+
+def bleed_report(weights: np.ndarray, labels: np.ndarray, threshold: float = 0.01) -> dict[str, float]:
+    """Fractions of vertices whose weights bleed across body parts (``labels`` = each vertex's true region).
+
+    * ``leg_leg``: leg vertices carrying more than ``threshold`` weight from another leg;
+    * ``leg_belly``: trunk vertices carrying it from a leg below the shoulder/hip (Leg2, Leg3, Foot and the hind
+      equivalents; the shoulder and hip joints blend into the body by design);
+    * ``tail_hind``: tail vertices carrying it from a hind leg, or hind-leg vertices carrying it from the tail.
+    """
+    w = np.asarray(weights)
     jreg = joint_regions()
-    foreign = np.zeros(len(weights))
-    for r in range(1, len(REGION_NAMES)):
-        cols = jreg == r
-        foreign += np.where(labels != r, weights[:, cols].sum(axis=1), 0.0)
-    return float(np.mean(foreign > threshold))
+    boundary = np.array([n in _BOUNDARY for n in JOINT_NAMES])
+    leg_ids = [REGION_NAMES.index(n) for n in _LEGS]
+    tail_id = REGION_NAMES.index("tail")
+    hind_ids = [REGION_NAMES.index("hind_left"), REGION_NAMES.index("hind_right")]
+    n = max(len(w), 1)
+    leg_leg = np.zeros(len(w), bool)
+    for r in leg_ids:
+        other = np.isin(jreg, [x for x in leg_ids if x != r])
+        leg_leg |= (labels == r) & (w[:, other].sum(1) > threshold)
+    distal = np.isin(jreg, leg_ids) & ~boundary
+    leg_belly = (labels == 0) & (w[:, distal].sum(1) > threshold)
+    hind = np.isin(jreg, hind_ids)
+    tail = jreg == tail_id
+    tail_hind = ((labels == tail_id) & (w[:, hind].sum(1) > threshold)) | \
+        (np.isin(labels, hind_ids) & (w[:, tail].sum(1) > threshold))
+    return {"leg_leg": float(leg_leg.sum() / n), "leg_belly": float(leg_belly.sum() / n),
+            "tail_hind": float(tail_hind.sum() / n)}
+
+
+def cross_leg_bleed(weights: np.ndarray, labels: np.ndarray, threshold: float = 0.01) -> float:
+    """Fraction of vertices of a leg that carry more than ``threshold`` weight from another leg."""
+    return bleed_report(weights, labels, threshold)["leg_leg"]
 
 
 def transfer_weights(points: np.ndarray, template_vertices: np.ndarray, template_weights: np.ndarray, *,
