@@ -1,0 +1,96 @@
+"""Export the denoiser as ONE diffusion step to ONNX (opset 17) plus the model config json the sampler reads.
+
+Graph inputs (float32; batch B, frames T and text tokens L are dynamic): ``x_t (B,T,D)``, ``t (B,)``,
+``z_text (B,L,384)``, ``text_mask (B,L)``, ``z_img (B,1280)``, ``img_flag (B,)``, ``frame_mask (B,T)``; output
+``x0 (B,T,D)``. Conditional and unconditional rows go in one batch (the sampler stacks them). The json next to it
+(``<name>.json``) holds the format/version, the feature dimension and layout, the dataset statistics, the schedule,
+the network config and provenance; :func:`kirin_core.diffusion.sampler.load_model` checks them.
+
+Torch is needed here (export time only).
+"""
+from __future__ import annotations
+
+import json
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..errors import KirinError
+from ..fileio import atomic_path
+from ..motion.features import FEATURE_DIM, LAYOUT, FeatureStats
+from .denoiser import Denoiser
+
+MODEL_FORMAT = "kirin-denoiser"
+MODEL_VERSION = 1
+INPUT_NAMES = ["x_t", "t", "z_text", "text_mask", "z_img", "img_flag", "frame_mask"]
+
+
+def example_inputs(model: Denoiser, b: int = 2, t_len: int = 12, l: int = 5):
+    c = model.config
+    g = torch.Generator().manual_seed(0)
+    tm = torch.ones(b, l)
+    tm[-1, 2:] = 0
+    return (torch.randn(b, t_len, c.feature_dim, generator=g), torch.full((b,), 500.0),
+            torch.randn(b, l, c.text_dim, generator=g), tm, torch.randn(b, c.image_dim, generator=g),
+            torch.ones(b), torch.ones(b, t_len))
+
+
+def export_step(model: Denoiser, path: str | os.PathLike, overwrite: bool = False) -> Path:
+    """Write the one-step ONNX graph of ``model`` (eval mode) atomically."""
+    model = model.eval()
+    path = Path(path)
+    dyn = {"x_t": {0: "B", 1: "T"}, "t": {0: "B"}, "z_text": {0: "B", 1: "L"}, "text_mask": {0: "B", 1: "L"},
+           "z_img": {0: "B"}, "img_flag": {0: "B"}, "frame_mask": {0: "B", 1: "T"}, "x0": {0: "B", 1: "T"}}
+    with atomic_path(path, overwrite=overwrite) as tmp, warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with torch.no_grad():
+            torch.onnx.export(model, example_inputs(model), str(tmp), input_names=INPUT_NAMES, output_names=["x0"],
+                              dynamic_axes=dyn, opset_version=17, dynamo=False, do_constant_folding=True)
+    return path
+
+
+def model_json(model: Denoiser, stats: FeatureStats, schedule: str = "cosine", sample_steps: int = 50,
+               guidance: float = 1.5, extra: dict | None = None) -> dict:
+    c = model.config
+    return {"format": MODEL_FORMAT, "version": MODEL_VERSION, "feature_dim": FEATURE_DIM,
+            "layout": [f"{n}:{k}" for n, k in LAYOUT], "fps": 20.0, "max_frames": c.max_frames,
+            "max_text_tokens": 32, "text_dim": c.text_dim, "image_dim": c.image_dim,
+            "schedule": {"kind": schedule, "train_steps": c.train_steps, "sample_steps": sample_steps},
+            "guidance": guidance, "network": c.to_dict(),
+            "stats": {"mean": [float(v) for v in stats.mean], "std": [float(v) for v in stats.std],
+                      "count": int(stats.count)},
+            **(extra or {})}
+
+
+def export_model(model: Denoiser, stats: FeatureStats, out: str | os.PathLike, overwrite: bool = False,
+                 **kw) -> tuple[Path, Path]:
+    """``out.onnx`` + ``out.json`` (same stem)."""
+    out = Path(out)
+    onnx_path = out.with_suffix(".onnx")
+    json_path = out.with_suffix(".json")
+    if not overwrite:
+        for p in (onnx_path, json_path):
+            if p.exists():
+                raise KirinError(f"{p} already exists; pass --overwrite to replace it.")
+    onnx_path.parent.mkdir(parents=True, exist_ok=True)
+    export_step(model, onnx_path, overwrite=True)
+    with atomic_path(json_path, overwrite=True) as tmp:
+        tmp.write_text(json.dumps(model_json(model, stats, **kw), indent=1), encoding="utf-8")
+    return onnx_path, json_path
+
+
+def cli_export(args) -> int:
+    from .train import load_checkpoint_model
+    model, stats, meta = load_checkpoint_model(args.checkpoint, ema=not args.raw)
+    extra = {"provenance": meta}
+    onnx_path, json_path = export_model(model, stats, args.out, overwrite=args.overwrite,
+                                        sample_steps=args.steps, guidance=args.guidance, extra=extra)
+    size = onnx_path.stat().st_size / 1e6
+    print(f"{onnx_path} ({size:.1f} MB) and {json_path} written.")
+    return 0
+
+
+__all__ = ["INPUT_NAMES", "MODEL_FORMAT", "MODEL_VERSION", "export_model", "export_step", "model_json"]

@@ -1,0 +1,192 @@
+"""The run-time sampler (numpy + onnxruntime, no torch): guided sampling around the one-step ONNX denoiser and
+decoding to a :class:`~kirin_core.motion.clip.MotionClip` — the path Blender uses (DESIGN.md §6).
+
+``load_model(path)`` reads ``<stem>.onnx`` + ``<stem>.json`` (format, version, feature layout, stats, schedule) and
+refuses a missing or mismatched pair with one sentence. :func:`sample_features` runs the guided reverse process:
+K variations are K conditional rows and K unconditional rows in ONE denoiser call per step; the noise comes from
+``numpy.random.default_rng(seed)`` through :func:`kirin_core.diffusion.gaussian.sample_loop`, so the torch sampler
+(same loop, a torch step function) gives the same motion for the same seed.
+"""
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..errors import KirinError
+from ..motion.clip import MotionClip
+from ..motion.features import FEATURE_DIM, LAYOUT, SLICES, FeatureStats, decode
+from .conditions import IMAGE_DIM, TEXT_DIM
+from .gaussian import DEFAULT_SAMPLE_STEPS, guide, make_schedule, sample_loop
+
+MODEL_FORMAT = "kirin-denoiser"
+MODEL_VERSION = 1
+FPS = 20.0
+MAX_SECONDS = 10.0
+StepFn = Callable[[dict], np.ndarray]
+
+
+def default_model_path() -> Path:
+    return Path(__file__).resolve().parents[2] / "models" / "kirin_denoiser.onnx"
+
+
+@dataclass
+class Conditions:
+    """One condition for all variations: text tokens (1, L, 384) + mask (1, L) or None; image (1280,) or None."""
+
+    z_text: np.ndarray | None = None
+    text_mask: np.ndarray | None = None
+    z_img: np.ndarray | None = None
+
+    @property
+    def mode(self) -> str:
+        has_t = self.z_text is not None and self.text_mask is not None and float(np.max(self.text_mask)) > 0
+        has_i = self.z_img is not None
+        return {(True, True): "text+image", (True, False): "text", (False, True): "image"}.get((has_t, has_i), "none")
+
+
+def guided_batch(cond: Conditions, k: int) -> dict:
+    """The constant part of the feed: rows 0…K−1 conditional, K…2K−1 unconditional."""
+    if cond.mode == "none":
+        raise KirinError("Generation needs a prompt or an image (both are empty).")
+    if cond.z_text is not None and cond.text_mask is not None and float(np.max(cond.text_mask)) > 0:
+        zt = np.asarray(cond.z_text, np.float32).reshape(1, -1, TEXT_DIM)
+        tm = np.asarray(cond.text_mask, np.float32).reshape(1, -1)
+    else:
+        zt, tm = np.zeros((1, 1, TEXT_DIM), np.float32), np.zeros((1, 1), np.float32)
+    l = zt.shape[1]
+    z_text = np.concatenate([np.repeat(zt, k, 0), np.zeros((k, l, TEXT_DIM), np.float32)], 0)
+    text_mask = np.concatenate([np.repeat(tm, k, 0), np.zeros((k, l), np.float32)], 0)
+    z_img = np.zeros((2 * k, IMAGE_DIM), np.float32)
+    flag = np.zeros(2 * k, np.float32)
+    if cond.z_img is not None:
+        z_img[:k] = np.asarray(cond.z_img, np.float32).reshape(1, IMAGE_DIM)
+        flag[:k] = 1.0
+    return {"z_text": z_text, "text_mask": text_mask, "z_img": z_img, "img_flag": flag}
+
+
+def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames: int, seed: int = 0,
+                    guidance: float = 1.5, variations: int = 1, steps: int = DEFAULT_SAMPLE_STEPS,
+                    train_steps: int = 1000, method: str = "ddpm", schedule: str = "cosine",
+                    progress: Callable[[int, int], None] | None = None) -> np.ndarray:
+    """(K, T, D) denormalised float64 features. ``step(feed) → x̂0`` is the ONNX session or the torch model."""
+    if guidance <= 0:
+        raise KirinError(f"The guidance scale must be positive; got {guidance}.")
+    k = int(variations)
+    if k < 1:
+        raise KirinError(f"The number of variations must be at least 1; got {variations}.")
+    frames = int(frames)
+    base = guided_batch(cond, k)
+    frame_mask = np.ones((2 * k, frames), np.float32)
+    sched = make_schedule(train_steps, steps, kind=schedule)
+
+    def denoise(x: np.ndarray, t: np.ndarray) -> np.ndarray:
+        feed = dict(base, x_t=np.concatenate([x, x], 0), t=np.concatenate([t, t]).astype(np.float32),
+                    frame_mask=frame_mask)
+        out = np.asarray(step(feed), np.float64)
+        return guide(out[:k], out[k:], guidance)
+
+    x = sample_loop(denoise, (k, frames, FEATURE_DIM), sched, np.random.default_rng(seed), method=method,
+                    progress=progress)
+    return stats.denormalise(x)
+
+
+# ---- decoding -------------------------------------------------------------------------------------------------
+def rest_from_features(features: np.ndarray, template_rest: np.ndarray) -> np.ndarray:
+    """Rest joints with the template's bone directions and the bone lengths the generated joint positions imply
+    (median over frames): the skeleton the model generated (so an image of a long-legged animal gives long legs)."""
+    from ..body.skeleton import PARENTS
+    f = np.asarray(features, np.float64)
+    pos = np.concatenate([np.zeros((f.shape[0], 1, 3)), f[:, SLICES["joint_positions"]].reshape(f.shape[0], -1, 3)],
+                         axis=1)                                                      # root-relative, root = 0
+    tmpl = np.asarray(template_rest, np.float64)
+    rest = np.zeros_like(tmpl)
+    lengths, tl = [], []
+    for j, p in enumerate(PARENTS):
+        if p < 0:
+            continue
+        length = float(np.median(np.linalg.norm(pos[:, j] - pos[:, p], axis=-1)))
+        bone = tmpl[j] - tmpl[p]
+        n = np.linalg.norm(bone)
+        lengths.append(length)
+        tl.append(n)
+        rest[j] = rest[p] + (bone / n * length if n > 1e-9 else bone)
+    scale = float(np.sum(lengths) / max(np.sum(tl), 1e-9))
+    return rest + tmpl[0] * scale          # the chain was built from the origin; the root sits scaled like the rest
+
+
+def decode_features(features: np.ndarray, rest_joints: np.ndarray, **meta) -> MotionClip:
+    """A clip (20 fps, starting at the origin facing −Y) from (T, D) denormalised features."""
+    return decode(features, rest_joints, FPS, **meta)
+
+
+# ---- the ONNX model ---------------------------------------------------------------------------------------------
+class OnnxDenoiser:
+    """The shipped denoiser: an onnxruntime session of the one-step graph and its json config."""
+
+    def __init__(self, path: str | os.PathLike | None = None, threads: int | None = None):
+        path = Path(path) if path else default_model_path()
+        onnx_path = path.with_suffix(".onnx")
+        json_path = path.with_suffix(".json")
+        if not onnx_path.is_file():
+            raise KirinError(f"The denoiser model {onnx_path} is missing; train and export one with "
+                             f"`kirin train` and `kirin export denoiser`.")
+        if not json_path.is_file():
+            raise KirinError(f"The denoiser config {json_path} is missing next to {onnx_path.name}.")
+        try:
+            meta = json.loads(json_path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            raise KirinError(f"The denoiser config {json_path} is not readable JSON.") from None
+        if not isinstance(meta, dict) or meta.get("format") != MODEL_FORMAT:
+            raise KirinError(f"{json_path} is not a Kirin denoiser config.")
+        if meta.get("version") != MODEL_VERSION:
+            raise KirinError(f"{json_path} is denoiser version {meta.get('version')}; this Kirin reads version "
+                             f"{MODEL_VERSION}.")
+        if meta.get("feature_dim") != FEATURE_DIM or meta.get("layout") != [f"{n}:{k}" for n, k in LAYOUT]:
+            raise KirinError(f"{json_path} belongs to another motion feature layout than this Kirin's "
+                             f"{FEATURE_DIM} dimensions.")
+        self.meta = meta
+        self.stats = FeatureStats(mean=meta["stats"]["mean"], std=meta["stats"]["std"],
+                                  count=int(meta["stats"].get("count", 0)))
+        import onnxruntime as ort
+        so = ort.SessionOptions()
+        so.intra_op_num_threads = threads or min(os.cpu_count() or 1, 4)
+        so.inter_op_num_threads = 1
+        so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+        try:
+            self.session = ort.InferenceSession(str(onnx_path), so, providers=["CPUExecutionProvider"])
+        except Exception as exc:  # noqa: BLE001 - onnxruntime raises several types for a bad file
+            raise KirinError(f"The denoiser model {onnx_path} cannot be loaded ({type(exc).__name__}).") from None
+        names = sorted(i.name for i in self.session.get_inputs())
+        want = sorted(["x_t", "t", "z_text", "text_mask", "z_img", "img_flag", "frame_mask"])
+        if names != want:
+            raise KirinError(f"The denoiser model {onnx_path} has other inputs than this Kirin's sampler expects.")
+        self.path = onnx_path
+
+    @property
+    def encoders(self) -> str:
+        return str(self.meta.get("encoders", self.meta.get("provenance", {}).get("encoders", "onnx")))
+
+    def __call__(self, feed: dict) -> np.ndarray:
+        return self.session.run(["x0"], {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in feed.items()})[0]
+
+    def sample(self, cond: Conditions, frames: int, seed: int = 0, guidance: float | None = None,
+               variations: int = 1, steps: int | None = None, method: str = "ddpm", progress=None) -> np.ndarray:
+        sch = self.meta["schedule"]
+        return sample_features(self, self.stats, cond, frames, seed=seed,
+                               guidance=float(self.meta.get("guidance", 1.5) if guidance is None else guidance),
+                               variations=variations, steps=int(steps or sch.get("sample_steps", 50)),
+                               train_steps=int(sch["train_steps"]), method=method, schedule=sch.get("kind", "cosine"),
+                               progress=progress)
+
+
+def load_model(path: str | os.PathLike | None = None, threads: int | None = None) -> OnnxDenoiser:
+    return OnnxDenoiser(path, threads)
+
+
+__all__ = ["Conditions", "FPS", "MAX_SECONDS", "OnnxDenoiser", "decode_features", "default_model_path",
+           "guided_batch", "load_model", "rest_from_features", "sample_features"]

@@ -1,0 +1,514 @@
+"""Training of the denoiser: ``kirin train --config CONFIG.json|toml`` (DESIGN.md §6). Torch (training only).
+
+Config (json or toml; every key optional except ``dataset``; paths relative to the config file's folder):
+
+``dataset`` (a ``kirin data build`` folder), ``out`` (checkpoint folder, default ``.cache/train/<config stem>``),
+``model`` (:class:`~kirin_core.diffusion.denoiser.DenoiserConfig` fields), ``steps``, ``batch``, ``lr``,
+``weight_decay``, ``warmup``, ``ema_decay``, ``seed``, ``max_frames`` (longest crop, 200 = 10 s), ``p_drop_text``,
+``p_drop_image`` (per-modality condition dropout, independent), ``loss`` weights (``vel``, ``foot``),
+``checkpoint_every``, ``log_every``, ``encoders`` ("onnx" shipped encoders, "hash" test stand-ins),
+``image_folder`` (reference images per category for clips whose index lists none; default the repository's
+``data/images``), ``schedule`` ("cosine"), ``train_steps`` (1000).
+
+Caches (written once into ``<dataset>/cache/``, reused while the dataset is unchanged): the normalised features of
+every training clip (float16) and the encoded text tokens of every caption and image features of every image, so a
+training step never runs an encoder. Checkpoints: ``<out>/latest.pt`` (+ ``step_<n>.pt`` every ``checkpoint_every``),
+holding model, EMA, optimiser, step, config and the dataset statistics; a run resumes from ``latest.pt``.
+Batches and noise are a pure function of (seed, rank, step), so a resumed run continues the same sequence.
+DDP: under ``torchrun`` (``WORLD_SIZE`` > 1) every process trains on its own batches and gradients are averaged
+(``gloo`` on CPU, ``nccl`` on GPUs); rank 0 writes checkpoints and the progress bar.
+"""
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from ..errors import KirinError
+from ..motion.clip import load_clip
+from ..motion.features import FEATURE_DIM, FOOT_INDICES, SLICES, FeatureStats, encode, load_stats
+from .conditions import IMAGE_DIM, MAX_TOKENS, TEXT_DIM, get_encoders, stack_text
+from .denoiser import Denoiser, DenoiserConfig
+from .gaussian import make_schedule
+
+CHECKPOINT_FORMAT = "kirin-denoiser-checkpoint"
+
+
+@dataclass
+class TrainConfig:
+    dataset: str
+    out: str = ""
+    model: dict = field(default_factory=dict)
+    steps: int = 10000
+    batch: int = 32
+    lr: float = 2e-4
+    weight_decay: float = 0.0
+    warmup: int = 200
+    ema_decay: float = 0.999
+    seed: int = 0
+    max_frames: int = 200
+    p_drop_text: float = 0.2
+    p_drop_image: float = 0.2
+    loss: dict = field(default_factory=lambda: {"vel": 0.5, "foot": 0.5})
+    checkpoint_every: int = 1000
+    keep_checkpoints: int = 3
+    log_every: int = 20
+    encoders: str = "onnx"
+    image_folder: str = ""
+    schedule: str = "cosine"
+    train_steps: int = 1000
+    grad_clip: float = 1.0
+    threads: int = 1        # torch CPU threads (OpenMP spin-waits badly on a shared 2-core machine)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "TrainConfig":
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError:
+            raise KirinError(f"The training config {path} cannot be read.") from None
+        try:
+            if path.suffix.lower() == ".toml":
+                import tomllib
+                raw = tomllib.loads(text)
+            else:
+                raw = json.loads(text)
+        except ValueError as exc:
+            raise KirinError(f"The training config {path} is not valid {path.suffix.lstrip('.') or 'json'} ({exc}).") \
+                from None
+        return cls.from_dict(raw, base=path.parent, stem=path.stem)
+
+    @classmethod
+    def from_dict(cls, raw: dict, base: Path | None = None, stem: str = "run") -> "TrainConfig":
+        known = set(cls.__dataclass_fields__)
+        unknown = sorted(set(raw) - known)
+        if unknown:
+            raise KirinError(f"Unknown training config keys: {', '.join(unknown)}.")
+        if "dataset" not in raw:
+            raise KirinError("The training config needs a 'dataset' folder.")
+        cfg = cls(**raw)
+        base = base or Path(".")
+        cfg.dataset = str((base / cfg.dataset).resolve()) if not Path(cfg.dataset).is_absolute() else cfg.dataset
+        if not cfg.out:
+            cfg.out = str(Path(".cache") / "train" / stem)
+        if not Path(cfg.out).is_absolute():
+            cfg.out = str((base / cfg.out).resolve())
+        if cfg.image_folder and not Path(cfg.image_folder).is_absolute():
+            cfg.image_folder = str((base / cfg.image_folder).resolve())
+        DenoiserConfig.from_dict(cfg.model)
+        for k in ("steps", "batch", "max_frames", "checkpoint_every"):
+            if int(getattr(cfg, k)) < 1:
+                raise KirinError(f"The training config's {k!r} must be at least 1.")
+        return cfg
+
+    def to_dict(self) -> dict:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+# ---- data -------------------------------------------------------------------------------------------------------
+def _default_image_folder() -> Path:
+    from ..data.images import default_folder
+    return default_folder()
+
+
+def _clip_images(entry: dict, root: Path, folder: Path) -> list[str]:
+    imgs = [str((root / p) if not Path(p).is_absolute() else Path(p)) for p in entry.get("images", [])]
+    imgs = [p for p in imgs if Path(p).is_file()]
+    if imgs:
+        return imgs
+    d = folder / entry.get("category", "")
+    return sorted(str(p) for p in d.glob("*.png")) if entry.get("category") and d.is_dir() else []
+
+
+def _index_digest(root: Path) -> str:
+    h = hashlib.sha1((root / "index.jsonl").read_bytes())
+    h.update((root / "stats.npz").read_bytes())
+    return h.hexdigest()[:16]
+
+
+class TrainingData:
+    """The training split in memory: normalised features (float16), caption token features, image features."""
+
+    def __init__(self, root: str | os.PathLike, encoders: str = "onnx", image_folder: str | os.PathLike = "",
+                 split: str = "train", progress: bool = True):
+        from ..data.dataset import read_index
+        self.root = root = Path(root)
+        if not root.is_dir():
+            raise KirinError(f"The dataset folder {root} does not exist; build it with `kirin data build`.")
+        entries = [e for e in read_index(root) if e.get("split") == split]
+        if not entries:
+            raise KirinError(f"The dataset {root} has no {split!r} clips.")
+        if not (root / "stats.npz").is_file():
+            raise KirinError(f"The dataset {root} has no stats.npz.")
+        self.stats = load_stats(root / "stats.npz")
+        self.entries = entries
+        folder = Path(image_folder) if image_folder else _default_image_folder()
+        cache = root / "cache"
+        cache.mkdir(exist_ok=True)
+        digest = _index_digest(root)
+        self._load_motion(cache / f"motion_{split}_{digest}.npz", progress)
+        self._load_text(cache / f"text_{encoders}_{split}_{digest}.npz", encoders, progress)
+        self._load_images(cache / f"image_{encoders}_{split}_{digest}.npz", encoders, folder)
+
+    def _load_motion(self, path: Path, progress: bool) -> None:
+        if path.is_file():
+            d = np.load(path)
+            self.features, self.offsets = d["features"], d["offsets"]
+            return
+        feats = []
+        it = self.entries
+        if progress:
+            from tqdm import tqdm
+            it = tqdm(it, desc="encoding motion", unit="clip", dynamic_ncols=True)
+        for e in it:
+            feats.append(self.stats.normalise(encode(load_clip(self.root / e["file"]))).astype(np.float16))
+        self.offsets = np.concatenate([[0], np.cumsum([f.shape[0] for f in feats])]).astype(np.int64)
+        self.features = np.concatenate(feats, axis=0)
+        _save(path, features=self.features, offsets=self.offsets)
+
+    def _load_text(self, path: Path, encoders: str, progress: bool) -> None:
+        caps = [list(e.get("captions", [])) for e in self.entries]
+        if path.is_file():
+            d = np.load(path)
+            self.tokens, self.tok_offsets, self.cap_offsets = d["tokens"], d["tok_offsets"], d["cap_offsets"]
+            return
+        enc, _ = get_encoders(encoders)
+        flat = [c for cs in caps for c in cs]
+        toks: list[np.ndarray] = []
+        step = 64
+        rng = range(0, len(flat), step)
+        if progress:
+            from tqdm import tqdm
+            rng = tqdm(rng, desc="encoding captions", unit="batch", dynamic_ncols=True)
+        for i in rng:
+            toks.extend(t[:MAX_TOKENS].astype(np.float16) for t in enc.encode_tokens(flat[i:i + step]))
+        self.tok_offsets = np.concatenate([[0], np.cumsum([t.shape[0] for t in toks])]).astype(np.int64)
+        self.tokens = np.concatenate(toks, axis=0) if toks else np.zeros((0, TEXT_DIM), np.float16)
+        self.cap_offsets = np.concatenate([[0], np.cumsum([len(c) for c in caps])]).astype(np.int64)
+        _save(path, tokens=self.tokens, tok_offsets=self.tok_offsets, cap_offsets=self.cap_offsets)
+
+    def _load_images(self, path: Path, encoders: str, folder: Path) -> None:
+        lists = [_clip_images(e, self.root, folder) for e in self.entries]
+        uniq = sorted({p for ps in lists for p in ps})
+        if path.is_file():
+            d = np.load(path, allow_pickle=False)
+            names = [str(x) for x in d["names"]]
+            if names == uniq:
+                self.img_feats = d["features"]
+                self._img_lists(lists, uniq)
+                return
+        feats = np.zeros((0, IMAGE_DIM), np.float32)
+        if uniq:
+            _, enc = get_encoders(encoders)
+            feats = np.concatenate([enc.encode(uniq[i:i + 16]) for i in range(0, len(uniq), 16)], axis=0)
+        self.img_feats = feats.astype(np.float32)
+        _save(path, features=self.img_feats, names=np.array(uniq, dtype=str))
+        self._img_lists(lists, uniq)
+
+    def _img_lists(self, lists, uniq) -> None:
+        where = {p: i for i, p in enumerate(uniq)}
+        self.img_lists = [np.array([where[p] for p in ps], dtype=np.int64) for ps in lists]
+
+    def __len__(self) -> int:
+        return len(self.entries)
+
+    def lengths(self) -> np.ndarray:
+        return np.diff(self.offsets)
+
+    def batch(self, rng: np.random.Generator, size: int, max_frames: int, p_text: float, p_img: float) -> dict:
+        """A length-bucketed random batch as float32 arrays (x0, frame_mask, z_text, text_mask, z_img, img_flag)."""
+        lens = self.lengths()
+        order = getattr(self, "_order", None)
+        if order is None:
+            order = self._order = np.argsort(lens, kind="stable")
+        n = len(order)
+        width = min(n, max(size * 4, size))
+        start = int(rng.integers(0, n - width + 1))
+        pick = order[start + rng.choice(width, size=size, replace=width < size)]
+        crops = []
+        for i in pick:
+            a, b = int(self.offsets[i]), int(self.offsets[i + 1])
+            t_len = b - a
+            k = min(t_len, max_frames)
+            s = int(rng.integers(0, t_len - k + 1))
+            crops.append(self.features[a + s:a + s + k])
+        t_max = max(c.shape[0] for c in crops)
+        x0 = np.zeros((size, t_max, FEATURE_DIM), np.float32)
+        fm = np.zeros((size, t_max), np.float32)
+        for j, c in enumerate(crops):
+            x0[j, :c.shape[0]] = c
+            fm[j, :c.shape[0]] = 1
+        toks = []
+        for i in pick:
+            c0, c1 = self.cap_offsets[i], self.cap_offsets[i + 1]
+            if c1 <= c0:
+                toks.append(np.zeros((0, TEXT_DIM), np.float32))
+                continue
+            ci = int(c0 + rng.integers(0, c1 - c0))
+            toks.append(self.tokens[self.tok_offsets[ci]:self.tok_offsets[ci + 1]].astype(np.float32))
+        z_text, text_mask = stack_text(toks, MAX_TOKENS)
+        drop_t = rng.random(size) < p_text
+        text_mask[drop_t] = 0.0
+        z_text[drop_t] = 0.0
+        z_img = np.zeros((size, IMAGE_DIM), np.float32)
+        flag = np.zeros(size, np.float32)
+        drop_i = rng.random(size) < p_img
+        for j, i in enumerate(pick):
+            lst = self.img_lists[i]
+            if len(lst) and not drop_i[j]:
+                z_img[j] = self.img_feats[lst[int(rng.integers(0, len(lst)))]]
+                flag[j] = 1.0
+        return {"x0": x0, "frame_mask": fm, "z_text": z_text, "text_mask": text_mask, "z_img": z_img,
+                "img_flag": flag}
+
+
+def _save(path: Path, **arrays) -> None:
+    tmp = path.with_name(path.stem + f".tmp{os.getpid()}.npz")
+    np.savez(tmp, **arrays)
+    os.replace(tmp, path)
+
+
+# ---- losses -----------------------------------------------------------------------------------------------------
+def _foot_vel_index() -> torch.Tensor:
+    base = SLICES["joint_velocities"].start
+    return torch.tensor([base + 3 * int(j) + k for j in FOOT_INDICES for k in range(3)])
+
+
+def diffusion_loss(pred: torch.Tensor, x0: torch.Tensor, frame_mask: torch.Tensor, weights: dict,
+                   std: torch.Tensor, mean: torch.Tensor) -> tuple[torch.Tensor, dict]:
+    """Masked x0 MSE + optional velocity (time-difference) and foot-contact (planted feet do not move) terms."""
+    m = frame_mask[..., None]
+    denom = m.sum().clamp(min=1.0) * pred.shape[-1]
+    mse = ((pred - x0) ** 2 * m).sum() / denom
+    parts = {"mse": mse}
+    total = mse
+    if weights.get("vel", 0) > 0 and pred.shape[1] > 1:
+        mv = m[:, 1:] * m[:, :-1]
+        dv = (pred[:, 1:] - pred[:, :-1]) - (x0[:, 1:] - x0[:, :-1])
+        vel = (dv ** 2 * mv).sum() / (mv.sum().clamp(min=1.0) * pred.shape[-1])
+        parts["vel"] = vel
+        total = total + weights["vel"] * vel
+    if weights.get("foot", 0) > 0:
+        idx = _foot_vel_index().to(pred.device)
+        cs = SLICES["foot_contacts"]
+        contact = (x0[..., cs] * std[cs] + mean[cs] > 0.5).to(pred.dtype) * frame_mask[..., None]   # (B,T,4)
+        fv = (pred[..., idx] * std[idx] + mean[idx]).view(*pred.shape[:2], 4, 3)
+        foot = ((fv ** 2).sum(-1) * contact).sum() / contact.sum().clamp(min=1.0)
+        parts["foot"] = foot
+        total = total + weights["foot"] * foot
+    return total, parts
+
+
+# ---- checkpoints ------------------------------------------------------------------------------------------------
+def save_checkpoint(path: Path, state: dict) -> None:
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    torch.save(state, tmp)
+    os.replace(tmp, path)
+
+
+def load_checkpoint(path: str | os.PathLike) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise KirinError(f"The checkpoint {path} does not exist.")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as exc:  # noqa: BLE001 - any unreadable file is one sentence
+        raise KirinError(f"The checkpoint {path} cannot be read ({type(exc).__name__}).") from None
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        raise KirinError(f"{path} is not a Kirin denoiser checkpoint.")
+    return state
+
+
+def load_checkpoint_model(path: str | os.PathLike, ema: bool = True) -> tuple[Denoiser, FeatureStats, dict]:
+    """The (EMA) model of a checkpoint in eval mode, its dataset statistics and provenance."""
+    state = load_checkpoint(path)
+    model = Denoiser(DenoiserConfig.from_dict(state["model_config"]))
+    model.load_state_dict(state["ema" if ema and state.get("ema") else "model"])
+    model.eval()
+    stats = FeatureStats(mean=np.asarray(state["stats_mean"]), std=np.asarray(state["stats_std"]),
+                         count=int(state.get("stats_count", 0)))
+    cfg = state.get("train_config", {})
+    meta = {"checkpoint": str(path), "step": int(state["step"]), "weights": "ema" if ema else "raw",
+            "dataset": cfg.get("dataset", ""), "encoders": cfg.get("encoders", ""), "train_config": cfg,
+            "commit": state.get("commit", ""), "loss": state.get("loss")}
+    return model, stats, meta
+
+
+def _git_commit() -> str:
+    import subprocess
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5,
+                              cwd=Path(__file__).resolve().parent).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return ""
+
+
+# ---- the loop ---------------------------------------------------------------------------------------------------
+def _dist_env() -> tuple[int, int, int]:
+    return int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1)), int(os.environ.get("LOCAL_RANK", 0))
+
+
+def train(cfg: TrainConfig, progress: bool = True, max_steps: int | None = None) -> dict:
+    """Train (or resume) per ``cfg``; returns a summary (final step, last losses, checkpoint path)."""
+    rank, world, local = _dist_env()
+    ddp = world > 1
+    if ddp:
+        import torch.distributed as dist
+        backend = "nccl" if torch.cuda.is_available() else "gloo"
+        if not dist.is_initialized():
+            dist.init_process_group(backend=backend)
+    device = torch.device(f"cuda:{local}" if torch.cuda.is_available() else "cpu")
+    if cfg.threads and cfg.threads > 0:
+        torch.set_num_threads(int(cfg.threads))
+    if device.type == "cuda":
+        torch.cuda.set_device(device)
+    out = Path(cfg.out)
+    if rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+    if ddp:
+        # rank 0 builds the caches first; the others then read them
+        if rank == 0:
+            data = TrainingData(cfg.dataset, cfg.encoders, cfg.image_folder, progress=progress)
+        dist.barrier()
+        if rank != 0:
+            data = TrainingData(cfg.dataset, cfg.encoders, cfg.image_folder, progress=False)
+    else:
+        data = TrainingData(cfg.dataset, cfg.encoders, cfg.image_folder, progress=progress)
+
+    mcfg = DenoiserConfig.from_dict({**cfg.model, "train_steps": cfg.train_steps})
+    mcfg.max_frames = max(mcfg.max_frames, cfg.max_frames)
+    torch.manual_seed(cfg.seed)
+    model = Denoiser(mcfg).to(device)
+    ema = copy.deepcopy(model).eval()
+    for p in ema.parameters():
+        p.requires_grad_(False)
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    step = 0
+    latest = out / "latest.pt"
+    if latest.is_file():
+        state = load_checkpoint(latest)
+        if state["model_config"] != mcfg.to_dict():
+            raise KirinError(f"{latest} belongs to a model of another size; use another 'out' folder.")
+        model.load_state_dict(state["model"])
+        ema.load_state_dict(state["ema"])
+        opt.load_state_dict(state["opt"])
+        step = int(state["step"])
+    net = model
+    if ddp:
+        from torch.nn.parallel import DistributedDataParallel
+        net = DistributedDataParallel(model, device_ids=[local] if device.type == "cuda" else None)
+
+    sched = make_schedule(cfg.train_steps, kind=cfg.schedule)
+    sqrt_ac = torch.tensor(sched.sqrt_ac, dtype=torch.float32, device=device)
+    sqrt_1m = torch.tensor(sched.sqrt_1m_ac, dtype=torch.float32, device=device)
+    mean_t = torch.tensor(data.stats.mean, dtype=torch.float32, device=device)
+    std_t = torch.tensor(data.stats.std, dtype=torch.float32, device=device)
+    total_steps = cfg.steps if max_steps is None else min(cfg.steps, step + max_steps)
+    bar = None
+    if progress and rank == 0:
+        from tqdm import tqdm
+        bar = tqdm(total=cfg.steps, initial=step, desc="train", unit="step", dynamic_ncols=True)
+    log = open(out / "log.jsonl", "a", encoding="utf-8") if rank == 0 else None
+    last: dict = {}
+    smooth = None
+    t_start = time.time()
+    net.train()
+
+    def state_dict(loss_val):
+        return {"format": CHECKPOINT_FORMAT, "step": step, "model": model.state_dict(), "ema": ema.state_dict(),
+                "opt": opt.state_dict(), "model_config": mcfg.to_dict(), "train_config": cfg.to_dict(),
+                "stats_mean": data.stats.mean, "stats_std": data.stats.std, "stats_count": data.stats.count,
+                "commit": _git_commit(), "loss": loss_val, "world_size": world}
+
+    while step < total_steps:
+        rng = np.random.default_rng([cfg.seed, rank, step])
+        torch.manual_seed((cfg.seed * 1_000_003 + step * 7919 + rank) % (2 ** 63))
+        b = data.batch(rng, cfg.batch, cfg.max_frames, cfg.p_drop_text, cfg.p_drop_image)
+        bt = {k: torch.from_numpy(v).to(device) for k, v in b.items()}
+        t = torch.from_numpy(rng.integers(0, cfg.train_steps, size=cfg.batch)).to(device)
+        noise = torch.from_numpy(rng.standard_normal(b["x0"].shape).astype(np.float32)).to(device)
+        x0 = bt["x0"]
+        xt = sqrt_ac[t][:, None, None] * x0 + sqrt_1m[t][:, None, None] * noise
+        lr = cfg.lr * min(1.0, (step + 1) / max(cfg.warmup, 1))
+        for g in opt.param_groups:
+            g["lr"] = lr
+        pred = net(xt, t.to(torch.float32), bt["z_text"], bt["text_mask"], bt["z_img"], bt["img_flag"],
+                   bt["frame_mask"])
+        loss, parts = diffusion_loss(pred, x0, bt["frame_mask"], cfg.loss, std_t, mean_t)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        if cfg.grad_clip:
+            torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+        opt.step()
+        with torch.no_grad():
+            d = min(cfg.ema_decay, (1 + step) / (10 + step))
+            for pe, pm in zip(ema.parameters(), model.parameters()):
+                pe.mul_(d).add_(pm.detach(), alpha=1 - d)
+        step += 1
+        lv = float(loss.detach())
+        smooth = lv if smooth is None else 0.98 * smooth + 0.02 * lv
+        last = {k: float(v.detach()) for k, v in parts.items()}
+        last["loss"] = lv
+        if rank == 0:
+            if bar:
+                bar.update(1)
+                bar.set_postfix(loss=f"{smooth:.4f}", lr=f"{lr:.1e}")
+            if log and (step % cfg.log_every == 0 or step == total_steps):
+                log.write(json.dumps({"step": step, "loss_smooth": smooth, **last, "lr": lr,
+                                      "elapsed_s": round(time.time() - t_start, 1)}) + "\n")
+                log.flush()
+            if step % cfg.checkpoint_every == 0 or step == total_steps:
+                st = state_dict(smooth)
+                save_checkpoint(latest, st)
+                if step % cfg.checkpoint_every == 0:
+                    save_checkpoint(out / f"step_{step:07d}.pt", st)
+                    olds = sorted(out.glob("step_*.pt"))[:-max(cfg.keep_checkpoints, 1)]
+                    for f in olds:
+                        f.unlink(missing_ok=True)
+    if bar:
+        bar.close()
+    if log:
+        log.close()
+    if ddp:
+        import torch.distributed as dist
+        dist.barrier()
+    return {"step": step, "loss": smooth, "last": last, "checkpoint": str(latest), "out": str(out)}
+
+
+# ---- torch sampler (the reference the ONNX sampler is checked against) --------------------------------------
+class TorchStep:
+    """One guided-batch denoiser call with the same feed dict as the ONNX graph (float32 numpy in and out)."""
+
+    def __init__(self, model: Denoiser):
+        self.model = model.eval()
+
+    def __call__(self, feed: dict) -> np.ndarray:
+        with torch.no_grad():
+            args = [torch.from_numpy(np.ascontiguousarray(feed[k])) for k in
+                    ("x_t", "t", "z_text", "text_mask", "z_img", "img_flag", "frame_mask")]
+            return self.model(*args).numpy()
+
+
+def cli_train(args) -> int:
+    cfg = TrainConfig.load(args.config)
+    if getattr(args, "steps", None):
+        cfg.steps = int(args.steps)
+    if getattr(args, "out", None):
+        cfg.out = str(Path(args.out).resolve())
+    res = train(cfg, progress=not getattr(args, "quiet", False))
+    if _dist_env()[0] == 0:
+        print(f"trained to step {res['step']} (loss {res['loss']:.4f}); checkpoint {res['checkpoint']}.")
+    return 0
+
+
+__all__ = ["TorchStep", "TrainConfig", "TrainingData", "diffusion_loss", "load_checkpoint",
+           "load_checkpoint_model", "train"]
