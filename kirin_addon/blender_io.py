@@ -83,7 +83,7 @@ def mesh_arrays(obj) -> tuple[np.ndarray, np.ndarray]:
 
 
 # ---- armature --------------------------------------------------------------------------------------------------
-def build_armature(name: str, rest_joints: np.ndarray, collection=None, tolerance: float = 1e-4,
+def build_armature(name: str, rest_joints: np.ndarray, collection=None, tolerance: float = 1e-3,
                    bind_rotmats: np.ndarray | None = None, matrix_world: np.ndarray | None = None):
     """An armature object with the 35 SMAL bones (names, parents), built in one edit-mode pass.
 
@@ -138,7 +138,7 @@ def build_armature(name: str, rest_joints: np.ndarray, collection=None, toleranc
         raise KirinError(f"Blender changed the bone frames of {name!r} by {err:.2e}; the armature does not follow "
                          "the Kirin convention.")
     head_err = float(np.abs(armature_rest_heads(obj) - heads).max())
-    if head_err > tolerance * max(1.0, float(np.abs(heads).max())):
+    if head_err > 1e-4 * max(1.0, float(np.abs(heads).max())):
         raise KirinError(f"Blender moved the bone heads of {name!r} by {head_err:.2e}.")
     for pb in obj.pose.bones:
         pb.rotation_mode = "QUATERNION"
@@ -347,12 +347,7 @@ def bake_motion(arm_obj, rotmats, root_translation=None, fps: float = 20.0, acti
     scene = bpy.context.scene
     scene_fps = scene.render.fps / scene.render.fps_base
     frames = armature_rest_frames(arm_obj)
-    bind = armature_bind_rotmats(arm_obj)
-    if bind is None:
-        quats = _continuous(_bf.local_to_pose_quaternions(rotmats, frames))     # (T, 35, 4)
-    else:
-        zero_frames = _bf.bone_rest_frames(armature_zero_pose_joints(arm_obj))[0]
-        quats = _continuous(_bf.local_to_pose_quaternions(rotmats, zero_frames, bind))
+    quats = _continuous(_bf.local_to_pose_quaternions(rotmats, frames, armature_bind_rotmats(arm_obj)))  # (T,35,4)
     key_frames = frame_start + np.arange(n) * (scene_fps / fps)
 
     channels: list[tuple[str, str, int, np.ndarray]] = []

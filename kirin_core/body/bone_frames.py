@@ -52,9 +52,19 @@ def local_to_pose_quaternions(rotmats: np.ndarray, frames: np.ndarray,
                               bind_rotmats: np.ndarray | None = None) -> np.ndarray:
     """(..., 35, 3, 3) core local rotations → (..., 35, 4) pose-bone quaternions (w, x, y, z).
 
-    ``frames`` are the zero-pose frames F of :func:`bone_rest_frames`. For a rig bound in pose θ_bind (see
-    :func:`bind_bone_frames`) pass ``bind_rotmats``: the quaternion is then ``Fᵀ · θ_bind_jᵀ · R_j · F``."""
-    rel = rotmats if bind_rotmats is None else np.swapaxes(bind_rotmats, -1, -2) @ rotmats
+    ``frames`` are the bones' rest frames E (``bone.matrix_local`` rotations; for a zero-pose rig the frames F of
+    :func:`bone_rest_frames`). For a rig bound in pose θ_bind (:func:`bind_bone_frames`, rest frames
+    ``E_j = G_bind_j F_j``) pass ``bind_rotmats`` = θ_bind: the quaternion is ``E_jᵀ · G_bind_p · R_j · G_bind_jᵀ · E_j``
+    (= ``F_jᵀ θ_bind_jᵀ R_j F_j`` when E is exact). Written with E, it stays exact when Blender rounds the stored
+    bone rolls: only the bones' actual rest frames enter."""
+    rotmats = np.asarray(rotmats, dtype=np.float64)
+    if bind_rotmats is None:
+        rel = rotmats
+    else:
+        from .kinematics import forward_kinematics
+        g_bind, _ = forward_kinematics(np.asarray(bind_rotmats, dtype=np.float64), np.zeros((NUM_JOINTS, 3)))
+        g_parent = np.stack([g_bind[p] if p >= 0 else np.eye(3) for p in PARENTS])
+        rel = g_parent @ rotmats @ np.swapaxes(g_bind, -1, -2)
     return matrix_to_quat(np.swapaxes(frames, -1, -2) @ rel @ frames)
 
 

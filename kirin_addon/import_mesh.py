@@ -1,0 +1,89 @@
+"""Import a mesh file into Blender as one mesh object to rig (GLB/glTF, OBJ, FBX, PLY, STL).
+
+Blender's own importers read the file (so FBX works, and glTF's Y-up is handled by the importer); all mesh parts are
+joined into one object. A file that arrives with its own rig is refused unless ``strip_rig`` is set, in which case the
+imported copy loses its armature, Armature modifiers and vertex groups (the file on disk is never changed).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import bpy
+
+from ._core import core
+
+KirinError = core("errors").KirinError
+
+IMPORTERS = {
+    ".glb": lambda p: bpy.ops.import_scene.gltf(filepath=p),
+    ".gltf": lambda p: bpy.ops.import_scene.gltf(filepath=p),
+    ".fbx": lambda p: bpy.ops.import_scene.fbx(filepath=p),
+    ".obj": lambda p: bpy.ops.wm.obj_import(filepath=p),
+    ".ply": lambda p: bpy.ops.wm.ply_import(filepath=p),
+    ".stl": lambda p: bpy.ops.wm.stl_import(filepath=p),
+}
+
+
+def import_mesh_file(path: str | Path, strip_rig: bool = False, name: str | None = None):
+    """Import ``path`` into the current scene and return one joined mesh object (new objects only)."""
+    path = Path(path)
+    if not path.is_file():
+        raise KirinError(f"The mesh file {path} does not exist.")
+    importer = IMPORTERS.get(path.suffix.lower())
+    if importer is None:
+        raise KirinError(f"{path.name} is not a mesh file Kirin can import ({', '.join(sorted(IMPORTERS))}).")
+    before = set(bpy.data.objects)
+    try:
+        result = importer(str(path))
+    except (RuntimeError, ValueError, TypeError, AttributeError, IndexError, KeyError) as exc:
+        _remove(set(bpy.data.objects) - before)
+        first = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
+        raise KirinError(f"{path.name} could not be imported as a mesh ({first[:160]}).") from None
+    new = [o for o in bpy.data.objects if o not in before]
+    if "FINISHED" not in result or not new:
+        _remove(new)
+        raise KirinError(f"{path.name} could not be imported as a mesh (the importer read nothing).")
+    armatures = [o for o in new if o.type == "ARMATURE"]
+    # Bone display shapes are not part of the animal (the glTF importer adds an "Icosphere" for them).
+    shapes = {pb.custom_shape for a in armatures for pb in a.pose.bones if pb.custom_shape is not None}
+    meshes = [o for o in new if o.type == "MESH" and len(o.data.polygons) > 0 and o not in shapes]
+    if not meshes:
+        _remove(new)
+        raise KirinError(f"{path.name} contains no mesh with faces.")
+    if armatures and not strip_rig:
+        _remove(new)
+        raise KirinError(f"{path.name} is already rigged ({len(armatures)} armature); pass --strip-rig to rig the mesh "
+                         "afresh (the file itself is not changed).")
+    if strip_rig:
+        for m in meshes:
+            for mod in [md for md in m.modifiers if md.type == "ARMATURE"]:
+                m.modifiers.remove(mod)
+            m.vertex_groups.clear()
+            if m.parent is not None:
+                world = m.matrix_world.copy()
+                m.parent = None
+                m.matrix_world = world
+            m.animation_data_clear()
+        _remove([o for o in new if o not in meshes])
+    else:
+        _remove([o for o in new if o not in meshes])
+    obj = join(meshes)
+    obj.name = name or path.stem
+    return obj
+
+
+def join(meshes):
+    """Join mesh objects into the first one (their world placements kept)."""
+    if len(meshes) == 1:
+        return meshes[0]
+    target = meshes[0]
+    with bpy.context.temp_override(active_object=target, object=target, selected_objects=meshes,
+                                   selected_editable_objects=meshes):
+        bpy.ops.object.join()
+    return target
+
+
+def _remove(objects) -> None:
+    for o in list(objects):
+        if o.name in bpy.data.objects:
+            bpy.data.objects.remove(o)

@@ -1,0 +1,68 @@
+"""`kirin rig MESH --out RIGGED.glb`: auto-rig a mesh file through Blender (the PyPI bpy module or `blender -b`).
+
+The same steps as the Auto-Rig operator, synchronously: import → join parts → fit + weights (kirin_core) → armature,
+vertex groups, modifier (kirin_addon.autorig) → glTF export (atomic, never overwriting without --overwrite) and a
+read-back check of the written file.
+"""
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import bpy
+
+from . import autorig
+from ._core import core
+from .export import export_glb, inspect_glb
+from .import_mesh import import_mesh_file
+
+_fileio = core("fileio")
+KirinError = core("errors").KirinError
+
+
+def rig_file(mesh_path: str | Path, out: str | Path, overwrite: bool = False, strip_rig: bool = False,
+             mode: str = "clean", model=None, verbose: bool = True) -> dict:
+    """Rig one mesh file into a rigged GLB; returns a small report (timings, fit quality, warnings, check)."""
+    say = print if verbose else (lambda *a, **k: None)
+    out = Path(out)
+    if out.suffix.lower() != ".glb":
+        raise KirinError(f"--out must name a .glb file, got {out.name}.")
+    _fileio.check_writable(out, overwrite)
+    t0 = time.perf_counter()
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    obj = import_mesh_file(mesh_path, strip_rig=strip_rig)
+    t_import = time.perf_counter() - t0
+    say(f"kirin rig: {obj.name}: {len(obj.data.vertices):,} vertices, {len(obj.data.polygons):,} faces")
+
+    shown = [-1]
+
+    def progress(fraction: float, message: str) -> None:
+        step = int(10 * fraction)
+        if verbose and step > shown[0]:
+            shown[0] = step
+            print(f"  [{'#' * (3 * step):<30}] {100 * fraction:3.0f}% {message}", flush=True)
+
+    arm, rig = autorig.rig_object(obj, model, progress=progress, mode=mode)
+    for w in rig.warnings:
+        say(f"  warning: {w}")
+    t_rig = time.perf_counter() - t0 - t_import
+    export_glb(out, overwrite, objects=[arm, obj])
+    info = inspect_glb(out)
+    if info["bones"] != 35:
+        raise KirinError(f"{out} did not re-import with 35 bones.")
+    report = {"mesh": str(mesh_path), "out": str(out), "vertices": len(rig.vertices),
+              "fit_residual_pct": 100 * rig.fit.residual, "confidence": rig.fit.confidence,
+              "warnings": rig.warnings, "timings_s": {"import": t_import, "rig": t_rig, **rig.timings},
+              "bones": info["bones"], "vertex_groups": info["vertex_groups"]}
+    say(f"  fit residual {report['fit_residual_pct']:.2f} % of body length, confidence {rig.fit.confidence:.2f}; "
+        f"wrote {out} in {time.perf_counter() - t0:.1f} s")
+    return report
+
+
+def cli_rig(args) -> int:
+    report = rig_file(args.mesh, args.out, overwrite=args.overwrite, strip_rig=args.strip_rig, mode=args.mode,
+                      verbose=not args.json)
+    if args.json:
+        print(json.dumps(report, indent=1))
+    return 0
