@@ -27,10 +27,20 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
                                    "retarget check of the Quaternius clips (foot/head path errors per clip)"),
     ("data", "render"): ("kirin_core.motion.picture", "cli_render", "render a clip to an animated GIF or a contact sheet"),
     ("data", "images"): ("kirin_addon.render_images", "cli_images", "render reference images per category (bpy)"),
+    ("export", "encoders"): ("kirin_core.encoders.export", "cli_export",
+                             "export the text and image encoders to ONNX (int8 where quality holds; torch)"),
 }
 
 # Arguments of each subcommand: name → list of (flags, kwargs).
 ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
+    ("export", "encoders"): [(("--out",), dict(default="models", help="output folder (default models/)")),
+                             (("--text-model",), dict(default=None, metavar="DIR", help="local Hugging Face text model")),
+                             (("--image-model",), dict(default=None, metavar="DIR", help="local Hugging Face image model")),
+                             (("--only",), dict(nargs="*", choices=["text", "image"], default=None)),
+                             (("--quantize",), dict(default="auto", choices=["auto", "int8", "none"])),
+                             (("--min-cosine",), dict(type=float, default=0.99)),
+                             (("--max-tokens",), dict(type=int, default=32)),
+                             (("--overwrite",), dict(action="store_true"))],
     ("template", "build"): [(("--out",), dict(default=None, help="output .npz (default models/kirin_quadruped.npz)")),
                             (("--overwrite",), dict(action="store_true"))],
     ("template", "eval"): [(("--model",), dict(default=None)), (("--json",), dict(action="store_true"))],
