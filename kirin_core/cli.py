@@ -29,6 +29,12 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
     ("data", "images"): ("kirin_addon.render_images", "cli_images", "render reference images per category (bpy)"),
     ("export", "encoders"): ("kirin_core.encoders.export", "cli_export",
                              "export the text and image encoders to ONNX (int8 where quality holds; torch)"),
+    ("train",): ("kirin_core.diffusion.train", "cli_train", "train the motion denoiser from a config file (torch)"),
+    ("export", "denoiser"): ("kirin_core.diffusion.export_onnx", "cli_export",
+                             "export a denoiser checkpoint as a one-step ONNX graph + config json (torch)"),
+    ("generate",): ("kirin_core.diffusion.generate", "cli_generate",
+                    "prompt (+ image) → motion clip .npz/.bvh through the ONNX run-time path"),
+    ("bench", "generate"): ("kirin_core.diffusion.bench", "cli_bench", "speed of a 4-second generation, with ratios"),
 }
 
 # Arguments of each subcommand: name → list of (flags, kwargs).
@@ -73,6 +79,29 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
                         (("--limit",), dict(type=int, default=None, help="check only the first N clips"))],
     ("demo",): [(("--out",), dict(default="out")), (("--overwrite",), dict(action="store_true")),
                 (("--seconds",), dict(type=float, default=4.0))],
+    ("train",): [(("--config",), dict(required=True, help="training config .json or .toml")),
+                 (("--steps",), dict(type=int, default=None, help="override the config's steps")),
+                 (("--out",), dict(default=None, help="override the config's checkpoint folder")),
+                 (("--quiet",), dict(action="store_true", help="no progress bar"))],
+    ("export", "denoiser"): [(("checkpoint",), dict(help="training checkpoint .pt")),
+                             (("--out",), dict(default="models/kirin_denoiser.onnx")),
+                             (("--steps",), dict(type=int, default=50, help="sampling steps recorded in the config")),
+                             (("--guidance",), dict(type=float, default=1.5)),
+                             (("--raw",), dict(action="store_true", help="export the raw weights, not the EMA")),
+                             (("--overwrite",), dict(action="store_true"))],
+    ("generate",): [(("--prompt",), dict(default="")), (("--image",), dict(default=None)),
+                    (("--seconds",), dict(type=float, default=4.0)), (("--seed",), dict(type=int, default=0)),
+                    (("--guidance",), dict(type=float, default=None, help="classifier-free guidance g (> 0)")),
+                    (("--variations",), dict(type=int, default=1)), (("--steps",), dict(type=int, default=None)),
+                    (("--skeleton",), dict(default="generated",
+                                           help="'generated' (bone lengths from the motion) or a template preset")),
+                    (("--model",), dict(default=None, help="denoiser .onnx (default models/kirin_denoiser.onnx)")),
+                    (("--out",), dict(required=True, help="clip .npz or .bvh")),
+                    (("--overwrite",), dict(action="store_true"))],
+    ("bench", "generate"): [(("--json",), dict(action="store_true")), (("--model",), dict(default=None)),
+                            (("--repeats",), dict(type=int, default=5)), (("--threads",), dict(type=int, default=None)),
+                            (("--checkpoint",), dict(default=None, help="torch weights for the torch-sampler ratio")),
+                            (("--no-ddpm",), dict(action="store_true", help="skip the 1000-step DDPM ratio"))],
 }
 
 

@@ -1,0 +1,115 @@
+"""``kirin bench generate [--json]``: the speed of the run-time path, with its ratios, measured in one run.
+
+One "generation" = a 4-second motion: tokenise and encode the prompt, encode the image, 50 guided denoiser steps
+(conditional and unconditional rows in one ONNX call per step), decode to a clip. Reported: its median over
+``--repeats`` runs, and the same sampling with the torch denoiser (the weights of ``--checkpoint`` when given, else
+a torch model of the same architecture with random weights: speed depends on the architecture only) and with
+1000-step DDPM through ONNX, as ratios. torch is imported only for that comparison.
+"""
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import KirinError
+
+PROMPT = "A wolf trots forward at a steady pace, then turns left and walks."
+
+
+def _default_image() -> Path:
+    from ..data.images import default_folder, image_paths
+    ps = image_paths(default_folder(), "wolf")
+    if not ps:
+        raise KirinError("No reference image found under data/images/wolf for the benchmark.")
+    return ps[0]
+
+
+def run(model: str | None = None, repeats: int = 5, seconds: float = 4.0, steps: int = 50, threads: int | None = None,
+        checkpoint: str | None = None, image: str | None = None, torch_repeats: int = 1, full_ddpm: bool = True) -> dict:
+    from .generate import Generator
+    from .sampler import FPS, sample_features
+    gen = Generator(model, threads)
+    img = str(image or _default_image())
+    frames = int(round(seconds * FPS))
+
+    def once():
+        t0 = time.perf_counter()
+        cond = gen.conditions(PROMPT, img, say=lambda m: None)
+        t1 = time.perf_counter()
+        feats = gen.features(cond, seconds, seed=0, steps=steps)
+        t2 = time.perf_counter()
+        gen.clips(feats, "generated", prompt=PROMPT)
+        t3 = time.perf_counter()
+        return t3 - t0, t1 - t0, t2 - t1, t3 - t2, cond
+
+    once()                                     # warm-up (session allocations)
+    runs = [once() for _ in range(repeats)]
+    total = [r[0] for r in runs]
+    cond = runs[-1][4]
+    med = statistics.median(total)
+
+    # torch sampler: the same loop, the torch denoiser
+    import torch
+    from .denoiser import Denoiser, DenoiserConfig
+    from .train import TorchStep, load_checkpoint_model
+    torch.set_num_threads(threads or min(os.cpu_count() or 1, 4))
+    if checkpoint:
+        tmodel, _, _ = load_checkpoint_model(checkpoint)
+        weights = "checkpoint"
+    else:
+        tmodel = Denoiser(DenoiserConfig.from_dict(gen.denoiser.meta["network"])).eval()
+        weights = "random (same architecture)"
+    tstep = TorchStep(tmodel)
+    sch = gen.denoiser.meta["schedule"]
+    tt = []
+    for _ in range(max(torch_repeats, 1)):
+        t0 = time.perf_counter()
+        sample_features(tstep, gen.denoiser.stats, cond, frames, seed=0, guidance=1.5, steps=steps,
+                        train_steps=int(sch["train_steps"]))
+        tt.append(time.perf_counter() - t0)
+    torch_s = statistics.median(tt)
+    onnx_sampling = statistics.median(r[2] for r in runs)
+    res = {
+        "seconds_of_motion": seconds, "frames": frames, "steps": steps, "repeats": repeats,
+        "median_s": med, "min_s": min(total), "max_s": max(total),
+        "median_encode_s": statistics.median(r[1] for r in runs), "median_sampling_s": onnx_sampling,
+        "median_decode_s": statistics.median(r[3] for r in runs),
+        "torch_sampling_s": torch_s, "torch_weights": weights,
+        "ratio_torch_to_onnx_sampling": torch_s / onnx_sampling,
+        "target_s": 1.0, "meets_target": med < 1.0, "cpu_count": os.cpu_count(),
+        "threads": threads or min(os.cpu_count() or 1, 4), "model": str(gen.denoiser.path),
+    }
+    if full_ddpm:
+        t0 = time.perf_counter()
+        gen.features(cond, seconds, seed=0, steps=int(sch["train_steps"]))
+        ddpm = time.perf_counter() - t0
+        res["ddpm_full_steps"] = int(sch["train_steps"])
+        res["ddpm_full_sampling_s"] = ddpm
+        res["ratio_ddpm_full_to_50_step_sampling"] = ddpm / onnx_sampling
+    return res
+
+
+def cli_bench(args) -> int:
+    res = run(args.model, repeats=args.repeats, threads=args.threads, checkpoint=args.checkpoint,
+              full_ddpm=not args.no_ddpm)
+    if args.json:
+        print(json.dumps(res, indent=1))
+        return 0
+    print(f"4-second motion (tokenise + encode text and image + {res['steps']} guided steps + decode), "
+          f"median of {res['repeats']}: {res['median_s']:.3f} s (encode {res['median_encode_s']:.3f}, sampling "
+          f"{res['median_sampling_s']:.3f}, decode {res['median_decode_s']:.3f}); target < 1.0 s: "
+          f"{'met' if res['meets_target'] else 'NOT met'}")
+    print(f"torch sampler, same {res['steps']} steps ({res['torch_weights']} weights): {res['torch_sampling_s']:.3f} s "
+          f"= {res['ratio_torch_to_onnx_sampling']:.2f}× the ONNX sampling")
+    if "ddpm_full_sampling_s" in res:
+        print(f"{res['ddpm_full_steps']}-step DDPM (ONNX): {res['ddpm_full_sampling_s']:.2f} s = "
+              f"{res['ratio_ddpm_full_to_50_step_sampling']:.1f}× the {res['steps']}-step sampling")
+    return 0
+
+
+__all__ = ["run", "cli_bench"]
