@@ -41,16 +41,23 @@ def world_mesh_arrays(obj) -> tuple[np.ndarray, np.ndarray]:
     return verts @ mw[:3, :3].T + mw[:3, 3], tris
 
 
-def compute_rig(obj, model=None, progress=None, mode: str = "clean"):
-    """The core rig of a mesh object (no Blender data is changed)."""
+def rig_input(obj):
+    """The checked core mesh of a Blender object (main thread; reads Blender data, changes nothing)."""
     check_rig_target(obj)
-    mesh_io = core("rig.mesh_io")
-    autorig = core("rig.autorig")
+    verts, tris = world_mesh_arrays(obj)
+    return core("rig.mesh_io").check_mesh(verts, tris, repr(obj.name))
+
+
+def compute_rig_from_mesh(mesh, model=None, progress=None, mode: str = "clean"):
+    """The core rig of a checked mesh; touches no Blender data, so it may run in a worker thread."""
     if model is None:
         model = core("body.model").load_default_model()
-    verts, tris = world_mesh_arrays(obj)
-    mesh = mesh_io.check_mesh(verts, tris, repr(obj.name))
-    return autorig.rig_mesh(mesh, model, mode=mode, progress=progress)
+    return core("rig.autorig").rig_mesh(mesh, model, mode=mode, progress=progress)
+
+
+def compute_rig(obj, model=None, progress=None, mode: str = "clean"):
+    """The core rig of a mesh object (no Blender data is changed)."""
+    return compute_rig_from_mesh(rig_input(obj), model, progress, mode)
 
 
 def apply_rig(obj, rig, name: str | None = None):

@@ -19,6 +19,11 @@ class KIRIN_PT_main(bpy.types.Panel):
         if props is not None:
             col.prop(props, "preset")
         col.operator("kirin.add_template", icon="ADD")
+        col = layout.column(align=True)
+        col.label(text="Asset", icon="MESH_DATA")
+        obj = context.active_object
+        col.label(text=f"Selected: {obj.name}" if obj is not None and obj.type == "MESH" else "Select a mesh to rig")
+        col.operator("kirin.auto_rig", icon="ARMATURE_DATA")
 
 
 CLASSES = [KIRIN_PT_main]
