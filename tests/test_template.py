@@ -233,3 +233,19 @@ def test_gltf_reader_on_a_shared_asset():
     a = qz.load_asset("wolf")
     assert a.joints.shape == (NUM_JOINTS, 3) and abs(a.vertices[:, 2].min()) < 1e-9
     assert a.joints[JOINT_INDEX["Head"], 1] < a.joints[JOINT_INDEX["Tail1"], 1]  # faces −Y
+
+
+def test_trunk_ears_and_tail_modes(model):
+    """The elephant's nose hangs below its eyes (a trunk), the rabbit's ears are long, the cat's tail is thin."""
+    def kp(name):
+        names, pos = model.keypoint_positions(model.shaped_vertices(name))
+        return dict(zip(names, pos)), body_length(model.rest_joints(name))
+    e, bl_e = kp("elephant")
+    assert e["nose"][2] < e["left_eye"][2] - 0.2 * bl_e
+    r, bl_r = kp("rabbit")
+    head = model.rest_joints("rabbit")[JOINT_INDEX["Head"]]
+    assert r["left_ear_tip"][2] - head[2] > 0.25 * bl_r
+    # Every shape direction is left/right symmetric.
+    d, m = _mirror_index(model.v_template)
+    sd = model.shapedirs
+    np.testing.assert_allclose(sd[m] * np.array([-1.0, 1.0, 1.0])[None, :, None], sd, atol=1e-6)

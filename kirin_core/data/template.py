@@ -58,7 +58,7 @@ PARTS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
 SPECIES_DIRS = 6
 SIZE_UNIT = 0.10
 MODES = ("front_leg_length", "hind_leg_length", "body_length", "neck_length", "head_size", "snout_length",
-         "tail_length", "girth", "ear_size", "leg_thickness")
+         "tail_length", "girth", "ear_size", "leg_thickness", "tail_thickness", "ear_length", "ear_flap", "trunk")
 KEYPOINTS = ("nose", "left_eye", "right_eye", "left_ear_tip", "right_ear_tip", "withers", "tail_base", "tail_tip",
              "left_front_paw", "right_front_paw", "left_back_paw", "right_back_paw", "left_elbow", "right_elbow",
              "left_knee", "right_knee")
@@ -278,19 +278,24 @@ def _primitive_field(P: np.ndarray, J: np.ndarray, T: np.ndarray, r: np.ndarray)
     rad = r[None] * (1 - u) + rt[None] * u
     D = dist - rad
     for name in ("LEar", "REar"):  # ears: ellipsoid, long along the ear, flattened front-to-back
-        j = JI[name]
-        c = 0.5 * (J[j] + T[j])
-        ax = T[j] - J[j]
-        L = np.linalg.norm(ax) * 0.55 + 1e-9
-        ax /= np.linalg.norm(ax) + 1e-12
-        fwd = np.array([0.0, -1.0, 0.0])
-        fwd -= ax * (fwd @ ax)
-        fwd /= np.linalg.norm(fwd)
-        side = np.cross(ax, fwd)
-        q = P - c
-        e = np.stack([q @ ax / L, q @ side / (0.42 * L), q @ fwd / (0.16 * L)], axis=1)
-        D[:, j] = (np.linalg.norm(e, axis=1) - 1.0) * 0.16 * L
+        e, L = _ear_coords(P, J, T, name)
+        D[:, JI[name]] = (np.linalg.norm(e, axis=1) - 1.0) * 0.16 * L
     return D
+
+
+def _ear_coords(P, J, T, name):
+    """Ellipsoid coordinates of points for an ear (|e| = 1 on its surface) and its half-length."""
+    j = JI[name]
+    c = 0.5 * (J[j] + T[j])
+    ax = T[j] - J[j]
+    L = np.linalg.norm(ax) * 0.55 + 1e-9
+    ax /= np.linalg.norm(ax) + 1e-12
+    fwd = np.array([0.0, -1.0, 0.0])
+    fwd -= ax * (fwd @ ax)
+    fwd /= np.linalg.norm(fwd)
+    side = np.cross(ax, fwd)
+    q = P - c
+    return np.stack([q @ ax / L, q @ side / (0.42 * L), q @ fwd / (0.16 * L)], axis=1), L
 
 
 def _smin(D: np.ndarray, k: float) -> np.ndarray:
@@ -337,8 +342,72 @@ def _base_mesh(Jc, off, r, target_vertices=4000):
     V[mirror == np.arange(len(V)), 0] = 0.0
     D = _primitive_field(V, Jc, T, r)
     part_of_joint = {j: p for p, (js, _) in PARTS.items() for j in js}
+    for name in ("LEar", "REar"):  # the flat ellipsoid's field underestimates distances along its axis: an ear
+        far = np.linalg.norm(_ear_coords(V, Jc, T, name)[0], axis=1) > 1.5  # vertex must be near the ear itself
+        D[far, JI[name]] = np.inf
     label = np.array([part_of_joint[JOINT_NAMES[j]] for j in np.argmin(D, axis=1)])
+    swap = {p: p.replace("L", "\0").replace("R", "L").replace("\0", "R") for p in PARTS}
+    right = V[:, 0] < 0  # exactly mirrored labels (near-ties of the field could differ between the two sides)
+    label[right] = [swap[p] for p in label[mirror[right]]]
+    # The ears are small on the grid: refine them twice (1→4 inside, conforming splits around) so that large ear
+    # modes (a rabbit's, an elephant's) have vertices to work with.
+    F = _mirror_faces(V, F, mirror)
+    for _ in range(2):
+        V, F, label = _refine(V, F, label, np.isin(label, ("earL", "earR")))
+    mirror = _mirror_map(V, 1e-6)
     return V, F, mirror, label, T
+
+
+def _mirror_faces(V, F, mirror):
+    """The same mesh with the triangles wholly on the right replaced by the mirror images of those wholly on the left
+    (surface nets splits a quad by its shorter diagonal, and exact ties can split mirrored quads differently)."""
+    left, right = (V[F][:, :, 0] > 0).all(1), (V[F][:, :, 0] < 0).all(1)
+    G = np.concatenate([F[~right], mirror[F[left]][:, ::-1]])
+    if len(G) != len(F):
+        raise KirinError("The base mesh's triangles could not be made mirror-symmetric.")
+    e = np.sort(np.concatenate([G[:, [0, 1]], G[:, [1, 2]], G[:, [2, 0]]]), axis=1)
+    _, cnt = np.unique(e, axis=0, return_counts=True)
+    if np.any(cnt != 2):
+        raise KirinError("The base mesh's triangles could not be made mirror-symmetric.")
+    return G
+
+
+def _refine(V, F, label, mask):
+    """Split every edge of the triangles whose three vertices are in ``mask`` (red-green refinement, conforming).
+
+    Triangles with three split edges become four, with one become two, with two become three (the shorter diagonal,
+    so mirrored triangles split alike). New vertices are edge midpoints and take their edge's label."""
+    tri = mask[F].all(1)
+    e = np.sort(np.concatenate([F[tri][:, [0, 1]], F[tri][:, [1, 2]], F[tri][:, [2, 0]]]), axis=1)
+    e = np.unique(e, axis=0)
+    mid = {(int(a), int(b)): len(V) + k for k, (a, b) in enumerate(e)}
+    V = np.concatenate([V, 0.5 * (V[e[:, 0]] + V[e[:, 1]])])
+    label = np.concatenate([label, label[e[:, 0]]])
+
+    def m(a, b):
+        return mid.get((min(a, b), max(a, b)))
+    out = []
+    for a, b, c in F.tolist():
+        ms = [m(a, b), m(b, c), m(c, a)]
+        n = sum(x is not None for x in ms)
+        if n == 0:
+            out.append((a, b, c))
+        elif n == 3:
+            x, y, z = ms
+            out += [(a, x, z), (x, b, y), (z, y, c), (x, y, z)]
+        else:
+            k = next(i for i in range(3) if (ms[i] is not None) and (n == 1 or ms[(i + 1) % 3] is not None))
+            p, q, r = [(a, b, c)[(k + i) % 3] for i in range(3)]
+            if n == 1:
+                x = m(p, q)
+                out += [(p, x, r), (x, q, r)]
+            else:  # p-q and q-r split, r-p not
+                x, y = m(p, q), m(q, r)
+                if np.linalg.norm(V[p] - V[y]) <= np.linalg.norm(V[r] - V[x]):
+                    out += [(x, q, y), (p, x, y), (p, y, r)]
+                else:
+                    out += [(x, q, y), (p, x, r), (x, y, r)]
+    return V, np.asarray(out, np.int64), label
 
 
 def _weights(V, F, label, J, T, mirror):
@@ -504,6 +573,108 @@ def _modes(V, W, J, T, label):
     radial = np.ones(NUM_JOINTS)
     radial[[JI[n] for v in LEGS.values() for n in v]] = 1.25
     out["leg_thickness"] = warp(np.zeros((NUM_JOINTS, 3)), radial)
+    radial = np.ones(NUM_JOINTS)
+    radial[[JI[n] for n in TAIL]] = 1.25
+    out["tail_thickness"] = warp(np.zeros((NUM_JOINTS, 3)), radial)
+    out.update(_ear_modes(V, J, T, label))
+    out["trunk"] = _trunk_mode(V, J, T, label)
+    return out
+
+
+def _smoothstep(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3 - 2 * x)
+
+
+def _ear_modes(V, J, T, label) -> dict[str, np.ndarray]:
+    """``ear_length`` (at 1: a long upright spoon-shaped ear, a rabbit's) and ``ear_flap`` (at 1: a large rounded flat
+    ear hanging down and out beside the head, an elephant's).
+
+    Each ear vertex is given coordinates (ρ along the ear from base to tip, φ around its axis); the target ear is a
+    flat leaf ρ·length along a direction, cos φ·width(ρ) across and sin φ·thickness(ρ) through it. The base ring stays
+    attached to the head (the target is blended in over the lowest 30 % of the ear)."""
+    H, M = J[JI["Head"]], J[JI["Mouth"]]
+    head_len = np.linalg.norm(M - H)
+    out = {"ear_length": np.zeros_like(V), "ear_flap": np.zeros_like(V)}
+    for name, part, sign in (("LEar", "earL", 1.0), ("REar", "earR", -1.0)):
+        j = JI[name]
+        idx = np.flatnonzero(label == part)
+        b = J[j]
+        a = (T[j] - b) / (np.linalg.norm(T[j] - b) + 1e-12)
+        fwd = np.array([0.0, -1.0, 0.0]) - a * (-a[1])
+        fwd /= np.linalg.norm(fwd)
+        side = np.cross(a, fwd) * sign  # mirrored per side
+        q = V[idx] - b
+        u, w, t = q @ a, q @ side, q @ fwd
+        rho = np.clip(u / max(u.max(), 1e-9), 0, 1)
+        phi = np.arctan2(t / (t.std() + 1e-12), (w - w.mean()) / (w.std() + 1e-12))
+        blend = _smoothstep(rho / 0.3)[:, None]
+
+        def leaf(base, along, across, length, width, thick, shift=0.0):
+            nrm = np.cross(along, across)
+            rr = 0.12 + 0.88 * rho
+            prof = np.sqrt(np.clip(rr * (1.0 - rr) / 0.25, 0, 1)) ** 0.8
+            return (base + (rho * length)[:, None] * along
+                    + (width * (shift + prof * np.cos(phi)))[:, None] * across
+                    + (thick * prof * np.sin(phi))[:, None] * nrm)
+        # rabbit: upright (tilted a little back), 1.1× the head length, a third as wide, broad side forward
+        up = a + np.array([0.0, 0.25, 0.0])
+        up /= np.linalg.norm(up)
+        acr = np.array([0.35 * sign, 1.0, 0.0]) - up * up[1]
+        acr /= np.linalg.norm(acr)
+        Lr = 1.1 * head_len
+        tgt = leaf(b, up, acr, np.full(len(idx), Lr), 0.17 * Lr, 0.04 * Lr)
+        out["ear_length"][idx] = blend * (tgt - V[idx])
+        # elephant: hanging down, back and out beside the head, as long as the head, round
+        dn = np.array([0.75 * sign, 0.3, -1.0])
+        dn /= np.linalg.norm(dn)
+        dw = np.array([0.0, 1.0, 0.0]) - dn * dn[1]
+        dw /= np.linalg.norm(dw)
+        Lf = 1.5 * head_len
+        tgt = leaf(b, dn, dw, np.full(len(idx), Lf), 0.42 * Lf, 0.04 * Lf, shift=0.3)
+        out["ear_flap"][idx] = blend * (tgt - V[idx])
+    return out
+
+
+def _trunk_mode(V, J, T, label) -> np.ndarray:
+    """``trunk`` (at 1: the snout drawn out into a trunk about 3× its length that bends down to hang vertically)."""
+    H, M = J[JI["Head"]], J[JI["Mouth"]]
+    head = np.flatnonzero(label == "head")
+    a = (M - H) / np.linalg.norm(M - H)
+    s = (V[head] - H) @ a
+    smax = s.max()
+    s0 = 0.45 * smax
+    sel = head[s > s0]
+    ss = s[s > s0]
+    tpar = (ss - s0) / (smax - s0)
+    d = np.array([0.0, 0.0, -1.0]) - a * (-a[2])
+    d /= np.linalg.norm(d)
+    ex = np.cross(a, d)
+    q = V[sel] - H - ss[:, None] * a
+    qx, qd = q @ ex, q @ d
+    Lt = 3.2 * (smax - s0)
+    theta_max = np.arccos(np.clip(a @ np.array([0.0, 0.0, -1.0]), -1, 1)) * 0.95
+    R = Lt / theta_max
+    # Radius profile: keep the base's section, taper to 45 % before the tip cap.
+    bins = np.linspace(0, 1, 11)
+    r_orig = np.array([np.percentile(np.hypot(qx, qd)[(tpar >= lo) & (tpar <= hi)], 90) if np.any(
+        (tpar >= lo) & (tpar <= hi)) else np.nan for lo, hi in zip(bins[:-1], bins[1:])])
+    tc = 0.75
+    r_at = np.interp(np.minimum(tpar, tc), 0.5 * (bins[:-1] + bins[1:]), r_orig)
+    r_want = r_orig[0] * (1 - 0.45 * np.minimum(tpar, tc) / tc)
+    k = np.where(tpar < tc, r_want / np.maximum(r_at, 1e-9), r_want / np.maximum(r_at, 1e-9))
+    # Arc length: the cap (t > tc) keeps its own length, the rest is stretched.
+    cap = (1 - tc) * (smax - s0)
+    l = np.where(tpar < tc, tpar / tc * (Lt - cap), (Lt - cap) + (tpar - tc) * (smax - s0))
+    th = theta_max * np.minimum(l / Lt, 1.0)
+    P0 = H + s0 * a
+    C = P0 + (R * np.sin(th))[:, None] * a + (R * (1 - np.cos(th)))[:, None] * d
+    nrm = np.cos(th)[:, None] * d - np.sin(th)[:, None] * a
+    tan = np.cos(th)[:, None] * a + np.sin(th)[:, None] * d
+    extra = np.maximum(l - Lt, 0)  # beyond the arc (the cap): straight on
+    target = C + extra[:, None] * tan + k[:, None] * (qx[:, None] * ex + qd[:, None] * nrm)
+    out = np.zeros_like(V)
+    out[sel] = target - V[sel]
     return out
 
 
@@ -519,16 +690,16 @@ COMPOSED: dict[str, tuple[dict[str, float], float, dict[str, float]]] = {
     "bear": ({"husky": 0.5, "cow": 0.5}, 1.10, {"girth": 2.0, "leg_thickness": 2.0, "front_leg_length": -1.0,
                                                "hind_leg_length": -1.0, "tail_length": -3.0, "ear_size": -1.5,
                                                "head_size": 0.5, "neck_length": -1.0}),
-    "rabbit": ({"wolf": 1.0}, 0.25, {"ear_size": 7.0, "hind_leg_length": 1.0, "front_leg_length": -1.2,
-                                    "tail_length": -6.0, "snout_length": -2.0, "body_length": -1.0,
-                                    "girth": 0.5, "head_size": 0.5}),
+    "rabbit": ({"shiba_inu": 0.3}, 0.22, {"ear_length": 1.3, "front_leg_length": -1.6, "leg_thickness": 1.0,
+                                         "tail_length": -3.3, "tail_thickness": 1.5, "snout_length": -2.0,
+                                         "body_length": -1.2, "neck_length": -1.5, "girth": 1.0, "head_size": 0.3}),
     "panther": ({"wolf": 1.0}, 0.70, {"front_leg_length": -1.2, "hind_leg_length": -1.2, "body_length": 1.0,
                                      "tail_length": 2.5, "snout_length": -2.0, "ear_size": -1.5, "head_size": 0.3,
-                                     "leg_thickness": 1.0, "girth": 0.3}),
+                                     "leg_thickness": 1.0, "girth": 0.3, "tail_thickness": -1.5}),
     "elephant": ({"cow": 1.0}, 3.00, {"front_leg_length": 1.5, "hind_leg_length": 1.2, "leg_thickness": 4.0,
-                                     "girth": 1.5, "ear_size": 12.0, "snout_length": 4.0, "head_size": 1.5,
-                                     "tail_length": -1.0, "neck_length": -2.0}),
-    "racoon": ({"shiba_inu": 1.0}, 0.30, {"front_leg_length": -1.8, "hind_leg_length": -1.5, "girth": 1.2,
+                                     "girth": 1.5, "ear_flap": 1.0, "trunk": 1.0, "head_size": 1.5,
+                                     "tail_length": -1.0, "tail_thickness": -1.0, "neck_length": -2.0}),
+    "racoon": ({"shiba_inu": 1.0}, 0.30, {"front_leg_length": -1.0, "hind_leg_length": -0.8, "girth": 0.8,
                                          "tail_length": 1.0, "snout_length": -1.0, "ear_size": -0.5}),
     "goat": ({"deer": 0.6, "alpaca": 0.4}, 0.75, {"girth": 0.5, "neck_length": -1.0, "tail_length": -1.5,
                                                  "front_leg_length": -0.5, "hind_leg_length": -0.5}),
@@ -545,16 +716,17 @@ COMPOSED: dict[str, tuple[dict[str, float], float, dict[str, float]]] = {
     "zebra": ({"horse": 1.0}, 1.35, {"girth": 0.3, "neck_length": -0.3}),
     "tiger": ({"wolf": 1.0}, 1.00, {"front_leg_length": -1.2, "hind_leg_length": -1.2, "body_length": 1.2,
                                    "tail_length": 2.0, "snout_length": -2.0, "ear_size": -2.0, "head_size": 0.6,
-                                   "leg_thickness": 1.5, "girth": 0.8}),
+                                   "leg_thickness": 1.5, "girth": 0.8, "tail_thickness": -1.5}),
     "leopard": ({"wolf": 1.0}, 0.65, {"front_leg_length": -1.2, "hind_leg_length": -1.2, "body_length": 1.0,
                                      "tail_length": 2.5, "snout_length": -2.0, "ear_size": -1.8, "head_size": 0.3,
-                                     "leg_thickness": 0.8, "girth": 0.2}),
+                                     "leg_thickness": 0.8, "girth": 0.2, "tail_thickness": -1.5}),
     "cougar": ({"wolf": 1.0}, 0.70, {"front_leg_length": -1.0, "hind_leg_length": -0.8, "body_length": 1.0,
                                     "tail_length": 2.5, "snout_length": -2.0, "ear_size": -1.5, "head_size": 0.2,
-                                    "leg_thickness": 0.8}),
-    "cat": ({"wolf": 1.0}, 0.25, {"front_leg_length": -0.8, "hind_leg_length": -0.6, "body_length": 0.8,
-                                      "tail_length": 2.5, "snout_length": -2.5, "ear_size": 0.3, "head_size": 0.3,
-                                      "girth": -0.5}),
+                                    "leg_thickness": 0.8, "tail_thickness": -1.5}),
+    "cat": ({"husky": 0.3, "wolf": 0.2}, 0.25, {"front_leg_length": -0.8, "hind_leg_length": -0.6,
+                                                "body_length": 0.6, "tail_length": 1.5, "tail_thickness": -2.5,
+                                                "snout_length": -2.0, "ear_size": -0.3, "girth": -0.5,
+                                                "neck_length": -2.0}),
     "dog": ({"husky": 0.4, "shiba_inu": 0.3, "wolf": 0.3}, 0.55, {}),
 }
 ALIASES: dict[str, str] = {"deer": "deer", "horse": "horse", "cow": "cow", "wolf": "wolf"}
