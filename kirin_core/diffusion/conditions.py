@@ -114,6 +114,19 @@ class OnnxImageEncoder:
         return out.reshape(len(paths), -1)
 
 
+def encoder_tag(kind: str, models_dir: str | os.PathLike | None = None) -> str:
+    """A short id of the encoder files a feature cache / model belongs to ("hash", or a digest of the manifests)."""
+    if kind != "onnx":
+        return kind
+    import hashlib
+    folder = Path(models_dir) if models_dir else Path(__file__).resolve().parents[2] / "models"
+    h = hashlib.sha1()
+    for name in ("text_encoder.json", "image_encoder.json"):
+        f = folder / name
+        h.update(f.read_bytes() if f.is_file() else b"-")
+    return "onnx-" + h.hexdigest()[:10]
+
+
 def get_encoders(kind: str):
     """(text encoder, image encoder) of a kind: "onnx" (shipped) or "hash" (tests)."""
     if kind == "hash":
@@ -123,5 +136,5 @@ def get_encoders(kind: str):
     raise KirinError(f"Unknown encoder kind {kind!r}; use 'onnx' or 'hash'.")
 
 
-__all__ = ["HashImageEncoder", "HashTextEncoder", "IMAGE_DIM", "MAX_TOKENS", "TEXT_DIM", "get_encoders",
+__all__ = ["HashImageEncoder", "HashTextEncoder", "IMAGE_DIM", "MAX_TOKENS", "TEXT_DIM", "encoder_tag", "get_encoders",
            "stack_text"]

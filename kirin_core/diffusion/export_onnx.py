@@ -85,7 +85,8 @@ def export_model(model: Denoiser, stats: FeatureStats, out: str | os.PathLike, o
 def cli_export(args) -> int:
     from .train import load_checkpoint_model
     model, stats, meta = load_checkpoint_model(args.checkpoint, ema=not args.raw)
-    extra = {"provenance": meta}
+    extra = {"provenance": {k: v for k, v in meta.items() if k != "train_config"}, "train_config": meta["train_config"],
+             "encoders": meta["encoders"] or "onnx", "encoder_tag": meta.get("encoder_tag", "")}
     onnx_path, json_path = export_model(model, stats, args.out, overwrite=args.overwrite,
                                         sample_steps=args.steps, guidance=args.guidance, extra=extra)
     size = onnx_path.stat().st_size / 1e6

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import KirinError
 from ..motion.clip import MotionClip
-from .conditions import get_encoders, stack_text
+from .conditions import encoder_tag, get_encoders, stack_text
 from .sampler import FPS, MAX_SECONDS, Conditions, OnnxDenoiser, decode_features, load_model, rest_from_features
 
 MIN_SECONDS = 1.0
@@ -43,6 +43,11 @@ class Generator:
         kind = self.denoiser.encoders
         self.text_enc, self.image_enc = get_encoders(kind)
         self.kind = kind
+        want = self.denoiser.meta.get("encoder_tag", "")
+        if want and want != encoder_tag(kind):
+            import sys
+            print(f"kirin: warning: the denoiser was trained with other encoder files ({want}) than the ones in "
+                  f"models/ ({encoder_tag(kind)}); results may be poor.", file=sys.stderr)
 
     def conditions(self, prompt: str, image: str | os.PathLike | None,
                    say: Callable[[str], None] = print) -> Conditions:

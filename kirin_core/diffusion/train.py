@@ -36,7 +36,7 @@ import torch.nn.functional as F
 from ..errors import KirinError
 from ..motion.clip import load_clip
 from ..motion.features import FEATURE_DIM, FOOT_INDICES, SLICES, FeatureStats, encode, load_stats
-from .conditions import IMAGE_DIM, MAX_TOKENS, TEXT_DIM, get_encoders, stack_text
+from .conditions import IMAGE_DIM, MAX_TOKENS, TEXT_DIM, encoder_tag, get_encoders, stack_text
 from .denoiser import Denoiser, DenoiserConfig
 from .gaussian import make_schedule
 
@@ -155,9 +155,11 @@ class TrainingData:
         cache = root / "cache"
         cache.mkdir(exist_ok=True)
         digest = _index_digest(root)
+        self.encoders = encoders
+        self.encoder_tag = tag = encoder_tag(encoders)
         self._load_motion(cache / f"motion_{split}_{digest}.npz", progress)
-        self._load_text(cache / f"text_{encoders}_{split}_{digest}.npz", encoders, progress)
-        self._load_images(cache / f"image_{encoders}_{split}_{digest}.npz", encoders, folder)
+        self._load_text(cache / f"text_{tag}_{split}_{digest}.npz", encoders, progress)
+        self._load_images(cache / f"image_{tag}_{split}_{digest}.npz", encoders, folder)
 
     def _load_motion(self, path: Path, progress: bool) -> None:
         if path.is_file():
@@ -339,7 +341,7 @@ def load_checkpoint_model(path: str | os.PathLike, ema: bool = True) -> tuple[De
     cfg = state.get("train_config", {})
     meta = {"checkpoint": str(path), "step": int(state["step"]), "weights": "ema" if ema else "raw",
             "dataset": cfg.get("dataset", ""), "encoders": cfg.get("encoders", ""), "train_config": cfg,
-            "commit": state.get("commit", ""), "loss": state.get("loss")}
+            "commit": state.get("commit", ""), "loss": state.get("loss"), "encoder_tag": state.get("encoder_tag", "")}
     return model, stats, meta
 
 
@@ -427,7 +429,7 @@ def train(cfg: TrainConfig, progress: bool = True, max_steps: int | None = None)
         return {"format": CHECKPOINT_FORMAT, "step": step, "model": model.state_dict(), "ema": ema.state_dict(),
                 "opt": opt.state_dict(), "model_config": mcfg.to_dict(), "train_config": cfg.to_dict(),
                 "stats_mean": data.stats.mean, "stats_std": data.stats.std, "stats_count": data.stats.count,
-                "commit": _git_commit(), "loss": loss_val, "world_size": world}
+                "commit": _git_commit(), "loss": loss_val, "world_size": world, "encoder_tag": data.encoder_tag}
 
     while step < total_steps:
         rng = np.random.default_rng([cfg.seed, rank, step])
