@@ -18,8 +18,10 @@ deterministic and takes well under a minute. Method:
    one sparse factorisation per iteration), then mirror-symmetrised. This puts all seven species in correspondence.
 5. **Shape space**: ``v_template`` = the mean of the registered species; 6 PCA directions of the species (unit-variance
    β, every species reproduced exactly), ``size`` (+10 % per unit, scaling about the ground point under the root), and
-   ten named proportion modes built by skeleton-driven deformations of the template (front/hind leg length, body
-   length, neck length, head size, snout length, tail length, girth, ear size, leg thickness).
+   eleven named proportion modes built by skeleton-driven deformations of the template (front/hind leg length, body
+   length, neck length, head size, snout length, tail length, girth, ear size, leg thickness, tail thickness) and
+   three target modes that reach a shape at 1 (``ear_length``: a rabbit's ear, ``ear_flap``: an elephant's ear,
+   ``trunk``). The ears are refined twice in the base mesh so that these have vertices to work with.
 6. **J_regressor**: each joint is a non-negative weighted mean of its 24 nearest vertices (of the allowed body parts)
    that reproduces the template joint (NNLS with a pull towards uniform weights), so joints move with shape.
 7. **Keypoints** as vertex sets and **presets**: the 7 species, the paper's 23 categories and SMAL's 5 families; those
