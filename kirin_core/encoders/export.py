@@ -291,15 +291,18 @@ def export_text(out: str | os.PathLike = DEFAULT_DIR, model_dir: str | os.PathLi
             batch = tok(probe_captions(n_probe))
             feeds = {"input_ids": batch.ids, "attention_mask": batch.mask}
             s32, s8 = _session(fp32), _session(int8)
-            f32 = s32.run(["tokens"], feeds)[0]
-            f8 = s8.run(["tokens"], feeds)[0]
+            from .text import run_rows  # int8 runs row by row at run time (batch-independent scales): measure that
+
+            f32 = run_rows(s32, {**manifest, "precision": "fp32"}, batch)
+            f8 = run_rows(s8, {**manifest, "precision": "int8"}, batch)
             valid = batch.mask.astype(bool)
             c_tok = cosine_rows(f32[valid], f8[valid])
             m = valid[..., None]
             pooled = lambda f: (f * m).sum(1) / m.sum(1)  # noqa: E731
             c_sent = cosine_rows(pooled(f32), pooled(f8))
             one = {k: v[:1] for k, v in feeds.items()}
-            cos = {"probe": f"{len(batch)} generated captions (kirin_core.encoders.export.probe_captions)",
+            cos = {"probe": f"{len(batch)} generated captions (kirin_core.encoders.export.probe_captions), "
+                            f"padded to {max_tokens}, int8 run row by row",
                    "mean": round(float(c_tok.mean()), 5), "min": round(float(c_tok.min()), 5),
                    "sentence_mean": round(float(c_sent.mean()), 5), "sentence_min": round(float(c_sent.min()), 5),
                    "int8_size_bytes": int8.stat().st_size,

@@ -95,14 +95,24 @@ class TextEncoder:
 
     def run(self, batch: TokenBatch) -> np.ndarray:
         """(B, L, D) float32 token features of a tokenised batch."""
-        feeds = {"input_ids": batch.ids, "attention_mask": batch.mask}
-        out = self.session.run([self.manifest["output"]], {k: feeds[k] for k in self._inputs})[0]
-        return np.asarray(out, dtype=np.float32)
+        return run_rows(self.session, self.manifest, batch)
 
     def encode(self, texts: str | Sequence[str], pad_to: int | None = None) -> TextFeatures:
         """Tokenise and encode; rows padded to ``max_tokens`` unless ``pad_to`` says otherwise."""
         batch = self.tokenizer(texts, pad_to=pad_to)
         return TextFeatures(self.run(batch), batch.mask.astype(bool), batch.truncated)
+
+
+def run_rows(session, manifest: dict, batch: TokenBatch) -> np.ndarray:
+    """Run a text-encoder session. An int8 (dynamically quantised) model computes its activation scales over the
+    whole input tensor, so a batch would make one prompt's features depend on its batch mates: int8 models run
+    row by row, which keeps a text's features a function of the text (and the padding width) alone."""
+    out_name, names = manifest["output"], list(manifest["inputs"])
+    feeds = {"input_ids": batch.ids, "attention_mask": batch.mask}
+    if manifest.get("precision") != "int8" or len(batch.ids) == 1:
+        return np.asarray(session.run([out_name], {k: feeds[k] for k in names})[0], dtype=np.float32)
+    rows = [session.run([out_name], {k: feeds[k][i:i + 1] for k in names})[0] for i in range(len(batch.ids))]
+    return np.concatenate(rows).astype(np.float32, copy=False)
 
 
 def mean_pool(features: TextFeatures) -> np.ndarray:
