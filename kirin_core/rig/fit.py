@@ -43,6 +43,7 @@ class FitConfig:
     w_beta: float = 1e-6             # β prior
     w_pose: float = 1e-6             # bind-pose prior (radians)
     damping: float = 1e-4
+    tolerance: float = 2e-3          # stop when an iteration lowers the cost by less than this fraction
     seed: int = 0
     # Shape presets tried as starting points for the most promising orientations (those the model has).
     preset_starts: tuple[str, ...] = ("cats", "dogs", "horses", "cows", "hippos", "rabbit", "elephant")
@@ -237,8 +238,9 @@ def _fit_one(prob: _Problem, target: np.ndarray, tree_t: cKDTree, R0: np.ndarray
     P = 7 + S + n_pose
     lam = cfg.damping
     pose_vec = np.zeros(n_pose)
-    cost = np.inf
-    for _ in range(iterations):
+
+    def linearise(beta, rot, s, R, t, pose_vec):
+        """Residuals r and Jacobian A at the given parameters (correspondences re-found here)."""
         xa, J, g_rot = _jacobian(prob, beta, rot, s, R, free_pose)
         xa = xa + t
         d_tx, nn_t, d_xt, nn_x = _chamfer(xa, target, tree_t)
@@ -267,21 +269,37 @@ def _fit_one(prob: _Problem, target: np.ndarray, tree_t: cKDTree, R0: np.ndarray
             Jp[:, 7 + S:] = np.sqrt(cfg.w_pose) * np.eye(n_pose)
             rows_J.append(Jp)
         r = np.concatenate(rows_r)
-        A = np.concatenate(rows_J)
+        return r, np.concatenate(rows_J), g_rot
+
+    # Levenberg–Marquardt: accept a step only if it lowers the cost, else return to the best point and damp more.
+    params = (beta, rot, s, R, t, pose_vec)
+    best = None                                   # (cost, params, r, A, g_rot)
+    for _ in range(iterations):
+        r, A, g_rot = linearise(*params)
         cost = float(r @ r)
+        if best is not None and cost >= best[0]:
+            lam *= 10.0
+            if lam > 1e3:
+                break
+        else:
+            gain = np.inf if best is None else (best[0] - cost) / best[0]
+            best = (cost, params, r, A, g_rot)
+            lam = max(lam / 3.0, cfg.damping)
+            if gain < cfg.tolerance:
+                break
+        cost0, (beta, rot, s, R, t, pose_vec), r, A, g_rot = best
         H = A.T @ A
         g = A.T @ r
         step = -np.linalg.solve(H + lam * np.diag(np.diag(H) + 1e-9), g)
-        # Apply the step.
         s = s * np.exp(step[0])
-        dR = axis_angle_to_matrix(step[1:4])
+        R = axis_angle_to_matrix(step[1:4]) @ R  # ω rotates s·R·x about the asset origin; t is separate
         t = t + step[4:7]
-        R = dR @ R                              # ω rotates s·R·x about the asset origin; t is separate
         beta = beta + step[7:7 + S]
         if free_pose:
-            delta = step[7 + S:].reshape(-1, 3)
-            rot = _apply_pose_update(rot, g_rot, prob.pose_joints, delta)
+            rot = _apply_pose_update(rot, g_rot, prob.pose_joints, step[7 + S:].reshape(-1, 3))
             pose_vec = pose_vec + step[7 + S:]
+        params = (beta, rot, s, R, t, pose_vec)
+    cost, (beta, rot, s, R, t, _), *_ = best
     return (beta, rot, s, R, t), cost
 
 
@@ -312,7 +330,7 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
                                 init=params)
         refined.append((cost, i, params))
     # From the best orientations, also start from shape presets: extreme shapes (rabbit, elephant) are far from β = 0.
-    for cost, i, params in sorted(refined, key=lambda c: c[0])[:cfg.keep_hypotheses]:
+    for cost, i, params in sorted(refined, key=lambda c: c[0])[:1]:
         for b0 in starts:
             init = (b0, params[1], params[2], params[3], params[4])
             p2, c2 = _fit_one(prob, pts, tree_t, hyps[i], cfg, scale_ref, cfg.coarse_iterations, free_pose=False,
@@ -320,13 +338,20 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
             refined.append((c2, i, p2))
     coarse = sorted(refined, key=lambda c: c[0])
     best = None
-    for rank, (cost, i, params) in enumerate(coarse[:cfg.keep_hypotheses]):
+    # Refine the best few; a runner-up far worse than the best (or the same orientation) is not worth refining.
+    finalists = [coarse[0]]
+    for c in coarse[1:]:
+        if len(finalists) >= cfg.keep_hypotheses:
+            break
+        if c[0] < 1.5 * coarse[0][0] and all(c[1] != f[1] for f in finalists):
+            finalists.append(c)
+    for rank, (cost, i, params) in enumerate(finalists):
         params, cost = _fit_one(prob, pts, tree_t, hyps[i], cfg, scale_ref, cfg.fine_iterations, free_pose=True,
                                 init=params)
         if best is None or cost < best[0]:
             best = (cost, i, params)
         if progress:
-            progress(0.6 + 0.4 * (rank + 1) / cfg.keep_hypotheses, "refining the fit")
+            progress(0.6 + 0.4 * (rank + 1) / len(finalists), "refining the fit")
     _, hyp, (beta, rot, s, R, t) = best
     # Evaluate on the full template.
     v_shaped = model.shaped_vertices(beta)
