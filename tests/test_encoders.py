@@ -24,6 +24,20 @@ needs_hf = pytest.mark.skipif(not (HAVE["torch"] and HAVE["onnx"] and HAVE["tran
 IMAGES = sorted((Path(__file__).resolve().parents[1] / "data" / "images").glob("*/*.png"))
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _torch_one_thread():
+    """torch's intra-op pool spins badly on a busy 2-core machine (seconds per conv pass); one thread is faster."""
+    if not HAVE["torch"]:
+        yield
+        return
+    import torch
+
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
 @pytest.fixture(scope="module")
 def text_enc():
     return TextEncoder(threads=2)
@@ -113,6 +127,11 @@ def test_bad_and_odd_images(tmp_path, image_enc):
         if key in ("grey16", "la", "float"):        # same picture as the 8-bit greyscale
             cos = f @ ref_grey / np.linalg.norm(f) / np.linalg.norm(ref_grey)
             assert cos > 0.995, key
+    # a big photo-sized JPEG (decoded at reduced scale) encodes like the same picture fully decoded
+    big = _save(tmp_path, "big.jpg", rgb.resize((1920, 1440), Image.BICUBIC), quality=95)
+    full = image_enc.run(image_enc.preprocess(Image.open(big).convert("RGB"))[None])[0]
+    fast = image_enc.encode(big)[0]
+    assert fast @ full / np.linalg.norm(fast) / np.linalg.norm(full) > 0.99
     x = Preprocess()(Image.open(odd["grey16"]))
     assert x.shape == (3, 224, 224) and np.allclose(x[0], x[1])
 

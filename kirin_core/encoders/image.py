@@ -46,25 +46,28 @@ class Preprocess:
         """(3, size, size) float32 from a path or a PIL image."""
         from PIL import Image
 
-        img = to_rgb(open_image(image) if not isinstance(image, Image.Image) else image, self.background)
+        if not isinstance(image, Image.Image):   # JPEGs decode at 1/2–1/8 scale when still ≥ 2× the target
+            image = open_image(image, draft=2 * (self.resize_shorter or self.size))
+        img = to_rgb(image, self.background)
         resample = {"bicubic": Image.BICUBIC, "bilinear": Image.BILINEAR, "nearest": Image.NEAREST,
                     "lanczos": Image.LANCZOS}[self.resample]
         w, h = img.size
         if self.resize_shorter:
             s = self.resize_shorter / min(w, h)
             nw, nh = max(self.size, round(w * s)), max(self.size, round(h * s))
-            img = img.resize((nw, nh), resample)
+            img = img.resize((nw, nh), resample, reducing_gap=3.0)
             left, top = (nw - self.size) // 2, (nh - self.size) // 2
             img = img.crop((left, top, left + self.size, top + self.size))
         else:
-            img = img.resize((self.size, self.size), resample)
+            img = img.resize((self.size, self.size), resample, reducing_gap=3.0)
         a = np.asarray(img, dtype=np.float32)
         a = (a - np.asarray(self.mean, np.float32)) / np.asarray(self.std, np.float32)
         return np.ascontiguousarray(a.transpose(2, 0, 1))
 
 
-def open_image(path: str | os.PathLike):
-    """Open and fully decode an image file, or raise KirinError naming the problem in one sentence."""
+def open_image(path: str | os.PathLike, draft: int | None = None):
+    """Open and fully decode an image file, or raise KirinError naming the problem in one sentence. ``draft``: let
+    JPEG decoding scale down (DCT scaling) as long as the shorter side stays at least ``draft`` pixels."""
     from PIL import Image, ImageOps, UnidentifiedImageError
 
     path = Path(path)
@@ -78,6 +81,9 @@ def open_image(path: str | os.PathLike):
                 raise KirinError(f"The image {path} is too large ({img.width} × {img.height} pixels).")
             if img.width < 1 or img.height < 1:
                 raise KirinError(f"The image {path} is empty.")
+            if draft and img.format == "JPEG" and img.mode in ("RGB", "L") and min(img.size) > 2 * draft:
+                scale = min(img.size) / draft
+                img.draft(img.mode, (int(img.width / scale) + 1, int(img.height / scale) + 1))
             img.load()
             try:
                 img = ImageOps.exif_transpose(img)
