@@ -37,6 +37,8 @@ class FitConfig:
     n_samples: int = 3000            # points sampled on the asset surface
     n_template: int = 2500           # template vertices used in the Chamfer term
     coarse_iterations: int = 8
+    scan_template: int = 700         # template vertices / asset points used to rank the orientation hypotheses
+    scan_samples: int = 1000
     fine_iterations: int = 30
     keep_hypotheses: int = 2
     w_edge: float = 0.1              # λ_e relative to λ_ch = 1 (both per point, in units of body length)
@@ -215,9 +217,9 @@ def _apply_pose_update(rot, g_rot, pose_joints, delta):
 
 
 def _chamfer(xa: np.ndarray, target: np.ndarray, tree_t: cKDTree):
-    d_tx, nn_t = tree_t.query(xa, workers=-1)
+    d_tx, nn_t = tree_t.query(xa, workers=1)          # small queries: threads cost more than they save
     tree_x = cKDTree(xa)
-    d_xt, nn_x = tree_x.query(target, workers=-1)
+    d_xt, nn_x = tree_x.query(target, workers=1)
     return d_tx, nn_t, d_xt, nn_x
 
 
@@ -315,10 +317,14 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
     prob = _Problem(model, cfg)
     hyps = orientation_hypotheses(pts) if hypotheses is None else np.asarray(hypotheses)
     scale_ref = float(np.sqrt(((pts - pts.mean(0)) ** 2).sum(1).mean())) * 2.0
-    # Coarse search over orientations: a few similarity+β steps for all, more for the most promising.
+    # Coarse search over orientations on a light subsample: a few similarity+β steps each; the most promising go on.
+    scan_cfg = FitConfig(**{**cfg.__dict__, "n_template": cfg.scan_template})
+    scan_prob = _Problem(model, scan_cfg)
+    scan_pts = pts[rng.choice(len(pts), min(len(pts), cfg.scan_samples), replace=False)]
+    scan_tree = cKDTree(scan_pts)
     coarse = []
     for i, R0 in enumerate(hyps):
-        params, cost = _fit_one(prob, pts, tree_t, R0, cfg, scale_ref, 3, free_pose=False)
+        params, cost = _fit_one(scan_prob, scan_pts, scan_tree, R0, cfg, scale_ref, 3, free_pose=False)
         coarse.append((cost, i, params))
         if progress:
             progress(0.4 * (i + 1) / len(hyps), f"orientation {i + 1}/{len(hyps)}")

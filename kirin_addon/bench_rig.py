@@ -1,0 +1,113 @@
+"""`kirin bench rig [--quick] [--json]`: speed of auto-rigging, measured in one run (issue 3's targets).
+
+* End to end on a ~100k-vertex mesh (the template under a preset, Loop-subdivided, posed, written as GLB): Blender
+  import → arrays → sample → fit → weights → armature → vertex groups → modifier, with a breakdown. Target < 10 s.
+* kNN skin transfer for 1M points (the paper's formula, and the clean mode). Target < 3 s.
+* Vertex-group writing on the same mesh: the fast path against the naive per-vertex ``VertexGroup.add`` loop, as a
+  ratio measured in the same run.
+
+``--quick`` uses a 30k-vertex mesh and 250k points so it finishes in under a minute.
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import bpy
+import numpy as np
+
+from . import autorig, blender_io
+from ._core import core
+from .import_mesh import import_mesh_file
+
+
+def _timed(fn, *a, **k):
+    t0 = time.perf_counter()
+    out = fn(*a, **k)
+    return out, time.perf_counter() - t0
+
+
+def _bench_mesh(model, target: int, folder: Path) -> Path:
+    """The template under the horse preset in a light bind pose, re-triangulated to ~target vertices, as GLB."""
+    import trimesh
+
+    evaluate = core("rig.evaluate")
+    rot = core("body.rotations")
+    gltf = core("gltf")
+    rng = np.random.default_rng(0)
+    pose = np.broadcast_to(np.eye(3), (35, 3, 3)).copy()
+    for j in (7, 8, 11, 12, 17, 18, 21, 22):
+        pose[j] = rot.axis_angle_to_matrix(rng.normal(size=3) * 0.1)
+    verts, _ = model.pose(pose, "horse" if "horse" in model.presets else None)
+    v, f = evaluate.retriangulate(verts, model.faces, target)
+    path = folder / f"bench_{len(v)}.glb"
+    # Written in glTF's Y-up frame, as an image-to-3D service would deliver it.
+    trimesh.Trimesh(v @ gltf.Y_UP_TO_Z_UP, f, process=False).export(str(path))
+    return path
+
+
+def run(quick: bool = False) -> dict:
+    model = core("body.model").load_default_model()
+    skin = core("rig.skin_transfer")
+    n_mesh = 30_000 if quick else 100_000
+    n_knn = 250_000 if quick else 1_000_000
+    out: dict = {"mesh_target_vertices": n_mesh, "knn_points": n_knn, "threads": os.cpu_count()}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = _bench_mesh(model, n_mesh, Path(tmp))
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        t_all = time.perf_counter()
+        obj, t_import = _timed(import_mesh_file, path)
+        mesh, t_arrays = _timed(autorig.rig_input, obj)
+        rig, t_core = _timed(autorig.compute_rig_from_mesh, mesh, model)
+        arm, t_apply = _timed(autorig.apply_rig, obj, rig)
+        total = time.perf_counter() - t_all
+        out["mesh_vertices"] = len(mesh.vertices)
+        out["end_to_end_s"] = total
+        out["breakdown_s"] = {"import": t_import, "arrays": t_arrays, **rig.timings,
+                              "armature_groups_modifier": t_apply}
+        out["end_to_end_target_s"] = 10.0
+        out["end_to_end_ratio_to_target"] = total / 10.0
+        out["fit_residual_pct"] = 100 * rig.fit.residual
+
+        # Vertex groups: fast path vs the naive per-vertex loop, same mesh, same weights.
+        w = rig.weights
+        for g in list(obj.vertex_groups):
+            obj.vertex_groups.remove(g)
+        _, t_fast = _timed(blender_io.write_vertex_groups, obj, w, method="auto")
+        for g in list(obj.vertex_groups):
+            obj.vertex_groups.remove(g)
+        _, t_naive = _timed(blender_io.write_vertex_groups, obj, w, method="naive")
+        out["vertex_groups_fast_s"] = t_fast
+        out["vertex_groups_naive_s"] = t_naive
+        out["vertex_groups_speedup"] = t_naive / t_fast
+
+    rng = np.random.default_rng(1)
+    pts = rng.normal(size=(n_knn, 3)) * 0.3
+    _, t_knn = _timed(skin.knn_weights, pts, rig.fit.vertices, model.weights)
+    _, t_limit = _timed(skin.limit_influences, skin.knn_weights(pts[:1], rig.fit.vertices, model.weights)
+                        .repeat(n_knn, 0), 4)
+    out["knn_paper_s"] = t_knn
+    out["knn_target_s"] = 3.0
+    out["knn_ratio_to_target"] = t_knn / 3.0
+    out["limit_4_influences_s"] = t_limit
+    return out
+
+
+def cli_bench(args) -> int:
+    res = run(quick=bool(getattr(args, "quick", False)))
+    if getattr(args, "json", False):
+        print(json.dumps(res, indent=1))
+        return 0
+    print(f"Auto-rig benchmark ({'quick' if args.quick else 'full'}; {res['threads']} cores)")
+    print(f"  end to end, {res['mesh_vertices']:,}-vertex GLB: {res['end_to_end_s']:.2f} s "
+          f"(target {res['end_to_end_target_s']:.0f} s, ratio {res['end_to_end_ratio_to_target']:.2f})")
+    for k, v in res["breakdown_s"].items():
+        print(f"    {k:<26} {v:7.3f} s")
+    print(f"  kNN transfer, {res['knn_points']:,} points: {res['knn_paper_s']:.2f} s (target 3 s, ratio "
+          f"{res['knn_ratio_to_target']:.2f}); 4-influence limit {res['limit_4_influences_s']:.2f} s")
+    print(f"  vertex groups: fast {res['vertex_groups_fast_s']:.3f} s vs naive loop {res['vertex_groups_naive_s']:.3f} s "
+          f"→ {res['vertex_groups_speedup']:.1f}× faster")
+    return 0
