@@ -181,16 +181,19 @@ def cli_eval(args) -> int:
     synth = synthetic_benchmark(model, cases=4 if quick else 24,
                                 vertex_counts=(5_000, 20_000) if quick else (5_000, 20_000, 50_000, 200_000))
     real = real_benchmark(model, species=("horse", "wolf") if quick else None)
+    from .deformation import strain_benchmark
+    strain = strain_benchmark(model, species=("horse",) if quick else None)
     summary = {
         "synthetic_mean_joint_error_pct": float(np.mean([r.joint_error_pct for r in synth])),
         "synthetic_orientation_ok_pct": 100.0 * float(np.mean([r.orientation_ok for r in synth])),
         "real_max_joint_error_pct": float(max(r.joint_error_pct for r in real)),
         "real_min_dominant_agreement_pct": float(min(r.dominant_agreement_pct for r in real)),
         "real_max_cross_leg_bleed_pct": float(max(r.cross_leg_bleed_pct for r in real)),
+        "strain_max_ratio": float(max(r.ratio for r in strain)),
     }
     if getattr(args, "json", False):
         print(json.dumps({"synthetic": [asdict(r) for r in synth], "real": [asdict(r) for r in real],
-                          "summary": summary}, indent=1))
+                          "strain": [asdict(r) for r in strain], "summary": summary}, indent=1))
         return 0
     print("Synthetic ground truth (template presets, random bind pose, re-triangulated, re-oriented, rescaled)")
     print(_table(synth, ["case", "preset", "vertices", "joint_error_pct", "orientation_ok", "residual_pct",
@@ -200,6 +203,10 @@ def cli_eval(args) -> int:
     print(_table(real, ["species", "joint_error_pct", "dominant_agreement_pct", "cross_leg_bleed_pct",
                         "cross_leg_bleed_paper_pct", "leg_belly_bleed_pct", "tail_hind_bleed_pct", "residual_pct",
                         "seconds"]))
+    print()
+    print("Deformation: 95th-percentile edge strain under the species' own clips, artist rig vs Kirin's auto-rig "
+          "(target ratio ≤ 1.5)")
+    print(_table(strain, ["species", "clip", "frames", "artist_p95_pct", "kirin_p95_pct", "ratio"]))
     print()
     for k, v in summary.items():
         print(f"{k}: {v:.2f}")
