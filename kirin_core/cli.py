@@ -36,6 +36,10 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
     ("generate",): ("kirin_core.diffusion.generate", "cli_generate",
                     "prompt (+ image) → motion clip .npz/.bvh through the ONNX run-time path"),
     ("bench", "generate"): ("kirin_core.diffusion.bench", "cli_bench", "speed of a 4-second generation, with ratios"),
+    ("recon",): ("kirin_core.recon.commands", "cli_recon", "video folder (estimates, keypoints, masks, tracks) → motion clip (torch)"),
+    ("recon-dataset",): ("kirin_core.recon.commands", "cli_recon_dataset",
+                         "many video folders + captions → a training dataset (resumable; torch)"),
+    ("bench", "recon"): ("kirin_core.recon.bench", "cli_bench", "synthetic video-reconstruction benchmark (Table 3 shape)"),
 }
 
 # Arguments of each subcommand: name → list of (flags, kwargs).
@@ -104,6 +108,13 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
                             (("--repeats",), dict(type=int, default=5)), (("--threads",), dict(type=int, default=None)),
                             (("--checkpoint",), dict(default=None, help="torch weights for the torch-sampler ratio")),
                             (("--no-ddpm",), dict(action="store_true", help="skip the 1000-step DDPM ratio"))],
+    ("recon",): [(("--video-dir",), dict(required=True)), (("--out",), dict(required=True)),
+                 (("--model",), dict(default=None, help="body model .npz or SMAL .pkl (default: shipped template)")),
+                 (("--iters-per-epoch",), dict(type=int, default=50)), (("--overwrite",), dict(action="store_true"))],
+    ("recon-dataset",): [(("--videos",), dict(required=True, help="text file: one video folder per line")),
+                         (("--captions",), dict(required=True)), (("--out",), dict(required=True)),
+                         (("--model",), dict(default=None)), (("--iters-per-epoch",), dict(type=int, default=50))],
+    ("bench", "recon"): [(("--quick",), dict(action="store_true")), (("--json",), dict(action="store_true"))],
 }
 
 
