@@ -276,3 +276,17 @@ def test_ddp_two_cpu_processes(trained, tmp_path):
     from kirin_core.diffusion.train import load_checkpoint
     st = load_checkpoint(tmp_path / "ddp" / "latest.pt")
     assert st["step"] == 3 and st["world_size"] == 2
+
+
+def test_kirin_train_cli_and_export(trained, tmp_path):
+    from kirin_core.cli import main
+    d, cfg, _ = trained
+    conf = {**cfg.to_dict(), "out": str(tmp_path / "cli"), "steps": 2, "checkpoint_every": 2}
+    (tmp_path / "c.json").write_text(json.dumps(conf))
+    assert main(["train", "--config", str(tmp_path / "c.json"), "--quiet"]) == 0
+    ck = tmp_path / "cli" / "latest.pt"
+    assert main(["export", "denoiser", str(ck), "--out", str(tmp_path / "m.onnx")]) == 0
+    meta = json.loads((tmp_path / "m.json").read_text())
+    assert meta["encoders"] == "hash" and meta["provenance"]["step"] == 2 and len(meta["stats"]["mean"]) == 425
+    assert main(["export", "denoiser", str(ck), "--out", str(tmp_path / "m.onnx")]) == 2     # no silent overwrite
+    assert main(["export", "denoiser", str(tmp_path / "nope.pt"), "--out", str(tmp_path / "n.onnx")]) == 2
