@@ -160,8 +160,8 @@ def validate(inp: VideoInputs, num_shapes: int, where: str = "the video") -> Vid
         vis = np.ones(p.shape[:2], bool) if inp.track_visibility is None else np.asarray(inp.track_visibility, bool)
         if vis.shape != p.shape[:2]:
             raise KirinError(f"{where}: track visibility has shape {vis.shape}; it must be {p.shape[:2]}.")
-        vis = vis & np.all(np.isfinite(p), axis=-1)        # a NaN track sample counts as not visible
-        inp.tracks, inp.track_visibility = np.where(vis[..., None], p, 0.0), vis
+        finite = np.all(np.isfinite(p), axis=-1)          # a NaN sample: not visible, gap-filled later
+        inp.tracks, inp.track_visibility = np.where(finite[..., None], p, np.nan), vis & finite
         if inp.tracks_2d is not None and np.asarray(inp.tracks_2d).shape != p.shape[:2] + (2,):
             raise KirinError(f"{where}: points_2d must have shape {p.shape[:2] + (2,)}.")
         if inp.crop_boxes is None:

@@ -160,7 +160,7 @@ def make_scene(seed: int = 0, seconds: float = 5.0, category: str = "dog", model
     vn = np.zeros_like(verts)
     for c in range(3):
         np.add.at(vn, (slice(None), model.faces[:, c]), tri_n)
-    tracks, vis = [], []
+    tracks, vis, is_body = [], [], []
     for g in grid:
         x, y = int(g[0]), int(g[1])
         if m0[y, x]:
@@ -174,6 +174,7 @@ def make_scene(seed: int = 0, seconds: float = 5.0, category: str = "dog", model
             facing = np.einsum("tc,tc->t", vn[:, v], eye - p) > 0
             tracks.append(p)
             vis.append(facing)
+            is_body.append(True)
         else:
             ray = R_wc[0] @ np.array([(g[0] - cx) / VIDEO_FOCAL, (g[1] - cy) / VIDEO_FOCAL, 1.0])
             if ray[2] >= -1e-3:
@@ -184,6 +185,7 @@ def make_scene(seed: int = 0, seconds: float = 5.0, category: str = "dog", model
             onscreen = (pc[:, 2] > 0) & np.all((u2 >= 0) & (u2 < FRAME), axis=1)
             tracks.append(np.broadcast_to(p, (T, 3)))
             vis.append(onscreen)
+            is_body.append(False)
     tracks = np.stack(tracks)
     vis = np.stack(vis) & (rng.random((len(tracks), T)) < 0.95)
     vis[:, 0] = np.stack([True] * len(tracks))
@@ -200,5 +202,5 @@ def make_scene(seed: int = 0, seconds: float = 5.0, category: str = "dog", model
                          principal=(cx, cy), frame_size=FRAME, fps=clip.fps, category=category,
                          name=f"synthetic-{category}-{seed}")
     truth = {"clip": clip, "beta": beta, "rotmats_cam": R_cam, "cam_t": E, "kp2d": kp2_gt, "kp3d": kp3_gt,
-             "masks": masks, "root": root, "joints_world": joints, "body_length": bl}
+             "masks": masks, "root": root, "joints_world": joints, "body_length": bl, "track_is_body": np.array(is_body)}
     return inputs, truth

@@ -11,8 +11,10 @@ principal point), the crop boxes and the crop masks.
 2. **Ground points** (drift correction): tracks visible at frame 0 and outside the (dilated) mask are taken as the
    static background; the median of their displacement since frame 0 is the tracker's residual drift, removed from
    every point. With fewer than 3 such points nothing is removed (recorded in the info).
-3. Each body track is gap-filled over its invisible frames (linear, held at the ends) so the set of averaged points
-   never changes; ``T_tracker(t)`` = their mean; a Gaussian temporal smoothing (σ = ``smooth_seconds``) follows.
+3. Trackers also predict the positions of occluded points, so a body track's positions are used whatever its
+   visibility after frame 0 (the paper averages all tracked points); only missing (NaN) samples are gap-filled
+   (linear, held at the ends), so the set of averaged points never changes. ``T_tracker(t)`` = their mean; a
+   Gaussian temporal smoothing (σ = ``smooth_seconds``) follows.
 4. **Scale** (supplementary): ``s = s_smal / (½ (c/f_x + c/f_y) · mean_i d_i)`` at frame 0, with ``c`` the crop box
    size (pixels of the original frame), ``f_x, f_y`` the focal lengths and ``d_i`` the depth (z) of body point i, and
    ``s_smal`` the head-to-tail length of the fitted skeleton (:func:`head_to_tail`: jaw tip to tail tip). ``T_smal = s · T_tracker``.
@@ -113,6 +115,9 @@ def tracker_translation(points: np.ndarray, visibility: np.ndarray, mask0: np.nd
         z = np.where(p[:, 2] > 1e-9, p[:, 2], np.nan)
         uv0 = np.stack([focal[0] * p[:, 0] / z + principal[0], focal[1] * p[:, 1] / z + principal[1]], -1)
     vis0 = visibility[:, 0] & np.all(np.isfinite(points[:, 0]), axis=1)
+    if not vis0.any():
+        info["fallback"] = "no tracked point is visible in the first frame, so the clip has no global translation"
+        return None, info
     if mask0 is not None:
         crop_uv = to_crop(uv0, box0, (mask0.shape[1], mask0.shape[0]))
         inside = _sample(_morph(mask0, grow=False), crop_uv)
@@ -139,7 +144,7 @@ def tracker_translation(points: np.ndarray, visibility: np.ndarray, mask0: np.nd
         info["drift_corrected"] = True
     else:
         info["drift_corrected"] = False
-    filled = np.stack([_fill(points[i], visibility[i] & np.all(np.isfinite(points[i]), axis=1)) for i in body])
+    filled = np.stack([_fill(points[i], np.all(np.isfinite(points[i]), axis=1)) for i in body])
     filled = filled - drift[None]
     t_tracker = gaussian_smooth(filled.mean(0), smooth_seconds * fps)
     info["depths0"] = points[body, 0, 2].tolist()

@@ -1,0 +1,234 @@
+"""Reconstruction (kirin_core.recon): torch twins vs numpy, the paper's camera and scale formula, the loss pieces,
+bad input, and a quick end-to-end synthetic run (refinement must improve the initial estimate)."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from kirin_core.body import rotations as R_np
+from kirin_core.body import torch_ops as T
+from kirin_core.body.kinematics import forward_kinematics, skinning_transforms
+from kirin_core.body.skinning import linear_blend_skinning
+from kirin_core.errors import KirinError
+from kirin_core.recon.camera import project, project_torch
+from kirin_core.recon.inputs import VideoInputs, load_video_dir, save_video_dir, validate
+from kirin_core.recon.keypoints import KEYPOINT_SETS, mapping_matrix
+from kirin_core.recon.refine import BodyPoints, RefineConfig, projection_torch, smoothness_torch
+from kirin_core.recon.translation import scale_factor, tracker_translation
+
+RNG = np.random.default_rng(0)
+
+
+@pytest.fixture(scope="module")
+def model():
+    from kirin_core.body.model import load_default_model
+    return load_default_model()
+
+
+# ---- torch twins --------------------------------------------------------------------------------------------------
+def test_geodesic_symmetric_zero_and_pi():
+    a = R_np.random_rotations((50,), RNG)
+    b = R_np.random_rotations((50,), RNG)
+    ta, tb = torch.tensor(a), torch.tensor(b)
+    d_ab, d_ba = T.geodesic_angle(ta, tb), T.geodesic_angle(tb, ta)
+    assert torch.allclose(d_ab, d_ba, atol=1e-12)
+    assert np.allclose(d_ab.numpy(), R_np.geodesic_angle(a, b), atol=1e-12)
+    assert torch.all(T.geodesic_angle(ta, ta) == 0)
+    axis = RNG.normal(size=(20, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    half = torch.tensor(R_np.axis_angle_to_matrix(np.pi * axis)) @ ta[:20]
+    assert torch.allclose(T.geodesic_angle(ta[:20], half), torch.full((20,), np.pi, dtype=torch.float64), atol=1e-7)
+    # the eps variant used by the loss has finite gradients at equal rotations
+    x = ta.clone().requires_grad_(True)
+    (T.geodesic_angle(x, ta, 1e-12) ** 2).sum().backward()
+    assert torch.all(torch.isfinite(x.grad))
+
+
+def test_sixd_orthonormal_and_equal_to_numpy():
+    r = RNG.normal(size=(200, 6))
+    m = T.sixd_to_matrix(torch.tensor(r))
+    eye = torch.eye(3, dtype=torch.float64).expand(200, 3, 3)
+    assert torch.allclose(m.transpose(-1, -2) @ m, eye, atol=1e-12)
+    assert torch.allclose(torch.linalg.det(m), torch.ones(200, dtype=torch.float64), atol=1e-12)
+    assert np.allclose(m.numpy(), R_np.sixd_to_matrix(r), atol=1e-14)
+    rot = R_np.random_rotations((30,), RNG)
+    assert np.allclose(T.sixd_to_matrix(T.matrix_to_6d(torch.tensor(rot))).numpy(), rot, atol=1e-12)
+
+
+def test_fk_and_lbs_equal_numpy(model):
+    rot = R_np.random_rotations((4, 35), RNG, 0.6)
+    rest = model.rest_joints(model.preset("cow"))
+    tr = RNG.normal(size=(4, 3))
+    g_np, p_np = forward_kinematics(rot, rest, tr)
+    g_t, p_t = T.forward_kinematics(torch.tensor(rot), torch.tensor(rest), torch.tensor(tr))
+    assert np.allclose(g_t.numpy(), g_np, atol=1e-13) and np.allclose(p_t.numpy(), p_np, atol=1e-13)
+    st = skinning_transforms(g_np, p_np, rest)
+    assert np.allclose(T.skinning_transforms(g_t, p_t, torch.tensor(rest)).numpy(), st, atol=1e-13)
+    v = model.shaped_vertices(model.preset("cow"))[:300]
+    w = model.weights[:300]
+    out = T.linear_blend_skinning(torch.tensor(v), torch.tensor(w), torch.tensor(st)).numpy()
+    assert np.allclose(out, linear_blend_skinning(v, w, st), atol=1e-12)
+
+
+def test_body_points_torch_equals_numpy_and_full_mesh(model):
+    bp = BodyPoints(model, "animer26")
+    rot = R_np.random_rotations((3, 35), RNG, 0.4)
+    beta = RNG.normal(size=model.num_shapes) * 0.5
+    a = bp.numpy(rot, beta)
+    b = bp.torch(torch.tensor(rot), torch.tensor(beta)).numpy()
+    assert np.allclose(a, b, atol=1e-12)
+    v, j = model.pose(rot, beta)
+    _, kp = model.keypoint_positions(v)
+    bank = np.concatenate([j, kp], axis=1)
+    assert np.allclose(a, np.einsum("kb,tbc->tkc", mapping_matrix("animer26", model), bank), atol=1e-12)
+
+
+def test_keypoint_sets_sizes(model):
+    assert {k: len(v) for k, v in KEYPOINT_SETS.items()} == {"ap10k": 17, "animer26": 26, "kirin16": 16}
+    for name in KEYPOINT_SETS:
+        assert np.allclose(mapping_matrix(name, model).sum(1), 1.0)
+
+
+# ---- camera, scale, losses ----------------------------------------------------------------------------------------
+def test_projection_with_paper_intrinsics():
+    # K = diag(1000, 1000, 1): a point at (0.1, -0.2, 4) projects 25 px right, 50 px up of the crop centre
+    uv = project(np.array([0.1, -0.2, 4.0]), (256, 256))
+    assert np.allclose(uv, [128 + 25.0, 128 - 50.0])
+    pts = RNG.normal(size=(5, 7, 3)) + [0, 0, 6]
+    assert np.allclose(project_torch(torch.tensor(pts), (320, 200)).numpy(), project(pts, (320, 200)))
+    assert np.allclose(project(np.array([0.0, 0.0, 5.0]), (320, 200)), [160, 100])
+
+
+def test_scale_formula():
+    # s = s_smal / (½(c/fx + c/fy) · mean depth)
+    s = scale_factor(1.2, crop_size=200.0, fx=800.0, fy=1000.0, depths=np.array([3.0, 5.0]))
+    assert s == pytest.approx(1.2 / (0.5 * (200 / 800 + 200 / 1000) * 4.0))
+    with pytest.raises(KirinError):
+        scale_factor(1.0, 100.0, 900.0, 900.0, np.array([]))
+
+
+def test_projection_loss_normalised_and_smoothness_orders():
+    pred = torch.zeros(2, 3, 2, dtype=torch.float64)
+    tgt = torch.ones(2, 3, 2, dtype=torch.float64)
+    w = torch.tensor([[1.0, 0.0, 1.0], [0.5, 0.5, 0.0]], dtype=torch.float64)
+    # frame 1: (2 + 2)/(2 + ε); frame 2: (1 + 1)/(1 + ε)
+    assert float(projection_torch(pred, tgt, w)) == pytest.approx(4 / (2 + 1e-6) + 2 / (1 + 1e-6))
+    one = torch.eye(3, dtype=torch.float64).expand(1, 35, 3, 3)
+    assert float(smoothness_torch(one)) == 0.0                          # T = 1: no terms
+    turn = torch.tensor(R_np.axis_angle_to_matrix(np.array([0, 0, 0.1])))
+    two = torch.stack([torch.eye(3, dtype=torch.float64), turn])[:, None].expand(2, 35, 3, 3)
+    assert float(smoothness_torch(two)) == pytest.approx(35 * 0.01, rel=1e-6)   # first order only
+    # constant angular velocity: the second-order term vanishes
+    three = torch.stack([torch.eye(3, dtype=torch.float64), turn, turn @ turn])[:, None].expand(3, 35, 3, 3)
+    assert float(smoothness_torch(three)) == pytest.approx(2 * 35 * 0.01, rel=1e-6)
+
+
+# ---- bad input ----------------------------------------------------------------------------------------------------
+def _inputs(T_=3, K=17, size=64):
+    rot = np.broadcast_to(np.eye(3), (T_, 35, 3, 3)).copy()
+    kp = np.concatenate([RNG.uniform(10, 50, (T_, K, 2)), np.ones((T_, K, 1))], -1)
+    return VideoInputs(betas=np.zeros((T_, 5)), poses=rot, cam_t=np.tile([0, 0, 8.0], (T_, 1)), keypoints=kp,
+                       masks=np.ones((T_, size, size), bool), crop_size=(size, size))
+
+
+def test_bad_inputs_one_sentence(model):
+    S = model.num_shapes
+    validate(_inputs(), S)
+    bad = _inputs(K=16)
+    with pytest.raises(KirinError, match="17"):
+        validate(bad, S)
+    bad = _inputs()
+    bad.keypoints[1, 2, 0] = np.nan
+    with pytest.raises(KirinError, match="NaN"):
+        validate(bad, S)
+    bad = _inputs()
+    bad.masks = np.ones((3, 32, 32), bool)
+    with pytest.raises(KirinError, match="resolution"):
+        validate(bad, S)
+    bad = _inputs()
+    bad.masks = np.ones((2, 64, 64), bool)
+    with pytest.raises(KirinError, match="missing"):
+        validate(bad, S)
+    bad = _inputs()
+    bad.keypoints = bad.keypoints[:2]
+    with pytest.raises(KirinError, match="missing"):
+        validate(bad, S)
+
+
+def test_missing_mask_png(tmp_path, model):
+    inp = _inputs()
+    inp.keypoint_set = "ap10k"
+    d = save_video_dir(inp, tmp_path / "v")
+    (d / "masks" / "000001.png").unlink()
+    with pytest.raises(KirinError, match="frame 1 is missing"):
+        load_video_dir(d, model.num_shapes)
+
+
+def test_no_tracked_point_in_mask_falls_back():
+    mask = np.zeros((64, 64), bool)
+    mask[20:40, 20:40] = True
+    pts = np.zeros((4, 5, 3))
+    pts[..., 2] = 5.0
+    pts[:, :, 0] = np.array([-2.0, -1.9, 2.0, 1.9])[:, None]      # all far off the animal
+    t, info = tracker_translation(pts, np.ones((4, 5), bool), mask, np.array([0, 0, 64, 64.0]), (100.0, 100.0),
+                                  (32.0, 32.0), 20.0)
+    assert t is None and "inside the animal mask" in info["fallback"]
+
+
+# ---- end to end (quick) -------------------------------------------------------------------------------------------
+def test_quick_synthetic_refinement_improves(model, tmp_path):
+    from kirin_core.recon.bench import translation_error
+    from kirin_core.recon.metrics import evaluate
+    from kirin_core.recon.pipeline import reconstruct
+    from kirin_core.recon.synthetic import make_scene
+    inp, truth = make_scene(3, seconds=1.0, model=model)
+    d = save_video_dir(inp, tmp_path / "video")
+    inp2 = load_video_dir(d, model.num_shapes)
+    clip, rep = reconstruct(inp2, model, RefineConfig(epochs=20, iters_per_epoch=6))
+    assert np.all(np.isfinite(clip.rotations)) and clip.num_frames == inp.num_frames
+    res = rep["_refined"]
+    pts = BodyPoints(model, inp.keypoint_set)
+    vis = np.ones(truth["kp2d"].shape[:2], bool)
+    args = (inp.cam_t, inp.crop_size, truth["kp2d"], vis, None, None, truth["rotmats_cam"], truth["beta"])
+    ini = evaluate(model, pts, inp2.poses, inp2.betas, *args)
+    ref = evaluate(model, pts, res.rotmats, res.beta, *args)
+    assert ref["PCK@0.05"] > 1.3 * ini["PCK@0.05"]
+    assert ref["MPJVE"] < 0.7 * ini["MPJVE"]
+    assert ref["MPJPE%"] < ini["MPJPE%"]
+    assert rep["loss"][-1] < rep["loss"][0]
+    assert np.isfinite(translation_error(clip, truth["clip"])["mean_pct"])
+
+
+def test_short_videos_length_1_and_2(model):
+    from kirin_core.recon.pipeline import reconstruct
+    for n in (1, 2):
+        inp = _inputs(T_=n, size=256)
+        inp.masks[:] = True
+        inp.keypoint_set = "ap10k"
+        validate(inp, model.num_shapes)
+        clip, rep = reconstruct(inp, model, RefineConfig(epochs=2, iters_per_epoch=2))
+        assert clip.num_frames == n and np.all(np.isfinite(clip.rotations))
+        assert rep["warnings"]                                  # no tracks: in-place fallback, reported
+
+
+def test_recon_dataset_resumes_and_skips_failures(model, tmp_path):
+    from kirin_core.recon.commands import build_dataset
+    from kirin_core.recon.synthetic import make_scene
+    inp, _ = make_scene(5, seconds=0.6, model=model)
+    inp.name = "good"
+    good = save_video_dir(inp, tmp_path / "good")
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "meta.json").write_text(json.dumps({"format": "kirin-recon-video", "version": 1, "name": "bad"}))
+    caps = {"good": ["a dog walks"] * 6}
+    cfg = RefineConfig(epochs=1, iters_per_epoch=2)
+    s1 = build_dataset([good, bad], caps, tmp_path / "ds", model, cfg, progress=False, test_fraction=0.0)
+    assert s1["new"] == 1 and s1["failed"] == 1 and (tmp_path / "ds" / "stats.npz").is_file()
+    s2 = build_dataset([good, bad], caps, tmp_path / "ds", model, cfg, progress=False, test_fraction=0.0)
+    assert s2["new"] == 0 and s2["clips"] == 1
+    from kirin_core.data.dataset import read_index
+    e = read_index(tmp_path / "ds")[0]
+    assert e["captions"] == caps["good"] and e["file"].startswith("clips/")
