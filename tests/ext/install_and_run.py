@@ -1,0 +1,48 @@
+"""Run inside a fresh Python with the PyPI bpy module (BLENDER_USER_RESOURCES points at an empty folder):
+install the extension zip with Blender's own operator, enable it, auto-rig a mesh through the operator, try a
+generation, and print one JSON line of what happened. Used by tests/ext/test_extension_install.py."""
+import importlib
+import json
+import sys
+import time
+
+import bpy
+
+zip_path = sys.argv[1]
+out = {}
+t = time.perf_counter()
+res = bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default", enable_on_install=True)
+out["install"] = sorted(res)
+out["install_s"] = time.perf_counter() - t
+import addon_utils  # noqa: E402
+out["enabled"] = "bl_ext.user_default.kirin" in bpy.context.preferences.addons
+core_pkg = importlib.import_module("bl_ext.user_default.kirin._core")
+out["core_base"] = core_pkg._base()
+out["core_file"] = core_pkg.core().__file__
+model = core_pkg.core("body.model").load_default_model()
+out["model_file"] = str(core_pkg.core("body.model").default_model_path())
+site = [p for p in sys.path if p.replace("\\", "/").endswith("extensions/.local/lib/python3.11/site-packages")
+        or "/extensions/.local/" in p.replace("\\", "/")]
+out["wheel_site"] = site
+# a mesh to rig: the template's husky shape, no rig of its own
+bpy.ops.wm.read_homefile(use_empty=True)
+io = importlib.import_module("bl_ext.user_default.kirin.blender_io")
+obj = io.mesh_object_from_arrays("Dog", model.shaped_vertices("husky"), model.faces)
+bpy.context.view_layer.objects.active = obj
+obj.select_set(True)
+t = time.perf_counter()
+out["auto_rig"] = sorted(bpy.ops.kirin.auto_rig())
+out["auto_rig_s"] = time.perf_counter() - t
+arm = bpy.context.view_layer.objects.active
+out["bones"] = len(arm.data.bones) if arm and arm.type == "ARMATURE" else 0
+out["groups"] = len(obj.vertex_groups)
+if hasattr(bpy.types, "KIRIN_OT_generate"):
+    try:
+        r = bpy.ops.kirin.generate(prompt="a dog trots forward", seconds=2.0)
+        out["generate"] = sorted(r)
+        act = arm.animation_data.action if arm.animation_data else None
+        out["action"] = act.name if act else None
+    except RuntimeError as exc:               # operator reported an error (e.g. the denoiser is not shipped yet)
+        out["generate"] = ["ERROR"]
+        out["generate_error"] = str(exc).strip()
+print("KIRIN_RESULT " + json.dumps(out))

@@ -1,0 +1,67 @@
+"""build.py's linux-x64 zip installed as a real extension into the PyPI bpy module (Blender's own
+``extensions.package_install_files``), enabled, and driven through its operators — in a subprocess with its own
+Blender user folder, so the test process and ~/.config stay untouched.
+
+Slow (a 90 MB build + install). Offline it reuses the wheel cache ``.cache/wheels``; without cache and network it
+skips with the reason."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("bpy", reason="the PyPI bpy module is not installed")
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+import build  # noqa: E402
+
+pytestmark = [pytest.mark.slow, pytest.mark.bpy]
+
+
+@pytest.fixture(scope="module")
+def linux_zip(tmp_path_factory):
+    out = tmp_path_factory.mktemp("dist")
+    try:
+        return build.build("linux-x64", "3.11", out, offline=False, say=lambda *a: None)
+    except build.BuildError as exc:
+        pytest.skip(f"cannot build the extension here (no cached wheels and no index?): {exc}")
+
+
+def test_zip_layout(linux_zip):
+    import zipfile
+    names = zipfile.ZipFile(linux_zip).namelist()
+    assert "blender_manifest.toml" in names and "__init__.py" in names
+    assert "kirin_core/__init__.py" in names and "models/kirin_quadruped.npz" in names
+    wheels = [n for n in names if n.startswith("wheels/")]
+    assert {w.split("/")[1].split("-")[0] for w in wheels} == {"scipy", "onnxruntime", "tokenizers", "pillow"}
+    assert not any("numpy" in n for n in wheels)
+    assert not any("__pycache__" in n for n in names)
+    manifest = zipfile.ZipFile(linux_zip).read("blender_manifest.toml").decode()
+    assert 'platforms = ["linux-x64"]' in manifest and "./wheels/scipy" in manifest
+    assert linux_zip.stat().st_size < 120e6
+
+
+def test_install_enable_and_run(linux_zip, tmp_path):
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "res"), BLENDER_USER_CONFIG=str(tmp_path / "cfg"),
+               BLENDER_USER_SCRIPTS=str(tmp_path / "scripts"), OMP_NUM_THREADS="1")
+    r = subprocess.run([sys.executable, str(Path(__file__).with_name("install_and_run.py")), str(linux_zip)],
+                       cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    line = [ln for ln in r.stdout.splitlines() if ln.startswith("KIRIN_RESULT ")]
+    assert r.returncode == 0 and line, r.stdout[-2000:] + r.stderr[-2000:]
+    res = json.loads(line[-1].split(" ", 1)[1])
+    assert res["install"] == ["FINISHED"] and res["enabled"]
+    # the core and the models come from inside the installed extension, not from this checkout
+    assert res["core_base"] == "bl_ext.user_default.kirin.kirin_core"
+    assert str(tmp_path) in res["core_file"] and str(tmp_path) in res["model_file"]
+    site = [Path(p) for p in res["wheel_site"]]
+    assert any((p / "scipy").is_dir() and (p / "onnxruntime").is_dir() for p in site), res["wheel_site"]
+    assert res["auto_rig"] == ["FINISHED"] and res["bones"] == 35 and res["groups"] >= 35
+    if "generate" in res:
+        if res["generate"] == ["FINISHED"]:
+            assert res["action"]
+        else:                       # no shipped denoiser yet: one clear sentence, not a traceback
+            assert "denoiser" in res["generate_error"].lower() or "model" in res["generate_error"].lower()
