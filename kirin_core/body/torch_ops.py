@@ -2,19 +2,18 @@
 
 The numpy modules (:mod:`.rotations`, :mod:`.kinematics`, :mod:`.skinning`) stay the definition; every function here
 computes the same thing differentiably and is tested for equality against them (tests/test_recon_torch_ops.py). torch
-is imported only by this module, and only callers that optimise import it (DESIGN.md §1: run time needs no torch).
+is imported only by this module, and only callers that optimise import it — DESIGN.md §1: run time needs no torch).
 """
 from __future__ import annotations
-
-import torch
 
 from .skeleton import PARENTS
 
 _EPS = 1e-12
 
 
-def sixd_to_matrix(r: torch.Tensor) -> torch.Tensor:
+def sixd_to_matrix(r) -> torch.Tensor:
     """(..., 6) → (..., 3, 3) by Gram–Schmidt on the two columns (Zhou et al.), as :func:`rotations.sixd_to_matrix`."""
+    import torch
     a1, a2 = r[..., :3], r[..., 3:6]
     b1 = a1 / torch.linalg.vector_norm(a1, dim=-1, keepdim=True).clamp_min(_EPS)
     a2 = a2 - (b1 * a2).sum(-1, keepdim=True) * b1
@@ -23,8 +22,9 @@ def sixd_to_matrix(r: torch.Tensor) -> torch.Tensor:
     return torch.stack([b1, b2, b3], dim=-1)
 
 
-def matrix_to_6d(m: torch.Tensor) -> torch.Tensor:
+def matrix_to_6d(m) -> torch.Tensor:
     """(..., 3, 3) → (..., 6): the first two columns."""
+    import torch
     return torch.cat([m[..., :, 0], m[..., :, 1]], dim=-1)
 
 
@@ -33,6 +33,7 @@ def geodesic_angle(r1: torch.Tensor, r2: torch.Tensor, eps: float = 0.0) -> torc
 
     ``eps`` > 0 is added under the square root of sin² so the gradient stays finite at equal rotations (the
     optimiser's smoothness term uses 1e-12: an angle error of 1e-6 rad, its square 1e-12)."""
+    import torch
     rel = r1.transpose(-1, -2) @ r2
     cos = 0.5 * (rel.diagonal(dim1=-2, dim2=-1).sum(-1) - 1.0)
     vee = torch.stack([rel[..., 2, 1] - rel[..., 1, 2], rel[..., 0, 2] - rel[..., 2, 0],
@@ -44,6 +45,7 @@ def geodesic_angle(r1: torch.Tensor, r2: torch.Tensor, eps: float = 0.0) -> torc
 def forward_kinematics(rotmats: torch.Tensor, rest_joints: torch.Tensor, root_translation: torch.Tensor | None = None,
                        parents=PARENTS) -> tuple[torch.Tensor, torch.Tensor]:
     """Global rotations (..., J, 3, 3) and positions (..., J, 3), as :func:`kinematics.forward_kinematics`."""
+    import torch
     lead = rotmats.shape[:-3]
     rest = rest_joints.expand(lead + rest_joints.shape[-2:])
     eye = torch.eye(3, dtype=rotmats.dtype)
@@ -64,6 +66,7 @@ def forward_kinematics(rotmats: torch.Tensor, rest_joints: torch.Tensor, root_tr
 
 def skinning_transforms(global_rot: torch.Tensor, global_pos: torch.Tensor, bind_pos: torch.Tensor) -> torch.Tensor:
     """(..., J, 3, 4) ``G_j · B_j⁻¹`` for a rest-pose bind (identity bind rotations), as the numpy version."""
+    import torch
     trans = global_pos - (global_rot @ bind_pos[..., None])[..., 0]
     return torch.cat([global_rot, trans[..., None]], dim=-1)
 
@@ -72,6 +75,7 @@ def linear_blend_skinning(vertices: torch.Tensor, weights: torch.Tensor, transfo
     """Skin (V, 3) or (..., V, 3) bind vertices with (V, J) weights and (..., J, 3, 4) transforms → (..., V, 3).
 
     Same difference-from-identity form as :func:`skinning.linear_blend_skinning`."""
+    import torch
     delta = transforms - torch.eye(3, 4, dtype=transforms.dtype)
     blended = torch.einsum("vj,...jab->...vab", weights, delta)
     return vertices + (blended[..., :3] @ vertices[..., None])[..., 0] + blended[..., 3]
