@@ -412,18 +412,23 @@ def _refine(V, F, label, mask):
     return V, np.asarray(out, np.int64), label
 
 
-def _weights(V, F, label, J, T, mirror):
-    parts = list(PARTS)
-    _, dist = _segment_param(V, J, T)
-    W = (dist + 0.01) ** -6.0
+def _allowed(V, label, J):
+    """(V, 35) which joints each vertex may be weighted to: the joints of its body part (see PARTS)."""
     allowed = np.zeros((len(V), NUM_JOINTS), bool)
     for p, (_, js) in PARTS.items():
         allowed[np.ix_(label == p, [JI[n] for n in js])] = True
+    return allowed
+
+
+def _weights(V, F, label, J, T, mirror):
+    _, dist = _segment_param(V, J, T)
+    W = (dist + 0.01) ** -6.0
     # Side gating: left joints only on the left half (smoothly), right joints on the right.
     xs = 0.5 * np.abs(J[JI["LLeg1"], 0])
     for a, b in MIRROR_PAIRS:
         W[:, JI[a]] *= np.clip(V[:, 0] / xs, 0, 1) ** 2
         W[:, JI[b]] *= np.clip(-V[:, 0] / xs, 0, 1) ** 2
+    allowed = _allowed(V, label, J)
     W = np.where(allowed, W, 0.0)
     W /= W.sum(1, keepdims=True)
     Lp = _uniform_laplacian(len(V), F)
@@ -431,7 +436,11 @@ def _weights(V, F, label, J, T, mirror):
         W = W - 0.5 * (Lp @ W)
         W = np.where(allowed, np.maximum(W, 0), 0.0)
         W /= W.sum(1, keepdims=True)
-    # Only the dominant leg chain per vertex.
+    return _clean_weights(W, mirror, len(V))
+
+
+def _clean_weights(W, mirror, n):
+    """Only the dominant leg chain per vertex, tiny weights pruned, exact left/right symmetry, no legs on the midline."""
     chains = [[JI[n] for n in v] for v in LEGS.values()]
     tot = np.stack([W[:, c].sum(1) for c in chains], axis=1)
     keep = np.argmax(tot, axis=1)
@@ -449,8 +458,50 @@ def _weights(V, F, label, J, T, mirror):
     keep = np.argmax(tot, axis=1)
     for k, c in enumerate(chains):
         W[np.ix_(keep != k, c)] = 0.0
-    W[np.ix_(mirror == np.arange(len(V)), sum(chains, []))] = 0.0
+    W[np.ix_(mirror == np.arange(n), sum(chains, []))] = 0.0
     return W / W.sum(1, keepdims=True)
+
+
+def _artist_informed_weights(W, F, label, J, mirror, registered, assets):
+    """Re-divide the procedural weights among the joint groups the artists' rigs resolve (the auto-rig evaluation's
+    :data:`~kirin_core.rig.evaluate.SHARED_GROUPS`), following where the seven artists put their skin boundaries.
+
+    Each registered species lends its artist weights (mapped to our joints by the bone map) to the template vertices
+    it is in correspondence with (inverse-distance over 4 nearest asset vertices); the group weights are averaged over
+    species and Laplacian-smoothed, and within a group the procedural weights decide how it splits among our joints
+    (so spine, spine1 and the tail joints the artists lack still bend). Body-part, side and leg-chain constraints and
+    symmetry are enforced again afterwards."""
+    from ..rig.evaluate import SHARED_GROUPS, group_weights
+
+    n = len(W)
+    acc = np.zeros((n, len(SHARED_GROUPS)))
+    for X, a in zip(registered, assets):
+        jw = a.joint_weights()
+        covered = jw.sum(1) > 0.5
+        gw = group_weights(jw[covered])
+        d, i = cKDTree(a.vertices[covered]).query(X, k=4)
+        alpha = 1.0 / (d * d + 1e-10)
+        alpha /= alpha.sum(1, keepdims=True)
+        acc += np.einsum("vk,vkg->vg", alpha, gw[i])
+    G = acc / len(assets)
+    Lp = _uniform_laplacian(n, F)
+    for _ in range(4):
+        G = np.maximum(G - 0.5 * (Lp @ G), 0.0)
+    G /= np.maximum(G.sum(1, keepdims=True), 1e-12)
+    members = [[JI[m] for m in grp] for grp in SHARED_GROUPS]
+    allowed = _allowed(np.zeros((n, 3)), label, J)
+    out = np.zeros_like(W)
+    for g, idx in enumerate(members):
+        share = W[:, idx] * allowed[:, idx]
+        tot = share.sum(1, keepdims=True)
+        fallback = allowed[:, idx] / np.maximum(allowed[:, idx].sum(1, keepdims=True), 1)
+        split = np.where(tot > 1e-9, share / np.maximum(tot, 1e-12), fallback)
+        out[:, idx] = G[:, g:g + 1] * split
+    out = np.where(allowed, out, 0.0)
+    bad = out.sum(1) < 1e-6
+    out[bad] = W[bad]
+    out /= out.sum(1, keepdims=True)
+    return _clean_weights(out, mirror, n)
 
 
 def _register(X0, F, W, Jc, Tc, asset, off, iters=30):
@@ -776,15 +827,18 @@ def build(log=print) -> tuple[BodyModel, dict]:
     X0, F, mirror, label, Tc = _base_mesh(Jc, off, r)
     W = _weights(X0, F, label, Jc, Tc, mirror)
     log(f"  {len(X0)} vertices, {len(F)} faces")
-    regs, joints = [], []
+    regs, joints, in_place = [], [], []
     for a in assets:
         log(f"registering {a.species} …")
         X, Js = _register(X0, F, W, Jc, Tc, a, off)
+        in_place.append(X)
         X = _symmetrise(X, mirror)
         shift = np.array([0.0, Js[JI["root"], 1], 0.0])
         regs.append(X - shift)
         joints.append(_mirror_joints(Js - shift))
     regs = np.stack(regs)
+    log("skin weights following the artists' segmentation …")
+    W = _artist_informed_weights(W, F, label, Jc, mirror, in_place, assets)
     vt = regs.mean(0)
     Jt = _mirror_joints(np.mean(joints, axis=0))
     bl = float(body_length(Jt))
