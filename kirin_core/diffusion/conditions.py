@@ -115,13 +115,14 @@ class OnnxImageEncoder:
 
 
 def encoder_tag(kind: str, models_dir: str | os.PathLike | None = None) -> str:
-    """A short id of the encoder files a feature cache / model belongs to ("hash", or a digest of the manifests)."""
+    """A short id of the encoder files a feature cache / model belongs to: "hash", or a digest of the bytes that
+    determine the features (the two ONNX files and the tokenizer; manifests may be rewritten without changing them)."""
     if kind != "onnx":
         return kind
     import hashlib
     folder = Path(models_dir) if models_dir else Path(__file__).resolve().parents[2] / "models"
     h = hashlib.sha1()
-    for name in ("text_encoder.json", "image_encoder.json"):
+    for name in ("text_encoder.onnx", "text_tokenizer.json", "image_encoder.onnx"):
         f = folder / name
         h.update(f.read_bytes() if f.is_file() else b"-")
     return "onnx-" + h.hexdigest()[:10]
