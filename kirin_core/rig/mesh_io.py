@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import KirinError
+from ..gltf import Y_UP_TO_Z_UP
 
 MAX_VERTICES = 5_000_000
 MESH_SUFFIXES = {".glb", ".gltf", ".obj", ".ply", ".stl", ".off"}
-GLTF_TO_Z_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
 
 @dataclass
@@ -106,7 +106,7 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
     vertices = np.concatenate([v for v, _ in meshes])
     faces = np.concatenate([f + offsets[i] for i, (_, f) in enumerate(meshes)])
     if path.suffix.lower() in (".glb", ".gltf"):
-        vertices = vertices @ GLTF_TO_Z_UP.T
+        vertices = vertices @ Y_UP_TO_Z_UP.T
     vertices, faces = weld(vertices, faces)
     return check_mesh(vertices, faces, name=path.name)
 
