@@ -1,0 +1,94 @@
+"""Export: GLB and FBX with the engine presets; the FBX re-imports with 35 bones and the same frames; the GLB passes
+the Khronos glTF-Validator with 0 errors and plays in three.js in headless Chromium (screenshot)."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import bpy
+import pytest
+
+from kirin_addon import blender_io, export
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tools"))
+import webcheck  # noqa: E402
+
+FPS = 20
+
+
+def _animal(model, seconds=2.0):
+    from kirin_core.motion.walk_cycle import walk_cycle
+    verts = model.shaped_vertices("horse")
+    joints = model.rest_joints(vertices=verts)
+    verts, joints = verts - [0, 0, verts[:, 2].min()], joints - [0, 0, verts[:, 2].min()]
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = FPS, 1.0
+    arm, mesh = blender_io.rigged_mesh("Kirin_horse", verts, model.faces, model.weights, joints)
+    rot, root = walk_cycle(joints, seconds, fps=FPS)
+    action = blender_io.bake_motion(arm, rot, root, fps=FPS, action_name="Kirin_horse_walk")
+    return arm, mesh, action, len(rot)
+
+
+def test_fbx_reimports_with_35_bones_and_same_frames(shipped_template, tmp_path):
+    arm, mesh, action, n = _animal(shipped_template)
+    path = export.export_fbx(tmp_path / "horse.fbx", objects=[arm, mesh])
+    info = export.inspect_fbx(path)
+    assert info["bones"] == 35 and info["armatures"] == 1
+    assert not any(b.endswith("_end") for b in info["bone_names"])          # no leaf bones
+    assert set(info["bone_names"]) == set(blender_io.JOINT_NAMES)
+    assert info["frames"] == n and info["meshes"] == 1 and info["vertex_groups"] == 35
+
+
+@pytest.mark.parametrize("engine", sorted(export.ENGINE_PRESETS))
+def test_engine_presets_export_both_formats(engine, shipped_template, tmp_path):
+    arm, mesh, action, n = _animal(shipped_template, seconds=1.0)
+    action["kirin_loop"] = True
+    arm_name = arm.name
+    for fmt in ("glb", "fbx"):
+        p = export.export_asset(tmp_path / f"a_{engine}", fmt=fmt, engine=engine, objects=[arm, mesh])
+        assert p.suffix == f".{fmt}" and p.stat().st_size > 10_000
+        assert arm.name == arm_name and action.name == "Kirin_horse_walk"       # temporary renames undone
+    info = export.inspect(tmp_path / f"a_{engine}.{export.ENGINE_PRESETS[engine]['format']}")
+    assert info["bones"] == 35 and info["frames"] == n
+    if engine == "godot":
+        assert any(a.endswith("-loop") for a in info["actions"])
+
+
+def test_export_refuses_overwrite_and_bad_folder(shipped_template, tmp_path):
+    arm, mesh, _, _ = _animal(shipped_template, seconds=0.5)
+    p = export.export_glb(tmp_path / "x.glb", objects=[arm, mesh])
+    with pytest.raises(export.KirinError, match="already exists"):
+        export.export_glb(p, objects=[arm, mesh])
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(export.KirinError, match="not a folder"):
+        export.export_fbx(tmp_path / "file" / "y.fbx", objects=[arm, mesh])
+    with pytest.raises(export.KirinError, match="Unknown engine"):
+        export.export_asset(tmp_path / "z.glb", engine="cryengine", objects=[arm, mesh])
+
+
+@pytest.fixture
+def glb(shipped_template, tmp_path):
+    arm, mesh, _, n = _animal(shipped_template)
+    return export.export_asset(tmp_path / "horse.glb", engine="threejs", objects=[arm, mesh]), n
+
+
+def test_glb_passes_khronos_validator(glb):
+    why = webcheck.missing()
+    if why:
+        pytest.skip(why)
+    rep = webcheck.validate_glb(glb[0])
+    assert rep["errors"] == 0, rep["messages"]
+    assert rep["info"]["animationCount"] == 1 and rep["info"]["hasSkins"]
+
+
+def test_glb_plays_in_threejs_headless_chromium(glb, tmp_path):
+    why = webcheck.missing(need_browser=True)
+    if why:
+        pytest.skip(why)
+    res = webcheck.threejs_check(glb[0], screenshot=tmp_path / "threejs.png")
+    assert res["ok"], res.get("error")
+    assert res["skinned"] == 1 and res["bones"] == 35 and res["animations"] == 1
+    assert abs(res["duration"] - (glb[1] - 1) / FPS) <= 1 / FPS + 1e-3 and res["tracks"] >= 35   # ±1 frame: the glTF exporter's sampled end
+    assert res["moved"] > 1e-3 and res["maxInfluences"] == 4                  # the clip really plays
+    assert res["screenshot"] and Path(res["screenshot"]).stat().st_size > 5_000
