@@ -114,4 +114,19 @@ def retarget_global_motion(g_rot: np.ndarray, g_pos: np.ndarray, r_rot: np.ndarr
     return local, root_world - rest[0], rest, s
 
 
-__all__ = ["LEGS", "leg_length_ratio", "main_chain_target", "retarget_global_motion"]
+def clip_onto_skeleton(clip, rest_joints: np.ndarray, in_place: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """A clip on the 35 joints → (local rotations (T, 35, 3, 3), root translation (T, 3)) for another 35-joint
+    skeleton (an auto-rigged asset, a template preset): the same local rotations, the root motion scaled by the
+    leg-length ratio (DESIGN.md §7.5). ``in_place`` removes the planar (x, y) root travel, keeping the height."""
+    rest = np.asarray(rest_joints, dtype=np.float64)
+    if rest.shape != (NUM_JOINTS, 3):
+        raise KirinError(f"The target skeleton must have {NUM_JOINTS} joints; got shape {rest.shape}.")
+    s = leg_length_ratio(rest, clip.rest_joints, np.arange(NUM_JOINTS))
+    root = clip.root_translation * s
+    if in_place:
+        root = root.copy()
+        root[:, :2] = root[:1, :2]
+    return clip.rotation_matrices(), root
+
+
+__all__ = ["LEGS", "clip_onto_skeleton", "leg_length_ratio", "main_chain_target", "retarget_global_motion"]

@@ -1,0 +1,144 @@
+"""Takes: motion clips (generated, or read from our .npz / BVH files) put onto a Kirin armature as named actions.
+
+The Blender side of the main job's motion half (DESIGN.md §8): load or generate clips through ``kirin_core``
+(the ONNX run-time path, no torch), retarget them onto the armature's own skeleton
+(:func:`kirin_core.motion.retarget.clip_onto_skeleton`), bake each into one action through
+:func:`blender_io.bake_motion` (``foreach_set``; slotted actions on 4.4+). Each take is an action tagged with the
+armature it belongs to, so the Takes panel lists, previews, renames, deletes and pushes them to the NLA.
+Used by the operators, the batch entry and the demo alike.
+"""
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+from typing import Callable
+
+import bpy
+import numpy as np
+
+from . import blender_io
+from ._core import core
+
+KirinError = core("errors").KirinError
+MOTION_SUFFIXES = (".npz", ".bvh")
+
+_generator = None
+_generator_lock = threading.Lock()
+
+
+def load_motion(path: str | Path):
+    """A MotionClip from our clip ``.npz`` or a BVH file (retargeted onto the 35 joints by the core)."""
+    p = Path(path)
+    if not p.is_file():
+        raise KirinError(f"The motion file {p} does not exist.")
+    suffix = p.suffix.lower()
+    if suffix == ".npz":
+        return core("motion.clip").load_clip(p)
+    if suffix == ".bvh":
+        bvh = core("motion.bvh")
+        try:
+            return bvh.import_bvh(p)
+        except KirinError:
+            # a BVH whose skeleton is not complete on our joints: put it on the template's rest skeleton
+            return bvh.import_bvh(p, rest_joints=core("body.model").load_default_model().rest_joints(None))
+    raise KirinError(f"{p.name} is not a motion file Kirin reads (.npz clip or .bvh).")
+
+
+def generator(model: str | None = None):
+    """The loaded run-time generator (denoiser + encoders), created once; one sentence when it is unavailable."""
+    global _generator
+    with _generator_lock:
+        if _generator is None or model:
+            try:
+                gen_mod = core("diffusion.generate")
+            except ImportError as exc:
+                raise KirinError(f"Generation is not available in this build ({exc}).") from None
+            _generator = gen_mod.Generator(model)
+        return _generator
+
+
+def generate_clips(prompt: str, image: str | None = None, seconds: float = 4.0, seed: int = 0,
+                   guidance: float | None = None, variations: int = 1, say: Callable[[str], None] = print,
+                   model: str | None = None) -> list:
+    """Prompt (+ image) → ``variations`` MotionClips through the ONNX path."""
+    if prompt is not None and not isinstance(prompt, str):
+        raise KirinError(f"The prompt must be text, not {type(prompt).__name__}.")
+    prompt = " ".join((prompt or "").split())
+    if not prompt and not image:
+        raise KirinError("The prompt is empty; type what the animal should do (or give a reference image).")
+    if image and not Path(image).is_file():
+        raise KirinError(f"The image {image} does not exist.")
+    if guidance is not None and not guidance > 0:
+        raise KirinError(f"The guidance scale must be positive; got {guidance}.")
+    if int(variations) < 1:
+        raise KirinError(f"The number of variations must be at least 1; got {variations}.")
+    gen_mod = core("diffusion.generate")
+    seconds = gen_mod.clamp_seconds(seconds, say)
+    gen = generator(model)
+    cond = gen.conditions(prompt, image or None, say)
+    feats = gen.features(cond, seconds, seed=int(seed), guidance=guidance, variations=int(variations))
+    return gen.clips(feats, "generated", prompt=prompt)
+
+
+def armature_skeleton(arm) -> np.ndarray:
+    """(35, 3) the armature's zero-pose joints (armature space): what a clip is retargeted onto."""
+    return blender_io.armature_zero_pose_joints(arm)
+
+
+def bake_take(arm, clip, name: str, in_place: bool = False, loop: bool = False, frame_start: int = 1,
+              prompt: str = "", source: str = ""):
+    """Retarget ``clip`` onto ``arm`` and bake it as a new action (assigned); returns the action."""
+    rot, root = core("motion.retarget").clip_onto_skeleton(clip, armature_skeleton(arm), in_place=in_place)
+    if loop and len(rot) > 2:
+        # loopable: the last frame repeats the first pose (root travel kept, so engines can use root motion)
+        rot = np.concatenate([rot, rot[:1]], 0)
+        step = root[-1] - root[-2]
+        root = np.concatenate([root, (root[-1] + step)[None]], 0)
+        if in_place:
+            root[-1] = root[0]
+    action = blender_io.bake_motion(arm, rot, root, fps=clip.fps, action_name=name, frame_start=frame_start)
+    action["kirin_take"] = True
+    action["kirin_armature"] = arm.name
+    action["kirin_loop"] = bool(loop)
+    action["kirin_prompt"] = prompt or (clip.captions[0] if clip.captions else "")
+    action["kirin_source"] = source or clip.source
+    action.use_fake_user = True          # takes survive while not assigned (saved with the .blend)
+    return action
+
+
+def takes_of(arm) -> list:
+    """The take actions made for ``arm`` (by name), in creation order."""
+    if arm is None:
+        return []
+    return [a for a in bpy.data.actions if a.get("kirin_take") and a.get("kirin_armature") == arm.name]
+
+
+def use_take(arm, action) -> None:
+    """Make ``action`` the armature's active action (and the scene range its frames)."""
+    if arm.animation_data is None:
+        arm.animation_data_create()
+    arm.animation_data.action = action
+    if blender_io.SLOTTED_ACTIONS and len(action.slots):
+        arm.animation_data.action_slot = action.slots[0]
+    lo, hi = action.frame_range
+    bpy.context.scene.frame_start, bpy.context.scene.frame_end = int(lo), int(np.ceil(hi))
+
+
+def push_to_nla(arm, action):
+    """Put ``action`` on a new NLA track of ``arm`` (a strip at its own frames); returns the track."""
+    if arm.animation_data is None:
+        arm.animation_data_create()
+    track = arm.animation_data.nla_tracks.new()
+    track.name = action.name
+    strip = track.strips.new(action.name, int(action.frame_range[0]), action)
+    if blender_io.SLOTTED_ACTIONS and len(action.slots) and hasattr(strip, "action_slot"):
+        strip.action_slot = action.slots[0]
+    if arm.animation_data.action == action:
+        arm.animation_data.action = None
+    return track
+
+
+def delete_take(arm, action) -> None:
+    if arm is not None and arm.animation_data is not None and arm.animation_data.action == action:
+        arm.animation_data.action = None
+    bpy.data.actions.remove(action)

@@ -1,0 +1,96 @@
+"""The batch entry (``python -m kirin_addon.batch``, the PyPI bpy module) in subprocesses: good jobs write atomic
+GLB/FBX files, a corrupt mesh / a broken line / an unavailable generation fail alone with one sentence each,
+report.json, exit code, --overwrite, --workers 2."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def jobs(tmp_path_factory, shipped_template):
+    from kirin_core.motion.bvh import write_bvh
+    from kirin_core.motion.clip import MotionClip
+    from kirin_core.motion.walk_cycle import walk_cycle
+    d = tmp_path_factory.mktemp("batch")
+    j = shipped_template.rest_joints(shipped_template.preset("dog"))
+    r, t = walk_cycle(j, 1.0, 20)
+    clip = MotionClip.from_matrices(20, r, t, j, name="walk")
+    clip.save(d / "walk.npz")
+    write_bvh(clip, d / "trot.bvh")
+    (d / "bad.obj").write_text("this is not a mesh\nf 9 9 9\n")
+    lines = [json.dumps({"id": "horse", "preset": "horse", "motions": ["walk.npz", "trot.bvh"],
+                         "formats": ["glb", "fbx"]}),
+             json.dumps({"id": "corrupt", "mesh": "bad.obj", "motions": ["walk.npz"]}),
+             '{"id": "broken" "preset": ',
+             json.dumps({"id": "gen", "preset": "dog", "prompt": "a dog trots forward", "seconds": 2}),
+             json.dumps({"id": "cow", "preset": "cow", "motions": ["walk.npz"], "engine": "godot", "loop": True})]
+    (d / "jobs.jsonl").write_text("\n".join(lines) + "\n")
+    return d
+
+
+def _batch(jobs_dir: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1")
+    return subprocess.run([sys.executable, "-m", "kirin_addon.batch", "--jobs", str(jobs_dir / "jobs.jsonl"),
+                           "--out", str(out), *extra], capture_output=True, text=True, env=env, timeout=600)
+
+
+def _generation_available() -> bool:
+    return (ROOT / "models" / "kirin_denoiser.onnx").exists()
+
+
+def test_batch_jobs_fail_alone(jobs, tmp_path):
+    out = tmp_path / "out"
+    r = _batch(jobs, out)
+    assert r.returncode == 1, r.stdout[-3000:] + r.stderr[-3000:]
+    rep = json.loads((out / "report.json").read_text())
+    st = {j["id"]: j for j in rep["jobs"]}
+    assert [j["id"] for j in rep["jobs"]] == ["horse", "corrupt", "line3", "gen", "cow"]
+    assert st["horse"]["status"] == "ok" and len(st["horse"]["outputs"]) == 4
+    assert st["cow"]["status"] == "ok"
+    assert st["corrupt"]["status"] == "failed" and "bad.obj" in st["corrupt"]["error"]
+    assert st["line3"]["status"] == "failed" and st["line3"]["error"].startswith("line 3 of jobs.jsonl")
+    if not _generation_available():
+        assert st["gen"]["status"] == "failed" and "denoiser" in st["gen"]["error"]
+    for e in (st["corrupt"]["error"], st["line3"]["error"]):
+        assert "\n" not in e and "Traceback" not in e
+    assert "FAILED corrupt: " in r.stderr
+    files = sorted(p.name for p in (out / "horse").iterdir())
+    assert files == ["horse_trot.fbx", "horse_trot.glb", "horse_walk.fbx", "horse_walk.glb"]
+    assert not [p for p in out.rglob(".*") if p.is_file()]                 # no temporary leftovers
+
+    # existing outputs are never replaced without --overwrite (the job fails before any work) …
+    r2 = _batch(jobs, out)
+    rep2 = {j["id"]: j for j in json.loads((out / "report.json").read_text())["jobs"]}
+    assert rep2["horse"]["status"] == "failed" and "already exists" in rep2["horse"]["error"]
+    # … and are with it
+    mtime = (out / "horse" / "horse_walk.glb").stat().st_mtime_ns
+    r3 = _batch(jobs, out, "--overwrite")
+    rep3 = {j["id"]: j for j in json.loads((out / "report.json").read_text())["jobs"]}
+    assert rep3["horse"]["status"] == "ok"
+    assert (out / "horse" / "horse_walk.glb").stat().st_mtime_ns != mtime
+
+
+def test_batch_two_workers_same_report(jobs, tmp_path):
+    out = tmp_path / "out"
+    r = _batch(jobs, out, "--workers", "2")
+    assert r.returncode == 1
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["workers"] == 2
+    assert [(j["id"], j["status"]) for j in rep["jobs"]][:3] == [("horse", "ok"), ("corrupt", "failed"),
+                                                                 ("line3", "failed")]
+    assert len(list(out.rglob("*.glb"))) == 3 and len(list(out.rglob("*.fbx"))) == 2
+
+
+def test_batch_bad_arguments(tmp_path):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    r = subprocess.run([sys.executable, "-m", "kirin_addon.batch", "--jobs", str(tmp_path / "none.jsonl"),
+                        "--out", str(tmp_path / "o")], capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 2 and "does not exist" in r.stderr
