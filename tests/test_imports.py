@@ -1,7 +1,8 @@
 """kirin_core never imports bpy, and importing it (or any of its modules) does not pull in torch.
 
 Modules that are training / ONNX-export / research tools may import torch; they must be listed in
-TORCH_ALLOWED (none yet). Nothing in kirin_core may import bpy, ever.
+TORCH_ALLOWED. They are imported last, so a run-time module that imports torch cannot hide behind one of them.
+Nothing in kirin_core may import bpy, ever.
 """
 from __future__ import annotations
 
@@ -15,15 +16,21 @@ ROOT = Path(__file__).resolve().parents[1]
 CORE = ROOT / "kirin_core"
 
 # Modules documented as training/export/research tools, allowed to import torch at import time. Keep explicit.
-TORCH_ALLOWED: frozenset[str] = frozenset()
+TORCH_ALLOWED: frozenset[str] = frozenset({
+    "kirin_core.diffusion.denoiser",      # the torch network (training, ONNX export)
+    "kirin_core.diffusion.train",         # `kirin train`
+    "kirin_core.diffusion.export_onnx",   # torch → ONNX
+})
 
 _PROBE = r"""
 import importlib, json, pkgutil, sys
 import kirin_core
 report = {"after_package": sorted(m for m in ("bpy", "torch") if m in sys.modules), "modules": {}, "errors": {}}
 # __main__ is the `python -m kirin_core` script: importing it runs the CLI, so it is not probed.
+allowed = set(json.loads(sys.argv[1]))
 names = [m.name for m in pkgutil.walk_packages(kirin_core.__path__, "kirin_core.", onerror=lambda n: None)
          if not m.name.endswith(".__main__")]
+names = [n for n in names if n not in allowed] + [n for n in names if n in allowed]
 for name in names:
     before = {m for m in ("bpy", "torch") if m in sys.modules}
     try:
@@ -36,7 +43,8 @@ print(json.dumps(report))
 
 
 def _probe() -> dict:
-    out = subprocess.run([sys.executable, "-c", _PROBE], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    out = subprocess.run([sys.executable, "-c", _PROBE, json.dumps(sorted(TORCH_ALLOWED))], cwd=ROOT,
+                         capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     return json.loads(out.stdout.strip().splitlines()[-1])
 
