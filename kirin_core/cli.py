@@ -94,6 +94,7 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
                              (("--steps",), dict(type=int, default=50, help="sampling steps recorded in the config")),
                              (("--guidance",), dict(type=float, default=1.5)),
                              (("--raw",), dict(action="store_true", help="export the raw weights, not the EMA")),
+                             (("--encoder-tag",), dict(default=None, help="override the recorded encoder tag")),
                              (("--overwrite",), dict(action="store_true"))],
     ("generate",): [(("--prompt",), dict(default="")), (("--image",), dict(default=None)),
                     (("--seconds",), dict(type=float, default=4.0)), (("--seed",), dict(type=int, default=0)),

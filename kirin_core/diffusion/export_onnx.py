@@ -86,7 +86,8 @@ def cli_export(args) -> int:
     from .train import load_checkpoint_model
     model, stats, meta = load_checkpoint_model(args.checkpoint, ema=not args.raw)
     extra = {"provenance": {k: v for k, v in meta.items() if k != "train_config"}, "train_config": meta["train_config"],
-             "encoders": meta["encoders"] or "onnx", "encoder_tag": meta.get("encoder_tag", "")}
+             "encoders": meta["encoders"] or "onnx",
+             "encoder_tag": getattr(args, "encoder_tag", None) or meta.get("encoder_tag", "")}
     onnx_path, json_path = export_model(model, stats, args.out, overwrite=args.overwrite,
                                         sample_steps=args.steps, guidance=args.guidance, extra=extra)
     size = onnx_path.stat().st_size / 1e6
