@@ -192,4 +192,312 @@ class KIRIN_OT_auto_rig(bpy.types.Operator):
             return {"CANCELLED"}
 
 
-CLASSES = [KIRIN_OT_add_template, KIRIN_OT_auto_rig]
+# ---- motion: Generate, takes, export -----------------------------------------------------------------------------
+def kirin_armature(context):
+    """The Kirin armature the user means: the active armature, or the armature of the active skinned mesh."""
+    from .blender_io import JOINT_NAMES
+    obj = context.active_object
+    if obj is not None and obj.type == "MESH":
+        mod = next((m for m in obj.modifiers if m.type == "ARMATURE" and m.object is not None), None)
+        obj = mod.object if mod is not None else obj.parent
+    if obj is None or obj.type != "ARMATURE" or not all(n in obj.data.bones for n in JOINT_NAMES):
+        return None
+    return obj
+
+
+def skinned_meshes(arm):
+    return [o for o in arm.children if o.type == "MESH"] + [
+        o for o in bpy.data.objects if o.type == "MESH" and o.parent != arm
+        and any(m.type == "ARMATURE" and m.object == arm for m in o.modifiers)]
+
+
+class KIRIN_OT_generate(bpy.types.Operator):
+    """Generate motion from the prompt (and the reference image) and bake each variation as a new take on the
+    selected Kirin rig. Esc cancels"""
+
+    bl_idname = "kirin.generate"
+    bl_label = "Generate"
+    bl_options = {"REGISTER", "UNDO"}
+
+    prompt: bpy.props.StringProperty(name="Prompt", default="", description="Empty = the panel's prompt")
+    seconds: bpy.props.FloatProperty(name="Seconds", default=0.0, description="0 = the panel's length")
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene is not None
+
+    def _settings(self, context):
+        from ._core import core
+        KirinError = core("errors").KirinError
+        p = context.scene.kirin
+        arm = kirin_armature(context)
+        if arm is None:
+            raise KirinError("Select a Kirin rig (Auto-Rig a mesh or Add Template first).")
+        prompt = " ".join((self.prompt or p.prompt).split())
+        image = bpy.path.abspath(p.image_path) if p.use_image and p.image_path.strip() else None
+        if p.use_image and not image:
+            raise KirinError("Use Image is on but no reference image is chosen.")
+        if image:
+            import os
+            if not os.path.isfile(image):
+                raise KirinError(f"The image {image} does not exist.")
+        if not prompt and not image:
+            raise KirinError("The prompt is empty; type what the animal should do.")
+        return arm, dict(prompt=prompt, image=image, seconds=self.seconds or p.seconds, seed=p.seed,
+                         guidance=p.guidance, variations=p.variations)
+
+    def _bake(self, context, arm, clips, s):
+        from . import takes
+        p = context.scene.kirin
+        base = "_".join(s["prompt"].split()[:4]) or "image"
+        first = None
+        for k, clip in enumerate(clips):
+            name = f"{base}_s{s['seed']}" + (f"_v{k}" if len(clips) > 1 else "")
+            act = takes.bake_take(arm, clip, name, in_place=p.root_motion == "IN_PLACE", loop=p.loop,
+                                  prompt=s["prompt"])
+            first = first or act
+        takes.use_take(arm, first)
+        self.report({"INFO"}, f"Generated {len(clips)} take(s) of {clips[0].duration:.1f} s on {arm.name!r}.")
+        return {"FINISHED"}
+
+    def execute(self, context):
+        from . import takes
+        from ._core import core
+        KirinError = core("errors").KirinError
+        try:
+            arm, s = self._settings(context)
+            clips = takes.generate_clips(**s, say=lambda m: self.report({"INFO"}, m))
+            return self._bake(context, arm, clips, s)
+        except KirinError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+
+    def invoke(self, context, event):
+        if bpy.app.background:
+            return self.execute(context)
+        import threading
+        import time
+
+        from . import takes
+        from ._core import core
+        KirinError = core("errors").KirinError
+        try:
+            self._arm, self._s = self._settings(context)
+        except KirinError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        state = self._state = {"clips": None, "error": None, "t0": time.perf_counter(), "msgs": []}
+        s = self._s
+
+        def work():
+            try:
+                state["clips"] = takes.generate_clips(**s, say=state["msgs"].append)
+            except Exception as exc:  # reported in the main thread
+                state["error"] = exc
+
+        self._thread = threading.Thread(target=work, daemon=True)
+        self._thread.start()
+        wm = context.window_manager
+        wm.progress_begin(0, 100)
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def _stop(self, context):
+        wm = context.window_manager
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        context.workspace.status_text_set(None)
+
+    def modal(self, context, event):
+        import time
+
+        from ._core import core
+        KirinError = core("errors").KirinError
+        if event.type == "ESC":
+            self._stop(context)          # the worker finishes on its own; its result is dropped
+            self.report({"INFO"}, "Generate cancelled; nothing was changed.")
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        st = self._state
+        el = time.perf_counter() - st["t0"]
+        context.window_manager.progress_update(min(99, int(100 * el / (el + 3.0))))
+        context.workspace.status_text_set(f"Kirin Generate: {el:.1f} s — sampling motion (Esc to cancel)")
+        if self._thread.is_alive():
+            return {"RUNNING_MODAL"}
+        self._stop(context)
+        for m in st["msgs"]:
+            self.report({"INFO"}, m)
+        err = st["error"]
+        if err is not None or not st["clips"]:
+            msg = str(err) if isinstance(err, KirinError) else f"Generate failed: {type(err).__name__}: {err}"
+            self.report({"ERROR"}, msg)
+            return {"CANCELLED"}
+        try:
+            return self._bake(context, self._arm, st["clips"], self._s)
+        except KirinError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+
+
+class KIRIN_OT_load_motion(bpy.types.Operator):
+    """Load a motion file (Kirin clip .npz or BVH) as a new take on the selected Kirin rig"""
+
+    bl_idname = "kirin.load_motion"
+    bl_label = "Load Motion File"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filepath: bpy.props.StringProperty(name="File", subtype="FILE_PATH", default="")
+    filter_glob: bpy.props.StringProperty(default="*.npz;*.bvh", options={"HIDDEN"})
+
+    def execute(self, context):
+        from pathlib import Path
+
+        from . import takes
+        from ._core import core
+        KirinError = core("errors").KirinError
+        p = context.scene.kirin
+        try:
+            arm = kirin_armature(context)
+            if arm is None:
+                raise KirinError("Select a Kirin rig (Auto-Rig a mesh or Add Template first).")
+            clip = takes.load_motion(bpy.path.abspath(self.filepath))
+            act = takes.bake_take(arm, clip, Path(self.filepath).stem, in_place=p.root_motion == "IN_PLACE",
+                                  loop=p.loop, source=self.filepath)
+            takes.use_take(arm, act)
+        except KirinError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Loaded {act.name!r} ({clip.duration:.1f} s).")
+        return {"FINISHED"}
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+
+class _TakeOperator:
+    bl_options = {"REGISTER", "UNDO"}
+    action: bpy.props.StringProperty(name="Take", default="")
+
+    def _take(self, context):
+        from ._core import core
+        KirinError = core("errors").KirinError
+        arm = kirin_armature(context)
+        act = bpy.data.actions.get(self.action)
+        if arm is None:
+            raise KirinError("Select a Kirin rig first.")
+        if act is None:
+            raise KirinError(f"There is no take named {self.action!r}.")
+        return arm, act
+
+    def execute(self, context):
+        from ._core import core
+        try:
+            arm, act = self._take(context)
+            return self.run(context, arm, act)
+        except core("errors").KirinError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+
+
+class KIRIN_OT_take_use(_TakeOperator, bpy.types.Operator):
+    """Make this take the rig's active action (preview it with the timeline)"""
+    bl_idname = "kirin.take_use"
+    bl_label = "Use Take"
+
+    def run(self, context, arm, act):
+        from . import takes
+        takes.use_take(arm, act)
+        return {"FINISHED"}
+
+
+class KIRIN_OT_take_delete(_TakeOperator, bpy.types.Operator):
+    """Delete this take"""
+    bl_idname = "kirin.take_delete"
+    bl_label = "Delete Take"
+
+    def run(self, context, arm, act):
+        from . import takes
+        takes.delete_take(arm, act)
+        return {"FINISHED"}
+
+
+class KIRIN_OT_take_push_nla(_TakeOperator, bpy.types.Operator):
+    """Push this take onto a new NLA track of the rig"""
+    bl_idname = "kirin.take_push_nla"
+    bl_label = "Push to NLA"
+
+    def run(self, context, arm, act):
+        from . import takes
+        takes.push_to_nla(arm, act)
+        self.report({"INFO"}, f"{act.name!r} is on NLA track {act.name!r}.")
+        return {"FINISHED"}
+
+
+class KIRIN_OT_export(bpy.types.Operator):
+    """Export the selected Kirin rig and its skinned meshes (glTF or FBX, with the chosen engine preset)"""
+
+    bl_idname = "kirin.export"
+    bl_label = "Export"
+    bl_options = {"REGISTER"}
+
+    filepath: bpy.props.StringProperty(name="File", subtype="FILE_PATH", default="",
+                                       description="Empty = the panel's file")
+    overwrite: bpy.props.BoolProperty(name="Overwrite", default=True)
+
+    def execute(self, context):
+        from . import export
+        from ._core import core
+        KirinError = core("errors").KirinError
+        p = context.scene.kirin
+        try:
+            arm = kirin_armature(context)
+            if arm is None:
+                raise KirinError("Select a Kirin rig to export.")
+            path = bpy.path.abspath(self.filepath or p.export_path)
+            if not path.strip() or path.startswith("//"):
+                raise KirinError("Choose an export file (save the .blend first to use a relative path).")
+            out = export.export_asset(path, fmt=p.export_format.lower(), engine=p.export_engine,
+                                      overwrite=self.overwrite, objects=[arm, *skinned_meshes(arm)])
+        except KirinError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Wrote {out}.")
+        return {"FINISHED"}
+
+
+class KIRIN_OT_import_mesh(bpy.types.Operator):
+    """Import a mesh file (GLB/glTF/OBJ/FBX/PLY/STL) as one mesh object, ready for Auto-Rig"""
+
+    bl_idname = "kirin.import_mesh"
+    bl_label = "Import Mesh"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filepath: bpy.props.StringProperty(name="File", subtype="FILE_PATH", default="")
+    filter_glob: bpy.props.StringProperty(default="*.glb;*.gltf;*.obj;*.fbx;*.ply;*.stl", options={"HIDDEN"})
+    strip_rig: bpy.props.BoolProperty(name="Replace File's Rig", default=True)
+
+    def execute(self, context):
+        from ._core import core
+        from .import_mesh import import_mesh_file
+        try:
+            obj = import_mesh_file(bpy.path.abspath(self.filepath), strip_rig=self.strip_rig)
+        except core("errors").KirinError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        for o in context.view_layer.objects:
+            o.select_set(False)
+        obj.select_set(True)
+        context.view_layer.objects.active = obj
+        self.report({"INFO"}, f"Imported {obj.name!r}: {len(obj.data.vertices):,} vertices.")
+        return {"FINISHED"}
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+
+CLASSES = [KIRIN_OT_add_template, KIRIN_OT_import_mesh, KIRIN_OT_auto_rig, KIRIN_OT_generate, KIRIN_OT_load_motion,
+           KIRIN_OT_take_use, KIRIN_OT_take_delete, KIRIN_OT_take_push_nla, KIRIN_OT_export]

@@ -1,29 +1,123 @@
-"""The "Kirin" tab of the 3D viewport's sidebar (N panel)."""
+"""The "Kirin" tab of the 3D viewport's sidebar (N panel): Asset, Motion, Takes, Export (DESIGN.md §8)."""
 from __future__ import annotations
 
 import bpy
 
 
-class KIRIN_PT_main(bpy.types.Panel):
-    bl_idname = "KIRIN_PT_main"
-    bl_label = "Kirin"
+def _arm(context):
+    from .operators import kirin_armature
+    return kirin_armature(context)
+
+
+class _KirinPanel:
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
     bl_category = "Kirin"
 
+
+class KIRIN_PT_asset(_KirinPanel, bpy.types.Panel):
+    bl_idname = "KIRIN_PT_asset"
+    bl_label = "Asset"
+
     def draw(self, context):
         layout = self.layout
-        props = getattr(context.scene, "kirin", None)
-        col = layout.column(align=True)
-        col.label(text="Template", icon="OUTLINER_OB_ARMATURE")
-        if props is not None:
-            col.prop(props, "preset")
-        col.operator("kirin.add_template", icon="ADD")
-        col = layout.column(align=True)
-        col.label(text="Asset", icon="MESH_DATA")
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        props = context.scene.kirin
         obj = context.active_object
-        col.label(text=f"Selected: {obj.name}" if obj is not None and obj.type == "MESH" else "Select a mesh to rig")
-        col.operator("kirin.auto_rig", icon="ARMATURE_DATA")
+        arm = _arm(context)
+        box = layout.box()
+        if arm is not None:
+            box.label(text=f"Rig: {arm.name}", icon="ARMATURE_DATA")
+        elif obj is not None and obj.type == "MESH":
+            box.label(text=f"Mesh: {obj.name} ({len(obj.data.vertices):,} vertices)", icon="MESH_DATA")
+        else:
+            box.label(text="Select a mesh, or import / add one", icon="INFO")
+        row = layout.row(align=True)
+        row.operator("kirin.import_mesh", text="Import…", icon="IMPORT")
+        row.operator("kirin.auto_rig", text="Auto-Rig", icon="ARMATURE_DATA")
+        layout.separator()
+        col = layout.column(align=True)
+        col.prop(props, "preset")
+        col.operator("kirin.add_template", text="Add Template", icon="ADD")
+        layout.prop(props, "image_path", text="Reference")
 
 
-CLASSES = [KIRIN_PT_main]
+class KIRIN_PT_motion(_KirinPanel, bpy.types.Panel):
+    bl_idname = "KIRIN_PT_motion"
+    bl_label = "Motion"
+
+    def draw(self, context):
+        layout = self.layout
+        props = context.scene.kirin
+        layout.prop(props, "prompt", text="")
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        row = layout.row()
+        row.prop(props, "use_image")
+        row.active = bool(props.image_path.strip())
+        col = layout.column(align=True)
+        col.prop(props, "seconds")
+        col.prop(props, "guidance")
+        col.prop(props, "seed")
+        col.prop(props, "variations")
+        layout.prop(props, "root_motion", expand=True)
+        layout.prop(props, "loop")
+        scene = context.scene
+        layout.label(text=f"Scene: {scene.render.fps / scene.render.fps_base:g} fps", icon="TIME")
+        row = layout.row(align=True)
+        row.scale_y = 1.4
+        row.enabled = _arm(context) is not None
+        row.operator("kirin.generate", text="Generate", icon="PLAY")
+        layout.operator("kirin.load_motion", text="Load Motion File…", icon="FILE_MOVIE")
+
+
+class KIRIN_PT_takes(_KirinPanel, bpy.types.Panel):
+    bl_idname = "KIRIN_PT_takes"
+    bl_label = "Takes"
+
+    def draw(self, context):
+        from . import takes
+        layout = self.layout
+        arm = _arm(context)
+        if arm is None:
+            layout.label(text="Select a Kirin rig", icon="INFO")
+            return
+        items = takes.takes_of(arm)
+        if not items:
+            layout.label(text="No takes yet: Generate or load one", icon="INFO")
+            return
+        active = arm.animation_data.action if arm.animation_data else None
+        col = layout.column(align=True)
+        for act in items:
+            row = col.row(align=True)
+            op = row.operator("kirin.take_use", text="", icon="RADIOBUT_ON" if act == active else "RADIOBUT_OFF",
+                              emboss=False)
+            op.action = act.name
+            row.prop(act, "name", text="")
+            row.operator("kirin.take_push_nla", text="", icon="NLA_PUSHDOWN").action = act.name
+            row.operator("kirin.take_delete", text="", icon="TRASH").action = act.name
+        row = layout.row(align=True)
+        row.operator("screen.animation_play", text="Preview", icon="PLAY")
+        row.operator("screen.frame_jump", text="", icon="REW").end = False
+
+
+class KIRIN_PT_export(_KirinPanel, bpy.types.Panel):
+    bl_idname = "KIRIN_PT_export"
+    bl_label = "Export"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        props = context.scene.kirin
+        layout.prop(props, "export_format")
+        layout.prop(props, "export_engine")
+        layout.prop(props, "export_path")
+        row = layout.row()
+        row.scale_y = 1.2
+        row.enabled = _arm(context) is not None
+        row.operator("kirin.export", text="Export", icon="EXPORT")
+
+
+CLASSES = [KIRIN_PT_asset, KIRIN_PT_motion, KIRIN_PT_takes, KIRIN_PT_export]

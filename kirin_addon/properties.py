@@ -1,16 +1,44 @@
-"""Kirin's properties: stored on the scene, so they are saved with the .blend file."""
+"""Kirin's properties: stored on the scene (saved with the .blend file); takes are actions tagged by
+:mod:`.takes`, so they live in the file too."""
 from __future__ import annotations
 
 import bpy
-from bpy.props import FloatProperty, PointerProperty, StringProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
+
+ENGINES = [("none", "Plain", "Blender's defaults for the format (metres, glTF Y-up / FBX −Z forward)"),
+           ("unity", "Unity", "FBX: metres, Apply Transform, −Z forward / Y up, no leaf bones"),
+           ("unreal", "Unreal", "FBX: centimetre units, Z up, armature named 'Armature' (no extra root bone)"),
+           ("godot", "Godot", "GLB: Y up, loopable takes named '-loop' so Godot loops them"),
+           ("threejs", "three.js", "GLB: Y up, 4 influences, sampled clips for AnimationMixer")]
 
 
 class KirinSceneProperties(bpy.types.PropertyGroup):
+    # Asset
     preset: StringProperty(
         name="Preset", default="horse",
         description="Shape preset of the template (a species such as horse, dog, cat, or a family); empty = mean shape")
-    seconds: FloatProperty(name="Seconds", default=4.0, min=0.5, max=60.0,
-                           description="Length of the built-in walk cycle")
+    # Motion
+    prompt: StringProperty(name="Prompt", default="a horse walks forward, then trots",
+                           description="What the animal should do, in plain words")
+    use_image: BoolProperty(name="Use Image", default=False,
+                            description="Condition the motion on the reference image as well")
+    image_path: StringProperty(name="Image", subtype="FILE_PATH", default="",
+                               description="Reference picture of the animal (PNG/JPEG)")
+    seconds: FloatProperty(name="Seconds", default=4.0, min=1.0, max=10.0, description="Length of the motion")
+    guidance: FloatProperty(name="Guidance", default=1.5, min=0.1, max=10.0,
+                            description="Classifier-free guidance: higher follows the prompt more closely")
+    seed: IntProperty(name="Seed", default=0, min=0, description="Same seed, same motion")
+    variations: IntProperty(name="Variations", default=1, min=1, max=8, description="Takes per generation")
+    root_motion: EnumProperty(name="Root", default="ROOT", items=[
+        ("ROOT", "Root Motion", "The animal travels through the scene"),
+        ("IN_PLACE", "In Place", "Keep the animal over its start point (height kept)")])
+    loop: BoolProperty(name="Loopable", default=False, description="End the take on its first pose")
+    # Export
+    export_format: EnumProperty(name="Format", default="GLB", items=[
+        ("GLB", "glTF (.glb)", "Binary glTF with skin and animations"), ("FBX", "FBX", "FBX, baked, no leaf bones")])
+    export_engine: EnumProperty(name="Engine", default="none", items=ENGINES)
+    export_path: StringProperty(name="File", subtype="FILE_PATH", default="//kirin_export.glb",
+                                description="Where to write the file")
 
 
 CLASSES = [KirinSceneProperties]

@@ -1,0 +1,123 @@
+"""Each sidebar panel's ``draw`` against a recording layout that checks every property, operator (and its
+properties) and icon it names exists on the real RNA — a typo fails here, not in front of a user."""
+from __future__ import annotations
+
+import bpy
+import pytest
+
+import kirin_addon
+from kirin_addon import blender_io, panels, takes
+
+ICONS = set(bpy.types.UILayout.bl_rna.functions["label"].parameters["icon"].enum_items.keys())
+
+
+class OpProps:
+    def __init__(self, idname, rna, log):
+        object.__setattr__(self, "_idname", idname)
+        object.__setattr__(self, "_rna", rna)
+        object.__setattr__(self, "_log", log)
+
+    def __setattr__(self, name, value):
+        assert name in self._rna.properties, f"operator {self._idname} has no property {name!r}"
+        self._log.append(("op_prop", self._idname, name))
+
+
+class Recorder:
+    """Stands in for UILayout: every call is checked against the RNA and recorded."""
+
+    def __init__(self, log=None):
+        self.log = [] if log is None else log
+        self.use_property_split = self.use_property_decorate = False
+        self.active = self.enabled = True
+        self.scale_y = self.scale_x = 1.0
+        self.alignment = "EXPAND"
+
+    def _sub(self, *a, **k):
+        return Recorder(self.log)
+
+    row = column = box = split = column_flow = grid_flow = _sub
+
+    def separator(self, **k):
+        pass
+
+    def _icon(self, k):
+        icon = k.get("icon")
+        if icon is not None:
+            assert icon in ICONS, f"unknown icon {icon!r}"
+
+    def label(self, text="", icon="NONE", **k):
+        self._icon({"icon": icon})
+        self.log.append(("label", text))
+
+    def prop(self, data, prop, **k):
+        self._icon(k)
+        assert data is not None, f"prop {prop!r} drawn on None"
+        assert prop in data.bl_rna.properties, f"{type(data).__name__} has no property {prop!r}"
+        self.log.append(("prop", type(data).__name__, prop))
+
+    def operator(self, idname, **k):
+        self._icon(k)
+        mod, name = idname.split(".")
+        try:
+            rna = getattr(getattr(bpy.ops, mod), name).get_rna_type()
+        except (AttributeError, KeyError):
+            raise AssertionError(f"unknown operator {idname!r}") from None
+        self.log.append(("operator", idname))
+        return OpProps(idname, rna, self.log)
+
+
+def _draw_all(context) -> list:
+    log = []
+    for cls in panels.CLASSES:
+        assert cls.bl_category == "Kirin" and cls.bl_space_type == "VIEW_3D" and cls.bl_region_type == "UI"
+        fake = type("P", (), {})()
+        fake.layout = Recorder(log)
+        cls.draw(fake, context)
+    return log
+
+
+@pytest.fixture
+def addon():
+    kirin_addon.register()
+    yield
+    kirin_addon.unregister()
+
+
+def test_panels_with_nothing_selected(addon):
+    log = _draw_all(bpy.context)
+    assert ("operator", "kirin.auto_rig") in log and ("operator", "kirin.generate") in log
+    assert ("operator", "kirin.export") in log
+    assert [c.bl_label for c in panels.CLASSES] == ["Asset", "Motion", "Takes", "Export"]
+
+
+def test_panels_with_a_rig_and_takes(addon, shipped_template):
+    from kirin_core.motion.clip import MotionClip
+    from kirin_core.motion.walk_cycle import walk_cycle
+    j = shipped_template.rest_joints(None)
+    arm, mesh = blender_io.rigged_mesh("Kirin", shipped_template.v_template, shipped_template.faces,
+                                       shipped_template.weights, j)
+    r, t = walk_cycle(j, 1.0, 20)
+    clip = MotionClip.from_matrices(20, r, t, j)
+    takes.bake_take(arm, clip, "walk_a")
+    takes.bake_take(arm, clip, "walk_b")
+    bpy.context.view_layer.objects.active = mesh           # the mesh selected: its rig is meant
+    log = _draw_all(bpy.context)
+    assert ("prop", "Action", "name") in log
+    assert ("op_prop", "kirin.take_push_nla", "action") in log and ("op_prop", "kirin.take_delete", "action") in log
+    assert any(e[0] == "label" and "Rig: Kirin" in e[1] for e in log)
+    # every Kirin scene property the panels show exists; every one of them is shown somewhere
+    shown = {e[2] for e in log if e[0] == "prop" and e[1] == "KirinSceneProperties"}
+    declared = {p.identifier for p in bpy.types.Scene.bl_rna.properties["kirin"].fixed_type.properties} - {"rna_type", "name"}
+    assert declared <= shown, declared - shown
+
+
+def test_the_recorder_catches_typos(addon):
+    rec = Recorder()
+    with pytest.raises(AssertionError, match="no property"):
+        rec.prop(bpy.context.scene.kirin, "promtp")
+    with pytest.raises(AssertionError, match="unknown operator"):
+        rec.operator("kirin.genrate")
+    with pytest.raises(AssertionError, match="no property"):
+        rec.operator("kirin.take_use").actoin = "x"
+    with pytest.raises(AssertionError, match="unknown icon"):
+        rec.label(text="x", icon="NOT_AN_ICON")
