@@ -67,6 +67,20 @@ class RigResult:
         """Mean hip-to-hind-paw and shoulder-to-front-paw chain length of the fitted skeleton (rig frame)."""
         return leg_length(self.rest_joints)
 
+    def from_bind_relative(self, local_bind: np.ndarray) -> np.ndarray:
+        """Local rotations that are relative to the *bind* pose (identity = the mesh as given; e.g. a motion retargeted
+        onto the bind-pose skeleton) → the rig's zero-pose parameterisation that :meth:`animate` takes.
+
+        Globals compose as ``G_t = G'_t · G_bind`` (``G'`` from the bind-relative locals), then
+        ``θ_j = G_parent(j)ᵀ · G_j``; joint positions are unchanged because the bind skeleton is ``FK(J, θ_bind)``."""
+        from ..body.skeleton import PARENTS
+        b_rot, _ = self.bind_pose()
+        g_rel, _ = forward_kinematics(local_bind, np.zeros_like(self.rest_joints))
+        g = g_rel @ b_rot
+        parent = np.stack([g[..., p, :, :] if p >= 0 else np.broadcast_to(np.eye(3), g.shape[:-3] + (3, 3))
+                           for p in PARENTS], axis=-3)
+        return np.swapaxes(parent, -1, -2) @ g
+
     def animate(self, rotmats: np.ndarray, root_translation: np.ndarray | None = None) -> np.ndarray:
         """Deform the asset: ``ṽ_t = Σ_j w_j(v) · G_{j,t} · B_j⁻¹ · ṽ`` with G from FK(β̂, θ_t). Returns (..., V, 3)
         in the asset frame. ``root_translation`` is in the rig frame (already scaled, see :func:`retarget_scale`)."""

@@ -74,12 +74,28 @@ def _y_up_to_z_up() -> np.ndarray:
 
 
 def kirin_deformation(rig: RigResult, source, clip: str) -> np.ndarray:
-    """(T, V, 3) our rig's deformation of the mesh under the clip retargeted onto the fitted skeleton."""
-    from ..data.quaternius_clips import retarget
+    """(T, V, 3) our rig's deformation of the mesh under the clip, retargeted onto the fitted *bind* skeleton.
+
+    The artist's rest pose is the mesh as given, which our rig binds as ``θ̂_bind``; retargeting onto the bind-pose
+    skeleton (in the rig frame) and composing with θ̂_bind (:meth:`RigResult.from_bind_relative`) keeps the artist's
+    rest pose at our bind pose exactly, so twist that the shortest-arc bone alignment cannot see is not invented."""
+    from ..body.skeleton import NUM_JOINTS
+    from ..data.quaternius_clips import LEG_CHAINS
+    from ..motion.retarget import retarget_global_motion
 
     src = source.sample(clip, root_motion=False)
-    local, root_t, _, _ = retarget(src, rig.rest_joints)
-    return rig.animate(local, root_t)
+    a = rig.placement[:3, :3]
+    s = float(np.cbrt(np.linalg.det(a)))
+    R = a / s
+    t = rig.placement[:3, 3]
+    to_rig_rot = lambda m: R.T @ m @ R                                     # noqa: E731
+    to_rig_pos = lambda x: ((x - t) @ R) / s                               # noqa: E731
+    _, bind_pos = rig.bind_pose()
+    local_bind, root_t, _, _ = retarget_global_motion(
+        to_rig_rot(src.rotations), to_rig_pos(src.positions), to_rig_rot(src.rest_rotations),
+        to_rig_pos(src.rest_positions), np.arange(NUM_JOINTS), bind_pos, scale=1.0,
+        where=f"the {src.species} {src.clip} clip", track_positions=LEG_CHAINS)
+    return rig.animate(rig.from_bind_relative(local_bind), root_t)
 
 
 def strain_benchmark(model: BodyModel, species: tuple[str, ...] | None = None,
