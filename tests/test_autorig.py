@@ -72,3 +72,12 @@ def test_animation_follows_ground_truth(rigged_case):
 def test_retarget_scale_is_leg_length_ratio(toy_model):
     j = toy_model.rest_joints()
     assert retarget_scale(2.0 * j, j) == pytest.approx(2.0)
+
+
+def test_bind_relative_identity_is_the_bind_pose(rigged_case):
+    *_, joints, rig = rigged_case
+    ident = np.broadcast_to(np.eye(3), (2, 35, 3, 3))
+    theta = rig.from_bind_relative(ident)
+    np.testing.assert_allclose(theta, np.broadcast_to(rig.bind_rotmats, theta.shape), atol=1e-12)
+    back = rig.animate(theta)
+    assert np.abs(back - rig.vertices).max() < 1e-9 * rig.fit.body_length
