@@ -61,7 +61,9 @@ class KIRIN_PT_motion(_KirinPanel, bpy.types.Panel):
         col.prop(props, "guidance")
         col.prop(props, "seed")
         col.prop(props, "variations")
-        layout.prop(props, "root_motion", expand=True)
+        row = layout.row(align=True)
+        row.use_property_split = False
+        row.prop(props, "root_motion", expand=True)
         layout.prop(props, "loop")
         scene = context.scene
         layout.label(text=f"Scene: {scene.render.fps / scene.render.fps_base:g} fps", icon="TIME")

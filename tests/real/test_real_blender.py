@@ -1,0 +1,71 @@
+"""The built extension in the real Blender 4.3 (Python 3.13, numpy 2): installs and enables through Blender's own
+extension commands, runs its operators, the batch entry runs as ``blender -b -P … -- …``, and the UI test drives the
+Kirin tab with a window and saves docs/kirin_panel.png and docs/kirin_posed.png."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from conftest import ROOT, WORK
+
+EXT = "/root/.config/blender/4.3/extensions/user_default/kirin"
+
+
+def _result(r):
+    lines = [ln for ln in r.stdout.splitlines() if ln.startswith("KIRIN_RESULT ")]
+    assert lines, (r.stdout[-3000:], r.stderr[-3000:])
+    return json.loads(lines[-1].split(" ", 1)[1])
+
+
+@pytest.fixture(scope="module")
+def clip():
+    from kirin_core.body.model import load_default_model
+    from kirin_core.motion.clip import MotionClip
+    from kirin_core.motion.walk_cycle import walk_cycle
+    m = load_default_model()
+    j = m.rest_joints(None)
+    r, t = walk_cycle(j, 2.0, 20)
+    path = WORK / "walk.npz"
+    MotionClip.from_matrices(20, r, t, j, name="walk").save(path, overwrite=True)
+    return "/project/" + path.relative_to(ROOT).as_posix()
+
+
+def test_extension_installs_enables_and_runs(installed, real_blender, clip):
+    r = installed["install"]
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    out = WORK / "ext.glb"
+    out.unlink(missing_ok=True)
+    res = _result(real_blender.run("-b", "-P", "tests/real/ext_check.py", "--", clip,
+                                   "/project/" + out.relative_to(ROOT).as_posix()))
+    assert "error" not in res, res.get("error")
+    assert res["enabled"] and res["blender"].startswith("4.3") and res["python"].startswith("3.13")
+    assert res["core_base"] == "bl_ext.user_default.kirin.kirin_core"
+    assert res["auto_rig"] == ["FINISHED"] and res["load_motion"] == ["FINISHED"] and res["export"] == ["FINISHED"]
+    assert out.stat().st_size > 10_000
+    assert res["generate"] == "FINISHED" or "denoiser" in res["generate"]
+
+
+def test_batch_entry_as_blender_b_P(installed, real_blender, clip):
+    jobs = WORK / "jobs.jsonl"
+    jobs.write_text(json.dumps({"id": "horse", "preset": "horse", "motions": [clip], "formats": ["glb", "fbx"]})
+                    + "\n" + json.dumps({"id": "bad", "mesh": "/project/build/real/missing.obj",
+                                         "motions": [clip]}) + "\n")
+    out = WORK / "batch_out"
+    r = real_blender.run("-b", "-P", f"{EXT}/batch.py", "--", "--jobs", "/project/build/real/jobs.jsonl",
+                         "--out", "/project/build/real/batch_out", "--overwrite")
+    assert r.returncode == 1, r.stdout[-2000:] + r.stderr[-2000:]          # one job fails on purpose
+    rep = {j["id"]: j for j in json.loads((out / "report.json").read_text())["jobs"]}
+    assert rep["horse"]["status"] == "ok" and len(rep["horse"]["outputs"]) == 2
+    assert rep["bad"]["status"] == "failed" and "missing.obj" in rep["bad"]["error"]
+    assert (out / "horse" / "horse_walk.fbx").exists()
+
+
+def test_ui_panel_auto_rig_and_screenshots(installed, real_blender, clip):
+    res = _result(real_blender.run("-P", "tests/real/ui_panel.py", "--", clip, ui=True, timeout=600))
+    assert "error" not in res, res.get("error")
+    assert res["ui_category"] == "Kirin"
+    assert res["auto_rig_invoke"] == ["RUNNING_MODAL"] and res["bones"] == 35
+    assert res["load_motion"] == ["FINISHED"]
+    for name in ("kirin_panel.png", "kirin_posed.png"):
+        assert (ROOT / "docs" / name).stat().st_size > 10_000

@@ -1,0 +1,139 @@
+"""Run with the window: ``real-blender run --ui -- -P tests/real/ui_panel.py -- CLIP``.
+
+Opens the Kirin tab of the sidebar on an unrigged dog mesh, screenshots the panel (docs/kirin_panel.png), runs
+Auto-Rig the interactive way (INVOKE: worker thread, progress, modal) in the 3D viewport, loads a motion take and
+tries Generate through the UI path, screenshots the posed animal with the panels (docs/kirin_posed.png), prints one
+JSON line and quits."""
+import importlib
+import json
+import subprocess
+import sys
+import time
+
+import bpy
+
+argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+CLIP = argv[0] if argv else ""
+DOCS = "/project/docs"
+state = {"step": 0, "t0": time.time(), "log": []}
+
+
+def view3d():
+    win = bpy.context.window_manager.windows[0]
+    areas = [a for a in win.screen.areas if a.type == "VIEW_3D"]
+    area = max(areas, key=lambda a: a.width * a.height)
+    region = next(r for r in area.regions if r.type == "WINDOW")
+    ui = next(r for r in area.regions if r.type == "UI")
+    return win, area, region, ui
+
+
+def shot(name, crop_ui=False):
+    path = f"{DOCS}/{name}"
+    cmd = ["import", "-window", "root"]
+    if crop_ui:
+        win, area, region, ui = view3d()
+        h = win.height
+        cmd += ["-crop", f"{ui.width}x{ui.height}+{ui.x}+{h - ui.y - ui.height}", "+repage"]
+    subprocess.run(cmd + [path], check=True)
+    state["log"].append(f"shot {path}")
+
+
+def setup():
+    for o in list(bpy.data.objects):
+        bpy.data.objects.remove(o)
+    core = importlib.import_module("bl_ext.user_default.kirin._core")
+    io = importlib.import_module("bl_ext.user_default.kirin.blender_io")
+    model = core.core("body.model").load_default_model()
+    v = model.shaped_vertices("husky")
+    v = v - [0, 0, v[:, 2].min()]
+    obj = io.mesh_object_from_arrays("Husky", v, model.faces)
+    mat = bpy.data.materials.new("Coat")
+    mat.diffuse_color = (0.55, 0.42, 0.30, 1.0)
+    obj.data.materials.append(mat)
+    bpy.context.view_layer.objects.active = obj
+    obj.select_set(True)
+    scene = bpy.context.scene
+    scene.kirin.prompt = "a husky trots forward, then sits"
+    scene.render.fps = 30
+    win, area, region, ui = view3d()
+    space = area.spaces.active
+    space.show_region_ui = True
+    space.shading.type = "SOLID"
+    space.shading.color_type = "MATERIAL"
+    space.overlay.show_floor = True
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.view3d.view_axis(type="FRONT")
+        bpy.ops.view3d.view_orbit(angle=0.7, type="ORBITLEFT")
+        bpy.ops.view3d.view_orbit(angle=0.3, type="ORBITUP")
+        bpy.ops.view3d.view_selected()
+
+
+def tick():
+    s = state
+    try:
+        if s["step"] == 0:
+            setup()
+            s["step"] = 1
+            return 1.0
+        if s["step"] == 1:
+            # Region.active_panel_category is read-only in Blender 4.3: click down the sidebar's tab strip (its
+            # right edge) with xdotool, as a user would, until the Kirin tab is up.
+            win, area, region, ui = view3d()
+            if ui.active_panel_category != "Kirin" and s.setdefault("tab_tries", 0) < 60:
+                s["tab_tries"] += 1
+                x = ui.x + ui.width - 10
+                y = win.height - (ui.y + ui.height) + 20 + 12 * s["tab_tries"]
+                subprocess.run(["xdotool", "mousemove", str(x), str(y), "click", "1"], check=False)
+                return 0.25
+            s["ui_category"] = ui.active_panel_category
+            shot("kirin_panel.png", crop_ui=True)
+            win, area, region, _ = view3d()
+            with bpy.context.temp_override(window=win, area=area, region=region):
+                s["auto_rig_invoke"] = sorted(bpy.ops.kirin.auto_rig("INVOKE_DEFAULT"))
+            s["rig_t0"] = time.time()
+            s["step"] = 2
+            return 0.5
+        if s["step"] == 2:
+            arms = [o for o in bpy.data.objects if o.type == "ARMATURE"]
+            if not arms and time.time() - s["rig_t0"] < 240:
+                return 0.5
+            s["auto_rig_s"] = round(time.time() - s["rig_t0"], 1)
+            s["bones"] = len(arms[0].data.bones) if arms else 0
+            s["step"] = 3
+            return 1.5
+        if s["step"] == 3:
+            win, area, region, _ = view3d()
+            if CLIP:
+                with bpy.context.temp_override(window=win, area=area, region=region):
+                    s["load_motion"] = sorted(bpy.ops.kirin.load_motion(filepath=CLIP))
+            sc = bpy.context.scene
+            sc.frame_set(sc.frame_start + (sc.frame_end - sc.frame_start) // 3)
+            with bpy.context.temp_override(window=win, area=area, region=region):
+                bpy.ops.view3d.view_all()
+            s["step"] = 4
+            return 1.0
+        if s["step"] == 4:
+            subprocess.run(["xdotool", "mousemove", "700", "500"], check=False)
+            shot("kirin_posed.png")
+            win, area, region, _ = view3d()
+            with bpy.context.temp_override(window=win, area=area, region=region):
+                try:
+                    s["generate_invoke"] = sorted(bpy.ops.kirin.generate("INVOKE_DEFAULT"))
+                except RuntimeError as exc:       # reported in one sentence (no shipped denoiser yet)
+                    s["generate_invoke"] = str(exc).strip()
+            s["step"] = 5
+            return 3.0
+        if s["step"] == 5:
+            s["generate_done"] = [o.animation_data.action.name for o in bpy.data.objects
+                                  if o.type == "ARMATURE" and o.animation_data and o.animation_data.action]
+            s["step"] = 6
+    except Exception:  # noqa: BLE001
+        import traceback
+        s["error"] = traceback.format_exc()
+    s.pop("t0", None)
+    print("KIRIN_RESULT " + json.dumps({k: v for k, v in s.items() if k not in ("rig_t0",)}), flush=True)
+    bpy.ops.wm.quit_blender()
+    return None
+
+
+bpy.app.timers.register(tick, first_interval=2.0)
