@@ -1,10 +1,11 @@
 """`kirin demo`: the most complete real job that exists today, through the PyPI ``bpy`` module (or ``blender -b``).
 
-Loads the shipped template (``models/kirin_quadruped.npz``), shapes it with a species preset, poses it with the
-built-in walk cycle, builds the 35-bone armature + skinned mesh + material in Blender, bakes the action, exports
-``OUT/kirin_demo.glb`` (skinned, animated, 4 influences, Y-up by the exporter) and renders ``OUT/kirin_demo.png``
-(Cycles CPU, small), then re-imports the GLB into an empty scene and prints what it holds. Outputs are written
-atomically; existing ones are refused unless ``--overwrite``.
+Loads the shipped template (``models/kirin_quadruped.npz``), shapes it with a species preset, poses it with a motion
+generated from a default prompt when the denoiser is shipped (else the built-in walk cycle, said so), builds the
+35-bone armature + skinned mesh + material in Blender, bakes the action, exports ``OUT/kirin_demo.glb`` (skinned,
+animated, 4 influences, Y-up by the exporter) and ``OUT/kirin_demo.fbx`` (no leaf bones, baked), renders
+``OUT/kirin_demo.png`` (Cycles CPU, small), then re-imports both files into an empty scene and prints what the GLB
+holds. Outputs are written atomically; existing ones are refused unless ``--overwrite``.
 """
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ import bpy
 import numpy as np
 
 from . import blender_io, render_utils
-from .export import export_glb, inspect_glb
+from .export import export_fbx, export_glb, inspect_fbx, inspect_glb
 from ._core import core
 
 _fileio = core("fileio")
@@ -26,6 +27,8 @@ KirinError = core("errors").KirinError
 DEFAULT_PRESETS = ("horse", "dog", "cow")
 GLB_NAME = "kirin_demo.glb"
 PNG_NAME = "kirin_demo.png"
+FBX_NAME = "kirin_demo.fbx"
+DEFAULT_PROMPT = "a horse walks forward"
 FPS = 20
 
 
@@ -50,8 +53,8 @@ def run_demo(out_dir: str | Path = "out", seconds: float = 4.0, overwrite: bool 
         raise KirinError(f"--seconds must be positive, got {seconds}.")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    glb, png = out / GLB_NAME, out / PNG_NAME
-    for p in (glb, png) if render else (glb,):
+    glb, png, fbx = out / GLB_NAME, out / PNG_NAME, out / FBX_NAME
+    for p in (glb, fbx, png) if render else (glb, fbx):
         _fileio.check_writable(p, overwrite)
 
     model = model if model is not None else _model.load_default_model()
@@ -62,9 +65,9 @@ def run_demo(out_dir: str | Path = "out", seconds: float = 4.0, overwrite: bool 
     verts = verts - [0.0, 0.0, ground]
     joints = joints - [0.0, 0.0, ground]
     length = float(_model.body_length(joints))
-    rotmats, root = _walk.walk_cycle(joints, seconds, fps=FPS)
+    rotmats, root, motion = _motion(joints, seconds, say)
     say(f"kirin demo: {model.name} under preset {preset or '(mean shape)'}: {len(verts)} vertices, "
-        f"body length {length:.2f} m; walk cycle {len(rotmats)} frames at {FPS} fps.")
+        f"body length {length:.2f} m; {motion}, {len(rotmats)} frames at {FPS} fps.")
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
@@ -76,6 +79,8 @@ def run_demo(out_dir: str | Path = "out", seconds: float = 4.0, overwrite: bool 
     export_glb(glb, overwrite, objects=[arm, mesh])
     say(f"  wrote {glb} ({glb.stat().st_size / 1e6:.2f} MB; action {action.name!r}, frames "
         f"{scene.frame_start}–{scene.frame_end})")
+    export_fbx(fbx, overwrite, objects=[arm, mesh])
+    say(f"  wrote {fbx} ({fbx.stat().st_size / 1e6:.2f} MB; no leaf bones, baked)")
 
     if render:
         frame = scene.frame_start + (scene.frame_end - scene.frame_start) // 2
@@ -89,19 +94,38 @@ def run_demo(out_dir: str | Path = "out", seconds: float = 4.0, overwrite: bool 
         render_utils.render_to(png, overwrite)
         say(f"  wrote {png} ({resolution[0]}×{resolution[1]}, Cycles CPU, {samples} samples, frame {frame})")
 
+    fbx_info = inspect_fbx(fbx)
+    if fbx_info["bones"] != len(blender_io.JOINT_NAMES):
+        raise KirinError(f"The exported {fbx} did not re-import with 35 bones.")
     info = inspect_glb(glb)
     say(f"  re-imported {glb.name}: {info['armatures']} armature, {info['bones']} bones, {info['meshes']} skinned mesh "
         f"with {info['vertex_groups']} vertex groups, actions {info['actions']}, {info['frames']} frames")
     if info["bones"] != len(blender_io.JOINT_NAMES) or info["frames"] < 2:
         raise KirinError(f"The exported {glb} did not re-import as a 35-bone animated armature.")
-    say(f"kirin demo: done in {time.perf_counter() - t0:.1f} s — {glb}" + (f" and {png}" if render else ""))
-    return {"glb": glb, "png": png if render else None, "check": info, "preset": preset}
+    say(f"kirin demo: done in {time.perf_counter() - t0:.1f} s — {glb}, {fbx}" + (f" and {png}" if render else ""))
+    return {"glb": glb, "fbx": fbx, "png": png if render else None, "check": info, "fbx_check": fbx_info,
+            "preset": preset, "motion": motion}
+
+
+def _motion(joints, seconds: float, say) -> tuple[np.ndarray, np.ndarray, str]:
+    """The demo's motion: generated from the default prompt when the denoiser is shipped, else the walk cycle."""
+    from .takes import generate_clips
+    try:
+        clip = generate_clips(DEFAULT_PROMPT, seconds=min(max(seconds, 1.0), 10.0), say=lambda m: None)[0]
+    except KirinError as exc:
+        say(f"kirin demo: generation unavailable ({exc}); using the built-in walk cycle.")
+        rot, root = _walk.walk_cycle(joints, seconds, fps=FPS)
+        return rot, root, "walk cycle"
+    if clip.fps != FPS:
+        clip = core("motion.resample").resample(clip, FPS)
+    rot, root = core("motion.retarget").clip_onto_skeleton(clip, joints)
+    return rot, root, f"generated from {DEFAULT_PROMPT!r}"
 
 
 def cli_demo(args) -> int:
     out = Path(getattr(args, "out", "out"))
     if not getattr(args, "overwrite", False):
-        for name in (GLB_NAME, PNG_NAME):
+        for name in (GLB_NAME, FBX_NAME, PNG_NAME):
             if (out / name).exists():
                 raise KirinError(f"{out / name} already exists; pass --overwrite to replace it.")
     run_demo(out_dir=getattr(args, "out", "out"), seconds=float(getattr(args, "seconds", 4.0)),

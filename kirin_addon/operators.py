@@ -221,6 +221,8 @@ class KIRIN_OT_generate(bpy.types.Operator):
 
     prompt: bpy.props.StringProperty(name="Prompt", default="", description="Empty = the panel's prompt")
     seconds: bpy.props.FloatProperty(name="Seconds", default=0.0, description="0 = the panel's length")
+    model: bpy.props.StringProperty(name="Denoiser", default="", subtype="FILE_PATH", options={"HIDDEN", "SKIP_SAVE"},
+                                    description="Denoiser .onnx (scripts); empty = the preferences' or the shipped one")
 
     @classmethod
     def poll(cls, context):
@@ -243,8 +245,10 @@ class KIRIN_OT_generate(bpy.types.Operator):
                 raise KirinError(f"The image {image} does not exist.")
         if not prompt and not image:
             raise KirinError("The prompt is empty; type what the animal should do.")
+        from .takes import model_settings
         return arm, dict(prompt=prompt, image=image, seconds=self.seconds or p.seconds, seed=p.seed,
-                         guidance=p.guidance, variations=p.variations)
+                         guidance=p.guidance, variations=p.variations,
+                         model=bpy.path.abspath(self.model) if self.model else model_settings()[0])
 
     def _bake(self, context, arm, clips, s):
         from . import takes

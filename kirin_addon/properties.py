@@ -41,7 +41,29 @@ class KirinSceneProperties(bpy.types.PropertyGroup):
                                 description="Where to write the file")
 
 
-CLASSES = [KirinSceneProperties]
+class KirinPreferences(bpy.types.AddonPreferences):
+    """Add-on preferences (stored under the add-on's own package name, as the extension platform requires)."""
+    bl_idname = __package__
+
+    model_folder: StringProperty(name="Model Folder", subtype="DIR_PATH", default="",
+                                 description="Folder with kirin_denoiser.onnx/.json to use instead of the shipped one")
+    threads: IntProperty(name="Threads", default=0, min=0, max=256,
+                         description="CPU threads of the motion model (0 = all)")
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.prop(self, "model_folder")
+        layout.prop(self, "threads")
+
+
+def preferences():
+    """The add-on's preferences, or None (e.g. the package is used as a library with the PyPI bpy module)."""
+    addon = bpy.context.preferences.addons.get(__package__)
+    return addon.preferences if addon is not None else None
+
+
+CLASSES = [KirinSceneProperties, KirinPreferences]
 
 
 def attach() -> None:

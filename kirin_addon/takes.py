@@ -23,6 +23,7 @@ KirinError = core("errors").KirinError
 MOTION_SUFFIXES = (".npz", ".bvh")
 
 _generator = None
+_generator_key = None
 _generator_lock = threading.Lock()
 
 
@@ -44,16 +45,34 @@ def load_motion(path: str | Path):
     raise KirinError(f"{p.name} is not a motion file Kirin reads (.npz clip or .bvh).")
 
 
+def model_settings() -> tuple[str | None, int | None]:
+    """(denoiser path, threads) from the add-on preferences; (None, None) = the shipped model, all threads.
+    Main thread only (reads Blender data)."""
+    from .properties import preferences
+    prefs = preferences()
+    if prefs is None:
+        return None, None
+    model = None
+    if prefs.model_folder.strip():
+        model = str(Path(bpy.path.abspath(prefs.model_folder)) / "kirin_denoiser.onnx")
+    return model, (prefs.threads or None)
+
+
 def generator(model: str | None = None):
-    """The loaded run-time generator (denoiser + encoders), created once; one sentence when it is unavailable."""
-    global _generator
+    """The loaded run-time generator (denoiser + encoders), kept while the model stays the same."""
+    global _generator, _generator_key
     with _generator_lock:
-        if _generator is None or model:
+        threads = None
+        if model is None and threading.current_thread() is threading.main_thread():
+            model, threads = model_settings()      # (workers get the path passed in from the main thread)
+        key = (model, threads)
+        if _generator is None or key != _generator_key:
             try:
                 gen_mod = core("diffusion.generate")
             except ImportError as exc:
                 raise KirinError(f"Generation is not available in this build ({exc}).") from None
-            _generator = gen_mod.Generator(model)
+            _generator = gen_mod.Generator(model, threads)
+            _generator_key = key
         return _generator
 
 
