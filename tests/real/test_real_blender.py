@@ -53,9 +53,10 @@ def test_batch_entry_as_blender_b_P(installed, real_blender, clip):
                                          "motions": [clip]}) + "\n")
     out = WORK / "batch_out"
     r = real_blender.run("-b", "-P", f"{EXT}/batch.py", "--", "--jobs", "/project/build/real/jobs.jsonl",
-                         "--out", "/project/build/real/batch_out", "--overwrite")
+                         "--out", "/project/build/real/batch_out", "--overwrite", "--workers", "2")
     assert r.returncode == 1, r.stdout[-2000:] + r.stderr[-2000:]          # one job fails on purpose
     rep = {j["id"]: j for j in json.loads((out / "report.json").read_text())["jobs"]}
+    assert json.loads((out / "report.json").read_text())["workers"] == 2     # two blender -b worker processes
     assert rep["horse"]["status"] == "ok" and len(rep["horse"]["outputs"]) == 2
     assert rep["bad"]["status"] == "failed" and "missing.obj" in rep["bad"]["error"]
     assert (out / "horse" / "horse_walk.fbx").exists()
