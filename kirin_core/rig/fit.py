@@ -25,7 +25,7 @@ from scipy.spatial import cKDTree
 
 from ..body.kinematics import forward_kinematics, skinning_transforms
 from ..body.model import BodyModel, body_length
-from ..body.rotations import axis_angle_to_matrix
+from ..body.rotations import axis_angle_to_matrix, geodesic_angle
 from ..body.skeleton import JOINT_INDEX, NUM_JOINTS, PARENTS, children
 from ..body.skinning import linear_blend_skinning
 
@@ -104,10 +104,10 @@ def orientation_hypotheses(points: np.ndarray) -> np.ndarray:
     tmpl_frame = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # columns: Y, Z, X in template
     pca = np.array([frame @ a @ tmpl_frame.T for a in axis])
     hyps = np.concatenate([axis, pca])
-    # Drop near-duplicates (an already axis-aligned asset gives the same set twice).
+    # Drop near-duplicates (within 20°: an almost axis-aligned asset gives nearly the same set twice).
     keep: list[np.ndarray] = []
     for h in hyps:
-        if all(np.abs(h - k).max() > 1e-3 for k in keep):
+        if all(float(geodesic_angle(h, k)) > np.radians(20.0) for k in keep):
             keep.append(h)
     return np.array(keep)
 
@@ -332,15 +332,15 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
     refined = []
     starts = [model.preset(n) for n in cfg.preset_starts if n in model.presets]
     for cost, i, params in coarse[:3 * cfg.keep_hypotheses]:
-        params, cost = _fit_one(prob, pts, tree_t, hyps[i], cfg, scale_ref, cfg.coarse_iterations, free_pose=False,
-                                init=params)
+        params, cost = _fit_one(scan_prob, scan_pts, scan_tree, hyps[i], cfg, scale_ref, cfg.coarse_iterations,
+                                free_pose=False, init=params)
         refined.append((cost, i, params))
-    # From the best orientations, also start from shape presets: extreme shapes (rabbit, elephant) are far from β = 0.
+    # From the best orientation, also start from shape presets: extreme shapes (rabbit, elephant) are far from β = 0.
     for cost, i, params in sorted(refined, key=lambda c: c[0])[:1]:
         for b0 in starts:
             init = (b0, params[1], params[2], params[3], params[4])
-            p2, c2 = _fit_one(prob, pts, tree_t, hyps[i], cfg, scale_ref, cfg.coarse_iterations, free_pose=False,
-                              init=init)
+            p2, c2 = _fit_one(scan_prob, scan_pts, scan_tree, hyps[i], cfg, scale_ref, cfg.coarse_iterations,
+                              free_pose=False, init=init)
             refined.append((c2, i, p2))
     coarse = sorted(refined, key=lambda c: c[0])
     best = None
