@@ -45,6 +45,38 @@ def test_footfall_patterns(dog, gait):
     assert penetration(res.clip, pos) < 0.005
 
 
+@pytest.mark.parametrize("species,prog", [
+    ("racoon", [Segment("trot", 4.0, speed=1.0)]),            # short upper arm: the stance sweep is capped
+    ("racoon", [Segment("bound", 4.0, speed=1.0)]),
+    ("rhino", [Segment("walk", 6.0, speed=0.2, turn=360)]),   # slow tight circles: quicker steps, mid-body pivot
+    ("hippo", [Segment("trot", 5.0, speed=0.0, turn=-360)]),
+])
+def test_planted_paws_reach_their_anchors(species, prog):
+    """A planned stance foot is where the plan put it (IK in reach), so the contacts seen in the motion keep the
+    gait's footfalls: the check's phase error stays under 0.05 cycle on the outliers of the 500-clip build."""
+    m = load_default_model()
+    rest = m.rest_joints(m.preset(species))
+    res = synthesize(prog, rest, seed=1)
+    bl = res.clip.body_length()
+    assert res.info["ik_residual"][res.planted].max() < 0.005 * bl
+    con, pos = clip_contacts(res.clip)
+    ph = relative_phases(con, slice(10, res.clip.num_frames - 10))
+    assert ph is not None and footfall_error(prog[0].name, ph)[0] < 0.05
+    assert penetration(res.clip, pos) < 0.005
+
+
+def test_sampled_turns_fit_the_stance():
+    """Random programs never ask a gait for more heading change per stance than the legs take."""
+    from kirin_core.data.synth.gaits import MAX_FREQUENCY
+    from kirin_core.data.synth.trajectory import MAX_STANCE_TURN
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        for s in sample_program(rng, "dog"):
+            if s.is_gait and s.turn:
+                peak = np.radians(abs(s.turn)) / (0.8 * s.duration)
+                assert peak * GAITS[s.name].duty / MAX_FREQUENCY <= MAX_STANCE_TURN + 1e-9
+
+
 def test_behaviours_ground_and_determinism(dog):
     prog = [Segment("walk", 1.0), Segment("lie_down", 2.0), Segment("jump_over", 1.6), Segment("rear_up", 1.6),
             Segment("scratch", 2.0)]
@@ -119,6 +151,7 @@ def test_dataset_build_resume_refuse_stats_check(tmp_path):
     rep = check_dataset(out)
     assert rep["skating_median_pct_bl_per_s"] < 2.0 and rep["penetration_max_pct_bl"] <= 0.5
     assert rep["caption_turn_agreement"]["rate"] == 1.0
+    assert all(v["max_error"] < 0.05 for v in rep["footfall"].values()), rep["footfall"]
 
 
 def test_extra_source_hook(tmp_path, dog):

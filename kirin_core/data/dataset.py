@@ -34,7 +34,7 @@ from ..motion.features import FEATURE_DIM, FeatureStats, encode, load_stats
 
 FORMAT_NAME = "kirin-dataset"
 FORMAT_VERSION = 1
-GENERATOR = "kirin-synth-1"
+GENERATOR = "kirin-synth-2"
 CATEGORIES = ("deer", "fox", "horse", "boar", "moose", "bear", "cow", "wolf", "rabbit", "panther", "leopard",
               "elephant", "tiger", "racoon", "cougar", "goat", "pig", "sheep", "hippo", "rhino", "zebra", "cat", "dog")
 ClipSource = Callable[[int], Iterable[tuple[MotionClip, dict]]]

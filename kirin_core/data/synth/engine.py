@@ -30,6 +30,7 @@ from ...motion.clip import MotionClip
 FPS = 20.0
 PAD_SECONDS = 1.0
 _PARENT = {0: JOINT_INDEX["spine3"], 1: JOINT_INDEX["spine3"], 2: 0, 3: 0}
+HEEL_FOLLOW = 0.8                                     # how far c turns with the leg line when the paw is behind
 SWING_FOLD = np.array([1.1, 1.1, 0.5, 0.5])          # distal bone's backward fold at mid-swing (rad)
 
 
@@ -55,7 +56,8 @@ def _leg_posed(ch: np.ndarray, leg: int, times: np.ndarray) -> np.ndarray:
 
 
 def _solve_legs(rot: np.ndarray, rest: np.ndarray, root_t: np.ndarray, targets: np.ndarray, planted: np.ndarray,
-                phi_world: np.ndarray, posed: list[np.ndarray], wpose: np.ndarray) -> np.ndarray:
+                phi_world: np.ndarray, posed: list[np.ndarray], wpose: np.ndarray,
+                follow: np.ndarray | None = None) -> np.ndarray:
     """Fill the leg rotations of ``rot`` in place (IK blended with the posed legs); returns (4, N) residuals."""
     g_rot, g_pos = forward_kinematics(rot, rest, root_t)
     res = np.zeros(targets.shape[:2])
@@ -64,13 +66,37 @@ def _solve_legs(rot: np.ndarray, rest: np.ndarray, root_t: np.ndarray, targets: 
         gp = g_rot[:, _PARENT[leg]]
         phi = phi_world[leg] - parent_pitch(gp)
         ik_rot, res[leg] = solve_leg(rest[chain], gp, g_pos[:, chain[0]], targets[leg], phi,
-                                     follow=np.where(planted[leg], 0.8, 0.0))
+                                     follow=np.where(planted[leg], HEEL_FOLLOW if follow is None else follow[leg], 0.0))
         w = wpose[leg]
         if np.any(w > 0):
             q = quat_slerp(matrix_to_quat(ik_rot), matrix_to_quat(posed[leg]), w[:, None])
             ik_rot = quat_to_matrix(q)
         rot[:, chain] = ik_rot
     return res
+
+
+class _LegPlane:
+    """A leg's paw target in the leg's plane as :func:`.ik.solve_leg` sees it (heading frame; trunk pitch ignored):
+    ``y`` backward and ``plane_z`` (< 0) downward after the top joint's roll took up the sideways offset."""
+
+    def __init__(self, chain: np.ndarray, top: np.ndarray, target: np.ndarray, yaw: np.ndarray):
+        a, b, c = np.diff(chain, axis=0)
+        self.c = c
+        self.x_rest = float(a[0] + b[0] + c[0])
+        lu, lv = float(np.hypot(a[1], a[2])), float(np.hypot(b[1], b[2]))
+        self.reach, self.fold_min = lu + lv, abs(lu - lv) + 0.03 * (lu + lv)
+        rel = target - top
+        cs, sn = np.cos(yaw), np.sin(yaw)
+        self.lat = cs * rel[:, 0] + sn * rel[:, 1]
+        self.y = -sn * rel[:, 0] + cs * rel[:, 1]
+        self.z = rel[:, 2]
+        self.plane_z = -np.sqrt(np.maximum(self.lat ** 2 + self.z ** 2 - self.x_rest ** 2, 1e-12))
+        line_rest = np.arctan2(a[2] + b[2] + c[2], a[1] + b[1] + c[1])
+        self.swing = np.pi - np.mod(np.pi - (np.arctan2(self.plane_z, self.y) - line_rest), 2 * np.pi)
+
+    def c_at(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bone c turned by φ (Rx sense) in the plane: its (y, z)."""
+        return (np.cos(phi) * self.c[1] - np.sin(phi) * self.c[2], np.sin(phi) * self.c[1] + np.cos(phi) * self.c[2])
 
 
 def _max_filter(x: np.ndarray, k: int) -> np.ndarray:
@@ -160,20 +186,61 @@ def synthesize(program, rest_joints: np.ndarray, category: str = "", seed: int =
             phi_world[leg, a:b] += SWING_FOLD[leg] * np.sin(np.pi * u) * (1 - wpose[leg, a:b])
     posed = [_leg_posed(ch, k, times) for k in range(4)]
 
-    # 5. lower the root where a planted paw is out of reach
+    # 5. lower the root where a planted paw is out of reach; fit swing folds and heel lifts to the leg's reach
+    # The IK gives the distal bone c its prescribed pitch φ and solves only a + b (in the leg's plane, after the
+    # top joint's roll) for the rest, so what must be in reach is the wrist/hock (the paw target less c), not the
+    # paw: on a leg whose c is a long, near-horizontal paw (a racoon's) the paw's own distance to the shoulder would
+    # promise a reach the leg does not have, the planted paw would slide off its anchor at touch-down and lift-off,
+    # and the footfalls would come out shortened and shifted.
     g_rot, g_pos = forward_kinematics(rot, rest, root_t)
-    reach = 0.96 * morph.leg_lengths()
     drop = np.zeros(n)
     for leg in range(4):
         top = g_pos[:, LEG_CHAIN_INDEX[leg, 0]]
-        horiz = np.linalg.norm(top[:, :2] - targets[leg, :, :2], axis=1)
-        allowed = np.sqrt(np.maximum(reach[leg] ** 2 - horiz ** 2, 0.0))
-        need = (top[:, 2] - targets[leg, :, 2]) - allowed
+        g = _LegPlane(rest[LEG_CHAIN_INDEX[leg]], top, targets[leg], traj.yaw)
+        cy_, cz_ = g.c_at(phi_world[leg] + HEEL_FOLLOW * np.maximum(g.swing, 0.0))   # the IK's heel lift
+        allowed_z = np.sqrt(np.maximum((0.97 * g.reach) ** 2 - (g.y - cy_) ** 2, 0.0)) - cz_
+        allowed = np.sqrt(np.maximum(allowed_z ** 2 + g.x_rest ** 2 - g.lat ** 2, 0.0))
+        need = -g.z - allowed
         drop = np.maximum(drop, np.where(planted[leg], need, 0.0))
     drop = np.minimum(_max_filter(np.maximum(drop, 0.0), 2), 0.5 * morph.hip_height)
     drop = np.maximum(_smooth(drop, fps, 0.15), drop)
     root_t[:, 2] -= drop
-    _solve_legs(rot, rest, root_t, targets, planted, phi_world, posed, wpose)
+    # A swing paw folded back so far that its wrist/hock would come closer to the shoulder/hip than the folded
+    # a + b can reach would be left short of its arc, below the ground: fold it less there.
+    follow = np.full((4, n), HEEL_FOLLOW)
+    for leg in range(4):
+        swing_f = ~planted[leg]
+        top = g_pos[:, LEG_CHAIN_INDEX[leg, 0]] - np.stack([np.zeros(n), np.zeros(n), drop], axis=-1)
+        g = _LegPlane(rest[LEG_CHAIN_INDEX[leg]], top, targets[leg], traj.yaw)
+        base = ch[:, leg_channel(leg, "phi")]
+        fold = phi_world[leg] - base
+        best = np.zeros(n)
+        for k in np.linspace(0.0, 1.0, 11):                             # the largest fold that stays reachable
+            cy_, cz_ = g.c_at(base + k * fold)
+            ok = np.hypot(g.y - cy_, g.plane_z - cz_) >= g.fold_min
+            best = np.where(ok, k, best)
+        phi_world[leg] = np.where(swing_f, base + best * fold, phi_world[leg])
+        # A planted paw behind the hip/shoulder lifts its heel (c turns with the leg line) only as far as the leg
+        # can still fold: on a near-horizontal paw the turn brings the wrist up toward a lowered shoulder.
+        best_f = np.zeros(n)
+        for k in np.linspace(0.0, HEEL_FOLLOW, 9):
+            cy_, cz_ = g.c_at(phi_world[leg] + k * np.maximum(g.swing, 0.0))
+            best_f = np.where(np.hypot(g.y - cy_, g.plane_z - cz_) >= g.fold_min, k, best_f)
+        follow[leg] = best_f
+        # Where even the unfolded leg cannot bend that short (a low-slung body over a high step), lower the arc.
+        cy_, cz_ = g.c_at(phi_world[leg])
+        short = swing_f & (np.hypot(g.y - cy_, g.plane_z - cz_) < g.fold_min)
+        if short.any():
+            z0 = max(float(morph.foot_rest[leg, 2]), 0.0)
+            lift = targets[leg, :, 2] - z0
+            best = np.zeros(n)
+            for k in np.linspace(0.0, 1.0, 11):
+                tk = targets[leg].copy()
+                tk[:, 2] = z0 + k * lift
+                gk = _LegPlane(rest[LEG_CHAIN_INDEX[leg]], top, tk, traj.yaw)
+                best = np.where(np.hypot(gk.y - cy_, gk.plane_z - cz_) >= g.fold_min, k, best)
+            targets[leg, :, 2] = np.where(short, z0 + best * lift, targets[leg, :, 2])
+    _solve_legs(rot, rest, root_t, targets, planted, phi_world, posed, wpose, follow)
 
     # 6. ground: raise what is below it, lower a lying body onto it
     _, pos = forward_kinematics(rot, rest, root_t)
@@ -185,7 +252,7 @@ def synthesize(program, rest_joints: np.ndarray, category: str = "", seed: int =
     adj = _max_filter(raise_, 1) - lower
     adj = np.where(adj > 0, np.maximum(_smooth(adj, fps, 0.1), adj), adj)
     root_t[:, 2] += adj
-    residual = _solve_legs(rot, rest, root_t, targets, planted, phi_world, posed, wpose)
+    residual = _solve_legs(rot, rest, root_t, targets, planted, phi_world, posed, wpose, follow)
     _, pos = forward_kinematics(rot, rest, root_t)                      # a last raise for IK that fell short
     lift = np.maximum(-np.min(pos[..., 2] - floor, axis=1), 0.0)
     if np.any(lift > 0):

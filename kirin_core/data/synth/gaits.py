@@ -70,19 +70,20 @@ def pattern(gait: Gait, lead: str = "right") -> np.ndarray:
     return off
 
 
-def speed_for(gait: Gait, leg_length: float, level: float) -> float:
-    """Speed (m/s) at ``level`` ∈ [0, 1] of the gait's Froude range, for a leg of ``leg_length`` metres."""
+def speed_for(gait: Gait, leg_length: float, level: float, max_stance: float = MAX_STANCE) -> float:
+    """Speed (m/s) at ``level`` ∈ [0, 1] of the gait's Froude range, for a leg of ``leg_length`` metres whose stance
+    sweeps at most ``max_stance`` leg lengths."""
     fr = gait.froude[0] + (gait.froude[1] - gait.froude[0]) * float(np.clip(level, 0.0, 1.0))
-    v_max = MAX_FREQUENCY * MAX_STANCE * leg_length / gait.duty      # the fastest the capped stride rate allows
+    v_max = MAX_FREQUENCY * max_stance * leg_length / gait.duty      # the fastest the capped stride rate allows
     return float(min(np.sqrt(fr * G * leg_length), v_max * (0.8 + 0.2 * level)))
 
 
-def stride_frequency(gait: Gait, leg_length: float, speed: np.ndarray) -> np.ndarray:
-    """Strides per second at ``speed`` (m/s, any sign): λ = 2.3 Fr^0.3 L, raised so duty · λ ≤ MAX_STANCE · L."""
+def stride_frequency(gait: Gait, leg_length: float, speed: np.ndarray, max_stance: float = MAX_STANCE) -> np.ndarray:
+    """Strides per second at ``speed`` (m/s, any sign): λ = 2.3 Fr^0.3 L, raised so duty · λ ≤ max_stance · L."""
     v = np.maximum(np.abs(np.asarray(speed, dtype=np.float64)), 1e-3)
     fr = v * v / (G * leg_length)
     stride = 2.3 * fr ** 0.3 * leg_length
-    stride = np.minimum(stride, MAX_STANCE * leg_length / gait.duty)
+    stride = np.minimum(stride, max_stance * leg_length / gait.duty)
     f = v / stride
     f_min = 0.6 * np.sqrt(G / leg_length) / (2 * np.pi) * 2.0     # keep slow steps brisk (≈ a pendulum's rate)
     # At 20 fps a stride needs about eight frames for its footfalls to be resolved: cap the rate (small animals then

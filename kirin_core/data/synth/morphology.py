@@ -44,6 +44,26 @@ class Morphology:
         """Characteristic leg length (mean shoulder/hip height above the paws) for dynamic similarity."""
         return float(0.5 * (self.shoulder_height + self.hip_height) - np.mean(np.maximum(self.foot_rest[:, 2], 0.0)))
 
+    @property
+    def max_stance(self) -> float:
+        """Longest stance sweep (leg lengths) the fore legs allow, at most :data:`.gaits.MAX_STANCE`.
+
+        The IK keeps the distal bone's attitude and bends only the upper two bones, whose length in the leg's plane
+        ranges over [|a − b|, a + b]; with the shoulder at the height that gives the widest reach, the wrist sweeps
+        ±√(R² − r²) about the shoulder (R, r the range's ends with 5 % margins), less its rest offset in front of the
+        shoulder. Most presets allow more than MAX_STANCE; a fore leg with a short upper arm (the racoon's) does not,
+        and would otherwise land out of reach and slide on touch-down."""
+        from .gaits import MAX_STANCE
+        out = MAX_STANCE
+        for leg in (0, 1):
+            ch = self.rest_joints[LEG_CHAIN_INDEX[leg]]
+            a, b, _ = np.diff(ch, axis=0)
+            lu, lv = float(np.hypot(a[1], a[2])), float(np.hypot(b[1], b[2]))
+            big, small = 0.95 * (lu + lv), abs(lu - lv) + 0.05 * (lu + lv)
+            sweep = 2.0 * (np.sqrt(max(big * big - small * small, 0.0)) - abs(ch[2, 1] - ch[0, 1]))
+            out = min(out, max(sweep, 0.2 * self.leg_length) / self.leg_length)
+        return float(out)
+
     def leg_lengths(self) -> np.ndarray:
         """(4,) bone-length sums per leg in FOOT_JOINTS order."""
         return np.array([self.fore_leg_length] * 2 + [self.hind_leg_length] * 2)

@@ -14,7 +14,8 @@ from dataclasses import dataclass, field, asdict
 import numpy as np
 
 from ...errors import KirinError
-from .gaits import GAITS
+from .gaits import GAITS, MAX_FREQUENCY
+from .trajectory import MAX_STANCE_TURN
 
 BEHAVIOURS: tuple[str, ...] = (
     "sit", "lie_down", "stand_up", "rear_up", "jump_forward", "jump_up", "jump_over", "graze", "sniff",
@@ -158,6 +159,10 @@ def sample_program(rng: np.random.Generator, category: str = "", min_seconds: fl
             if backward:
                 turn *= 0.3
                 dur = min(dur, 3.0)
+            # A stance foot stays put while the body turns over it: keep the heading change per stance within
+            # what the legs take (MAX_STANCE_TURN at the capped stride rate; the eased ends peak at 1.25 × mean).
+            omega_max = MAX_STANCE_TURN * MAX_FREQUENCY / GAITS[g].duty
+            dur = max(dur, math.radians(abs(turn)) / (0.8 * omega_max))
             segs.append(Segment(g, dur, speed=speed, speed_end=speed_end, turn=turn, backward=backward,
                                 lead=str(rng.choice(["left", "right"]))))
             prev_gait = g

@@ -6,6 +6,9 @@ eased ends (a ±360° turn is a circle). Behaviours may travel (a jump's ``fwd``
 + = counterclockwise seen from above = to the animal's left) and the planar root position are integrated; the facing
 direction at heading ψ is ``(sin ψ, −cos ψ)`` (−Y at ψ = 0). Gait phase is the integral of the stride frequency;
 consecutive gaits cross-fade their footfall offsets (on the circle), duty factors and frequencies over 0.5 s.
+The heading turns about the middle of the body (not the pelvis root), and a tight turn raises the stride rate so
+one stance sees at most MAX_STANCE_TURN of heading change; stride lengths respect the morphology's
+:attr:`~.morphology.Morphology.max_stance`.
 """
 from __future__ import annotations
 
@@ -15,6 +18,9 @@ import numpy as np
 
 from .gaits import GAITS, get_gait, pattern, speed_for, stride_frequency
 from .morphology import Morphology
+
+
+MAX_STANCE_TURN = 0.35    # radians of heading change while a foot is on the ground
 
 
 @dataclass
@@ -51,6 +57,7 @@ def plan(segments, morph: Morphology, fps: float, times: np.ndarray, seg_index: 
     n = len(times)
     names = list(GAITS)
     leg = morph.leg_length
+    ms = morph.max_stance
     loco = np.array([segments[i].is_gait for i in seg_index])
     cmd = np.zeros(n)
     turn_rate = np.zeros(n)
@@ -64,7 +71,7 @@ def plan(segments, morph: Morphology, fps: float, times: np.ndarray, seg_index: 
         u = np.clip((times[m] - seg_start[i]) / s.duration, 0.0, 1.0)
         lv0 = s.speed
         lv1 = s.speed if s.speed_end is None else s.speed_end
-        v0, v1 = speed_for(g, leg, lv0), speed_for(g, leg, lv1)
+        v0, v1 = speed_for(g, leg, lv0, ms), speed_for(g, leg, lv1, ms)
         if s.backward:
             v0, v1 = -0.6 * v0, -0.6 * v1
         v = v0 + (v1 - v0) * u
@@ -96,7 +103,13 @@ def plan(segments, morph: Morphology, fps: float, times: np.ndarray, seg_index: 
                 turn_rate[m] *= np.deg2rad(s.turn) / got
     yaw = np.concatenate([[0.0], np.cumsum(turn_rate[:-1]) / fps])
     fwd_dir = np.stack([np.sin(yaw), -np.cos(yaw)], axis=-1)
-    xy = np.concatenate([np.zeros((1, 2)), np.cumsum((speed[:-1, None] * fwd_dir[:-1]), axis=0) / fps])
+    # The path is that of the body's middle (halfway between shoulders and hips), the root (at the pelvis) follows
+    # rigidly: turning about the pelvis would swing the shoulders sideways by the whole wheelbase times the heading
+    # change of a stance, more than the fore legs' roll can take up in a slow, tight turn.
+    xy_mid = np.concatenate([np.zeros((1, 2)), np.cumsum((speed[:-1, None] * fwd_dir[:-1]), axis=0) / fps])
+    off = morph.rest_joints[0, :2] - 0.5 * (morph.leg_top_rest[:2, :2].mean(0) + morph.leg_top_rest[2:, :2].mean(0))
+    c, s_ = np.cos(yaw), np.sin(yaw)
+    xy = xy_mid + np.stack([c * off[0] - s_ * off[1], s_ * off[0] + c * off[1]], axis=-1) - off[None]
 
     # Gait blending: smooth weights and offset vectors, then renormalise.
     any_gait = gait_w.sum(1) > 0
@@ -124,7 +137,13 @@ def plan(segments, morph: Morphology, fps: float, times: np.ndarray, seg_index: 
     freq = np.zeros(n)
     for j, k in enumerate(names):
         if gw[:, j].any():
-            freq += gw[:, j] * stride_frequency(GAITS[k], leg, np.maximum(ref_speed, 0.3 * speed_for(GAITS[k], leg, 0.0)))
+            v_ref = np.maximum(ref_speed, 0.3 * speed_for(GAITS[k], leg, 0.0, ms))
+            freq += gw[:, j] * stride_frequency(GAITS[k], leg, v_ref, ms)
+    # Tight turns take quicker steps: a stance foot stays put while the body turns over it, so the heading change
+    # during one stance (duty / f · |ω|) is held to MAX_STANCE_TURN where the stride rate cap allows.
+    from .gaits import MAX_FREQUENCY
+    f_turn = duty * np.abs(_smooth(turn_rate, fps, 0.5)) / MAX_STANCE_TURN
+    freq = np.maximum(freq, np.minimum(f_turn, MAX_FREQUENCY))
     phase = np.concatenate([[0.0], np.cumsum(freq[:-1]) / fps])
     return Trajectory(times=times, seg=seg_index, loco=loco, speed=speed, yaw=yaw, yaw_rate=turn_rate, xy=xy,
                       phase=phase, offsets=offsets, duty=duty, gait_w=gw)
