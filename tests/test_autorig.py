@@ -81,3 +81,18 @@ def test_bind_relative_identity_is_the_bind_pose(rigged_case):
     np.testing.assert_allclose(theta, np.broadcast_to(rig.bind_rotmats, theta.shape), atol=1e-12)
     back = rig.animate(theta)
     assert np.abs(back - rig.vertices).max() < 1e-9 * rig.fit.body_length
+
+
+def test_non_quadrupeds_get_a_warning_not_a_silent_rig():
+    import trimesh
+    from kirin_core.body.model import default_model_path, load_default_model
+    if not default_model_path().exists():
+        pytest.skip("template not built")
+    model = load_default_model()
+    for shape in (trimesh.creation.icosphere(3), trimesh.creation.box((1.8, 4.5, 1.4))):
+        rig = rig_mesh(check_mesh(shape.vertices, shape.faces, "shape"), model)
+        assert rig.warnings and "does not look like a quadruped" in rig.warnings[0]
+        assert rig.fit.confidence < 0.5
+    v = model.shaped_vertices("wolf")
+    rig = rig_mesh(check_mesh(v, model.faces, "wolf"), model)
+    assert not rig.warnings and rig.fit.confidence > 0.9

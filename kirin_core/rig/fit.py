@@ -46,6 +46,7 @@ class FitConfig:
     w_pose: float = 1e-6             # bind-pose prior (radians)
     damping: float = 1e-4
     tolerance: float = 2e-3          # stop when an iteration lowers the cost by less than this fraction
+    max_shape_distance: float = 5.5  # β̂ farther than this from every preset → "does not look like a quadruped"
     seed: int = 0
     # Shape presets tried as starting points for the most promising orientations (those the model has).
     preset_starts: tuple[str, ...] = ("cats", "dogs", "horses", "cows", "hippos", "rabbit", "elephant")
@@ -71,6 +72,7 @@ class FitResult:
     vertices: np.ndarray             # (V, 3) fitted template vertices in the asset frame
     residual: float                  # RMS bidirectional Chamfer distance / body length
     confidence: float                # 0..1
+    shape_distance: float            # distance of β̂ to the nearest shape preset (β units)
     hypothesis: int                  # index of the winning orientation hypothesis
     warnings: list[str] = field(default_factory=list)
 
@@ -370,11 +372,17 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
     d2, _ = cKDTree(verts_a).query(pts, workers=-1)
     bl = float(body_length(joints_a))
     residual = float(np.sqrt(0.5 * (np.mean(d1 ** 2) + np.mean(d2 ** 2)))) / max(bl, 1e-12)
-    confidence = float(np.clip(1.0 - (residual - 0.02) / 0.06, 0.0, 1.0))
+    # A non-quadruped (a ball, a box, a car, a biped) can often be matched closely by an absurdly deformed template,
+    # so the residual alone does not reveal it; how far β̂ lies from every known animal does (measured: the seven
+    # real species ≤ 3.3, spheres/boxes/cylinders/capsules ≥ 7).
+    presets = np.array([np.asarray(b) for b in model.presets.values()]) if model.presets else np.zeros((1, len(beta)))
+    shape_distance = float(np.min(np.linalg.norm(presets - beta, axis=1)))
+    confidence = float(np.clip(min(1.0 - (residual - 0.02) / 0.06, 1.0 - (shape_distance - 3.5) / 3.0), 0.0, 1.0))
     warnings = []
-    if residual > 0.06:
-        warnings.append(f"The mesh does not look like a quadruped (fit residual {100 * residual:.1f} % of body "
-                        "length); the rig may be unusable.")
+    if residual > 0.06 or shape_distance > cfg.max_shape_distance:
+        why = (f"fit residual {100 * residual:.1f} % of body length" if residual > 0.06
+               else f"its fitted shape is {shape_distance:.1f} units from every known animal")
+        warnings.append(f"The mesh does not look like a quadruped ({why}); the rig may be unusable.")
     return FitResult(beta=beta, bind_rotmats=rot, scale=float(s), rotation=R, translation=t, joints=joints_a,
-                     vertices=verts_a, residual=residual, confidence=confidence, hypothesis=int(hyp),
-                     warnings=warnings)
+                     vertices=verts_a, residual=residual, confidence=confidence, shape_distance=shape_distance,
+                     hypothesis=int(hyp), warnings=warnings)
