@@ -77,6 +77,19 @@ def test_sampled_turns_fit_the_stance():
                 assert peak * GAITS[s.name].duty / MAX_FREQUENCY <= MAX_STANCE_TURN + 1e-9
 
 
+def test_jump_lands_under_the_body_and_sit_lies_down_directly(dog):
+    """Landing feet are anchored where the body comes to rest (not left behind while it still travels, which
+    stretched the legs and dropped the body flat for half a second), and a sitting animal lies down directly."""
+    res = synthesize([Segment("jump_over", 1.8), Segment("idle", 1.2)], dog, seed=2)
+    root_z = res.clip.root_positions()[:, 2]
+    stand = dog[0, 2]
+    land = [s for s in res.segments if s["name"] == "jump_over"][0]
+    after = slice(int(land["start"] * 20 + 0.62 * 1.8 * 20), None)
+    assert root_z[after].min() > 0.7 * stand and abs(root_z[-1] - stand) < 0.05 * stand
+    names = [s["name"] for s in synthesize([Segment("sit", 1.5), Segment("lie_down", 2.0)], dog, seed=0).segments]
+    assert names == ["sit", "lie_down"]
+
+
 def test_behaviours_ground_and_determinism(dog):
     prog = [Segment("walk", 1.0), Segment("lie_down", 2.0), Segment("jump_over", 1.6), Segment("rear_up", 1.6),
             Segment("scratch", 2.0)]

@@ -58,6 +58,7 @@ def plan_feet(morph: Morphology, xy: np.ndarray, yaw: np.ndarray, loco: np.ndarr
     planted = np.zeros((4, n), dtype=bool)
     targets = np.zeros((4, n, 3))
     frames = np.arange(n, dtype=np.float64)
+    step = np.linalg.norm(np.diff(xy, axis=0, append=xy[-1:]), axis=1)    # root travel per frame
     for f in range(4):
         p = np.where(loco, stance_gait[f], False)
         for a, b in _runs(~loco):                                      # behaviour runs
@@ -73,7 +74,13 @@ def plan_feet(morph: Morphology, xy: np.ndarray, yaw: np.ndarray, loco: np.ndarr
         anchors = []
         for a, b in runs:
             lf = np.nonzero(loco[a:b])[0]
-            ta = a + lf.mean() if (loco[a] and len(lf)) else float(a)
+            if loco[a] and len(lf):
+                ta = a + lf.mean()
+            else:
+                # A behaviour stance: where the body comes to rest over it (a jump's landing feet touch down while
+                # the body still travels on; anchored where the stance began they would be left far behind).
+                still = np.nonzero(step[a:b] < 0.002 * morph.leg_length)[0]
+                ta = float(a + (still[0] if len(still) else b - 1 - a))
             i0 = int(np.floor(ta))
             i1 = min(i0 + 1, n - 1)
             w = ta - i0

@@ -4,7 +4,7 @@ A segment is either locomotion in a gait (``Segment("trot", 3.0, speed=0.5, turn
 of the trot's speed range while turning 90° to the animal's left; ``turn`` < 0 turns right, ±360 is a circle,
 ``backward=True`` backs up, ``speed_end`` ramps the speed) or a behaviour (``Segment("sit", 2.0)``). Durations are
 seconds. A behaviour that needs the animal standing, after a sit or lie down, gets a ``stand_up`` inserted before it
-(:func:`normalise`).
+(:func:`normalise`); a sitting animal lies down directly.
 """
 from __future__ import annotations
 
@@ -25,6 +25,8 @@ BEHAVIOURS: tuple[str, ...] = (
 END_POSTURE = {"sit": "sitting", "lie_down": "lying", "scratch": "sitting"}
 # Behaviours that start from any posture (the rest need the animal standing).
 ANY_POSTURE = {"stand_up", "idle", "tail_wag", "look_left", "look_right", "look_around"}
+# Behaviours that also start from sitting (a sitting animal lies down without standing up first).
+FROM_SITTING = {"lie_down"}
 MIN_DURATION = {"jump_forward": 1.2, "jump_up": 1.2, "jump_over": 1.4, "rear_up": 1.6, "lie_down": 1.6,
                 "sit": 1.2, "stand_up": 1.0, "play_bow": 1.6, "scratch": 1.8, "stretch": 2.0, "shake": 1.2}
 MAX_SECONDS = 60.0
@@ -94,7 +96,8 @@ def normalise(program) -> list[Segment]:
     out: list[Segment] = []
     posture = "standing"
     for s in validate(program):
-        if posture != "standing" and (s.is_gait or s.name not in ANY_POSTURE):
+        from_sit = posture == "sitting" and s.name in FROM_SITTING
+        if posture != "standing" and (s.is_gait or s.name not in ANY_POSTURE) and not from_sit:
             out.append(Segment("stand_up", 1.0))
             posture = "standing"
         out.append(s)
