@@ -46,7 +46,7 @@ class FitConfig:
     w_pose: float = 1e-6             # bind-pose prior (radians)
     damping: float = 1e-4
     tolerance: float = 2e-3          # stop when an iteration lowers the cost by less than this fraction
-    max_shape_distance: float = 5.5  # β̂ farther than this from every preset → "does not look like a quadruped"
+    max_shape_distance: float = 4.5  # β̂ farther than this from every preset → "does not look like a quadruped"
     seed: int = 0
     # Shape presets tried as starting points for the most promising orientations (those the model has).
     preset_starts: tuple[str, ...] = ("cats", "dogs", "horses", "cows", "hippos", "rabbit", "elephant")
@@ -374,9 +374,12 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
     residual = float(np.sqrt(0.5 * (np.mean(d1 ** 2) + np.mean(d2 ** 2)))) / max(bl, 1e-12)
     # A non-quadruped (a ball, a box, a car, a biped) can often be matched closely by an absurdly deformed template,
     # so the residual alone does not reveal it; how far β̂ lies from every known animal does (measured: the seven
-    # real species ≤ 3.3, spheres/boxes/cylinders/capsules ≥ 7).
+    # real species ≤ 3.2, spheres, boxes, cylinders, capsules, tori ≥ 5.5; "size" excluded).
     presets = np.array([np.asarray(b) for b in model.presets.values()]) if model.presets else np.zeros((1, len(beta)))
-    shape_distance = float(np.min(np.linalg.norm(presets - beta, axis=1)))
+    # Overall size trades off against the similarity's scale, so it is left out of the comparison.
+    keep = np.array([n != "size" for n in model.shape_names]) if len(model.shape_names) == len(beta) \
+        else np.ones(len(beta), bool)
+    shape_distance = float(np.min(np.linalg.norm((presets - beta)[:, keep], axis=1)))
     confidence = float(np.clip(min(1.0 - (residual - 0.02) / 0.06, 1.0 - (shape_distance - 3.5) / 3.0), 0.0, 1.0))
     warnings = []
     if residual > 0.06 or shape_distance > cfg.max_shape_distance:
