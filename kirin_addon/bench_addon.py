@@ -68,7 +68,7 @@ def bench_bake(repeats: int = 5) -> float:
     return best
 
 
-def bench_batch(folder: Path, n_jobs: int = 20, mesh_vertices: int = 6000) -> dict:
+def bench_batch(folder: Path, n_jobs: int = 20, mesh_vertices: int = 3000) -> dict:
     model = core("body.model").load_default_model()
     mesh = _bench_mesh(model, mesh_vertices, folder)
     walk = core("motion.walk_cycle")

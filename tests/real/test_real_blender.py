@@ -1,9 +1,10 @@
 """The built extension in the real Blender 4.3 (Python 3.13, numpy 2): installs and enables through Blender's own
 extension commands, runs its operators, the batch entry runs as ``blender -b -P … -- …``, and the UI test drives the
-Kirin tab with a window and saves docs/kirin_panel.png and docs/kirin_posed.png."""
+Kirin tab with a window and saves kirin_panel.png and kirin_posed.png (into docs/ with KIRIN_UPDATE_DOCS=1)."""
 from __future__ import annotations
 
 import json
+import os
 
 import pytest
 
@@ -63,10 +64,16 @@ def test_batch_entry_as_blender_b_P(installed, real_blender, clip):
 
 
 def test_ui_panel_auto_rig_and_screenshots(installed, real_blender, clip):
-    res = _result(real_blender.run("-P", "tests/real/ui_panel.py", "--", clip, ui=True, timeout=600))
+    # KIRIN_UPDATE_DOCS=1 writes the README's screenshots in docs/; otherwise they go to build/real/shots/
+    shots = ROOT / "docs" if os.environ.get("KIRIN_UPDATE_DOCS") == "1" else WORK / "shots"
+    if shots != ROOT / "docs":
+        for name in ("kirin_panel.png", "kirin_posed.png"):
+            (shots / name).unlink(missing_ok=True)
+    res = _result(real_blender.run("-P", "tests/real/ui_panel.py", "--", clip,
+                                   "/project/" + shots.relative_to(ROOT).as_posix(), ui=True, timeout=600))
     assert "error" not in res, res.get("error")
     assert res["ui_category"] == "Kirin"
     assert res["auto_rig_invoke"] == ["RUNNING_MODAL"] and res["bones"] == 35
     assert res["load_motion"] == ["FINISHED"]
     for name in ("kirin_panel.png", "kirin_posed.png"):
-        assert (ROOT / "docs" / name).stat().st_size > 10_000
+        assert (shots / name).stat().st_size > 10_000

@@ -1,8 +1,8 @@
-"""Run with the window: ``real-blender run --ui -- -P tests/real/ui_panel.py -- CLIP``.
+"""Run with the window: ``real-blender run --ui -- -P tests/real/ui_panel.py -- CLIP [SHOTS_DIR]``.
 
-Opens the Kirin tab of the sidebar on an unrigged dog mesh, screenshots the panel (docs/kirin_panel.png), runs
+Opens the Kirin tab of the sidebar on an unrigged dog mesh, screenshots the panel (kirin_panel.png), runs
 Auto-Rig the interactive way (INVOKE: worker thread, progress, modal) in the 3D viewport, loads a motion take and
-tries Generate through the UI path, screenshots the posed animal with the panels (docs/kirin_posed.png), prints one
+tries Generate through the UI path, screenshots the posed animal with the panels (kirin_posed.png), prints one
 JSON line and quits."""
 import importlib
 import json
@@ -10,11 +10,13 @@ import subprocess
 import sys
 import time
 
+import os
+
 import bpy
 
 argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
 CLIP = argv[0] if argv else ""
-DOCS = "/project/docs"
+DOCS = argv[1] if len(argv) > 1 else "/project/build/real/shots"
 state = {"step": 0, "t0": time.time(), "log": []}
 
 
@@ -28,6 +30,7 @@ def view3d():
 
 
 def shot(name, crop_ui=False):
+    os.makedirs(DOCS, exist_ok=True)
     path = f"{DOCS}/{name}"
     cmd = ["import", "-window", "root"]
     if crop_ui:
