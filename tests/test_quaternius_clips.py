@@ -31,6 +31,18 @@ def test_retarget_follows_source_paths(species, clip):
     assert row["skate_out_pct_s"] < row["skate_src_pct_s"] * 1.2 + 1.0
 
 
+def test_alpaca_ik_targets_made_consistent():
+    # The alpaca's bind pose has its IK targets (fetlock references, parents of the hoof bones) 12-51 % of the leg
+    # length off the ends of its leg chains; every animation frame has them on the lower leg bones' tails. Corrected,
+    # our FK follows them like on the other species (was 7.7 % mean even in Idle); the other assets need nothing.
+    a = qc._AssetSource("alpaca")
+    assert len(a.ik_corrections) == 4 and min(a.ik_corrections.values()) > 10
+    assert qc._AssetSource("horse").ik_corrections == {}
+    for clip in ("Idle", "Walk"):
+        row = qc.check_source(a.sample(clip))
+        assert row["asset_feet_mean_pct"] < 1.5 and row["asset_feet_max_pct"] < 5.0, row
+
+
 def test_walk_loops_seamlessly_and_travels_forward():
     clip = next(qc.quaternius_clips("husky", clips=["Walk"]))
     assert clip.fps == 20.0 and clip.name == "quaternius_husky_walk" and clip.category == "dog"

@@ -15,6 +15,9 @@ Method (nothing is re-derived here: glTF reading is :mod:`kirin_core.gltf`, the 
    the identity and the result reproduces the source's joint paths up to what our coarser tree cannot express (the
    shoulders and hips ride on the spine, the rig's shoulder bones are gone). Onto the template skeleton of the species'
    preset the same source goes through the rest-direction alignment and the leg-length scale.
+   The alpaca's bind pose has its IK target bones (and the hoof pieces on their toe bones) off the ends of its leg
+   chains, unlike the animations and the six other assets; :meth:`_AssetSource._consistent_ik_rest` moves them to
+   their animated place first (its feet error was ~8 % of the leg length even standing, now < 0.5 % in Idle/Walk).
 3. The clips are in place in the files (a treadmill). For the travelling clips (Walk, Gallop, Gallop_Jump) the body is
    moved forward at the speed of the stance feet's backward slide (median over the low, ground-touching frames), so the
    stance feet are planted on the ground in the result and the clip's root path says "forward".
@@ -165,7 +168,7 @@ class SourceMotion:
     rotations: np.ndarray       # (T, 35, 3, 3) carrier bones' world rotations
     positions: np.ndarray       # (T, 35, 3) virtual joints' world positions
     rest_rotations: np.ndarray  # (35, 3, 3)
-    rest_positions: np.ndarray  # (35, 3) = asset.joints
+    rest_positions: np.ndarray  # (35, 3) = the asset's rest joints (IK targets made consistent, _AssetSource.joints)
     bone_heads: dict[str, np.ndarray]   # reference artist bones' world heads (T, 3)
     looped: bool
     cycles: int
@@ -190,6 +193,83 @@ class _AssetSource:
         self.carrier_nodes = np.array([self.bone_node[b] for b in self.carriers])
         self.rest_world = rest_world
         self.clip_names = [a.name for a in self.g.animations]
+        self.joints = self.asset.joints.copy()
+        self.ik_corrections = self._consistent_ik_rest()
+
+    def _consistent_ik_rest(self) -> dict[str, float]:
+        """Move IK target bones whose rest head is off the end of their leg chain to where every animation has them.
+
+        In the files the IK targets (``IKFrontLeg``/``IKBackLeg``, parents of the toe bones ``FF``/``FFB``) hang off the
+        armature, and the animations bake the IK solution: in every frame of every clip the target's head sits on the
+        lower leg bone's axis at its tail (the lower bone's local +Y). Six species have it there at rest too. The
+        alpaca's bind pose does not: its IK targets, with the hoof pieces weighted to the toe bones, rest well inside the
+        body outline (fore 14 cm behind and 10 cm above the leg's end, hind 28 cm in front and 17 cm above), so our
+        rest joints derived from them (:func:`~kirin_core.data.quaternius.rest_joints`) made a wrist/hock → fetlock
+        bone that points the wrong way, and FK could not follow the animated fetlocks (8 % of the leg length, even
+        standing still). Here the IK bone's rest head (and its toe child's) is moved to the median animated position
+        in the lower leg's frame; the virtual joints they carry keep their animated paths exactly (only the rest they
+        are measured from changes), the asset skeleton of the retargeted clips gets legs that end at the hooves.
+        Returns the shift per corrected IK bone in % of the leg length (empty for a consistent asset)."""
+        leg = body_scale(self.asset.joints)
+        out: dict[str, float] = {}
+        if not self.g.animations:
+            return out
+        world = np.concatenate([world_transforms(self.g, ai, np.linspace(0.0, anim.duration, 5))
+                                for ai, anim in enumerate(self.g.animations)])
+        ref_ai = self.clip_names.index("Idle") if "Idle" in self.clip_names else 0
+        ref = world_transforms(self.g, ref_ai, np.array([0.0]))[0]         # a standing pose: the rest to use
+        parent = {c: i for i, n in enumerate(self.g.nodes) for c in (n.children or [])}
+        for s in "LR":
+            for low, ik in ((f"FrontLowerLeg.{s}", f"IKFrontLeg.{s}"), (f"BackLowerLeg.{s}", f"IKBackLeg.{s}")):
+                if low not in self.bone_node or ik not in self.bone_node:
+                    continue
+                jl, ji = self.bone_node[low], self.bone_node[ik]
+                rel = np.einsum("tab,tb->ta", np.linalg.inv(world[:, jl]), world[:, ji, :, 3])[:, :3]
+                rest_rel = (np.linalg.inv(self.rest_world[jl]) @ self.rest_world[ji][:, 3])[:3]
+                off = self.asset.scale * np.linalg.norm(self.rest_world[jl][:3, :3] @ (np.median(rel, 0) - rest_rel))
+                if off < 0.02 * leg:
+                    continue
+                # The IK bone's rest becomes its standing-pose transform relative to the lower leg, its toe bone(s)
+                # follow rigidly; a joint a moved bone carries moves with it.
+                new_ik = self.rest_world[jl] @ np.linalg.inv(ref[jl]) @ ref[ji]
+                move = new_ik @ np.linalg.inv(self.rest_world[ji])
+                moved = [ji] + [j for j in self.bone_node.values() if parent.get(j) == ji]
+                _, move_k = self.to_kirin(move)
+                for k, c in enumerate(self.carrier_nodes):
+                    if c in moved:
+                        self.joints[k] = move_k[:3, :3] @ self.joints[k] + move_k[:3, 3]
+                for j in moved:
+                    self.rest_world[j] = move @ self.rest_world[j]
+                out[ik] = round(100 * off / leg, 2)
+        return out
+        samples = []
+        for ai, anim in enumerate(self.g.animations):
+            samples.append(world_transforms(self.g, ai, np.linspace(0.0, anim.duration, 5)))
+        world = np.concatenate(samples)
+        names = list(self.bone_node)
+        parent = {c: i for i, n in enumerate(self.g.nodes) for c in (n.children or [])}
+        for s in "LR":
+            for low, ik, joint in ((f"FrontLowerLeg.{s}", f"IKFrontLeg.{s}", f"{s}Leg3"),
+                                   (f"BackLowerLeg.{s}", f"IKBackLeg.{s}", f"{s}FootBack")):
+                if low not in self.bone_node or ik not in self.bone_node:
+                    continue
+                jl, ji = self.bone_node[low], self.bone_node[ik]
+                rel = np.einsum("tab,tb->ta", np.linalg.inv(world[:, jl]), world[:, ji, :, 3])[:, :3]
+                target = np.median(rel, axis=0)
+                new_head = (self.rest_world[jl] @ np.append(target, 1.0))[:3]
+                shift_gl = new_head - self.rest_world[ji][:3, 3]
+                shift = self.asset.scale * (Y_UP_TO_Z_UP @ shift_gl)
+                if np.linalg.norm(shift) < 0.02 * leg:
+                    continue
+                moved = [ji] + [j for j in (self.bone_node[n] for n in names) if parent.get(j) == ji]
+                for j in moved:                                         # the IK bone and its toe bone(s)
+                    self.rest_world[j] = self.rest_world[j].copy()
+                    self.rest_world[j][:3, 3] += shift_gl
+                for k, c in enumerate(self.carrier_nodes):              # the joints they carry (fetlock, paw)
+                    if c in moved:
+                        self.joints[k] = self.joints[k] + shift
+                out[ik] = round(100 * float(np.linalg.norm(shift)) / leg, 2)
+        return out
 
     def to_kirin(self, world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(..., 4, 4) glTF world matrices → rotations (..., 3, 3) and affine (..., 4, 4) in Kirin's frame, metres."""
@@ -212,7 +292,7 @@ class _AssetSource:
         w = self.to_kirin(world_transforms(self.g, anim_index, np.array([0.0, dur])))[1]
         heads = w[:, self.carrier_nodes][..., :3, 3]
         gap = float(np.max(np.linalg.norm(heads[0] - heads[1], axis=-1)))
-        closed = gap < 0.005 * body_scale(self.asset.joints)
+        closed = gap < 0.005 * body_scale(self.joints)
         if closed:
             return dur, True
         dts = np.concatenate([np.diff(c.times) for c in anim.channels if len(c.times) > 1])
@@ -242,7 +322,7 @@ class _AssetSource:
         _, rest_aff = self.to_kirin(self.rest_world)
         rest_rot = self.to_kirin(self.rest_world)[0][self.carrier_nodes]
         delta = aff_all[:, self.carrier_nodes] @ np.linalg.inv(rest_aff[self.carrier_nodes])
-        p_rest = self.asset.joints
+        p_rest = self.joints
         pos = np.einsum("tjab,jb->tja", delta[..., :3, :3], p_rest) + delta[..., :3, 3]
         rots = rot_all[:, self.carrier_nodes]
         heads = {b: self.head_to_kirin(world[:, self.bone_node[b], :3, 3]) for b in CHECK_POINTS.values()}
