@@ -237,8 +237,9 @@ class KIRIN_OT_generate(bpy.types.Operator):
             raise KirinError("Select a Kirin rig (Auto-Rig a mesh or Add Template first).")
         prompt = " ".join((self.prompt or p.prompt).split())
         image = bpy.path.abspath(p.image_path) if p.use_image and p.image_path.strip() else None
-        if p.use_image and not image:
-            raise KirinError("Use Image is on but no reference image is chosen.")
+        if p.use_image and not image:           # no picture given: render one of the animal
+            image = render_reference(context, arm)
+            p.image_path = image
         if image:
             import os
             if not os.path.isfile(image):
@@ -343,6 +344,75 @@ class KIRIN_OT_generate(bpy.types.Operator):
         except KirinError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
+
+
+def render_reference(context, obj, size: int = 384) -> str:
+    """Render ``obj`` (a mesh, or an armature's skinned meshes) with Workbench from a three-quarter view into the
+    add-on's user folder; the scene's camera and render settings are restored afterwards. Returns the PNG path."""
+    import os
+    import tempfile
+    import time
+
+    import numpy as np
+
+    from . import blender_io, render_utils
+    from ._core import core
+    KirinError = core("errors").KirinError
+    meshes = [obj] if obj is not None and obj.type == "MESH" else (skinned_meshes(obj) if obj is not None else [])
+    if not meshes:
+        raise KirinError("Select the animal's mesh (or its Kirin rig) to render a reference image of it.")
+    pts = np.concatenate([blender_io.evaluated_vertices(m) for m in meshes], 0)
+    try:
+        folder = bpy.utils.extension_path_user(__package__, path="references", create=True)
+    except (ValueError, RuntimeError, TypeError):     # not installed as an extension (PyPI bpy, dev checkout)
+        folder = os.path.join(tempfile.gettempdir(), "kirin_references")
+        os.makedirs(folder, exist_ok=True)
+    path = os.path.join(folder, f"{meshes[0].name}_{int(time.time() * 1000)}.png")
+    scene = context.scene
+    r = scene.render
+    saved = (scene.camera, r.engine, r.resolution_x, r.resolution_y, r.resolution_percentage, r.filepath,
+             r.film_transparent)
+    hidden = [o for o in scene.objects if o.type == "MESH" and o not in meshes and not o.hide_render]
+    cam = None
+    try:
+        for o in hidden:
+            o.hide_render = True
+        r.engine = "BLENDER_WORKBENCH"
+        r.resolution_x = r.resolution_y = size
+        r.resolution_percentage = 100
+        r.film_transparent = False
+        cam = render_utils.frame_camera(pts, view_dir=(1.0, -0.8, 0.35), name="KirinReferenceCamera")
+        render_utils.render_to(path, overwrite=True)
+    finally:
+        if cam is not None:
+            data = cam.data
+            bpy.data.objects.remove(cam)
+            bpy.data.cameras.remove(data)
+        (scene.camera, r.engine, r.resolution_x, r.resolution_y, r.resolution_percentage, r.filepath,
+         r.film_transparent) = saved
+        for o in hidden:
+            o.hide_render = False
+    return path
+
+
+class KIRIN_OT_render_reference(bpy.types.Operator):
+    """Render a reference image of the selected animal (Workbench, three-quarter view) and use it as the
+    Motion panel's image"""
+
+    bl_idname = "kirin.render_reference"
+    bl_label = "Render Reference"
+    bl_options = {"REGISTER"}
+
+    def execute(self, context):
+        from ._core import core
+        try:
+            path = render_reference(context, context.active_object)
+        except core("errors").KirinError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        context.scene.kirin.image_path = path
+        self.report({"INFO"}, f"Reference image: {path}")
+        return {"FINISHED"}
 
 
 class KIRIN_OT_load_motion(bpy.types.Operator):
@@ -503,5 +573,5 @@ class KIRIN_OT_import_mesh(bpy.types.Operator):
         return {"RUNNING_MODAL"}
 
 
-CLASSES = [KIRIN_OT_add_template, KIRIN_OT_import_mesh, KIRIN_OT_auto_rig, KIRIN_OT_generate, KIRIN_OT_load_motion,
-           KIRIN_OT_take_use, KIRIN_OT_take_delete, KIRIN_OT_take_push_nla, KIRIN_OT_export]
+CLASSES = [KIRIN_OT_add_template, KIRIN_OT_import_mesh, KIRIN_OT_auto_rig, KIRIN_OT_generate,
+           KIRIN_OT_render_reference, KIRIN_OT_load_motion, KIRIN_OT_take_use, KIRIN_OT_take_delete, KIRIN_OT_take_push_nla, KIRIN_OT_export]

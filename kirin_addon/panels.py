@@ -40,7 +40,9 @@ class KIRIN_PT_asset(_KirinPanel, bpy.types.Panel):
         col = layout.column(align=True)
         col.prop(props, "preset")
         col.operator("kirin.add_template", text="Add Template", icon="ADD")
-        layout.prop(props, "image_path", text="Reference")
+        row = layout.row(align=True)
+        row.prop(props, "image_path", text="Reference")
+        row.operator("kirin.render_reference", text="", icon="RENDER_STILL")
 
 
 class KIRIN_PT_motion(_KirinPanel, bpy.types.Panel):
@@ -53,9 +55,7 @@ class KIRIN_PT_motion(_KirinPanel, bpy.types.Panel):
         layout.prop(props, "prompt", text="")
         layout.use_property_split = True
         layout.use_property_decorate = False
-        row = layout.row()
-        row.prop(props, "use_image")
-        row.active = bool(props.image_path.strip())
+        layout.prop(props, "use_image")
         col = layout.column(align=True)
         col.prop(props, "seconds")
         col.prop(props, "guidance")

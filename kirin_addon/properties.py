@@ -21,7 +21,7 @@ class KirinSceneProperties(bpy.types.PropertyGroup):
     prompt: StringProperty(name="Prompt", default="a horse walks forward, then trots",
                            description="What the animal should do, in plain words")
     use_image: BoolProperty(name="Use Image", default=False,
-                            description="Condition the motion on the reference image as well")
+                            description="Condition the motion on the reference image as well (none chosen: one is rendered)")
     image_path: StringProperty(name="Image", subtype="FILE_PATH", default="",
                                description="Reference picture of the animal (PNG/JPEG)")
     seconds: FloatProperty(name="Seconds", default=4.0, min=1.0, max=10.0, description="Length of the motion")

@@ -88,3 +88,23 @@ def test_export_to_an_unwritable_place(rig, tmp_path):
     p.export_path = str(tmp_path / "f" / "x.glb")
     with pytest.raises(RuntimeError, match="not a folder"):
         bpy.ops.kirin.export()
+
+
+def test_render_reference_leaves_the_scene_as_before(rig):
+    arm, mesh = rig
+    scene = bpy.context.scene
+    before = (scene.camera, scene.render.engine, scene.render.resolution_x, len(bpy.data.objects),
+              len(bpy.data.cameras))
+    assert bpy.ops.kirin.render_reference() == {"FINISHED"}
+    path = Path(scene.kirin.image_path)
+    assert path.is_file() and path.stat().st_size > 1000
+    from PIL import Image
+    im = Image.open(path)
+    assert im.size == (384, 384) and len(set(im.convert("L").getdata())) > 10      # a picture, not a blank
+    assert (scene.camera, scene.render.engine, scene.render.resolution_x, len(bpy.data.objects),
+            len(bpy.data.cameras)) == before
+    cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
+    bpy.context.collection.objects.link(cam)
+    bpy.context.view_layer.objects.active = cam
+    with pytest.raises(RuntimeError, match="Select the animal"):
+        bpy.ops.kirin.render_reference()
