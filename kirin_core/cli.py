@@ -84,7 +84,10 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
                          (("--samples",), dict(type=int, default=8)), (("--overwrite",), dict(action="store_true"))],
     ("data", "build"): [(("--out",), dict(required=True)), (("--clips",), dict(type=int, required=True)),
                         (("--seed",), dict(type=int, default=0)), (("--workers",), dict(type=int, default=1)),
-                        (("--source",), dict(action="append", help="extra clip source (kirin_core.data.dataset.SOURCES)"))],
+                        (("--source",), dict(action="append", help="extra clip source (kirin_core.data.dataset.SOURCES)")),
+                        (("--mirror",), dict(action=argparse.BooleanOptionalAction, default=True,
+                                             help="also write each training clip's left/right mirror image with "
+                                                  "swapped captions (default on; test clips are never mirrored)"))],
     ("data", "stats"): [(("dir",), dict()), (("--json",), dict(action="store_true"))],
     ("data", "check"): [(("dir",), dict()), (("--json",), dict(action="store_true")),
                         (("--limit",), dict(type=int, default=None, help="check only the first N clips"))],

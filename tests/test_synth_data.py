@@ -201,3 +201,44 @@ def test_mdm_layout_reader(tmp_path):
     assert dataset_stats(root)["layout"] == "mdm"
     with pytest.raises(KirinError):
         load_mdm_dataset(tmp_path)
+
+
+def test_mirrored_training_copies_balance_left_and_right(tmp_path):
+    from kirin_core.motion.mirror import mirror_caption
+    out = tmp_path / "dsm"
+    s = build(out, 30, seed=3, workers=1, progress=False)
+    lines = [json.loads(x) for x in (out / "index.jsonl").read_text().splitlines()]
+    by_id = {e["id"]: e for e in lines}
+    orig = [e for e in lines if "mirror_of" not in e]
+    mirrored = [e for e in lines if "mirror_of" in e]
+    assert s["clips"] == 30 and s["mirrored"] == len(mirrored) == sum(e["split"] == "train" for e in orig)
+    assert all(e["split"] == "train" and by_id[e["mirror_of"]]["split"] == "train" for e in mirrored)
+    for e in mirrored:
+        o = by_id[e["mirror_of"]]
+        assert e["captions"] == [mirror_caption(c) for c in o["captions"]]
+        for a, b in zip(o["segments"], e["segments"]):
+            if a["kind"] == "gait" and a["path"] != "straight":
+                assert b["path"] == a["path"].replace("left", "L").replace("right", "left").replace("L", "right")
+    # over the training split, every turn to one side has its mirror turn to the other
+    sides = [sg["path"].split("_")[-1] for e in lines if e["split"] == "train" for sg in e["segments"]
+             if sg["kind"] == "gait" and sg["path"] != "straight"]
+    assert sides.count("left") == sides.count("right")
+    rep = check_dataset(out)
+    assert rep["caption_turn_agreement"]["rate"] == 1.0
+    assert all(v["max_error"] < 0.05 for v in rep["footfall"].values())
+    plain = build(tmp_path / "plain", 30, seed=3, workers=1, progress=False, mirror=False)
+    assert plain["mirrored"] == 0 and plain["entries"] == 30
+    with pytest.raises(KirinError, match="different dataset"):
+        build(out, 30, seed=3, progress=False, mirror=False)
+
+
+def test_caption_grammar():
+    m = load_default_model()
+    rest = m.rest_joints(m.preset("dog"))
+    res = synthesize([Segment("bound", 3.0, turn=90), Segment("sit", 1.5), Segment("walk", 2.0)], rest, seed=0)
+    import re
+    for k in range(20):
+        caps = make_captions(res.clip, res.segments, np.random.default_rng(k), species="dog")
+        assert not re.search(r", next \w+ing\b", caps[1]), caps[1]          # "…, next sitting down" was a slip
+        assert not re.search(r"\w+ing off with both hind legs together and", caps[4]), caps[4]
+        assert " and sitting down and " not in caps[5]

@@ -60,7 +60,8 @@ _BEH = {  # behaviour: (3rd person, gerund, detail)
 }
 _SPEED = [(0.8, ("slowly", "at a slow pace", "leisurely")), (2.0, ("at a steady pace", "at a moderate pace", "steadily")),
           (4.0, ("quickly", "briskly", "at a fast pace")), (np.inf, ("very fast", "at full speed", "rapidly"))]
-_THEN = ("then", "and then", "after that", "next")
+_THEN = ("then", "and then", "after that", "and next")          # between 3rd-person verbs ("walks, and next sits")
+_THEN_GERUND = ("then", "and then", "after that", "followed by")  # between gerunds ("walking, followed by sitting")
 
 
 def _speed_word(bl_per_s: float, rng) -> str:
@@ -124,7 +125,10 @@ def _action(m: dict, rng, form: int, with_speed: bool = False, with_turn: bool =
     if with_speed:
         parts.append(_speed_word(m["speed"], rng))
     if form == 2:
-        parts.append(verb[2])
+        detail = verb[2]
+        if detail.split()[0].endswith("ing"):            # a participle phrase ("pushing off …") takes a comma
+            parts[-1] += ","
+        parts.append(detail)
         if "lead" in m:
             parts.append(f"on the {m['lead']} lead")
     if with_turn and m["path"] != "straight":
@@ -134,16 +138,23 @@ def _action(m: dict, rng, form: int, with_speed: bool = False, with_turn: bool =
             tp = tp.replace("curving", "curving").replace("circl", "circl")
             parts.append("while " + tp)
         else:
+            if form == 2 and parts[-1].split()[0].endswith("ing"):
+                parts[-1] += ","                            # "…, pushing off with both hind legs together, and turns"
             parts.append("and " + tp)
     return " ".join(parts)
 
 
-def _join(items: list[str], rng) -> str:
+def _and_list(items: list[str]) -> str:
+    """"a", "a and b", "a, b and c"."""
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
+
+
+def _join(items: list[str], rng, gerund: bool = False) -> str:
     if len(items) == 1:
         return items[0]
     out = items[0]
     for it in items[1:]:
-        out += ", " + str(rng.choice(_THEN)) + " " + it
+        out += ", " + str(rng.choice(_THEN_GERUND if gerund else _THEN)) + " " + it
     return out
 
 
@@ -159,7 +170,7 @@ def make_captions(clip: MotionClip, segments: list[dict], rng: np.random.Generat
     # 0 short
     caps.append(f"{A} " + _join([_action(m, rng, 0) for m in meas], rng) + ".")
     # 1 one sentence on the kind of motion
-    caps.append(f"{The} is " + _join([_action(m, rng, 1) for m in meas], rng).replace(", then ", ", then ") + ".")
+    caps.append(f"{The} is " + _join([_action(m, rng, 1) for m in meas], rng, gerund=True) + ".")
     # 2 simple sentences with global movement
     sents = []
     for i, m in enumerate(meas):
@@ -192,14 +203,14 @@ def make_captions(clip: MotionClip, segments: list[dict], rng: np.random.Generat
     if loco:
         paths = [_path_noun(m["path"], m["backward"]) for m in loco]
         path = " and then ".join(dict.fromkeys(paths))
-        c5 = f"{' and '.join(kinds).capitalize()}: {word if word == 'animal' else 'the ' + word} moves along {path}."
+        c5 = f"{_and_list(kinds).capitalize()}: {word if word == 'animal' else 'the ' + word} moves along {path}."
         c5 = c5.replace(": animal", ": the animal")
         if any(m["kind"] != "gait" for m in meas):
             c5 = c5[:-1] + ", stopping in place for the rest."
     elif any(m["name"] in ("jump_forward", "jump_over") for m in meas):
-        c5 = f"{' and '.join(kinds).capitalize()}: the {word} moves forward in one leap."
+        c5 = f"{_and_list(kinds).capitalize()}: the {word} moves forward in one leap."
     else:
-        c5 = f"{' and '.join(kinds).capitalize()} in place: the {word} stays where it is."
+        c5 = f"{_and_list(kinds).capitalize()} in place: the {word} stays where it is."
     caps.append(c5)
     return [re.sub(r"\s+", " ", c).strip() for c in caps]
 

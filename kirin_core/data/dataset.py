@@ -3,7 +3,9 @@
 A dataset folder holds ``dataset.json`` (format, version, the settings that define it), ``clips/<id>.npz`` (motion
 clips) with a ``clips/<id>.json`` side file each, ``index.jsonl`` (one JSON object per clip: id, split, captions (6),
 category, source, licence, behaviours, gaits, segments with measured turn/speed, frames, fps, seconds, file, images)
-and ``stats.npz`` (:class:`kirin_core.motion.features.FeatureStats` over the train split only).
+and ``stats.npz`` (:class:`kirin_core.motion.features.FeatureStats` over the train split only). With ``--mirror``
+(the default; ``--no-mirror`` turns it off) each training clip also has its mirror image ``<id>-m`` (``mirror_of``
+in its entry), so left and right turns, leads and sides are balanced; test clips are not mirrored.
 
 Clip i is a pure function of (seed, i, clip count): its category (the 23 categories of the paper's data, dealt out
 evenly), shape preset, program and seed; so a stopped build resumes where it stopped (clips whose files exist are
@@ -120,16 +122,52 @@ def make_clip(seed: int, i: int, n: int, test_fraction: float = 0.05) -> tuple[M
     return clip, meta
 
 
-def _job(args) -> tuple[dict, tuple | None]:
-    seed, i, n, tf, clips_dir = args
+_SIDE = {"left": "right", "right": "left"}
+_MIRROR_NAME = {"look_left": "look_right", "look_right": "look_left"}
+
+
+def mirror_entry(clip: MotionClip, meta: dict) -> tuple[MotionClip, dict]:
+    """The left↔right mirror image of a clip and its index entry: captions with left/right (and clockwise) swapped,
+    look_left ↔ look_right, leads and sides swapped, turns measured again on the mirrored motion. Id ``<id>-m``."""
+    from ..motion.mirror import mirror
+    from .captions import measure
+    mclip = mirror(clip)
+    mclip.name = f"{meta['id']}-m"
+    segs = []
+    for sg in meta.get("segments", []):
+        d = dict(sg, name=_MIRROR_NAME.get(sg["name"], sg["name"]))
+        if "lead" in d:
+            d["lead"] = _SIDE.get(d["lead"], d["lead"])
+        if "facts" in d:
+            d["facts"] = {k: (_SIDE.get(v, v) if k in ("side", "first") else v) for k, v in d["facts"].items()}
+        segs.append(d)
+    meas = measure(mclip, segs) if segs else []
+    for m, d in zip(meas, segs):
+        if "lead" in d and d["kind"] == "gait":
+            m["lead"] = d["lead"]
+    out = dict(meta, id=f"{meta['id']}-m", mirror_of=meta["id"],
+               behaviours=[_MIRROR_NAME.get(b, b) for b in meta.get("behaviours", [])],
+               segments=[{k: (round(v, 3) if isinstance(v, float) else v) for k, v in m.items()} for m in meas])
+    return mclip, out
+
+
+def _job(args) -> list[tuple[dict, tuple | None]]:
+    """Make clip i (and its mirror image for a training clip); only the files that are missing are written."""
+    seed, i, n, tf, clips_dir, mirrored = args
+    clips_dir = Path(clips_dir)
+    have = lambda cid: (clips_dir / f"{cid}.npz").is_file() and (clips_dir / f"{cid}.json").is_file()  # noqa: E731
     clip, meta = make_clip(seed, i, n, tf)
-    return _finish(clip, meta, Path(clips_dir))
+    out = [] if have(meta["id"]) else [_finish(clip, meta, clips_dir)]
+    if mirrored and meta["split"] == "train" and not have(f"{meta['id']}-m"):
+        out.append(_finish(*mirror_entry(clip, meta), clips_dir))
+    return out
 
 
 # ---- build ----------------------------------------------------------------------------------------------------
-def _config(seed: int, clips: int, test_fraction: float, sources: list[str]) -> dict:
+def _config(seed: int, clips: int, test_fraction: float, sources: list[str], mirror: bool = True) -> dict:
     return {"format": FORMAT_NAME, "version": FORMAT_VERSION, "generator": GENERATOR, "seed": int(seed),
-            "clips": int(clips), "test_fraction": float(test_fraction), "sources": sorted(sources), "fps": 20.0}
+            "clips": int(clips), "test_fraction": float(test_fraction), "sources": sorted(sources), "fps": 20.0,
+            "mirror": bool(mirror)}
 
 
 def _load_source(name: str) -> ClipSource:
@@ -149,8 +187,12 @@ def _split_for(clip_id: str, test_fraction: float) -> str:
 
 def build(out: str | os.PathLike, clips: int, seed: int = 0, workers: int = 1, test_fraction: float = 0.05,
           sources: list[str] | None = None, extra_sources: dict[str, ClipSource] | None = None,
-          progress: bool = True) -> dict:
-    """Build (or resume) a dataset folder; returns a summary dict."""
+          progress: bool = True, mirror: bool = True) -> dict:
+    """Build (or resume) a dataset folder; returns a summary dict.
+
+    ``mirror``: every training clip also gets its left↔right mirror image (``<id>-m``, captions with left/right
+    swapped, :func:`mirror_entry`), so turns and sides are balanced in what is trained on; test clips are never
+    mirrored (the test split stays the held-out originals). ``N`` counts the original clips."""
     out = Path(out)
     if int(clips) < 1:
         raise KirinError(f"A dataset needs at least one clip; {clips} were asked for.")
@@ -159,7 +201,7 @@ def build(out: str | os.PathLike, clips: int, seed: int = 0, workers: int = 1, t
     sources = list(sources or [])
     extra = {name: _load_source(name) for name in sources}
     extra.update(extra_sources or {})
-    config = _config(seed, clips, test_fraction, list(extra))
+    config = _config(seed, clips, test_fraction, list(extra), mirror)
     cfg_path = out / "dataset.json"
     if out.exists() and not out.is_dir():
         raise KirinError(f"{out} exists and is not a folder.")
@@ -182,28 +224,37 @@ def build(out: str | os.PathLike, clips: int, seed: int = 0, workers: int = 1, t
     def done(cid: str) -> bool:
         return (clips_dir / f"{cid}.npz").is_file() and (clips_dir / f"{cid}.json").is_file()
 
-    pending = [i for i in range(clips) if not done(f"synth-{i:06d}")]
+    def clip_done(i: int) -> bool:
+        cid = f"synth-{i:06d}"
+        if not done(cid):
+            return False
+        if mirror and not done(f"{cid}-m"):
+            return clip_plan(seed, i, clips, test_fraction)["split"] != "train"
+        return True
+
+    pending = [i for i in range(clips) if not clip_done(i)]
     acc = None
     fresh: set[str] = set()
     bar = None
     if progress:
         from tqdm import tqdm
         bar = tqdm(total=clips, initial=clips - len(pending), desc="clips", unit="clip", dynamic_ncols=True)
-    jobs = [(seed, i, clips, test_fraction, str(clips_dir)) for i in pending]
+    jobs = [(seed, i, clips, test_fraction, str(clips_dir), mirror) for i in pending]
     if workers > 1 and len(jobs) > 1:
         import multiprocessing as mp
         ctx = mp.get_context("fork") if hasattr(os, "fork") else mp.get_context()
         with ctx.Pool(workers) as pool:
-            for meta, mom in pool.imap_unordered(_job, jobs, chunksize=4):
-                fresh.add(meta["id"])
-                acc = _combine(acc, mom) if mom is not None else acc
+            for made in pool.imap_unordered(_job, jobs, chunksize=4):
+                for meta, mom in made:
+                    fresh.add(meta["id"])
+                    acc = _combine(acc, mom) if mom is not None else acc
                 if bar:
                     bar.update(1)
     else:
         for j in jobs:
-            meta, mom = _job(j)
-            fresh.add(meta["id"])
-            acc = _combine(acc, mom) if mom is not None else acc
+            for meta, mom in _job(j):
+                fresh.add(meta["id"])
+                acc = _combine(acc, mom) if mom is not None else acc
             if bar:
                 bar.update(1)
     if bar:
@@ -216,9 +267,13 @@ def build(out: str | os.PathLike, clips: int, seed: int = 0, workers: int = 1, t
             meta = {"id": cid, "category": clip.category, "split": _split_for(cid, test_fraction),
                     "behaviours": [], "gaits": [], "segments": []}
             meta.update(extra_meta or {})
-            meta, mom = _finish(clip, meta, clips_dir)
-            fresh.add(cid)
-            acc = _combine(acc, mom) if mom is not None else acc
+            made = [(clip, meta)]
+            if mirror and meta["split"] == "train" and not done(f"{cid}-m"):
+                made.append(mirror_entry(clip, meta))
+            for c, mt in made:
+                mt, mom = _finish(c, mt, clips_dir)
+                fresh.add(mt["id"])
+                acc = _combine(acc, mom) if mom is not None else acc
 
     # index and stats
     entries = [json.loads(f.read_text(encoding="utf-8")) for f in sorted(clips_dir.glob("*.json"))]
@@ -234,8 +289,10 @@ def build(out: str | os.PathLike, clips: int, seed: int = 0, workers: int = 1, t
     n, mean, m2 = acc
     stats = FeatureStats(mean=mean, std=np.maximum(np.sqrt(m2 / n), 1e-2), count=int(n))
     stats.save(out / "stats.npz", overwrite=True)
-    return {"clips": len(entries), "new": len(fresh), "train": sum(e["split"] == "train" for e in entries),
-            "test": sum(e["split"] == "test" for e in entries), "frames": int(n)}
+    originals = [e for e in entries if "mirror_of" not in e]
+    return {"clips": len(originals), "entries": len(entries), "new": len(fresh),
+            "mirrored": len(entries) - len(originals), "train": sum(e["split"] == "train" for e in originals),
+            "test": sum(e["split"] == "test" for e in originals), "frames": int(n)}
 
 
 def read_index(root: str | os.PathLike) -> list[dict]:
@@ -263,7 +320,10 @@ def dataset_stats(root: str | os.PathLike) -> dict:
     entries = read_index(root)
     def length(e):
         return next(lbl for lim, lbl in _LENGTHS if e["seconds"] < lim)
-    return {"layout": "kirin", "clips": len(entries), "split": dict(Counter(e["split"] for e in entries)),
+    mirrored = sum("mirror_of" in e for e in entries)
+    entries = [e for e in entries if "mirror_of" not in e]        # counts are of the original clips
+    return {"layout": "kirin", "clips": len(entries), "mirrored": mirrored,
+            "split": dict(Counter(e["split"] for e in entries)),
             "behaviour": dict(Counter(b for e in entries for b in e.get("behaviours", [])).most_common()),
             "gait": dict(Counter(g for e in entries for g in e.get("gaits", [])).most_common()),
             "category": dict(Counter(e["category"] for e in entries).most_common()),
@@ -330,9 +390,11 @@ def check_dataset(root: str | os.PathLike, limit: int | None = None) -> dict:
 
 # ---- CLI --------------------------------------------------------------------------------------------------------
 def cli_build(args) -> int:
-    summary = build(args.out, args.clips, seed=args.seed, workers=args.workers, sources=args.source or [])
-    print(f"{args.out}: {summary['clips']} clips ({summary['train']} train, {summary['test']} test, "
-          f"{summary['new']} new), stats over {summary['frames']} training frames.")
+    summary = build(args.out, args.clips, seed=args.seed, workers=args.workers, sources=args.source or [],
+                    mirror=getattr(args, "mirror", True))
+    print(f"{args.out}: {summary['clips']} clips ({summary['train']} train, {summary['test']} test) and "
+          f"{summary['mirrored']} mirrored training copies, {summary['new']} files new; stats over "
+          f"{summary['frames']} training frames.")
     return 0
 
 
