@@ -82,13 +82,20 @@ def bench_batch(folder: Path, n_jobs: int = 20, mesh_vertices: int = 3000) -> di
         lines.append(json.dumps({"id": f"job{i:02d}", "mesh": m, "motions": ["walk.npz"], "formats": ["glb"]}))
     (folder / "jobs.jsonl").write_text("\n".join(lines) + "\n")
     res = {"jobs": n_jobs, "mesh_vertices": mesh_vertices}
+    import resource
     for w in (1, 2):
         out = folder / f"out{w}"
+        ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         p = subprocess.run([sys.executable, "-m", "kirin_addon.batch", "--jobs", str(folder / "jobs.jsonl"),
                             "--out", str(out), "--workers", str(w)], capture_output=True, text=True,
                            env=_env(), timeout=1800)
         res[f"workers{w}_s"] = time.perf_counter() - t0
+        ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
+        # cores the run actually got (CPU seconds / wall seconds): on a shared machine this shows whether the
+        # second worker found a free core at all
+        res[f"workers{w}_cores_used"] = cpu / res[f"workers{w}_s"]
         rep = json.loads((out / "report.json").read_text())
         bad = [x for x in rep["jobs"] if x["status"] != "ok"]
         res[f"workers{w}_failed"] = [f"{x['id']}: {x['error']}" for x in bad]
@@ -153,8 +160,9 @@ def cli_bench(args) -> int:
     print(f"  bake 10 s at 30 fps, 35 bones: {1000 * res['bake_10s_30fps_s']:.1f} ms (target 50 ms)")
     print(f"  demo job: {d['mesh_vertices']:,}-vertex rig {d['rig_s']:.1f} s + motion {d['motion_s']:.2f} s + bake "
           f"{d['bake_s']:.2f} s + GLB {d['export_s']:.2f} s = {d['total_s']:.1f} s (target 20 s); motion: {d['motion']}")
-    print(f"  batch {b['jobs']} jobs: 1 worker {b['workers1_s']:.1f} s, 2 workers {b['workers2_s']:.1f} s → "
-          f"{b['speedup']:.2f}× (target 1.6×)")
+    print(f"  batch {b['jobs']} jobs: 1 worker {b['workers1_s']:.1f} s ({b['workers1_cores_used']:.2f} cores used), "
+          f"2 workers {b['workers2_s']:.1f} s ({b['workers2_cores_used']:.2f} cores used) → {b['speedup']:.2f}× "
+          f"(target 1.6×)")
     for line in b["workers2_failed"]:
         print(f"    failed (expected: the one corrupt mesh): {line}")
     return 0
