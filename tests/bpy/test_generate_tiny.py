@@ -23,17 +23,8 @@ pytestmark = pytest.mark.slow
 @pytest.fixture(scope="module")
 def tiny_denoiser(tmp_path_factory):
     pytest.importorskip("torch", reason="torch is needed to train the tiny test denoiser")
-    from kirin_core.data.dataset import build
-    from kirin_core.diffusion.export_onnx import export_model
-    from kirin_core.diffusion.train import TrainConfig, load_checkpoint_model, train
-    d = tmp_path_factory.mktemp("tinyden")
-    build(d / "ds", 24, progress=False)
-    cfg = TrainConfig.load(ROOT / "configs" / "tiny.json")
-    cfg.dataset, cfg.out, cfg.steps, cfg.checkpoint_every = str(d / "ds"), str(d / "run"), 12, 12
-    train(cfg, progress=False)
-    model, stats, meta = load_checkpoint_model(Path(cfg.out) / "latest.pt")
-    onnx_path, _ = export_model(model, stats, d / "den", extra={"encoders": "hash"})
-    return Path(onnx_path)
+    from tiny_denoiser import make_tiny_denoiser
+    return make_tiny_denoiser(tmp_path_factory.mktemp("tinyden"))
 
 
 def test_generate_operator_bakes_takes(tiny_denoiser, shipped_template):

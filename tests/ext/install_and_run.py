@@ -9,6 +9,7 @@ import time
 import bpy
 
 zip_path = sys.argv[1]
+denoiser = sys.argv[2] if len(sys.argv) > 2 else ""
 out = {}
 t = time.perf_counter()
 res = bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default", enable_on_install=True)
@@ -38,7 +39,7 @@ out["bones"] = len(arm.data.bones) if arm and arm.type == "ARMATURE" else 0
 out["groups"] = len(obj.vertex_groups)
 if hasattr(bpy.types, "KIRIN_OT_generate"):
     try:
-        r = bpy.ops.kirin.generate(prompt="a dog trots forward", seconds=2.0)
+        r = bpy.ops.kirin.generate(prompt="a dog trots forward", seconds=2.0, model=denoiser)
         out["generate"] = sorted(r)
         act = arm.animation_data.action if arm.animation_data else None
         out["action"] = act.name if act else None

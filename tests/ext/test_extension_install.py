@@ -45,10 +45,23 @@ def test_zip_layout(linux_zip):
     assert linux_zip.stat().st_size < 120e6
 
 
-def test_install_enable_and_run(linux_zip, tmp_path):
+@pytest.fixture(scope="module")
+def denoiser(tmp_path_factory):
+    """A tiny test denoiser (needs torch), so the installed extension runs a real generation; "" without torch."""
+    try:
+        import torch  # noqa: F401
+    except ImportError:
+        return ""
+    sys.path.insert(0, str(ROOT / "tests"))
+    from tiny_denoiser import make_tiny_denoiser
+    return str(make_tiny_denoiser(tmp_path_factory.mktemp("tinyden")))
+
+
+def test_install_enable_and_run(linux_zip, denoiser, tmp_path):
     env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "res"), BLENDER_USER_CONFIG=str(tmp_path / "cfg"),
                BLENDER_USER_SCRIPTS=str(tmp_path / "scripts"), OMP_NUM_THREADS="1")
-    r = subprocess.run([sys.executable, str(Path(__file__).with_name("install_and_run.py")), str(linux_zip)],
+    r = subprocess.run([sys.executable, str(Path(__file__).with_name("install_and_run.py")), str(linux_zip),
+                        denoiser],
                        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
     line = [ln for ln in r.stdout.splitlines() if ln.startswith("KIRIN_RESULT ")]
     assert r.returncode == 0 and line, r.stdout[-2000:] + r.stderr[-2000:]
@@ -60,8 +73,8 @@ def test_install_enable_and_run(linux_zip, tmp_path):
     site = [Path(p) for p in res["wheel_site"]]
     assert any((p / "scipy").is_dir() and (p / "onnxruntime").is_dir() for p in site), res["wheel_site"]
     assert res["auto_rig"] == ["FINISHED"] and res["bones"] == 35 and res["groups"] >= 35
-    if "generate" in res:
-        if res["generate"] == ["FINISHED"]:
-            assert res["action"]
-        else:                       # no shipped denoiser yet: one clear sentence, not a traceback
-            assert "denoiser" in res["generate_error"].lower() or "model" in res["generate_error"].lower()
+    if denoiser:                    # a real generation through the installed operator (bundled core, ONNX path)
+        assert res["generate"] == ["FINISHED"], res.get("generate_error")
+        assert res["action"]
+    elif res["generate"] != ["FINISHED"]:          # no denoiser at all: one clear sentence, not a traceback
+        assert "denoiser" in res["generate_error"].lower()
