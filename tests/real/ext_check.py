@@ -8,6 +8,7 @@ import bpy
 
 argv = sys.argv[sys.argv.index("--") + 1:]
 clip, out_glb = argv[0], argv[1]
+denoiser = argv[2] if len(argv) > 2 else ""
 res = {"blender": bpy.app.version_string, "python": sys.version.split()[0]}
 res["enabled"] = "bl_ext.user_default.kirin" in bpy.context.preferences.addons
 try:
@@ -31,7 +32,7 @@ try:
     p.export_format, p.export_engine, p.export_path = "GLB", "threejs", out_glb
     res["export"] = sorted(bpy.ops.kirin.export())
     try:
-        bpy.ops.kirin.generate(prompt="a dog trots forward", seconds=2.0)
+        bpy.ops.kirin.generate(prompt="a dog trots forward", seconds=2.0, model=denoiser)
         res["generate"] = "FINISHED"
     except RuntimeError as exc:
         res["generate"] = str(exc).strip()

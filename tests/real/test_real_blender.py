@@ -32,19 +32,36 @@ def clip():
     return "/project/" + path.relative_to(ROOT).as_posix()
 
 
-def test_extension_installs_enables_and_runs(installed, real_blender, clip):
+@pytest.fixture(scope="module")
+def denoiser():
+    """A tiny test denoiser under build/real (trained on this side with torch), as a /project path; "" without torch."""
+    try:
+        import torch  # noqa: F401
+    except ImportError:
+        return ""
+    from tiny_denoiser import make_tiny_denoiser
+    import shutil
+    folder = WORK / "tinyden"
+    shutil.rmtree(folder, ignore_errors=True)
+    return "/project/" + make_tiny_denoiser(folder).relative_to(ROOT).as_posix()
+
+
+def test_extension_installs_enables_and_runs(installed, real_blender, clip, denoiser):
     r = installed["install"]
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     out = WORK / "ext.glb"
     out.unlink(missing_ok=True)
     res = _result(real_blender.run("-b", "-P", "tests/real/ext_check.py", "--", clip,
-                                   "/project/" + out.relative_to(ROOT).as_posix()))
+                                   "/project/" + out.relative_to(ROOT).as_posix(), denoiser))
     assert "error" not in res, res.get("error")
     assert res["enabled"] and res["blender"].startswith("4.3") and res["python"].startswith("3.13")
     assert res["core_base"] == "bl_ext.user_default.kirin.kirin_core"
     assert res["auto_rig"] == ["FINISHED"] and res["load_motion"] == ["FINISHED"] and res["export"] == ["FINISHED"]
     assert out.stat().st_size > 10_000
-    assert res["generate"] == "FINISHED" or "denoiser" in res["generate"]
+    if denoiser:     # a generation in Blender 4.3 / Python 3.13 / numpy 2 through the cp313 onnxruntime wheel
+        assert res["generate"] == "FINISHED", res["generate"]
+    else:
+        assert res["generate"] == "FINISHED" or "denoiser" in res["generate"]
 
 
 def test_batch_entry_as_blender_b_P(installed, real_blender, clip):
@@ -63,17 +80,20 @@ def test_batch_entry_as_blender_b_P(installed, real_blender, clip):
     assert (out / "horse" / "horse_walk.fbx").exists()
 
 
-def test_ui_panel_auto_rig_and_screenshots(installed, real_blender, clip):
+def test_ui_panel_auto_rig_and_screenshots(installed, real_blender, clip, denoiser):
     # KIRIN_UPDATE_DOCS=1 writes the README's screenshots in docs/; otherwise they go to build/real/shots/
     shots = ROOT / "docs" if os.environ.get("KIRIN_UPDATE_DOCS") == "1" else WORK / "shots"
     if shots != ROOT / "docs":
         for name in ("kirin_panel.png", "kirin_posed.png"):
             (shots / name).unlink(missing_ok=True)
     res = _result(real_blender.run("-P", "tests/real/ui_panel.py", "--", clip,
-                                   "/project/" + shots.relative_to(ROOT).as_posix(), ui=True, timeout=600))
+                                   "/project/" + shots.relative_to(ROOT).as_posix(), denoiser, ui=True,
+                                   timeout=600))
     assert "error" not in res, res.get("error")
     assert res["ui_category"] == "Kirin"
     assert res["auto_rig_invoke"] == ["RUNNING_MODAL"] and res["bones"] == 35
     assert res["load_motion"] == ["FINISHED"]
+    if denoiser:     # Generate through the UI path: modal worker thread, then one new take
+        assert res["generate_invoke"] == ["RUNNING_MODAL"] and res["takes_after"] == res["takes_before"] + 1
     for name in ("kirin_panel.png", "kirin_posed.png"):
         assert (shots / name).stat().st_size > 10_000

@@ -17,6 +17,7 @@ import bpy
 argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
 CLIP = argv[0] if argv else ""
 DOCS = argv[1] if len(argv) > 1 else "/project/build/real/shots"
+DENOISER = argv[2] if len(argv) > 2 else ""
 state = {"step": 0, "t0": time.time(), "log": []}
 
 
@@ -121,12 +122,19 @@ def tick():
             win, area, region, _ = view3d()
             with bpy.context.temp_override(window=win, area=area, region=region):
                 try:
-                    s["generate_invoke"] = sorted(bpy.ops.kirin.generate("INVOKE_DEFAULT"))
+                    s["takes_before"] = sum(1 for a in bpy.data.actions if a.get("kirin_take"))
+                    s["generate_invoke"] = sorted(bpy.ops.kirin.generate("INVOKE_DEFAULT", model=DENOISER))
                 except RuntimeError as exc:       # reported in one sentence (no shipped denoiser yet)
                     s["generate_invoke"] = str(exc).strip()
             s["step"] = 5
             return 3.0
         if s["step"] == 5:
+            n = sum(1 for a in bpy.data.actions if a.get("kirin_take"))
+            s.setdefault("gen_waits", 0)
+            if DENOISER and n == s.get("takes_before", 0) and s["gen_waits"] < 120:
+                s["gen_waits"] += 1                  # the modal Generate is sampling in its worker thread
+                return 0.5
+            s["takes_after"] = n
             s["generate_done"] = [o.animation_data.action.name for o in bpy.data.objects
                                   if o.type == "ARMATURE" and o.animation_data and o.animation_data.action]
             s["step"] = 6
