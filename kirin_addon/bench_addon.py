@@ -150,8 +150,19 @@ def run(quick: bool = False) -> dict:
 
 
 def cli_bench(args) -> int:
-    res = run(quick=bool(getattr(args, "quick", False)))
-    if getattr(args, "json", False):
+    as_json = bool(getattr(args, "json", False))
+    if as_json:             # Blender's own log lines (exporters, importers) go to stderr, the JSON alone to stdout
+        sys.stdout.flush()
+        saved = os.dup(1)
+        os.dup2(2, 1)
+    try:
+        res = run(quick=bool(getattr(args, "quick", False)))
+    finally:
+        if as_json:
+            sys.stdout.flush()
+            os.dup2(saved, 1)
+            os.close(saved)
+    if as_json:
         print(json.dumps(res, indent=1))
         return 0
     b, d = res["batch"], res["demo"]

@@ -91,6 +91,9 @@ def test_ui_panel_auto_rig_and_screenshots(installed, real_blender, clip, denois
                                    timeout=600))
     assert "error" not in res, res.get("error")
     assert res["ui_category"] == "Kirin"
+    # Esc: the modal Auto-Rig was running, is gone after the key, and left the scene as it was
+    assert "KIRIN_OT_auto_rig" in res["modal_before_esc"] and "KIRIN_OT_auto_rig" not in res["modal_after_esc"]
+    assert res["objects_after_cancel"] == res["objects_before_cancel"] and res["groups_after_cancel"] == 0
     assert res["auto_rig_invoke"] == ["RUNNING_MODAL"] and res["bones"] == 35
     assert res["load_motion"] == ["FINISHED"]
     if denoiser:     # Generate through the UI path: modal worker thread, then one new take

@@ -91,7 +91,20 @@ def tick():
                 return 0.25
             s["ui_category"] = ui.active_panel_category
             shot("kirin_panel.png", crop_ui=True)
+            # first an Auto-Rig that the user cancels with Esc: the scene must stay as it was
+            s["objects_before_cancel"] = sorted(o.name for o in bpy.data.objects)
+            with bpy.context.temp_override(window=win, area=area, region=region):
+                bpy.ops.kirin.auto_rig("INVOKE_DEFAULT")
+            s["modal_before_esc"] = [op.bl_idname for op in getattr(win, "modal_operators", [])]
+            x, y = region.x + region.width // 2, win.height - (region.y + region.height // 2)
+            subprocess.run(["xdotool", "mousemove", str(x), str(y), "sleep", "0.3", "key", "Escape"], check=False)
+            s["step"] = 11
+            return 2.0
+        if s["step"] == 11:
             win, area, region, _ = view3d()
+            s["objects_after_cancel"] = sorted(o.name for o in bpy.data.objects)
+            s["modal_after_esc"] = [op.bl_idname for op in getattr(win, "modal_operators", [])]
+            s["groups_after_cancel"] = len(bpy.data.objects["Husky"].vertex_groups)
             with bpy.context.temp_override(window=win, area=area, region=region):
                 s["auto_rig_invoke"] = sorted(bpy.ops.kirin.auto_rig("INVOKE_DEFAULT"))
             s["rig_t0"] = time.time()
