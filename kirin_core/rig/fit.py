@@ -20,7 +20,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import sparse
 from scipy.spatial import cKDTree
 
 from ..body.kinematics import forward_kinematics, skinning_transforms
@@ -140,10 +139,7 @@ class _Problem:
     def __init__(self, model: BodyModel, cfg: FitConfig):
         rng = np.random.default_rng(cfg.seed)
         n = model.num_vertices
-        self.model = model
         self.idx = np.sort(rng.choice(n, size=min(cfg.n_template, n), replace=False))
-        self.w_full = model.weights
-        self.w = sparse.csr_matrix(model.weights[self.idx])
         self.w_dense = model.weights[self.idx]
         self.dirs = model.shapedirs[self.idx]                  # (v, 3, S)
         self.jdirs = np.einsum("jv,vcs->sjc", model.J_regressor, model.shapedirs)  # (S, 35, 3)
