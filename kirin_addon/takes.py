@@ -20,7 +20,7 @@ from . import blender_io
 from ._core import core
 
 KirinError = core("errors").KirinError
-MOTION_SUFFIXES = (".npz", ".bvh")
+MOTION_SUFFIXES = core("pipeline").MOTION_SUFFIXES
 
 _generator = None
 _generator_key = None
@@ -28,21 +28,8 @@ _generator_lock = threading.Lock()
 
 
 def load_motion(path: str | Path):
-    """A MotionClip from our clip ``.npz`` or a BVH file (retargeted onto the 35 joints by the core)."""
-    p = Path(path)
-    if not p.is_file():
-        raise KirinError(f"The motion file {p} does not exist.")
-    suffix = p.suffix.lower()
-    if suffix == ".npz":
-        return core("motion.clip").load_clip(p)
-    if suffix == ".bvh":
-        bvh = core("motion.bvh")
-        try:
-            return bvh.import_bvh(p)
-        except KirinError:
-            # a BVH whose skeleton is not complete on our joints: put it on the template's rest skeleton
-            return bvh.import_bvh(p, rest_joints=core("body.model").load_default_model().rest_joints(None))
-    raise KirinError(f"{p.name} is not a motion file Kirin reads (.npz clip or .bvh).")
+    """A MotionClip from our clip ``.npz`` or a BVH file (:func:`kirin_core.pipeline.load_motion`)."""
+    return core("pipeline").load_motion(path)
 
 
 def model_settings() -> tuple[str | None, int | None]:
@@ -79,24 +66,13 @@ def generator(model: str | None = None):
 def generate_clips(prompt: str, image: str | None = None, seconds: float = 4.0, seed: int = 0,
                    guidance: float | None = None, variations: int = 1, say: Callable[[str], None] = print,
                    model: str | None = None) -> list:
-    """Prompt (+ image) → ``variations`` MotionClips through the ONNX path."""
-    if prompt is not None and not isinstance(prompt, str):
-        raise KirinError(f"The prompt must be text, not {type(prompt).__name__}.")
-    prompt = " ".join((prompt or "").split())
-    if not prompt and not image:
-        raise KirinError("The prompt is empty; type what the animal should do (or give a reference image).")
-    if image and not Path(image).is_file():
-        raise KirinError(f"The image {image} does not exist.")
-    if guidance is not None and not guidance > 0:
-        raise KirinError(f"The guidance scale must be positive; got {guidance}.")
-    if int(variations) < 1:
-        raise KirinError(f"The number of variations must be at least 1; got {variations}.")
-    gen_mod = core("diffusion.generate")
-    seconds = gen_mod.clamp_seconds(seconds, say)
-    gen = generator(model)
-    cond = gen.conditions(prompt, image or None, say)
-    feats = gen.features(cond, seconds, seed=int(seed), guidance=guidance, variations=int(variations))
-    return gen.clips(feats, "generated", prompt=prompt)
+    """Prompt (+ image) → ``variations`` MotionClips through the ONNX path (:func:`kirin_core.pipeline.generate_clips`;
+    its input checks run before the models are loaded)."""
+    pipeline = core("pipeline")
+    pipeline.check_generation_inputs(prompt, image, guidance, variations)
+    clips, _ = pipeline.generate_clips(generator(model), prompt, image or None, seconds, seed=int(seed),
+                                       guidance=guidance, variations=int(variations), say=say)
+    return clips
 
 
 def armature_skeleton(arm) -> np.ndarray:

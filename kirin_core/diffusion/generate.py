@@ -123,21 +123,16 @@ def cli_generate(args) -> int:
 
     def say(msg: str) -> None:
         print(msg, file=sys.stderr)
-    if args.guidance is not None and not (args.guidance > 0):
-        raise KirinError(f"The guidance scale must be positive; got {args.guidance}.")
-    if args.variations < 1:
-        raise KirinError(f"--variations must be at least 1; got {args.variations}.")
+    from ..pipeline import check_generation_inputs, generate_clips
+    check_generation_inputs(args.prompt, args.image, args.guidance, args.variations)
     paths = output_paths(args.out, args.variations)
     if not args.overwrite:
         for p in paths:
             if p.exists():
                 raise KirinError(f"{p} already exists; pass --overwrite to replace it.")
-    seconds = clamp_seconds(args.seconds, say)
-    gen = Generator(args.model)
-    cond = gen.conditions(args.prompt or "", args.image, say)
-    feats = gen.features(cond, seconds, seed=args.seed, guidance=args.guidance, variations=args.variations,
-                         steps=args.steps)
-    clips = gen.clips(feats, args.skeleton, prompt=" ".join((args.prompt or "").split()))
+    clips, cond = generate_clips(Generator(args.model), args.prompt, args.image, args.seconds, seed=args.seed,
+                                 guidance=args.guidance, variations=args.variations, steps=args.steps,
+                                 skeleton=args.skeleton, say=say)
     for c, p in zip(clips, paths):
         p.parent.mkdir(parents=True, exist_ok=True)
         save_clip(c, p, args.overwrite)

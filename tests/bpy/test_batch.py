@@ -86,7 +86,9 @@ def test_batch_two_workers_same_report(jobs, tmp_path):
     assert rep["workers"] == 2
     assert [(j["id"], j["status"]) for j in rep["jobs"]][:3] == [("horse", "ok"), ("corrupt", "failed"),
                                                                  ("line3", "failed")]
-    assert len(list(out.rglob("*.glb"))) == 3 and len(list(out.rglob("*.fbx"))) == 2
+    # horse: 2 takes as GLB + FBX, the motion-file job 1 GLB, and the prompt job 1 GLB when a denoiser is shipped
+    n_glb = 3 + (1 if _generation_available() else 0)
+    assert len(list(out.rglob("*.glb"))) == n_glb and len(list(out.rglob("*.fbx"))) == 2
 
 
 def test_batch_bad_arguments(tmp_path):

@@ -1,0 +1,89 @@
+"""The main job's steps shared by every entry point (CLI, the add-on's operators and takes, batch, the demo).
+
+DESIGN.md §1: one orchestration of mesh → rig → generate → retarget → clip that the CLI, the batch entry and the
+operators all call. The Blender side only adds what needs Blender (import, armature, baking); the steps here are
+bpy-free and torch-free:
+
+* :func:`load_motion` — a MotionClip from our ``.npz`` or a BVH (retargeted onto the 35 joints);
+* :func:`generate_clips` — prompt (+ image) → MotionClips through the ONNX run-time path, with every bad-input
+  rule of ``kirin generate`` in one place (empty prompt and no image, guidance ≤ 0, variations < 1, lengths
+  clamped to 1–10 s with a message, long prompts truncated with a message, a missing image);
+* :func:`rig_mesh` and :func:`clip_onto_rig` — the auto-rig and the retarget of a clip onto a rig's skeleton.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Callable
+
+from .errors import KirinError
+
+MOTION_SUFFIXES = (".npz", ".bvh")
+
+
+def load_motion(path: str | os.PathLike):
+    """A MotionClip from our clip ``.npz`` or a BVH file (a BVH whose skeleton does not cover our 35 joints is put on
+    the template's rest skeleton)."""
+    p = Path(path)
+    if not p.is_file():
+        raise KirinError(f"The motion file {p} does not exist.")
+    suffix = p.suffix.lower()
+    if suffix == ".npz":
+        from .motion.clip import load_clip
+        return load_clip(p)
+    if suffix == ".bvh":
+        from .motion import bvh
+        try:
+            return bvh.import_bvh(p)
+        except KirinError:
+            from .body.model import load_default_model
+            return bvh.import_bvh(p, rest_joints=load_default_model().rest_joints(None))
+    raise KirinError(f"{p.name} is not a motion file Kirin reads (.npz clip or .bvh).")
+
+
+def check_generation_inputs(prompt: str | None, image: str | os.PathLike | None = None,
+                            guidance: float | None = None, variations: int = 1) -> str:
+    """The bad-input rules of generation, checked before any model is loaded; returns the normalised prompt."""
+    if prompt is not None and not isinstance(prompt, str):
+        raise KirinError(f"The prompt must be text, not {type(prompt).__name__}.")
+    prompt = " ".join((prompt or "").split())
+    if image and not Path(image).is_file():
+        raise KirinError(f"The image {image} does not exist.")
+    if not prompt and not image:
+        raise KirinError("The prompt is empty and there is no image; give a prompt or an image of the animal.")
+    if guidance is not None and not guidance > 0:
+        raise KirinError(f"The guidance scale must be positive; got {guidance}.")
+    if int(variations) < 1:
+        raise KirinError(f"The number of variations must be at least 1; got {variations}.")
+    return prompt
+
+
+def generate_clips(generator, prompt: str | None, image: str | os.PathLike | None = None, seconds: float = 4.0,
+                   seed: int = 0, guidance: float | None = None, variations: int = 1, steps: int | None = None,
+                   skeleton="generated", say: Callable[[str], None] = print) -> tuple[list, object]:
+    """Prompt (+ image) → ``variations`` MotionClips with a loaded :class:`kirin_core.diffusion.generate.Generator`.
+
+    Returns (clips, conditions) — the conditions say which mode ran (text, image or text+image)."""
+    from .diffusion.generate import clamp_seconds
+
+    prompt = check_generation_inputs(prompt, image, guidance, variations)
+    seconds = clamp_seconds(seconds, say)
+    cond = generator.conditions(prompt, image or None, say)
+    feats = generator.features(cond, seconds, seed=int(seed), guidance=guidance, variations=int(variations),
+                               steps=steps)
+    return generator.clips(feats, skeleton, prompt=prompt), cond
+
+
+def rig_mesh(mesh, model=None, **kwargs):
+    """Auto-rig a checked mesh (:mod:`kirin_core.rig.autorig`) with the shipped template by default."""
+    from .rig.autorig import rig_mesh as _rig
+    if model is None:
+        from .body.model import load_default_model
+        model = load_default_model()
+    return _rig(mesh, model, **kwargs)
+
+
+def clip_onto_rig(clip, rest_joints, in_place: bool = False):
+    """Local rotations and root translation of ``clip`` on a skeleton (leg-length-scaled root motion)."""
+    from .motion.retarget import clip_onto_skeleton
+    return clip_onto_skeleton(clip, rest_joints, in_place=in_place)
