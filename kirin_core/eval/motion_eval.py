@@ -163,8 +163,9 @@ def run_probes(gen, k: int, steps: int | None, training_captions: set[str], seco
         res[name] = ok / n
         res[name + "_values"] = [round(v, 3) for v in vals]
     res["criteria"] = {"turn": "sign of the total heading change", "speed": "mean forward root speed, per sample "
-                       "triple walk<trot<gallop", "sit": "lowest pelvis height < 0.8× standing", "lie": "lowest pelvis "
-                       "height < 0.7× standing", "jump": "peak pelvis rise > 0.1 body length",
+                       "triple walk<trot<gallop", "sit": "lowest pelvis height < 0.8× the clip's first-0.5-s "
+                       "pelvis height", "lie": "same < 0.7×", "jump": "peak pelvis height − clip median > 0.1 body "
+                       "length",
                        "back_up": "some 1-s window with forward speed < −0.05 m/s"}
     return res
 
@@ -172,13 +173,15 @@ def run_probes(gen, k: int, steps: int | None, training_captions: set[str], seco
 def probe_value(name: str, clip, features: np.ndarray | None = None) -> tuple[float, bool]:
     """The probe measure of one clip and whether it passes (the criteria in :func:`run_probes`)."""
     from ..motion.features import SLICES, encode
-    stand = float(clip.rest_joints[0, 2])
+    # self-referenced heights: the generated skeleton's rest root height does not always match the generated root
+    # heights (see the penetration column), so compare with the clip's own standing pelvis height
     h = clip.root_positions()[:, 2]
     if name in ("sit", "lie"):
-        val = float(np.min(h) / stand)
+        stand = float(np.median(h[:10]))
+        val = float(np.min(h) / stand) if stand > 1e-6 else 1.0
         return val, val < (0.8 if name == "sit" else 0.7)
     if name == "jump":
-        val = float((np.max(h) - stand) / clip.body_length())
+        val = float((np.max(h) - np.median(h)) / clip.body_length())
         return val, val > 0.1
     x = encode(clip) if features is None else features
     fwd = -x[:, SLICES["root_velocity"]][:, 1]
