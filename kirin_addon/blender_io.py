@@ -5,7 +5,7 @@ every convention (bone frames, pose-bone quaternions, root location) comes from 
 what Blender shows equals what the core computes (``tests/bpy/test_parity.py`` checks it).
 
 All bulk data moves through ``foreach_get`` / ``foreach_set``; animation keys are written with ``keyframe_points.add``
-+ ``foreach_set`` (never ``keyframe_insert``), through the slotted-action API on Blender 4.4+ and ``Action.fcurves``
++ ``foreach_set`` (never one key at a time), through the slotted-action API on Blender 4.4+ and ``Action.fcurves``
 on 4.2–4.3.
 """
 from __future__ import annotations
