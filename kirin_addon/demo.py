@@ -1,8 +1,9 @@
 """`kirin demo`: the most complete real job that exists today, through the PyPI ``bpy`` module (or ``blender -b``).
 
-Loads the shipped template (``models/kirin_quadruped.npz``), shapes it with a species preset, poses it with a motion
-generated from a default prompt when the denoiser is shipped (else the built-in walk cycle, said so), builds the
-35-bone armature + skinned mesh + material in Blender, bakes the action, exports ``OUT/kirin_demo.glb`` (skinned,
+The main job on shipped defaults: the bundled asset is the shipped template's mesh (``models/kirin_quadruped.npz``)
+under a species preset, which is auto-rigged like any user mesh (fit, skin transfer, 35-bone armature at the fitted
+bind pose); a motion is generated from a default prompt when the denoiser is shipped (else the built-in walk cycle,
+said so), its root travel scaled to the fitted legs, baked as one action; then it exports ``OUT/kirin_demo.glb`` (skinned,
 animated, 4 influences, Y-up by the exporter) and ``OUT/kirin_demo.fbx`` (no leaf bones, baked), renders
 ``OUT/kirin_demo.png`` (Cycles CPU, small), then re-imports both files into an empty scene and prints what the GLB
 holds. Outputs are written atomically; existing ones are refused unless ``--overwrite``.
@@ -15,7 +16,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 
-from . import blender_io, render_utils
+from . import autorig, blender_io, render_utils
 from .export import export_fbx, export_glb, inspect_fbx, inspect_glb
 from ._core import core
 
@@ -73,7 +74,14 @@ def run_demo(out_dir: str | Path = "out", seconds: float = 4.0, overwrite: bool 
     scene = bpy.context.scene
     scene.render.fps, scene.render.fps_base = FPS, 1.0
     name = f"Kirin_{preset or 'template'}"
-    arm, mesh = blender_io.rigged_mesh(name, verts, model.faces, model.weights, joints)
+    # The bundled asset (the template's mesh under the preset) goes through Auto-Rig like any user mesh: fit, skin
+    # transfer, armature at the fitted bind pose. The motion's root travel is scaled to the fitted legs.
+    mesh = blender_io.mesh_object_from_arrays(name, verts, model.faces)
+    t_rig = time.perf_counter()
+    arm, rig = autorig.rig_object(mesh, model)
+    say(f"  auto-rigged {name}: fit residual {100 * rig.fit.residual:.2f} % of body length, confidence "
+        f"{rig.fit.confidence:.2f} ({time.perf_counter() - t_rig:.1f} s)")
+    root = root * core("rig.autorig").retarget_scale(rig.rest_joints, joints)
     render_utils.assign_material(mesh, render_utils.material("Kirin_coat", (0.42, 0.27, 0.15), roughness=0.7))
     action = blender_io.bake_motion(arm, rotmats, root, fps=FPS, action_name=f"{name}_walk")
     export_glb(glb, overwrite, objects=[arm, mesh])
