@@ -59,6 +59,17 @@ def save_npz(path: str | os.PathLike, arrays: dict[str, Any], overwrite: bool = 
     return Path(path)
 
 
+def read_bytes(path: str | os.PathLike, what: str) -> bytes:
+    """The bytes of an input file, or one KirinError sentence if it is missing or unreadable."""
+    path = Path(path)
+    if not path.is_file():
+        raise KirinError(f"The {what} file {path} does not exist.")
+    try:
+        return path.read_bytes()
+    except OSError as exc:
+        raise KirinError(f"The {what} file {path} cannot be read ({exc.strerror or exc}).") from None
+
+
 def load_npz(path: str | os.PathLike, what: str) -> dict[str, np.ndarray]:
     """Read every array of an .npz file into memory, or raise KirinError naming ``what`` the file should be."""
     path = Path(path)

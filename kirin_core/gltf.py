@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import KirinError
+from .fileio import read_bytes
 
 _COMPONENT = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
 _NCOMP = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
@@ -412,9 +413,7 @@ def _parse_json(raw: bytes, where: str) -> dict:
 def load_gltf(path: str | os.PathLike) -> GLTF:
     """Parse a ``.glb`` or ``.gltf`` file; a file that is not glTF or is truncated raises one KirinError sentence."""
     path = Path(path)
-    if not path.is_file():
-        raise KirinError(f"The glTF file {path} does not exist.")
-    data = path.read_bytes()
+    data = read_bytes(path, "glTF")
     where = str(path)
     if data[:4] == b"glTF":
         doc, buffers = _parse_glb(data, where)

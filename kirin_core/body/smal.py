@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import KirinError
+from ..fileio import read_bytes
 from .model import BodyModel, validate
 from .skeleton import JOINT_INDEX, NUM_JOINTS, PARENTS
 
@@ -245,12 +246,7 @@ def _dense(a) -> np.ndarray:
 def read_smal_pickle(path: str | os.PathLike, what: str = "SMAL model") -> dict:
     """The raw dictionary of a SMAL pickle, chumpy objects still as stand-ins (never executes code from the file)."""
     path = Path(path)
-    if not path.is_file():
-        raise KirinError(f"The {what} file {path} does not exist.")
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise KirinError(f"The {what} file {path} cannot be read ({exc.strerror or exc}).") from None
+    data = read_bytes(path, what)
     try:
         obj = _SMALUnpickler(io.BytesIO(data), encoding="latin1").load()
     except _ForeignClass as exc:

@@ -49,7 +49,7 @@ import numpy as np
 from ..body.rotations import axis_angle_to_matrix, matrix_to_euler
 from ..body.skeleton import JOINT_INDEX, JOINT_NAMES, NUM_JOINTS, PARENTS, children
 from ..errors import KirinError
-from ..fileio import atomic_path
+from ..fileio import atomic_path, read_bytes
 from .clip import MotionClip
 from .retarget import LEGS, leg_length_ratio, retarget_global_motion  # noqa: F401  (LEGS, leg_length_ratio: re-exported)
 
@@ -297,12 +297,7 @@ def parse_bvh(text: str, where: str = "The BVH") -> Bvh:
 def read_bvh(path: str | os.PathLike) -> Bvh:
     """Read and parse a BVH file."""
     path = Path(path)
-    if not path.is_file():
-        raise KirinError(f"The BVH file {path} does not exist.")
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise KirinError(f"The BVH file {path} cannot be read ({exc.strerror}).") from None
+    raw = read_bytes(path, "BVH")
     if b"\x00" in raw[:4096]:
         raise KirinError(f"{path} is not a BVH file (it is binary).")
     return parse_bvh(raw.decode("utf-8", errors="replace"), where=str(path))
