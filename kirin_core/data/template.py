@@ -463,6 +463,36 @@ def _clean_weights(W, mirror, n):
     return W / W.sum(1, keepdims=True)
 
 
+def artist_votes(registered: list[np.ndarray], assets: list[qz.QuaterniusAsset]) -> tuple[np.ndarray, np.ndarray]:
+    """Each artist's skin weights carried onto the template: ``votes`` (S, V, G), species s's artist weights (mapped
+    to our joints by the bone map, summed over :data:`~kirin_core.rig.evaluate.SHARED_GROUPS`) at the template
+    vertices of its in-place registration ``registered[s]`` (inverse squared distance over the 4 nearest skinned
+    asset vertices), and ``resolved`` (S, G), which groups each artist rig has bones for (the cow has no ear bones)."""
+    from ..rig.evaluate import group_weights
+
+    votes, resolved = [], []
+    for X, a in zip(registered, assets):
+        jw = a.joint_weights()
+        covered = jw.sum(1) > 0.5
+        gw = group_weights(jw[covered])
+        d, i = cKDTree(a.vertices[covered]).query(X, k=4)
+        alpha = 1.0 / (d * d + 1e-10)
+        alpha /= alpha.sum(1, keepdims=True)
+        votes.append(np.einsum("vk,vkg->vg", alpha, gw[i]))
+        resolved.append(gw.sum(0) > 0)
+    return np.stack(votes), np.stack(resolved)
+
+
+def vote_consensus(votes: np.ndarray, resolved: np.ndarray) -> np.ndarray:
+    """(V, G) the artists' mean group weights from :func:`artist_votes`, where a rig that lacks a group's bones has no
+    say on the vertices the fully resolved rigs (all of them if none is) give to that group."""
+    full = resolved.all(1)
+    reference = votes[full].mean(0) if full.any() else votes.mean(0)
+    say = resolved[:, np.argmax(reference, axis=1)]                          # (S, V): species s resolves v's group
+    count = say.sum(0)
+    return np.where(count[:, None] > 0, (votes * say[..., None]).sum(0) / np.maximum(count, 1)[:, None], reference)
+
+
 def _artist_informed_weights(W, F, label, J, mirror, registered, assets):
     """Re-divide the procedural weights among the joint groups the artists' rigs resolve (the auto-rig evaluation's
     :data:`~kirin_core.rig.evaluate.SHARED_GROUPS`), following where the seven artists put their skin boundaries.
@@ -479,26 +509,11 @@ def _artist_informed_weights(W, F, label, J, mirror, registered, assets):
       instead of the stifle), the vertex may take the joints of that group's body part too.
 
     Body-part, side and leg-chain constraints and symmetry are enforced again afterwards."""
-    from ..rig.evaluate import SHARED_GROUPS, group_weights
+    from ..rig.evaluate import SHARED_GROUPS
 
     n = len(W)
     members = [[JI[m] for m in grp] for grp in SHARED_GROUPS]
-    votes, resolved = [], []
-    for X, a in zip(registered, assets):
-        jw = a.joint_weights()
-        covered = jw.sum(1) > 0.5
-        gw = group_weights(jw[covered])
-        d, i = cKDTree(a.vertices[covered]).query(X, k=4)
-        alpha = 1.0 / (d * d + 1e-10)
-        alpha /= alpha.sum(1, keepdims=True)
-        votes.append(np.einsum("vk,vkg->vg", alpha, gw[i]))
-        resolved.append(gw.sum(0) > 0)
-    votes, resolved = np.stack(votes), np.stack(resolved)                    # (S, V, G), (S, G)
-    full = resolved.all(1)
-    reference = votes[full].mean(0) if full.any() else votes.mean(0)
-    say = resolved[:, np.argmax(reference, axis=1)]                          # (S, V): species s resolves v's group
-    count = say.sum(0)
-    G = np.where(count[:, None] > 0, (votes * say[..., None]).sum(0) / np.maximum(count, 1)[:, None], reference)
+    G = vote_consensus(*artist_votes(registered, assets))
     Lp = _uniform_laplacian(n, F)
     for _ in range(4):
         G = np.maximum(G - 0.5 * (Lp @ G), 0.0)
