@@ -467,8 +467,10 @@ def artist_votes(registered: list[np.ndarray], assets: list[qz.QuaterniusAsset])
     """Each artist's skin weights carried onto the template: ``votes`` (S, V, G), species s's artist weights (mapped
     to our joints by the bone map, summed over :data:`~kirin_core.rig.evaluate.SHARED_GROUPS`) at the template
     vertices of its in-place registration ``registered[s]`` (inverse squared distance over the 4 nearest skinned
-    asset vertices), and ``resolved`` (S, G), which groups each artist rig has bones for (the cow has no ear bones)."""
-    from ..rig.evaluate import group_weights
+    asset vertices), and ``resolved`` (S, G), which groups each artist rig resolves
+    (:func:`~kirin_core.rig.evaluate.resolved_groups`, by the asset's vertex areas: the cow has no ear bones, the
+    wolf's ear bones own no skin)."""
+    from ..rig.evaluate import group_weights, resolved_groups, vertex_areas
 
     votes, resolved = [], []
     for X, a in zip(registered, assets):
@@ -479,7 +481,7 @@ def artist_votes(registered: list[np.ndarray], assets: list[qz.QuaterniusAsset])
         alpha = 1.0 / (d * d + 1e-10)
         alpha /= alpha.sum(1, keepdims=True)
         votes.append(np.einsum("vk,vkg->vg", alpha, gw[i]))
-        resolved.append(gw.sum(0) > 0)
+        resolved.append(resolved_groups(jw[covered], vertex_areas(a.vertices, a.faces)[covered]))
     return np.stack(votes), np.stack(resolved)
 
 

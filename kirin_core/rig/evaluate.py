@@ -8,8 +8,9 @@ Real: each shared species' mesh (its rig ignored), fitted from scratch; compared
 one bone map (:mod:`kirin_core.data.quaternius`), dominant-joint agreement with the artist's skin weights by surface
 area (at the joint granularity both rigs share, :data:`SHARED_GROUPS`), and cross-leg bleed. The agreement is given
 twice: over all groups (``dominant_agreement_pct``), and over the groups the artist's rig has bones for
-(``dominant_agreement_resolved_pct``, :func:`resolved_group_map`: the cow's rig has no ear bones, so its artist weights
-put the ears on the head and our ear groups are compared as the head there; for the other six rigs both are equal).
+(``dominant_agreement_resolved_pct``, :func:`resolved_group_map`: the cow's rig has no ear bones and the wolf's ear
+bones own almost no skin, so their artists put the ears on the head and our ear groups are compared as the head
+there; for the other five rigs both are equal).
 """
 from __future__ import annotations
 
@@ -36,6 +37,7 @@ SHARED_GROUPS: tuple[tuple[str, ...], ...] = (
     ("LLegBack1",), ("LLegBack2",), ("LLegBack3", "LFootBack"), ("RLegBack1",), ("RLegBack2",), ("RLegBack3", "RFootBack"),
     ("Tail1", "Tail2", "Tail3"), ("Tail4", "Tail5", "Tail6", "Tail7"),
 )
+MIN_RESOLVED_SHARE = 0.005   # a group an artist rig makes dominant on less of the surface than this is not resolved
 _BLEED_POSE_JOINTS = ("LLeg1", "LLeg2", "LLeg3", "RLeg1", "RLeg2", "RLeg3", "LLegBack1", "LLegBack2", "LLegBack3",
                       "RLegBack1", "RLegBack2", "RLegBack3", "Neck", "Head", "Tail1", "Tail3")
 
@@ -48,12 +50,28 @@ def group_weights(weights: np.ndarray) -> np.ndarray:
     return out
 
 
-def resolved_group_map(artist_weights: np.ndarray) -> np.ndarray:
-    """(G,) for each of :data:`SHARED_GROUPS` the group it is compared as on an artist rig: itself when the rig has a
-    bone for it (some weight on it), else the nearest group up the joint tree that it has (the cow's rig has no ear
-    bones, so there our ear groups count as the head)."""
+def resolved_groups(artist_weights: np.ndarray, areas: np.ndarray | None = None,
+                    min_share: float = MIN_RESOLVED_SHARE) -> np.ndarray:
+    """(G,) bool: the groups of :data:`SHARED_GROUPS` an artist rig resolves — those its weights (V, 35) make dominant
+    on at least ``min_share`` of the surface (``areas`` per vertex; vertex counts without)."""
+    gw = group_weights(artist_weights)
+    a = np.ones(len(gw)) if areas is None else np.asarray(areas, dtype=np.float64)
+    share = np.bincount(np.argmax(gw, axis=1), weights=a, minlength=len(SHARED_GROUPS)) / max(float(a.sum()), 1e-30)
+    return share >= min_share
+
+
+def resolved_group_map(artist_weights: np.ndarray, areas: np.ndarray | None = None,
+                       min_share: float = MIN_RESOLVED_SHARE) -> np.ndarray:
+    """(G,) for each of :data:`SHARED_GROUPS` the group it is compared as on an artist rig: itself when the rig
+    resolves it, else the nearest group up the joint tree that it resolves.
+
+    A rig resolves a group when its weights make that group the dominant one on at least ``min_share`` of the surface
+    (:func:`resolved_groups`). A bone that owns no skin is not a segmentation the artist drew:
+    the cow's rig has no ear bones, and the wolf's has ear bones that dominate 0.06 % of its area (2.7–5.2 % on the
+    five other rigs with ears, ``scripts/artist_consensus.py``) — both put the ears on the head, so there our ear
+    groups are compared as the head."""
     from ..body.skeleton import PARENTS
-    has = group_weights(artist_weights).sum(0) > 0
+    has = resolved_groups(artist_weights, areas, min_share)
     group_of = {JOINT_INDEX[n]: g for g, names in enumerate(SHARED_GROUPS) for n in names}
     out = np.arange(len(SHARED_GROUPS))
     for g, names in enumerate(SHARED_GROUPS):
@@ -168,7 +186,7 @@ def real_benchmark(model: BodyModel, species: tuple[str, ...] | None = None, pro
         area = vertex_areas(mesh.vertices, mesh.faces) * covered
         ours_g, theirs_g = np.argmax(group_weights(rig.weights), 1), np.argmax(group_weights(artist), 1)
         agree = ours_g == theirs_g
-        merge = resolved_group_map(artist[covered])
+        merge = resolved_group_map(artist[covered], area[covered])
         agree_resolved = merge[ours_g] == merge[theirs_g]
         labels = regions[np.argmax(artist, 1)]
         paper = rig_mesh_weights_paper(rig, model)
@@ -239,5 +257,5 @@ def cli_eval(args) -> int:
     return 0
 
 
-__all__ = ["SHARED_GROUPS", "REGION_NAMES", "cli_eval", "real_benchmark", "resolved_group_map", "retriangulate",
+__all__ = ["SHARED_GROUPS", "REGION_NAMES", "cli_eval", "real_benchmark", "resolved_group_map", "resolved_groups", "retriangulate",
            "synthetic_benchmark"]
