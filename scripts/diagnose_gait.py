@@ -6,6 +6,7 @@
    fore–aft cycle in x̂0 against the truth (can the network see a gait at that noise level?).
 3. Sampling started from a held-out trot noised to t ≈ 714, guided (g = 1.5) and unguided: the paw-cycle amplitude
    of x̂0 relative to the truth along the reverse process.
+A model with the gait clock gets the sampler's clock in 1 and the clip's own clock in 2 and 3.
 
     .venv/bin/python scripts/diagnose_gait.py [--model models/kirin_denoiser.onnx] [--dataset .cache/ds_main]
 """
@@ -18,9 +19,10 @@ import numpy as np
 from kirin_core.data.dataset import read_index
 from kirin_core.diffusion.gaussian import guide, make_schedule
 from kirin_core.diffusion.generate import Generator
-from kirin_core.diffusion.sampler import generated_clip, guided_batch
+from kirin_core.diffusion.sampler import clock_feed, generated_clip, guided_batch
 from kirin_core.motion.clip import load_clip
 from kirin_core.motion.features import SLICES, encode
+from kirin_core.motion.gait_phase import phase_clock
 
 PAWS = [9, 13, 19, 23]        # LFoot, RFoot, LFootBack, RFootBack in the joint-position block (root excluded)
 PROMPTS = ["A horse walks forward.", "A cow walks slowly forward.", "A dog trots forward.", "A fox trots forward.",
@@ -33,6 +35,14 @@ def paw_y(features: np.ndarray) -> np.ndarray:
 
 def swing(clip) -> float:
     return float(paw_y(encode(clip))[:, 0].std() / clip.body_length())
+
+
+def true_clock(den, f: np.ndarray) -> dict:
+    """The clip's own gait clock (both rows) for a model with the clock input; nothing for one without."""
+    if not getattr(den, "takes_phase", False):
+        return {}
+    ph = phase_clock(f[:, SLICES["foot_contacts"]][:, 0] > 0.5, 20.0)
+    return clock_feed(ph[None], (~np.isnan(ph))[None])
 
 
 def main() -> None:
@@ -56,7 +66,8 @@ def main() -> None:
         for e in test[:12]:
             f = encode(load_clip(f"{args.dataset}/{e['file']}"))[:80]
             x0 = den.stats.normalise(f)
-            base = guided_batch(gen.conditions(e["captions"][0], None, say=lambda m: None), 1)
+            cond = gen.conditions(e["captions"][0], None, say=lambda m: None)
+            base = dict(guided_batch(cond, 1), **true_clock(den, f))
             xt = sched.q_sample(x0[None], np.array([t]), np.random.default_rng(t).standard_normal((1,) + x0.shape))
             feed = dict(base, x_t=np.concatenate([xt, xt]), t=np.array([t, t], np.float32),
                         frame_mask=np.ones((2, len(f)), np.float32))
@@ -71,7 +82,7 @@ def main() -> None:
     f = encode(load_clip(f"{args.dataset}/{e['file']}"))[:80]
     x0 = den.stats.normalise(f)
     ref = np.linalg.norm(paw_y(f) - paw_y(f).mean(0))
-    base = guided_batch(gen.conditions(e["captions"][0], None, say=lambda m: None), 1)
+    base = dict(guided_batch(gen.conditions(e["captions"][0], None, say=lambda m: None), 1), **true_clock(den, f))
     sched = make_schedule(1000, 50)
     print(f"3. sampling from the noised truth ({e['captions'][0]!r}) at t = {sched.timestep_map[35]}: "
           "paw-cycle amplitude of x̂0 / truth, every 5th step")

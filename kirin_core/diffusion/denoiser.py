@@ -11,11 +11,20 @@ text_mask      (B, L)         1 for a real token, 0 for padding; an all-zero row
 z_img          (B, 1280)      global image feature (zeros where there is none)
 img_flag       (B,)           1 where an image is given, 0 where it is dropped or absent
 frame_mask     (B, T)         1 for a real frame, 0 for padding (variable lengths in one batch)
+phase          (B, T, 2)      the gait clock: (cos 2πφ_f, sin 2πφ_f) of each frame's stride phase (models with
+                              ``phase``; :mod:`kirin_core.motion.gait_phase`)
+phase_flag     (B, T)         1 on frames in a gait with a clock, 0 elsewhere or where it is dropped
 =============  =============  ===================================================================================
 
 Fusion (the paper's): ``z_c = proj_text(z_text) + proj_img(z_img) + z_t`` broadcast over the text tokens is the
 memory of the cross-attention in every block. Absent text: a single learned null token (so attention is defined);
 absent image: a learned null image embedding instead of ``proj_img``. Output: x̂0 (B, T, D).
+
+Gait clock (models with ``phase``): ``phase_mlp(harmonics of φ_f)`` gives each frame a scale γ_f and shift β_f of its
+input token, ``h_f ← h_f ⊙ (1 + γ_f) + β_f`` (FiLM, Perez et al. 2018), zero where the frame has no clock. The MLP's
+last layer starts at zero, so a model warm-started from one without the clock computes the same function at first.
+(A single phase for the whole clip, tried first, told the network the paw's place for half a stride only and was
+ignored.)
 """
 from __future__ import annotations
 
@@ -28,6 +37,7 @@ from torch import nn
 from ..motion.features import FEATURE_DIM
 
 NEG = -1e9
+PHASE_HARMONICS = 3
 
 
 @dataclass
@@ -42,6 +52,7 @@ class DenoiserConfig:
     image_dim: int = 1280
     max_frames: int = 256
     train_steps: int = 1000
+    phase: bool = False          # the gait-phase input (phase, phase_flag)
 
     @classmethod
     def from_dict(cls, d: dict) -> "DenoiserConfig":
@@ -111,9 +122,23 @@ class Denoiser(nn.Module):
         self.proj_img = nn.Linear(c.image_dim, d)
         self.null_text = nn.Parameter(torch.randn(1, 1, d) * 0.02)
         self.null_img = nn.Parameter(torch.randn(1, d) * 0.02)
+        if c.phase:
+            self.phase_mlp = nn.Sequential(nn.Linear(2 * PHASE_HARMONICS, d), nn.SiLU(), nn.Linear(d, 2 * d))
+            nn.init.zeros_(self.phase_mlp[2].weight)
+            nn.init.zeros_(self.phase_mlp[2].bias)
         self.blocks = nn.ModuleList(DecoderBlock(d, c.heads, c.ff, c.dropout) for _ in range(c.layers))
         self.out_norm = nn.LayerNorm(d)
         self.out = nn.Linear(d, c.feature_dim)
+
+    def phase_embedding(self, phase: torch.Tensor, phase_flag: torch.Tensor) -> torch.Tensor:
+        """(B, T, 2) (cos, sin) of the clock → (B, T, 2d) FiLM scale and shift: harmonics 1…PHASE_HARMONICS through
+        an MLP, 0 where the flag is 0."""
+        c, s = phase[..., :1], phase[..., 1:2]
+        harm, ck, sk = [c, s], c, s
+        for _ in range(PHASE_HARMONICS - 1):                  # angle addition: cos/sin of k·2πφ without atan2
+            ck, sk = ck * c - sk * s, sk * c + ck * s
+            harm += [ck, sk]
+        return phase_flag.to(phase.dtype)[..., None] * self.phase_mlp(torch.cat(harm, dim=-1))
 
     def condition(self, t, z_text, text_mask, z_img, img_flag):
         """The cross-attention memory z_c (B, 1+L, d) and its additive key bias (B, 1+L)."""
@@ -127,12 +152,15 @@ class Denoiser(nn.Module):
         mem = tokens + (z_i + z_t)[:, None, :]
         return mem, (1.0 - mask) * NEG
 
-    def forward(self, x_t, t, z_text, text_mask, z_img, img_flag, frame_mask=None):
+    def forward(self, x_t, t, z_text, text_mask, z_img, img_flag, frame_mask=None, phase=None, phase_flag=None):
         b, n, _ = x_t.shape
         if frame_mask is None:
             frame_mask = torch.ones(b, n, dtype=x_t.dtype, device=x_t.device)
         mem, mem_bias = self.condition(t, z_text, text_mask, z_img, img_flag)
         h = self.input_proj(x_t) + self.frame_pe[:n][None]
+        if self.config.phase and phase is not None and phase_flag is not None:
+            gamma, beta = self.phase_embedding(phase, phase_flag).chunk(2, dim=-1)
+            h = h * (1.0 + gamma) + beta
         frame_bias = (1.0 - frame_mask) * NEG
         for blk in self.blocks:
             h = blk(h, frame_bias, mem, mem_bias)

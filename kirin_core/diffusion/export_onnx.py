@@ -2,7 +2,8 @@
 
 Graph inputs (float32; batch B, frames T and text tokens L are dynamic): ``x_t (B,T,D)``, ``t (B,)``,
 ``z_text (B,L,384)``, ``text_mask (B,L)``, ``z_img (B,1280)``, ``img_flag (B,)``, ``frame_mask (B,T)``; output
-``x0 (B,T,D)``. Conditional and unconditional rows go in one batch (the sampler stacks them). The json next to it
+``x0 (B,T,D)``; a model with the gait clock also takes ``phase (B,T,2)`` and ``phase_flag (B,T)``. Conditional
+and unconditional rows go in one batch (the sampler stacks them). The json next to it
 (``<name>.json``) holds the format/version, the feature dimension and layout, the dataset statistics, the schedule,
 the network config and provenance; :func:`kirin_core.diffusion.sampler.load_model` checks them.
 
@@ -26,6 +27,13 @@ from .denoiser import Denoiser
 MODEL_FORMAT = "kirin-denoiser"
 MODEL_VERSION = 1
 INPUT_NAMES = ["x_t", "t", "z_text", "text_mask", "z_img", "img_flag", "frame_mask"]
+PHASE_INPUT_NAMES = ["phase", "phase_flag"]
+
+
+def input_names(model: Denoiser) -> list[str]:
+    """The graph's inputs: the seven above, plus ``phase (B,T,2)`` and ``phase_flag (B,T)`` for a model with the
+    gait clock."""
+    return INPUT_NAMES + (PHASE_INPUT_NAMES if model.config.phase else [])
 
 
 def example_inputs(model: Denoiser, b: int = 2, t_len: int = 12, l: int = 5):
@@ -33,9 +41,13 @@ def example_inputs(model: Denoiser, b: int = 2, t_len: int = 12, l: int = 5):
     g = torch.Generator().manual_seed(0)
     tm = torch.ones(b, l)
     tm[-1, 2:] = 0
-    return (torch.randn(b, t_len, c.feature_dim, generator=g), torch.full((b,), 500.0),
+    base = (torch.randn(b, t_len, c.feature_dim, generator=g), torch.full((b,), 500.0),
             torch.randn(b, l, c.text_dim, generator=g), tm, torch.randn(b, c.image_dim, generator=g),
             torch.ones(b), torch.ones(b, t_len))
+    if not c.phase:
+        return base
+    ang = torch.rand(b, t_len, generator=g) * 6.2831853
+    return base + (torch.stack([torch.cos(ang), torch.sin(ang)], dim=-1), torch.ones(b, t_len))
 
 
 def export_step(model: Denoiser, path: str | os.PathLike, overwrite: bool = False) -> Path:
@@ -43,11 +55,14 @@ def export_step(model: Denoiser, path: str | os.PathLike, overwrite: bool = Fals
     model = model.eval()
     path = Path(path)
     dyn = {"x_t": {0: "B", 1: "T"}, "t": {0: "B"}, "z_text": {0: "B", 1: "L"}, "text_mask": {0: "B", 1: "L"},
-           "z_img": {0: "B"}, "img_flag": {0: "B"}, "frame_mask": {0: "B", 1: "T"}, "x0": {0: "B", 1: "T"}}
+           "z_img": {0: "B"}, "img_flag": {0: "B"}, "frame_mask": {0: "B", 1: "T"}, "x0": {0: "B", 1: "T"},
+           "phase": {0: "B", 1: "T"}, "phase_flag": {0: "B", 1: "T"}}
+    names = input_names(model)
+    dyn = {k: v for k, v in dyn.items() if k in names or k == "x0"}
     with atomic_path(path, overwrite=overwrite) as tmp, warnings.catch_warnings():
         warnings.simplefilter("ignore")
         with torch.no_grad():
-            torch.onnx.export(model, example_inputs(model), str(tmp), input_names=INPUT_NAMES, output_names=["x0"],
+            torch.onnx.export(model, example_inputs(model), str(tmp), input_names=names, output_names=["x0"],
                               dynamic_axes=dyn, opset_version=17, dynamo=False, do_constant_folding=True)
     return path
 
@@ -67,8 +82,11 @@ def model_json(model: Denoiser, stats: FeatureStats, schedule: str = "cosine", s
 
 def export_model(model: Denoiser, stats: FeatureStats, out: str | os.PathLike, overwrite: bool = False,
                  **kw) -> tuple[Path, Path]:
-    """``out.onnx`` + ``out.json`` (same stem)."""
+    """``out.onnx`` + ``out.json`` (same stem). A model with the gait clock needs its stride model in
+    ``extra["gait_clock"]`` (the checkpoint's), or the sampler could not drive it."""
     out = Path(out)
+    if model.config.phase and not (kw.get("extra") or {}).get("gait_clock"):
+        raise KirinError("A denoiser with the gait clock is exported with its stride model (extra['gait_clock']).")
     onnx_path = out.with_suffix(".onnx")
     json_path = out.with_suffix(".json")
     if not overwrite:
@@ -88,6 +106,10 @@ def cli_export(args) -> int:
     extra = {"provenance": {k: v for k, v in meta.items() if k != "train_config"}, "train_config": meta["train_config"],
              "encoders": meta["encoders"] or "onnx",
              "encoder_tag": getattr(args, "encoder_tag", None) or meta.get("encoder_tag", "")}
+    if model.config.phase:
+        if not meta.get("gait_clock"):
+            raise KirinError(f"{args.checkpoint} has the gait-clock input but no stride model to drive it.")
+        extra["gait_clock"] = meta["gait_clock"]
     onnx_path, json_path = export_model(model, stats, args.out, overwrite=args.overwrite,
                                         sample_steps=args.steps, guidance=args.guidance, extra=extra)
     size = onnx_path.stat().st_size / 1e6
@@ -95,4 +117,4 @@ def cli_export(args) -> int:
     return 0
 
 
-__all__ = ["INPUT_NAMES", "MODEL_FORMAT", "MODEL_VERSION", "export_model", "export_step", "model_json"]
+__all__ = ["INPUT_NAMES", "PHASE_INPUT_NAMES", "input_names", "MODEL_FORMAT", "MODEL_VERSION", "export_model", "export_step", "model_json"]

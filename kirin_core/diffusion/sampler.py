@@ -5,7 +5,9 @@ decoding to a :class:`~kirin_core.motion.clip.MotionClip` — the path Blender u
 refuses a missing or mismatched pair with one sentence. :func:`sample_features` runs the guided reverse process:
 K variations are K conditional rows and K unconditional rows in ONE denoiser call per step; the noise comes from
 ``numpy.random.default_rng(seed)`` through :func:`kirin_core.diffusion.gaussian.sample_loop`, so the torch sampler
-(same loop, a torch step function) gives the same motion for the same seed.
+(same loop, a torch step function) gives the same motion for the same seed. A denoiser with the gait clock
+(:mod:`kirin_core.motion.gait_phase`) gets a clock drawn from the seed's own stream and advanced at the stride
+frequency of the speed it is generating, re-derived after each step.
 """
 from __future__ import annotations
 
@@ -20,6 +22,7 @@ import numpy as np
 from ..errors import KirinError
 from ..motion.clip import MotionClip
 from ..motion.features import FEATURE_DIM, LAYOUT, SLICES, FeatureStats, decode
+from ..motion.gait_phase import StrideModel, front_leg_length, phase_features, predicted_clock
 from .conditions import IMAGE_DIM, TEXT_DIM
 from .gaussian import DEFAULT_SAMPLE_STEPS, guide, make_schedule, sample_loop
 
@@ -28,6 +31,9 @@ MODEL_VERSION = 1
 FPS = 20.0
 MAX_SECONDS = 10.0
 StepFn = Callable[[dict], np.ndarray]
+PHASE_STREAM = 0x9A5E
+BASE_INPUTS = ["x_t", "t", "z_text", "text_mask", "z_img", "img_flag", "frame_mask"]
+PHASE_INPUTS = ["phase", "phase_flag"]
 
 
 def default_model_path() -> Path:
@@ -69,6 +75,42 @@ def guided_batch(cond: Conditions, k: int) -> dict:
     return {"z_text": z_text, "text_mask": text_mask, "z_img": z_img, "img_flag": flag}
 
 
+def clock_feed(phases: np.ndarray, flags: np.ndarray) -> dict:
+    """The gait-clock inputs for K variations' (K, T) phases (cycles) and flags, the same in a variation's
+    conditional and unconditional row: the clock is a latent of the motion like the noise, not a condition to
+    guide toward."""
+    ph = phase_features(phases).astype(np.float32)
+    fl = np.asarray(flags, np.float32)
+    return {"phase": np.concatenate([ph, ph], 0), "phase_flag": np.concatenate([fl, fl], 0)}
+
+
+def draw_phases(seed: int, k: int) -> np.ndarray:
+    """The clock phases at frame 0 (cycles) of K variations: uniform, from their own stream of the seed (the noise
+    stream of :func:`sample_features` stays the one a model without the clock draws)."""
+    return np.random.default_rng([int(seed), PHASE_STREAM]).random(int(k))
+
+
+class _Clock:
+    """The sampling-time gait clock of K variations, re-derived after every step from the speed and leg length of
+    the current x̂0 (:func:`kirin_core.motion.gait_phase.predicted_clock`); no clock before the first step."""
+
+    def __init__(self, model: StrideModel, stats: FeatureStats, phase0: np.ndarray, frames: int):
+        self.model, self.stats, self.phase0 = model, stats, phase0
+        self.phases = np.zeros((len(phase0), frames))
+        self.flags = np.zeros((len(phase0), frames))
+
+    def feed(self) -> dict:
+        return clock_feed(self.phases, self.flags)
+
+    def update(self, x0_normalised: np.ndarray) -> None:
+        f = self.stats.denormalise(x0_normalised)
+        speed = -f[:, :, SLICES["root_velocity"].start + 1]
+        pos = f[:, :, SLICES["joint_positions"]]
+        for i in range(len(f)):
+            leg = front_leg_length(pos[i].reshape(len(pos[i]), -1, 3))
+            self.phases[i], self.flags[i] = predicted_clock(speed[i], leg, float(self.phase0[i]), self.model, FPS)
+
+
 def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames: int, seed: int = 0,
                     guidance: float = 1.5, variations: int = 1, steps: int = DEFAULT_SAMPLE_STEPS,
                     train_steps: int = 1000, method: str = "ddpm", schedule: str = "cosine",
@@ -83,12 +125,22 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
     base = guided_batch(cond, k)
     frame_mask = np.ones((2 * k, frames), np.float32)
     sched = make_schedule(train_steps, steps, kind=schedule)
+    clock = None
+    if getattr(step, "takes_phase", False):
+        if getattr(step, "gait_clock", None) is None:
+            raise KirinError("The denoiser takes a gait clock but comes without the stride model that drives it.")
+        clock = _Clock(step.gait_clock, stats, draw_phases(seed, k), frames)
 
     def denoise(x: np.ndarray, t: np.ndarray) -> np.ndarray:
         feed = dict(base, x_t=np.concatenate([x, x], 0), t=np.concatenate([t, t]).astype(np.float32),
                     frame_mask=frame_mask)
+        if clock is not None:
+            feed.update(clock.feed())
         out = np.asarray(step(feed), np.float64)
-        return guide(out[:k], out[k:], guidance)
+        x0 = guide(out[:k], out[k:], guidance)
+        if clock is not None:
+            clock.update(x0)
+        return x0
 
     x = sample_loop(denoise, (k, frames, FEATURE_DIM), sched, np.random.default_rng(seed), method=method,
                     progress=progress)
@@ -186,9 +238,16 @@ class OnnxDenoiser:
         except Exception as exc:  # noqa: BLE001 - onnxruntime raises several types for a bad file
             raise KirinError(f"The denoiser model {onnx_path} cannot be loaded ({type(exc).__name__}).") from None
         names = sorted(i.name for i in self.session.get_inputs())
-        want = sorted(["x_t", "t", "z_text", "text_mask", "z_img", "img_flag", "frame_mask"])
-        if names != want:
+        if names not in (sorted(BASE_INPUTS), sorted(BASE_INPUTS + PHASE_INPUTS)):
             raise KirinError(f"The denoiser model {onnx_path} has other inputs than this Kirin's sampler expects.")
+        self.takes_phase = "phase" in names
+        self.gait_clock = None
+        if self.takes_phase:
+            try:
+                self.gait_clock = StrideModel.from_dict(meta.get("gait_clock") or {})
+            except KirinError:
+                raise KirinError(f"{json_path} lacks valid gait-clock settings for its denoiser's clock input.") \
+                    from None
         self.path = onnx_path
 
     @property
@@ -212,5 +271,5 @@ def load_model(path: str | os.PathLike | None = None, threads: int | None = None
     return OnnxDenoiser(path, threads)
 
 
-__all__ = ["Conditions", "FPS", "MAX_SECONDS", "OnnxDenoiser", "decode_features", "default_model_path",
-           "generated_clip", "guided_batch", "load_model", "rest_from_features", "sample_features"]
+__all__ = ["Conditions", "FPS", "MAX_SECONDS", "OnnxDenoiser", "clock_feed", "decode_features",
+           "default_model_path", "draw_phases", "generated_clip", "guided_batch", "load_model", "rest_from_features", "sample_features"]

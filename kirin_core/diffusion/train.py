@@ -10,7 +10,9 @@ Config (json or toml; every key optional except ``dataset``; paths relative to t
 ``image_folder`` (reference images per category for clips whose index lists none; default the repository's
 ``data/images``), ``schedule`` ("cosine"), ``train_steps`` (1000), ``feature_weights`` ({block: w}: the block's std
 is divided by w, :meth:`~kirin_core.motion.features.FeatureStats.reweighted`), ``init_from`` (a checkpoint whose
-weights start a fresh run, refitted to this run's statistics by :func:`warm_start`).
+weights start a fresh run, refitted to this run's statistics by :func:`warm_start`), ``p_drop_phase`` (dropout of the
+gait clock of a model with ``model.phase``, :mod:`kirin_core.motion.gait_phase`; the run fits the sampling-time
+stride-frequency model on the training split and keeps it in the checkpoint as ``gait_clock``).
 
 Caches (written once into ``<dataset>/cache/``, reused while the dataset is unchanged): the normalised features of
 every training clip (float16) and the encoded text tokens of every caption and image features of every image, so a
@@ -38,11 +40,13 @@ import torch.nn.functional as F
 from ..errors import KirinError
 from ..motion.clip import load_clip
 from ..motion.features import FEATURE_DIM, FOOT_INDICES, SLICES, FeatureStats, block_weights, encode, load_stats
+from ..motion.gait_phase import StrideModel, clip_strides, phase_clock, phase_features
 from .conditions import IMAGE_DIM, MAX_TOKENS, TEXT_DIM, encoder_tag, get_encoders, stack_text
 from .denoiser import Denoiser, DenoiserConfig
 from .gaussian import make_schedule
 
 CHECKPOINT_FORMAT = "kirin-denoiser-checkpoint"
+FPS = 20.0
 
 
 @dataclass
@@ -72,6 +76,7 @@ class TrainConfig:
     threads: int = 1        # torch CPU threads (OpenMP spin-waits badly on a shared 2-core machine)
     feature_weights: dict = field(default_factory=dict)   # {feature block: weight}, see FeatureStats.reweighted
     init_from: str = ""     # a checkpoint to start from (its weights, refitted to this run's statistics)
+    p_drop_phase: float = 0.1   # gait-phase input dropout (models with model.phase)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "TrainConfig":
@@ -165,6 +170,7 @@ class TrainingData:
         self.encoders = encoders
         self.encoder_tag = tag = encoder_tag(encoders)
         self._load_motion(cache / f"motion_{split}_{digest}.npz", progress)
+        self._clock = None
         self._load_text(cache / f"text_{tag}_{split}_{digest}.npz", encoders, progress)
         self._load_images(cache / f"image_{tag}_{split}_{digest}.npz", encoders, folder)
         # the caches hold the dataset's own normalisation; feature weights rescale each batch on the fly
@@ -233,11 +239,32 @@ class TrainingData:
     def __len__(self) -> int:
         return len(self.entries)
 
+    @property
+    def clock(self) -> np.ndarray:
+        """(frames,) the gait clock of every training frame (cycles; NaN off-gait), from the LFoot contacts."""
+        if self._clock is None:
+            c = SLICES["foot_contacts"].start
+            contact = self.features[:, c].astype(np.float32) * self.stats.std[c] + self.stats.mean[c] > 0.5
+            self._clock = np.concatenate([phase_clock(contact[a:b], FPS)
+                                          for a, b in zip(self.offsets[:-1], self.offsets[1:])])
+        return self._clock
+
+    def stride_model(self) -> StrideModel:
+        """The sampling-time stride-frequency model fitted on this split's strides."""
+        vy = SLICES["root_velocity"].start + 1
+        strides = [clip_strides(self.features[a:b].astype(np.float64) * self.stats.std + self.stats.mean, FPS,
+                                SLICES["foot_contacts"].start, vy, SLICES["joint_positions"])
+                   for a, b in zip(self.offsets[:-1], self.offsets[1:])]
+        return StrideModel.fit(np.concatenate(strides, axis=0))
+
     def lengths(self) -> np.ndarray:
         return np.diff(self.offsets)
 
-    def batch(self, rng: np.random.Generator, size: int, max_frames: int, p_text: float, p_img: float) -> dict:
-        """A length-bucketed random batch as float32 arrays (x0, frame_mask, z_text, text_mask, z_img, img_flag)."""
+    def batch(self, rng: np.random.Generator, size: int, max_frames: int, p_text: float, p_img: float,
+              p_phase: float | None = None) -> dict:
+        """A length-bucketed random batch as float32 arrays (x0, frame_mask, z_text, text_mask, z_img, img_flag;
+        when ``p_phase`` is given also the gait clock: phase (B, T, 2) and phase_flag (B, T), 1 on the crop's
+        frames in a gait unless the crop's clock is dropped, probability ``p_phase``)."""
         lens = self.lengths()
         order = getattr(self, "_order", None)
         if order is None:
@@ -246,13 +273,14 @@ class TrainingData:
         width = min(n, max(size * 4, size))
         start = int(rng.integers(0, n - width + 1))
         pick = order[start + rng.choice(width, size=size, replace=width < size)]
-        crops = []
+        crops, starts = [], []
         for i in pick:
             a, b = int(self.offsets[i]), int(self.offsets[i + 1])
             t_len = b - a
             k = min(t_len, max_frames)
             s = int(rng.integers(0, t_len - k + 1))
             crops.append(self.features[a + s:a + s + k])
+            starts.append(a + s)
         t_max = max(c.shape[0] for c in crops)
         x0 = np.zeros((size, t_max, FEATURE_DIM), np.float32)
         fm = np.zeros((size, t_max), np.float32)
@@ -279,8 +307,15 @@ class TrainingData:
             if len(lst) and not drop_i[j]:
                 z_img[j] = self.img_feats[lst[int(rng.integers(0, len(lst)))]]
                 flag[j] = 1.0
-        return {"x0": x0, "frame_mask": fm, "z_text": z_text, "text_mask": text_mask, "z_img": z_img,
-                "img_flag": flag}
+        out = {"x0": x0, "frame_mask": fm, "z_text": z_text, "text_mask": text_mask, "z_img": z_img, "img_flag": flag}
+        if p_phase is None:
+            return out
+        keep = rng.random(size) >= p_phase      # drawn last: the other draws are those of a model without phase
+        clock = np.full((size, t_max), np.nan)
+        for j, (a, c) in enumerate(zip(starts, crops)):
+            clock[j, :len(c)] = self.clock[a:a + len(c)]
+        flag = (~np.isnan(clock) & keep[:, None]).astype(np.float32)
+        return {**out, "phase": phase_features(clock).astype(np.float32), "phase_flag": flag}
 
 
 def _save(path: Path, **arrays) -> None:
@@ -333,9 +368,12 @@ def warm_start(model: Denoiser, path: str | os.PathLike, stats: FeatureStats, mc
     same function of the motion: input W·x_old + b = (W·diag(a))·x_new + (b + W·c), output x̂_new = (x̂_old − c) / a.
     (The diffusion noise is added in the new units, so the warm-started model is a start, not the same model.)"""
     state = load_checkpoint(path)
-    if state["model_config"] != mcfg.to_dict():
+    if {**state["model_config"], "phase": False} != {**mcfg.to_dict(), "phase": False}:
         raise KirinError(f"{path} belongs to a model of another size than this run's.")
     sd = {k: v.clone() for k, v in state["ema"].items()}
+    if mcfg.phase and not state["model_config"].get("phase", False):
+        # a model without the phase input: the new phase MLP keeps its initialisation (last layer zero)
+        sd.update({k: v.clone() for k, v in model.state_dict().items() if k.startswith("phase_mlp.")})
     old_std = torch.as_tensor(np.asarray(state["stats_std"]), dtype=torch.float32)
     old_mean = torch.as_tensor(np.asarray(state["stats_mean"]), dtype=torch.float32)
     a = torch.as_tensor(stats.std, dtype=torch.float32) / old_std
@@ -379,7 +417,8 @@ def load_checkpoint_model(path: str | os.PathLike, ema: bool = True) -> tuple[De
     cfg = state.get("train_config", {})
     meta = {"checkpoint": str(path), "step": int(state["step"]), "weights": "ema" if ema else "raw",
             "dataset": cfg.get("dataset", ""), "encoders": cfg.get("encoders", ""), "train_config": cfg,
-            "commit": state.get("commit", ""), "loss": state.get("loss"), "encoder_tag": state.get("encoder_tag", "")}
+            "commit": state.get("commit", ""), "loss": state.get("loss"), "encoder_tag": state.get("encoder_tag", ""),
+            "gait_clock": state.get("gait_clock")}
     return model, stats, meta
 
 
@@ -453,6 +492,7 @@ def train(cfg: TrainConfig, progress: bool = True, max_steps: int | None = None)
         from torch.nn.parallel import DistributedDataParallel
         net = DistributedDataParallel(model, device_ids=[local] if device.type == "cuda" else None)
 
+    gait_clock = data.stride_model().to_dict() if mcfg.phase else None
     sched = make_schedule(cfg.train_steps, kind=cfg.schedule)
     sqrt_ac = torch.tensor(sched.sqrt_ac, dtype=torch.float32, device=device)
     sqrt_1m = torch.tensor(sched.sqrt_1m_ac, dtype=torch.float32, device=device)
@@ -473,12 +513,14 @@ def train(cfg: TrainConfig, progress: bool = True, max_steps: int | None = None)
         return {"format": CHECKPOINT_FORMAT, "step": step, "model": model.state_dict(), "ema": ema.state_dict(),
                 "opt": opt.state_dict(), "model_config": mcfg.to_dict(), "train_config": cfg.to_dict(),
                 "stats_mean": data.stats.mean, "stats_std": data.stats.std, "stats_count": data.stats.count,
-                "commit": _git_commit(), "loss": loss_val, "world_size": world, "encoder_tag": data.encoder_tag}
+                "commit": _git_commit(), "loss": loss_val, "world_size": world, "encoder_tag": data.encoder_tag,
+                "gait_clock": gait_clock}
 
     while step < total_steps:
         rng = np.random.default_rng([cfg.seed, rank, step])
         torch.manual_seed((cfg.seed * 1_000_003 + step * 7919 + rank) % (2 ** 63))
-        b = data.batch(rng, cfg.batch, cfg.max_frames, cfg.p_drop_text, cfg.p_drop_image)
+        b = data.batch(rng, cfg.batch, cfg.max_frames, cfg.p_drop_text, cfg.p_drop_image,
+                       cfg.p_drop_phase if mcfg.phase else None)
         bt = {k: torch.from_numpy(v).to(device) for k, v in b.items()}
         t = torch.from_numpy(rng.integers(0, cfg.train_steps, size=cfg.batch)).to(device)
         noise = torch.from_numpy(rng.standard_normal(b["x0"].shape).astype(np.float32)).to(device)
@@ -488,7 +530,7 @@ def train(cfg: TrainConfig, progress: bool = True, max_steps: int | None = None)
         for g in opt.param_groups:
             g["lr"] = lr
         pred = net(xt, t.to(torch.float32), bt["z_text"], bt["text_mask"], bt["z_img"], bt["img_flag"],
-                   bt["frame_mask"])
+                   bt["frame_mask"], bt.get("phase"), bt.get("phase_flag"))
         loss, parts = diffusion_loss(pred, x0, bt["frame_mask"], cfg.loss, std_t, mean_t)
         opt.zero_grad(set_to_none=True)
         loss.backward()
@@ -534,13 +576,17 @@ def train(cfg: TrainConfig, progress: bool = True, max_steps: int | None = None)
 class TorchStep:
     """One guided-batch denoiser call with the same feed dict as the ONNX graph (float32 numpy in and out)."""
 
-    def __init__(self, model: Denoiser):
+    def __init__(self, model: Denoiser, gait_clock: dict | None = None):
         self.model = model.eval()
+        self.takes_phase = bool(model.config.phase)
+        self.gait_clock = StrideModel.from_dict(gait_clock) if gait_clock else None
 
     def __call__(self, feed: dict) -> np.ndarray:
+        names = ["x_t", "t", "z_text", "text_mask", "z_img", "img_flag", "frame_mask"]
+        if self.takes_phase:
+            names += ["phase", "phase_flag"]
         with torch.no_grad():
-            args = [torch.from_numpy(np.ascontiguousarray(feed[k])) for k in
-                    ("x_t", "t", "z_text", "text_mask", "z_img", "img_flag", "frame_mask")]
+            args = [torch.from_numpy(np.ascontiguousarray(feed[k], dtype=np.float32)) for k in names]
             return self.model(*args).numpy()
 
 

@@ -1,0 +1,186 @@
+"""The gait clock: per-frame phase from paw contacts, the stride-frequency model, training batches carrying the clock,
+a clock model warm-started from one without (same function at first), its ONNX graph and seeded sampling parity."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("onnx")
+
+from kirin_core.motion.gait_phase import (StrideModel, phase_clock, phase_features, predicted_clock,  # noqa: E402
+                                          touchdowns, window_phase)
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _contacts(stride: int, duty: int, first: int, frames: int) -> np.ndarray:
+    c = np.zeros(frames, dtype=bool)
+    for s in range(first, frames, stride):
+        c[s:s + duty] = True
+    return c
+
+
+def test_window_phase_from_contacts():
+    c = _contacts(10, 5, 3, 60)                     # touch-downs at 3, 13, 23 …, 20 fps → 0.5 s strides
+    assert list(touchdowns(c)) == [3, 13, 23, 33, 43, 53]
+    assert window_phase(c, 13, 20.0) == 0.0
+    assert window_phase(c, 18, 20.0) == pytest.approx(0.5)
+    assert window_phase(c, 0, 20.0) == pytest.approx(0.7)          # extrapolated back from the first stride
+    # standing, a gait starting more than a stride after the window start, a lone step, an implausible stride
+    assert np.isnan(window_phase(np.ones(60, bool), 0, 20.0))
+    late = np.zeros(80, bool)
+    late[40:] = _contacts(10, 5, 0, 40)
+    assert np.isnan(window_phase(late, 0, 20.0)) and window_phase(late, 35, 20.0) == pytest.approx(0.5)
+    assert np.isnan(window_phase(_contacts(100, 5, 3, 60), 0, 20.0))
+    assert np.isnan(window_phase(_contacts(2, 1, 0, 60), 0, 20.0))
+    clock = phase_clock(c, 20.0)
+    np.testing.assert_allclose(clock[13:23], np.arange(10) / 10)            # linear within a stride
+    assert not np.isnan(clock).any()                                         # 0…2 back, 53…59 forward extended
+    assert np.isnan(phase_clock(late, 20.0)[:30]).all() and not np.isnan(phase_clock(late, 20.0)[30:]).any()
+    f = phase_features(np.array([0.0, 0.25, 0.5, np.nan]))
+    np.testing.assert_allclose(f, [[1, 0], [0, 1], [-1, 0], [0, 0]], atol=1e-12)
+
+
+def test_stride_model_fits_and_drives_the_clock():
+    """Fitted on strides that follow a dimensionless law, the model predicts it for another leg length; the clock
+    advances at that rate from the drawn phase and is off where the animal stands."""
+    rng = np.random.default_rng(0)
+    leg = rng.uniform(0.2, 1.2, 400)
+    froude = rng.uniform(0.1, 1.5, 400)
+    speed = froude * np.sqrt(9.81 * leg)
+    freq = 0.6 * froude ** 0.4 / np.sqrt(leg / 9.81)
+    m = StrideModel.fit(np.stack([freq, speed, leg], 1))
+    v = 0.8 * np.sqrt(9.81 * 0.5)
+    assert m.frequency(np.array([v]), 0.5)[0] == pytest.approx(0.6 * 0.8 ** 0.4 / np.sqrt(0.5 / 9.81), rel=0.05)
+    assert StrideModel.from_dict(m.to_dict()).to_dict() == m.to_dict()
+    sp = np.concatenate([np.zeros(20), np.full(60, v)])
+    ph, fl = predicted_clock(sp, 0.5, 0.3, m, 20.0, smooth_s=0.05)
+    assert ph[0] == pytest.approx(0.3) and np.all(fl[:19] == 0) and np.all(fl[21:] == 1)
+    step = np.mod(np.diff(ph[30:]), 1.0)
+    np.testing.assert_allclose(step, m.frequency(np.array([v]), 0.5)[0] / 20.0, rtol=1e-9)
+    from kirin_core.errors import KirinError
+    with pytest.raises(KirinError):
+        StrideModel.from_dict({"log_froude": [0.0]})
+
+
+@pytest.fixture(scope="module")
+def base(tmp_path_factory):
+    """A tiny dataset and a tiny model WITHOUT the phase input, trained a few steps."""
+    from kirin_core.data.dataset import build
+    from kirin_core.diffusion.train import TrainConfig, train
+    d = tmp_path_factory.mktemp("phase")
+    build(d / "ds", 24, progress=False)
+    cfg = TrainConfig.load(ROOT / "configs" / "tiny.json")
+    cfg.dataset, cfg.out, cfg.steps, cfg.checkpoint_every = str(d / "ds"), str(d / "run"), 6, 6
+    train(cfg, progress=False)
+    return d, cfg
+
+
+def test_batches_carry_the_crops_phase(base):
+    from kirin_core.diffusion.train import TrainingData
+    from kirin_core.motion.features import SLICES
+    d, cfg = base
+    data = TrainingData(cfg.dataset, "hash", progress=False)
+    rng = np.random.default_rng(3)
+    b = data.batch(rng, 16, 60, 0.2, 0.2, p_phase=0.0)
+    t_max = b["x0"].shape[1]
+    assert b["phase"].shape == (16, t_max, 2) and b["phase_flag"].shape == (16, t_max)
+    on = b["phase_flag"] > 0
+    assert on.sum() > 100 and np.all(b["frame_mask"][on] == 1)
+    np.testing.assert_allclose(np.linalg.norm(b["phase"][on], axis=-1), 1.0, atol=1e-6)
+    # each crop's clock is its own contacts' clock where the crop holds whole strides
+    cs = SLICES["foot_contacts"].start
+    checked = 0
+    for j in range(16):
+        n = int(b["frame_mask"][j].sum())
+        contact = b["x0"][j, :n, cs] * data.stats.std[cs] + data.stats.mean[cs] > 0.5
+        td = touchdowns(contact)
+        if len(td) < 2:
+            continue
+        own = phase_clock(contact, 20.0)[td[0]:td[-1]]
+        np.testing.assert_allclose(b["phase"][j, td[0]:td[-1]], phase_features(own), atol=1e-5)
+        checked += 1
+    assert checked >= 4
+    assert len(data.stride_model().log_froude) >= 2
+    # without p_phase the batch is the one a model without phase gets (same draws, no phase keys)
+    plain = data.batch(np.random.default_rng(3), 16, 60, 0.2, 0.2)
+    assert "phase" not in plain and np.array_equal(plain["x0"], b["x0"])
+    assert np.all(data.batch(np.random.default_rng(4), 64, 60, 0, 0, p_phase=1.0)["phase_flag"] == 0)
+    assert np.all(data.batch(np.random.default_rng(4), 16, 60, 0, 0, p_phase=0.0)["phase_flag"][:, 0] >= 0)
+
+
+@pytest.fixture(scope="module")
+def phase_model(base):
+    from kirin_core.diffusion.train import TrainConfig, train
+    d, cfg = base
+    raw = {**cfg.to_dict(), "out": str(d / "phase_run"), "model": {**cfg.model, "phase": True},
+           "init_from": str(Path(cfg.out) / "latest.pt"), "steps": 4, "checkpoint_every": 4}
+    train(TrainConfig.from_dict(raw), progress=False)
+    return d, Path(raw["out"]) / "latest.pt"
+
+
+def test_warm_start_adds_phase_without_changing_the_function(base):
+    from kirin_core.diffusion.denoiser import Denoiser, DenoiserConfig
+    from kirin_core.diffusion.train import load_checkpoint, load_checkpoint_model, warm_start
+    d, cfg = base
+    ckpt = Path(cfg.out) / "latest.pt"
+    old, stats, _ = load_checkpoint_model(ckpt)
+    mcfg = DenoiserConfig.from_dict({**load_checkpoint(ckpt)["model_config"], "phase": True})
+    new = Denoiser(mcfg)
+    warm_start(new, ckpt, stats, mcfg)
+    new.eval()
+    g = torch.Generator().manual_seed(0)
+    args = (torch.randn(2, 15, 425, generator=g), torch.tensor([10.0, 700.0]), torch.randn(2, 3, 384, generator=g),
+            torch.ones(2, 3), torch.zeros(2, 1280), torch.zeros(2), torch.ones(2, 15))
+    ph = torch.nn.functional.normalize(torch.randn(2, 15, 2, generator=g), dim=-1)
+    with torch.no_grad():
+        y_old = old(*args)
+        y_new = new(*args, ph, torch.ones(2, 15))
+    assert torch.allclose(y_old, y_new, atol=1e-6)
+
+
+def test_phase_model_trains_exports_and_samples_the_same_on_both_paths(phase_model, tmp_path):
+    from kirin_core.diffusion.conditions import HashTextEncoder, stack_text
+    from kirin_core.diffusion.export_onnx import export_model
+    from kirin_core.diffusion.sampler import (Conditions, clock_feed, draw_phases, guided_batch, load_model,
+                                              sample_features)
+    from kirin_core.diffusion.train import TorchStep, load_checkpoint_model
+    d, ckpt = phase_model
+    model, stats, meta = load_checkpoint_model(ckpt)
+    assert model.config.phase and meta["gait_clock"]
+    # after training the clock changes the prediction (the input is live)
+    z, m = stack_text(HashTextEncoder().encode_tokens(["a dog trots forward"]))
+    rng = np.random.default_rng(0)
+    ph = np.mod(np.array([0.1, 0.6])[:, None] + np.arange(30)[None] / 9.0, 1.0)
+    feed = dict(guided_batch(Conditions(z, m, None), 2), **clock_feed(ph, np.ones((2, 30))),
+                x_t=rng.standard_normal((4, 30, 425)).astype(np.float32), t=np.full(4, 800.0, np.float32),
+                frame_mask=np.ones((4, 30), np.float32))
+    ts = TorchStep(model, meta["gait_clock"])
+    assert ts.takes_phase
+    y = ts(feed)
+    feed2 = dict(feed, phase=feed["phase"][[1, 0, 3, 2]])
+    assert not np.allclose(y, ts(feed2))
+    onnx_path, _ = export_model(model, stats, tmp_path / "den",
+                                extra={"encoders": "hash", "gait_clock": meta["gait_clock"]})
+    om = load_model(onnx_path, threads=1)
+    assert om.takes_phase
+    assert float(np.abs(om(feed) - y).max()) < 1e-4
+    cond = Conditions(z, m, None)
+    fo = om.sample(cond, 30, seed=3, variations=2, steps=8)
+    ft = sample_features(ts, stats, cond, 30, seed=3, variations=2, steps=8)
+    assert np.abs(fo - ft).max() < 1e-3 and np.array_equal(fo, om.sample(cond, 30, seed=3, variations=2, steps=8))
+    # a json without the stride model is refused with one sentence
+    import json
+    from kirin_core.errors import KirinError
+    meta_json = json.loads(onnx_path.with_suffix(".json").read_text())
+    meta_json.pop("gait_clock")
+    bad = tmp_path / "bad"
+    bad.with_suffix(".onnx").write_bytes(onnx_path.read_bytes())
+    bad.with_suffix(".json").write_text(json.dumps(meta_json))
+    with pytest.raises(KirinError, match="gait-clock"):
+        load_model(bad.with_suffix(".onnx"))
+    assert not np.allclose(draw_phases(3, 2), draw_phases(4, 2)) and np.all((draw_phases(3, 5) >= 0)
+                                                                             & (draw_phases(3, 5) < 1))
