@@ -233,10 +233,20 @@ def test_rest_from_features_recovers_bone_lengths():
     bm = load_default_model()
     rest_e = bm.rest_joints("elephant")
     clip = MotionClip(20.0, np.tile([1.0, 0, 0, 0], (5, 35, 1)), np.zeros((5, 3)), rest_e)
-    r = rest_from_features(encode(clip), bm.rest_joints(None))
+    feats = encode(clip)
+    r = rest_from_features(feats, bm.rest_joints(None))
+    from kirin_core.body.skeleton import FOOT_JOINTS, JOINT_INDEX
+    from kirin_core.diffusion.sampler import decode_features
+    feet = [JOINT_INDEX[n] for n in FOOT_JOINTS]
+    legs = {j for f in feet for j in (f, PARENTS[f], PARENTS[PARENTS[f]])}
     for j, p in enumerate(PARENTS):
-        if p >= 0:
+        if p >= 0 and j not in legs:                        # bones other than the legs' lower three: exact
             assert abs(np.linalg.norm(r[j] - r[p]) - np.linalg.norm(rest_e[j] - rest_e[p])) < 1e-6
+        elif p >= 0:                                        # legs: sized so the paws hang where the features say
+            assert abs(np.linalg.norm(r[j] - r[p]) / np.linalg.norm(rest_e[j] - rest_e[p]) - 1) < 0.1
+    dec = decode_features(feats, r).joint_positions()
+    drop = (dec[:, :1, 2] - dec[:, feet, 2]).mean(0)
+    np.testing.assert_allclose(drop, rest_e[0, 2] - rest_e[feet, 2], rtol=1e-6)
 
 
 # ---- generate: the run-time command -------------------------------------------------------------------------

@@ -88,3 +88,27 @@ def test_retarget_with_lock_holds_paws_on_another_skeleton(walk):
     assert out[True][1] <= out[False][1] + 1e-9 and out[True][1] < 2e-3
     rot, root = clip_onto_skeleton(walk, horse, in_place=True, lock=True)
     assert np.allclose(root[:, :2], root[:1, :2])
+
+
+def test_paw_targets_restore_the_swing_a_generator_garbled(walk):
+    """A generated motion's joint-position block knows where the paws are better than its rotations: with the clean
+    walk's paws as targets, the spoiled walk's paws follow them in swing as well as in stance."""
+    from kirin_core.diffusion.sampler import generated_paws
+    from kirin_core.motion.features import encode
+    feats = encode(walk)
+    targets = generated_paws(feats, walk)
+    np.testing.assert_allclose(targets, walk.joint_positions()[:, FOOT_INDICES], atol=1e-9)   # block → world paws
+    contacts = foot_contacts(walk.joint_positions(), walk.rest_joints, walk.fps)
+    bad = _spoiled(walk)
+    swing = contacts < 0.5
+    err_bad = np.linalg.norm(bad.joint_positions()[:, FOOT_INDICES] - targets, axis=-1)[swing].mean()
+    plain = lock_feet(bad, contacts)
+    guided = lock_feet(bad, contacts, paw_targets=generated_paws(feats, bad))
+    err_plain = np.linalg.norm(plain.joint_positions()[:, FOOT_INDICES] - targets, axis=-1)[swing].mean()
+    err_guided = np.linalg.norm(guided.joint_positions()[:, FOOT_INDICES] - targets, axis=-1)[swing].mean()
+    bl = walk.body_length()
+    assert err_guided < 0.3 * err_plain and err_guided < 0.01 * bl and err_plain > 0.5 * err_bad
+    assert (skating(guided, contacts, guided.joint_positions()).mean()
+            < 0.5 * skating(bad, contacts, bad.joint_positions()).mean())
+    with pytest.raises(KirinError, match="Paw targets"):
+        lock_feet(bad, contacts, paw_targets=targets[:, :3])

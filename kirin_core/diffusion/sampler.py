@@ -150,8 +150,14 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
 # ---- decoding -------------------------------------------------------------------------------------------------
 def rest_from_features(features: np.ndarray, template_rest: np.ndarray) -> np.ndarray:
     """Rest joints with the template's bone directions and the bone lengths the generated joint positions imply
-    (median over frames): the skeleton the model generated (so an image of a long-legged animal gives long legs)."""
-    from ..body.skeleton import PARENTS
+    (median over frames): the skeleton the model generated (so an image of a long-legged animal gives long legs).
+
+    Then each leg is sized to stand where the generated motion puts it: with the generated rotations, the median drop
+    from the root to the paw must equal the drop the generated joint positions show, relative to the root. (The
+    joint-position block of a generated motion is not a rigid skeleton: on "a dog trots" its leg bones summed to
+    0.47 m while its paws hung 0.21 m below a root 0.20 m above the floor; decoded with those lengths the legs reached
+    0.2 m into the floor and the hind legs could not be planted. A real clip's features give a scale of 1.)"""
+    from ..body.skeleton import FOOT_JOINTS, JOINT_INDEX, PARENTS
     f = np.asarray(features, np.float64)
     pos = np.concatenate([np.zeros((f.shape[0], 1, 3)), f[:, SLICES["joint_positions"]].reshape(f.shape[0], -1, 3)],
                          axis=1)                                                      # root-relative, root = 0
@@ -167,12 +173,26 @@ def rest_from_features(features: np.ndarray, template_rest: np.ndarray) -> np.nd
         lengths.append(length)
         tl.append(n)
         rest[j] = rest[p] + (bone / n * length if n > 1e-9 else bone)
+    feet = [JOINT_INDEX[n] for n in FOOT_JOINTS]
+    fk = decode(f, rest, FPS).joint_positions()
+    fk = fk - fk[:, :1]
+    for foot in feet:
+        chain = [foot, PARENTS[foot], PARENTS[PARENTS[foot]]]   # paw and the two joints above it
+        top = PARENTS[chain[-1]]                                 # the leg's top (shoulder / hip) stays in place
+        drop_gen = float(np.median(-pos[:, foot, 2]))
+        top_drop = float(np.median(-fk[:, top, 2]))
+        below = float(np.median(-(fk[:, foot, 2] - fk[:, top, 2])))
+        if below <= 1e-6 or drop_gen <= top_drop:
+            continue
+        # everything below the top scales by k in FK (local rotations do not depend on bone lengths)
+        k = float(np.clip((drop_gen - top_drop) / below, 0.5, 2.0))
+        offsets = {j: rest[j] - rest[PARENTS[j]] for j in chain}
+        for j in reversed(chain):                                # top-down
+            rest[j] = rest[PARENTS[j]] + offsets[j] * k
     scale = float(np.sum(lengths) / max(np.sum(tl), 1e-9))
     # The chain was built from the origin. Place it so that it stands on the floor like the template: its lowest paw
     # at the template's lowest paw height (scaled). (Placing the root at the template's root height × scale put the
     # paws up to 0.2 body lengths below or above the floor when the legs came out longer or shorter than the rest.)
-    from ..body.skeleton import FOOT_JOINTS, JOINT_INDEX
-    feet = [JOINT_INDEX[n] for n in FOOT_JOINTS]
     lift = float(np.min(tmpl[feet, 2])) * scale - float(np.min(rest[feet, 2]))
     return rest + np.array([tmpl[0, 0] * scale, tmpl[0, 1] * scale, lift])
 
@@ -186,7 +206,8 @@ def generated_clip(features: np.ndarray, rest_joints: np.ndarray | None = None, 
                    **meta) -> MotionClip:
     """The run-time decoding of one generated (T, D) feature array: on ``rest_joints`` (default the skeleton the
     features imply, :func:`rest_from_features`), then foot-locked (:func:`kirin_core.motion.footlock.lock_feet`)
-    where the model's contact block says a paw is planted or the decoded paw is low and slow."""
+    where the model's contact block says a paw is planted or the decoded paw is low and slow, the paws following the
+    joint-position block elsewhere (:func:`generated_paws`)."""
     from ..motion.features import foot_contacts
     from ..motion.footlock import lock_feet
     if rest_joints is None:
@@ -195,9 +216,21 @@ def generated_clip(features: np.ndarray, rest_joints: np.ndarray | None = None, 
     clip = decode_features(features, rest_joints, **meta)
     if not lock:
         return clip
-    said = np.asarray(features)[:, SLICES["foot_contacts"]] > 0.5
+    f = np.asarray(features)
+    said = f[:, SLICES["foot_contacts"]] > 0.5
     seen = foot_contacts(clip.joint_positions(), clip.rest_joints, clip.fps) > 0.5
-    return lock_feet(clip, said | seen)
+    return lock_feet(clip, said | seen, paw_targets=generated_paws(f, clip))
+
+
+def generated_paws(features: np.ndarray, clip: MotionClip) -> np.ndarray:
+    """(T, 4, 3) world paw positions the joint-position block of generated features puts around ``clip``'s decoded
+    root (the block is root-relative in the heading frame; see :mod:`kirin_core.motion.features`)."""
+    from ..body.skeleton import FOOT_JOINTS, JOINT_INDEX
+    from ..motion.features import heading_yaw, rot_z
+    f = np.asarray(features, np.float64)
+    rel = f[:, SLICES["joint_positions"]].reshape(len(f), -1, 3)[:, [JOINT_INDEX[n] - 1 for n in FOOT_JOINTS]]
+    turn = rot_z(heading_yaw(clip.rotation_matrices()[:, 0]))                        # heading frame → world
+    return clip.root_positions()[:, None, :] + np.einsum("tij,tfj->tfi", turn, rel)
 
 
 # ---- the ONNX model ---------------------------------------------------------------------------------------------

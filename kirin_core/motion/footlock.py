@@ -116,13 +116,15 @@ def _solve_legs(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray, goal: np.n
 
 
 def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int = 3, iters: int = 6,
-              root_smoothing: float = 2.0, reach: float = 0.3) -> MotionClip:
+              root_smoothing: float = 2.0, reach: float = 0.3, paw_targets: np.ndarray | None = None) -> MotionClip:
     """A copy of ``clip`` whose planted paws do not slide and whose paws stay above their rest height (the rest pose
     stands on the floor, wherever the skeleton's origin is).
 
     ``contacts`` (T, 4) in FOOT_JOINTS order (e.g. the denoiser's foot-contact block > 0.5); by default they are
     measured from the clip itself (the dataset's definition in :func:`kirin_core.motion.features.foot_contacts`).
-    ``reach`` (body lengths): how far a planted paw may be carried before it is put down afresh."""
+    ``reach`` (body lengths): how far a planted paw may be carried before it is put down afresh. ``paw_targets``
+    (T, 4, 3) world positions: where the paws should be outside contacts (a generated motion's joint-position block,
+    which carries the paws' lift more faithfully than its rotations); by default the clip's own paws."""
     t_len = clip.num_frames
     if t_len < 2:
         return clip.copy()
@@ -138,6 +140,12 @@ def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int =
         raise KirinError(f"Foot contacts must have shape ({t_len}, 4) for this clip; got {contacts.shape}.")
     ground = rest[list(FOOT_IDS), 2]                 # the rest pose stands: each paw's rest height is its floor
     feet = pos[:, list(FOOT_IDS)]
+    follow = None
+    if paw_targets is not None:
+        follow = np.asarray(paw_targets, np.float64)
+        if follow.shape != (t_len, 4, 3) or not np.isfinite(follow).all():
+            raise KirinError(f"Paw targets must be finite with shape ({t_len}, 4, 3) for this clip.")
+        feet = follow
     _, planted = lock_offsets(feet, contacts, ground, blend=blend, reach=reach * bl)
 
     # 1. the root, vertically only: so that planted paws neither float nor sink on average (smoothed in time, so the
@@ -146,9 +154,14 @@ def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int =
     if have.any():
         sink = np.where(planted, ground - feet[..., 2], 0.0).sum(1)[have] / planted.sum(1)[have]
         lift = np.interp(np.arange(t_len), np.nonzero(have)[0], sink)
-        trans[:, 2] += _smooth(lift[:, None], root_smoothing)[:, 0]
+        lift = _smooth(lift[:, None], root_smoothing)[:, 0]
+        trans[:, 2] += lift
         _, pos = forward_kinematics(rot, rest, trans)
-        feet = pos[:, list(FOOT_IDS)]
+        if follow is None:
+            feet = pos[:, list(FOOT_IDS)]
+        else:                                         # the targets ride on the root
+            feet = follow.copy()
+            feet[..., 2] += lift[:, None]
 
     # 2. the legs: planted paws to their targets (faded in and out around each run); any paw below its ground height
     #    lifted onto it.
