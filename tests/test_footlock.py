@@ -103,11 +103,14 @@ def test_paw_targets_restore_the_swing_a_generator_garbled(walk):
     swing = contacts < 0.5
     err_bad = np.linalg.norm(bad.joint_positions()[:, FOOT_INDICES] - targets, axis=-1)[swing].mean()
     plain = lock_feet(bad, contacts)
-    guided = lock_feet(bad, contacts, paw_targets=generated_paws(feats, bad))
+    guided = lock_feet(bad, contacts, paw_targets=generated_paws(feats, bad), target_smoothing=0.0)
     err_plain = np.linalg.norm(plain.joint_positions()[:, FOOT_INDICES] - targets, axis=-1)[swing].mean()
     err_guided = np.linalg.norm(guided.joint_positions()[:, FOOT_INDICES] - targets, axis=-1)[swing].mean()
     bl = walk.body_length()
     assert err_guided < 0.3 * err_plain and err_guided < 0.01 * bl and err_plain > 0.5 * err_bad
+    smoothed = lock_feet(bad, contacts, paw_targets=generated_paws(feats, bad))          # σ = 1 frame by default
+    err_smoothed = np.linalg.norm(smoothed.joint_positions()[:, FOOT_INDICES] - targets, axis=-1)[swing].mean()
+    assert err_smoothed < 0.5 * err_plain
     assert (skating(guided, contacts, guided.joint_positions()).mean()
             < 0.5 * skating(bad, contacts, bad.joint_positions()).mean())
     with pytest.raises(KirinError, match="Paw targets"):

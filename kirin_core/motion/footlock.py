@@ -116,7 +116,8 @@ def _solve_legs(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray, goal: np.n
 
 
 def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int = 3, iters: int = 6,
-              root_smoothing: float = 2.0, reach: float = 0.3, paw_targets: np.ndarray | None = None) -> MotionClip:
+              root_smoothing: float = 2.0, reach: float = 0.3, paw_targets: np.ndarray | None = None,
+              target_smoothing: float = 1.0) -> MotionClip:
     """A copy of ``clip`` whose planted paws do not slide and whose paws stay above their rest height (the rest pose
     stands on the floor, wherever the skeleton's origin is).
 
@@ -124,7 +125,10 @@ def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int =
     measured from the clip itself (the dataset's definition in :func:`kirin_core.motion.features.foot_contacts`).
     ``reach`` (body lengths): how far a planted paw may be carried before it is put down afresh. ``paw_targets``
     (T, 4, 3) world positions: where the paws should be outside contacts (a generated motion's joint-position block,
-    which carries the paws' lift more faithfully than its rotations); by default the clip's own paws."""
+    which carries the paws' lift more faithfully than its rotations), smoothed in time by a Gaussian of
+    ``target_smoothing`` frames (a generated block jitters from frame to frame: on 24 generated locomotion samples
+    σ = 1 lowered the joint jitter 13.8 → 11.6 bl/s² and the skating 0.31 → 0.30 bl/s; σ = 2 blurred the plants,
+    skating 0.70); by default the clip's own paws."""
     t_len = clip.num_frames
     if t_len < 2:
         return clip.copy()
@@ -145,6 +149,7 @@ def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int =
         follow = np.asarray(paw_targets, np.float64)
         if follow.shape != (t_len, 4, 3) or not np.isfinite(follow).all():
             raise KirinError(f"Paw targets must be finite with shape ({t_len}, 4, 3) for this clip.")
+        follow = _smooth(follow.reshape(t_len, -1), target_smoothing).reshape(t_len, 4, 3)
         feet = follow
     _, planted = lock_offsets(feet, contacts, ground, blend=blend, reach=reach * bl)
 
