@@ -23,11 +23,10 @@ from ..errors import KirinError
 from ..fileio import atomic_path
 from ..motion.features import FEATURE_DIM, LAYOUT, FeatureStats
 from .denoiser import Denoiser
+from .sampler import BASE_INPUTS, MODEL_FORMAT, MODEL_VERSION, PHASE_INPUTS
 
-MODEL_FORMAT = "kirin-denoiser"
-MODEL_VERSION = 1
-INPUT_NAMES = ["x_t", "t", "z_text", "text_mask", "z_img", "img_flag", "frame_mask"]
-PHASE_INPUT_NAMES = ["phase", "phase_flag"]
+INPUT_NAMES = BASE_INPUTS
+PHASE_INPUT_NAMES = PHASE_INPUTS
 
 
 def input_names(model: Denoiser) -> list[str]:
@@ -117,4 +116,5 @@ def cli_export(args) -> int:
     return 0
 
 
-__all__ = ["INPUT_NAMES", "PHASE_INPUT_NAMES", "input_names", "MODEL_FORMAT", "MODEL_VERSION", "export_model", "export_step", "model_json"]
+__all__ = ["INPUT_NAMES", "MODEL_FORMAT", "MODEL_VERSION", "PHASE_INPUT_NAMES", "export_model", "export_step",
+           "input_names", "model_json"]

@@ -32,8 +32,8 @@ FPS = 20.0
 MAX_SECONDS = 10.0
 StepFn = Callable[[dict], np.ndarray]
 PHASE_STREAM = 0x9A5E
-BASE_INPUTS = ["x_t", "t", "z_text", "text_mask", "z_img", "img_flag", "frame_mask"]
-PHASE_INPUTS = ["phase", "phase_flag"]
+BASE_INPUTS = ["x_t", "t", "z_text", "text_mask", "z_img", "img_flag", "frame_mask"]   # the one-step graph's inputs
+PHASE_INPUTS = ["phase", "phase_flag"]                                                 # + those of a gait-clock model
 
 
 def default_model_path() -> Path:
@@ -304,5 +304,6 @@ def load_model(path: str | os.PathLike | None = None, threads: int | None = None
     return OnnxDenoiser(path, threads)
 
 
-__all__ = ["Conditions", "FPS", "MAX_SECONDS", "OnnxDenoiser", "clock_feed", "decode_features",
-           "default_model_path", "draw_phases", "generated_clip", "guided_batch", "load_model", "rest_from_features", "sample_features"]
+__all__ = ["BASE_INPUTS", "Conditions", "FPS", "MAX_SECONDS", "OnnxDenoiser", "PHASE_INPUTS", "clock_feed",
+           "decode_features", "default_model_path", "draw_phases", "generated_clip", "generated_paws", "guided_batch",
+           "load_model", "rest_from_features", "sample_features"]

@@ -582,9 +582,8 @@ class TorchStep:
         self.gait_clock = StrideModel.from_dict(gait_clock) if gait_clock else None
 
     def __call__(self, feed: dict) -> np.ndarray:
-        names = ["x_t", "t", "z_text", "text_mask", "z_img", "img_flag", "frame_mask"]
-        if self.takes_phase:
-            names += ["phase", "phase_flag"]
+        from .sampler import BASE_INPUTS, PHASE_INPUTS
+        names = BASE_INPUTS + (PHASE_INPUTS if self.takes_phase else [])
         with torch.no_grad():
             args = [torch.from_numpy(np.ascontiguousarray(feed[k], dtype=np.float32)) for k in names]
             return self.model(*args).numpy()
