@@ -64,6 +64,8 @@ def test_stride_model_fits_and_drives_the_clock():
     from kirin_core.errors import KirinError
     with pytest.raises(KirinError):
         StrideModel.from_dict({"log_froude": [0.0]})
+    with pytest.raises(KirinError, match="all alike"):
+        StrideModel.fit(np.tile([[2.0, 1.0, 0.5]], (100, 1)))
 
 
 @pytest.fixture(scope="module")

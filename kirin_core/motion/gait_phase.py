@@ -131,8 +131,14 @@ class StrideModel:
         lf = np.log(s[:, 0] * np.sqrt(s[:, 2] / GRAVITY))
         edges = np.quantile(fr, np.linspace(0, 1, bins + 1))
         which = np.clip(np.searchsorted(edges, fr, side="right") - 1, 0, bins - 1)
-        centres = np.array([np.median(fr[which == k]) for k in range(bins)])
-        freqs = np.array([np.median(lf[which == k]) for k in range(bins)])
+        full = [k for k in range(bins) if np.any(which == k)]        # tied quantiles can leave a bin empty
+        centres = np.array([np.median(fr[which == k]) for k in full])
+        freqs = np.array([np.median(lf[which == k]) for k in full])
+        if len(full) < 2 or np.any(np.diff(centres) <= 0):
+            centres, uniq = np.unique(centres, return_index=True)
+            freqs = freqs[uniq]
+        if len(centres) < 2:
+            raise KirinError("The strides' speeds are all alike; the gait clock cannot be fitted.")
         return cls(centres, freqs, float(np.exp(np.quantile(fr, 0.02))))
 
 
