@@ -11,7 +11,7 @@ torch = pytest.importorskip("torch")
 pytest.importorskip("onnx")
 
 from kirin_core.motion.gait_phase import (StrideModel, phase_clock, phase_features, predicted_clock,  # noqa: E402
-                                          touchdowns, window_phase)
+                                          touchdowns)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -23,19 +23,19 @@ def _contacts(stride: int, duty: int, first: int, frames: int) -> np.ndarray:
     return c
 
 
-def test_window_phase_from_contacts():
+def test_phase_clock_from_contacts():
     c = _contacts(10, 5, 3, 60)                     # touch-downs at 3, 13, 23 …, 20 fps → 0.5 s strides
     assert list(touchdowns(c)) == [3, 13, 23, 33, 43, 53]
-    assert window_phase(c, 13, 20.0) == 0.0
-    assert window_phase(c, 18, 20.0) == pytest.approx(0.5)
-    assert window_phase(c, 0, 20.0) == pytest.approx(0.7)          # extrapolated back from the first stride
+    assert phase_clock(c, 20.0)[13] == 0.0
+    assert phase_clock(c, 20.0)[18] == pytest.approx(0.5)
+    assert phase_clock(c, 20.0)[0] == pytest.approx(0.7)          # extrapolated back from the first stride
     # standing, a gait starting more than a stride after the window start, a lone step, an implausible stride
-    assert np.isnan(window_phase(np.ones(60, bool), 0, 20.0))
+    assert np.isnan(phase_clock(np.ones(60, bool), 20.0)[0])
     late = np.zeros(80, bool)
     late[40:] = _contacts(10, 5, 0, 40)
-    assert np.isnan(window_phase(late, 0, 20.0)) and window_phase(late, 35, 20.0) == pytest.approx(0.5)
-    assert np.isnan(window_phase(_contacts(100, 5, 3, 60), 0, 20.0))
-    assert np.isnan(window_phase(_contacts(2, 1, 0, 60), 0, 20.0))
+    assert np.isnan(phase_clock(late, 20.0)[0]) and phase_clock(late, 20.0)[35] == pytest.approx(0.5)
+    assert np.isnan(phase_clock(_contacts(100, 5, 3, 60), 20.0)[0])
+    assert np.isnan(phase_clock(_contacts(2, 1, 0, 60), 20.0)[0])
     clock = phase_clock(c, 20.0)
     np.testing.assert_allclose(clock[13:23], np.arange(10) / 10)            # linear within a stride
     assert not np.isnan(clock).any()                                         # 0…2 back, 53…59 forward extended

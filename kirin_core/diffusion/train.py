@@ -44,9 +44,9 @@ from ..motion.gait_phase import StrideModel, clip_strides, phase_clock, phase_fe
 from .conditions import IMAGE_DIM, MAX_TOKENS, TEXT_DIM, encoder_tag, get_encoders, stack_text
 from .denoiser import Denoiser, DenoiserConfig
 from .gaussian import make_schedule
+from .sampler import BASE_INPUTS, FPS, PHASE_INPUTS
 
 CHECKPOINT_FORMAT = "kirin-denoiser-checkpoint"
-FPS = 20.0
 
 
 @dataclass
@@ -582,7 +582,6 @@ class TorchStep:
         self.gait_clock = StrideModel.from_dict(gait_clock) if gait_clock else None
 
     def __call__(self, feed: dict) -> np.ndarray:
-        from .sampler import BASE_INPUTS, PHASE_INPUTS
         names = BASE_INPUTS + (PHASE_INPUTS if self.takes_phase else [])
         with torch.no_grad():
             args = [torch.from_numpy(np.ascontiguousarray(feed[k], dtype=np.float32)) for k in names]

@@ -65,11 +65,6 @@ def phase_clock(contact: np.ndarray, fps: float) -> np.ndarray:
     return out
 
 
-def window_phase(contact: np.ndarray, start: int, fps: float) -> float:
-    """The phase of frame ``start`` (cycles) or NaN: :func:`phase_clock` at one frame."""
-    return float(phase_clock(contact, fps)[start])
-
-
 def phase_features(phase: np.ndarray) -> np.ndarray:
     """(...,) phases in cycles → (..., 2) (cos 2πφ, sin 2πφ), the network's clock input; NaN phases give (0, 0)."""
     p = np.asarray(phase, dtype=np.float64)
@@ -171,4 +166,4 @@ def predicted_clock(speed: np.ndarray, leg: float, phase0: float, model: StrideM
 
 
 __all__ = ["FRONT_LEG", "MAX_STRIDE_S", "MIN_STRIDE_S", "StrideModel", "clip_strides", "front_leg_length",
-           "phase_clock", "phase_features", "predicted_clock", "touchdowns", "window_phase"]
+           "phase_clock", "phase_features", "predicted_clock", "touchdowns"]
