@@ -60,7 +60,8 @@ def check_generation_inputs(prompt: str | None, image: str | os.PathLike | None 
 
 def generate_clips(generator, prompt: str | None, image: str | os.PathLike | None = None, seconds: float = 4.0,
                    seed: int = 0, guidance: float | None = None, variations: int = 1, steps: int | None = None,
-                   skeleton="generated", say: Callable[[str], None] = print, lock: bool = True) -> tuple[list, object]:
+                   skeleton="generated", say: Callable[[str], None] = print, lock: bool = True,
+                   method: str | None = None) -> tuple[list, object]:
     """Prompt (+ image) → ``variations`` MotionClips with a loaded :class:`kirin_core.diffusion.generate.Generator`,
     foot-locked unless ``lock`` is False (:mod:`kirin_core.motion.footlock`).
 
@@ -71,7 +72,7 @@ def generate_clips(generator, prompt: str | None, image: str | os.PathLike | Non
     seconds = clamp_seconds(seconds, say)
     cond = generator.conditions(prompt, image or None, say)
     feats = generator.features(cond, seconds, seed=int(seed), guidance=guidance, variations=int(variations),
-                               steps=steps)
+                               steps=steps, method=method)
     return generator.clips(feats, skeleton, prompt=prompt, lock=lock), cond
 
 

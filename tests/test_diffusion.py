@@ -224,6 +224,29 @@ def test_seeded_sampling_parity_onnx_vs_torch(exported, mode):
         assert np.abs(po - pt).max() / bl < 1e-3
 
 
+def test_model_json_records_the_default_sampler(exported, tmp_path):
+    """The sampler a model was evaluated with travels in its json (schedule.method) and is what `sample` runs
+    unless told otherwise; an explicit method still wins."""
+    import json
+    import shutil
+    from kirin_core.diffusion.sampler import load_model
+    _, _, path = exported
+    om = load_model(path, threads=1)
+    assert om.meta["schedule"]["method"] == "ddpm"
+    c = _cond()
+    ddpm = om.sample(c, 30, seed=2, steps=8)
+    ddim = om.sample(c, 30, seed=2, steps=8, method="ddim")
+    assert not np.allclose(ddpm, ddim)
+    meta = json.loads(path.with_suffix(".json").read_text())
+    meta["schedule"]["method"] = "ddim"
+    other = tmp_path / "den.onnx"
+    shutil.copy(path, other)
+    other.with_suffix(".json").write_text(json.dumps(meta))
+    om2 = load_model(other, threads=1)
+    np.testing.assert_array_equal(om2.sample(c, 30, seed=2, steps=8), ddim)
+    np.testing.assert_array_equal(om2.sample(c, 30, seed=2, steps=8, method="ddpm"), ddpm)
+
+
 def test_rest_from_features_recovers_bone_lengths():
     from kirin_core.body.model import load_default_model
     from kirin_core.body.skeleton import PARENTS

@@ -115,3 +115,68 @@ def test_paw_targets_restore_the_swing_a_generator_garbled(walk):
             < 0.5 * skating(bad, contacts, bad.joint_positions()).mean())
     with pytest.raises(KirinError, match="Paw targets"):
         lock_feet(bad, contacts, paw_targets=targets[:, :3])
+
+
+def test_swing_floor_arcs_between_plants_only():
+    """The least swing height: an arc between two plants sized by the swing's travel, half arcs at the clip's ends,
+    nothing while planted, for a paw never planted, for a paw put down where it was lifted or up for too long."""
+    from kirin_core.motion.footlock import swing_floor
+    t_len = 30
+    feet = np.zeros((t_len, 4, 3))
+    feet[:, :, 0] = np.linspace(0.0, 1.0, t_len)[:, None]            # every paw travels 1/29 per frame
+    planted = np.zeros((t_len, 4), bool)
+    planted[5:10, 0] = planted[19:25, 0] = True                      # paw 0: swings 10–18, opens and ends mid-swing
+    planted[5:10, 1] = planted[12:15, 1] = True
+    feet[10:13, 1, 0] = feet[9, 1, 0]                                # paw 1: lifted and put down on the spot
+    floor = swing_floor(feet, planted, ratio=0.05, cap=0.04, min_travel=0.05, longest=20)
+    assert (floor[planted] == 0).all() and (floor[:, 2:] == 0).all()          # paws 2, 3 never planted
+    swing = floor[10:19, 0]
+    travel = feet[19, 0, 0] - feet[9, 0, 0]
+    assert np.argmax(swing) == 4 and np.isclose(swing.max(), 0.05 * travel)  # peak mid-swing, ratio × travel
+    assert (swing > 0).all() and swing[0] > 0.5 * swing.max()                # clears the floor from lift-off
+    assert floor[0, 0] > floor[4, 0] > 0 and floor[29, 0] > floor[25, 0] > 0  # the ends: half arcs
+    assert (floor[10:12, 1] == 0).all()
+    capped = swing_floor(feet, planted, ratio=1.0, cap=0.04, min_travel=0.05, longest=20)
+    assert np.isclose(capped.max(), 0.04)
+    assert (swing_floor(feet, planted, 0.05, 0.04, 0.05, longest=8)[10:19, 0] == 0).all()   # 9 frames: too long
+
+
+def test_ease_lifts_a_sliding_paw_off_its_plant_slowly():
+    """A generated paw path that slides through its stance: shifting it makes the paw jump when it leaves the plant;
+    easing holds it near the plant and lets it go gradually."""
+    from kirin_core.motion.footlock import lock_offsets
+    t_len = 20
+    feet = np.zeros((t_len, 4, 3))
+    feet[:, :, 0] = 0.05 * np.arange(t_len)[:, None]                  # slides at a constant speed throughout
+    contacts = np.zeros((t_len, 4))
+    contacts[4:10] = 1
+    ground = np.zeros(4)
+    jumps = {}
+    for ease in (False, True):
+        offset, planted = lock_offsets(feet, contacts, ground, blend=3, ease=ease)
+        paw = (feet + offset)[:, 0, 0]
+        assert planted[4:10, 0].all() and np.ptp(paw[4:10]) == 0      # held still while planted
+        jumps[ease] = abs(paw[10] - paw[9])
+        assert np.allclose(paw[14:], feet[14:, 0, 0]) and np.allclose(paw[:0], feet[:0, 0, 0])
+    assert jumps[True] < 0.5 * jumps[False]
+    assert jumps[True] < 0.05                                          # slower than the path itself at lift-off
+
+
+def test_generated_contacts_recover_plants_from_a_soft_contact_block(walk):
+    """A model's contact block is soft: with the walk's true contacts scaled to 0.4 the block alone finds no plant;
+    with the paws' stillness over the ground the plants come back, and a swing is not mistaken for one."""
+    from kirin_core.diffusion.sampler import SLICES, generated_contacts
+    from kirin_core.motion.features import encode
+    feats = encode(walk)
+    truth = feats[:, SLICES["foot_contacts"]] > 0.5
+    soft = feats.copy()
+    soft[:, SLICES["foot_contacts"]] *= 0.4
+    sunk = MotionClip.from_matrices(walk.fps, walk.rotation_matrices(),
+                                    walk.root_translation + [0, 0, 0.2 * walk.body_length()], walk.rest_joints)
+    got = generated_contacts(soft, sunk)                            # decoded paws lifted: `seen` cannot help
+    assert not (foot_contacts(sunk.joint_positions(), sunk.rest_joints, sunk.fps) > 0.5).any()
+    assert (got & truth).sum() >= 0.9 * truth.sum()
+    assert (got & ~truth).sum() <= 0.05 * (~truth).sum()
+    none = feats.copy()
+    none[:, SLICES["foot_contacts"]] = 0.1                          # the block says nothing: stillness alone is no plant
+    assert not generated_contacts(none, sunk).any()

@@ -67,12 +67,13 @@ def export_step(model: Denoiser, path: str | os.PathLike, overwrite: bool = Fals
 
 
 def model_json(model: Denoiser, stats: FeatureStats, schedule: str = "cosine", sample_steps: int = 50,
-               guidance: float = 1.5, extra: dict | None = None) -> dict:
+               guidance: float = 1.5, method: str = "ddpm", extra: dict | None = None) -> dict:
     c = model.config
     return {"format": MODEL_FORMAT, "version": MODEL_VERSION, "feature_dim": FEATURE_DIM,
             "layout": [f"{n}:{k}" for n, k in LAYOUT], "fps": 20.0, "max_frames": c.max_frames,
             "max_text_tokens": 32, "text_dim": c.text_dim, "image_dim": c.image_dim,
-            "schedule": {"kind": schedule, "train_steps": c.train_steps, "sample_steps": sample_steps},
+            "schedule": {"kind": schedule, "train_steps": c.train_steps, "sample_steps": sample_steps,
+                         "method": method},
             "guidance": guidance, "network": c.to_dict(),
             "stats": {"mean": [float(v) for v in stats.mean], "std": [float(v) for v in stats.std],
                       "count": int(stats.count)},
@@ -110,7 +111,8 @@ def cli_export(args) -> int:
             raise KirinError(f"{args.checkpoint} has the gait-clock input but no stride model to drive it.")
         extra["gait_clock"] = meta["gait_clock"]
     onnx_path, json_path = export_model(model, stats, args.out, overwrite=args.overwrite,
-                                        sample_steps=args.steps, guidance=args.guidance, extra=extra)
+                                        sample_steps=args.steps, guidance=args.guidance,
+                                        method=getattr(args, "method", "ddpm"), extra=extra)
     size = onnx_path.stat().st_size / 1e6
     print(f"{onnx_path} ({size:.1f} MB) and {json_path} written.")
     return 0

@@ -75,7 +75,7 @@ class Generator:
         return Conditions(z_text, mask, z_img)
 
     def features(self, cond: Conditions, seconds: float, seed: int = 0, guidance: float | None = None,
-                 variations: int = 1, steps: int | None = None, method: str = "ddpm") -> np.ndarray:
+                 variations: int = 1, steps: int | None = None, method: str | None = None) -> np.ndarray:
         frames = max(int(round(seconds * FPS)), 2)
         return self.denoiser.sample(cond, frames, seed=seed, guidance=guidance, variations=variations, steps=steps,
                                     method=method)
@@ -125,7 +125,8 @@ def cli_generate(args) -> int:
                 raise KirinError(f"{p} already exists; pass --overwrite to replace it.")
     clips, cond = generate_clips(Generator(args.model), args.prompt, args.image, args.seconds, seed=args.seed,
                                  guidance=args.guidance, variations=args.variations, steps=args.steps,
-                                 skeleton=args.skeleton, say=say, lock=not args.no_foot_lock)
+                                 skeleton=args.skeleton, say=say, lock=not args.no_foot_lock,
+                                 method=getattr(args, "method", None))
     for c, p in zip(clips, paths):
         p.parent.mkdir(parents=True, exist_ok=True)
         save_clip(c, p, args.overwrite)

@@ -29,6 +29,9 @@ from .gaussian import DEFAULT_SAMPLE_STEPS, guide, make_schedule, sample_loop
 MODEL_FORMAT = "kirin-denoiser"
 MODEL_VERSION = 1
 FPS = 20.0
+# The least swing height of generated paws, as a fraction of each swing's travel (the data's 10th percentile is 0.05;
+# kirin_core.motion.footlock.swing_floor).
+SWING_CLEARANCE = 0.05
 MAX_SECONDS = 10.0
 StepFn = Callable[[dict], np.ndarray]
 PHASE_STREAM = 0x9A5E
@@ -206,9 +209,8 @@ def generated_clip(features: np.ndarray, rest_joints: np.ndarray | None = None, 
                    **meta) -> MotionClip:
     """The run-time decoding of one generated (T, D) feature array: on ``rest_joints`` (default the skeleton the
     features imply, :func:`rest_from_features`), then foot-locked (:func:`kirin_core.motion.footlock.lock_feet`)
-    where the model's contact block says a paw is planted or the decoded paw is low and slow, the paws following the
-    joint-position block elsewhere (:func:`generated_paws`)."""
-    from ..motion.features import foot_contacts
+    where :func:`generated_contacts` says a paw is planted, the paws following the joint-position block elsewhere
+    (:func:`generated_paws`), easing off and onto their plants and clearing the floor in their swings."""
     from ..motion.footlock import lock_feet
     if rest_joints is None:
         from ..body.model import load_default_model
@@ -216,10 +218,36 @@ def generated_clip(features: np.ndarray, rest_joints: np.ndarray | None = None, 
     clip = decode_features(features, rest_joints, **meta)
     if not lock:
         return clip
-    f = np.asarray(features)
-    said = f[:, SLICES["foot_contacts"]] > 0.5
-    seen = foot_contacts(clip.joint_positions(), clip.rest_joints, clip.fps) > 0.5
-    return lock_feet(clip, said | seen, paw_targets=generated_paws(f, clip))
+    paws = generated_paws(features, clip)
+    return lock_feet(clip, generated_contacts(features, clip, paws), paw_targets=paws, clearance=SWING_CLEARANCE,
+                     ease=True)
+
+
+# Contacts of generated paws: the contact block above CONTACT_SURE, or above CONTACT_MAYBE while the paw (as the
+# joint-position block puts it) moves over the ground at under CONTACT_STILL × the body's speed (at least 0.3 body
+# lengths/s). Why: the block is a soft regression that rarely says 1 — the shipped model's locomotion has 26 % of paw
+# frames above 0.5 against 32 % in contact in the data; on 24 generated test-split locomotion samples this rule gives
+# 35 % and took the locked skating 0.42 → 0.16 bl/s (data 0.16) with the paw swing kept (0.061 → 0.068 bl).
+CONTACT_SURE, CONTACT_MAYBE, CONTACT_STILL = 0.5, 0.2, 0.8
+
+
+def generated_contacts(features: np.ndarray, clip: MotionClip, paws: np.ndarray | None = None) -> np.ndarray:
+    """(T, 4) bool: where each paw of a generated motion is planted — by the model's contact block, by the block
+    and the paw's stillness over the ground (see CONTACT_SURE), or because the decoded paw is low and slow (the
+    dataset's own definition, :func:`kirin_core.motion.features.foot_contacts`)."""
+    from ..motion.features import foot_contacts
+    f = np.asarray(features, np.float64)
+    paws = generated_paws(f, clip) if paws is None else paws
+    block = f[:, SLICES["foot_contacts"]]
+    bl, fps = clip.body_length(), clip.fps
+    if len(f) > 1:
+        body = np.linalg.norm(np.gradient(clip.root_positions()[:, :2], axis=0), axis=1) * fps / bl
+        paw = np.linalg.norm(np.gradient(paws[..., :2], axis=0), axis=-1) * fps / bl
+        still = paw < CONTACT_STILL * np.maximum(body, 0.3)[:, None]
+    else:
+        still = np.ones_like(block, bool)
+    seen = foot_contacts(clip.joint_positions(), clip.rest_joints, fps) > 0.5
+    return (block > CONTACT_SURE) | ((block > CONTACT_MAYBE) & still) | seen
 
 
 def generated_paws(features: np.ndarray, clip: MotionClip) -> np.ndarray:
@@ -291,8 +319,12 @@ class OnnxDenoiser:
         return self.session.run(["x0"], {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in feed.items()})[0]
 
     def sample(self, cond: Conditions, frames: int, seed: int = 0, guidance: float | None = None,
-               variations: int = 1, steps: int | None = None, method: str = "ddpm", progress=None) -> np.ndarray:
+               variations: int = 1, steps: int | None = None, method: str | None = None,
+               progress=None) -> np.ndarray:
+        """(K, T, D) denormalised features; guidance, steps and method default to the ones the model's json records
+        (its ``guidance``, ``schedule.sample_steps``, ``schedule.method``)."""
         sch = self.meta["schedule"]
+        method = method or str(sch.get("method", "ddpm"))
         return sample_features(self, self.stats, cond, frames, seed=seed,
                                guidance=float(self.meta.get("guidance", 1.5) if guidance is None else guidance),
                                variations=variations, steps=int(steps or sch.get("sample_steps", 50)),
@@ -305,5 +337,5 @@ def load_model(path: str | os.PathLike | None = None, threads: int | None = None
 
 
 __all__ = ["BASE_INPUTS", "Conditions", "FPS", "MAX_SECONDS", "OnnxDenoiser", "PHASE_INPUTS", "clock_feed",
-           "decode_features", "default_model_path", "draw_phases", "generated_clip", "generated_paws", "guided_batch",
+           "decode_features", "default_model_path", "draw_phases", "generated_clip", "generated_contacts", "generated_paws", "guided_batch",
            "load_model", "rest_from_features", "sample_features"]

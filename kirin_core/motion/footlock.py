@@ -56,14 +56,18 @@ def _split_by_travel(xy: np.ndarray, a: int, b: int, reach: float) -> list[tuple
 
 
 def lock_offsets(feet: np.ndarray, contacts: np.ndarray, ground: np.ndarray, blend: int = 3, min_run: int = 2,
-                 reach: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
+                 reach: float = np.inf, ease: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """How far to move each paw, (T, 4, 3), and where it is planted, (T, 4) bool, from paw positions (T, 4, 3),
     contacts (T, 4) and each paw's ground height (4,).
 
     Each contact run gets one target (the paw's mean ground position over the run, at its ground height); inside the
     run the paw goes exactly there; for ``blend`` frames either side the run's edge correction fades out linearly, so
-    a swing keeps its shape and is only shifted near its ends. A run shorter than ``min_run`` frames is ignored; a run
-    over which the paw travels more than ``reach`` is locked piecewise."""
+    a swing keeps its shape and is only shifted near its ends. With ``ease`` the paw is instead drawn toward the target
+    by a smoothstep weight over those frames, so it leaves and reaches its plant slowly, as a real paw rolls off and
+    onto the ground (a generated paw path slides through its stance: shifting it made the paw jump on lift-off — on
+    24 generated locomotion samples the first frame after a plant moved 0.87 body lengths/s against 0.001 in the data).
+    A run shorter than ``min_run`` frames is ignored; a run over which the paw travels more than ``reach`` is locked
+    piecewise."""
     t_len = feet.shape[0]
     offset = np.zeros_like(feet)
     strength = np.zeros((t_len, 4))
@@ -84,9 +88,47 @@ def lock_offsets(feet: np.ndarray, contacts: np.ndarray, ground: np.ndarray, ble
                 edge, gap = (a, a - i) if i < a else (b - 1, i - b + 1)
                 ramp = 1.0 - gap / (blend + 1)
                 if ramp > strength[i, f]:
-                    offset[i, f] = ramp * (goal - feet[edge, f])
+                    if ease:
+                        w = ramp * ramp * (3.0 - 2.0 * ramp)
+                        offset[i, f] = w * (goal - feet[i, f])
+                    else:
+                        offset[i, f] = ramp * (goal - feet[edge, f])
                     strength[i, f] = ramp
     return offset, planted
+
+
+def swing_floor(feet: np.ndarray, planted: np.ndarray, ratio: float, cap: float, min_travel: float,
+                longest: int = 30) -> np.ndarray:
+    """(T, 4) least height above its ground each paw keeps while it swings: an arc ``h·sin(π s)^½`` over each swing
+    between two planted runs (s from lift-off to touch-down), ``h = min(ratio · travel, cap)`` from the paw's
+    horizontal travel over the swing; a clip that starts or ends mid-swing gets the arc's second or first half (its
+    travel doubled). 0 while planted, for paws never planted, over swings that travel less than ``min_travel`` (a
+    paw put down again where it was lifted need not clear anything) and over gaps longer than ``longest`` frames (not
+    a swing: the paw is up for another reason).
+
+    Why: a generated swing often skims the floor (a quarter of the shipped model's locomotion swings peak below 0.0065
+    body lengths against ≥ 0.024 in 95 % of the data's), which reads as a dragged paw; in the data the peak is ≥ 0.04
+    of the swing's travel in 95 % of moving swings."""
+    t_len = feet.shape[0]
+    floor = np.zeros((t_len, 4))
+    for f in range(4):
+        runs = contact_runs(planted[:, f])
+        if not runs:
+            continue
+        gaps = [(b0, a1, 0.0, 1.0, 1.0) for (_, b0), (a1, _) in zip(runs[:-1], runs[1:])]
+        if runs[0][0] > 0:                                  # the clip opens mid-swing: the arc's second half
+            gaps.append((0, runs[0][0], 0.5, 1.0, 2.0))
+        if runs[-1][1] < t_len:                             # it ends mid-swing: the first half
+            gaps.append((runs[-1][1], t_len, 0.0, 0.5, 2.0))
+        for a, b, s0, s1, scale in gaps:
+            if not 0 < b - a <= longest:
+                continue
+            travel = scale * float(np.linalg.norm(feet[min(b, t_len - 1), f, :2] - feet[max(a - 1, 0), f, :2]))
+            if travel < min_travel:
+                continue
+            s = s0 + (s1 - s0) * (np.arange(a, b) - a + 1) / (b - a + 1)
+            floor[a:b, f] = min(ratio * travel, cap) * np.sqrt(np.clip(np.sin(np.pi * s), 0.0, None))
+    return floor
 
 
 def _solve_legs(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray, goal: np.ndarray, iters: int,
@@ -117,7 +159,7 @@ def _solve_legs(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray, goal: np.n
 
 def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int = 3, iters: int = 6,
               root_smoothing: float = 2.0, reach: float = 0.3, paw_targets: np.ndarray | None = None,
-              target_smoothing: float = 1.0) -> MotionClip:
+              target_smoothing: float = 1.0, clearance: float = 0.0, ease: bool = False) -> MotionClip:
     """A copy of ``clip`` whose planted paws do not slide and whose paws stay above their rest height (the rest pose
     stands on the floor, wherever the skeleton's origin is).
 
@@ -170,13 +212,16 @@ def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int =
 
     # 2. the legs: planted paws to their targets (faded in and out around each run); any paw below its ground height
     #    lifted onto it.
-    offset, _ = lock_offsets(feet, contacts, ground, blend=blend, reach=reach * bl)
+    offset, planted = lock_offsets(feet, contacts, ground, blend=blend, reach=reach * bl, ease=ease)
     goal = feet + offset
-    goal[..., 2] = np.maximum(goal[..., 2], ground)
+    lowest = ground
+    if clearance > 0:
+        lowest = ground + swing_floor(goal, planted, clearance, 0.04 * bl, 0.05 * bl)
+    goal[..., 2] = np.maximum(goal[..., 2], lowest)
     rot = _solve_legs(rot, rest, trans, goal, iters=iters, damping=0.05 * bl)
     return MotionClip.from_matrices(clip.fps, rot, trans, rest, beta=clip.beta, captions=clip.captions,
                                     category=clip.category, source=clip.source, licence=clip.licence,
                                     name=clip.name)
 
 
-__all__ = ["LEG_CHAINS", "lock_feet", "lock_offsets"]
+__all__ = ["LEG_CHAINS", "lock_feet", "lock_offsets", "swing_floor"]
