@@ -71,7 +71,10 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
                (("--strip-rig",), dict(action="store_true", help="drop a rig the file already has")),
                (("--mode",), dict(choices=["clean", "paper"], default="clean")), (("--json",), dict(action="store_true"))],
     ("eval", "rig"): [(("--model",), dict(default=None)), (("--quick",), dict(action="store_true")),
-                      (("--json",), dict(action="store_true"))],
+                      (("--json",), dict(action="store_true")),
+                      (("--held-out",), dict(action="store_true",
+                                             help="also rig each species with a template built without it (~25 s "
+                                                  "per species)"))],
     ("eval", "motion"): [(("--quick",), dict(action="store_true")), (("--json",), dict(action="store_true")),
                          (("--out",), dict(default=".cache/eval")), (("--dataset",), dict(default=".cache/ds_main")),
                          (("--model",), dict(default=None)), (("--evaluator",), dict(default=None)),

@@ -52,3 +52,24 @@ def test_real_horse_mesh_against_artist_rig():
     assert row.joint_error_pct < 5.0
     assert row.cross_leg_bleed_pct < 1.0
     assert row.cross_leg_bleed_pct <= row.cross_leg_bleed_paper_pct
+
+
+@pytest.mark.slow
+def test_held_out_horse_is_rigged_by_a_template_built_without_it(monkeypatch):
+    """The held-out evaluation really leaves the animal out (no horse preset in the template it rigs with) and still
+    rigs the horse within the issue's joint and bleed bounds (measured 3.1 % and 0.18 %)."""
+    import kirin_core.rig.evaluate as ev
+    from kirin_core.data.quaternius import data_dir
+    if not (data_dir() / "Horse.glb").exists():
+        pytest.skip("shared data missing")
+    used = []
+    plain = ev.real_benchmark
+
+    def spy(model, species=None, progress=None):
+        used.append(model)
+        return plain(model, species=species, progress=progress)
+    monkeypatch.setattr(ev, "real_benchmark", spy)
+    (row,) = ev.held_out_benchmark(("horse",))
+    assert len(used) == 1 and "horse" not in used[0].presets and "deer" in used[0].presets
+    assert row.species == "horse"
+    assert row.joint_error_pct < 5.0 and row.cross_leg_bleed_pct < 1.0

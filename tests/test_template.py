@@ -272,3 +272,10 @@ def test_trunk_ears_and_tail_modes(model):
     d, m = _mirror_index(model.v_template)
     sd = model.shapedirs
     np.testing.assert_allclose(sd[m] * np.array([-1.0, 1.0, 1.0])[None, :, None], sd, atol=1e-6)
+
+
+def test_held_out_build_needs_three_species():
+    """`build(species=…)` (the leave-one-out evaluation's template) refuses too few animals in one sentence."""
+    from kirin_core.data.template import build
+    with pytest.raises(KirinError, match="at least three"):
+        build(log=lambda m: None, species=("wolf", "cow"))

@@ -327,7 +327,19 @@ def _base_mesh(Jc, off, r, target_vertices=4000):
     h0 = 0.03
     v0, _ = field_mesh(h0)
     h = h0 * np.sqrt(len(v0) / target_vertices)
-    V, F = field_mesh(h)
+    # Exact ties can leave the polygonisation at one grid size without a mirror-symmetric triangulation (it happened
+    # for a template built without the horse); a grid 1–2 % finer or coarser then serves. The shipped build succeeds
+    # at the first size.
+    for k, factor in enumerate((1.0, 1.01, 0.99, 1.02, 0.98)):
+        try:
+            return _finish_base_mesh(*field_mesh(h * factor), Jc, T, r)
+        except KirinError:
+            if k == 4:
+                raise
+
+
+def _finish_base_mesh(V, F, Jc, T, r):
+    """The largest component of the polygonised field, smoothed, exactly mirror-symmetric, labelled by body part."""
     # Keep the largest connected component.
     import trimesh
     mesh = trimesh.Trimesh(V, F, process=True)
@@ -869,21 +881,26 @@ def _presets(model: BodyModel, species_beta: dict[str, np.ndarray]) -> dict[str,
         b[size] = k * (1 + SIZE_UNIT * beta[size]) / SIZE_UNIT - 1 / SIZE_UNIT
         return b
 
+    mean = np.zeros(len(names))
     for name, (mix, height, modes) in COMPOSED.items():
-        b = sum(w * species_beta[s] for s, w in mix.items())
+        b = sum(w * species_beta.get(s, mean) for s, w in mix.items())
         for m, val in modes.items():
             b[names.index(m)] += val
         out[name] = scaled(b, height)
     for fam, src in FAMILIES.items():
-        out[fam] = out[src].copy()
+        out[fam] = out[src].copy() if src in out else scaled(mean.copy(), 1.0)
     out["cats"] = scaled(out["leopard"] * 0.5 + out["cat"] * 0.5, 0.45)
     return out
 
 
 # ---------------------------------------------------------------------------------------------------------------------
-def build(log=print) -> tuple[BodyModel, dict]:
-    """Build the template from the shared Quaternius assets (deterministic)."""
-    assets = [qz.load_asset(s) for s in qz.SPECIES]
+def build(log=print, species: tuple[str, ...] | None = None) -> tuple[BodyModel, dict]:
+    """Build the template from the shared Quaternius assets (deterministic); ``species`` (default all) picks which,
+    e.g. all but one for the auto-rig's held-out evaluation (:func:`kirin_core.rig.evaluate.held_out_benchmark`).
+    A preset composed from a species left out uses the mean shape in its place."""
+    assets = [qz.load_asset(s) for s in (species or qz.SPECIES)]
+    if len(assets) < 3:
+        raise KirinError("The template needs at least three of the shared species.")
     log("canonical skeleton and radii …")
     Jc, off, r = _canonical(assets)
     log("procedural base mesh (surface nets) …")
@@ -908,7 +925,10 @@ def build(log=print) -> tuple[BodyModel, dict]:
     Tt = _leaf_tails(Jt, bl, {j: off[j] for j in range(NUM_JOINTS)})
     D = (regs - vt).reshape(len(regs), -1)
     U, S, Vt = np.linalg.svd(D, full_matrices=False)
-    std = S[:SPECIES_DIRS] / np.sqrt(len(regs))
+    # with fewer species than directions (a held-out build) the missing directions are zero and unused
+    n_dirs = min(SPECIES_DIRS, len(regs) - 1)
+    Vt = np.concatenate([Vt[:n_dirs], np.zeros((SPECIES_DIRS - n_dirs, Vt.shape[1]))])
+    std = np.concatenate([S[:n_dirs] / np.sqrt(len(regs)), np.ones(SPECIES_DIRS - n_dirs)])
     pcs = (Vt[:SPECIES_DIRS] * std[:, None]).reshape(SPECIES_DIRS, -1, 3)
     species_beta = {a.species: (D[i] @ Vt[:SPECIES_DIRS].T) / std for i, a in enumerate(assets)}
     modes = _modes(vt, W, Jt, Tt, label)

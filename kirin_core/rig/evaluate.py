@@ -200,6 +200,25 @@ def real_benchmark(model: BodyModel, species: tuple[str, ...] | None = None, pro
     return rows
 
 
+def held_out_benchmark(species: tuple[str, ...] | None = None, progress=None) -> list[RealRow]:
+    """:func:`real_benchmark` on meshes the template has never seen: for each species the template is rebuilt from
+    the other six (:func:`kirin_core.data.template.build` with ``species=``, ~20 s) and that species' mesh is rigged
+    with it. The shipped template is built from all seven animals — its shape space spans their meshes and its skin
+    weights follow their artists — so the plain real-mesh rows are in-sample; these rows say how the auto-rig does on
+    an animal it was not built from."""
+    from ..data import quaternius
+    from ..data.template import build
+
+    rows = []
+    species = species or quaternius.SPECIES
+    for i, sp in enumerate(species):
+        model, _ = build(log=lambda m: None, species=tuple(s for s in quaternius.SPECIES if s != sp))
+        rows.extend(real_benchmark(model, species=(sp,)))
+        if progress:
+            progress((i + 1) / len(species), sp)
+    return rows
+
+
 def rig_mesh_weights_paper(rig, model: BodyModel) -> np.ndarray:
     """The paper's plain kNN weights for an already fitted rig (for the bleed comparison)."""
     from .skin_transfer import knn_weights
@@ -217,7 +236,7 @@ def _table(rows, columns) -> str:
 
 
 def cli_eval(args) -> int:
-    """`kirin eval rig [--quick] [--json] [--model PATH]`."""
+    """`kirin eval rig [--quick] [--json] [--model PATH] [--held-out]`."""
     model = load_body_model(args.model) if getattr(args, "model", None) else load_default_model()
     quick = bool(getattr(args, "quick", False))
     synth = synthetic_benchmark(model, cases=4 if quick else 24,
@@ -225,6 +244,7 @@ def cli_eval(args) -> int:
     real = real_benchmark(model, species=("horse", "wolf") if quick else None)
     from .deformation import strain_benchmark
     strain = strain_benchmark(model, species=("horse",) if quick else None)
+    held = held_out_benchmark(("horse",) if quick else None) if getattr(args, "held_out", False) else []
     summary = {
         "synthetic_mean_joint_error_pct": float(np.mean([r.joint_error_pct for r in synth])),
         "synthetic_orientation_ok_pct": 100.0 * float(np.mean([r.orientation_ok for r in synth])),
@@ -234,9 +254,14 @@ def cli_eval(args) -> int:
         "real_max_cross_leg_bleed_pct": float(max(r.cross_leg_bleed_pct for r in real)),
         "strain_max_ratio": float(max(r.ratio for r in strain)),
     }
+    if held:
+        summary.update({"held_out_max_joint_error_pct": float(max(r.joint_error_pct for r in held)),
+                        "held_out_min_dominant_agreement_resolved_pct":
+                            float(min(r.dominant_agreement_resolved_pct for r in held))})
     if getattr(args, "json", False):
         print(json.dumps({"synthetic": [asdict(r) for r in synth], "real": [asdict(r) for r in real],
-                          "strain": [asdict(r) for r in strain], "summary": summary}, indent=1))
+                          "strain": [asdict(r) for r in strain], "held_out": [asdict(r) for r in held],
+                          "summary": summary}, indent=1))
         return 0
     print("Synthetic ground truth (template presets, random bind pose, re-triangulated, re-oriented, rescaled)")
     print(_table(synth, ["case", "preset", "vertices", "joint_error_pct", "orientation_ok", "residual_pct",
@@ -252,10 +277,15 @@ def cli_eval(args) -> int:
           "(target ratio ≤ 1.5)")
     print(_table(strain, ["species", "clip", "frames", "artist_p95_pct", "kirin_p95_pct", "ratio"]))
     print()
+    if held:
+        print("Held out: each species rigged with a template built from the other six (the rows above are in-sample)")
+        print(_table(held, ["species", "joint_error_pct", "dominant_agreement_pct", "dominant_agreement_resolved_pct",
+                            "cross_leg_bleed_pct", "residual_pct", "seconds"]))
+        print()
     for k, v in summary.items():
         print(f"{k}: {v:.2f}")
     return 0
 
 
-__all__ = ["SHARED_GROUPS", "REGION_NAMES", "cli_eval", "real_benchmark", "resolved_group_map", "resolved_groups",
+__all__ = ["SHARED_GROUPS", "REGION_NAMES", "cli_eval", "held_out_benchmark", "real_benchmark", "resolved_group_map", "resolved_groups",
            "retriangulate", "synthetic_benchmark"]
