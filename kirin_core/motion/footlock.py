@@ -159,7 +159,8 @@ def _solve_legs(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray, goal: np.n
 
 def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int = 3, iters: int = 6,
               root_smoothing: float = 2.0, reach: float = 0.3, paw_targets: np.ndarray | None = None,
-              target_smoothing: float = 1.0, clearance: float = 0.0, ease: bool = False) -> MotionClip:
+              target_smoothing: float = 1.0, clearance: float = 0.0, ease: bool = False,
+              min_run: int = 2) -> MotionClip:
     """A copy of ``clip`` whose planted paws do not slide and whose paws stay above their rest height (the rest pose
     stands on the floor, wherever the skeleton's origin is).
 
@@ -193,7 +194,7 @@ def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int =
             raise KirinError(f"Paw targets must be finite with shape ({t_len}, 4, 3) for this clip.")
         follow = _smooth(follow.reshape(t_len, -1), target_smoothing).reshape(t_len, 4, 3)
         feet = follow
-    _, planted = lock_offsets(feet, contacts, ground, blend=blend, reach=reach * bl)
+    _, planted = lock_offsets(feet, contacts, ground, blend=blend, reach=reach * bl, min_run=min_run)
 
     # 1. the root, vertically only: so that planted paws neither float nor sink on average (smoothed in time, so the
     #    body does not bob). Its path over the ground is the prompt's (speed, turns) and stays as generated.
@@ -212,7 +213,8 @@ def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int =
 
     # 2. the legs: planted paws to their targets (faded in and out around each run); any paw below its ground height
     #    lifted onto it.
-    offset, planted = lock_offsets(feet, contacts, ground, blend=blend, reach=reach * bl, ease=ease)
+    offset, planted = lock_offsets(feet, contacts, ground, blend=blend, reach=reach * bl, ease=ease,
+                                   min_run=min_run)
     goal = feet + offset
     lowest = ground
     if clearance > 0:
