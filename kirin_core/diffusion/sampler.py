@@ -229,7 +229,8 @@ def generated_clip(features: np.ndarray, rest_joints: np.ndarray | None = None, 
 # joint-position block puts it) moves over the ground at under CONTACT_STILL × the body's speed (at least 0.3 body
 # lengths/s). Why: the block is a soft regression that rarely says 1 — the shipped model's locomotion has 26 % of paw
 # frames above 0.5 against 32 % in contact in the data; on 24 generated test-split locomotion samples this rule gives
-# 35 % and took the locked skating 0.42 → 0.16 bl/s (data 0.16) with the paw swing kept (0.061 → 0.068 bl).
+# 35 % and, with the easing and the swing floor, took their locked skating 0.42 → 0.16 bl/s (the same clips of the
+# data 0.16) with the paw swing kept (0.061 → 0.068 bl); on all 65 of `kirin eval motion` 0.65 → 0.41.
 CONTACT_SURE, CONTACT_MAYBE, CONTACT_STILL = 0.5, 0.2, 0.8
 
 
@@ -338,6 +339,7 @@ def load_model(path: str | os.PathLike | None = None, threads: int | None = None
     return OnnxDenoiser(path, threads)
 
 
-__all__ = ["BASE_INPUTS", "Conditions", "FPS", "MAX_SECONDS", "OnnxDenoiser", "PHASE_INPUTS", "clock_feed",
-           "decode_features", "default_model_path", "draw_phases", "generated_clip", "generated_contacts", "generated_paws", "guided_batch",
-           "load_model", "rest_from_features", "sample_features"]
+__all__ = ["BASE_INPUTS", "CONTACT_MAYBE", "CONTACT_STILL", "CONTACT_SURE", "Conditions", "FPS", "MAX_SECONDS",
+           "OnnxDenoiser", "PHASE_INPUTS", "SWING_CLEARANCE", "clock_feed", "decode_features", "default_model_path",
+           "draw_phases", "generated_clip", "generated_contacts", "generated_paws", "guided_batch", "load_model",
+           "rest_from_features", "sample_features"]

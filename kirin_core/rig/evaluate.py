@@ -287,5 +287,5 @@ def cli_eval(args) -> int:
     return 0
 
 
-__all__ = ["SHARED_GROUPS", "REGION_NAMES", "cli_eval", "held_out_benchmark", "real_benchmark", "resolved_group_map", "resolved_groups",
-           "retriangulate", "synthetic_benchmark"]
+__all__ = ["SHARED_GROUPS", "REGION_NAMES", "cli_eval", "held_out_benchmark", "real_benchmark", "resolved_group_map",
+           "resolved_groups", "retriangulate", "synthetic_benchmark"]
