@@ -1,0 +1,101 @@
+"""Picture: one generated motion's paw heights before and after the generation decoding of issue #5's third session
+(docs/paw_decode_before_after.png).
+
+Both rows decode the same network output (prompt, seed): "before" locks the paws where the contact block says > 0.5
+or the decoded paw is low and slow, shifting the paw path around each plant (``lock_feet`` with its defaults); "after"
+is what ``kirin generate`` writes now (``sampler.generated_clip``: soft contacts, easing, swing floor, one-frame
+plants). Each curve is a paw's height above its floor over time (body lengths); red where the skating measure of
+`kirin eval motion` counts the paw as on the ground (within 0.01 bl of the floor) while it moves over it faster than
+0.3 bl/s.
+
+    .venv/bin/python scripts/render_paw_traces.py [--prompt "A dog trots forward."] [--seed 2] [--out PNG]
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from kirin_core.diffusion.generate import Generator  # noqa: E402
+from kirin_core.diffusion.sampler import SLICES, generated_clip, generated_paws  # noqa: E402
+from kirin_core.motion.features import FOOT_INDICES, foot_contacts  # noqa: E402
+from kirin_core.motion.footlock import lock_feet  # noqa: E402
+
+PAWS = ("left fore", "right fore", "left hind", "right hind")
+COLOURS = ((40, 90, 200), (90, 160, 230), (30, 140, 70), (120, 200, 120))
+
+
+def decodings(features: np.ndarray) -> dict:
+    raw = generated_clip(features, lock=False)
+    said = features[:, SLICES["foot_contacts"]] > 0.5
+    seen = foot_contacts(raw.joint_positions(), raw.rest_joints, raw.fps) > 0.5
+    return {"before": lock_feet(raw, said | seen, paw_targets=generated_paws(features, raw)),
+            "after": generated_clip(features)}
+
+
+def panel(clip, title: str, size=(900, 260)) -> Image.Image:
+    w, h = size
+    img = Image.new("RGB", size, "white")
+    d = ImageDraw.Draw(img)
+    pos = clip.joint_positions()
+    bl = clip.body_length()
+    height = (pos[:, FOOT_INDICES, 2] - clip.rest_joints[FOOT_INDICES, 2]) / bl
+    speed = np.linalg.norm(np.gradient(pos[:, FOOT_INDICES, :2], axis=0), axis=-1) * clip.fps / bl
+    skate = (height < 0.01) & (speed > 0.3)
+    low = height < 0.01
+    left, top, bottom = 50, 34, h - 28
+    top_h = max(0.12, float(height.max()) * 1.05)
+    t = np.arange(len(pos)) / clip.fps
+    x = left + (w - left - 12) * t / max(t[-1], 1e-9)
+    y = lambda v: bottom - (bottom - top) * np.clip(v, -0.01, top_h) / top_h  # noqa: E731
+    d.line([(left, y(0.0)), (w - 12, y(0.0))], fill=(160, 160, 160))
+    d.line([(left, y(0.01)), (w - 12, y(0.01))], fill=(220, 220, 220))
+    for k in range(4):
+        pts = list(zip(x, y(height[:, k])))
+        d.line(pts, fill=COLOURS[k], width=2)
+        for i in np.nonzero(skate[:, k])[0]:
+            d.ellipse([x[i] - 3, y(height[i, k]) - 3, x[i] + 3, y(height[i, k]) + 3], fill=(220, 30, 30))
+    v = speed[:-1][low[:-1]]
+    sk = float(v.mean()) if v.size else 0.0
+    d.text((left, 8), f"{title} - skating {sk:.2f} bl/s (paw speed while within 0.01 bl of the floor); "
+                      f"paw height above its floor, body lengths", fill="black")
+    d.text((4, y(top_h) - 6), f"{top_h:.2f}", fill="black")
+    d.text((4, y(0.0) - 6), "0", fill="black")
+    label = f"time 0 to {t[-1]:.1f} s"
+    d.text((left, h - 20), label, fill="black")
+    px = left + d.textlength(label) + 24
+    for k in range(4):
+        d.line([(px, h - 13), (px + 16, h - 13)], fill=COLOURS[k], width=3)
+        d.text((px + 20, h - 20), PAWS[k], fill="black")
+        px += 20 + d.textlength(PAWS[k]) + 24
+    d.ellipse([px, h - 16, px + 6, h - 10], fill=(220, 30, 30))
+    d.text((px + 10, h - 20), "skating frame", fill="black")
+    return img
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--prompt", default="A dog trots forward.")
+    ap.add_argument("--seed", type=int, default=2)
+    ap.add_argument("--seconds", type=float, default=4.0)
+    ap.add_argument("--out", default="docs/paw_decode_before_after.png")
+    args = ap.parse_args(argv)
+    gen = Generator(None, threads=1)
+    f = gen.features(gen.conditions(args.prompt, None, say=lambda m: None), args.seconds, seed=args.seed)[0]
+    rows = [panel(c, f"{name}: \"{args.prompt}\" seed {args.seed}") for name, c in decodings(f).items()]
+    out = Image.new("RGB", (rows[0].width, sum(r.height for r in rows)), "white")
+    for i, r in enumerate(rows):
+        out.paste(r, (0, i * r.height))
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    out.save(args.out)
+    print(f"{args.out} written")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
