@@ -23,6 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from kirin_core.diffusion.generate import Generator  # noqa: E402
 from kirin_core.diffusion.sampler import SLICES, generated_clip, generated_paws  # noqa: E402
+from kirin_core.eval.metrics import physical  # noqa: E402
 from kirin_core.motion.features import FOOT_INDICES, foot_contacts  # noqa: E402
 from kirin_core.motion.footlock import lock_feet  # noqa: E402
 
@@ -46,8 +47,9 @@ def panel(clip, title: str, size=(900, 260)) -> Image.Image:
     bl = clip.body_length()
     height = (pos[:, FOOT_INDICES, 2] - clip.rest_joints[FOOT_INDICES, 2]) / bl
     speed = np.linalg.norm(np.gradient(pos[:, FOOT_INDICES, :2], axis=0), axis=-1) * clip.fps / bl
-    skate = (height < 0.01) & (speed > 0.3)
-    low = height < 0.01
+    # "on the ground" exactly as the evaluator's skating measure has it (kirin_core.eval.metrics.physical)
+    low = foot_contacts(pos, clip.rest_joints, clip.fps, contact_velocity=1e9, contact_height=0.01) > 0.5
+    skate = low & (speed > 0.3)
     left, top, bottom = 50, 34, h - 28
     top_h = max(0.12, float(height.max()) * 1.05)
     t = np.arange(len(pos)) / clip.fps
@@ -60,8 +62,7 @@ def panel(clip, title: str, size=(900, 260)) -> Image.Image:
         d.line(pts, fill=COLOURS[k], width=2)
         for i in np.nonzero(skate[:, k])[0]:
             d.ellipse([x[i] - 3, y(height[i, k]) - 3, x[i] + 3, y(height[i, k]) + 3], fill=(220, 30, 30))
-    v = speed[:-1][low[:-1]]
-    sk = float(v.mean()) if v.size else 0.0
+    sk = physical(clip)["skating"]
     d.text((left, 8), f"{title} - skating {sk:.2f} bl/s (paw speed while within 0.01 bl of the floor); "
                       f"paw height above its floor, body lengths", fill="black")
     d.text((4, y(top_h) - 6), f"{top_h:.2f}", fill="black")
