@@ -180,3 +180,48 @@ def test_generated_contacts_recover_plants_from_a_soft_contact_block(walk):
     none = feats.copy()
     none[:, SLICES["foot_contacts"]] = 0.1                          # the block says nothing: stillness alone is no plant
     assert not generated_contacts(none, sunk).any()
+
+
+def test_slide_plants_step_a_paw_dragged_along_the_floor():
+    """A paw on the floor with no plant for a while gets plants where it moves slowest (its own rhythm), none beside a
+    plant already there, none for a paw in the air or one that is planted, none for a short stretch."""
+    from kirin_core.motion.footlock import slide_plants
+    t_len = 40
+    t = np.arange(t_len)
+    feet = np.zeros((t_len, 4, 3))
+    feet[:, :, 0] = (0.1 * t + 0.05 * np.sin(2 * np.pi * t / 8))[:, None]  # slowest where the sine turns down: t = 4, 12, …
+    feet[:, 1, 2] = 0.05                                                   # paw 1 swings in the air throughout
+    contacts = np.zeros((t_len, 4))
+    contacts[:, 2] = 1                                                      # paw 2 is planted throughout
+    contacts[18:22, 3] = 1                                                  # paw 3: one plant in the middle
+    feet[:15, 3, 2] = feet[25:, 3, 2] = 0.05                               # … and only 3 free floor frames beside it
+    got = slide_plants(feet, contacts, np.zeros(4), low=0.01)
+    speed = np.linalg.norm(np.gradient(feet[:, 0, :2], axis=0), axis=-1)
+    assert np.array_equal(np.nonzero(got[:, 0])[0], [4, 12, 20, 28, 36])
+    assert all(speed[i] < speed[i - 1] and speed[i] < speed[i + 1] for i in (12, 20, 28))
+    assert not got[:, 1:].any()
+    contacts[11:14, 0] = 1                                                  # a plant at t = 12: its neighbours stay free
+    got = slide_plants(feet, contacts, np.zeros(4), low=0.01)
+    assert np.array_equal(np.nonzero(got[:, 0])[0], [4, 20, 28, 36])
+
+
+def test_lock_feet_steps_paws_a_generator_drags(walk):
+    """Hind paws a generator carries along the floor at the body's speed (the generated pronk): with ``slide_low``
+    they are planted at their slowest frames and lifted between, so they step instead of skating."""
+    from kirin_core.eval.metrics import physical
+    pos = walk.joint_positions()
+    paws = pos[:, FOOT_INDICES].copy()
+    t = np.arange(walk.num_frames)
+    for f in (2, 3):                                                         # the hind paws: dragged with the body
+        paws[:, f, :2] = pos[:, 0, :2] + (pos[0, FOOT_INDICES[f], :2] - pos[0, 0, :2])
+        paws[:, f, 1] -= 0.03 * walk.body_length() * np.sin(2 * np.pi * t / 10)
+        paws[:, f, 2] = walk.rest_joints[FOOT_INDICES[f], 2] - 0.01 * walk.body_length()
+    contacts = foot_contacts(pos, walk.rest_joints, walk.fps)
+    contacts[:, 2:] = 0
+    dragged = lock_feet(walk, contacts, paw_targets=paws, clearance=0.05, ease=True, min_run=1)
+    stepped = lock_feet(walk, contacts, paw_targets=paws, clearance=0.05, ease=True, min_run=1, slide_low=0.01)
+    before, after = physical(dragged)["skating"], physical(stepped)["skating"]
+    assert before > 0.3 and after < 0.3 * before
+    hind = stepped.joint_positions()[:, FOOT_INDICES[2:], 2] - walk.rest_joints[FOOT_INDICES[2:], 2]
+    assert (hind > 0.01 * walk.body_length()).mean() > 0.5                 # lifted between the plants
+    np.testing.assert_allclose(stepped.root_translation[:, :2], walk.root_translation[:, :2], atol=1e-12)

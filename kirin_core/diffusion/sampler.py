@@ -32,6 +32,12 @@ FPS = 20.0
 # The least swing height of generated paws, as a fraction of each swing's travel (the data's 10th percentile is 0.05;
 # kirin_core.motion.footlock.swing_floor).
 SWING_CLEARANCE = 0.05
+# A generated paw on the floor (within this many body lengths of its ground height, the evaluator's "on the ground")
+# that no contact plants for 5+ frames is stepped instead of dragged (footlock.slide_plants). On the 65 test-split
+# locomotion items of `kirin eval motion` (one sample each, seeds as there) this took the locked skating 0.316 → 0.136
+# (text) and 0.374 → 0.125 bl/s (text+image; the data 0.146); the pronk 3.6 → 0.5, the transverse gallop into a trot
+# 2.2 → 0.6.
+SLIDE_LOW = 0.01
 MAX_SECONDS = 10.0
 StepFn = Callable[[dict], np.ndarray]
 PHASE_STREAM = 0x9A5E
@@ -222,7 +228,7 @@ def generated_clip(features: np.ndarray, rest_joints: np.ndarray | None = None, 
     # one-frame plants count: a fast gallop's stance lasts a frame or two at 20 fps (on the 65 generated test-split
     # locomotion samples of `kirin eval motion`, min_run 2 → 1 took the skating 0.406 → 0.374 bl/s)
     return lock_feet(clip, generated_contacts(features, clip, paws), paw_targets=paws, clearance=SWING_CLEARANCE,
-                     ease=True, min_run=1)
+                     ease=True, min_run=1, slide_low=SLIDE_LOW)
 
 
 # Contacts of generated paws: the contact block above CONTACT_SURE, or above CONTACT_MAYBE while the paw (as the
@@ -340,6 +346,6 @@ def load_model(path: str | os.PathLike | None = None, threads: int | None = None
 
 
 __all__ = ["BASE_INPUTS", "CONTACT_MAYBE", "CONTACT_STILL", "CONTACT_SURE", "Conditions", "FPS", "MAX_SECONDS",
-           "OnnxDenoiser", "PHASE_INPUTS", "SWING_CLEARANCE", "clock_feed", "decode_features", "default_model_path",
+           "OnnxDenoiser", "PHASE_INPUTS", "SLIDE_LOW", "SWING_CLEARANCE", "clock_feed", "decode_features", "default_model_path",
            "draw_phases", "generated_clip", "generated_contacts", "generated_paws", "guided_batch", "load_model",
            "rest_from_features", "sample_features"]

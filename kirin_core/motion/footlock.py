@@ -97,6 +97,37 @@ def lock_offsets(feet: np.ndarray, contacts: np.ndarray, ground: np.ndarray, ble
     return offset, planted
 
 
+def slide_plants(feet: np.ndarray, contacts: np.ndarray, ground: np.ndarray, low: float, width: int = 1,
+                 min_len: int = 5, gap: int = 2) -> np.ndarray:
+    """(T, 4) bool: extra plants for paws dragged along the floor.
+
+    A stretch of at least ``min_len`` frames where a paw is on the floor (below ``ground + low``) and not planted is a
+    paw sliding over the ground: a real paw there would be stepping. Such a stretch is planted where the paw moves
+    slowest over the ground (the local minima of its horizontal speed, ``width`` frames each, none within ``gap``
+    frames of a plant already there), which is where a stance falls in the paw's own rhythm; the swing floor then
+    lifts the paw between those plants. Why: in the generated pronk and transverse gallop the network carries the
+    hind paws along the floor at the body's speed and says no contact (the shipped model's test-split pronk skated
+    3.6 body lengths/s against the data's 0.33)."""
+    t_len = feet.shape[0]
+    out = np.zeros((t_len, 4), bool)
+    if t_len < 3:
+        return out
+    speed = np.linalg.norm(np.gradient(feet[..., :2], axis=0), axis=-1)              # (T, 4) per frame
+    free = (feet[..., 2] < ground[None, :] + low) & ~(np.asarray(contacts) > 0.5)
+    for f in range(4):
+        for a, b in contact_runs(free[:, f]):
+            if b - a < max(min_len, 2):
+                continue
+            s = speed[a:b, f]
+            k = np.arange(b - a)
+            minima = (s <= np.concatenate([[np.inf], s[:-1]])) & (s < np.concatenate([s[1:], [np.inf]]))
+            clear = ((k >= gap) | (a == 0)) & ((k < b - a - gap) | (b == t_len))   # not beside a plant
+            for i in np.nonzero(minima & clear)[0]:
+                lo = a + max(int(i) - (width - 1) // 2, 0)
+                out[lo:min(lo + width, b), f] = True
+    return out
+
+
 def swing_floor(feet: np.ndarray, planted: np.ndarray, ratio: float, cap: float, min_travel: float,
                 longest: int = 30) -> np.ndarray:
     """(T, 4) least height above its ground each paw keeps while it swings: an arc ``h·sin(π s)^½`` over each swing
@@ -160,7 +191,7 @@ def _solve_legs(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray, goal: np.n
 def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int = 3, iters: int = 6,
               root_smoothing: float = 2.0, reach: float = 0.3, paw_targets: np.ndarray | None = None,
               target_smoothing: float = 1.0, clearance: float = 0.0, ease: bool = False,
-              min_run: int = 2) -> MotionClip:
+              min_run: int = 2, slide_low: float = 0.0) -> MotionClip:
     """A copy of ``clip`` whose planted paws do not slide and whose paws stay above their rest height (the rest pose
     stands on the floor, wherever the skeleton's origin is).
 
@@ -171,7 +202,9 @@ def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int =
     which carries the paws' lift more faithfully than its rotations), smoothed in time by a Gaussian of
     ``target_smoothing`` frames (a generated block jitters from frame to frame: on 24 generated locomotion samples
     σ = 1 lowered the joint jitter 13.8 → 11.6 bl/s² and the skating 0.31 → 0.30 bl/s; σ = 2 blurred the plants,
-    skating 0.70); by default the clip's own paws."""
+    skating 0.70); by default the clip's own paws. ``slide_low`` > 0 (body lengths): a paw left on the floor (within
+    that of its ground height, once the root has been moved) with no plant for several frames is stepped instead of
+    dragged (:func:`slide_plants`)."""
     t_len = clip.num_frames
     if t_len < 2:
         return clip.copy()
@@ -213,6 +246,8 @@ def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int =
 
     # 2. the legs: planted paws to their targets (faded in and out around each run); any paw below its ground height
     #    lifted onto it.
+    if slide_low > 0:
+        contacts = np.maximum(contacts, slide_plants(feet, contacts, ground, slide_low * bl))
     offset, planted = lock_offsets(feet, contacts, ground, blend=blend, reach=reach * bl, ease=ease,
                                    min_run=min_run)
     goal = feet + offset
@@ -226,4 +261,4 @@ def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int =
                                     name=clip.name)
 
 
-__all__ = ["LEG_CHAINS", "lock_feet", "lock_offsets", "swing_floor"]
+__all__ = ["LEG_CHAINS", "lock_feet", "lock_offsets", "slide_plants", "swing_floor"]
