@@ -170,6 +170,36 @@ def test_train_config_errors(tmp_path):
     assert c.steps == 5 and c.model["d_model"] == 32 and Path(c.dataset).is_absolute()
 
 
+def test_oversample_draws_the_named_clips_more_often(trained):
+    """``oversample``: a clip whose segments match is drawn about that many times as often inside its length
+    bucket; the weights follow segment names and "gait>name" (that segment right after a gait); bad factors refused."""
+    from kirin_core.diffusion.train import TrainConfig, TrainingData, clip_weights
+    d, cfg, _ = trained
+    entries = [{"segments": [{"name": "trot"}, {"name": "jump_over"}]}, {"segments": [{"name": "jump_over"}]},
+               {"segments": [{"name": "sit"}, {"name": "jump_over"}]}, {"segments": [{"name": "walk"}]}]
+    w = clip_weights(entries, {"gait>jump_over": 4, "jump_over": 1.5})
+    assert w.tolist() == [4.0, 1.5, 1.5, 1.0] and clip_weights(entries, {}) is None
+    data = TrainingData(cfg.dataset, cfg.encoders, progress=False)
+    lens = data.lengths()
+    target = int(np.argsort(lens, kind="stable")[len(lens) // 2])   # a clip in the middle of the length order
+    first = data.features[int(data.offsets[target])]
+
+    def share(weights):
+        data.clip_weights = weights
+        hits = n = 0
+        for s in range(300):
+            b = data.batch(np.random.default_rng(s), 4, 400, 0.0, 0.0)
+            hits += int(np.sum(np.all(b["x0"][:, 0] == first, axis=1)))
+            n += 4
+        return hits / n
+    weights = np.ones(len(lens))
+    weights[target] = 20.0
+    assert share(weights) > 4 * max(share(None), 1 / 400)
+    data.clip_weights = None
+    with pytest.raises(KirinError, match="oversample factor"):
+        TrainConfig.from_dict({**cfg.to_dict(), "oversample": {"jump_over": 0}})
+
+
 @pytest.fixture(scope="module")
 def exported(trained):
     from kirin_core.diffusion.export_onnx import export_model

@@ -12,7 +12,9 @@ Config (json or toml; every key optional except ``dataset``; paths relative to t
 is divided by w, :meth:`~kirin_core.motion.features.FeatureStats.reweighted`), ``init_from`` (a checkpoint whose
 weights start a fresh run, refitted to this run's statistics by :func:`warm_start`), ``p_drop_phase`` (dropout of the
 gait clock of a model with ``model.phase``, :mod:`kirin_core.motion.gait_phase`; the run fits the sampling-time
-stride-frequency model on the training split and keeps it in the checkpoint as ``gait_clock``).
+stride-frequency model on the training split and keeps it in the checkpoint as ``gait_clock``), ``oversample``
+({segment name: factor, "gait>name": factor}: clips with that segment, or with it right after a gait segment, are
+drawn that many times as often; :func:`clip_weights`).
 
 Caches (written once into ``<dataset>/cache/``, reused while the dataset is unchanged): the normalised features of
 every training clip (float16) and the encoded text tokens of every caption and image features of every image, so a
@@ -49,6 +51,24 @@ from .sampler import BASE_INPUTS, FPS, PHASE_INPUTS
 CHECKPOINT_FORMAT = "kirin-denoiser-checkpoint"
 
 
+GAITS_FOR_WEIGHTS = ("walk", "trot", "pace", "canter", "transverse_gallop", "rotary_gallop", "bound", "pronk")
+
+
+def clip_weights(entries: list[dict], oversample: dict) -> np.ndarray | None:
+    """(N,) sampling weight per clip: the largest factor of ``oversample`` that matches one of its segments (a
+    segment name, or "gait>name": that segment right after a gait), 1 where none does; None without ``oversample``.
+    Why: the composition "runs, then jumps" is 129 of 2852 training clips, and the shipped model does not jump after a
+    run-up."""
+    if not oversample:
+        return None
+    out = np.ones(len(entries))
+    for i, e in enumerate(entries):
+        names = [s.get("name", "") for s in e.get("segments", [])]
+        keys = set(names) | {f"gait>{b}" for a, b in zip(names[:-1], names[1:]) if a in GAITS_FOR_WEIGHTS}
+        out[i] = max([1.0] + [float(f) for k, f in oversample.items() if k in keys])
+    return out
+
+
 @dataclass
 class TrainConfig:
     dataset: str
@@ -77,6 +97,7 @@ class TrainConfig:
     feature_weights: dict = field(default_factory=dict)   # {feature block: weight}, see FeatureStats.reweighted
     init_from: str = ""     # a checkpoint to start from (its weights, refitted to this run's statistics)
     p_drop_phase: float = 0.1   # gait-phase input dropout (models with model.phase)
+    oversample: dict = field(default_factory=dict)   # {segment name or "gait>name": factor}, see clip_weights
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "TrainConfig":
@@ -114,6 +135,9 @@ class TrainConfig:
         if cfg.init_from and not Path(cfg.init_from).is_absolute():
             cfg.init_from = str((base / cfg.init_from).resolve())
         block_weights(cfg.feature_weights)
+        for key, factor in cfg.oversample.items():
+            if not isinstance(factor, (int, float)) or not factor > 0:
+                raise KirinError(f"The training config's oversample factor for {key!r} must be a positive number.")
         if cfg.image_folder and not Path(cfg.image_folder).is_absolute():
             cfg.image_folder = str((base / cfg.image_folder).resolve())
         DenoiserConfig.from_dict(cfg.model)
@@ -272,7 +296,12 @@ class TrainingData:
         n = len(order)
         width = min(n, max(size * 4, size))
         start = int(rng.integers(0, n - width + 1))
-        pick = order[start + rng.choice(width, size=size, replace=width < size)]
+        weights = getattr(self, "clip_weights", None)
+        if weights is None:
+            pick = order[start + rng.choice(width, size=size, replace=width < size)]
+        else:                       # within the length bucket, clips drawn in proportion to their weights
+            w = weights[order[start:start + width]]
+            pick = order[start + rng.choice(width, size=size, replace=True, p=w / w.sum())]
         crops, starts = [], []
         for i in pick:
             a, b = int(self.offsets[i]), int(self.offsets[i + 1])
@@ -466,6 +495,7 @@ def train(cfg: TrainConfig, progress: bool = True, max_steps: int | None = None)
         data = TrainingData(cfg.dataset, cfg.encoders, cfg.image_folder, progress=progress,
                             feature_weights=cfg.feature_weights)
 
+    data.clip_weights = clip_weights(data.entries, cfg.oversample)
     mcfg = DenoiserConfig.from_dict({**cfg.model, "train_steps": cfg.train_steps})
     mcfg.max_frames = max(mcfg.max_frames, cfg.max_frames)
     torch.manual_seed(cfg.seed)
@@ -600,5 +630,5 @@ def cli_train(args) -> int:
     return 0
 
 
-__all__ = ["TorchStep", "TrainConfig", "TrainingData", "diffusion_loss", "load_checkpoint",
+__all__ = ["TorchStep", "TrainConfig", "TrainingData", "clip_weights", "diffusion_loss", "load_checkpoint",
            "load_checkpoint_model", "train"]
