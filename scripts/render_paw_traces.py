@@ -1,14 +1,15 @@
-"""Picture: one generated motion's paw heights before and after the generation decoding of issue #5's third session
-(docs/paw_decode_before_after.png).
+"""Picture: one generated motion's paw heights before and after a change of the generation decoding.
 
-Both rows decode the same network output (prompt, seed): "before" locks the paws where the contact block says > 0.5
-or the decoded paw is low and slow, shifting the paw path around each plant (``lock_feet`` with its defaults); "after"
-is what ``kirin generate`` writes now (``sampler.generated_clip``: soft contacts, easing, swing floor, one-frame
-plants). Each curve is a paw's height above its floor over time (body lengths); red where the skating measure of
-`kirin eval motion` counts the paw as on the ground (within 0.01 bl of the floor) while it moves over it faster than
-0.3 bl/s.
+``--compare session3`` (docs/paw_decode_before_after.png, "A dog trots forward.", seed 2): "before" locks the paws
+where the contact block says > 0.5 or the decoded paw is low and slow, shifting the paw path around each plant
+(``lock_feet`` with its defaults). ``--compare slide`` (docs/paw_slide_before_after.png, "The rabbit pronks straight
+ahead at a fast pace.", seed 3): "before" is today's decoding without stepping dragged paws
+(``lock_feet(slide_low=0)``). "After" is what ``kirin generate`` writes now (``sampler.generated_clip``: soft
+contacts, easing, swing floor, one-frame plants, dragged paws stepped). Each curve is a paw's height above its floor
+over time (body lengths); red where the skating measure of `kirin eval motion` counts the paw as on the ground
+(within 0.01 bl of the floor) while it moves over it faster than 0.3 bl/s.
 
-    .venv/bin/python scripts/render_paw_traces.py [--prompt "A dog trots forward."] [--seed 2] [--out PNG]
+    .venv/bin/python scripts/render_paw_traces.py [--compare session3|slide] [--prompt TEXT] [--seed N] [--out PNG]
 """
 from __future__ import annotations
 
@@ -22,7 +23,8 @@ from PIL import Image, ImageDraw
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from kirin_core.diffusion.generate import Generator  # noqa: E402
-from kirin_core.diffusion.sampler import SLICES, generated_clip, generated_paws  # noqa: E402
+from kirin_core.diffusion.sampler import (SLICES, SWING_CLEARANCE, generated_clip, generated_contacts,  # noqa: E402
+                                          generated_paws)
 from kirin_core.eval.metrics import physical  # noqa: E402
 from kirin_core.motion.features import FOOT_INDICES, foot_contacts  # noqa: E402
 from kirin_core.motion.footlock import lock_feet  # noqa: E402
@@ -31,12 +33,17 @@ PAWS = ("left fore", "right fore", "left hind", "right hind")
 COLOURS = ((40, 90, 200), (90, 160, 230), (30, 140, 70), (120, 200, 120))
 
 
-def decodings(features: np.ndarray) -> dict:
+def decodings(features: np.ndarray, compare: str = "session3") -> dict:
     raw = generated_clip(features, lock=False)
-    said = features[:, SLICES["foot_contacts"]] > 0.5
-    seen = foot_contacts(raw.joint_positions(), raw.rest_joints, raw.fps) > 0.5
-    return {"before": lock_feet(raw, said | seen, paw_targets=generated_paws(features, raw)),
-            "after": generated_clip(features)}
+    paws = generated_paws(features, raw)
+    if compare == "slide":
+        before = lock_feet(raw, generated_contacts(features, raw, paws), paw_targets=paws,
+                           clearance=SWING_CLEARANCE, ease=True, min_run=1, slide_low=0.0)
+    else:
+        said = features[:, SLICES["foot_contacts"]] > 0.5
+        seen = foot_contacts(raw.joint_positions(), raw.rest_joints, raw.fps) > 0.5
+        before = lock_feet(raw, said | seen, paw_targets=paws)
+    return {"before": before, "after": generated_clip(features)}
 
 
 def panel(clip, title: str, size=(900, 260)) -> Image.Image:
@@ -81,14 +88,18 @@ def panel(clip, title: str, size=(900, 260)) -> Image.Image:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--prompt", default="A dog trots forward.")
+    ap.add_argument("--compare", choices=("session3", "slide"), default="session3")
+    ap.add_argument("--prompt", default=None)
     ap.add_argument("--seed", type=int, default=2)
     ap.add_argument("--seconds", type=float, default=4.0)
-    ap.add_argument("--out", default="docs/paw_decode_before_after.png")
+    ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
+    slide = args.compare == "slide"
+    args.prompt = args.prompt or ("The rabbit pronks straight ahead at a fast pace." if slide else "A dog trots forward.")
+    args.out = args.out or f"docs/{'paw_slide' if slide else 'paw_decode'}_before_after.png"
     gen = Generator(None, threads=1)
     f = gen.features(gen.conditions(args.prompt, None, say=lambda m: None), args.seconds, seed=args.seed)[0]
-    rows = [panel(c, f"{name}: \"{args.prompt}\" seed {args.seed}") for name, c in decodings(f).items()]
+    rows = [panel(c, f"{name}: \"{args.prompt}\" seed {args.seed}") for name, c in decodings(f, args.compare).items()]
     out = Image.new("RGB", (rows[0].width, sum(r.height for r in rows)), "white")
     for i, r in enumerate(rows):
         out.paste(r, (0, i * r.height))
