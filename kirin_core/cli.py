@@ -26,6 +26,8 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
     ("bench", "addon"): ("kirin_addon.bench_addon", "cli_bench", "add-on speed: enable, bake, batch workers, demo job"),
     ("batch",): ("kirin_addon.batch", "cli_batch", "jobs.jsonl (assets × motions) → GLB/FBX files + report.json (bpy)"),
     ("data", "build"): ("kirin_core.data.dataset", "cli_build", "build or resume a motion dataset (clips, captions, splits, stats)"),
+    ("data", "supplement"): ("kirin_core.data.supplement", "cli_supplement",
+                             "a dataset = another's clips + synthesised run-up-then-jump training clips"),
     ("data", "stats"): ("kirin_core.data.dataset", "cli_stats", "counts per behaviour, gait, category and length"),
     ("data", "check"): ("kirin_core.data.dataset", "cli_check", "footfall, skating, penetration, caption/turn checks"),
     ("data", "check-quaternius"): ("kirin_core.data.quaternius_clips", "cli_check",
@@ -101,6 +103,9 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
                         (("--mirror",), dict(action=argparse.BooleanOptionalAction, default=True,
                                              help="also write each training clip's left/right mirror image with "
                                                   "swapped captions (default on; test clips are never mirrored)"))],
+    ("data", "supplement"): [(("--base",), dict(required=True, help="the dataset folder whose clips are kept")),
+                             (("--out",), dict(required=True)), (("--clips",), dict(type=int, required=True)),
+                             (("--seed",), dict(type=int, default=0))],
     ("data", "stats"): [(("dir",), dict()), (("--json",), dict(action="store_true"))],
     ("data", "check"): [(("dir",), dict()), (("--json",), dict(action="store_true")),
                         (("--limit",), dict(type=int, default=None, help="check only the first N clips"))],

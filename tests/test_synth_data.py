@@ -265,3 +265,45 @@ def test_caption_grammar():
         assert not re.search(r", next \w+ing\b", caps[1]), caps[1]          # "…, next sitting down" was a slip
         assert not re.search(r"\w+ing off with both hind legs together and", caps[4]), caps[4]
         assert " and sitting down and " not in caps[5]
+
+
+def test_runup_jump_program_runs_then_jumps(dog):
+    """The supplement's composition: locomotion first, then a jump that really leaves the ground; refused for the
+    animals the synthesiser never makes jump."""
+    from kirin_core.data.synth import runup_jump_program
+    from kirin_core.data.synth.program import RUNUP_JUMPS
+    from kirin_core.eval.motion_eval import probe_value
+    rng = np.random.default_rng(0)
+    for _ in range(6):
+        prog = runup_jump_program(rng, "dog")
+        assert prog[0].is_gait and prog[1].name in RUNUP_JUMPS and 1.2 <= prog[0].duration <= 3.0
+        res = synthesize(prog, dog, seed=1)
+        assert probe_value("jump", res.clip)[1]            # the pelvis rises > 0.1 body length above its median
+    with pytest.raises(KirinError, match="does not jump"):
+        runup_jump_program(rng, "hippo")
+
+
+def test_supplement_adds_runup_jumps_as_training_clips(tmp_path):
+    """``kirin data supplement``: the base's clips kept (its test split unchanged), N run-up-then-jump training clips
+    added with six captions that say so, training statistics over both; a used folder or the base itself refused."""
+    from kirin_core.data.supplement import supplement
+    from kirin_core.motion.features import load_stats
+    base = tmp_path / "base"
+    build(base, 12, seed=0, progress=False, mirror=False)
+    s = supplement(base, tmp_path / "sup", 5, progress=False)
+    old = [json.loads(x) for x in (base / "index.jsonl").read_text().splitlines()]
+    new = [json.loads(x) for x in (tmp_path / "sup" / "index.jsonl").read_text().splitlines()]
+    assert s["new"] == 5 and len(new) == len(old) + 5
+    assert [e["id"] for e in new if e["split"] == "test"] == [e["id"] for e in old if e["split"] == "test"]
+    added = [e for e in new if e["id"].startswith("runup_jumps-")]
+    assert all(e["split"] == "train" and len(e["captions"]) == 6 for e in added)
+    assert all(any(n.startswith("jump") for n in e["behaviours"]) and e["gaits"] for e in added)
+    assert all("jump" in e["captions"][0] for e in added)
+    st_old, st_new = load_stats(base / "stats.npz"), load_stats(tmp_path / "sup" / "stats.npz")
+    assert st_new.count > st_old.count and not np.allclose(st_new.mean, st_old.mean)
+    with pytest.raises(KirinError, match="not an empty folder"):
+        supplement(base, tmp_path / "sup", 2, progress=False)
+    with pytest.raises(KirinError, match="its own folder"):
+        supplement(base, base, 2, progress=False)
+    with pytest.raises(KirinError, match="not a Kirin dataset"):
+        supplement(tmp_path / "nothing", tmp_path / "x", 2, progress=False)

@@ -102,12 +102,18 @@ def _finish(clip: MotionClip, meta: dict, clips_dir: Path) -> tuple[dict, tuple 
 
 def make_clip(seed: int, i: int, n: int, test_fraction: float = 0.05) -> tuple[MotionClip, dict]:
     """Synthesise clip i of a dataset (captions included) and its index entry (without file fields)."""
-    from .captions import make_captions, measure
-    from .synth import sample_program, synthesize
+    from .synth import sample_program
     plan = clip_plan(seed, i, n, test_fraction)
-    rest, beta = _rest_for(plan["category"])
     rng = np.random.default_rng([seed, i, 1])
-    program = sample_program(rng, plan["category"])
+    return clip_from_program(sample_program(rng, plan["category"]), plan, rng)
+
+
+def clip_from_program(program: list, plan: dict, rng: np.random.Generator) -> tuple[MotionClip, dict]:
+    """Synthesise a program on the plan's category (its shape preset) with captions, and its index entry (``plan``:
+    id, index, category, split; without file fields)."""
+    from .captions import make_captions, measure
+    from .synth import synthesize
+    rest, beta = _rest_for(plan["category"])
     res = synthesize(program, rest, category=plan["category"], seed=int(rng.integers(2 ** 31)), beta=beta,
                      name=plan["id"])
     clip = res.clip

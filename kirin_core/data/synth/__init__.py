@@ -13,7 +13,7 @@ arcs), :mod:`.ik` (leg IK), :mod:`.body` (trunk/head/tail), :mod:`.engine` (the 
 from .engine import FPS, SynthResult, synthesize
 from .gaits import GAITS, get_gait, pattern
 from .morphology import Morphology, morphology
-from .program import BEHAVIOURS, Segment, gaits_for, normalise, sample_program, validate
+from .program import BEHAVIOURS, Segment, gaits_for, normalise, runup_jump_program, sample_program, validate
 
 __all__ = ["FPS", "SynthResult", "synthesize", "GAITS", "get_gait", "pattern", "Morphology", "morphology",
-           "BEHAVIOURS", "Segment", "gaits_for", "normalise", "sample_program", "validate"]
+           "BEHAVIOURS", "Segment", "gaits_for", "normalise", "runup_jump_program", "sample_program", "validate"]

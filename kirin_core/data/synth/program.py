@@ -174,3 +174,30 @@ def sample_program(rng: np.random.Generator, category: str = "", min_seconds: fl
             segs.append(Segment(b, max(dur, MIN_DURATION.get(b, 0.8))))
             prev_gait = None
     return segs
+
+
+RUNUP_JUMPS = ("jump_forward", "jump_over", "jump_up")
+
+
+def runup_jump_program(rng: np.random.Generator, category: str = "") -> list[Segment]:
+    """A run-up then a jump: 1.2–3 s of locomotion (a gait faster than a walk three times in four, mostly straight),
+    one of :data:`RUNUP_JUMPS`, and in two of five a short gait or stand after it. :func:`sample_program` makes this
+    composition in ~4 % of its programs; the dataset supplement (:mod:`kirin_core.data.supplement`) adds it on its own
+    so that "runs and then jumps" is learnt."""
+    if category in _NO_JUMP:
+        raise KirinError(f"A {category} does not jump in the synthesiser.")
+    gaits = gaits_for(category)
+    fast = [g for g in gaits if g != "walk"] or list(gaits)
+    g = str(rng.choice(fast)) if rng.random() < 0.75 else "walk"
+    turn = float(rng.choice([-1, 1])) * float(rng.uniform(10, 40)) if rng.random() < 0.25 else 0.0
+    segs = [Segment(g, float(rng.uniform(1.2, 3.0)), speed=float(rng.uniform(0.3, 1.0)), turn=turn,
+                    lead=str(rng.choice(["left", "right"])))]
+    jump = str(rng.choice(RUNUP_JUMPS))
+    segs.append(Segment(jump, max(float(rng.uniform(1.2, 2.4)), MIN_DURATION[jump])))
+    if rng.random() < 0.4:
+        if rng.random() < 0.5:
+            segs.append(Segment(g, float(rng.uniform(0.6, 1.5)), speed=float(rng.uniform(0.2, 0.8)),
+                                lead=str(rng.choice(["left", "right"]))))
+        else:
+            segs.append(Segment("idle", float(rng.uniform(0.6, 1.5))))
+    return segs

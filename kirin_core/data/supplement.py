@@ -1,0 +1,104 @@
+"""``kirin data supplement``: a dataset folder made of another's clips plus synthesised clips of one composition.
+
+The random programs of ``kirin data build`` make "a run-up, then a jump" in ~4 % of clips (129 of 2852 training
+clips of ``.cache/ds_main``), and a model trained on them does not jump after running. A supplement adds N clips of
+exactly that (:func:`kirin_core.data.synth.runup_jump_program`, categories that jump dealt out evenly, captions as
+for every clip) to a copy of a base dataset: the base's clips are hard-linked (copied where links are impossible),
+the new clips are all training clips — the base's test split stays the held-out set, so evaluations stay comparable —
+and the index and statistics (training split) are written anew. The result is an ordinary dataset folder for
+``kirin train`` and ``kirin eval``.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import KirinError
+from ..fileio import atomic_path
+from ..motion.clip import load_clip
+from ..motion.features import FeatureStats, encode
+from .dataset import CATEGORIES, _combine, _finish, _moments, _write_json, clip_from_program, read_index
+
+KIND = "runup_jumps"
+
+
+def _link(src: Path, dst: Path) -> None:
+    try:
+        os.link(src, dst)
+    except OSError:
+        shutil.copy2(src, dst)
+
+
+def supplement(base: str | os.PathLike, out: str | os.PathLike, clips: int, seed: int = 0,
+               progress: bool = True) -> dict:
+    """Write ``out`` = the clips of ``base`` + ``clips`` run-up-then-jump training clips; returns a summary."""
+    from .synth.program import _NO_JUMP, runup_jump_program
+    base, out = Path(base), Path(out)
+    if int(clips) < 1:
+        raise KirinError(f"A supplement needs at least one clip; {clips} were asked for.")
+    if not (base / "index.jsonl").is_file():
+        raise KirinError(f"{base} is not a Kirin dataset folder (no index.jsonl); build one with `kirin data build`.")
+    if out.resolve() == base.resolve():
+        raise KirinError("The supplemented dataset needs its own folder, not the base's.")
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise KirinError(f"{out} exists and is not an empty folder; choose a new one.")
+    entries = read_index(base)
+    clips_dir = out / "clips"
+    clips_dir.mkdir(parents=True, exist_ok=True)
+    for e in entries:
+        for suffix in (".npz", ".json"):
+            src = base / "clips" / f"{e['id']}{suffix}"
+            if src.is_file():
+                _link(src, clips_dir / src.name)
+    cats = [c for c in CATEGORIES if c not in _NO_JUMP]
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=clips + len(entries), desc="supplement", unit="clip", dynamic_ncols=True)
+    acc, new = None, []
+    for k in range(int(clips)):
+        rng = np.random.default_rng([seed, k, 11])
+        plan = {"id": f"{KIND}-{k:06d}", "index": k, "category": cats[k % len(cats)], "split": "train"}
+        meta, mom = _finish(*clip_from_program(runup_jump_program(rng, plan["category"]), plan, rng), clips_dir)
+        meta["source_kind"] = KIND
+        _write_json(clips_dir / f"{meta['id']}.json", meta)
+        new.append(meta)
+        acc = _combine(acc, mom)
+        if bar:
+            bar.update(1)
+    for e in entries:
+        if e["split"] == "train":
+            acc = _combine(acc, _moments(encode(load_clip(out / e["file"]))))
+        if bar:
+            bar.update(1)
+    if bar:
+        bar.close()
+    everything = entries + new
+    with atomic_path(out / "index.jsonl", overwrite=True) as tmp:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            for e in everything:
+                fh.write(json.dumps(e, ensure_ascii=False) + "\n")
+    n, mean, m2 = acc
+    FeatureStats(mean=mean, std=np.maximum(np.sqrt(m2 / n), 1e-2), count=int(n)).save(out / "stats.npz",
+                                                                                    overwrite=True)
+    base_cfg = {}
+    if (base / "dataset.json").is_file():
+        base_cfg = json.loads((base / "dataset.json").read_text(encoding="utf-8"))
+    _write_json(out / "dataset.json", {**base_cfg, "supplement": {"base": str(base), "kind": KIND,
+                                                                   "clips": int(clips), "seed": int(seed)}})
+    return {"base": len(entries), "new": len(new), "train": sum(e["split"] == "train" for e in everything),
+            "test": sum(e["split"] == "test" for e in everything), "frames": int(n)}
+
+
+def cli_supplement(args) -> int:
+    s = supplement(args.base, args.out, args.clips, seed=args.seed)
+    print(f"{args.out}: {s['base']} clips of {args.base} + {s['new']} run-up-then-jump clips ({s['train']} train, "
+          f"{s['test']} test); stats over {s['frames']} training frames.")
+    return 0
+
+
+__all__ = ["KIND", "cli_supplement", "supplement"]
