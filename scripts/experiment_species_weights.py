@@ -73,5 +73,8 @@ else:
         STATE.update(Ws=Ws, betas=betas)
         rows += E.real_benchmark(model, species=(sp,))
 for r, a in zip(rows, STATE['aff']):
-    print(f"{r.species:10s} joints {r.joint_error_pct:.2f} agree {r.dominant_agreement_pct:.1f} resolved {r.dominant_agreement_resolved_pct:.1f} leg {r.cross_leg_bleed_pct:.2f} tail {r.tail_hind_bleed_pct:.2f} aff {a}")
-print("mean resolved", np.mean([r.dominant_agreement_resolved_pct for r in rows]), "min", min(r.dominant_agreement_resolved_pct for r in rows), f"{time.time()-t0:.0f}s")
+    print(f"{r.species:10s} joints {r.joint_error_pct:.2f} agree {r.dominant_agreement_pct:.1f} "
+          f"resolved {r.dominant_agreement_resolved_pct:.1f} leg {r.cross_leg_bleed_pct:.2f} "
+          f"tail {r.tail_hind_bleed_pct:.2f} affinity {a}")
+res = [r.dominant_agreement_resolved_pct for r in rows]
+print(f"mean resolved {np.mean(res):.2f}, min {min(res):.2f} ({time.time() - t0:.0f} s)")

@@ -95,7 +95,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
     slide = args.compare == "slide"
-    args.prompt = args.prompt or ("The rabbit pronks straight ahead at a fast pace." if slide else "A dog trots forward.")
+    args.prompt = args.prompt or ("The rabbit pronks straight ahead at a fast pace." if slide
+                                  else "A dog trots forward.")
     args.out = args.out or f"docs/{'paw_slide' if slide else 'paw_decode'}_before_after.png"
     gen = Generator(None, threads=1)
     f = gen.features(gen.conditions(args.prompt, None, say=lambda m: None), args.seconds, seed=args.seed)[0]

@@ -189,7 +189,7 @@ def test_slide_plants_step_a_paw_dragged_along_the_floor():
     t_len = 40
     t = np.arange(t_len)
     feet = np.zeros((t_len, 4, 3))
-    feet[:, :, 0] = (0.1 * t + 0.05 * np.sin(2 * np.pi * t / 8))[:, None]  # slowest where the sine turns down: t = 4, 12, …
+    feet[:, :, 0] = (0.1 * t + 0.05 * np.sin(2 * np.pi * t / 8))[:, None]  # slowest at t = 4, 12, …
     feet[:, 1, 2] = 0.05                                                   # paw 1 swings in the air throughout
     contacts = np.zeros((t_len, 4))
     contacts[:, 2] = 1                                                      # paw 2 is planted throughout
@@ -200,7 +200,7 @@ def test_slide_plants_step_a_paw_dragged_along_the_floor():
     assert np.array_equal(np.nonzero(got[:, 0])[0], [4, 12, 20, 28, 36])
     assert all(speed[i] < speed[i - 1] and speed[i] < speed[i + 1] for i in (12, 20, 28))
     assert not got[:, 1:].any()
-    contacts[11:14, 0] = 1                                                  # a plant at t = 12: its neighbours stay free
+    contacts[11:14, 0] = 1                                  # a plant at t = 12: its neighbours stay free
     got = slide_plants(feet, contacts, np.zeros(4), low=0.01)
     assert np.array_equal(np.nonzero(got[:, 0])[0], [4, 20, 28, 36])
 

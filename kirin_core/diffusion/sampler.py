@@ -346,6 +346,6 @@ def load_model(path: str | os.PathLike | None = None, threads: int | None = None
 
 
 __all__ = ["BASE_INPUTS", "CONTACT_MAYBE", "CONTACT_STILL", "CONTACT_SURE", "Conditions", "FPS", "MAX_SECONDS",
-           "OnnxDenoiser", "PHASE_INPUTS", "SLIDE_LOW", "SWING_CLEARANCE", "clock_feed", "decode_features", "default_model_path",
-           "draw_phases", "generated_clip", "generated_contacts", "generated_paws", "guided_batch", "load_model",
-           "rest_from_features", "sample_features"]
+           "OnnxDenoiser", "PHASE_INPUTS", "SLIDE_LOW", "SWING_CLEARANCE", "clock_feed", "decode_features",
+           "default_model_path", "draw_phases", "generated_clip", "generated_contacts", "generated_paws",
+           "guided_batch", "load_model", "rest_from_features", "sample_features"]

@@ -51,20 +51,18 @@ from .sampler import BASE_INPUTS, FPS, PHASE_INPUTS
 CHECKPOINT_FORMAT = "kirin-denoiser-checkpoint"
 
 
-GAITS_FOR_WEIGHTS = ("walk", "trot", "pace", "canter", "transverse_gallop", "rotary_gallop", "bound", "pronk")
-
-
 def clip_weights(entries: list[dict], oversample: dict) -> np.ndarray | None:
     """(N,) sampling weight per clip: the largest factor of ``oversample`` that matches one of its segments (a
     segment name, or "gait>name": that segment right after a gait), 1 where none does; None without ``oversample``.
     Why: the composition "runs, then jumps" is 129 of 2852 training clips, and the shipped model does not jump after a
     run-up."""
+    from ..data.synth.gaits import GAITS
     if not oversample:
         return None
     out = np.ones(len(entries))
     for i, e in enumerate(entries):
         names = [s.get("name", "") for s in e.get("segments", [])]
-        keys = set(names) | {f"gait>{b}" for a, b in zip(names[:-1], names[1:]) if a in GAITS_FOR_WEIGHTS}
+        keys = set(names) | {f"gait>{b}" for a, b in zip(names[:-1], names[1:]) if a in GAITS}
         out[i] = max([1.0] + [float(f) for k, f in oversample.items() if k in keys])
     return out
 
