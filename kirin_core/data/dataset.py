@@ -281,10 +281,20 @@ def build(out: str | os.PathLike, clips: int, seed: int = 0, workers: int = 1, t
                 fresh.add(mt["id"])
                 acc = _combine(acc, mom) if mom is not None else acc
 
-    # index and stats
     entries = [json.loads(f.read_text(encoding="utf-8")) for f in sorted(clips_dir.glob("*.json"))]
+    n = write_index_and_stats(out, entries, acc, counted=fresh)
+    originals = [e for e in entries if "mirror_of" not in e]
+    return {"clips": len(originals), "entries": len(entries), "new": len(fresh),
+            "mirrored": len(entries) - len(originals), "train": sum(e["split"] == "train" for e in originals),
+            "test": sum(e["split"] == "test" for e in originals), "frames": int(n)}
+
+
+def write_index_and_stats(out: Path, entries: list[dict], acc, counted: set[str] = frozenset()) -> int:
+    """Write ``out/index.jsonl`` (``entries`` in order) and ``out/stats.npz`` over the training split: ``acc``
+    holds the feature moments of the clips in ``counted``, the other training clips are read and added here.
+    Returns the number of training frames."""
     for e in entries:
-        if e["split"] == "train" and e["id"] not in fresh:
+        if e["split"] == "train" and e["id"] not in counted:
             acc = _combine(acc, _moments(encode(load_clip(out / e["file"]))))
     with atomic_path(out / "index.jsonl", overwrite=True) as tmp:
         with open(tmp, "w", encoding="utf-8") as fh:
@@ -293,12 +303,9 @@ def build(out: str | os.PathLike, clips: int, seed: int = 0, workers: int = 1, t
     if acc is None:
         raise KirinError("The dataset has no training clips, so no statistics can be computed; ask for more clips.")
     n, mean, m2 = acc
-    stats = FeatureStats(mean=mean, std=np.maximum(np.sqrt(m2 / n), 1e-2), count=int(n))
-    stats.save(out / "stats.npz", overwrite=True)
-    originals = [e for e in entries if "mirror_of" not in e]
-    return {"clips": len(originals), "entries": len(entries), "new": len(fresh),
-            "mirrored": len(entries) - len(originals), "train": sum(e["split"] == "train" for e in originals),
-            "test": sum(e["split"] == "test" for e in originals), "frames": int(n)}
+    FeatureStats(mean=mean, std=np.maximum(np.sqrt(m2 / n), 1e-2), count=int(n)).save(out / "stats.npz",
+                                                                                    overwrite=True)
+    return int(n)
 
 
 def read_index(root: str | os.PathLike) -> list[dict]:

@@ -18,10 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import KirinError
-from ..fileio import atomic_path
-from ..motion.clip import load_clip
-from ..motion.features import FeatureStats, encode
-from .dataset import CATEGORIES, _combine, _finish, _moments, _write_json, clip_from_program, read_index
+from .dataset import CATEGORIES, _combine, _finish, _write_json, clip_from_program, read_index, write_index_and_stats
 
 KIND = "runup_jumps"
 
@@ -58,33 +55,20 @@ def supplement(base: str | os.PathLike, out: str | os.PathLike, clips: int, seed
     bar = None
     if progress:
         from tqdm import tqdm
-        bar = tqdm(total=clips + len(entries), desc="supplement", unit="clip", dynamic_ncols=True)
+        bar = tqdm(total=clips, desc="run-up jumps", unit="clip", dynamic_ncols=True)
     acc, new = None, []
     for k in range(int(clips)):
         rng = np.random.default_rng([seed, k, 11])
         plan = {"id": f"{KIND}-{k:06d}", "index": k, "category": cats[k % len(cats)], "split": "train"}
         meta, mom = _finish(*clip_from_program(runup_jump_program(rng, plan["category"]), plan, rng), clips_dir)
-        meta["source_kind"] = KIND
-        _write_json(clips_dir / f"{meta['id']}.json", meta)
         new.append(meta)
         acc = _combine(acc, mom)
-        if bar:
-            bar.update(1)
-    for e in entries:
-        if e["split"] == "train":
-            acc = _combine(acc, _moments(encode(load_clip(out / e["file"]))))
         if bar:
             bar.update(1)
     if bar:
         bar.close()
     everything = entries + new
-    with atomic_path(out / "index.jsonl", overwrite=True) as tmp:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            for e in everything:
-                fh.write(json.dumps(e, ensure_ascii=False) + "\n")
-    n, mean, m2 = acc
-    FeatureStats(mean=mean, std=np.maximum(np.sqrt(m2 / n), 1e-2), count=int(n)).save(out / "stats.npz",
-                                                                                    overwrite=True)
+    n = write_index_and_stats(out, everything, acc, counted={e["id"] for e in new})
     base_cfg = {}
     if (base / "dataset.json").is_file():
         base_cfg = json.loads((base / "dataset.json").read_text(encoding="utf-8"))
