@@ -1,7 +1,8 @@
 """``kirin data supplement``: a dataset folder made of another's clips plus synthesised clips of one composition.
 
 The random programs of ``kirin data build`` make "a run-up, then a jump" in ~4 % of clips (129 of 2852 training
-clips of ``.cache/ds_main``), and a model trained on them does not jump after running. A supplement adds N clips of
+clips of ``.cache/ds_main``), and a model trained on them does not jump after running (a 3000-step fine-tune with
+460 supplement clips did not change that either; models/MODEL_CARD.md). A supplement adds N clips of
 exactly that (:func:`kirin_core.data.synth.runup_jump_program`, categories that jump dealt out evenly, captions as
 for every clip) to a copy of a base dataset: the base's clips are hard-linked (copied where links are impossible),
 the new clips are all training clips — the base's test split stays the held-out set, so evaluations stay comparable —

@@ -183,7 +183,8 @@ def runup_jump_program(rng: np.random.Generator, category: str = "") -> list[Seg
     """A run-up then a jump: 1.2–3 s of locomotion (a gait faster than a walk three times in four, mostly straight),
     one of :data:`RUNUP_JUMPS`, and in two of five a short gait or stand after it. :func:`sample_program` makes this
     composition in ~4 % of its programs; the dataset supplement (:mod:`kirin_core.data.supplement`) adds it on its own
-    so that "runs and then jumps" is learnt."""
+    so that a model sees it more often (460 such clips did not yet teach the shipped network to jump after a run-up:
+    models/MODEL_CARD.md)."""
     if category in _NO_JUMP:
         raise KirinError(f"A {category} does not jump in the synthesiser.")
     gaits = gaits_for(category)
