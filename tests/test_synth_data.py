@@ -267,6 +267,22 @@ def test_caption_grammar():
         assert " and sitting down and " not in caps[5]
 
 
+def test_captions_say_runs_and_jogs_sometimes():
+    """People type "runs": over seeds some captions of a gallop say "runs" and of a trot "jogs", the detailed
+    caption keeps the gait's own word, and a walk is never called a run."""
+    m = load_default_model()
+    rest = m.rest_joints(m.preset("dog"))
+    for gait, plain in (("transverse_gallop", "runs"), ("trot", "jogs")):
+        res = synthesize([Segment(gait, 3.0)], rest, seed=0)
+        caps = [make_captions(res.clip, res.segments, np.random.default_rng(k), species="dog") for k in range(40)]
+        said = [c for cs in caps for c in cs[:4] if plain in c or plain[:-1] + "ning" in c or plain[:-1] + "ging" in c]
+        assert 0.1 < len(said) / (4 * len(caps)) < 0.45
+        assert all(plain not in cs[4] for cs in caps)
+    res = synthesize([Segment("walk", 3.0)], rest, seed=0)
+    assert not any(" run" in c for k in range(20)
+                   for c in make_captions(res.clip, res.segments, np.random.default_rng(k), species="dog"))
+
+
 def test_runup_jump_program_runs_then_jumps(dog):
     """The supplement's composition: locomotion first, then a jump that really leaves the ground; refused for the
     animals the synthesiser never makes jump."""

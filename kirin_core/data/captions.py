@@ -37,6 +37,12 @@ _GAIT = {  # gait: (3rd person, gerund, detail)
     "bound": ("bounds", "bounding", "pushing off with both hind legs together"),
     "pronk": ("pronks", "pronking", "springing up on all four stiff legs at once"),
 }
+# Everyday verbs people type for a gait ("a dog runs"), said instead of the gait's own verb in PLAIN_P of the short,
+# one-sentence, simple and speed captions (the detailed caption keeps the gait's word). Why: the grammar had no "run"
+# at all (0 of 18 000 captions of .cache/ds_main), and a model trained on it reads "takes a run" as no locomotion.
+_PLAIN = {"trot": ("jogs", "jogging"), "canter": ("runs", "running"), "transverse_gallop": ("runs", "running"),
+          "rotary_gallop": ("runs", "running"), "bound": ("runs", "running")}
+PLAIN_P = 0.25
 _BEH = {  # behaviour: (3rd person, gerund, detail)
     "sit": ("sits down", "sitting down", "lowers its hindquarters to the ground and sits"),
     "lie_down": ("lies down", "lying down", "folds its legs and lowers its body onto the ground"),
@@ -117,6 +123,8 @@ def _action(m: dict, rng, form: int, with_speed: bool = False, with_turn: bool =
         return _BEH[m["name"]][form]
     verb = _GAIT[m["name"]]
     base = verb[1] if form == 1 else verb[0]
+    if form != 2 and m["name"] in _PLAIN and rng.random() < PLAIN_P:
+        base = _PLAIN[m["name"]][form]
     if m.get("backward"):
         base = ("backing up" if form == 1 else "backs up") if m["name"] == "walk" else base + " backwards"
     elif m["path"] == "straight":
