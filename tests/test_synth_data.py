@@ -317,6 +317,19 @@ def test_supplement_adds_runup_jumps_as_training_clips(tmp_path):
     assert all("jump" in e["captions"][0] for e in added)
     st_old, st_new = load_stats(base / "stats.npz"), load_stats(tmp_path / "sup" / "stats.npz")
     assert st_new.count > st_old.count and not np.allclose(st_new.mean, st_old.mean)
+    # recaptioned: training clips get today's captions, their motion and the test split untouched
+    supplement(base, tmp_path / "recap", 0, recaption=True, progress=False)
+    rec = {json.loads(x)["id"]: json.loads(x) for x in (tmp_path / "recap" / "index.jsonl").read_text().splitlines()}
+    from kirin_core.motion.clip import load_clip
+    for e in old:
+        r = rec[e["id"]]
+        assert len(r["captions"]) == 6 and (r["captions"] == e["captions"]) == (e["split"] == "test")
+        a, b = load_clip(base / e["file"]), load_clip(tmp_path / "recap" / r["file"])
+        np.testing.assert_array_equal(a.rotations, b.rotations)
+        assert list(b.captions) == r["captions"]
+    np.testing.assert_allclose(load_stats(tmp_path / "recap" / "stats.npz").mean, st_old.mean, atol=1e-12)
+    with pytest.raises(KirinError, match="at least one clip"):
+        supplement(base, tmp_path / "none", 0, progress=False)
     with pytest.raises(KirinError, match="not an empty folder"):
         supplement(base, tmp_path / "sup", 2, progress=False)
     with pytest.raises(KirinError, match="its own folder"):

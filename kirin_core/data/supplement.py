@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import KirinError
+from ..motion.clip import load_clip
 from .dataset import CATEGORIES, _combine, _finish, _write_json, clip_from_program, read_index, write_index_and_stats
 
 KIND = "runup_jumps"
@@ -31,12 +32,15 @@ def _link(src: Path, dst: Path) -> None:
         shutil.copy2(src, dst)
 
 
-def supplement(base: str | os.PathLike, out: str | os.PathLike, clips: int, seed: int = 0,
+def supplement(base: str | os.PathLike, out: str | os.PathLike, clips: int, seed: int = 0, recaption: bool = False,
                progress: bool = True) -> dict:
-    """Write ``out`` = the clips of ``base`` + ``clips`` run-up-then-jump training clips; returns a summary."""
+    """Write ``out`` = the clips of ``base`` + ``clips`` run-up-then-jump training clips; returns a summary. With
+    ``recaption`` the base's training clips get six new captions from today's grammar (:mod:`.captions`, e.g. its
+    "runs"/"jogs"), their motion unchanged; the test split keeps its captions."""
+    from .captions import make_captions
     from .synth.program import _NO_JUMP, runup_jump_program
     base, out = Path(base), Path(out)
-    if int(clips) < 1:
+    if int(clips) < (0 if recaption else 1):
         raise KirinError(f"A supplement needs at least one clip; {clips} were asked for.")
     if not (base / "index.jsonl").is_file():
         raise KirinError(f"{base} is not a Kirin dataset folder (no index.jsonl); build one with `kirin data build`.")
@@ -47,7 +51,17 @@ def supplement(base: str | os.PathLike, out: str | os.PathLike, clips: int, seed
     entries = read_index(base)
     clips_dir = out / "clips"
     clips_dir.mkdir(parents=True, exist_ok=True)
-    for e in entries:
+    acc, counted = None, set()
+    for n_e, e in enumerate(entries):
+        if recaption and e["split"] == "train":
+            clip = load_clip(base / e["file"])
+            clip.captions = make_captions(clip, e["segments"], np.random.default_rng([seed, n_e, 13]),
+                                          species=e["category"])
+            keep = {k: v for k, v in e.items() if k not in ("file", "frames", "fps", "seconds", "captions")}
+            entries[n_e], mom = _finish(clip, keep, clips_dir)
+            acc = _combine(acc, mom)
+            counted.add(e["id"])
+            continue
         for suffix in (".npz", ".json"):
             src = base / "clips" / f"{e['id']}{suffix}"
             if src.is_file():
@@ -57,7 +71,7 @@ def supplement(base: str | os.PathLike, out: str | os.PathLike, clips: int, seed
     if progress:
         from tqdm import tqdm
         bar = tqdm(total=clips, desc="run-up jumps", unit="clip", dynamic_ncols=True)
-    acc, new = None, []
+    new = []
     for k in range(int(clips)):
         rng = np.random.default_rng([seed, k, 11])
         plan = {"id": f"{KIND}-{k:06d}", "index": k, "category": cats[k % len(cats)], "split": "train"}
@@ -69,20 +83,22 @@ def supplement(base: str | os.PathLike, out: str | os.PathLike, clips: int, seed
     if bar:
         bar.close()
     everything = entries + new
-    n = write_index_and_stats(out, everything, acc, counted={e["id"] for e in new})
+    n = write_index_and_stats(out, everything, acc, counted=counted | {e["id"] for e in new})
     base_cfg = {}
     if (base / "dataset.json").is_file():
         base_cfg = json.loads((base / "dataset.json").read_text(encoding="utf-8"))
     _write_json(out / "dataset.json", {**base_cfg, "supplement": {"base": str(base), "kind": KIND,
-                                                                   "clips": int(clips), "seed": int(seed)}})
+                                                                   "clips": int(clips), "seed": int(seed),
+                                                                   "recaptioned": bool(recaption)}})
     return {"base": len(entries), "new": len(new), "train": sum(e["split"] == "train" for e in everything),
             "test": sum(e["split"] == "test" for e in everything), "frames": int(n)}
 
 
 def cli_supplement(args) -> int:
-    s = supplement(args.base, args.out, args.clips, seed=args.seed)
-    print(f"{args.out}: {s['base']} clips of {args.base} + {s['new']} run-up-then-jump clips ({s['train']} train, "
-          f"{s['test']} test); stats over {s['frames']} training frames.")
+    s = supplement(args.base, args.out, args.clips, seed=args.seed, recaption=args.recaption)
+    print(f"{args.out}: {s['base']} clips of {args.base}{' (training clips recaptioned)' if args.recaption else ''}"
+          f" + {s['new']} run-up-then-jump clips ({s['train']} train, {s['test']} test); stats over {s['frames']} "
+          f"training frames.")
     return 0
 
 
