@@ -97,13 +97,13 @@ def lock_offsets(feet: np.ndarray, contacts: np.ndarray, ground: np.ndarray, ble
     return offset, planted
 
 
-def slide_plants(feet: np.ndarray, contacts: np.ndarray, ground: np.ndarray, low: float, width: int = 1,
-                 min_len: int = 5, gap: int = 2) -> np.ndarray:
+def slide_plants(feet: np.ndarray, contacts: np.ndarray, ground: np.ndarray, low: float, min_len: int = 5,
+                 gap: int = 2) -> np.ndarray:
     """(T, 4) bool: extra plants for paws dragged along the floor.
 
     A stretch of at least ``min_len`` frames where a paw is on the floor (below ``ground + low``) and not planted is a
     paw sliding over the ground: a real paw there would be stepping. Such a stretch is planted where the paw moves
-    slowest over the ground (the local minima of its horizontal speed, ``width`` frames each, none within ``gap``
+    slowest over the ground (the local minima of its horizontal speed, one frame each, none within ``gap``
     frames of a plant already there), which is where a stance falls in the paw's own rhythm; the swing floor then
     lifts the paw between those plants. Why: in the generated pronk and transverse gallop the network carries the
     hind paws along the floor at the body's speed and says no contact (the shipped model's test-split pronk skated
@@ -122,9 +122,7 @@ def slide_plants(feet: np.ndarray, contacts: np.ndarray, ground: np.ndarray, low
             k = np.arange(b - a)
             minima = (s <= np.concatenate([[np.inf], s[:-1]])) & (s < np.concatenate([s[1:], [np.inf]]))
             clear = ((k >= gap) | (a == 0)) & ((k < b - a - gap) | (b == t_len))   # not beside a plant
-            for i in np.nonzero(minima & clear)[0]:
-                lo = a + max(int(i) - (width - 1) // 2, 0)
-                out[lo:min(lo + width, b), f] = True
+            out[a + np.nonzero(minima & clear)[0], f] = True
     return out
 
 
