@@ -101,3 +101,17 @@ def test_cli_lists_eval_motion():
     assert ("eval", "motion") in COMMANDS
     args = build_parser().parse_args(["eval", "motion", "--quick", "--json", "--out", "x"])
     assert args.quick and args.json and args.out == "x"
+
+
+def test_jump_probe_needs_a_flight_not_a_high_start():
+    """A clip that sits down starts higher than its median pelvis height — no jump; a jump's flight passes."""
+    from kirin_core.body.model import load_default_model
+    from kirin_core.data.synth import Segment, synthesize
+    from kirin_core.eval.motion_eval import probe_value
+    m = load_default_model()
+    rest = m.rest_joints(m.preset("dog"))
+    sit = synthesize([Segment("idle", 0.5), Segment("sit", 2.5)], rest, seed=0).clip
+    rise, ok = probe_value("jump", sit)
+    assert rise > 0.1 and not ok
+    jump = synthesize([Segment("trot", 1.5, speed=0.8), Segment("jump_forward", 2.0)], rest, seed=0).clip
+    assert probe_value("jump", jump)[1]

@@ -225,3 +225,25 @@ def test_lock_feet_steps_paws_a_generator_drags(walk):
     hind = stepped.joint_positions()[:, FOOT_INDICES[2:], 2] - walk.rest_joints[FOOT_INDICES[2:], 2]
     assert (hind > 0.01 * walk.body_length()).mean() > 0.5                 # lifted between the plants
     np.testing.assert_allclose(stepped.root_translation[:, :2], walk.root_translation[:, :2], atol=1e-12)
+
+
+def test_generated_clip_keeps_a_jump_whose_contact_block_blurs_over_the_flight():
+    """A generated contact block that says "planted" through a jump's flight must not pull the body to the floor:
+    paws held well above where they stand elsewhere are no plants, so the decoded jump keeps its height."""
+    from kirin_core.diffusion.sampler import SLICES, generated_clip, generated_contacts, generated_paws
+    from kirin_core.motion.features import encode
+    m = load_default_model()
+    clip = synthesize([Segment("idle", 1.0), Segment("jump_forward", 2.0), Segment("idle", 1.0)],
+                      m.rest_joints(m.preset("dog")), seed=4).clip
+    feats = encode(clip)
+    feats[:, SLICES["foot_contacts"]] = 1.0                          # the blur: "planted" all along
+    h = clip.root_positions()[:, 2]
+    peak = int(np.argmax(h))
+    rise = (h.max() - np.median(h)) / clip.body_length()
+    assert rise > 0.2
+    dec = generated_clip(feats)
+    plain = generated_clip(feats, lock=False)
+    assert not generated_contacts(feats, plain)[peak].any()
+    hd = dec.root_positions()[:, 2]
+    got = (hd.max() - np.median(hd)) / dec.body_length()
+    assert got > 0.85 * rise

@@ -283,6 +283,24 @@ def test_captions_say_runs_and_jogs_sometimes():
                    for c in make_captions(res.clip, res.segments, np.random.default_rng(k), species="dog"))
 
 
+def test_captions_phrase_run_ups_and_leaps_sometimes():
+    """A straight gallop then a jump is sometimes said as one run-up ("gets a running start and leaps …") and a jump
+    sometimes "leaps"/"springs"; a walk before the jump is no run-up, and "takes" (the jump probe's word) is never
+    taught."""
+    m = load_default_model()
+    rest = m.rest_joints(m.preset("dog"))
+    runup = ("running start", "runs up and", "running up and", "picks up speed and", "picking up speed and")
+    res = synthesize([Segment("rotary_gallop", 2.0, speed=0.8), Segment("jump_over", 2.0)], rest, seed=0)
+    caps = [make_captions(res.clip, res.segments, np.random.default_rng(k), species="dog") for k in range(40)]
+    said = [c for cs in caps for c in cs if any(r in c for r in runup)]
+    assert 0.05 < len(said) / (6 * len(caps)) < 0.3
+    assert any("leap" in c for cs in caps for c in cs[:2])
+    assert not any("takes" in c for cs in caps for c in cs)
+    res = synthesize([Segment("walk", 2.0), Segment("jump_forward", 2.0)], rest, seed=0)
+    assert not any(r in c for k in range(20) for c in make_captions(res.clip, res.segments,
+                                                                    np.random.default_rng(k), species="dog")
+                   for r in runup)
+
 def test_runup_jump_program_runs_then_jumps(dog):
     """The supplement's composition: locomotion first, then a jump that really leaves the ground; refused for the
     animals the synthesiser never makes jump."""
@@ -294,7 +312,7 @@ def test_runup_jump_program_runs_then_jumps(dog):
         prog = runup_jump_program(rng, "dog")
         assert prog[0].is_gait and prog[1].name in RUNUP_JUMPS and 1.2 <= prog[0].duration <= 3.0
         res = synthesize(prog, dog, seed=1)
-        assert probe_value("jump", res.clip)[1]            # the pelvis rises > 0.1 body length above its median
+        assert probe_value("jump", res.clip)[1]            # a flight: pelvis up > 0.1 body length, all paws off
     with pytest.raises(KirinError, match="does not jump"):
         runup_jump_program(rng, "hippo")
 

@@ -64,6 +64,20 @@ _BEH = {  # behaviour: (3rd person, gerund, detail)
     "idle": ("stands still", "standing still", "stands quietly, breathing"),
     "tail_wag": ("wags its tail", "wagging its tail", "stands and wags its tail"),
 }
+# Everyday words for the jumps, said like _PLAIN in PLAIN_P of those captions ("leaps", "springs").
+_PLAIN_BEH = {"jump_forward": (("leaps forward", "leaping forward"), ("springs forward", "springing forward")),
+              "jump_up": (("leaps up", "leaping up"), ("springs up", "springing up")),
+              "jump_over": (("leaps over an obstacle", "leaping over an obstacle"),
+                            ("jumps over a barrier", "jumping over a barrier"))}
+# A jump right after a straight gait faster than a walk, said as one run-up phrase in RUNUP_P of the short,
+# one-sentence and speed captions ("gets a running start and leaps forward"): people type the composition that way.
+# Why: the shipped model stood still on "The cat takes a run and jumps forward over something." ("takes" is in no
+# caption) yet jumped on "The cat runs and jumps over something.". "takes" itself is left out on purpose, so that the
+# jump probe of `kirin eval motion` (that very prompt) still measures words the captions do not teach.
+_RUNUP = (("gets a running start and", "getting a running start and"), ("runs up and", "running up and"),
+          ("picks up speed and", "picking up speed and"))
+_RUNUP_JUMPS = ("jump_forward", "jump_over")
+RUNUP_P = 0.3
 _SPEED = [(0.8, ("slowly", "at a slow pace", "leisurely")), (2.0, ("at a steady pace", "at a moderate pace", "steadily")),
           (4.0, ("quickly", "briskly", "at a fast pace")), (np.inf, ("very fast", "at full speed", "rapidly"))]
 _THEN = ("then", "and then", "after that", "and next")          # between 3rd-person verbs ("walks, and next sits")
@@ -120,6 +134,9 @@ def _path_noun(path: str, backward: bool) -> str:
 def _action(m: dict, rng, form: int, with_speed: bool = False, with_turn: bool = True) -> str:
     """One action as a phrase: form 0 = 3rd person, 1 = gerund, 2 = detailed 3rd person."""
     if m["kind"] != "gait":
+        if form != 2 and m["name"] in _PLAIN_BEH and rng.random() < PLAIN_P:
+            words = _PLAIN_BEH[m["name"]]
+            return words[int(rng.integers(len(words)))][form]
         return _BEH[m["name"]][form]
     verb = _GAIT[m["name"]]
     base = verb[1] if form == 1 else verb[0]
@@ -152,6 +169,24 @@ def _action(m: dict, rng, form: int, with_speed: bool = False, with_turn: bool =
     return " ".join(parts)
 
 
+def _actions(meas: list[dict], rng, form: int, with_speed: bool = False) -> list[str]:
+    """The phrases of a clip's actions (:func:`_action`), a straight fast gait and the jump after it merged into one
+    run-up phrase in RUNUP_P of such pairs."""
+    out, i = [], 0
+    while i < len(meas):
+        m = meas[i]
+        nxt = meas[i + 1] if i + 1 < len(meas) else None
+        if (nxt is not None and nxt["name"] in _RUNUP_JUMPS and m["kind"] == "gait" and m["name"] != "walk"
+                and m["path"] == "straight" and not m["backward"] and rng.random() < RUNUP_P):
+            lead = _RUNUP[int(rng.integers(len(_RUNUP)))][form]
+            out.append(f"{lead} {_action(nxt, rng, form)}")
+            i += 2
+            continue
+        out.append(_action(m, rng, form, with_speed=with_speed))
+        i += 1
+    return out
+
+
 def _and_list(items: list[str]) -> str:
     """"a", "a and b", "a, b and c"."""
     return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
@@ -176,9 +211,9 @@ def make_captions(clip: MotionClip, segments: list[dict], rng: np.random.Generat
     The = f"The {word}"
     caps: list[str] = []
     # 0 short
-    caps.append(f"{A} " + _join([_action(m, rng, 0) for m in meas], rng) + ".")
+    caps.append(f"{A} " + _join(_actions(meas, rng, 0), rng) + ".")
     # 1 one sentence on the kind of motion
-    caps.append(f"{The} is " + _join([_action(m, rng, 1) for m in meas], rng, gerund=True) + ".")
+    caps.append(f"{The} is " + _join(_actions(meas, rng, 1), rng, gerund=True) + ".")
     # 2 simple sentences with global movement
     sents = []
     for i, m in enumerate(meas):
@@ -192,7 +227,7 @@ def make_captions(clip: MotionClip, segments: list[dict], rng: np.random.Generat
             sents.append(f"{subj} {_BEH[m['name']][0]}.")
     caps.append(" ".join(sents))
     # 3 speed, style and sequence
-    caps.append(f"{The} " + _join([_action(m, rng, 0, with_speed=True) for m in meas], rng) + ".")
+    caps.append(f"{The} " + _join(_actions(meas, rng, 0, with_speed=True), rng) + ".")
     # 4 detailed motion
     det = []
     for m in meas:

@@ -238,6 +238,7 @@ def generated_clip(features: np.ndarray, rest_joints: np.ndarray | None = None, 
 # 35 % and, with the easing and the swing floor, took their locked skating 0.42 → 0.16 bl/s (the same clips of the
 # data 0.16) with the paw swing kept (0.061 → 0.068 bl); on all 65 of `kirin eval motion` 0.65 → 0.41.
 CONTACT_SURE, CONTACT_MAYBE, CONTACT_STILL = 0.5, 0.2, 0.8
+CONTACT_HIGH = 0.05     # body lengths above the paw's median planted height: no plant (the dataset's contact height)
 
 
 def generated_contacts(features: np.ndarray, clip: MotionClip, paws: np.ndarray | None = None) -> np.ndarray:
@@ -256,7 +257,11 @@ def generated_contacts(features: np.ndarray, clip: MotionClip, paws: np.ndarray 
     else:
         still = np.ones_like(block, bool)
     seen = foot_contacts(clip.joint_positions(), clip.rest_joints, fps) > 0.5
-    return (block > CONTACT_SURE) | ((block > CONTACT_MAYBE) & still) | seen
+    planted = (block > CONTACT_SURE) | ((block > CONTACT_MAYBE) & still) | seen
+    # not a plant: a paw held well above where that paw stands elsewhere in the clip (the block blurs over a jump's
+    # flight, and a "plant" up there pulled the whole body down towards the floor, halving the jump)
+    floor = np.array([np.median(paws[planted[:, j], j, 2]) if planted[:, j].any() else np.inf for j in range(4)])
+    return planted & (paws[..., 2] < floor + CONTACT_HIGH * bl)
 
 
 def generated_paws(features: np.ndarray, clip: MotionClip) -> np.ndarray:
@@ -345,7 +350,7 @@ def load_model(path: str | os.PathLike | None = None, threads: int | None = None
     return OnnxDenoiser(path, threads)
 
 
-__all__ = ["BASE_INPUTS", "CONTACT_MAYBE", "CONTACT_STILL", "CONTACT_SURE", "Conditions", "FPS", "MAX_SECONDS",
-           "OnnxDenoiser", "PHASE_INPUTS", "SLIDE_LOW", "SWING_CLEARANCE", "clock_feed", "decode_features",
-           "default_model_path", "draw_phases", "generated_clip", "generated_contacts", "generated_paws",
-           "guided_batch", "load_model", "rest_from_features", "sample_features"]
+__all__ = ["BASE_INPUTS", "CONTACT_HIGH", "CONTACT_MAYBE", "CONTACT_STILL", "CONTACT_SURE", "Conditions", "FPS",
+           "MAX_SECONDS", "OnnxDenoiser", "PHASE_INPUTS", "SLIDE_LOW", "SWING_CLEARANCE", "clock_feed",
+           "decode_features", "default_model_path", "draw_phases", "generated_clip", "generated_contacts",
+           "generated_paws", "guided_batch", "load_model", "rest_from_features", "sample_features"]

@@ -163,8 +163,8 @@ def run_probes(gen, k: int, steps: int | None, training_captions: set[str], seco
         res[name + "_values"] = [round(v, 3) for v in vals]
     res["criteria"] = {"turn": "sign of the total heading change", "speed": "mean forward root speed, per sample "
                        "triple walk<trot<gallop", "sit": "lowest pelvis height < 0.8× the clip's first-0.5-s "
-                       "pelvis height", "lie": "same < 0.7×", "jump": "peak pelvis height − clip median > 0.1 body "
-                       "length",
+                       "pelvis height", "lie": "same < 0.7×", "jump": "a flight: some frame with the pelvis > 0.1 "
+                       "body length above the clip's median and all four paws > 0.05 above theirs",
                        "back_up": "some 1-s window with forward speed < −0.05 m/s"}
     return res
 
@@ -180,8 +180,15 @@ def probe_value(name: str, clip, features: np.ndarray | None = None) -> tuple[fl
         val = float(np.min(h) / stand) if stand > 1e-6 else 1.0
         return val, val < (0.8 if name == "sit" else 0.7)
     if name == "jump":
-        val = float((np.max(h) - np.median(h)) / clip.body_length())
-        return val, val > 0.1
+        # a jump has a flight: some frame with the pelvis > 0.1 body length above its median and all four paws
+        # > 0.05 above theirs (the peak height alone passed 42 % of the training clips that only sit down: they
+        # start higher than their median)
+        from ..body.skeleton import FOOT_JOINTS, JOINT_INDEX
+        bl = clip.body_length()
+        rise = (h - np.median(h)) / bl
+        paws = clip.joint_positions()[:, [JOINT_INDEX[n] for n in FOOT_JOINTS], 2]
+        lift = (paws - np.median(paws, axis=0)).min(axis=1) / bl
+        return float(rise.max()), bool(np.any((rise > 0.1) & (lift > 0.05)))
     x = encode(clip) if features is None else features
     fwd = -x[:, SLICES["root_velocity"]][:, 1]
     val = float(np.min(np.convolve(fwd, np.ones(20) / 20, mode="valid"))) if len(fwd) >= 20 else float(fwd.mean())
