@@ -230,7 +230,7 @@ def test_lock_feet_steps_paws_a_generator_drags(walk):
 def test_generated_clip_keeps_a_jump_whose_contact_block_blurs_over_the_flight():
     """A generated contact block that says "planted" through a jump's flight must not pull the body to the floor:
     paws held well above where they stand elsewhere are no plants, so the decoded jump keeps its height."""
-    from kirin_core.diffusion.sampler import SLICES, generated_clip, generated_contacts, generated_paws
+    from kirin_core.diffusion.sampler import SLICES, generated_clip, generated_contacts
     from kirin_core.motion.features import encode
     m = load_default_model()
     clip = synthesize([Segment("idle", 1.0), Segment("jump_forward", 2.0), Segment("idle", 1.0)],

@@ -301,6 +301,7 @@ def test_captions_phrase_run_ups_and_leaps_sometimes():
                                                                     np.random.default_rng(k), species="dog")
                    for r in runup)
 
+
 def test_runup_jump_program_runs_then_jumps(dog):
     """The supplement's composition: locomotion first, then a jump that really leaves the ground; refused for the
     animals the synthesiser never makes jump."""
