@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import KirinError
 from ..motion.clip import MotionClip
-from ..motion.features import FEATURE_DIM, LAYOUT, SLICES, FeatureStats, decode
+from ..motion.features import DEFAULT_CONTACT_HEIGHT, FEATURE_DIM, LAYOUT, SLICES, FeatureStats, decode
 from ..motion.gait_phase import StrideModel, front_leg_length, phase_features, predicted_clock
 from .conditions import IMAGE_DIM, TEXT_DIM
 from .gaussian import DEFAULT_SAMPLE_STEPS, guide, make_schedule, sample_loop
@@ -238,13 +238,15 @@ def generated_clip(features: np.ndarray, rest_joints: np.ndarray | None = None, 
 # 35 % and, with the easing and the swing floor, took their locked skating 0.42 → 0.16 bl/s (the same clips of the
 # data 0.16) with the paw swing kept (0.061 → 0.068 bl); on all 65 of `kirin eval motion` 0.65 → 0.41.
 CONTACT_SURE, CONTACT_MAYBE, CONTACT_STILL = 0.5, 0.2, 0.8
-CONTACT_HIGH = 0.05     # body lengths above the paw's median planted height: no plant (the dataset's contact height)
+# Body lengths above the paw's median planted height in the clip: no plant there (the dataset's own contact height).
+CONTACT_HIGH = DEFAULT_CONTACT_HEIGHT
 
 
 def generated_contacts(features: np.ndarray, clip: MotionClip, paws: np.ndarray | None = None) -> np.ndarray:
     """(T, 4) bool: where each paw of a generated motion is planted — by the model's contact block, by the block
     and the paw's stillness over the ground (see CONTACT_SURE), or because the decoded paw is low and slow (the
-    dataset's own definition, :func:`kirin_core.motion.features.foot_contacts`)."""
+    dataset's own definition, :func:`kirin_core.motion.features.foot_contacts`) — but never where the paw is held more
+    than CONTACT_HIGH above that paw's median planted height."""
     from ..motion.features import foot_contacts
     f = np.asarray(features, np.float64)
     paws = generated_paws(f, clip) if paws is None else paws

@@ -183,10 +183,10 @@ def probe_value(name: str, clip, features: np.ndarray | None = None) -> tuple[fl
         # a jump has a flight: some frame with the pelvis > 0.1 body length above its median and all four paws
         # > 0.05 above theirs (the peak height alone passed 42 % of the training clips that only sit down: they
         # start higher than their median)
-        from ..body.skeleton import FOOT_JOINTS, JOINT_INDEX
+        from ..motion.features import FOOT_INDICES
         bl = clip.body_length()
         rise = (h - np.median(h)) / bl
-        paws = clip.joint_positions()[:, [JOINT_INDEX[n] for n in FOOT_JOINTS], 2]
+        paws = clip.joint_positions()[:, FOOT_INDICES, 2]
         lift = (paws - np.median(paws, axis=0)).min(axis=1) / bl
         return float(rise.max()), bool(np.any((rise > 0.1) & (lift > 0.05)))
     x = encode(clip) if features is None else features
