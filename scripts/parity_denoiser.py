@@ -10,7 +10,7 @@ import argparse
 import numpy as np
 
 from kirin_core.diffusion.generate import Generator
-from kirin_core.diffusion.sampler import clock_feed, decode_features, guided_batch, sample_features
+from kirin_core.diffusion.sampler import clock_feed, decode_features, flight_feed, guided_batch, sample_features
 from kirin_core.diffusion.train import TorchStep, load_checkpoint_model
 
 
@@ -23,7 +23,7 @@ def main() -> None:
     gen = Generator(args.model, threads=1)
     onnx = gen.denoiser
     model, stats, meta = load_checkpoint_model(args.checkpoint)
-    torch_step = TorchStep(model, meta.get("gait_clock"))
+    torch_step = TorchStep(model, meta.get("gait_clock"), meta.get("flight_prior"))
     cond = gen.conditions("A wolf trots forward and then turns to its left.", None, say=lambda m: None)
     rng = np.random.default_rng(0)
     k, t = 2, args.frames
@@ -31,6 +31,8 @@ def main() -> None:
                 t=np.array([999, 500, 999, 500], np.float32), frame_mask=np.ones((2 * k, t), np.float32))
     if onnx.takes_phase:
         feed.update(clock_feed(rng.random((k, t)), np.ones((k, t))))
+    if onnx.takes_flight:
+        feed.update(flight_feed(onnx.flight_prior, cond, t, 0, k))
     step = float(np.abs(onnx(feed) - torch_step(feed)).max())
     fo = onnx.sample(cond, t, seed=3, variations=k)
     ft = sample_features(torch_step, stats, cond, t, seed=3, variations=k,

@@ -14,6 +14,10 @@ frame_mask     (B, T)         1 for a real frame, 0 for padding (variable length
 phase          (B, T, 2)      the gait clock: (cos 2πφ_f, sin 2πφ_f) of each frame's stride phase (models with
                               ``phase``; :mod:`kirin_core.motion.gait_phase`)
 phase_flag     (B, T)         1 on frames in a gait with a clock, 0 elsewhere or where it is dropped
+flight         (B, T)         the flight clock: a bump (peak 1) at each jump's apex frame (models with ``flight``;
+                              :mod:`kirin_core.motion.events`)
+flight_flag    (B, T)         1 where the flight clock is given (all zeros in ``flight`` then mean "no jump"), 0 where
+                              it is dropped
 =============  =============  ===================================================================================
 
 Fusion (the paper's): ``z_c = proj_text(z_text) + proj_img(z_img) + z_t`` broadcast over the text tokens is the
@@ -25,6 +29,9 @@ input token, ``h_f ← h_f ⊙ (1 + γ_f) + β_f`` (FiLM, Perez et al. 2018), ze
 last layer starts at zero, so a model warm-started from one without the clock computes the same function at first.
 (A single phase for the whole clip, tried first, told the network the paw's place for half a stride only and was
 ignored.)
+
+Flight clock (models with ``flight``): the same FiLM from ``flight_mlp([flight_f, flight_flag_f])``, last layer zero at
+first, so where a jump reaches its apex is an input rather than a free time the regression averages away.
 """
 from __future__ import annotations
 
@@ -53,6 +60,7 @@ class DenoiserConfig:
     max_frames: int = 256
     train_steps: int = 1000
     phase: bool = False          # the gait-phase input (phase, phase_flag)
+    flight: bool = False         # the flight-clock input (flight, flight_flag)
 
     @classmethod
     def from_dict(cls, d: dict) -> "DenoiserConfig":
@@ -126,6 +134,10 @@ class Denoiser(nn.Module):
             self.phase_mlp = nn.Sequential(nn.Linear(2 * PHASE_HARMONICS, d), nn.SiLU(), nn.Linear(d, 2 * d))
             nn.init.zeros_(self.phase_mlp[2].weight)
             nn.init.zeros_(self.phase_mlp[2].bias)
+        if c.flight:
+            self.flight_mlp = nn.Sequential(nn.Linear(2, d), nn.SiLU(), nn.Linear(d, 2 * d))
+            nn.init.zeros_(self.flight_mlp[2].weight)
+            nn.init.zeros_(self.flight_mlp[2].bias)
         self.blocks = nn.ModuleList(DecoderBlock(d, c.heads, c.ff, c.dropout) for _ in range(c.layers))
         self.out_norm = nn.LayerNorm(d)
         self.out = nn.Linear(d, c.feature_dim)
@@ -152,7 +164,8 @@ class Denoiser(nn.Module):
         mem = tokens + (z_i + z_t)[:, None, :]
         return mem, (1.0 - mask) * NEG
 
-    def forward(self, x_t, t, z_text, text_mask, z_img, img_flag, frame_mask=None, phase=None, phase_flag=None):
+    def forward(self, x_t, t, z_text, text_mask, z_img, img_flag, frame_mask=None, phase=None, phase_flag=None,
+                flight=None, flight_flag=None):
         b, n, _ = x_t.shape
         if frame_mask is None:
             frame_mask = torch.ones(b, n, dtype=x_t.dtype, device=x_t.device)
@@ -160,6 +173,9 @@ class Denoiser(nn.Module):
         h = self.input_proj(x_t) + self.frame_pe[:n][None]
         if self.config.phase and phase is not None and phase_flag is not None:
             gamma, beta = self.phase_embedding(phase, phase_flag).chunk(2, dim=-1)
+            h = h * (1.0 + gamma) + beta
+        if self.config.flight and flight is not None and flight_flag is not None:
+            gamma, beta = self.flight_mlp(torch.stack([flight, flight_flag.to(flight.dtype)], dim=-1)).chunk(2, -1)
             h = h * (1.0 + gamma) + beta
         frame_bias = (1.0 - frame_mask) * NEG
         for blk in self.blocks:

@@ -23,7 +23,7 @@ from ..errors import KirinError
 from ..fileio import atomic_path
 from ..motion.features import FEATURE_DIM, LAYOUT, FeatureStats
 from .denoiser import Denoiser
-from .sampler import BASE_INPUTS, MODEL_FORMAT, MODEL_VERSION, PHASE_INPUTS
+from .sampler import BASE_INPUTS, FLIGHT_INPUTS, MODEL_FORMAT, MODEL_VERSION, PHASE_INPUTS
 
 INPUT_NAMES = BASE_INPUTS
 PHASE_INPUT_NAMES = PHASE_INPUTS
@@ -31,8 +31,20 @@ PHASE_INPUT_NAMES = PHASE_INPUTS
 
 def input_names(model: Denoiser) -> list[str]:
     """The graph's inputs: the seven above, plus ``phase (B,T,2)`` and ``phase_flag (B,T)`` for a model with the
-    gait clock."""
-    return INPUT_NAMES + (PHASE_INPUT_NAMES if model.config.phase else [])
+    gait clock and ``flight (B,T)``, ``flight_flag (B,T)`` for one with the flight clock."""
+    return INPUT_NAMES + (PHASE_INPUT_NAMES if model.config.phase else []) + \
+        (FLIGHT_INPUTS if model.config.flight else [])
+
+
+class _ByName(torch.nn.Module):
+    """The denoiser called with its graph inputs by name (positions follow :func:`input_names`)."""
+
+    def __init__(self, model: Denoiser):
+        super().__init__()
+        self.model, self.names = model, input_names(model)
+
+    def forward(self, *args):
+        return self.model(**dict(zip(self.names, args)))
 
 
 def example_inputs(model: Denoiser, b: int = 2, t_len: int = 12, l: int = 5):
@@ -43,10 +55,12 @@ def example_inputs(model: Denoiser, b: int = 2, t_len: int = 12, l: int = 5):
     base = (torch.randn(b, t_len, c.feature_dim, generator=g), torch.full((b,), 500.0),
             torch.randn(b, l, c.text_dim, generator=g), tm, torch.randn(b, c.image_dim, generator=g),
             torch.ones(b), torch.ones(b, t_len))
-    if not c.phase:
-        return base
-    ang = torch.rand(b, t_len, generator=g) * 6.2831853
-    return base + (torch.stack([torch.cos(ang), torch.sin(ang)], dim=-1), torch.ones(b, t_len))
+    if c.phase:
+        ang = torch.rand(b, t_len, generator=g) * 6.2831853
+        base = base + (torch.stack([torch.cos(ang), torch.sin(ang)], dim=-1), torch.ones(b, t_len))
+    if c.flight:
+        base = base + (torch.rand(b, t_len, generator=g), torch.ones(b, t_len))
+    return base
 
 
 def export_step(model: Denoiser, path: str | os.PathLike, overwrite: bool = False) -> Path:
@@ -55,13 +69,14 @@ def export_step(model: Denoiser, path: str | os.PathLike, overwrite: bool = Fals
     path = Path(path)
     dyn = {"x_t": {0: "B", 1: "T"}, "t": {0: "B"}, "z_text": {0: "B", 1: "L"}, "text_mask": {0: "B", 1: "L"},
            "z_img": {0: "B"}, "img_flag": {0: "B"}, "frame_mask": {0: "B", 1: "T"}, "x0": {0: "B", 1: "T"},
-           "phase": {0: "B", 1: "T"}, "phase_flag": {0: "B", 1: "T"}}
+           "phase": {0: "B", 1: "T"}, "phase_flag": {0: "B", 1: "T"},
+           "flight": {0: "B", 1: "T"}, "flight_flag": {0: "B", 1: "T"}}
     names = input_names(model)
     dyn = {k: v for k, v in dyn.items() if k in names or k == "x0"}
     with atomic_path(path, overwrite=overwrite) as tmp, warnings.catch_warnings():
         warnings.simplefilter("ignore")
         with torch.no_grad():
-            torch.onnx.export(model, example_inputs(model), str(tmp), input_names=names, output_names=["x0"],
+            torch.onnx.export(_ByName(model), example_inputs(model), str(tmp), input_names=names, output_names=["x0"],
                               dynamic_axes=dyn, opset_version=17, dynamo=False, do_constant_folding=True)
     return path
 
@@ -87,6 +102,8 @@ def export_model(model: Denoiser, stats: FeatureStats, out: str | os.PathLike, o
     out = Path(out)
     if model.config.phase and not (kw.get("extra") or {}).get("gait_clock"):
         raise KirinError("A denoiser with the gait clock is exported with its stride model (extra['gait_clock']).")
+    if model.config.flight and not (kw.get("extra") or {}).get("flight_prior"):
+        raise KirinError("A denoiser with the flight clock is exported with its prior (extra['flight_prior']).")
     onnx_path = out.with_suffix(".onnx")
     json_path = out.with_suffix(".json")
     if not overwrite:
@@ -103,13 +120,17 @@ def export_model(model: Denoiser, stats: FeatureStats, out: str | os.PathLike, o
 def cli_export(args) -> int:
     from .train import load_checkpoint_model
     model, stats, meta = load_checkpoint_model(args.checkpoint, ema=not args.raw)
-    extra = {"provenance": {k: v for k, v in meta.items() if k != "train_config"}, "train_config": meta["train_config"],
+    extra = {"provenance": {k: v for k, v in meta.items() if k not in ("train_config", "flight_prior")}, "train_config": meta["train_config"],
              "encoders": meta["encoders"] or "onnx",
              "encoder_tag": getattr(args, "encoder_tag", None) or meta.get("encoder_tag", "")}
     if model.config.phase:
         if not meta.get("gait_clock"):
             raise KirinError(f"{args.checkpoint} has the gait-clock input but no stride model to drive it.")
         extra["gait_clock"] = meta["gait_clock"]
+    if model.config.flight:
+        if not meta.get("flight_prior"):
+            raise KirinError(f"{args.checkpoint} has the flight-clock input but no prior to draw it.")
+        extra["flight_prior"] = meta["flight_prior"]
     onnx_path, json_path = export_model(model, stats, args.out, overwrite=args.overwrite,
                                         sample_steps=args.steps, guidance=args.guidance,
                                         method=getattr(args, "method", "ddpm"), extra=extra)

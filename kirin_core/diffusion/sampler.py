@@ -22,6 +22,7 @@ import numpy as np
 from ..errors import KirinError
 from ..motion.clip import MotionClip
 from ..motion.features import DEFAULT_CONTACT_HEIGHT, FEATURE_DIM, LAYOUT, SLICES, FeatureStats, decode
+from ..motion.events import FlightPrior, flight_signal
 from ..motion.gait_phase import StrideModel, front_leg_length, phase_features, predicted_clock
 from .conditions import IMAGE_DIM, TEXT_DIM
 from .gaussian import DEFAULT_SAMPLE_STEPS, guide, make_schedule, sample_loop
@@ -43,6 +44,8 @@ StepFn = Callable[[dict], np.ndarray]
 PHASE_STREAM = 0x9A5E
 BASE_INPUTS = ["x_t", "t", "z_text", "text_mask", "z_img", "img_flag", "frame_mask"]   # the one-step graph's inputs
 PHASE_INPUTS = ["phase", "phase_flag"]                                                 # + those of a gait-clock model
+FLIGHT_INPUTS = ["flight", "flight_flag"]                                              # + those of a flight-clock model
+FLIGHT_STREAM = 0xF1E7
 
 
 def default_model_path() -> Path:
@@ -99,6 +102,25 @@ def draw_phases(seed: int, k: int) -> np.ndarray:
     return np.random.default_rng([int(seed), PHASE_STREAM]).random(int(k))
 
 
+def pooled_text(cond: Conditions) -> np.ndarray | None:
+    """The mean of the prompt's real token features (the flight prior's input), None without text."""
+    if cond.z_text is None or cond.text_mask is None or float(np.max(cond.text_mask)) <= 0:
+        return None
+    zt = np.asarray(cond.z_text, np.float64).reshape(-1, TEXT_DIM)
+    m = np.asarray(cond.text_mask, np.float64).reshape(-1)
+    return (zt * m[:, None]).sum(0) / m.sum()
+
+
+def flight_feed(prior: FlightPrior, cond: Conditions, frames: int, seed: int, k: int) -> dict:
+    """The flight-clock inputs of K variations: each one's jump apexes drawn from the text-conditioned prior on its
+    own stream of the seed, the same in its conditional and unconditional row (a latent, like the gait clock)."""
+    rng = np.random.default_rng([int(seed), FLIGHT_STREAM])
+    pooled = pooled_text(cond)
+    sig = np.stack([flight_signal(prior.draw(pooled, frames, rng), frames) for _ in range(int(k))])
+    flag = np.ones_like(sig)
+    return {"flight": np.concatenate([sig, sig], 0), "flight_flag": np.concatenate([flag, flag], 0)}
+
+
 class _Clock:
     """The sampling-time gait clock of K variations, re-derived after every step from the speed and leg length of
     the current x̂0 (:func:`kirin_core.motion.gait_phase.predicted_clock`); no clock before the first step."""
@@ -139,12 +161,19 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
         if getattr(step, "gait_clock", None) is None:
             raise KirinError("The denoiser takes a gait clock but comes without the stride model that drives it.")
         clock = _Clock(step.gait_clock, stats, draw_phases(seed, k), frames)
+    flight = None
+    if getattr(step, "takes_flight", False):
+        if getattr(step, "flight_prior", None) is None:
+            raise KirinError("The denoiser takes a flight clock but comes without the prior that draws it.")
+        flight = flight_feed(step.flight_prior, cond, frames, seed, k)
 
     def denoise(x: np.ndarray, t: np.ndarray) -> np.ndarray:
         feed = dict(base, x_t=np.concatenate([x, x], 0), t=np.concatenate([t, t]).astype(np.float32),
                     frame_mask=frame_mask)
         if clock is not None:
             feed.update(clock.feed())
+        if flight is not None:
+            feed.update(flight)
         out = np.asarray(step(feed), np.float64)
         x0 = guide(out[:k], out[k:], guidance)
         if clock is not None:
@@ -315,9 +344,17 @@ class OnnxDenoiser:
         except Exception as exc:  # noqa: BLE001 - onnxruntime raises several types for a bad file
             raise KirinError(f"The denoiser model {onnx_path} cannot be loaded ({type(exc).__name__}).") from None
         names = sorted(i.name for i in self.session.get_inputs())
-        if names not in (sorted(BASE_INPUTS), sorted(BASE_INPUTS + PHASE_INPUTS)):
+        if names not in [sorted(BASE_INPUTS + p + f) for p in ([], PHASE_INPUTS) for f in ([], FLIGHT_INPUTS)]:
             raise KirinError(f"The denoiser model {onnx_path} has other inputs than this Kirin's sampler expects.")
         self.takes_phase = "phase" in names
+        self.takes_flight = "flight" in names
+        self.flight_prior = None
+        if self.takes_flight:
+            try:
+                self.flight_prior = FlightPrior.from_dict(meta.get("flight_prior") or {})
+            except KirinError:
+                raise KirinError(f"{json_path} lacks valid flight-prior settings for its denoiser's flight input.") \
+                    from None
         self.gait_clock = None
         if self.takes_phase:
             try:
@@ -352,7 +389,7 @@ def load_model(path: str | os.PathLike | None = None, threads: int | None = None
     return OnnxDenoiser(path, threads)
 
 
-__all__ = ["BASE_INPUTS", "CONTACT_HIGH", "CONTACT_MAYBE", "CONTACT_STILL", "CONTACT_SURE", "Conditions", "FPS",
+__all__ = ["BASE_INPUTS", "CONTACT_HIGH", "CONTACT_MAYBE", "CONTACT_STILL", "CONTACT_SURE", "Conditions", "FLIGHT_INPUTS", "FPS",
            "MAX_SECONDS", "OnnxDenoiser", "PHASE_INPUTS", "SLIDE_LOW", "SWING_CLEARANCE", "clock_feed",
-           "decode_features", "default_model_path", "draw_phases", "generated_clip", "generated_contacts",
-           "generated_paws", "guided_batch", "load_model", "rest_from_features", "sample_features"]
+           "decode_features", "default_model_path", "draw_phases", "flight_feed", "generated_clip", "generated_contacts",
+           "generated_paws", "guided_batch", "load_model", "pooled_text", "rest_from_features", "sample_features"]

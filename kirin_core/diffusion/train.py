@@ -42,11 +42,12 @@ import torch.nn.functional as F
 from ..errors import KirinError
 from ..motion.clip import load_clip
 from ..motion.features import FEATURE_DIM, FOOT_INDICES, SLICES, FeatureStats, block_weights, encode, load_stats
+from ..motion.events import FlightPrior, feature_apexes, flight_signal, prior_label
 from ..motion.gait_phase import StrideModel, clip_strides, phase_clock, phase_features
 from .conditions import IMAGE_DIM, MAX_TOKENS, TEXT_DIM, encoder_tag, get_encoders, stack_text
 from .denoiser import Denoiser, DenoiserConfig
 from .gaussian import make_schedule
-from .sampler import BASE_INPUTS, FPS, PHASE_INPUTS
+from .sampler import BASE_INPUTS, FLIGHT_INPUTS, FPS, PHASE_INPUTS
 
 CHECKPOINT_FORMAT = "kirin-denoiser-checkpoint"
 
@@ -95,6 +96,7 @@ class TrainConfig:
     feature_weights: dict = field(default_factory=dict)   # {feature block: weight}, see FeatureStats.reweighted
     init_from: str = ""     # a checkpoint to start from (its weights, refitted to this run's statistics)
     p_drop_phase: float = 0.1   # gait-phase input dropout (models with model.phase)
+    p_drop_flight: float = 0.1  # flight-clock input dropout (models with model.flight)
     oversample: dict = field(default_factory=dict)   # {segment name or "gait>name": factor}, see clip_weights
 
     @classmethod
@@ -193,6 +195,7 @@ class TrainingData:
         self.encoder_tag = tag = encoder_tag(encoders)
         self._load_motion(cache / f"motion_{split}_{digest}.npz", progress)
         self._clock = None
+        self._flight = None
         self._load_text(cache / f"text_{tag}_{split}_{digest}.npz", encoders, progress)
         self._load_images(cache / f"image_{tag}_{split}_{digest}.npz", encoders, folder)
         # the caches hold the dataset's own normalisation; feature weights rescale each batch on the fly
@@ -271,6 +274,37 @@ class TrainingData:
                                           for a, b in zip(self.offsets[:-1], self.offsets[1:])])
         return self._clock
 
+    @property
+    def flight(self) -> np.ndarray:
+        """(frames,) the flight clock of every training frame (:func:`kirin_core.motion.events.flight_signal` of
+        each clip's jump apexes)."""
+        if self._flight is None:
+            self._flight = np.concatenate([flight_signal(ap, b - a) for ap, (a, b) in
+                                           zip(self.flight_apexes(), zip(self.offsets[:-1], self.offsets[1:]))])
+        return self._flight
+
+    def flight_apexes(self) -> list[np.ndarray]:
+        """Each clip's jump apex frames, read from its features (root height, root-relative paw heights)."""
+        if getattr(self, "_apexes", None) is None:
+            self._apexes = [feature_apexes(self.features[a:b].astype(np.float64) * self.stats.std + self.stats.mean)
+                            for a, b in zip(self.offsets[:-1], self.offsets[1:])]
+        return self._apexes
+
+    def flight_prior(self) -> FlightPrior:
+        """The sampling-time prior of the flight clock, fitted on this split's captions (each caption's mean token
+        feature → its clip's class: no jump, or the time bin of the first apex)."""
+        pooled, labels = [], []
+        for i, ap in enumerate(self.flight_apexes()):
+            label = prior_label(ap, int(self.offsets[i + 1] - self.offsets[i]))
+            for ci in range(int(self.cap_offsets[i]), int(self.cap_offsets[i + 1])):
+                tok = self.tokens[self.tok_offsets[ci]:self.tok_offsets[ci + 1]].astype(np.float64)
+                if len(tok):
+                    pooled.append(tok.mean(0))
+                    labels.append(label)
+        if not labels:
+            raise KirinError("The flight prior needs captioned training clips.")
+        return FlightPrior.fit(np.stack(pooled), np.array(labels))
+
     def stride_model(self) -> StrideModel:
         """The sampling-time stride-frequency model fitted on this split's strides."""
         vy = SLICES["root_velocity"].start + 1
@@ -283,10 +317,11 @@ class TrainingData:
         return np.diff(self.offsets)
 
     def batch(self, rng: np.random.Generator, size: int, max_frames: int, p_text: float, p_img: float,
-              p_phase: float | None = None) -> dict:
+              p_phase: float | None = None, p_flight: float | None = None) -> dict:
         """A length-bucketed random batch as float32 arrays (x0, frame_mask, z_text, text_mask, z_img, img_flag;
         when ``p_phase`` is given also the gait clock: phase (B, T, 2) and phase_flag (B, T), 1 on the crop's
-        frames in a gait unless the crop's clock is dropped, probability ``p_phase``)."""
+        frames in a gait unless the crop's clock is dropped, probability ``p_phase``; when ``p_flight`` is given
+        the flight clock: flight (B, T) and flight_flag (B, T), 1 on the crop's frames unless dropped)."""
         lens = self.lengths()
         order = getattr(self, "_order", None)
         if order is None:
@@ -335,14 +370,21 @@ class TrainingData:
                 z_img[j] = self.img_feats[lst[int(rng.integers(0, len(lst)))]]
                 flag[j] = 1.0
         out = {"x0": x0, "frame_mask": fm, "z_text": z_text, "text_mask": text_mask, "z_img": z_img, "img_flag": flag}
-        if p_phase is None:
-            return out
-        keep = rng.random(size) >= p_phase      # drawn last: the other draws are those of a model without phase
-        clock = np.full((size, t_max), np.nan)
-        for j, (a, c) in enumerate(zip(starts, crops)):
-            clock[j, :len(c)] = self.clock[a:a + len(c)]
-        flag = (~np.isnan(clock) & keep[:, None]).astype(np.float32)
-        return {**out, "phase": phase_features(clock).astype(np.float32), "phase_flag": flag}
+        if p_phase is not None:
+            keep = rng.random(size) >= p_phase  # drawn after the others: those are the draws of a model without it
+            clock = np.full((size, t_max), np.nan)
+            for j, (a, c) in enumerate(zip(starts, crops)):
+                clock[j, :len(c)] = self.clock[a:a + len(c)]
+            flag = (~np.isnan(clock) & keep[:, None]).astype(np.float32)
+            out.update(phase=phase_features(clock).astype(np.float32), phase_flag=flag)
+        if p_flight is not None:
+            keep = rng.random(size) >= p_flight
+            sig = np.zeros((size, t_max), np.float32)
+            for j, (a, c) in enumerate(zip(starts, crops)):
+                sig[j, :len(c)] = self.flight[a:a + len(c)]
+            flag = fm * keep[:, None].astype(np.float32)
+            out.update(flight=sig * flag, flight_flag=flag)
+        return out
 
 
 def _save(path: Path, **arrays) -> None:
@@ -395,12 +437,14 @@ def warm_start(model: Denoiser, path: str | os.PathLike, stats: FeatureStats, mc
     same function of the motion: input W·x_old + b = (W·diag(a))·x_new + (b + W·c), output x̂_new = (x̂_old − c) / a.
     (The diffusion noise is added in the new units, so the warm-started model is a start, not the same model.)"""
     state = load_checkpoint(path)
-    if {**state["model_config"], "phase": False} != {**mcfg.to_dict(), "phase": False}:
+    latents = {"phase": False, "flight": False}
+    if {**state["model_config"], **latents} != {**mcfg.to_dict(), **latents}:
         raise KirinError(f"{path} belongs to a model of another size than this run's.")
     sd = {k: v.clone() for k, v in state["ema"].items()}
-    if mcfg.phase and not state["model_config"].get("phase", False):
-        # a model without the phase input: the new phase MLP keeps its initialisation (last layer zero)
-        sd.update({k: v.clone() for k, v in model.state_dict().items() if k.startswith("phase_mlp.")})
+    for name in latents:
+        if getattr(mcfg, name) and not state["model_config"].get(name, False):
+            # a model without this clock input: its new MLP keeps its initialisation (last layer zero)
+            sd.update({k: v.clone() for k, v in model.state_dict().items() if k.startswith(f"{name}_mlp.")})
     old_std = torch.as_tensor(np.asarray(state["stats_std"]), dtype=torch.float32)
     old_mean = torch.as_tensor(np.asarray(state["stats_mean"]), dtype=torch.float32)
     a = torch.as_tensor(stats.std, dtype=torch.float32) / old_std
@@ -445,7 +489,7 @@ def load_checkpoint_model(path: str | os.PathLike, ema: bool = True) -> tuple[De
     meta = {"checkpoint": str(path), "step": int(state["step"]), "weights": "ema" if ema else "raw",
             "dataset": cfg.get("dataset", ""), "encoders": cfg.get("encoders", ""), "train_config": cfg,
             "commit": state.get("commit", ""), "loss": state.get("loss"), "encoder_tag": state.get("encoder_tag", ""),
-            "gait_clock": state.get("gait_clock")}
+            "gait_clock": state.get("gait_clock"), "flight_prior": state.get("flight_prior")}
     return model, stats, meta
 
 
@@ -521,6 +565,7 @@ def train(cfg: TrainConfig, progress: bool = True, max_steps: int | None = None)
         net = DistributedDataParallel(model, device_ids=[local] if device.type == "cuda" else None)
 
     gait_clock = data.stride_model().to_dict() if mcfg.phase else None
+    flight_prior = data.flight_prior().to_dict() if mcfg.flight else None
     sched = make_schedule(cfg.train_steps, kind=cfg.schedule)
     sqrt_ac = torch.tensor(sched.sqrt_ac, dtype=torch.float32, device=device)
     sqrt_1m = torch.tensor(sched.sqrt_1m_ac, dtype=torch.float32, device=device)
@@ -542,13 +587,13 @@ def train(cfg: TrainConfig, progress: bool = True, max_steps: int | None = None)
                 "opt": opt.state_dict(), "model_config": mcfg.to_dict(), "train_config": cfg.to_dict(),
                 "stats_mean": data.stats.mean, "stats_std": data.stats.std, "stats_count": data.stats.count,
                 "commit": _git_commit(), "loss": loss_val, "world_size": world, "encoder_tag": data.encoder_tag,
-                "gait_clock": gait_clock}
+                "gait_clock": gait_clock, "flight_prior": flight_prior}
 
     while step < total_steps:
         rng = np.random.default_rng([cfg.seed, rank, step])
         torch.manual_seed((cfg.seed * 1_000_003 + step * 7919 + rank) % (2 ** 63))
         b = data.batch(rng, cfg.batch, cfg.max_frames, cfg.p_drop_text, cfg.p_drop_image,
-                       cfg.p_drop_phase if mcfg.phase else None)
+                       cfg.p_drop_phase if mcfg.phase else None, cfg.p_drop_flight if mcfg.flight else None)
         bt = {k: torch.from_numpy(v).to(device) for k, v in b.items()}
         t = torch.from_numpy(rng.integers(0, cfg.train_steps, size=cfg.batch)).to(device)
         noise = torch.from_numpy(rng.standard_normal(b["x0"].shape).astype(np.float32)).to(device)
@@ -558,7 +603,7 @@ def train(cfg: TrainConfig, progress: bool = True, max_steps: int | None = None)
         for g in opt.param_groups:
             g["lr"] = lr
         pred = net(xt, t.to(torch.float32), bt["z_text"], bt["text_mask"], bt["z_img"], bt["img_flag"],
-                   bt["frame_mask"], bt.get("phase"), bt.get("phase_flag"))
+                   bt["frame_mask"], bt.get("phase"), bt.get("phase_flag"), bt.get("flight"), bt.get("flight_flag"))
         loss, parts = diffusion_loss(pred, x0, bt["frame_mask"], cfg.loss, std_t, mean_t)
         opt.zero_grad(set_to_none=True)
         loss.backward()
@@ -604,16 +649,18 @@ def train(cfg: TrainConfig, progress: bool = True, max_steps: int | None = None)
 class TorchStep:
     """One guided-batch denoiser call with the same feed dict as the ONNX graph (float32 numpy in and out)."""
 
-    def __init__(self, model: Denoiser, gait_clock: dict | None = None):
+    def __init__(self, model: Denoiser, gait_clock: dict | None = None, flight_prior: dict | None = None):
         self.model = model.eval()
         self.takes_phase = bool(model.config.phase)
+        self.takes_flight = bool(model.config.flight)
         self.gait_clock = StrideModel.from_dict(gait_clock) if gait_clock else None
+        self.flight_prior = FlightPrior.from_dict(flight_prior) if flight_prior else None
 
     def __call__(self, feed: dict) -> np.ndarray:
-        names = BASE_INPUTS + (PHASE_INPUTS if self.takes_phase else [])
+        names = BASE_INPUTS + (PHASE_INPUTS if self.takes_phase else []) + (FLIGHT_INPUTS if self.takes_flight else [])
         with torch.no_grad():
-            args = [torch.from_numpy(np.ascontiguousarray(feed[k], dtype=np.float32)) for k in names]
-            return self.model(*args).numpy()
+            args = {k: torch.from_numpy(np.ascontiguousarray(feed[k], dtype=np.float32)) for k in names}
+            return self.model(**args).numpy()
 
 
 def cli_train(args) -> int:

@@ -183,12 +183,10 @@ def probe_value(name: str, clip, features: np.ndarray | None = None) -> tuple[fl
         # a jump has a flight: some frame with the pelvis > 0.1 body length above its median and all four paws
         # > 0.05 above theirs (the peak height alone passed 42 % of the training clips that only sit down: they
         # start higher than their median)
+        from ..motion.events import flight_frames
         from ..motion.features import FOOT_INDICES
-        bl = clip.body_length()
-        rise = (h - np.median(h)) / bl
-        paws = clip.joint_positions()[:, FOOT_INDICES, 2]
-        lift = (paws - np.median(paws, axis=0)).min(axis=1) / bl
-        return float(rise.max()), bool(np.any((rise > 0.1) & (lift > 0.05)))
+        rise, flight = flight_frames(h, clip.joint_positions()[:, FOOT_INDICES, 2], clip.body_length())
+        return float(rise.max()), bool(np.any(flight))
     x = encode(clip) if features is None else features
     fwd = -x[:, SLICES["root_velocity"]][:, 1]
     val = float(np.min(np.convolve(fwd, np.ones(20) / 20, mode="valid"))) if len(fwd) >= 20 else float(fwd.mean())

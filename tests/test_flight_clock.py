@@ -1,0 +1,187 @@
+"""The flight clock: jump apexes read from motion (the jump probe's flight criterion), the text-conditioned prior that
+draws them at sampling time, training batches carrying the clock, a flight model warm-started from one without (same
+function at first), its ONNX graph and seeded sampling parity with the torch sampler."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("onnx")
+
+from kirin_core.errors import KirinError  # noqa: E402
+from kirin_core.motion.events import (APEX_SIGMA, PRIOR_BINS, FlightPrior, feature_apexes,  # noqa: E402
+                                      flight_apexes, flight_frames, flight_signal, prior_label)
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_flight_needs_the_pelvis_and_all_paws_up_and_merges_close_runs():
+    t = np.arange(60)
+    h = np.full(60, 0.5)
+    paws = np.zeros((60, 4))
+    h[20:27] += 0.2 * np.sin(np.pi * (t[20:27] - 20) / 6)          # a jump: pelvis and paws up together
+    paws[20:27] += 0.15 * np.sin(np.pi * (t[20:27] - 20) / 6)[:, None]
+    h[40:45] += 0.2                                                   # a rear: pelvis up, hind paws on the floor
+    paws[40:45, :2] += 0.2
+    rise, fl = flight_frames(h, paws, 1.0)
+    assert fl[22:25].all() and not fl[40:45].any() and not fl[:20].any()
+    assert list(flight_apexes(rise, fl)) == [23]
+    gap = fl.copy()
+    gap[23] = False                                                   # a one-frame dip inside a flight: one jump
+    assert len(flight_apexes(rise, gap)) == 1
+    two = np.zeros(60, bool)
+    two[[5, 6, 30, 31]] = True                                        # far apart: two jumps
+    assert len(flight_apexes(rise, two)) == 2
+    assert len(flight_apexes(rise, np.zeros(60, bool))) == 0
+
+
+def test_flight_signal_and_prior_labels():
+    s = flight_signal(np.array([10, 40]), 60)
+    assert s.shape == (60,) and s.dtype == np.float32
+    assert s[10] == pytest.approx(1.0) and s[40] == pytest.approx(1.0) and s[25] < 1e-3
+    assert s[10 + int(APEX_SIGMA)] == pytest.approx(np.exp(-0.5), abs=1e-6)
+    assert not flight_signal(np.zeros(0, np.int64), 30).any()
+    assert prior_label(np.zeros(0), 80) == 0
+    assert prior_label(np.array([0]), 80) == 1 and prior_label(np.array([79]), 80) == PRIOR_BINS
+
+
+def test_apexes_from_features_find_a_synthesised_jump_and_not_a_sit_or_a_trot():
+    from kirin_core.body.model import load_default_model
+    from kirin_core.data.synth import Segment, synthesize
+    from kirin_core.eval.motion_eval import probe_value
+    from kirin_core.motion.features import encode
+    m = load_default_model()
+    rest = m.rest_joints(m.preset("dog"))
+    jump = synthesize([Segment("trot", 1.5, speed=0.8), Segment("jump_forward", 2.0)], rest, seed=0).clip
+    ap = feature_apexes(encode(jump))
+    assert len(ap) == 1 and 30 <= ap[0] < jump.num_frames
+    h = jump.root_positions()[:, 2]
+    assert abs(int(np.argmax(h)) - int(ap[0])) <= 2                 # the apex is the highest pelvis
+    assert probe_value("jump", jump)[1]
+    for segs in ([Segment("idle", 0.5), Segment("sit", 2.5)], [Segment("trot", 3.0, speed=0.8)]):
+        clip = synthesize(segs, rest, seed=0).clip
+        assert len(feature_apexes(encode(clip))) == 0 and not probe_value("jump", clip)[1]
+
+
+def test_prior_learns_text_to_jump_and_its_time_and_round_trips():
+    rng = np.random.default_rng(0)
+    n = 600
+    x = rng.standard_normal((n, 16))
+    labels = np.where(x[:, 0] > 0.5, 1 + (x[:, 1] > 0).astype(int) * (PRIOR_BINS - 1), 0)   # jump early / late
+    prior = FlightPrior.fit(x, labels, iters=300)
+    jump_late = np.r_[3.0, 3.0, np.zeros(14)]
+    still = np.r_[-3.0, 0.0, np.zeros(14)]
+    assert prior.probabilities(jump_late)[PRIOR_BINS] > 0.8 and prior.probabilities(still)[0] > 0.9
+    np.testing.assert_allclose(prior.probabilities(None), np.bincount(labels, minlength=1 + PRIOR_BINS) / n)
+    draws = [prior.draw(jump_late, 80, np.random.default_rng(i)) for i in range(20)]
+    assert sum(len(d) == 1 for d in draws) >= 16 and all(d[0] >= 70 for d in draws if len(d))
+    assert all(len(prior.draw(still, 80, np.random.default_rng(i))) == 0 for i in range(10))
+    back = FlightPrior.from_dict(prior.to_dict())
+    np.testing.assert_allclose(back.probabilities(jump_late), prior.probabilities(jump_late))
+    with pytest.raises(KirinError, match="flight prior"):
+        FlightPrior.from_dict({"weight": [[0.0]], "bias": [0.0], "marginal": [1.0], "bins": PRIOR_BINS})
+    with pytest.raises(KirinError, match="flight prior"):
+        FlightPrior.from_dict({})
+
+
+@pytest.fixture(scope="module")
+def flight_model(tmp_path_factory):
+    """A tiny dataset, a tiny gait-clock model trained a few steps, and the flight model warm-started from it."""
+    from kirin_core.data.dataset import build
+    from kirin_core.diffusion.train import TrainConfig, train
+    d = tmp_path_factory.mktemp("flight")
+    build(d / "ds", 24, progress=False)
+    cfg = TrainConfig.load(ROOT / "configs" / "tiny.json")
+    cfg.dataset, cfg.out, cfg.steps, cfg.checkpoint_every = str(d / "ds"), str(d / "run"), 4, 4
+    cfg.model = {**cfg.model, "phase": True}
+    train(cfg, progress=False)
+    raw = {**cfg.to_dict(), "out": str(d / "flight_run"), "model": {**cfg.model, "flight": True},
+           "init_from": str(Path(cfg.out) / "latest.pt"), "steps": 6, "checkpoint_every": 6}
+    train(TrainConfig.from_dict(raw), progress=False)
+    return d, cfg, Path(raw["out"]) / "latest.pt"
+
+
+def test_batches_carry_the_crops_flight_clock(flight_model):
+    from kirin_core.diffusion.train import TrainingData
+    d, cfg, _ = flight_model
+    data = TrainingData(cfg.dataset, "hash", progress=False)
+    b = data.batch(np.random.default_rng(3), 16, 60, 0.2, 0.2, p_phase=0.1, p_flight=0.0)
+    assert b["flight"].shape == b["frame_mask"].shape == b["flight_flag"].shape
+    np.testing.assert_array_equal(b["flight_flag"], b["frame_mask"])    # known on every real frame, not on padding
+    assert np.all((b["flight"] >= 0) & (b["flight"] <= 1))
+    assert len(data.flight_apexes()) == len(data) and len(data.flight) == len(data.features)
+    # the flight keys come after every other draw: the rest of the batch is the one a gait-clock model gets
+    plain = data.batch(np.random.default_rng(3), 16, 60, 0.2, 0.2, p_phase=0.1)
+    assert "flight" not in plain and all(np.array_equal(plain[k], b[k]) for k in plain)
+    assert not data.batch(np.random.default_rng(4), 16, 60, 0, 0, p_flight=1.0)["flight_flag"].any()
+    prior = data.flight_prior()
+    assert prior.probabilities(None).sum() == pytest.approx(1.0)
+
+
+def test_warm_start_adds_the_flight_clock_without_changing_the_function(flight_model):
+    from kirin_core.diffusion.denoiser import Denoiser, DenoiserConfig
+    from kirin_core.diffusion.train import load_checkpoint, load_checkpoint_model, warm_start
+    d, cfg, _ = flight_model
+    ckpt = Path(cfg.out) / "latest.pt"
+    old, stats, _ = load_checkpoint_model(ckpt)
+    mcfg = DenoiserConfig.from_dict({**load_checkpoint(ckpt)["model_config"], "flight": True})
+    new = Denoiser(mcfg)
+    warm_start(new, ckpt, stats, mcfg)
+    new.eval()
+    g = torch.Generator().manual_seed(0)
+    args = (torch.randn(2, 15, 425, generator=g), torch.tensor([10.0, 700.0]), torch.randn(2, 3, 384, generator=g),
+            torch.ones(2, 3), torch.zeros(2, 1280), torch.zeros(2), torch.ones(2, 15))
+    ph = torch.nn.functional.normalize(torch.randn(2, 15, 2, generator=g), dim=-1)
+    with torch.no_grad():
+        y_old = old(*args, ph, torch.ones(2, 15))
+        y_new = new(*args, ph, torch.ones(2, 15), torch.rand(2, 15, generator=g), torch.ones(2, 15))
+    assert torch.allclose(y_old, y_new, atol=1e-6)
+
+
+def test_flight_model_exports_and_samples_the_same_on_both_paths(flight_model, tmp_path):
+    import json
+
+    from kirin_core.diffusion.conditions import HashTextEncoder, stack_text
+    from kirin_core.diffusion.export_onnx import export_model
+    from kirin_core.diffusion.sampler import (Conditions, clock_feed, flight_feed, guided_batch, load_model,
+                                              sample_features)
+    from kirin_core.diffusion.train import TorchStep, load_checkpoint_model
+    _, _, ckpt = flight_model
+    model, stats, meta = load_checkpoint_model(ckpt)
+    assert model.config.flight and meta["flight_prior"] and meta["gait_clock"]
+    z, m = stack_text(HashTextEncoder().encode_tokens(["a dog runs and jumps forward"]))
+    cond = Conditions(z, m, None)
+    ts = TorchStep(model, meta["gait_clock"], meta["flight_prior"])
+    assert ts.takes_flight
+    rng = np.random.default_rng(0)
+    feed = dict(guided_batch(cond, 2), **clock_feed(rng.random((2, 30)), np.ones((2, 30))),
+                flight=np.tile(flight_signal(np.array([8, 20]), 30), (4, 1)), flight_flag=np.ones((4, 30), np.float32),
+                x_t=rng.standard_normal((4, 30, 425)).astype(np.float32), t=np.full(4, 800.0, np.float32),
+                frame_mask=np.ones((4, 30), np.float32))
+    y = ts(feed)
+    assert not np.allclose(y, ts(dict(feed, flight=np.zeros((4, 30), np.float32))))   # the input is live
+    onnx_path, json_path = export_model(model, stats, tmp_path / "den", extra={
+        "encoders": "hash", "gait_clock": meta["gait_clock"], "flight_prior": meta["flight_prior"]})
+    om = load_model(onnx_path, threads=1)
+    assert om.takes_flight and om.takes_phase
+    assert float(np.abs(om(feed) - y).max()) < 1e-4
+    fo = om.sample(cond, 30, seed=3, variations=2, steps=8)
+    ft = sample_features(ts, stats, cond, 30, seed=3, variations=2, steps=8)
+    assert np.abs(fo - ft).max() < 1e-3 and np.array_equal(fo, om.sample(cond, 30, seed=3, variations=2, steps=8))
+    # the drawn clock: the same in a variation's conditional and unconditional row, fixed by the seed
+    f1 = flight_feed(om.flight_prior, cond, 30, 3, 4)
+    assert np.array_equal(f1["flight"][:4], f1["flight"][4:]) and f1["flight_flag"].all()
+    assert np.array_equal(f1["flight"], flight_feed(om.flight_prior, cond, 30, 3, 4)["flight"])
+    # a json without the prior is refused with one sentence
+    meta_json = json.loads(json_path.read_text())
+    meta_json.pop("flight_prior")
+    bad = tmp_path / "bad"
+    bad.with_suffix(".onnx").write_bytes(onnx_path.read_bytes())
+    bad.with_suffix(".json").write_text(json.dumps(meta_json))
+    with pytest.raises(KirinError, match="flight-prior"):
+        load_model(bad.with_suffix(".onnx"))
+    with pytest.raises(KirinError, match="flight"):
+        export_model(model, stats, tmp_path / "nop", extra={"encoders": "hash", "gait_clock": meta["gait_clock"]})
