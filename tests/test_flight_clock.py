@@ -99,8 +99,13 @@ def flight_model(tmp_path_factory):
     cfg.model = {**cfg.model, "phase": True}
     train(cfg, progress=False)
     raw = {**cfg.to_dict(), "out": str(d / "flight_run"), "model": {**cfg.model, "flight": True},
-           "init_from": str(Path(cfg.out) / "latest.pt"), "steps": 6, "checkpoint_every": 6}
+           "init_from": str(Path(cfg.out) / "latest.pt"), "steps": 6, "checkpoint_every": 6, "flight_lr_scale": 10.0}
     train(TrainConfig.from_dict(raw), progress=False)
+    state = torch.load(Path(raw["out"]) / "latest.pt", weights_only=False)
+    assert [len(g["params"]) for g in state["opt"]["param_groups"]] == [
+        sum(1 for n, _ in state["model"].items() if not n.startswith("flight_mlp.")), 4]     # its own fast group
+    with pytest.raises(KirinError, match="flight_lr_scale"):
+        TrainConfig.from_dict({**raw, "flight_lr_scale": 0})
     return d, cfg, Path(raw["out"]) / "latest.pt"
 
 

@@ -14,7 +14,10 @@ weights start a fresh run, refitted to this run's statistics by :func:`warm_star
 gait clock of a model with ``model.phase``, :mod:`kirin_core.motion.gait_phase`; the run fits the sampling-time
 stride-frequency model on the training split and keeps it in the checkpoint as ``gait_clock``), ``oversample``
 ({segment name: factor, "gait>name": factor}: clips with that segment, or with it right after a gait segment, are
-drawn that many times as often; :func:`clip_weights`).
+drawn that many times as often; :func:`clip_weights`), ``p_drop_flight`` (dropout of the flight clock of a model with
+``model.flight``, :mod:`kirin_core.motion.events`; the run fits the sampling-time flight prior on the training captions
+and keeps it in the checkpoint as ``flight_prior``), ``flight_lr_scale`` (the flight clock's MLP learns this many
+times faster: it starts at zero in a warm-started model whose other weights are trained).
 
 Caches (written once into ``<dataset>/cache/``, reused while the dataset is unchanged): the normalised features of
 every training clip (float16) and the encoded text tokens of every caption and image features of every image, so a
@@ -97,6 +100,7 @@ class TrainConfig:
     init_from: str = ""     # a checkpoint to start from (its weights, refitted to this run's statistics)
     p_drop_phase: float = 0.1   # gait-phase input dropout (models with model.phase)
     p_drop_flight: float = 0.1  # flight-clock input dropout (models with model.flight)
+    flight_lr_scale: float = 1.0  # learning-rate factor of the flight clock's MLP
     oversample: dict = field(default_factory=dict)   # {segment name or "gait>name": factor}, see clip_weights
 
     @classmethod
@@ -138,6 +142,8 @@ class TrainConfig:
         for key, factor in cfg.oversample.items():
             if not isinstance(factor, (int, float)) or not factor > 0:
                 raise KirinError(f"The training config's oversample factor for {key!r} must be a positive number.")
+        if not isinstance(cfg.flight_lr_scale, (int, float)) or not cfg.flight_lr_scale > 0:
+            raise KirinError("The training config's 'flight_lr_scale' must be a positive number.")
         if cfg.image_folder and not Path(cfg.image_folder).is_absolute():
             cfg.image_folder = str((base / cfg.image_folder).resolve())
         DenoiserConfig.from_dict(cfg.model)
@@ -545,7 +551,13 @@ def train(cfg: TrainConfig, progress: bool = True, max_steps: int | None = None)
     ema = copy.deepcopy(model).eval()
     for p in ema.parameters():
         p.requires_grad_(False)
-    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    fast = cfg.flight_lr_scale != 1.0 and mcfg.flight        # one parameter group otherwise (as older runs resume)
+    groups = [{"params": [p for n, p in model.named_parameters() if not (fast and n.startswith("flight_mlp."))],
+               "lr_scale": 1.0}]
+    if fast:
+        groups.append({"params": [p for n, p in model.named_parameters() if n.startswith("flight_mlp.")],
+                       "lr_scale": float(cfg.flight_lr_scale)})
+    opt = torch.optim.AdamW(groups, lr=cfg.lr, weight_decay=cfg.weight_decay)
     step = 0
     latest = out / "latest.pt"
     if latest.is_file():
@@ -601,7 +613,7 @@ def train(cfg: TrainConfig, progress: bool = True, max_steps: int | None = None)
         xt = sqrt_ac[t][:, None, None] * x0 + sqrt_1m[t][:, None, None] * noise
         lr = cfg.lr * min(1.0, (step + 1) / max(cfg.warmup, 1))
         for g in opt.param_groups:
-            g["lr"] = lr
+            g["lr"] = lr * g.get("lr_scale", 1.0)
         pred = net(xt, t.to(torch.float32), bt["z_text"], bt["text_mask"], bt["z_img"], bt["img_flag"],
                    bt["frame_mask"], bt.get("phase"), bt.get("phase_flag"), bt.get("flight"), bt.get("flight_flag"))
         loss, parts = diffusion_loss(pred, x0, bt["frame_mask"], cfg.loss, std_t, mean_t)
