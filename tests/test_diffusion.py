@@ -302,6 +302,42 @@ def test_rest_from_features_recovers_bone_lengths():
     np.testing.assert_allclose(drop, rest_e[0, 2] - rest_e[feet, 2], rtol=1e-6)
 
 
+def test_rest_from_features_sizes_legs_where_they_stand_not_in_a_tucked_flight():
+    """A generated block whose paws hang far below where the rotations tuck them while airborne (what the network
+    gave on "The horse jumps over an obstacle.") must not stretch the legs: legs are sized on planted, straight
+    frames, left and right alike."""
+    from kirin_core.body.model import load_default_model
+    from kirin_core.body.skeleton import FOOT_JOINTS, JOINT_INDEX, PARENTS
+    from kirin_core.data.synth import Segment, synthesize
+    from kirin_core.diffusion.sampler import rest_from_features
+    from kirin_core.motion.events import feature_flight
+    from kirin_core.motion.features import SLICES, encode
+    bm = load_default_model()
+    rest = bm.rest_joints(bm.preset("dog"))
+    clip = synthesize([Segment("trot", 1.5, speed=0.8), Segment("jump_forward", 2.0)], rest, seed=0).clip
+    f = encode(clip)
+    feet = [JOINT_INDEX[n] for n in FOOT_JOINTS]
+
+    def leg(r, foot):
+        return sum(np.linalg.norm(r[j] - r[PARENTS[j]]) for j in (foot, PARENTS[foot], PARENTS[PARENTS[foot]]))
+
+    base = rest_from_features(f, rest)
+    for foot in feet:
+        assert abs(leg(base, foot) / leg(rest, foot) - 1) < 0.02           # a real clip: the real legs
+    g = f.copy()
+    pos = g[:, SLICES["joint_positions"]].reshape(len(g), -1, 3)
+    air = np.convolve(feature_flight(f)[1], np.ones(9), mode="same") > 0    # the flight and 4 frames around it
+    assert 8 <= air.sum() < 0.3 * len(f)
+    bl = float(np.linalg.norm(rest[JOINT_INDEX["Mouth"]] - rest[JOINT_INDEX["Tail1"]]))
+    for i, foot in enumerate(feet):                                         # the block's paws hang low there
+        pos[air & (g[:, SLICES["foot_contacts"].start + i] < 0.5), foot - 1, 2] -= 0.3 * bl
+    g[:, SLICES["joint_positions"]] = pos.reshape(len(g), -1)
+    r = rest_from_features(g, rest)
+    for foot in feet:
+        assert abs(leg(r, foot) / leg(rest, foot) - 1) < 0.05, foot
+    assert abs(leg(r, feet[0]) - leg(r, feet[1])) < 1e-9 and abs(leg(r, feet[2]) - leg(r, feet[3])) < 1e-9
+
+
 # ---- generate: the run-time command -------------------------------------------------------------------------
 def _kirin(*args):
     env = dict(os.environ, PYTHONPATH=str(ROOT))

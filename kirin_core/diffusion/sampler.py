@@ -214,19 +214,33 @@ def rest_from_features(features: np.ndarray, template_rest: np.ndarray) -> np.nd
     feet = [JOINT_INDEX[n] for n in FOOT_JOINTS]
     fk = decode(f, rest, FPS).joint_positions()
     fk = fk - fk[:, :1]
-    for foot in feet:
+    contact = f[:, SLICES["foot_contacts"]] > 0.5
+    ratio = []
+    for i, foot in enumerate(feet):
         chain = [foot, PARENTS[foot], PARENTS[PARENTS[foot]]]   # paw and the two joints above it
         top = PARENTS[chain[-1]]                                 # the leg's top (shoulder / hip) stays in place
-        drop_gen = float(np.median(-pos[:, foot, 2]))
-        top_drop = float(np.median(-fk[:, top, 2]))
-        below = float(np.median(-(fk[:, foot, 2] - fk[:, top, 2])))
-        if below <= 1e-6 or drop_gen <= top_drop:
+        below = -(fk[:, foot, 2] - fk[:, top, 2])                # FK drop of the paw below the leg's top, per frame
+        # the frames that size a leg: where it stands — planted, and at least as straight as its median planted
+        # frame; else its straightest quarter. (Over all frames a jump's tucked legs or a sitting animal's folded
+        # hind legs made the ratio of two small drops noise: 0.2–2.7 on "The horse jumps over an obstacle.",
+        # whose front legs came out twice as long as its hind legs.)
+        straight = below >= np.quantile(below, 0.75)
+        use = straight & contact[:, i] if (straight & contact[:, i]).sum() >= 3 else straight
+        drop_gen = float(np.median(-pos[use, foot, 2]))
+        top_drop = float(np.median(-fk[use, top, 2]))
+        down = float(np.median(below[use]))
+        ratio.append((drop_gen - top_drop) / down if down > 1e-6 and drop_gen > top_drop else np.nan)
+    for pair in ((0, 1), (2, 3)):            # left and right legs are one length: the pair's mean ratio
+        r = np.array([ratio[i] for i in pair])
+        if not np.isfinite(r).any():
             continue
-        # everything below the top scales by k in FK (local rotations do not depend on bone lengths)
-        k = float(np.clip((drop_gen - top_drop) / below, 0.5, 2.0))
-        offsets = {j: rest[j] - rest[PARENTS[j]] for j in chain}
-        for j in reversed(chain):                                # top-down
-            rest[j] = rest[PARENTS[j]] + offsets[j] * k
+        k = float(np.clip(np.nanmean(r), 0.5, 1.25))
+        for foot in (feet[i] for i in pair):
+            chain = [foot, PARENTS[foot], PARENTS[PARENTS[foot]]]
+            # everything below the top scales by k in FK (local rotations do not depend on bone lengths)
+            offsets = {j: rest[j] - rest[PARENTS[j]] for j in chain}
+            for j in reversed(chain):                            # top-down
+                rest[j] = rest[PARENTS[j]] + offsets[j] * k
     scale = float(np.sum(lengths) / max(np.sum(tl), 1e-9))
     # The chain was built from the origin. Place it so that it stands on the floor like the template: its lowest paw
     # at the template's lowest paw height (scaled). (Placing the root at the template's root height × scale put the

@@ -53,16 +53,20 @@ def flight_apexes(rise: np.ndarray, flight: np.ndarray) -> np.ndarray:
     return np.array([a + int(np.argmax(rise[a:b + 1])) for a, b in zip(starts, ends)], np.int64)
 
 
-def feature_apexes(features: np.ndarray) -> np.ndarray:
-    """Jump apex frames of one clip from its (T, D) denormalised motion features (root height and the
-    root-relative paw heights; body length = median Mouth–Tail1 distance of the joint-position block)."""
+def feature_flight(features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`flight_frames` of one clip from its (T, D) denormalised motion features (root height and the
+    root-relative paw heights of the joint-position block; body length = its median Mouth–Tail1 distance)."""
     from ..body.model import body_length
     from .features import FOOT_INDICES, SLICES
     f = np.asarray(features, np.float64)
     pos = np.concatenate([np.zeros((len(f), 1, 3)), f[:, SLICES["joint_positions"]].reshape(len(f), -1, 3)], axis=1)
     h = f[:, SLICES["root_height"].start]
-    rise, fl = flight_frames(h, h[:, None] + pos[:, FOOT_INDICES, 2], float(np.median(body_length(pos))))
-    return flight_apexes(rise, fl)
+    return flight_frames(h, h[:, None] + pos[:, FOOT_INDICES, 2], float(np.median(body_length(pos))))
+
+
+def feature_apexes(features: np.ndarray) -> np.ndarray:
+    """Jump apex frames of one clip from its (T, D) denormalised motion features (:func:`feature_flight`)."""
+    return flight_apexes(*feature_flight(features))
 
 
 def flight_signal(apexes: np.ndarray, frames: int) -> np.ndarray:
@@ -153,5 +157,5 @@ def _softmax(z: np.ndarray) -> np.ndarray:
     return e / e.sum(axis=-1, keepdims=True)
 
 
-__all__ = ["APEX_SIGMA", "FLIGHT_LIFT", "FLIGHT_RISE", "FlightPrior", "feature_apexes", "MERGE_GAP", "PRIOR_BINS", "flight_apexes",
+__all__ = ["APEX_SIGMA", "FLIGHT_LIFT", "FLIGHT_RISE", "FlightPrior", "feature_apexes", "feature_flight", "MERGE_GAP", "PRIOR_BINS", "flight_apexes",
            "flight_frames", "flight_signal", "prior_label"]
