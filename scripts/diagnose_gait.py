@@ -45,6 +45,15 @@ def true_clock(den, f: np.ndarray) -> dict:
     return clock_feed(ph[None], (~np.isnan(ph))[None])
 
 
+def true_flight(den, f: np.ndarray) -> dict:
+    """The clip's own flight clock (both rows) for a model with the flight input; nothing for one without."""
+    if not getattr(den, "takes_flight", False):
+        return {}
+    from kirin_core.motion.events import feature_apexes, flight_signal
+    sig = flight_signal(feature_apexes(f), len(f))[None]
+    return {"flight": np.concatenate([sig, sig]), "flight_flag": np.ones((2, len(f)), np.float32)}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--model", default=None)
@@ -67,7 +76,7 @@ def main() -> None:
             f = encode(load_clip(f"{args.dataset}/{e['file']}"))[:80]
             x0 = den.stats.normalise(f)
             cond = gen.conditions(e["captions"][0], None, say=lambda m: None)
-            base = dict(guided_batch(cond, 1), **true_clock(den, f))
+            base = dict(guided_batch(cond, 1), **true_clock(den, f), **true_flight(den, f))
             xt = sched.q_sample(x0[None], np.array([t]), np.random.default_rng(t).standard_normal((1,) + x0.shape))
             feed = dict(base, x_t=np.concatenate([xt, xt]), t=np.array([t, t], np.float32),
                         frame_mask=np.ones((2, len(f)), np.float32))
@@ -82,7 +91,8 @@ def main() -> None:
     f = encode(load_clip(f"{args.dataset}/{e['file']}"))[:80]
     x0 = den.stats.normalise(f)
     ref = np.linalg.norm(paw_y(f) - paw_y(f).mean(0))
-    base = dict(guided_batch(gen.conditions(e["captions"][0], None, say=lambda m: None), 1), **true_clock(den, f))
+    base = dict(guided_batch(gen.conditions(e["captions"][0], None, say=lambda m: None), 1), **true_clock(den, f),
+                **true_flight(den, f))
     sched = make_schedule(1000, 50)
     print(f"3. sampling from the noised truth ({e['captions'][0]!r}) at t = {sched.timestep_map[35]}: "
           "paw-cycle amplitude of x̂0 / truth, every 5th step")
