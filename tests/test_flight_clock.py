@@ -144,6 +144,11 @@ def test_warm_start_adds_the_flight_clock_without_changing_the_function(flight_m
         y_old = old(*args, ph, torch.ones(2, 15))
         y_new = new(*args, ph, torch.ones(2, 15), torch.rand(2, 15, generator=g), torch.ones(2, 15))
     assert torch.allclose(y_old, y_new, atol=1e-6)
+    # and back: a model without the flight input starts from a flight model's other weights
+    _, _, flight_ckpt = flight_model
+    plain = Denoiser(DenoiserConfig.from_dict(load_checkpoint(ckpt)["model_config"]))
+    warm_start(plain, flight_ckpt, stats, plain.config)
+    assert not hasattr(plain, "flight_mlp")
 
 
 def test_flight_model_exports_and_samples_the_same_on_both_paths(flight_model, tmp_path):

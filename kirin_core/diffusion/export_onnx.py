@@ -120,7 +120,8 @@ def export_model(model: Denoiser, stats: FeatureStats, out: str | os.PathLike, o
 def cli_export(args) -> int:
     from .train import load_checkpoint_model
     model, stats, meta = load_checkpoint_model(args.checkpoint, ema=not args.raw)
-    extra = {"provenance": {k: v for k, v in meta.items() if k not in ("train_config", "flight_prior")}, "train_config": meta["train_config"],
+    extra = {"provenance": {k: v for k, v in meta.items() if k not in ("train_config", "flight_prior")},
+             "train_config": meta["train_config"],
              "encoders": meta["encoders"] or "onnx",
              "encoder_tag": getattr(args, "encoder_tag", None) or meta.get("encoder_tag", "")}
     if model.config.phase:

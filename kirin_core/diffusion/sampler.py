@@ -21,8 +21,8 @@ import numpy as np
 
 from ..errors import KirinError
 from ..motion.clip import MotionClip
-from ..motion.features import DEFAULT_CONTACT_HEIGHT, FEATURE_DIM, LAYOUT, SLICES, FeatureStats, decode
 from ..motion.events import FlightPrior, flight_signal
+from ..motion.features import DEFAULT_CONTACT_HEIGHT, FEATURE_DIM, LAYOUT, SLICES, FeatureStats, decode
 from ..motion.gait_phase import StrideModel, front_leg_length, phase_features, predicted_clock
 from .conditions import IMAGE_DIM, TEXT_DIM
 from .gaussian import DEFAULT_SAMPLE_STEPS, guide, make_schedule, sample_loop
@@ -191,7 +191,9 @@ def rest_from_features(features: np.ndarray, template_rest: np.ndarray) -> np.nd
     (median over frames): the skeleton the model generated (so an image of a long-legged animal gives long legs).
 
     Then each leg is sized to stand where the generated motion puts it: with the generated rotations, the median drop
-    from the root to the paw must equal the drop the generated joint positions show, relative to the root. (The
+    from the root to the paw over the frames where the leg stands (planted and straight) must equal the drop the
+    generated joint positions show there, relative to the root; a left/right pair gets one size (the mean), within
+    0.5–1.25× the block's bone lengths. (The
     joint-position block of a generated motion is not a rigid skeleton: on "a dog trots" its leg bones summed to
     0.47 m while its paws hung 0.21 m below a root 0.20 m above the floor; decoded with those lengths the legs reached
     0.2 m into the floor and the hind legs could not be planted. A real clip's features give a scale of 1.)"""
@@ -220,8 +222,8 @@ def rest_from_features(features: np.ndarray, template_rest: np.ndarray) -> np.nd
         chain = [foot, PARENTS[foot], PARENTS[PARENTS[foot]]]   # paw and the two joints above it
         top = PARENTS[chain[-1]]                                 # the leg's top (shoulder / hip) stays in place
         below = -(fk[:, foot, 2] - fk[:, top, 2])                # FK drop of the paw below the leg's top, per frame
-        # the frames that size a leg: where it stands — planted, and at least as straight as its median planted
-        # frame; else its straightest quarter. (Over all frames a jump's tucked legs or a sitting animal's folded
+        # the frames that size a leg: where it stands — planted frames among its straightest quarter (that quarter
+        # alone when fewer than 3 are planted). (Over all frames a jump's tucked legs or a sitting animal's folded
         # hind legs made the ratio of two small drops noise: 0.2–2.7 on "The horse jumps over an obstacle.",
         # whose front legs came out twice as long as its hind legs.)
         straight = below >= np.quantile(below, 0.75)
@@ -403,7 +405,8 @@ def load_model(path: str | os.PathLike | None = None, threads: int | None = None
     return OnnxDenoiser(path, threads)
 
 
-__all__ = ["BASE_INPUTS", "CONTACT_HIGH", "CONTACT_MAYBE", "CONTACT_STILL", "CONTACT_SURE", "Conditions", "FLIGHT_INPUTS", "FPS",
-           "MAX_SECONDS", "OnnxDenoiser", "PHASE_INPUTS", "SLIDE_LOW", "SWING_CLEARANCE", "clock_feed",
-           "decode_features", "default_model_path", "draw_phases", "flight_feed", "generated_clip", "generated_contacts",
-           "generated_paws", "guided_batch", "load_model", "pooled_text", "rest_from_features", "sample_features"]
+__all__ = ["BASE_INPUTS", "CONTACT_HIGH", "CONTACT_MAYBE", "CONTACT_STILL", "CONTACT_SURE", "Conditions",
+           "FLIGHT_INPUTS", "FPS", "MAX_SECONDS", "OnnxDenoiser", "PHASE_INPUTS", "SLIDE_LOW", "SWING_CLEARANCE",
+           "clock_feed", "decode_features", "default_model_path", "draw_phases", "flight_feed", "generated_clip",
+           "generated_contacts", "generated_paws", "guided_batch", "load_model", "pooled_text", "rest_from_features",
+           "sample_features"]

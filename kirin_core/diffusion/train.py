@@ -44,8 +44,8 @@ import torch.nn.functional as F
 
 from ..errors import KirinError
 from ..motion.clip import load_clip
-from ..motion.features import FEATURE_DIM, FOOT_INDICES, SLICES, FeatureStats, block_weights, encode, load_stats
 from ..motion.events import FlightPrior, feature_apexes, flight_signal, prior_label
+from ..motion.features import FEATURE_DIM, FOOT_INDICES, SLICES, FeatureStats, block_weights, encode, load_stats
 from ..motion.gait_phase import StrideModel, clip_strides, phase_clock, phase_features
 from .conditions import IMAGE_DIM, MAX_TOKENS, TEXT_DIM, encoder_tag, get_encoders, stack_text
 from .denoiser import Denoiser, DenoiserConfig
@@ -201,7 +201,7 @@ class TrainingData:
         self.encoder_tag = tag = encoder_tag(encoders)
         self._load_motion(cache / f"motion_{split}_{digest}.npz", progress)
         self._clock = None
-        self._flight = None
+        self._flight = self._apexes = None
         self._load_text(cache / f"text_{tag}_{split}_{digest}.npz", encoders, progress)
         self._load_images(cache / f"image_{tag}_{split}_{digest}.npz", encoders, folder)
         # the caches hold the dataset's own normalisation; feature weights rescale each batch on the fly
@@ -291,7 +291,7 @@ class TrainingData:
 
     def flight_apexes(self) -> list[np.ndarray]:
         """Each clip's jump apex frames, read from its features (root height, root-relative paw heights)."""
-        if getattr(self, "_apexes", None) is None:
+        if self._apexes is None:
             self._apexes = [feature_apexes(self.features[a:b].astype(np.float64) * self.stats.std + self.stats.mean)
                             for a, b in zip(self.offsets[:-1], self.offsets[1:])]
         return self._apexes
@@ -451,6 +451,8 @@ def warm_start(model: Denoiser, path: str | os.PathLike, stats: FeatureStats, mc
         if getattr(mcfg, name) and not state["model_config"].get(name, False):
             # a model without this clock input: its new MLP keeps its initialisation (last layer zero)
             sd.update({k: v.clone() for k, v in model.state_dict().items() if k.startswith(f"{name}_mlp.")})
+        elif not getattr(mcfg, name):       # this run's model has no such input: the old one's MLP is left out
+            sd = {k: v for k, v in sd.items() if not k.startswith(f"{name}_mlp.")}
     old_std = torch.as_tensor(np.asarray(state["stats_std"]), dtype=torch.float32)
     old_mean = torch.as_tensor(np.asarray(state["stats_mean"]), dtype=torch.float32)
     a = torch.as_tensor(stats.std, dtype=torch.float32) / old_std

@@ -157,5 +157,5 @@ def _softmax(z: np.ndarray) -> np.ndarray:
     return e / e.sum(axis=-1, keepdims=True)
 
 
-__all__ = ["APEX_SIGMA", "FLIGHT_LIFT", "FLIGHT_RISE", "FlightPrior", "feature_apexes", "feature_flight", "MERGE_GAP", "PRIOR_BINS", "flight_apexes",
-           "flight_frames", "flight_signal", "prior_label"]
+__all__ = ["APEX_SIGMA", "FLIGHT_LIFT", "FLIGHT_RISE", "FlightPrior", "feature_apexes", "feature_flight",
+           "MERGE_GAP", "PRIOR_BINS", "flight_apexes", "flight_frames", "flight_signal", "prior_label"]
