@@ -129,25 +129,19 @@ def test_batches_carry_the_crops_flight_clock(flight_model):
 def test_warm_start_adds_the_flight_clock_without_changing_the_function(flight_model):
     from kirin_core.diffusion.denoiser import Denoiser, DenoiserConfig
     from kirin_core.diffusion.train import load_checkpoint, load_checkpoint_model, warm_start
-    d, cfg, _ = flight_model
+    from tiny_denoiser import step_args, warm_started
+    d, cfg, flight_ckpt = flight_model
     ckpt = Path(cfg.out) / "latest.pt"
-    old, stats, _ = load_checkpoint_model(ckpt)
-    mcfg = DenoiserConfig.from_dict({**load_checkpoint(ckpt)["model_config"], "flight": True})
-    new = Denoiser(mcfg)
-    warm_start(new, ckpt, stats, mcfg)
-    new.eval()
+    old, new = warm_started(ckpt, flight=True)
     g = torch.Generator().manual_seed(0)
-    args = (torch.randn(2, 15, 425, generator=g), torch.tensor([10.0, 700.0]), torch.randn(2, 3, 384, generator=g),
-            torch.ones(2, 3), torch.zeros(2, 1280), torch.zeros(2), torch.ones(2, 15))
-    ph = torch.nn.functional.normalize(torch.randn(2, 15, 2, generator=g), dim=-1)
+    args, ph = step_args(g)
     with torch.no_grad():
         y_old = old(*args, ph, torch.ones(2, 15))
         y_new = new(*args, ph, torch.ones(2, 15), torch.rand(2, 15, generator=g), torch.ones(2, 15))
     assert torch.allclose(y_old, y_new, atol=1e-6)
     # and back: a model without the flight input starts from a flight model's other weights
-    _, _, flight_ckpt = flight_model
     plain = Denoiser(DenoiserConfig.from_dict(load_checkpoint(ckpt)["model_config"]))
-    warm_start(plain, flight_ckpt, stats, plain.config)
+    warm_start(plain, flight_ckpt, load_checkpoint_model(ckpt)[1], plain.config)
     assert not hasattr(plain, "flight_mlp")
 
 

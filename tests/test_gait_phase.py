@@ -125,19 +125,10 @@ def phase_model(base):
 
 
 def test_warm_start_adds_phase_without_changing_the_function(base):
-    from kirin_core.diffusion.denoiser import Denoiser, DenoiserConfig
-    from kirin_core.diffusion.train import load_checkpoint, load_checkpoint_model, warm_start
+    from tiny_denoiser import step_args, warm_started
     d, cfg = base
-    ckpt = Path(cfg.out) / "latest.pt"
-    old, stats, _ = load_checkpoint_model(ckpt)
-    mcfg = DenoiserConfig.from_dict({**load_checkpoint(ckpt)["model_config"], "phase": True})
-    new = Denoiser(mcfg)
-    warm_start(new, ckpt, stats, mcfg)
-    new.eval()
-    g = torch.Generator().manual_seed(0)
-    args = (torch.randn(2, 15, 425, generator=g), torch.tensor([10.0, 700.0]), torch.randn(2, 3, 384, generator=g),
-            torch.ones(2, 3), torch.zeros(2, 1280), torch.zeros(2), torch.ones(2, 15))
-    ph = torch.nn.functional.normalize(torch.randn(2, 15, 2, generator=g), dim=-1)
+    old, new = warm_started(Path(cfg.out) / "latest.pt", phase=True)
+    args, ph = step_args(torch.Generator().manual_seed(0))
     with torch.no_grad():
         y_old = old(*args)
         y_new = new(*args, ph, torch.ones(2, 15))

@@ -20,3 +20,22 @@ def make_tiny_denoiser(folder: Path) -> Path:
     model, stats, _ = load_checkpoint_model(Path(cfg.out) / "latest.pt")
     onnx_path, _ = export_model(model, stats, folder / "den", extra={"encoders": "hash"})
     return Path(onnx_path)
+
+
+def warm_started(ckpt: Path, **latents: bool):
+    """(old EMA model, a model with the given clock inputs switched on warm-started from it), both in eval mode."""
+    from kirin_core.diffusion.denoiser import Denoiser, DenoiserConfig
+    from kirin_core.diffusion.train import load_checkpoint, load_checkpoint_model, warm_start
+    old, stats, _ = load_checkpoint_model(ckpt)
+    mcfg = DenoiserConfig.from_dict({**load_checkpoint(ckpt)["model_config"], **latents})
+    new = Denoiser(mcfg)
+    warm_start(new, ckpt, stats, mcfg)
+    return old, new.eval()
+
+
+def step_args(g):
+    """The seven base inputs of one denoiser call (2 rows, 15 frames, 3 tokens) and a random gait-clock phase."""
+    import torch
+    args = (torch.randn(2, 15, 425, generator=g), torch.tensor([10.0, 700.0]), torch.randn(2, 3, 384, generator=g),
+            torch.ones(2, 3), torch.zeros(2, 1280), torch.zeros(2), torch.ones(2, 15))
+    return args, torch.nn.functional.normalize(torch.randn(2, 15, 2, generator=g), dim=-1)

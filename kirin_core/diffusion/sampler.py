@@ -322,6 +322,15 @@ def generated_paws(features: np.ndarray, clip: MotionClip) -> np.ndarray:
     return clip.root_positions()[:, None, :] + np.einsum("tij,tfj->tfi", turn, rel)
 
 
+def _latent_settings(meta: dict, key: str, kind, json_path: Path, what: str, latent: str):
+    """``kind.from_dict(meta[key])`` — the settings that drive a latent input (the gait clock's stride model, the
+    flight clock's prior) — or one sentence naming the json that lacks them."""
+    try:
+        return kind.from_dict(meta.get(key) or {})
+    except KirinError:
+        raise KirinError(f"{json_path} lacks valid {what} settings for its denoiser's {latent} input.") from None
+
+
 # ---- the ONNX model ---------------------------------------------------------------------------------------------
 class OnnxDenoiser:
     """The shipped denoiser: an onnxruntime session of the one-step graph and its json config."""
@@ -364,20 +373,10 @@ class OnnxDenoiser:
             raise KirinError(f"The denoiser model {onnx_path} has other inputs than this Kirin's sampler expects.")
         self.takes_phase = "phase" in names
         self.takes_flight = "flight" in names
-        self.flight_prior = None
-        if self.takes_flight:
-            try:
-                self.flight_prior = FlightPrior.from_dict(meta.get("flight_prior") or {})
-            except KirinError:
-                raise KirinError(f"{json_path} lacks valid flight-prior settings for its denoiser's flight input.") \
-                    from None
-        self.gait_clock = None
-        if self.takes_phase:
-            try:
-                self.gait_clock = StrideModel.from_dict(meta.get("gait_clock") or {})
-            except KirinError:
-                raise KirinError(f"{json_path} lacks valid gait-clock settings for its denoiser's clock input.") \
-                    from None
+        self.flight_prior = _latent_settings(meta, "flight_prior", FlightPrior, json_path, "flight-prior", "flight") \
+            if self.takes_flight else None
+        self.gait_clock = _latent_settings(meta, "gait_clock", StrideModel, json_path, "gait-clock", "clock") \
+            if self.takes_phase else None
         self.path = onnx_path
 
     @property

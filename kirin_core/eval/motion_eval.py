@@ -115,6 +115,7 @@ def run_probes(gen, k: int, steps: int | None, training_captions: set[str], seco
     from ..diffusion.sampler import Conditions
     from ..motion.features import SLICES
     from ..data.motion_checks import heading
+    from ..motion.events import FLIGHT_LIFT, FLIGHT_RISE
     prompts = probe_prompts()
     verbatim = sorted({pr for lst in prompts.values() for pr, _, _ in lst
                        if pr.lower().strip() in training_captions})
@@ -163,8 +164,9 @@ def run_probes(gen, k: int, steps: int | None, training_captions: set[str], seco
         res[name + "_values"] = [round(v, 3) for v in vals]
     res["criteria"] = {"turn": "sign of the total heading change", "speed": "mean forward root speed, per sample "
                        "triple walk<trot<gallop", "sit": "lowest pelvis height < 0.8× the clip's first-0.5-s "
-                       "pelvis height", "lie": "same < 0.7×", "jump": "a flight: some frame with the pelvis > 0.1 "
-                       "body length above the clip's median and all four paws > 0.05 above theirs",
+                       "pelvis height", "lie": "same < 0.7×", "jump": f"a flight: some frame with the pelvis > "
+                       f"{FLIGHT_RISE} body length above the clip's median and all four paws > {FLIGHT_LIFT} above "
+                       "theirs",
                        "back_up": "some 1-s window with forward speed < −0.05 m/s"}
     return res
 
@@ -180,9 +182,8 @@ def probe_value(name: str, clip, features: np.ndarray | None = None) -> tuple[fl
         val = float(np.min(h) / stand) if stand > 1e-6 else 1.0
         return val, val < (0.8 if name == "sit" else 0.7)
     if name == "jump":
-        # a jump has a flight: some frame with the pelvis > 0.1 body length above its median and all four paws
-        # > 0.05 above theirs (the peak height alone passed 42 % of the training clips that only sit down: they
-        # start higher than their median)
+        # a jump has a flight (:func:`kirin_core.motion.events.flight_frames`; the peak height alone passed 42 % of
+        # the training clips that only sit down: they start higher than their median)
         from ..motion.events import flight_frames
         from ..motion.features import FOOT_INDICES
         rise, flight = flight_frames(h, clip.joint_positions()[:, FOOT_INDICES, 2], clip.body_length())

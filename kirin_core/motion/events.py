@@ -19,7 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..body.model import body_length
 from ..errors import KirinError
+from .features import FOOT_INDICES, SLICES
 
 FLIGHT_RISE = 0.1          # body lengths of pelvis above its clip median
 FLIGHT_LIFT = 0.05         # body lengths of every paw above its clip median
@@ -56,8 +58,6 @@ def flight_apexes(rise: np.ndarray, flight: np.ndarray) -> np.ndarray:
 def feature_flight(features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """:func:`flight_frames` of one clip from its (T, D) denormalised motion features (root height and the
     root-relative paw heights of the joint-position block; body length = its median Mouth–Tail1 distance)."""
-    from ..body.model import body_length
-    from .features import FOOT_INDICES, SLICES
     f = np.asarray(features, np.float64)
     pos = np.concatenate([np.zeros((len(f), 1, 3)), f[:, SLICES["joint_positions"]].reshape(len(f), -1, 3)], axis=1)
     h = f[:, SLICES["root_height"].start]
