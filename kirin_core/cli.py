@@ -129,6 +129,9 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
     ("generate",): [(("--prompt",), dict(default="")), (("--image",), dict(default=None)),
                     (("--seconds",), dict(type=float, default=4.0)), (("--seed",), dict(type=int, default=0)),
                     (("--guidance",), dict(type=float, default=None, help="classifier-free guidance g (> 0)")),
+                    (("--flight-guidance",), dict(type=float, default=None,
+                                                  help="guidance towards a drawn jump (≥ 0; 0 = none; default: the "
+                                                       "model json's flight_guidance, else 4)")),
                     (("--variations",), dict(type=int, default=1)), (("--steps",), dict(type=int, default=None)),
                     (("--method",), dict(choices=("ddpm", "ddim"), default=None,
                                          help="sampler (default: the one the model's config records)")),

@@ -42,7 +42,8 @@ def load_motion(path: str | os.PathLike):
 
 
 def check_generation_inputs(prompt: str | None, image: str | os.PathLike | None = None,
-                            guidance: float | None = None, variations: int = 1) -> str:
+                            guidance: float | None = None, variations: int = 1,
+                            flight_guidance: float | None = None) -> str:
     """The bad-input rules of generation, checked before any model is loaded; returns the normalised prompt."""
     if prompt is not None and not isinstance(prompt, str):
         raise KirinError(f"The prompt must be text, not {type(prompt).__name__}.")
@@ -53,6 +54,8 @@ def check_generation_inputs(prompt: str | None, image: str | os.PathLike | None 
         raise KirinError("The prompt is empty and there is no image; give a prompt or an image of the animal.")
     if guidance is not None and not guidance > 0:
         raise KirinError(f"The guidance scale must be positive; got {guidance}.")
+    if flight_guidance is not None and not flight_guidance >= 0:
+        raise KirinError(f"The flight guidance must be zero or positive; got {flight_guidance}.")
     if int(variations) < 1:
         raise KirinError(f"The number of variations must be at least 1; got {variations}.")
     return prompt
@@ -61,18 +64,18 @@ def check_generation_inputs(prompt: str | None, image: str | os.PathLike | None 
 def generate_clips(generator, prompt: str | None, image: str | os.PathLike | None = None, seconds: float = 4.0,
                    seed: int = 0, guidance: float | None = None, variations: int = 1, steps: int | None = None,
                    skeleton="generated", say: Callable[[str], None] = print, lock: bool = True,
-                   method: str | None = None) -> tuple[list, object]:
+                   method: str | None = None, flight_guidance: float | None = None) -> tuple[list, object]:
     """Prompt (+ image) → ``variations`` MotionClips with a loaded :class:`kirin_core.diffusion.generate.Generator`,
     foot-locked unless ``lock`` is False (:mod:`kirin_core.motion.footlock`).
 
     Returns (clips, conditions) — the conditions say which mode ran (text, image or text+image)."""
     from .diffusion.generate import clamp_seconds
 
-    prompt = check_generation_inputs(prompt, image, guidance, variations)
+    prompt = check_generation_inputs(prompt, image, guidance, variations, flight_guidance)
     seconds = clamp_seconds(seconds, say)
     cond = generator.conditions(prompt, image or None, say)
     feats = generator.features(cond, seconds, seed=int(seed), guidance=guidance, variations=int(variations),
-                               steps=steps, method=method)
+                               steps=steps, method=method, flight_guidance=flight_guidance)
     return generator.clips(feats, skeleton, prompt=prompt, lock=lock), cond
 
 

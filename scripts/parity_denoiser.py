@@ -1,5 +1,6 @@
 """ONNX vs torch parity of a trained denoiser (the MODEL_CARD's "Parity" line): one step on random inputs, and a full
-seeded guided sampling run decoded to joint positions (in body lengths).
+seeded guided sampling run decoded to joint positions (in body lengths), for a locomotion prompt and for a jump
+prompt (whose variations that draw a jump take the sampler's flight-guidance rows).
 
     .venv/bin/python scripts/parity_denoiser.py CHECKPOINT.pt [--model models/kirin_denoiser.onnx]
 """
@@ -10,7 +11,8 @@ import argparse
 import numpy as np
 
 from kirin_core.diffusion.generate import Generator
-from kirin_core.diffusion.sampler import clock_feed, decode_features, flight_feed, guided_batch, sample_features
+from kirin_core.diffusion.sampler import (FLIGHT_GUIDANCE, clock_feed, decode_features, flight_feed, guided_batch,
+                                          sample_features)
 from kirin_core.diffusion.train import TorchStep, load_checkpoint_model
 
 
@@ -34,18 +36,22 @@ def main() -> None:
     if onnx.takes_flight:
         feed.update(flight_feed(onnx.flight_prior, cond, t, 0, k))
     step = float(np.abs(onnx(feed) - torch_step(feed)).max())
-    fo = onnx.sample(cond, t, seed=3, variations=k)
-    ft = sample_features(torch_step, stats, cond, t, seed=3, variations=k,
-                         steps=int(onnx.meta["schedule"]["sample_steps"]),
-                         guidance=float(onnx.meta.get("guidance", 1.5)))
+    print(f"one step: max |onnx - torch| = {step:.2e}")
     rest = _rest()
-    worst = 0.0
-    for i in range(k):
-        a = decode_features(fo[i], rest).joint_positions()
-        b = decode_features(ft[i], rest).joint_positions()
-        worst = max(worst, float(np.abs(a - b).max() / _bl(rest)))
-    print(f"one step: max |onnx - torch| = {step:.2e}; {k} seeded {onnx.meta['schedule']['sample_steps']}-step guided "
-          f"runs, decoded joints: max difference {worst:.2e} body lengths")
+    for prompt in ("A wolf trots forward and then turns to its left.", "The wolf takes a run and jumps over a log."):
+        cond = gen.conditions(prompt, None, say=lambda m: None)
+        fo = onnx.sample(cond, t, seed=3, variations=k)
+        ft = sample_features(torch_step, stats, cond, t, seed=3, variations=k,
+                             steps=int(onnx.meta["schedule"]["sample_steps"]),
+                             guidance=float(onnx.meta.get("guidance", 1.5)),
+                             flight_guidance=float(onnx.meta.get("flight_guidance", FLIGHT_GUIDANCE)))
+        worst = 0.0
+        for i in range(k):
+            a = decode_features(fo[i], rest).joint_positions()
+            b = decode_features(ft[i], rest).joint_positions()
+            worst = max(worst, float(np.abs(a - b).max() / _bl(rest)))
+        print(f"\"{prompt}\": {k} seeded {onnx.meta['schedule']['sample_steps']}-step guided runs, decoded joints: "
+              f"max difference {worst:.2e} body lengths")
 
 
 def _rest() -> np.ndarray:

@@ -364,6 +364,7 @@ def test_generate_command_and_bad_input(exported, tmp_path):
     r = _kirin("generate", "--prompt", long, "--steps", "3", "--model", str(path), "--out", str(tmp_path / "c.npz"))
     assert r.returncode == 0 and "longer" in r.stderr
     for args, needle in [(["--prompt", ""], "prompt or an image"), (["--prompt", "x", "--guidance", "0"], "positive"),
+                         (["--prompt", "x", "--flight-guidance", "-1"], "flight guidance must be zero or positive"),
                          (["--prompt", "x", "--model", str(tmp_path / "none.onnx")], "missing"),
                          (["--prompt", "x", "--image", str(tmp_path / "no.png")], "does not exist")]:
         a = list(args)

@@ -1,6 +1,6 @@
 """The flight clock: jump apexes read from motion (the jump probe's flight criterion), the text-conditioned prior that
 draws them at sampling time, training batches carrying the clock, a flight model warm-started from one without (same
-function at first), its ONNX graph and seeded sampling parity with the torch sampler."""
+function at first), its ONNX graph and seeded sampling parity with the torch sampler, and the flight guidance's extra rows."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -189,3 +189,51 @@ def test_flight_model_exports_and_samples_the_same_on_both_paths(flight_model, t
         load_model(bad.with_suffix(".onnx"))
     with pytest.raises(KirinError, match="flight"):
         export_model(model, stats, tmp_path / "nop", extra={"encoders": "hash", "gait_clock": meta["gait_clock"]})
+
+
+class _RecordingStep:
+    """A stand-in denoiser that records every feed and answers x̂0 = x_t/2 + the flight signal where flagged."""
+    takes_phase, takes_flight = False, True
+
+    def __init__(self, prior: FlightPrior):
+        self.flight_prior, self.feeds = prior, []
+
+    def __call__(self, feed: dict) -> np.ndarray:
+        self.feeds.append({k: np.array(v) for k, v in feed.items()})
+        return feed["x_t"] * 0.5 + (feed["flight"] * feed["flight_flag"])[..., None]
+
+
+def test_flight_guidance_adds_a_clockless_row_per_jumper_at_the_noisy_steps_only():
+    from kirin_core.diffusion.conditions import IMAGE_DIM, TEXT_DIM
+    from kirin_core.diffusion.sampler import FLIGHT_GUIDANCE_FROM, Conditions, sample_features
+    from kirin_core.motion.features import FEATURE_DIM, FeatureStats
+    k, frames = 6, 24
+    prior = FlightPrior(weight=np.zeros((TEXT_DIM, 1 + PRIOR_BINS)), bias=np.zeros(1 + PRIOR_BINS),
+                        marginal=np.r_[0.5, np.full(PRIOR_BINS, 0.5 / PRIOR_BINS)])      # image only: the marginal
+    cond = Conditions(None, None, np.ones(IMAGE_DIM, np.float32))
+    stats = FeatureStats(np.zeros(FEATURE_DIM), np.ones(FEATURE_DIM))
+    runs = {}
+    for w in (0.0, 4.0):
+        step = _RecordingStep(prior)
+        runs[w] = step, sample_features(step, stats, cond, frames, seed=5, variations=k, steps=10,
+                                        flight_guidance=w)
+    step, guided = runs[4.0]
+    jumpers = np.flatnonzero(step.feeds[0]["flight"][:k].max(axis=1) > 0)
+    assert 0 < jumpers.size < k                       # the seed draws both kinds of variation
+    sizes = [len(f["x_t"]) for f in step.feeds]
+    noisy = [float(f["t"][0]) >= FLIGHT_GUIDANCE_FROM * 1000 for f in step.feeds]
+    assert any(noisy) and not all(noisy)
+    assert sizes == [2 * k + jumpers.size if n else 2 * k for n in noisy]
+    first = step.feeds[0]
+    extra = slice(2 * k, None)
+    assert not first["flight_flag"][extra].any() and not first["flight"][extra].any()   # … without the clock
+    np.testing.assert_array_equal(first["x_t"][extra], first["x_t"][jumpers])             # … of the jumpers' x_t
+    np.testing.assert_array_equal(first["img_flag"][extra], np.ones(jumpers.size))        # … and condition
+    np.testing.assert_array_equal(first["flight"][jumpers], first["flight"][k + jumpers])
+    assert all(len(f["x_t"]) == 2 * k for f in runs[0.0][0].feeds)                        # w = 0: no extra rows
+    plain = runs[0.0][1]
+    others = np.setdiff1d(np.arange(k), jumpers)
+    np.testing.assert_array_equal(guided[others], plain[others])      # variations without a jump: untouched
+    assert np.abs(guided[jumpers] - plain[jumpers]).max() > 1e-3      # the jumpers: pushed towards their clock
+    with pytest.raises(KirinError, match="flight guidance"):
+        sample_features(step, stats, cond, frames, flight_guidance=-1.0)

@@ -4,7 +4,9 @@ One "generation" = a 4-second motion: tokenise and encode the prompt, encode the
 (conditional and unconditional rows in one ONNX call per step), decode to a clip. Reported: its median over
 ``--repeats`` runs, and the same sampling with the torch denoiser (the weights of ``--checkpoint`` when given, else
 a torch model of the same architecture with random weights: speed depends on the architecture only) and with
-1000-step DDPM through ONNX, as ratios. torch is imported only for that comparison.
+1000-step DDPM through ONNX, as ratios. torch is imported only for that comparison. A jump prompt is timed too: its
+variations that draw a jump add one denoiser row each on the noisier steps (the sampler's flight guidance), the
+slowest prompts there are.
 """
 from __future__ import annotations
 
@@ -19,6 +21,7 @@ import numpy as np
 from ..errors import KirinError
 
 PROMPT = "A wolf trots forward at a steady pace, then turns left and walks."
+JUMP_PROMPT = "The wolf takes a run and jumps over a log."
 
 
 def _default_image() -> Path:
@@ -37,13 +40,13 @@ def run(model: str | None = None, repeats: int = 5, seconds: float = 4.0, steps:
     img = str(image or _default_image())
     frames = int(round(seconds * FPS))
 
-    def once():
+    def once(prompt=PROMPT):
         t0 = time.perf_counter()
-        cond = gen.conditions(PROMPT, img, say=lambda m: None)
+        cond = gen.conditions(prompt, img, say=lambda m: None)
         t1 = time.perf_counter()
         feats = gen.features(cond, seconds, seed=0, steps=steps)
         t2 = time.perf_counter()
-        gen.clips(feats, "generated", prompt=PROMPT)
+        gen.clips(feats, "generated", prompt=prompt)
         t3 = time.perf_counter()
         return t3 - t0, t1 - t0, t2 - t1, t3 - t2, cond
 
@@ -52,6 +55,7 @@ def run(model: str | None = None, repeats: int = 5, seconds: float = 4.0, steps:
     total = [r[0] for r in runs]
     cond = runs[-1][4]
     med = statistics.median(total)
+    jump_med = statistics.median(once(JUMP_PROMPT)[0] for _ in range(repeats))
 
     # torch sampler: the same loop, the torch denoiser
     import torch
@@ -81,7 +85,8 @@ def run(model: str | None = None, repeats: int = 5, seconds: float = 4.0, steps:
         "median_decode_s": statistics.median(r[3] for r in runs),
         "torch_sampling_s": torch_s, "torch_weights": weights,
         "ratio_torch_to_onnx_sampling": torch_s / onnx_sampling,
-        "target_s": 1.0, "meets_target": med < 1.0, "cpu_count": os.cpu_count(),
+        "jump_prompt": JUMP_PROMPT, "jump_median_s": jump_med,
+        "target_s": 1.0, "meets_target": max(med, jump_med) < 1.0, "cpu_count": os.cpu_count(),
         "threads": threads or min(os.cpu_count() or 1, 4), "model": str(gen.denoiser.path),
     }
     if full_ddpm:
@@ -104,6 +109,8 @@ def cli_bench(args) -> int:
           f"median of {res['repeats']}: {res['median_s']:.3f} s (encode {res['median_encode_s']:.3f}, sampling "
           f"{res['median_sampling_s']:.3f}, decode {res['median_decode_s']:.3f}); target < 1.0 s: "
           f"{'met' if res['meets_target'] else 'NOT met'}")
+    print(f"a jump prompt (\"{res['jump_prompt']}\", flight-guidance rows where a jump is drawn): "
+          f"{res['jump_median_s']:.3f} s")
     print(f"torch sampler, same {res['steps']} steps ({res['torch_weights']} weights): {res['torch_sampling_s']:.3f} s "
           f"= {res['ratio_torch_to_onnx_sampling']:.2f}× the ONNX sampling")
     if "ddpm_full_sampling_s" in res:

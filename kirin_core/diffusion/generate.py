@@ -3,7 +3,7 @@ numpy sampler, feature decoding). No torch.
 
 Bad input (DESIGN.md §11), one sentence each: no prompt and no image; a prompt longer than the text encoder's 32
 tokens is truncated (said so); a length ≤ 0 or > 10 s (or under 1 s) is clamped to 1…10 s (said so); guidance ≤ 0;
-a missing or mismatched model file; an existing output (``--overwrite``).
+flight guidance < 0; a missing or mismatched model file; an existing output (``--overwrite``).
 """
 from __future__ import annotations
 
@@ -75,10 +75,11 @@ class Generator:
         return Conditions(z_text, mask, z_img)
 
     def features(self, cond: Conditions, seconds: float, seed: int = 0, guidance: float | None = None,
-                 variations: int = 1, steps: int | None = None, method: str | None = None) -> np.ndarray:
+                 variations: int = 1, steps: int | None = None, method: str | None = None,
+                 flight_guidance: float | None = None) -> np.ndarray:
         frames = max(int(round(seconds * FPS)), 2)
         return self.denoiser.sample(cond, frames, seed=seed, guidance=guidance, variations=variations, steps=steps,
-                                    method=method)
+                                    method=method, flight_guidance=flight_guidance)
 
     def clips(self, features: np.ndarray, skeleton: str | np.ndarray | None = "generated",
               prompt: str = "", lock: bool = True) -> list[MotionClip]:
@@ -117,7 +118,8 @@ def cli_generate(args) -> int:
     def say(msg: str) -> None:
         print(msg, file=sys.stderr)
     from ..pipeline import check_generation_inputs, generate_clips
-    check_generation_inputs(args.prompt, args.image, args.guidance, args.variations)
+    flight_guidance = getattr(args, "flight_guidance", None)
+    check_generation_inputs(args.prompt, args.image, args.guidance, args.variations, flight_guidance)
     paths = output_paths(args.out, args.variations)
     if not args.overwrite:
         for p in paths:
@@ -126,7 +128,7 @@ def cli_generate(args) -> int:
     clips, cond = generate_clips(Generator(args.model), args.prompt, args.image, args.seconds, seed=args.seed,
                                  guidance=args.guidance, variations=args.variations, steps=args.steps,
                                  skeleton=args.skeleton, say=say, lock=not args.no_foot_lock,
-                                 method=getattr(args, "method", None))
+                                 method=getattr(args, "method", None), flight_guidance=flight_guidance)
     for c, p in zip(clips, paths):
         p.parent.mkdir(parents=True, exist_ok=True)
         save_clip(c, p, args.overwrite)

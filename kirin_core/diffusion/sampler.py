@@ -7,7 +7,9 @@ K variations are K conditional rows and K unconditional rows in ONE denoiser cal
 ``numpy.random.default_rng(seed)`` through :func:`kirin_core.diffusion.gaussian.sample_loop`, so the torch sampler
 (same loop, a torch step function) gives the same motion for the same seed. A denoiser with the gait clock
 (:mod:`kirin_core.motion.gait_phase`) gets a clock drawn from the seed's own stream and advanced at the stride
-frequency of the speed it is generating, re-derived after each step.
+frequency of the speed it is generating, re-derived after each step. A denoiser with the flight clock
+(:mod:`kirin_core.motion.events`) gets jump apexes drawn from its text-conditioned prior, and the variations that
+drew a jump are guided towards their clock (:data:`FLIGHT_GUIDANCE`, one more row each in the same call).
 """
 from __future__ import annotations
 
@@ -46,6 +48,17 @@ BASE_INPUTS = ["x_t", "t", "z_text", "text_mask", "z_img", "img_flag", "frame_ma
 PHASE_INPUTS = ["phase", "phase_flag"]                                                 # + those of a gait-clock model
 FLIGHT_INPUTS = ["flight", "flight_flag"]                                              # + those of a flight-clock model
 FLIGHT_STREAM = 0xF1E7
+# Guidance towards a drawn jump: x̂0 += w·(G(c, clock) − G(c, no clock)) for the variations whose clock has a jump,
+# at the noise levels t ≥ FLIGHT_GUIDANCE_FROM·T where the motion's shape is decided. Why: after a run-up the network
+# under-uses the clock on the horse — it gallops on and does not fly (the model flew in 0 of 16 horse samples of the
+# jump probe, seeds 3/11/12/13). The clock's own guidance term amplifies what the clock changes, like a second
+# condition's term in compositional classifier-free guidance; limited to the noisier steps it decides *that* the
+# animal flies and leaves the height to the network (at every step w = 2 took the cat's pelvis rise to 0.9–1.1 body
+# lengths, the data's cats reach 0.57). Jump probe over those seeds (4 samples × dog/horse/cat each), every step:
+# w = 0 → 50 %, 1 → 73 %, 2 → 85 %, 4 → 88 %; t ≥ 0.4·T: w = 3 → 85 %, w = 4 → 92 % on each seed (MODEL_CARD.md).
+# Variations without a jump are not guided (their extra rows are not even computed).
+FLIGHT_GUIDANCE = 4.0
+FLIGHT_GUIDANCE_FROM = 0.4
 
 
 def default_model_path() -> Path:
@@ -113,7 +126,8 @@ def pooled_text(cond: Conditions) -> np.ndarray | None:
 
 def flight_feed(prior: FlightPrior, cond: Conditions, frames: int, seed: int, k: int) -> dict:
     """The flight-clock inputs of K variations: each one's jump apexes drawn from the text-conditioned prior on its
-    own stream of the seed, the same in its conditional and unconditional row (a latent, like the gait clock)."""
+    own stream of the seed, the same in its conditional and unconditional row (a latent, like the gait clock; the
+    flight guidance of :func:`sample_features` adds rows without it)."""
     rng = np.random.default_rng([int(seed), FLIGHT_STREAM])
     pooled = pooled_text(cond)
     sig = np.stack([flight_signal(prior.draw(pooled, frames, rng), frames) for _ in range(int(k))])
@@ -145,37 +159,52 @@ class _Clock:
 def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames: int, seed: int = 0,
                     guidance: float = 1.5, variations: int = 1, steps: int = DEFAULT_SAMPLE_STEPS,
                     train_steps: int = 1000, method: str = "ddpm", schedule: str = "cosine",
-                    progress: Callable[[int, int], None] | None = None) -> np.ndarray:
-    """(K, T, D) denormalised float64 features. ``step(feed) → x̂0`` is the ONNX session or the torch model."""
-    if guidance <= 0:
+                    progress: Callable[[int, int], None] | None = None,
+                    flight_guidance: float = FLIGHT_GUIDANCE) -> np.ndarray:
+    """(K, T, D) denormalised float64 features. ``step(feed) → x̂0`` is the ONNX session or the torch model. Rows of
+    each call: K conditional, K unconditional, then (flight clock, ``flight_guidance`` > 0, the noisier steps
+    t ≥ FLIGHT_GUIDANCE_FROM·T) one conditional row without the clock for each variation that drew a jump."""
+    if not guidance > 0:
         raise KirinError(f"The guidance scale must be positive; got {guidance}.")
+    if not flight_guidance >= 0:
+        raise KirinError(f"The flight guidance must be zero or positive; got {flight_guidance}.")
     k = int(variations)
     if k < 1:
         raise KirinError(f"The number of variations must be at least 1; got {variations}.")
     frames = int(frames)
     base = guided_batch(cond, k)
-    frame_mask = np.ones((2 * k, frames), np.float32)
     sched = make_schedule(train_steps, steps, kind=schedule)
     clock = None
     if getattr(step, "takes_phase", False):
         if getattr(step, "gait_clock", None) is None:
             raise KirinError("The denoiser takes a gait clock but comes without the stride model that drives it.")
         clock = _Clock(step.gait_clock, stats, draw_phases(seed, k), frames)
-    flight = None
+    flight, jumpers = None, np.zeros(0, np.int64)
     if getattr(step, "takes_flight", False):
         if getattr(step, "flight_prior", None) is None:
             raise KirinError("The denoiser takes a flight clock but comes without the prior that draws it.")
         flight = flight_feed(step.flight_prior, cond, frames, seed, k)
+        if flight_guidance > 0:
+            jumpers = np.flatnonzero(flight["flight"][:k].max(axis=1) > 0)
+    if flight is not None:                # the jumpers' extra rows: their conditional rows without the flight clock
+        flight = {n: np.concatenate([v, np.zeros_like(v[jumpers])], 0) for n, v in flight.items()}
+    both = np.arange(2 * k)
+    guided_rows = np.r_[both, jumpers]
 
     def denoise(x: np.ndarray, t: np.ndarray) -> np.ndarray:
-        feed = dict(base, x_t=np.concatenate([x, x], 0), t=np.concatenate([t, t]).astype(np.float32),
-                    frame_mask=frame_mask)
+        guided = jumpers.size > 0 and float(t[0]) >= FLIGHT_GUIDANCE_FROM * train_steps
+        rows = guided_rows if guided else both
+        feed = {n: v[rows] for n, v in base.items()}
+        feed.update(x_t=np.concatenate([x, x], 0)[rows], t=np.concatenate([t, t]).astype(np.float32)[rows],
+                    frame_mask=np.ones((rows.size, frames), np.float32))
         if clock is not None:
-            feed.update(clock.feed())
+            feed.update({n: v[rows] for n, v in clock.feed().items()})
         if flight is not None:
-            feed.update(flight)
+            feed.update({n: v[:rows.size] for n, v in flight.items()})
         out = np.asarray(step(feed), np.float64)
-        x0 = guide(out[:k], out[k:], guidance)
+        x0 = guide(out[:k], out[k:2 * k], guidance)
+        if guided:
+            x0[jumpers] += flight_guidance * (out[jumpers] - out[2 * k:])
         if clock is not None:
             clock.update(x0)
         return x0
@@ -388,16 +417,19 @@ class OnnxDenoiser:
 
     def sample(self, cond: Conditions, frames: int, seed: int = 0, guidance: float | None = None,
                variations: int = 1, steps: int | None = None, method: str | None = None,
-               progress=None) -> np.ndarray:
-        """(K, T, D) denormalised features; guidance, steps and method default to the ones the model's json records
-        (its ``guidance``, ``schedule.sample_steps``, ``schedule.method``)."""
+               progress=None, flight_guidance: float | None = None) -> np.ndarray:
+        """(K, T, D) denormalised features; guidance, flight guidance, steps and method default to the ones the
+        model's json records (its ``guidance``, ``flight_guidance``, ``schedule.sample_steps``,
+        ``schedule.method``; :data:`FLIGHT_GUIDANCE` where it records none)."""
+        if flight_guidance is None:
+            flight_guidance = float(self.meta.get("flight_guidance", FLIGHT_GUIDANCE))
         sch = self.meta["schedule"]
         method = method or str(sch.get("method", "ddpm"))
         return sample_features(self, self.stats, cond, frames, seed=seed,
                                guidance=float(self.meta.get("guidance", 1.5) if guidance is None else guidance),
                                variations=variations, steps=int(steps or sch.get("sample_steps", 50)),
                                train_steps=int(sch["train_steps"]), method=method, schedule=sch.get("kind", "cosine"),
-                               progress=progress)
+                               progress=progress, flight_guidance=flight_guidance)
 
 
 def load_model(path: str | os.PathLike | None = None, threads: int | None = None) -> OnnxDenoiser:
@@ -405,7 +437,7 @@ def load_model(path: str | os.PathLike | None = None, threads: int | None = None
 
 
 __all__ = ["BASE_INPUTS", "CONTACT_HIGH", "CONTACT_MAYBE", "CONTACT_STILL", "CONTACT_SURE", "Conditions",
-           "FLIGHT_INPUTS", "FPS", "MAX_SECONDS", "OnnxDenoiser", "PHASE_INPUTS", "SLIDE_LOW", "SWING_CLEARANCE",
-           "clock_feed", "decode_features", "default_model_path", "draw_phases", "flight_feed", "generated_clip",
-           "generated_contacts", "generated_paws", "guided_batch", "load_model", "pooled_text", "rest_from_features",
-           "sample_features"]
+           "FLIGHT_GUIDANCE", "FLIGHT_GUIDANCE_FROM", "FLIGHT_INPUTS", "FPS", "MAX_SECONDS", "OnnxDenoiser",
+           "PHASE_INPUTS", "SLIDE_LOW", "SWING_CLEARANCE", "clock_feed", "decode_features", "default_model_path",
+           "draw_phases", "flight_feed", "generated_clip", "generated_contacts", "generated_paws", "guided_batch",
+           "load_model", "pooled_text", "rest_from_features", "sample_features"]
