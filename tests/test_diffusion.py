@@ -338,6 +338,31 @@ def test_rest_from_features_sizes_legs_where_they_stand_not_in_a_tucked_flight()
     assert abs(leg(r, feet[0]) - leg(r, feet[1])) < 1e-9 and abs(leg(r, feet[2]) - leg(r, feet[3])) < 1e-9
 
 
+def test_rest_from_features_gives_back_a_real_sitting_clips_own_skeleton():
+    """The rest pose is read from the rotations and the joint-position block together (each bone's offset in its
+    parent's frame): decoding a real clip's features with another template — the mean template for a cat that sits,
+    then lies down — gives the clip's own bones and joints back (with the template's bone directions its legs came
+    out at 0.81 / 0.72 of their length and its tail went through the floor)."""
+    from kirin_core.body.model import load_default_model
+    from kirin_core.body.skeleton import PARENTS
+    from kirin_core.data.motion_checks import penetration
+    from kirin_core.data.synth import Segment, synthesize
+    from kirin_core.diffusion.sampler import decode_features, generated_clip, rest_from_features
+    from kirin_core.motion.features import encode
+    bm = load_default_model()
+    rest = bm.rest_joints(bm.preset("cat"))
+    clip = synthesize([Segment("idle", 0.5), Segment("sit", 2.0), Segment("lie_down", 2.0)], rest, seed=1).clip
+    f = encode(clip)
+    r = rest_from_features(f, bm.rest_joints(None))
+    for j, p in enumerate(PARENTS):
+        if p >= 0:
+            np.testing.assert_allclose(r[j] - r[p], rest[j] - rest[p], atol=1e-6)
+    shift = decode_features(f, r).joint_positions() - clip.joint_positions()
+    assert np.abs(shift - shift[:1, :1]).max() < 1e-6                  # the same motion, at most moved as a whole
+    out = generated_clip(f)
+    assert penetration(out, out.joint_positions()) < 0.02       # body lengths; the lock once took it to 0.047
+
+
 # ---- generate: the run-time command -------------------------------------------------------------------------
 def _kirin(*args):
     env = dict(os.environ, PYTHONPATH=str(ROOT))

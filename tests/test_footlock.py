@@ -247,3 +247,57 @@ def test_generated_clip_keeps_a_jump_whose_contact_block_blurs_over_the_flight()
     hd = dec.root_positions()[:, 2]
     got = (hd.max() - np.median(hd)) / dec.body_length()
     assert got > 0.85 * rise
+
+
+def test_nothing_goes_through_the_floor_when_the_body_and_tail_are_sunk(walk):
+    """A generator that sinks the whole body under the floor (the guided x̂0 of a lying cat did) and swings the tail
+    down into it, with no plant to raise the root for: the root is raised until the trunk, head and the legs' joints
+    are above z = 0, paws stay on their ground, the tail is bent up onto the floor."""
+    from kirin_core.body.rotations import axis_angle_to_matrix
+    from kirin_core.body.skeleton import JOINT_INDEX
+    from kirin_core.motion.footlock import BODY_IDS, TAIL_IDS
+    rot = walk.rotation_matrices()
+    tail = JOINT_INDEX["Tail1"]
+    rot[:, tail] = axis_angle_to_matrix(np.tile([-2.0, 0.0, 0.0], (walk.num_frames, 1))) @ rot[:, tail]
+    trans = walk.root_translation.copy()
+    trans[:, 2] -= 0.7 * walk.rest_joints[0, 2]                 # the pelvis at 30 % of its standing height
+    sunk = MotionClip.from_matrices(walk.fps, rot, trans, walk.rest_joints)
+    before = sunk.joint_positions()
+    assert before[:, list(BODY_IDS), 2].min() < -0.05 and before[:, list(TAIL_IDS), 2].min() < -0.05
+    fixed = lock_feet(sunk, np.zeros((walk.num_frames, 4)))
+    pos = fixed.joint_positions()
+    assert pos[:, list(BODY_IDS), 2].min() > -1e-3
+    assert pos[:, list(TAIL_IDS), 2].min() > -1e-6
+    assert penetration(fixed, pos) < 0.01
+    # a sitting dog whose tail hangs straight down from a pelvis lower than the tail is long
+    bm = load_default_model()
+    rest = bm.rest_joints(bm.preset("dog"))
+    sit = synthesize([Segment("idle", 0.5), Segment("sit", 2.5)], rest, seed=0).clip
+    rot = sit.rotation_matrices()
+    rot[:, tail] = axis_angle_to_matrix(np.tile([-1.5, 0.0, 0.0], (sit.num_frames, 1))) @ rot[:, tail]
+    hanging = MotionClip.from_matrices(sit.fps, rot, sit.root_translation, rest)
+    assert hanging.joint_positions()[:, list(TAIL_IDS), 2].min() < -0.04
+    up = lock_feet(hanging).joint_positions()
+    assert up[:, list(TAIL_IDS), 2].min() > -1e-6 and up[:, list(BODY_IDS), 2].min() > -1e-3
+    for j, p in enumerate(PARENTS):                           # still rigid
+        if p >= 0:
+            np.testing.assert_allclose(np.linalg.norm(pos[:, j] - pos[:, p], axis=-1),
+                                       np.linalg.norm(walk.rest_joints[j] - walk.rest_joints[p]), atol=1e-9)
+
+
+def test_leg_ik_never_ends_farther_from_an_unreachable_goal_than_it_began(walk):
+    """Paw targets far out of reach (the generated block of a lying cat put them 0.5 m from paws on 0.3 m legs): each
+    leg ends at its best iterate, never farther from its target than the pose it started from, and no paw under the
+    floor."""
+    from kirin_core.motion.footlock import FOOT_IDS
+    pos0 = walk.joint_positions()
+    targets = pos0[:, list(FOOT_IDS)].copy()
+    rng = np.random.default_rng(1)
+    targets += rng.normal(0.0, 1.5 * walk.body_length(), targets.shape)
+    targets[..., 2] = np.abs(targets[..., 2])
+    no_plants = np.zeros((walk.num_frames, 4))
+    fixed = lock_feet(walk, no_plants, paw_targets=targets, target_smoothing=0.0)
+    start = np.linalg.norm(pos0[:, list(FOOT_IDS)] - targets, axis=-1)
+    end = np.linalg.norm(fixed.joint_positions()[:, list(FOOT_IDS)] - targets, axis=-1)
+    assert np.all(end <= start + 1e-9)
+    assert (fixed.joint_positions()[:, list(FOOT_IDS), 2] >= walk.rest_joints[list(FOOT_IDS), 2] - 1e-4).all()

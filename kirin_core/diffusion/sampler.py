@@ -215,9 +215,15 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
 
 
 # ---- decoding -------------------------------------------------------------------------------------------------
+# The frames that size the generated skeleton: the root at least this fraction of its highest in the clip. (On "The
+# cat lies down." the block's front-leg bones in the lying frames were 1.5–3× those of the standing ones.)
+UP_FRACTION = 0.5
 def rest_from_features(features: np.ndarray, template_rest: np.ndarray) -> np.ndarray:
-    """Rest joints with the template's bone directions and the bone lengths the generated joint positions imply
-    (median over frames): the skeleton the model generated (so an image of a long-legged animal gives long legs).
+    """Rest joints with the bones the generated motion implies — each bone's offset in its parent's frame under the
+    generated rotations, scaled to the median length the joint-position block gives it, over the frames where the
+    root is at least UP_FRACTION of its highest (a lying animal's block stretches its legs) — the skeleton the model
+    generated (so an image of a long-legged animal gives long legs; a real clip's features give back its own
+    skeleton). The template supplies a bone the block leaves at zero length, and the size the skeleton stands at.
 
     Then each leg is sized to stand where the generated motion puts it: with the generated rotations, the median drop
     from the root to the paw over the frames where the leg stands (planted and straight) must equal the drop the
@@ -226,22 +232,33 @@ def rest_from_features(features: np.ndarray, template_rest: np.ndarray) -> np.nd
     joint-position block of a generated motion is not a rigid skeleton: on "a dog trots" its leg bones summed to
     0.47 m while its paws hung 0.21 m below a root 0.20 m above the floor; decoded with those lengths the legs reached
     0.2 m into the floor and the hind legs could not be planted. A real clip's features give a scale of 1.)"""
-    from ..body.skeleton import FOOT_JOINTS, JOINT_INDEX, PARENTS
+    from ..body.kinematics import forward_kinematics
+    from ..body.rotations import sixd_to_matrix
+    from ..body.skeleton import FOOT_JOINTS, JOINT_INDEX, NUM_JOINTS, PARENTS
     f = np.asarray(features, np.float64)
     pos = np.concatenate([np.zeros((f.shape[0], 1, 3)), f[:, SLICES["joint_positions"]].reshape(f.shape[0], -1, 3)],
                          axis=1)                                                      # root-relative, root = 0
     tmpl = np.asarray(template_rest, np.float64)
     rest = np.zeros_like(tmpl)
     lengths, tl = [], []
+    # each bone's rest offset as the generated rotations see it: in FK, p_j − p_parent = G_parent · offset_j, so
+    # offset_j = G_parentᵀ (p_j − p_parent) on every frame of a real clip (the heading-frame joint-position block and
+    # the heading-relative rotations); the per-component median over the frames of a generated one. (With the
+    # template's bone directions a real clip's rotations put its paws up to 0.07 m from where its block has them.)
+    glob, _ = forward_kinematics(sixd_to_matrix(f[:, SLICES["rotations_6d"]].reshape(len(f), NUM_JOINTS, 6)), tmpl)
+    height = f[:, SLICES["root_height"].start]
+    up = height >= UP_FRACTION * height.max()
+    if up.sum() < 3:
+        up = np.ones(len(f), bool)
     for j, p in enumerate(PARENTS):
         if p < 0:
             continue
-        length = float(np.median(np.linalg.norm(pos[:, j] - pos[:, p], axis=-1)))
-        bone = tmpl[j] - tmpl[p]
-        n = np.linalg.norm(bone)
+        offset = np.median(np.einsum("tba,tb->ta", glob[up, p], pos[up, j] - pos[up, p]), axis=0)
+        length = float(np.median(np.linalg.norm(pos[up, j] - pos[up, p], axis=-1)))
+        n = float(np.linalg.norm(offset))
         lengths.append(length)
-        tl.append(n)
-        rest[j] = rest[p] + (bone / n * length if n > 1e-9 else bone)
+        tl.append(float(np.linalg.norm(tmpl[j] - tmpl[p])))
+        rest[j] = rest[p] + (offset / n * length if n > 1e-9 else tmpl[j] - tmpl[p])
     feet = [JOINT_INDEX[n] for n in FOOT_JOINTS]
     fk = decode(f, rest, FPS).joint_positions()
     fk = fk - fk[:, :1]
@@ -257,10 +274,13 @@ def rest_from_features(features: np.ndarray, template_rest: np.ndarray) -> np.nd
         # whose front legs came out twice as long as its hind legs.)
         straight = below >= np.quantile(below, 0.75)
         use = straight & contact[:, i] if (straight & contact[:, i]).sum() >= 3 else straight
-        drop_gen = float(np.median(-pos[use, foot, 2]))
-        top_drop = float(np.median(-fk[use, top, 2]))
+        # per frame: the generated paw's drop below the leg's top (the top as FK puts it) against FK's own drop —
+        # differences per frame before the median (the difference of two medians is not 1 on a real clip whose pose
+        # changes: a real sitting cat's legs came out at 0.81 / 0.72 of their length and its tail went through
+        # the floor)
+        drop_gen = float(np.median(fk[use, top, 2] - pos[use, foot, 2]))
         down = float(np.median(below[use]))
-        ratio.append((drop_gen - top_drop) / down if down > 1e-6 and drop_gen > top_drop else np.nan)
+        ratio.append(drop_gen / down if down > 1e-6 and drop_gen > 0 else np.nan)
     for pair in ((0, 1), (2, 3)):            # left and right legs are one length: the pair's mean ratio
         r = np.array([ratio[i] for i in pair])
         if not np.isfinite(r).any():

@@ -5,8 +5,10 @@ The last step of generation (``kirin generate``, the add-on's bake), in the spir
 run gets one ground target (the paw's mean ground position over the run, at its rest height — the rest pose stands on
 z = 0); the root is first moved up or down (smoothly) so that the planted paws touch on average — its path over the
 ground is left as generated — then each leg's three joints are turned by damped least squares so the paw reaches its
-target. Targets fade in and out over a few frames around each run, so swings stay as generated. Only the legs' local
-rotations and the root translation change; bone lengths are untouched (FK is the one in
+target. Targets fade in and out over a few frames around each run, so swings stay as generated. Nothing goes through
+the floor: the root is raised where the body itself (trunk, head, the legs' tops, the tail's root) would be below it,
+the paws' targets are kept on or above it, and a tail that would reach under it is bent up onto it. Only the legs'
+and the tail's local rotations and the root translation change; bone lengths are untouched (FK is the one in
 :mod:`kirin_core.body.kinematics`).
 """
 from __future__ import annotations
@@ -15,7 +17,7 @@ import numpy as np
 
 from ..body.kinematics import forward_kinematics
 from ..body.rotations import axis_angle_to_matrix
-from ..body.skeleton import FOOT_JOINTS, JOINT_INDEX, PARENTS
+from ..body.skeleton import FOOT_JOINTS, JOINT_INDEX, JOINT_NAMES, PARENTS
 from ..errors import KirinError
 from .clip import MotionClip
 from .features import contact_runs, foot_contacts
@@ -30,6 +32,56 @@ def _leg_chain(paw: int) -> tuple[int, int, int]:
 
 # The three joints above each paw whose rotations move it (shoulder/hip … fetlock), in FOOT_JOINTS order.
 LEG_CHAINS: tuple[tuple[int, int, int], ...] = tuple(_leg_chain(j) for j in FOOT_IDS)
+# The tail's joints, root to tip; and the joints the root is raised for when they are under the floor: all but the
+# paws (their targets keep them on it) and the tail beyond its first joint (bent up instead).
+TAIL_IDS: tuple[int, ...] = tuple(i for i, n in enumerate(JOINT_NAMES) if n.startswith("Tail"))
+BODY_IDS: tuple[int, ...] = tuple(i for i in range(len(JOINT_NAMES)) if i not in set(FOOT_IDS) | set(TAIL_IDS[1:]))
+
+
+# In the leg IK's choice of iterate, a leg joint 1 cm under the floor counts as a paw 4 cm off its goal.
+UNDER_FLOOR_COST = 4.0
+
+
+def _window_max(x: np.ndarray, half: int) -> np.ndarray:
+    """(T,) running maximum over ±half frames."""
+    pad = np.pad(np.asarray(x, np.float64), half, mode="edge")
+    return np.lib.stride_tricks.sliding_window_view(pad, 2 * half + 1).max(axis=1)
+
+
+def body_floor_lift(pos: np.ndarray, smoothing: float) -> np.ndarray:
+    """(T,) how far to raise the root so that no BODY_IDS joint is below z = 0: the per-frame need, spread by a
+    running maximum and a Gaussian of ``smoothing`` frames (so the body does not jolt), never below the need.
+    Why: a generated lying cat had its pelvis 0.02–0.09 m under the floor (the guided x̂0 overshoots the data's
+    lowest pelvis, 0.04 m for a lying cat), and no turning of the legs could put its shoulders back above it."""
+    need = np.maximum(0.0, -np.asarray(pos)[:, list(BODY_IDS), 2].min(axis=1))
+    if not need.any():
+        return need
+    half = max(int(np.ceil(2 * smoothing)), 1)
+    return np.maximum(_smooth(_window_max(need, half)[:, None], smoothing)[:, 0], need)
+
+
+def _tail_above_floor(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray) -> np.ndarray:
+    """Local rotations with each tail joint turned up, root to tip, where its child would be below z = 0 (the
+    child brought onto the floor, the bone's heading and length kept)."""
+    rot = rot.copy()
+    for k, child in zip(TAIL_IDS[:-1], TAIL_IDS[1:]):
+        g_rot, g_pos = forward_kinematics(rot, rest, trans)
+        low = g_pos[:, child, 2] < 0.0
+        if not low.any():
+            continue
+        b = g_pos[low, child] - g_pos[low, k]
+        length = np.linalg.norm(b, axis=-1)
+        z = np.clip(-g_pos[low, k, 2], -length, length)
+        flat = np.linalg.norm(b[:, :2], axis=-1)
+        scale = np.sqrt(np.maximum(length ** 2 - z ** 2, 0.0)) / np.maximum(flat, 1e-12)
+        want = np.concatenate([b[:, :2] * scale[:, None], z[:, None]], axis=1)
+        axis = np.cross(b, want)
+        sin = np.linalg.norm(axis, axis=-1)
+        angle = np.arctan2(sin, np.einsum("ta,ta->t", b, want))
+        d_rot = axis_angle_to_matrix(axis / np.maximum(sin, 1e-12)[:, None] * angle[:, None])
+        g_parent = g_rot[low, PARENTS[k]]
+        rot[low, k] = np.swapaxes(g_parent, 1, 2) @ d_rot @ g_parent @ rot[low, k]
+    return rot
 
 
 def _smooth(x: np.ndarray, sigma: float) -> np.ndarray:
@@ -162,10 +214,27 @@ def swing_floor(feet: np.ndarray, planted: np.ndarray, ratio: float, cap: float,
 
 def _solve_legs(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray, goal: np.ndarray, iters: int,
                 damping: float) -> np.ndarray:
-    """Damped least-squares IK of the four legs toward per-frame paw goals (T, 4, 3); returns new local rotations."""
+    """Damped least-squares IK of the four legs toward per-frame paw goals (T, 4, 3); returns new local rotations.
+
+    Each leg keeps, per frame, the iterate whose paw came closest to its goal (the start included), counting as
+    distance too UNDER_FLOOR_COST × how far its joints went under the floor: where a goal is out of reach the full DLS steps oscillate
+    and can end farther away than they began (on a generated lying cat, whose paw goals lay up to 0.5 m from paws
+    on legs 0.3 m long, the last iterate was 0.9 m off and 0.4 m below the floor), and a lying animal's forearm,
+    flat on the floor, was pushed under it to reach a paw target a centimetre off."""
     rot = rot.copy()
-    for _ in range(iters):
+    best_err = np.full((rot.shape[0], len(LEG_CHAINS)), np.inf)
+    best = np.stack([rot[:, list(chain)] for chain in LEG_CHAINS], axis=1)            # (T, 4, 3, 3, 3)
+    joints = [list(chain[1:]) for chain in LEG_CHAINS]                                # the joints that move
+    for it in range(iters + 1):
         g_rot, g_pos = forward_kinematics(rot, rest, trans)
+        dist = np.linalg.norm(goal - g_pos[:, list(FOOT_IDS)], axis=-1)              # (T, 4)
+        dist += UNDER_FLOOR_COST * np.stack([np.maximum(-g_pos[:, j, 2], 0.0).sum(axis=1) for j in joints], axis=1)
+        better = dist < best_err
+        best_err = np.where(better, dist, best_err)
+        for f, chain in enumerate(LEG_CHAINS):
+            best[better[:, f], f] = rot[better[:, f]][:, list(chain)]
+        if it == iters:
+            break
         for f, chain in enumerate(LEG_CHAINS):
             paw = g_pos[:, FOOT_IDS[f]]
             err = goal[:, f] - paw                                                    # (T, 3)
@@ -183,6 +252,8 @@ def _solve_legs(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray, goal: np.n
                 g_parent = g_rot[:, PARENTS[k]]
                 d_rot = axis_angle_to_matrix(delta[:, 3 * c:3 * c + 3])
                 rot[:, k] = np.swapaxes(g_parent, 1, 2) @ d_rot @ g_parent @ rot[:, k]
+    for f, chain in enumerate(LEG_CHAINS):
+        rot[:, list(chain)] = best[:, f]
     return rot
 
 
@@ -242,6 +313,9 @@ def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int =
             feet = follow.copy()
             feet[..., 2] += lift[:, None]
 
+    # 1b. the body above the floor (the paw targets stay where they are: planted paws stay on the ground)
+    trans[:, 2] += body_floor_lift(forward_kinematics(rot, rest, trans)[1], root_smoothing)
+
     # 2. the legs: planted paws to their targets (faded in and out around each run); any paw below its ground height
     #    lifted onto it.
     if slide_low > 0:
@@ -254,9 +328,18 @@ def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int =
         lowest = ground + swing_floor(goal, planted, clearance, 0.04 * bl, 0.05 * bl)
     goal[..., 2] = np.maximum(goal[..., 2], lowest)
     rot = _solve_legs(rot, rest, trans, goal, iters=iters, damping=0.05 * bl)
+    # 2b. a paw still under the floor (its target out of the leg's reach, e.g. a generated crouch whose paw targets
+    #     lie 0.3 m from paws on legs half that long) is lifted straight up onto it: a near, reachable goal
+    paws = forward_kinematics(rot, rest, trans)[1][:, list(FOOT_IDS)]
+    if (paws[..., 2] < ground - 1e-4).any():
+        paws[..., 2] = np.maximum(paws[..., 2], ground)
+        rot = _solve_legs(rot, rest, trans, paws, iters=iters, damping=0.05 * bl)
+    # 3. the tail above the floor
+    rot = _tail_above_floor(rot, rest, trans)
     return MotionClip.from_matrices(clip.fps, rot, trans, rest, beta=clip.beta, captions=clip.captions,
                                     category=clip.category, source=clip.source, licence=clip.licence,
                                     name=clip.name)
 
 
-__all__ = ["LEG_CHAINS", "lock_feet", "lock_offsets", "slide_plants", "swing_floor"]
+__all__ = ["BODY_IDS", "LEG_CHAINS", "TAIL_IDS", "body_floor_lift", "lock_feet", "lock_offsets", "slide_plants",
+           "swing_floor"]
