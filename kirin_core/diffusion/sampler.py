@@ -218,6 +218,8 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
 # The frames that size the generated skeleton: the root at least this fraction of its highest in the clip. (On "The
 # cat lies down." the block's front-leg bones in the lying frames were 1.5–3× those of the standing ones.)
 UP_FRACTION = 0.5
+
+
 def rest_from_features(features: np.ndarray, template_rest: np.ndarray) -> np.ndarray:
     """Rest joints with the bones the generated motion implies — each bone's offset in its parent's frame under the
     generated rotations, scaled to the median length the joint-position block gives it, over the frames where the
@@ -274,10 +276,8 @@ def rest_from_features(features: np.ndarray, template_rest: np.ndarray) -> np.nd
         # whose front legs came out twice as long as its hind legs.)
         straight = below >= np.quantile(below, 0.75)
         use = straight & contact[:, i] if (straight & contact[:, i]).sum() >= 3 else straight
-        # per frame: the generated paw's drop below the leg's top (the top as FK puts it) against FK's own drop —
-        # differences per frame before the median (the difference of two medians is not 1 on a real clip whose pose
-        # changes: a real sitting cat's legs came out at 0.81 / 0.72 of their length and its tail went through
-        # the floor)
+        # per frame: the generated paw's drop below the leg's top (the top as FK puts it) against FK's own drop,
+        # then the medians (a difference of two medians is not the median difference where the pose changes)
         drop_gen = float(np.median(fk[use, top, 2] - pos[use, foot, 2]))
         down = float(np.median(below[use]))
         ratio.append(drop_gen / down if down > 1e-6 and drop_gen > 0 else np.nan)

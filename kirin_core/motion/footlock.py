@@ -6,8 +6,9 @@ run gets one ground target (the paw's mean ground position over the run, at its 
 z = 0); the root is first moved up or down (smoothly) so that the planted paws touch on average — its path over the
 ground is left as generated — then each leg's three joints are turned by damped least squares so the paw reaches its
 target. Targets fade in and out over a few frames around each run, so swings stay as generated. Nothing goes through
-the floor: the root is raised where the body itself (trunk, head, the legs' tops, the tail's root) would be below it,
-the paws' targets are kept on or above it, and a tail that would reach under it is bent up onto it. Only the legs'
+the floor: the root is raised where any joint but the paws and the tail beyond its root would be below it, the leg IK
+keeps each leg's best iterate (a joint under the floor counting against it) and lifts a paw still under onto it, and
+a tail that would reach under it is bent up onto it. Only the legs'
 and the tail's local rotations and the root translation change; bone lengths are untouched (FK is the one in
 :mod:`kirin_core.body.kinematics`).
 """
@@ -16,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..body.kinematics import forward_kinematics
-from ..body.rotations import axis_angle_to_matrix
+from ..body.rotations import axis_angle_to_matrix, rotation_between
 from ..body.skeleton import FOOT_JOINTS, JOINT_INDEX, JOINT_NAMES, PARENTS
 from ..errors import KirinError
 from .clip import MotionClip
@@ -52,7 +53,8 @@ def body_floor_lift(pos: np.ndarray, smoothing: float) -> np.ndarray:
     """(T,) how far to raise the root so that no BODY_IDS joint is below z = 0: the per-frame need, spread by a
     running maximum and a Gaussian of ``smoothing`` frames (so the body does not jolt), never below the need.
     Why: a generated lying cat had its pelvis 0.02–0.09 m under the floor (the guided x̂0 overshoots the data's
-    lowest pelvis, 0.04 m for a lying cat), and no turning of the legs could put its shoulders back above it."""
+    lowest pelvis, 0.04 m for a lying cat), and no turning of the legs could put its shoulders back above it; a
+    lying animal's forearms rest on the floor, and lowering the root for its paws pushed them under."""
     need = np.maximum(0.0, -np.asarray(pos)[:, list(BODY_IDS), 2].min(axis=1))
     if not need.any():
         return need
@@ -75,10 +77,7 @@ def _tail_above_floor(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray) -> n
         flat = np.linalg.norm(b[:, :2], axis=-1)
         scale = np.sqrt(np.maximum(length ** 2 - z ** 2, 0.0)) / np.maximum(flat, 1e-12)
         want = np.concatenate([b[:, :2] * scale[:, None], z[:, None]], axis=1)
-        axis = np.cross(b, want)
-        sin = np.linalg.norm(axis, axis=-1)
-        angle = np.arctan2(sin, np.einsum("ta,ta->t", b, want))
-        d_rot = axis_angle_to_matrix(axis / np.maximum(sin, 1e-12)[:, None] * angle[:, None])
+        d_rot = rotation_between(b, want)
         g_parent = g_rot[low, PARENTS[k]]
         rot[low, k] = np.swapaxes(g_parent, 1, 2) @ d_rot @ g_parent @ rot[low, k]
     return rot
