@@ -15,8 +15,6 @@ from kirin_core.errors import KirinError  # noqa: E402
 from kirin_core.motion.events import (APEX_SIGMA, PRIOR_BINS, FlightPrior, feature_apexes,  # noqa: E402
                                       flight_apexes, flight_frames, flight_signal, prior_label)
 
-ROOT = Path(__file__).resolve().parents[1]
-
 
 def test_flight_needs_the_pelvis_and_all_paws_up_and_merges_close_runs():
     t = np.arange(60)
@@ -90,14 +88,10 @@ def test_prior_learns_text_to_jump_and_its_time_and_round_trips():
 @pytest.fixture(scope="module")
 def flight_model(tmp_path_factory):
     """A tiny dataset, a tiny gait-clock model trained a few steps, and the flight model warm-started from it."""
-    from kirin_core.data.dataset import build
     from kirin_core.diffusion.train import TrainConfig, train
+    from tiny_denoiser import train_tiny
     d = tmp_path_factory.mktemp("flight")
-    build(d / "ds", 24, progress=False)
-    cfg = TrainConfig.load(ROOT / "configs" / "tiny.json")
-    cfg.dataset, cfg.out, cfg.steps, cfg.checkpoint_every = str(d / "ds"), str(d / "run"), 4, 4
-    cfg.model = {**cfg.model, "phase": True}
-    train(cfg, progress=False)
+    cfg = train_tiny(d, 4, phase=True)
     raw = {**cfg.to_dict(), "out": str(d / "flight_run"), "model": {**cfg.model, "flight": True},
            "init_from": str(Path(cfg.out) / "latest.pt"), "steps": 6, "checkpoint_every": 6, "flight_lr_scale": 10.0}
     train(TrainConfig.from_dict(raw), progress=False)
@@ -146,13 +140,12 @@ def test_warm_start_adds_the_flight_clock_without_changing_the_function(flight_m
 
 
 def test_flight_model_exports_and_samples_the_same_on_both_paths(flight_model, tmp_path):
-    import json
-
     from kirin_core.diffusion.conditions import HashTextEncoder, stack_text
     from kirin_core.diffusion.export_onnx import export_model
     from kirin_core.diffusion.sampler import (Conditions, clock_feed, flight_feed, guided_batch, load_model,
                                               sample_features)
     from kirin_core.diffusion.train import TorchStep, load_checkpoint_model
+    from tiny_denoiser import copy_without
     _, _, ckpt = flight_model
     model, stats, meta = load_checkpoint_model(ckpt)
     assert model.config.flight and meta["flight_prior"] and meta["gait_clock"]
@@ -167,7 +160,7 @@ def test_flight_model_exports_and_samples_the_same_on_both_paths(flight_model, t
                 frame_mask=np.ones((4, 30), np.float32))
     y = ts(feed)
     assert not np.allclose(y, ts(dict(feed, flight=np.zeros((4, 30), np.float32))))   # the input is live
-    onnx_path, json_path = export_model(model, stats, tmp_path / "den", extra={
+    onnx_path, _ = export_model(model, stats, tmp_path / "den", extra={
         "encoders": "hash", "gait_clock": meta["gait_clock"], "flight_prior": meta["flight_prior"]})
     om = load_model(onnx_path, threads=1)
     assert om.takes_flight and om.takes_phase
@@ -180,13 +173,8 @@ def test_flight_model_exports_and_samples_the_same_on_both_paths(flight_model, t
     assert np.array_equal(f1["flight"][:4], f1["flight"][4:]) and f1["flight_flag"].all()
     assert np.array_equal(f1["flight"], flight_feed(om.flight_prior, cond, 30, 3, 4)["flight"])
     # a json without the prior is refused with one sentence
-    meta_json = json.loads(json_path.read_text())
-    meta_json.pop("flight_prior")
-    bad = tmp_path / "bad"
-    bad.with_suffix(".onnx").write_bytes(onnx_path.read_bytes())
-    bad.with_suffix(".json").write_text(json.dumps(meta_json))
     with pytest.raises(KirinError, match="flight-prior"):
-        load_model(bad.with_suffix(".onnx"))
+        load_model(copy_without(onnx_path, "flight_prior", tmp_path))
     with pytest.raises(KirinError, match="flight"):
         export_model(model, stats, tmp_path / "nop", extra={"encoders": "hash", "gait_clock": meta["gait_clock"]})
 

@@ -13,8 +13,6 @@ pytest.importorskip("onnx")
 from kirin_core.motion.gait_phase import (StrideModel, phase_clock, phase_features, predicted_clock,  # noqa: E402
                                           touchdowns)
 
-ROOT = Path(__file__).resolve().parents[1]
-
 
 def _contacts(stride: int, duty: int, first: int, frames: int) -> np.ndarray:
     c = np.zeros(frames, dtype=bool)
@@ -71,14 +69,9 @@ def test_stride_model_fits_and_drives_the_clock():
 @pytest.fixture(scope="module")
 def base(tmp_path_factory):
     """A tiny dataset and a tiny model WITHOUT the phase input, trained a few steps."""
-    from kirin_core.data.dataset import build
-    from kirin_core.diffusion.train import TrainConfig, train
+    from tiny_denoiser import train_tiny
     d = tmp_path_factory.mktemp("phase")
-    build(d / "ds", 24, progress=False)
-    cfg = TrainConfig.load(ROOT / "configs" / "tiny.json")
-    cfg.dataset, cfg.out, cfg.steps, cfg.checkpoint_every = str(d / "ds"), str(d / "run"), 6, 6
-    train(cfg, progress=False)
-    return d, cfg
+    return d, train_tiny(d, 6)
 
 
 def test_batches_carry_the_crops_phase(base):
@@ -166,14 +159,9 @@ def test_phase_model_trains_exports_and_samples_the_same_on_both_paths(phase_mod
     ft = sample_features(ts, stats, cond, 30, seed=3, variations=2, steps=8)
     assert np.abs(fo - ft).max() < 1e-3 and np.array_equal(fo, om.sample(cond, 30, seed=3, variations=2, steps=8))
     # a json without the stride model is refused with one sentence
-    import json
     from kirin_core.errors import KirinError
-    meta_json = json.loads(onnx_path.with_suffix(".json").read_text())
-    meta_json.pop("gait_clock")
-    bad = tmp_path / "bad"
-    bad.with_suffix(".onnx").write_bytes(onnx_path.read_bytes())
-    bad.with_suffix(".json").write_text(json.dumps(meta_json))
+    from tiny_denoiser import copy_without
     with pytest.raises(KirinError, match="gait-clock"):
-        load_model(bad.with_suffix(".onnx"))
+        load_model(copy_without(onnx_path, "gait_clock", tmp_path))
     assert not np.allclose(draw_phases(3, 2), draw_phases(4, 2)) and np.all((draw_phases(3, 5) >= 0)
                                                                              & (draw_phases(3, 5) < 1))
