@@ -50,7 +50,8 @@ from pathlib import Path  # noqa: E402
 
 FORMATS = ("glb", "fbx")
 JOB_KEYS = {"id", "mesh", "preset", "strip_rig", "prompt", "prompts", "image", "seconds", "seed", "guidance",
-            "variations", "motions", "formats", "engine", "in_place", "loop", "foot_lock", "fps", "mode", "model"}
+            "flight_guidance", "variations", "motions", "formats", "engine", "in_place", "loop", "foot_lock", "fps",
+            "mode", "model"}
 
 
 class JobError(Exception):
@@ -171,7 +172,7 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print) -> dic
                 clips += takes.generate_clips(p, job.get("image") and str(_resolve(job["image"], base)),
                                               seconds=float(job.get("seconds", 4.0)), seed=int(job.get("seed", 0)),
                                               guidance=job.get("guidance"), variations=int(job.get("variations", 1)),
-                                              say=lambda m: None,
+                                              flight_guidance=job.get("flight_guidance"), say=lambda m: None,
                                               model=job.get("model") and str(_resolve(job["model"], base)))
         else:
             clips = [takes.load_motion(p) for p in paths]

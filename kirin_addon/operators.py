@@ -267,7 +267,7 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
             raise KirinError("The prompt is empty; type what the animal should do.")
         from .takes import model_settings
         return arm, dict(prompt=prompt, image=image, seconds=self.seconds or p.seconds, seed=p.seed,
-                         guidance=p.guidance, variations=p.variations,
+                         guidance=p.guidance, flight_guidance=p.jump_guidance, variations=p.variations,
                          model=bpy.path.abspath(self.model) if self.model else model_settings()[0])
 
     def _bake(self, context, arm, clips, s):

@@ -66,6 +66,7 @@ class KIRIN_PT_motion(_KirinPanel, bpy.types.Panel):
         col = layout.column(align=True)
         col.prop(props, "seconds")
         col.prop(props, "guidance")
+        col.prop(props, "jump_guidance")
         col.prop(props, "seed")
         col.prop(props, "variations")
         row = layout.row(align=True)

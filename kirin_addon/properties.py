@@ -27,6 +27,9 @@ class KirinSceneProperties(bpy.types.PropertyGroup):
     seconds: FloatProperty(name="Seconds", default=4.0, min=1.0, max=10.0, description="Length of the motion")
     guidance: FloatProperty(name="Guidance", default=1.5, min=0.1, max=10.0,
                             description="Classifier-free guidance: higher follows the prompt more closely")
+    jump_guidance: FloatProperty(name="Jump Guidance", default=4.0, min=0.0, max=10.0,   # sampler.FLIGHT_GUIDANCE
+                                 description="How firmly a drawn jump is made to leave the ground (0: off; a prompt "
+                                             "that does not ask for a jump rarely draws one)")
     seed: IntProperty(name="Seed", default=0, min=0, description="Same seed, same motion")
     variations: IntProperty(name="Variations", default=1, min=1, max=8, description="Takes per generation")
     root_motion: EnumProperty(name="Root", default="ROOT", items=[

@@ -65,13 +65,14 @@ def generator(model: str | None = None):
 
 def generate_clips(prompt: str, image: str | None = None, seconds: float = 4.0, seed: int = 0,
                    guidance: float | None = None, variations: int = 1, say: Callable[[str], None] = print,
-                   model: str | None = None) -> list:
+                   model: str | None = None, flight_guidance: float | None = None) -> list:
     """Prompt (+ image) → ``variations`` MotionClips through the ONNX path (:func:`kirin_core.pipeline.generate_clips`;
     its input checks run before the models are loaded)."""
     pipeline = core("pipeline")
-    pipeline.check_generation_inputs(prompt, image, guidance, variations)
+    pipeline.check_generation_inputs(prompt, image, guidance, variations, flight_guidance)
     clips, _ = pipeline.generate_clips(generator(model), prompt, image or None, seconds, seed=int(seed),
-                                       guidance=guidance, variations=int(variations), say=say)
+                                       guidance=guidance, variations=int(variations), say=say,
+                                       flight_guidance=flight_guidance)
     return clips
 
 

@@ -96,3 +96,19 @@ def test_batch_bad_arguments(tmp_path):
     r = subprocess.run([sys.executable, "-m", "kirin_addon.batch", "--jobs", str(tmp_path / "none.jsonl"),
                         "--out", str(tmp_path / "o")], capture_output=True, text=True, env=env, timeout=120)
     assert r.returncode == 2 and "does not exist" in r.stderr
+
+
+@pytest.mark.skipif(not _generation_available(), reason="needs the shipped denoiser")
+def test_batch_flight_guidance_key(tmp_path):
+    """``flight_guidance`` passes through a generation job (0 = off); a negative one fails that job alone."""
+    lines = [json.dumps({"id": "off", "preset": "dog", "prompt": "a dog jumps over a log", "seconds": 1,
+                         "flight_guidance": 0, "formats": ["glb"]}),
+             json.dumps({"id": "neg", "preset": "dog", "prompt": "a dog jumps over a log", "seconds": 1,
+                         "flight_guidance": -1, "formats": ["glb"]})]
+    (tmp_path / "jobs.jsonl").write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    r = _batch(tmp_path, out)
+    assert r.returncode == 1, r.stdout[-3000:] + r.stderr[-3000:]
+    st = {j["id"]: j for j in json.loads((out / "report.json").read_text())["jobs"]}
+    assert st["off"]["status"] == "ok" and len(st["off"]["outputs"]) == 1
+    assert st["neg"]["status"] == "failed" and "flight guidance must be zero or positive" in st["neg"]["error"]

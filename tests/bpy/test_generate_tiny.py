@@ -37,6 +37,8 @@ def test_generate_operator_bakes_takes(tiny_denoiser, shipped_template):
         scene = bpy.context.scene
         scene.render.fps = 30
         p = scene.kirin
+        from kirin_core.diffusion.sampler import FLIGHT_GUIDANCE
+        assert p.jump_guidance == FLIGHT_GUIDANCE                  # the panel's default is the sampler's
         p.prompt, p.seconds, p.variations, p.seed, p.root_motion, p.loop = "a dog trots", 2.0, 2, 3, "IN_PLACE", True
         assert bpy.ops.kirin.generate(model=str(tiny_denoiser)) == {"FINISHED"}
         made = takes.takes_of(arm)
