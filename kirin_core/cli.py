@@ -107,7 +107,10 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
                              (("--out",), dict(required=True)), (("--clips",), dict(type=int, required=True)),
                              (("--seed",), dict(type=int, default=0)),
                              (("--recaption",), dict(action="store_true",
-                                                     help="new captions for the base's training clips"))],
+                                                     help="new captions for the base's training clips")),
+                             (("--categories",), dict(default=None,
+                                                      help="comma-separated categories for the new clips "
+                                                           "(default: every category that jumps)"))],
     ("data", "stats"): [(("dir",), dict()), (("--json",), dict(action="store_true"))],
     ("data", "check"): [(("dir",), dict()), (("--json",), dict(action="store_true")),
                         (("--limit",), dict(type=int, default=None, help="check only the first N clips"))],

@@ -355,3 +355,9 @@ def test_supplement_adds_runup_jumps_as_training_clips(tmp_path):
         supplement(base, base, 2, progress=False)
     with pytest.raises(KirinError, match="not a Kirin dataset"):
         supplement(tmp_path / "nothing", tmp_path / "x", 2, progress=False)
+    # aimed at some categories: every new clip is one of them, dealt out evenly
+    supplement(base, tmp_path / "horses", 4, progress=False, categories=["horse", "zebra"])
+    aimed = [json.loads(x) for x in (tmp_path / "horses" / "index.jsonl").read_text().splitlines()]
+    assert sorted(e["category"] for e in aimed if e["id"].startswith("runup_jumps-")) == ["horse"] * 2 + ["zebra"] * 2
+    with pytest.raises(KirinError, match="not a category that jumps"):
+        supplement(base, tmp_path / "hippos", 2, progress=False, categories=["hippo"])

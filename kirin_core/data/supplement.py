@@ -33,10 +33,11 @@ def _link(src: Path, dst: Path) -> None:
 
 
 def supplement(base: str | os.PathLike, out: str | os.PathLike, clips: int, seed: int = 0, recaption: bool = False,
-               progress: bool = True) -> dict:
-    """Write ``out`` = the clips of ``base`` + ``clips`` run-up-then-jump training clips; returns a summary. With
-    ``recaption`` the base's training clips get six new captions from today's grammar (:mod:`.captions`, e.g. its
-    "runs"/"jogs"), their motion unchanged; the test split keeps its captions."""
+               progress: bool = True, categories: list[str] | None = None) -> dict:
+    """Write ``out`` = the clips of ``base`` + ``clips`` run-up-then-jump training clips, dealt out evenly over
+    ``categories`` (default: every category that jumps); returns a summary. With ``recaption`` the base's training
+    clips get six new captions from today's grammar (:mod:`.captions`, e.g. its "runs"/"jogs"), their motion
+    unchanged; the test split keeps its captions."""
     from .captions import make_captions
     from .synth.program import _NO_JUMP, runup_jump_program
     base, out = Path(base), Path(out)
@@ -48,6 +49,12 @@ def supplement(base: str | os.PathLike, out: str | os.PathLike, clips: int, seed
         raise KirinError("The supplemented dataset needs its own folder, not the base's.")
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise KirinError(f"{out} exists and is not an empty folder; choose a new one.")
+    cats = [c for c in CATEGORIES if c not in _NO_JUMP]
+    if categories:
+        bad = [c for c in categories if c not in cats]
+        if bad:
+            raise KirinError(f"{bad[0]!r} is not a category that jumps; choose from {', '.join(cats)}.")
+        cats = list(categories)
     entries = read_index(base)
     clips_dir = out / "clips"
     clips_dir.mkdir(parents=True, exist_ok=True)
@@ -66,7 +73,6 @@ def supplement(base: str | os.PathLike, out: str | os.PathLike, clips: int, seed
             src = base / "clips" / f"{e['id']}{suffix}"
             if src.is_file():
                 _link(src, clips_dir / src.name)
-    cats = [c for c in CATEGORIES if c not in _NO_JUMP]
     bar = None
     if progress:
         from tqdm import tqdm
@@ -89,13 +95,15 @@ def supplement(base: str | os.PathLike, out: str | os.PathLike, clips: int, seed
         base_cfg = json.loads((base / "dataset.json").read_text(encoding="utf-8"))
     _write_json(out / "dataset.json", {**base_cfg, "supplement": {"base": str(base), "kind": KIND,
                                                                    "clips": int(clips), "seed": int(seed),
+                                                                   "categories": cats,
                                                                    "recaptioned": bool(recaption)}})
     return {"base": len(entries), "new": len(new), "train": sum(e["split"] == "train" for e in everything),
             "test": sum(e["split"] == "test" for e in everything), "frames": int(n)}
 
 
 def cli_supplement(args) -> int:
-    s = supplement(args.base, args.out, args.clips, seed=args.seed, recaption=args.recaption)
+    cats = [c.strip() for c in (args.categories or "").split(",") if c.strip()] or None
+    s = supplement(args.base, args.out, args.clips, seed=args.seed, recaption=args.recaption, categories=cats)
     print(f"{args.out}: {s['base']} clips of {args.base}{' (training clips recaptioned)' if args.recaption else ''}"
           f" + {s['new']} run-up-then-jump clips ({s['train']} train, {s['test']} test); stats over {s['frames']} "
           f"training frames.")
