@@ -190,17 +190,20 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
         flight = {n: np.concatenate([v, np.zeros_like(v[jumpers])], 0) for n, v in flight.items()}
     both = np.arange(2 * k)
     guided_rows = np.r_[both, jumpers]
+    fixed = {}                                        # the constant part of the feed, with and without the extra rows
+    for guided, rows in ((False, both), (True, guided_rows)):
+        fixed[guided] = {n: v[rows] for n, v in base.items()}
+        fixed[guided]["frame_mask"] = np.ones((rows.size, frames), np.float32)
+        if flight is not None:
+            fixed[guided].update({n: v[:rows.size] for n, v in flight.items()})
 
     def denoise(x: np.ndarray, t: np.ndarray) -> np.ndarray:
         guided = jumpers.size > 0 and float(t[0]) >= FLIGHT_GUIDANCE_FROM * train_steps
         rows = guided_rows if guided else both
-        feed = {n: v[rows] for n, v in base.items()}
-        feed.update(x_t=np.concatenate([x, x], 0)[rows], t=np.concatenate([t, t]).astype(np.float32)[rows],
-                    frame_mask=np.ones((rows.size, frames), np.float32))
+        feed = dict(fixed[guided], x_t=np.concatenate([x, x], 0)[rows],
+                    t=np.concatenate([t, t]).astype(np.float32)[rows])
         if clock is not None:
             feed.update({n: v[rows] for n, v in clock.feed().items()})
-        if flight is not None:
-            feed.update({n: v[:rows.size] for n, v in flight.items()})
         out = np.asarray(step(feed), np.float64)
         x0 = guide(out[:k], out[k:2 * k], guidance)
         if guided:

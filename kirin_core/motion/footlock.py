@@ -65,9 +65,13 @@ def body_floor_lift(pos: np.ndarray, smoothing: float) -> np.ndarray:
 def _tail_above_floor(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray) -> np.ndarray:
     """Local rotations with each tail joint turned up, root to tip, where its child would be below z = 0 (the
     child brought onto the floor, the bone's heading and length kept)."""
+    g_rot, g_pos = forward_kinematics(rot, rest, trans)
+    if g_pos[:, list(TAIL_IDS[1:]), 2].min() >= 0.0:                       # the usual case: nothing to do
+        return rot
     rot = rot.copy()
-    for k, child in zip(TAIL_IDS[:-1], TAIL_IDS[1:]):
-        g_rot, g_pos = forward_kinematics(rot, rest, trans)
+    for n, (k, child) in enumerate(zip(TAIL_IDS[:-1], TAIL_IDS[1:])):
+        if n:                                                               # the joints above have turned
+            g_rot, g_pos = forward_kinematics(rot, rest, trans)
         low = g_pos[:, child, 2] < 0.0
         if not low.any():
             continue
