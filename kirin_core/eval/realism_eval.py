@@ -41,6 +41,14 @@ def default_cases() -> list[Case]:
     return out
 
 
+def reference_pattern(case: Case) -> str:
+    """The footfall pattern a real animal of the species uses for the case's gait (horses gallop transversely, dogs
+    and cats rotary: Hildebrand 1977)."""
+    if case.what == "gallop":
+        return "rotary_gallop" if case.species in ref.FLEXIBLE_BACK else "transverse_gallop"
+    return case.what
+
+
 def _synth_program(case: Case, seconds: float):
     from ..data.synth.program import Segment
     gait = {"gallop": "transverse_gallop" if case.species == "horse" else "rotary_gallop"}.get(case.what, case.what)
@@ -171,7 +179,7 @@ def evaluate(sources: list[str], cases: list[Case] | None = None, seeds: int = 4
         if pictures:
             from .realism_pictures import gait_diagrams, stride_strip
             for source, by in clips_by.items():
-                loco = [(f"{c.species} {c.what}", cl[0], c.what) for c, cl in by.items()
+                loco = [(f"{c.species} {c.what}", cl[0], c.what, reference_pattern(c)) for c, cl in by.items()
                         if c.what in ("walk", "trot", "gallop") and cl]
                 if loco:
                     gait_diagrams(loco, out / f"gait_diagrams_{source}.png", title=source)

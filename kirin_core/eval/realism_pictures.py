@@ -14,7 +14,6 @@ from .realism import ANALYSIS_FPS, LIMBS, analyse, contacts
 _BAR = (40, 60, 110)
 _REF = (190, 120, 60)
 _ROW_H, _GAP, _LABEL_W, _PLOT_W = 11, 3, 64, 360
-_REFERENCE_PATTERN = {"walk": "walk", "trot": "trot", "gallop": "rotary_gallop", "canter": "canter"}
 
 
 def _clip_contacts(clip):
@@ -26,16 +25,16 @@ def _clip_contacts(clip):
     return contacts(pos, c.fps, clip.body_length(), speed), c.fps
 
 
-def gait_diagrams(items: list[tuple[str, object, str]], out: str | os.PathLike, title: str = "",
+def gait_diagrams(items: list[tuple[str, object, str, str]], out: str | os.PathLike, title: str = "",
                   strides: float = 2.0, overwrite: bool = True) -> Path:
-    """One panel per (label, clip, gait): four footfall bars over ``strides`` strides from a left-hind touch-down,
-    with the reference pattern for the gait (literature duty factor mid-band) under them in orange."""
+    """One panel per (label, clip, gait, footfall pattern): four footfall bars over ``strides`` strides from a
+    left-hind touch-down, with the reference pattern (at the gait's literature duty-factor mid-band) in orange."""
     from PIL import Image, ImageDraw
     panel_h = 2 * (4 * (_ROW_H + _GAP)) + 26
     img = Image.new("RGB", (_LABEL_W + _PLOT_W + 10, 22 + panel_h * len(items)), (255, 255, 255))
     dr = ImageDraw.Draw(img)
-    dr.text((4, 4), f"gait diagrams — {title} (blue: measured; orange: reference, Hildebrand)", fill=(0, 0, 0))
-    for i, (label, clip, gait) in enumerate(items):
+    dr.text((4, 4), f"gait diagrams: {title} (blue: measured; orange: reference pattern, Hildebrand)", fill=(0, 0, 0))
+    for i, (label, clip, gait, pat) in enumerate(items):
         y0 = 22 + i * panel_h
         cont, fps = _clip_contacts(clip)
         m = analyse(clip)
@@ -57,7 +56,6 @@ def gait_diagrams(items: list[tuple[str, object, str]], out: str | os.PathLike, 
                 x0 = _LABEL_W + int(run_start / span * _PLOT_W)
                 x1 = _LABEL_W + int(run_end / span * _PLOT_W)
                 dr.rectangle([x0, y, max(x1, x0 + 1), y + _ROW_H], fill=_BAR)
-        pat = _REFERENCE_PATTERN.get(gait, gait)
         if pat in ref.FOOTFALL:
             band = ref.DUTY_FACTOR.get(gait)
             duty = 0.5 * (band.lo + band.hi) if band else 0.5
