@@ -75,6 +75,16 @@ class ClipRealism:
     under_floor: float = 0.0                   # body lengths, deepest joint below z = 0 (0 if none)
     hover: float = 0.0                         # fraction of still paw-frames held off the ground
     jerk: float = 0.0                          # body lengths/s³, mean joint jerk
+    speed: float = 0.0                         # m/s, mean planar speed of the root
+    froude_mean: float = 0.0                   # of the mean speed
+    airborne: float = 0.0                      # s, longest run with every paw off the ground and the body raised
+    mouth_low: float = 1.0                     # lowest mouth height / standing (5th percentile)
+    head_yaw: float = 0.0                      # degrees, range of the head's heading relative to the body's
+    withers_high: float = 1.0                  # highest withers height / standing (95th percentile)
+    front_lift: float = 0.0                    # s, longest run with both front paws up and the hind paws down
+    hind_lift: float = 0.0                     # s, longest run with one hind paw held up
+    bow: float = 0.0                           # s, longest run with the withers low and the hips up
+    shake: float = 0.0                         # degrees, largest trunk-roll range in a second with ≥ 4 reversals
 
     def stride_median(self, attr: str) -> float:
         vals = [getattr(s, attr) for s in self.strides]
@@ -308,10 +318,53 @@ def analyse(clip: MotionClip, name: str = "") -> ClipRealism:
     lift = (pos[:, _PAWS, 2] - np.maximum(rest[_PAWS, 2], 0.0)) / bl
     still = (speed < 0.05 * np.sqrt(ref.GRAVITY * h))[:, None] & (paw_speed < 0.1 * bl)
     out.hover = float(np.mean((lift > 0.03) & (lift < 0.15) & still) / max(np.mean(still), 1e-9)) if still.any() else 0.0
+    _behaviour_measures(out, pos, fps, rest, bl, h, speed, fwd, left, hip, withers)
     src = clip.joint_positions()
     if len(src) > 3:
         out.jerk = float(np.linalg.norm(np.diff(src, n=3, axis=0), axis=-1).mean() * clip.fps ** 3 / bl)
     return out
+
+
+def _longest(mask: np.ndarray, fps: float) -> float:
+    best = run = 0
+    for v in mask:
+        run = run + 1 if v else 0
+        best = max(best, run)
+    return best / fps
+
+
+def _behaviour_measures(out: ClipRealism, pos, fps, rest, bl, h, speed, fwd, left, hip, withers) -> None:
+    """Postural and action measures for named behaviours (held-out prompt judging)."""
+    out.speed = float(speed.mean()) if speed.size else 0.0
+    out.froude_mean = out.speed ** 2 / (ref.GRAVITY * h)
+    paw_lift = (pos[:, _PAWS, 2] - np.percentile(pos[:, _PAWS, 2], 5, axis=0)) / bl
+    root_z = pos[:, _J["root"], 2]
+    raised = root_z > np.median(root_z) + 0.05 * bl
+    out.airborne = _longest(np.all(paw_lift > 0.05, axis=1) & raised, fps)
+    mouth_rest = max(rest[_J["Mouth"], 2], 1e-6)
+    out.mouth_low = float(np.percentile(pos[:, _J["Mouth"], 2], 5) / mouth_rest)
+    hd = pos[:, _J["Mouth"]] - pos[:, _J["Neck"]]
+    head_yaw = np.degrees(np.arctan2(np.einsum("ti,ti->t", hd, left), np.einsum("ti,ti->t", hd, fwd)))
+    out.head_yaw = _range(head_yaw)
+    out.withers_high = float(np.percentile(withers, 95))
+    ground_lift = (pos[:, _PAWS, 2] - np.maximum(rest[_PAWS, 2], 0.0)) / bl
+    fore_up = np.all(ground_lift[:, :2] > 0.1, axis=1) & np.all(ground_lift[:, 2:] < 0.05, axis=1)
+    out.front_lift = _longest(fore_up, fps)
+    out.hind_lift = _longest((ground_lift[:, 2] > 0.12) ^ (ground_lift[:, 3] > 0.12), fps)
+    out.bow = _longest((withers < 0.75) & (hip > 0.8), fps)
+    shoulders = pos[:, _TOPS[0]] - pos[:, _TOPS[1]]
+    roll = _smooth(np.degrees(np.arctan2(shoulders[:, 2], np.maximum(np.linalg.norm(shoulders[:, :2], axis=-1),
+                                                                       1e-9))), 5)
+    win = max(int(fps), 2)
+    best = 0.0
+    for a in range(0, max(len(roll) - win, 1), max(win // 4, 1)):
+        seg = roll[a:a + win]
+        d = np.diff(seg)
+        d = d[np.abs(d) > 0.05]                      # degrees per analysis frame: ignore numerical noise
+        reversals = int(np.sum(np.sign(d[1:]) * np.sign(d[:-1]) < 0))
+        if reversals >= 4:
+            best = max(best, float(np.ptp(seg)))
+    out.shake = best
 
 
 # ---- judging against the bands --------------------------------------------------------------------------------
