@@ -316,7 +316,8 @@ def analyse(clip: MotionClip, name: str = "") -> ClipRealism:
     out.under_floor = float(max(-pos[..., 2].min(), 0.0) / bl)
     paw_speed = np.linalg.norm(np.gradient(pos[:, _PAWS], 1.0 / fps, axis=0), axis=-1)
     lift = (pos[:, _PAWS, 2] - np.maximum(rest[_PAWS, 2], 0.0)) / bl
-    still = (speed < 0.05 * np.sqrt(ref.GRAVITY * h))[:, None] & (paw_speed < 0.1 * bl)
+    standing = (hip > 0.8) & (withers > 0.8)               # a lying or sitting animal may hold its paws up
+    still = (standing & (speed < 0.05 * np.sqrt(ref.GRAVITY * h)))[:, None] & (paw_speed < 0.1 * bl)
     out.hover = float(np.mean((lift > 0.03) & (lift < 0.15) & still) / max(np.mean(still), 1e-9)) if still.any() else 0.0
     _behaviour_measures(out, pos, fps, rest, bl, h, speed, fwd, left, hip, withers)
     src = clip.joint_positions()
@@ -381,6 +382,7 @@ def judge(m: ClipRealism, gait: str | None = None, species: str = "") -> dict:
 
     ``gait`` is the gait the clip is meant to show (a prompt's); None judges the gait it shows."""
     gait = gait or gait_family(m.gait)
+    back = "flexible" if species in ref.FLEXIBLE_BACK else "stiff"
     out: dict[str, tuple[float, str, bool]] = {}
     if not m.strides:
         out["strides"] = (0.0, "≥ 1 stride", False)
@@ -403,7 +405,6 @@ def judge(m: ClipRealism, gait: str | None = None, species: str = "") -> dict:
         err = min(pattern_error(ph, p) for p in ref.GAIT_PATTERNS[gait])
         out["footfall error"] = (err, f"≤ {ref.FOOTFALL_TOLERANCE:g}", bool(np.isfinite(err) and
                                                                          err <= ref.FOOTFALL_TOLERANCE))
-    back = "flexible" if species in ref.FLEXIBLE_BACK else "stiff"
     key = (back, "gallop" if gait in ("canter", "bound") and back == "stiff" else gait)
     if key in ref.SPINE_FLEXION:
         b = ref.SPINE_FLEXION[key]
@@ -412,7 +413,7 @@ def judge(m: ClipRealism, gait: str | None = None, species: str = "") -> dict:
         b = ref.TAIL_PITCH_TROT
         out["tail pitch °"] = (m.tail_pitch, b.text(), b.contains(m.tail_pitch))
     if gait in ("walk", "trot"):
-        b = ref.HEAD_NOD
+        b = ref.HEAD_NOD if back == "stiff" else ref.HEAD_MOTION
         out["head vertical bl"] = (m.head_vertical, b.text(), b.contains(m.head_vertical))
     b = ref.LATERAL_ACCELERATION
     out["lateral accel g"] = (m.lateral_acceleration, b.text(), b.contains(m.lateral_acceleration))

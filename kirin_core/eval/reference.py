@@ -185,6 +185,8 @@ TAIL_WAG = Band("tail yaw range, wag", 30.0, None, "°", "issue_17", "a wag is v
 # (buchner_1996); we ask for at least 1.5 % of body length relative to the withers.
 HEAD_NOD = Band("head vertical range rel. withers", 0.015, None, " bl", "buchner_1996",
                 "sound horses' head moves vertically twice a stride, several cm")
+HEAD_MOTION = Band("head vertical range rel. withers (carnivores)", 0.005, None, " bl", "issue_17",
+                   "head/neck motion present; no published band for dogs and cats found")
 
 # ---- turning ------------------------------------------------------------------------------------------------
 # Lateral (centripetal) acceleration v·ω: galloping greyhounds and turning polo/competition horses stay around or
@@ -213,7 +215,7 @@ def source_of(band: Band) -> str:
 
 
 __all__ = ["Band", "CURVE_TOLERANCE", "DUTY_FACTOR", "FLEXIBLE_BACK", "FOOTFALL", "FOOTFALL_TOLERANCE", "FROUDE",
-           "GAIT_PATTERNS", "GRAVITY", "HEAD_NOD", "HOVER_FRACTION", "LATERAL_ACCELERATION", "LATERAL_BENDING_WALK",
+           "GAIT_PATTERNS", "GRAVITY", "HEAD_MOTION", "HEAD_NOD", "HOVER_FRACTION", "LATERAL_ACCELERATION", "LATERAL_BENDING_WALK",
            "LIE_WITHERS", "MAX_REVOLUTIONS_UNASKED", "SEED_FREQUENCY_CV", "SIT_HIP", "SOURCES", "SPINE_FLEXION",
            "Source", "TAIL_PITCH_TROT", "TAIL_WAG", "TRANSITION_SECONDS", "UNDER_FLOOR", "dimensionless_frequency",
            "relative_stride", "source_of"]

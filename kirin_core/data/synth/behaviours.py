@@ -40,8 +40,12 @@ def _merge(*ds: dict[str, float]) -> dict[str, float]:
 
 
 STAND = _merge(_STAND, _neutral_legs())
-SIT = _merge({"dz": -0.45, "pitch": 0.5, "neck_pitch": 0.1, "head_pitch": -0.1, "tail_pitch": -0.4, "ground": 0.0},
-             _legs("hind", {"phi": -1.2, "w": 0.0}), _legs("front", {"w": 0.0}))
+# Sitting on the haunches: the hips sink to about a quarter of standing height (a sitting dog's hips are at
+# 0.1–0.2 of standing, its hip joints a little higher) while the body moves back over the hind paws, the hocks and
+# metatarsi flat on the ground, the stifles forward and up, the trunk raised ~35° on straight fore legs, the tail
+# lifted against the trunk's pitch so it lies along the ground instead of going through it.
+SIT = _merge({"fwd": -0.2, "dz": -0.7, "pitch": 0.6, "neck_pitch": 0.1, "head_pitch": -0.1, "tail_pitch": 0.6,
+              "ground": 0.0}, _legs("hind", {"phi": -1.3, "w": 0.0}), _legs("front", {"w": 0.0}))
 LIE = _merge({"dz": -0.7, "pitch": 0.0, "ground": 1.0, "neck_pitch": 0.2, "head_pitch": -0.15, "tail_pitch": -0.2,
               "breath": 1.0}, _legs("front", _FRONT_REACH), _legs("hind", _HIND_FOLD))
 

@@ -34,8 +34,13 @@ def spring(u: np.ndarray, fps: float, freq: float = 2.0, zeta: float = 0.7) -> n
 
 
 def compose(ch: np.ndarray, yaw: np.ndarray, times: np.ndarray, fps: float, yaw_rate: np.ndarray,
-            vert_acc: np.ndarray) -> np.ndarray:
-    """(N, 35, 3, 3) local rotations of every joint but the legs (identity there) from channels (N, C)."""
+            vert_acc: np.ndarray, rhythm: dict[str, np.ndarray] | None = None) -> np.ndarray:
+    """(N, 35, 3, 3) local rotations of every joint but the legs (identity there) from channels (N, C).
+
+    ``rhythm`` holds the gait's own oscillations, added after the lagging springs (a spring at 1.5–1.8 Hz filters a
+    stride-rate drive at 2–5 Hz down to a tenth): ``neck_pitch`` (N,), the head nod; ``tail_pitch`` and ``tail_yaw``
+    (N, 7), per tail joint, already lagged along the chain (a wave travelling to the tip)."""
+    rhythm = rhythm or {}
     n = len(yaw)
     eul = np.zeros((n, NUM_JOINTS, 3))                    # (yaw, Rx angle, roll) per joint, ZXY
     c = lambda name: ch[:, CH[name]]                      # noqa: E731
@@ -52,6 +57,7 @@ def compose(ch: np.ndarray, yaw: np.ndarray, times: np.ndarray, fps: float, yaw_
     chew = c("chew") * 0.07 * np.sin(2 * np.pi * 1.6 * t)
     neck_yaw = spring(c("neck_yaw") + 0.12 * np.clip(yaw_rate, -2, 2), fps, 1.6, 0.8)
     neck_pitch = spring(c("neck_pitch"), fps, 1.8, 0.8) - 0.01 * np.clip(vert_acc, -20, 20)
+    neck_pitch = neck_pitch + rhythm.get("neck_pitch", 0.0)
     eul[:, NECK] = np.stack([neck_yaw, -neck_pitch,
                              c("neck_roll") + c("shake") * 0.3 * np.sin(2 * np.pi * 4.5 * t + 6.0)], axis=-1)
     eul[:, HEAD] = np.stack([c("head_yaw") + sniff * 0.5, -(c("head_pitch") + sniff + chew),
@@ -60,8 +66,12 @@ def compose(ch: np.ndarray, yaw: np.ndarray, times: np.ndarray, fps: float, yaw_
     t_yaw = spring(c("tail_yaw") - 0.18 * np.clip(yaw_rate, -3, 3), fps, 1.5, 0.5)
     t_pitch = spring(c("tail_pitch") - 0.012 * np.clip(vert_acc, -30, 30), fps, 1.5, 0.5)
     for i, j in enumerate(TAIL):
-        wag = c("wag") * 0.35 * np.sin(2 * np.pi * 2.8 * t - 0.55 * i)
+        wag = c("wag") * 1.0 * np.sin(2 * np.pi * 2.8 * t - 0.3 * i)     # a visible wag: ±30–45° at the tip
         sh = c("shake") * 0.3 * np.sin(2 * np.pi * 4.5 * t - 0.6 * i)
         eul[:, j, 0] = t_yaw * _TAIL_W[i] * 7 / 7.0 + wag / 7.0 * (1 + i * 0.3) + sh / 7.0
         eul[:, j, 1] = t_pitch * _TAIL_W[i]            # the tail points backwards: +Rx lifts its tip
+        if "tail_yaw" in rhythm:
+            eul[:, j, 0] += rhythm["tail_yaw"][:, i]
+        if "tail_pitch" in rhythm:
+            eul[:, j, 1] += rhythm["tail_pitch"][:, i]
     return euler_to_matrix(eul, "ZXY")

@@ -22,6 +22,7 @@ from .channels import CH, NUM_CHANNELS, interpolate_keys, leg_channel, neutral
 from .footsteps import _runs, gait_stance, plan_feet
 from .gaits import GAITS
 from .ik import _rx, _ry, parent_pitch, solve_leg
+from .individual import ASYMMETRICAL, BACK_FLEX, NOD, Individual, back_kind
 from .morphology import FORE, LEG_CHAIN_INDEX, Morphology, morphology
 from .program import Segment, normalise
 from .trajectory import _smooth, plan
@@ -141,8 +142,10 @@ def synthesize(program, rest_joints: np.ndarray, category: str = "", seed: int =
         state = interpolate_keys(state, keys, np.array([s.duration]))[0]
         fwd_base += state[CH["fwd"]] * bl
 
-    # 2. trajectory
-    traj = plan(segs, morph, fps, times, seg_index, starts, fwd)
+    # 2. trajectory (the individual's stride rate; its back, head and tail below)
+    ind = Individual.draw(seed)
+    back = back_kind(category)
+    traj = plan(segs, morph, fps, times, seg_index, starts, fwd, freq_scale=ind.stride_rate)
     gw = traj.gait_w
     names = list(GAITS)
     gval = lambda attr: gw @ np.array([getattr(GAITS[k], attr) for k in names], dtype=np.float64)  # noqa: E731
@@ -153,13 +156,26 @@ def synthesize(program, rest_joints: np.ndarray, category: str = "", seed: int =
     cyc = 2 * np.pi * traj.phase
     mid_lh = traj.offsets[:, 2] + 0.5 * traj.duty
     bob = -gval("bob") * leg_len * amp * np.cos(harm * (cyc - 2 * np.pi * mid_lh))
-    flex = gval("spine_flex") * amp
+    asym = gw @ np.array([k in ASYMMETRICAL for k in names], dtype=np.float64)
+    back_scale = (1.0 - asym) * BACK_FLEX[back][0] + asym * BACK_FLEX[back][1]
+    flex = gval("spine_flex") * amp * back_scale * ind.spine
     ch[:, CH["spine_pitch"]] += flex * np.sin(cyc - 2 * np.pi * mid_lh)
     ch[:, CH["pitch"]] += 0.3 * flex * np.sin(cyc - 2 * np.pi * mid_lh + 0.5)
     lateral = gw[:, names.index("walk")] + gw[:, names.index("pace")]
     ch[:, CH["roll"]] += 0.04 * amp * lateral * np.sin(cyc - 2 * np.pi * traj.offsets[:, 2])
     ch[:, CH["spine_yaw"]] += 0.03 * amp * lateral * np.sin(cyc - 2 * np.pi * traj.offsets[:, 2] + 1.0)
-    ch[:, CH["neck_pitch"]] += 0.04 * amp * np.sin(harm * (cyc - 2 * np.pi * mid_lh) + 1.2)
+    # head nod and tail swing, driven by the stride (added after the lagging springs in compose)
+    sym = 1.0 - asym
+    nod = amp * ind.nod * (sym * NOD[back] * np.sin(2 * (cyc - 2 * np.pi * mid_lh) + 1.2)
+                           + asym * 0.04 * np.sin(cyc - 2 * np.pi * mid_lh + 1.2))
+    tail_pitch_amp = amp * ind.tail * (gval("tail_swing") * (1.0 - lateral))
+    tail_yaw_amp = amp * ind.tail * 0.16 * lateral
+    lag = 0.35 * np.arange(7)                                   # radians of stride phase per tail joint
+    tail_arg = cyc[:, None] - 2 * np.pi * mid_lh[:, None] + ind.tail_phase - lag[None, :]
+    tail_w = np.linspace(0.10, 0.20, 7)[None, :]
+    rhythm = {"neck_pitch": nod,
+              "tail_pitch": tail_pitch_amp[:, None] * tail_w * np.sin(harm[:, None] * tail_arg),
+              "tail_yaw": tail_yaw_amp[:, None] * tail_w * np.sin(tail_arg)}
     ch[:, CH["spine_yaw"]] += np.clip(0.12 * traj.yaw_rate, -0.35, 0.35)
     lean = np.arctan(np.clip(traj.speed * traj.yaw_rate / 9.81, -0.6, 0.6))
     ch[:, CH["roll"]] += 0.5 * lean
@@ -172,7 +188,7 @@ def synthesize(program, rest_joints: np.ndarray, category: str = "", seed: int =
     vert_acc = np.gradient(np.gradient(root_t[:, 2], 1 / fps), 1 / fps)
     rot = beh_rot = None
     from .body import compose
-    rot = compose(ch, traj.yaw, times, fps, traj.yaw_rate, vert_acc)
+    rot = compose(ch, traj.yaw, times, fps, traj.yaw_rate, vert_acc, rhythm)
 
     # 4. feet
     stance = gait_stance(traj.phase, traj.offsets, traj.duty)
@@ -226,7 +242,7 @@ def synthesize(program, rest_joints: np.ndarray, category: str = "", seed: int =
         for k in np.linspace(0.0, HEEL_FOLLOW, 9):
             cy_, cz_ = g.c_at(phi_world[leg] + k * np.maximum(g.swing, 0.0))
             best_f = np.where(np.hypot(g.y - cy_, g.plane_z - cz_) >= g.fold_min, k, best_f)
-        follow[leg] = best_f
+        follow[leg] = np.where(traj.loco, best_f, 0.0)   # a heel lifts to push off in a stride, not in a sit
         # Where even the unfolded leg cannot bend that short (a low-slung body over a high step), lower the arc.
         cy_, cz_ = g.c_at(phi_world[leg])
         short = swing_f & (np.hypot(g.y - cy_, g.plane_z - cz_) < g.fold_min)

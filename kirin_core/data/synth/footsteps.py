@@ -32,8 +32,13 @@ def _clean(mask: np.ndarray, min_len: int = 2) -> np.ndarray:
 
 
 def gait_stance(phase: np.ndarray, offsets: np.ndarray, duty: np.ndarray) -> np.ndarray:
-    """(4, N) bool: foot i on the ground where its phase since touch-down is below the duty factor."""
-    ph = np.mod(phase[None, :] - offsets.T, 1.0)
+    """(4, N) bool: foot i on the ground where its phase since touch-down is below the duty factor.
+
+    A frame stands for the half-step of phase around it (a frame is in stance when its centre is): counting frames
+    whose phase alone is in [0, duty) gives ⌈duty / Δ⌉ frames of a stride of 1/Δ frames, so at 20 fps a gallop at
+    2.5 strides/s (8 frames) got 3 stance frames, a duty factor of 0.375 instead of 0.28."""
+    step = np.gradient(phase) if len(phase) > 1 else np.zeros_like(phase)
+    ph = np.mod(phase[None, :] - offsets.T + 0.5 * step[None, :], 1.0)
     return ph < duty[None, :]
 
 

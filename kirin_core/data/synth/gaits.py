@@ -36,20 +36,22 @@ class Gait:
     bob: float                                     # trunk bob amplitude, fraction of leg length
     step_height: float                             # swing clearance, fraction of leg length
     spine_flex: float                              # sagittal spine flexion amplitude, radians
+    tail_swing: float                              # vertical tail swing at the stride rate, radians summed over the tail
     lead: bool = False                             # has a lead (canter, gallops)
     verb: str = ""                                 # caption verb ("trots")
 
 
 GAITS: dict[str, Gait] = {g.name: g for g in (
-    Gait("walk", (0.25, 0.75, 0.0, 0.5), 0.65, (0.06, 0.3), 2, 0.012, 0.10, 0.0, verb="walks"),
-    Gait("trot", (0.0, 0.5, 0.5, 0.0), 0.45, (0.45, 1.3), 2, 0.02, 0.14, 0.03, verb="trots"),
-    Gait("pace", (0.0, 0.5, 0.0, 0.5), 0.5, (0.4, 1.1), 2, 0.015, 0.12, 0.02, verb="paces"),
-    Gait("canter", (0.3, 0.55, 0.0, 0.3), 0.42, (1.0, 2.2), 1, 0.04, 0.16, 0.08, lead=True, verb="canters"),
-    Gait("transverse_gallop", (0.5, 0.62, 0.0, 0.12), 0.3, (2.5, 4.5), 1, 0.05, 0.18, 0.14, lead=True,
+    Gait("walk", (0.25, 0.75, 0.0, 0.5), 0.65, (0.06, 0.3), 2, 0.012, 0.10, 0.035, 0.3, verb="walks"),
+    Gait("trot", (0.0, 0.5, 0.5, 0.0), 0.45, (0.45, 1.3), 2, 0.02, 0.14, 0.03, 1.3, verb="trots"),
+    Gait("pace", (0.0, 0.5, 0.0, 0.5), 0.5, (0.4, 1.1), 2, 0.015, 0.12, 0.02, 1.0, verb="paces"),
+    Gait("canter", (0.3, 0.55, 0.0, 0.3), 0.42, (1.0, 2.2), 1, 0.04, 0.16, 0.08, 1.4, lead=True, verb="canters"),
+    Gait("transverse_gallop", (0.5, 0.62, 0.0, 0.12), 0.3, (2.5, 4.5), 1, 0.05, 0.18, 0.14, 1.6, lead=True,
          verb="gallops"),
-    Gait("rotary_gallop", (0.62, 0.5, 0.0, 0.12), 0.28, (2.5, 5.0), 1, 0.05, 0.18, 0.18, lead=True, verb="gallops"),
-    Gait("bound", (0.5, 0.5, 0.0, 0.0), 0.32, (1.2, 2.5), 1, 0.05, 0.16, 0.2, verb="bounds"),
-    Gait("pronk", (0.0, 0.0, 0.0, 0.0), 0.3, (0.6, 1.2), 1, 0.08, 0.12, 0.0, verb="pronks"),
+    Gait("rotary_gallop", (0.62, 0.5, 0.0, 0.12), 0.28, (2.5, 5.0), 1, 0.05, 0.18, 0.18, 1.6, lead=True,
+         verb="gallops"),
+    Gait("bound", (0.5, 0.5, 0.0, 0.0), 0.32, (1.2, 2.5), 1, 0.05, 0.16, 0.2, 1.6, verb="bounds"),
+    Gait("pronk", (0.0, 0.0, 0.0, 0.0), 0.3, (0.6, 1.2), 1, 0.08, 0.12, 0.0, 0.8, verb="pronks"),
 )}
 
 MAX_STANCE = 0.9      # longest stance sweep, in leg lengths

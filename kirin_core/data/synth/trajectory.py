@@ -21,6 +21,7 @@ from .morphology import Morphology
 
 
 MAX_STANCE_TURN = 0.35    # radians of heading change while a foot is on the ground
+MAX_LATERAL_G = 0.5       # largest lateral (centripetal) acceleration of a turn, in g
 
 
 @dataclass
@@ -51,9 +52,10 @@ def _smooth(x: np.ndarray, fps: float, seconds: float) -> np.ndarray:
 
 
 def plan(segments, morph: Morphology, fps: float, times: np.ndarray, seg_index: np.ndarray,
-         seg_start: np.ndarray, fwd: np.ndarray) -> Trajectory:
+         seg_start: np.ndarray, fwd: np.ndarray, freq_scale: float = 1.0) -> Trajectory:
     """The trajectory over ``times`` (segment of each frame in ``seg_index``, clamped into the program) given the
-    behaviours' forward travel ``fwd`` (N,) in metres."""
+    behaviours' forward travel ``fwd`` (N,) in metres. ``freq_scale`` is the individual's stride-rate factor (at the
+    same speed a longer-striding individual steps less often)."""
     n = len(times)
     names = list(GAITS)
     leg = morph.leg_length
@@ -101,6 +103,11 @@ def plan(segments, morph: Morphology, fps: float, times: np.ndarray, seg_index: 
             got = turn_rate[m].sum() / fps
             if abs(got) > 1e-9:
                 turn_rate[m] *= np.deg2rad(s.turn) / got
+    # Grip and legs bound the turn: the lateral acceleration v·ω stays under MAX_LATERAL_G (horses and greyhounds
+    # reach about 1 g at their limit, Tan & Wilson 2011, Usherwood & Wilson 2005; everyday turns stay well under),
+    # so a fast turn is a wide arc. The segment then turns less than asked; captions say what was measured.
+    w_max = MAX_LATERAL_G * 9.81 / np.maximum(np.abs(speed), 1e-3)
+    turn_rate = np.clip(turn_rate, -w_max, w_max)
     yaw = np.concatenate([[0.0], np.cumsum(turn_rate[:-1]) / fps])
     fwd_dir = np.stack([np.sin(yaw), -np.cos(yaw)], axis=-1)
     # The path is that of the body's middle (halfway between shoulders and hips), the root (at the pelvis) follows
@@ -143,7 +150,7 @@ def plan(segments, morph: Morphology, fps: float, times: np.ndarray, seg_index: 
     # during one stance (duty / f · |ω|) is held to MAX_STANCE_TURN where the stride rate cap allows.
     from .gaits import MAX_FREQUENCY
     f_turn = duty * np.abs(_smooth(turn_rate, fps, 0.5)) / MAX_STANCE_TURN
-    freq = np.maximum(freq, np.minimum(f_turn, MAX_FREQUENCY))
+    freq = np.maximum(freq * float(freq_scale), np.minimum(f_turn, MAX_FREQUENCY))
     phase = np.concatenate([[0.0], np.cumsum(freq[:-1]) / fps])
     return Trajectory(times=times, seg=seg_index, loco=loco, speed=speed, yaw=yaw, yaw_rate=turn_rate, xy=xy,
                       phase=phase, offsets=offsets, duty=duty, gait_w=gw)
