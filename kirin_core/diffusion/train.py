@@ -10,7 +10,9 @@ Config (json or toml; every key optional except ``dataset``; paths relative to t
 ``image_folder`` (reference images per category for clips whose index lists none; default the repository's
 ``data/images``), ``schedule`` ("cosine"), ``train_steps`` (1000), ``feature_weights`` ({block: w}: the block's std
 is divided by w, :meth:`~kirin_core.motion.features.FeatureStats.reweighted`), ``init_from`` (a checkpoint whose
-weights start a fresh run, refitted to this run's statistics by :func:`warm_start`), ``p_drop_phase`` (dropout of the
+weights start a fresh run, refitted to this run's statistics by :func:`warm_start`; a ``.pt`` checkpoint or an exported
+``.onnx`` denoiser with its ``.json`` beside it, e.g. the shipped ``models/kirin_denoiser.onnx``, read back by
+:mod:`kirin_core.diffusion.onnx_weights`), ``p_drop_phase`` (dropout of the
 gait clock of a model with ``model.phase``, :mod:`kirin_core.motion.gait_phase`; the run fits the sampling-time
 stride-frequency model on the training split and keeps it in the checkpoint as ``gait_clock``), ``oversample``
 ({segment name: factor, "gait>name": factor}: clips with that segment, or with it right after a gait segment, are
@@ -97,7 +99,7 @@ class TrainConfig:
     grad_clip: float = 1.0
     threads: int = 1        # torch CPU threads (OpenMP spin-waits badly on a shared 2-core machine)
     feature_weights: dict = field(default_factory=dict)   # {feature block: weight}, see FeatureStats.reweighted
-    init_from: str = ""     # a checkpoint to start from (its weights, refitted to this run's statistics)
+    init_from: str = ""     # a .pt checkpoint or exported .onnx to start from (refitted to this run's statistics)
     p_drop_phase: float = 0.1   # gait-phase input dropout (models with model.phase)
     p_drop_flight: float = 0.1  # flight-clock input dropout (models with model.flight)
     flight_lr_scale: float = 1.0  # learning-rate factor of the flight clock's MLP
@@ -441,8 +443,14 @@ def warm_start(model: Denoiser, path: str | os.PathLike, stats: FeatureStats, mc
 
     With x_old = a ⊙ x_new + c (a = std_new / std_old, c = (mean_new − mean_old) / std_old) the network computes the
     same function of the motion: input W·x_old + b = (W·diag(a))·x_new + (b + W·c), output x̂_new = (x̂_old − c) / a.
-    (The diffusion noise is added in the new units, so the warm-started model is a start, not the same model.)"""
-    state = load_checkpoint(path)
+    (The diffusion noise is added in the new units, so the warm-started model is a start, not the same model.)
+    ``path`` may be an exported ``.onnx`` (with its ``.json``): :func:`~.onnx_weights.onnx_checkpoint` gives the same
+    dict a ``.pt`` does."""
+    if Path(path).suffix.lower() == ".onnx":
+        from .onnx_weights import onnx_checkpoint
+        state = onnx_checkpoint(path)
+    else:
+        state = load_checkpoint(path)
     latents = {"phase": False, "flight": False}
     if {**state["model_config"], **latents} != {**mcfg.to_dict(), **latents}:
         raise KirinError(f"{path} belongs to a model of another size than this run's.")
