@@ -131,6 +131,65 @@ def behaviour_keys(name: str, duration: float, rng: np.random.Generator, morph) 
                            _legs("front", {"w": 0.0, "a0": 0.0, "a1": 0.0, "a2": 0.0}),
                            _legs("hind", {"phi": 0.25}))),
              (1.0, _merge({"pitch": 0.0, "neck_pitch": 0.0}, _legs("hind", {"phi": 0.0})))]
+    elif name == "stalk":
+        # a slow, crouched walk (the trajectory steps it): belly low, head level and forward, tail low
+        crouch = {"dz": -0.28 * s, "pitch": -0.03, "neck_pitch": -0.3, "head_pitch": 0.25, "tail_pitch": -0.25,
+                  "tail_yaw": 0.0, "wag": 0.0}
+        k = [(min(0.3, 0.6 / duration), crouch), (1.0, crouch)]
+    elif name == "pounce":
+        dist = 0.9 * float(rng.uniform(0.8, 1.2))
+        height = 0.3 * s
+        crouch = {"dz": -0.32, "pitch": -0.06, "neck_pitch": -0.25, "head_pitch": 0.25, "tail_pitch": -0.15}
+        air = _merge({"dz": height, "pitch": 0.05, "fwd": 0.5 * dist}, _legs("front", {"w": 1.0, "a0": -0.9,
+                                                                                   "a1": 0.2, "a2": 0.3}),
+                     _legs("hind", _HIND_TUCK))
+        k = [(0.25, crouch), (0.32, {"roll": 0.05, "tail_yaw": 0.3}), (0.38, {"roll": -0.05, "tail_yaw": -0.3}),
+             (0.44, {"roll": 0.0, "tail_yaw": 0.0, "dz": -0.34}),
+             (0.5, {"dz": 0.0, "pitch": 0.25, "fwd": 0.05 * dist}), (0.6, air),
+             (0.7, _merge({"dz": -0.12, "pitch": -0.3, "fwd": dist}, _legs("all", {"w": 0.0, "a0": 0.0, "a1": 0.0,
+                                                                                  "a2": 0.0}))),
+             (0.88, {"dz": -0.18, "pitch": -0.1, "neck_pitch": -0.35}),
+             (1.0, {"dz": 0.0, "pitch": 0.0, "neck_pitch": 0.0, "head_pitch": 0.0, "tail_pitch": 0.0})]
+        facts.update(distance=dist, height=height)
+    elif name == "buck":
+        # the hindquarters thrown up and both hind legs kicked back while the fore legs stay planted
+        kick = _merge({"pitch": -0.3 * s, "dz": 0.25 * s, "neck_pitch": -0.35, "tail_pitch": 0.5},
+                      _legs("hind", {"w": 1.0, "a0": 0.9, "a1": -0.5, "a2": 0.4}))
+        down = _merge({"pitch": 0.0, "dz": 0.0, "neck_pitch": -0.1, "tail_pitch": 0.1},
+                      _legs("hind", {"w": 0.0, "a0": 0.0, "a1": 0.0, "a2": 0.0}))
+        k = [(0.15, {"dz": -0.08, "pitch": 0.08}), (0.32, kick), (0.48, down), (0.66, kick), (0.84, down),
+             (1.0, {"dz": 0.0, "neck_pitch": 0.0, "tail_pitch": 0.0})]
+    elif name == "paw_ground":
+        side = "LF" if rng.random() < 0.5 else "RF"
+        up = {f"{side}_w": 1.0, f"{side}_a0": -0.55, f"{side}_a1": 0.7, f"{side}_a2": 0.4}
+        scrape = {f"{side}_w": 1.0, f"{side}_a0": 0.25, f"{side}_a1": 0.0, f"{side}_a2": 0.0}
+        k = [(0.12, _merge(up, {"neck_pitch": -0.35, "head_pitch": -0.1})), (0.26, scrape), (0.4, up), (0.54, scrape),
+             (0.68, up), (0.8, scrape),
+             (0.95, {f"{side}_w": 0.0, f"{side}_a0": 0.0, f"{side}_a1": 0.0, f"{side}_a2": 0.0, "neck_pitch": 0.0,
+                     "head_pitch": 0.0})]
+        facts["side"] = "left" if side == "LF" else "right"
+    elif name in ("lie_side", "roll_over"):
+        side = 1.0 if rng.random() < 0.5 else -1.0
+        flat = _merge({"dz": -0.75, "pitch": 0.0, "ground": 1.0, "neck_pitch": 0.0, "head_pitch": 0.0,
+                       "tail_pitch": 0.0, "breath": 1.0},
+                      _legs("front", {"w": 1.0, "a0": -0.35, "a1": 0.2, "a2": 0.2, "abd": 0.0}),
+                      _legs("hind", {"w": 1.0, "a0": -0.3, "a1": 0.4, "a2": -0.3, "abd": 0.0}))
+        if name == "lie_side":
+            k = [(0.3, _merge(LIE, {"pitch": 0.0})), (0.65, _merge(flat, {"roll": side * 1.35})), (1.0, {"breath": 1.0})]
+        else:
+            # sternal → on its side → over the back (legs up) → the other side; then the roll angle is wrapped by
+            # one turn by two keys at the same instant (interpolate_keys jumps there; the rotation is the same)
+            tucked = _merge(flat, _legs("all", {"w": 1.0, "a0": -0.6, "a1": 1.2, "a2": -0.4}))
+            far = side * (2 * np.pi - 1.35)
+            k = [(0.2, LIE), (0.38, _merge(flat, {"roll": side * 1.35})), (0.55, _merge(tucked, {"roll": side * np.pi})),
+                 (0.75, _merge(flat, {"roll": far})), (0.86, {"roll": far}), (0.86, {"roll": far - side * 2 * np.pi}),
+                 (1.0, {"breath": 1.0})]
+        facts["side"] = "left" if side > 0 else "right"
+    elif name == "tail_raise":
+        k = [(0.3, {"tail_pitch": 0.9 * s, "wag": 0.0}), (0.85, {"tail_pitch": 0.9 * s}), (1.0, {"tail_pitch": 0.5})]
+    elif name == "tail_tuck":
+        tuck = {"tail_pitch": -1.1 * s, "wag": 0.0, "neck_pitch": -0.15, "dz": -0.05}
+        k = [(0.3, tuck), (0.85, tuck), (1.0, {"tail_pitch": -0.6, "neck_pitch": 0.0, "dz": 0.0})]
     else:
         raise KirinError(f"Unknown behaviour {name!r}.")
     return [(float(t) * duration, v) for t, v in k], facts

@@ -130,7 +130,7 @@ def synthesize(program, rest_joints: np.ndarray, category: str = "", seed: int =
     fwd_base = 0.0
     for i, s in enumerate(segs):
         m = seg_index == i
-        if s.is_gait:
+        if s.is_gait:                      # (a behaviour done in a gait, a stalk, keys its own posture)
             keys, f = beh.locomotion_keys(s.duration), {}
         else:
             keys, f = beh.behaviour_keys(s.name, s.duration, rng, morph)

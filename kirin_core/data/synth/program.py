@@ -20,15 +20,28 @@ from .trajectory import MAX_STANCE_TURN
 BEHAVIOURS: tuple[str, ...] = (
     "sit", "lie_down", "stand_up", "rear_up", "jump_forward", "jump_up", "jump_over", "graze", "sniff",
     "look_left", "look_right", "look_around", "shake", "play_bow", "scratch", "stretch", "idle", "tail_wag",
+    "stalk", "pounce", "buck", "paw_ground", "lie_side", "roll_over", "tail_raise", "tail_tuck",
 )
+# Behaviours that travel on the legs: the trajectory steps them in this gait (a stalk is a slow, crouched walk).
+LOCOMOTING = {"stalk": "walk"}
 # Posture a behaviour leaves the animal in (everything else ends standing).
-END_POSTURE = {"sit": "sitting", "lie_down": "lying", "scratch": "sitting"}
+END_POSTURE = {"sit": "sitting", "lie_down": "lying", "scratch": "sitting", "lie_side": "lying", "roll_over": "lying"}
 # Behaviours that start from any posture (the rest need the animal standing).
-ANY_POSTURE = {"stand_up", "idle", "tail_wag", "look_left", "look_right", "look_around"}
+ANY_POSTURE = {"stand_up", "idle", "tail_wag", "look_left", "look_right", "look_around", "tail_raise", "tail_tuck"}
 # Behaviours that also start from sitting (a sitting animal lies down without standing up first).
-FROM_SITTING = {"lie_down"}
+FROM_SITTING = {"lie_down", "lie_side"}
+# … or from lying (rolling over starts lying; a sternal animal can tip onto its side).
+FROM_LYING = {"roll_over", "lie_side"}
 MIN_DURATION = {"jump_forward": 1.2, "jump_up": 1.2, "jump_over": 1.4, "rear_up": 1.6, "lie_down": 1.6,
-                "sit": 1.2, "stand_up": 1.0, "play_bow": 1.6, "scratch": 1.8, "stretch": 2.0, "shake": 1.2}
+                "sit": 1.2, "stand_up": 1.0, "play_bow": 1.6, "scratch": 1.8, "stretch": 2.0, "shake": 1.2,
+                "stalk": 2.0, "pounce": 1.6, "buck": 1.4, "paw_ground": 1.5, "lie_side": 2.0, "roll_over": 2.4}
+# Who does what (everything else: every category): predators stalk and pounce, hoofed animals buck and paw.
+ONLY = {"stalk": {"dog", "wolf", "fox", "husky", "shiba_inu", "cat", "cougar", "leopard", "panther", "tiger", "racoon",
+                  "bear"},
+        "pounce": {"dog", "wolf", "fox", "husky", "shiba_inu", "cat", "cougar", "leopard", "panther", "tiger"},
+        "buck": {"horse", "zebra", "deer", "goat", "sheep", "cow", "alpaca", "moose"},
+        "paw_ground": {"horse", "zebra", "cow", "goat", "deer", "alpaca", "boar", "pig", "dog", "moose"},
+        "roll_over": {"dog", "wolf", "fox", "husky", "shiba_inu", "cat", "horse", "zebra", "bear", "pig", "goat"}}
 MAX_SECONDS = 60.0
 
 
@@ -46,6 +59,16 @@ class Segment:
     @property
     def is_gait(self) -> bool:
         return self.name in GAITS
+
+    @property
+    def locomotes(self) -> bool:
+        """Travels on stepping legs: a gait, or a behaviour done in one (:data:`LOCOMOTING`)."""
+        return self.name in GAITS or self.name in LOCOMOTING
+
+    @property
+    def gait(self) -> str:
+        """The gait the legs step in (the segment's own, or the one its behaviour is done in)."""
+        return LOCOMOTING.get(self.name, self.name)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -96,7 +119,7 @@ def normalise(program) -> list[Segment]:
     out: list[Segment] = []
     posture = "standing"
     for s in validate(program):
-        from_sit = posture == "sitting" and s.name in FROM_SITTING
+        from_sit = (posture == "sitting" and s.name in FROM_SITTING) or (posture == "lying" and s.name in FROM_LYING)
         if posture != "standing" and (s.is_gait or s.name not in ANY_POSTURE) and not from_sit:
             out.append(Segment("stand_up", 1.0))
             posture = "standing"
@@ -141,7 +164,8 @@ def sample_program(rng: np.random.Generator, category: str = "", min_seconds: fl
     """A random program of 1–4 segments lasting between ``min_seconds`` and ``max_seconds`` in total."""
     total = float(rng.uniform(min_seconds, max_seconds))
     gaits = gaits_for(category)
-    behaviours = [b for b in BEHAVIOURS if not (category in _NO_JUMP and b.startswith("jump"))]
+    behaviours = [b for b in BEHAVIOURS if not (category in _NO_JUMP and (b.startswith("jump") or b == "pounce"))
+                  and (b not in ONLY or category in ONLY[b])]
     n = int(rng.integers(1, 5 if total > 4 else 3))
     weights = rng.dirichlet(np.full(n, 2.0))
     segs: list[Segment] = []

@@ -60,35 +60,37 @@ def plan(segments, morph: Morphology, fps: float, times: np.ndarray, seg_index: 
     names = list(GAITS)
     leg = morph.leg_length
     ms = morph.max_stance
-    loco = np.array([segments[i].is_gait for i in seg_index])
+    loco = np.array([segments[i].locomotes for i in seg_index])
     cmd = np.zeros(n)
     turn_rate = np.zeros(n)
     gait_w = np.zeros((n, len(names)))
     offs = np.zeros((n, 4, 2))                                  # unit vectors of the touch-down phases
     for i, s in enumerate(segments):
         m = seg_index == i
-        if not s.is_gait:
+        if not s.locomotes:
             continue
-        g = get_gait(s.name)
+        g = get_gait(s.gait)
         u = np.clip((times[m] - seg_start[i]) / s.duration, 0.0, 1.0)
         lv0 = s.speed
         lv1 = s.speed if s.speed_end is None else s.speed_end
         v0, v1 = speed_for(g, leg, lv0, ms), speed_for(g, leg, lv1, ms)
+        if not s.is_gait:                                        # a stalk creeps: half the slowest walk
+            v0 = v1 = 0.5 * speed_for(g, leg, 0.0, ms)
         if s.backward:
             v0, v1 = -0.6 * v0, -0.6 * v1
         v = v0 + (v1 - v0) * u
         t_local = times[m] - seg_start[i]
         ramp = 0.5 * np.sqrt(leg)                                # seconds to start or stop
-        if i > 0 and not segments[i - 1].is_gait:
+        if i > 0 and not segments[i - 1].locomotes:
             v = v * np.clip(t_local / ramp, 0.0, 1.0)
-        if i + 1 < len(segments) and not segments[i + 1].is_gait:
+        if i + 1 < len(segments) and not segments[i + 1].locomotes:
             v = v * np.clip((s.duration - t_local) / ramp, 0.0, 1.0)
         cmd[m] = v
         # Heading change spread with eased 20 % ends: rate ∝ trapezoid.
         e = 0.2
         shape = np.clip(np.minimum(u / e, (1.0 - u) / e), 0.0, 1.0)
         turn_rate[m] = np.deg2rad(s.turn) / (s.duration * (1.0 - e)) * shape
-        gait_w[m, names.index(s.name)] = 1.0
+        gait_w[m, names.index(s.gait)] = 1.0
         ph = pattern(g, s.lead) * 2 * np.pi
         offs[m] = np.stack([np.cos(ph), np.sin(ph)], axis=-1)
     speed = _smooth(cmd, fps, 0.25)
@@ -99,7 +101,7 @@ def plan(segments, morph: Morphology, fps: float, times: np.ndarray, seg_index: 
     # Rescale so each segment still turns by exactly its commanded angle after smoothing.
     for i, s in enumerate(segments):
         m = (seg_index == i) & (times >= seg_start[i]) & (times < seg_start[i] + s.duration)
-        if s.is_gait and s.turn and m.any():
+        if s.locomotes and s.turn and m.any():
             got = turn_rate[m].sum() / fps
             if abs(got) > 1e-9:
                 turn_rate[m] *= np.deg2rad(s.turn) / got
