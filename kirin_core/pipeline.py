@@ -71,7 +71,8 @@ def generate_clips(generator, prompt: str | None, image: str | os.PathLike | Non
     Returns (clips, conditions) — the conditions say which mode ran (text, image or text+image)."""
     from .diffusion.generate import clamp_seconds
 
-    prompt = check_generation_inputs(prompt, image, guidance, variations, flight_guidance)
+    from .diffusion.prompt_animals import quadruped_prompt
+    prompt = quadruped_prompt(check_generation_inputs(prompt, image, guidance, variations, flight_guidance), say)
     seconds = clamp_seconds(seconds, say)
     cond = generator.conditions(prompt, image or None, say)
     feats = generator.features(cond, seconds, seed=int(seed), guidance=guidance, variations=int(variations),

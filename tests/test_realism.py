@@ -168,3 +168,14 @@ def test_realism_table_and_pictures_on_the_synthesiser(tmp_path):
     assert im.size[1] > 100 and len(set(im.convert("RGB").getdata())) > 3
     assert (tmp_path / "stride_synth_dog_gallop.png").is_file()
     assert json.loads((tmp_path / "realism.json").read_text())["synth"][0]["n"] == 2
+
+
+def test_a_prompt_naming_a_non_quadruped_is_made_on_the_nearest_quadruped_and_said_once():
+    from kirin_core.diffusion.prompt_animals import quadruped_prompt
+    said = []
+    assert quadruped_prompt("A penguin waddles, then two Men and a penguin run.", said.append) == \
+        "A pig waddles, then two Bears and a pig run."
+    assert len(said) == 2 and all(s.count(".") == 1 and "not a quadruped" in s for s in said)
+    said.clear()
+    assert quadruped_prompt("a dog trots, then a horse and a deer canter", said.append) == \
+        "a dog trots, then a horse and a deer canter" and not said

@@ -22,6 +22,8 @@ from .morphology import Morphology
 
 MAX_STANCE_TURN = 0.35    # radians of heading change while a foot is on the ground
 MAX_LATERAL_G = 0.5       # largest lateral (centripetal) acceleration of a turn, in g
+MIN_TURN_RADIUS = 0.4     # body lengths: the tightest path of a moving animal
+SPOT_TURN_RATE = 1.2      # rad/s: the fastest a (nearly) standing animal turns on the spot
 
 
 @dataclass
@@ -108,7 +110,10 @@ def plan(segments, morph: Morphology, fps: float, times: np.ndarray, seg_index: 
     # Grip and legs bound the turn: the lateral acceleration v·ω stays under MAX_LATERAL_G (horses and greyhounds
     # reach about 1 g at their limit, Tan & Wilson 2011, Usherwood & Wilson 2005; everyday turns stay well under),
     # so a fast turn is a wide arc. The segment then turns less than asked; captions say what was measured.
-    w_max = MAX_LATERAL_G * 9.81 / np.maximum(np.abs(speed), 1e-3)
+    # And a moving animal's path curves no tighter than MIN_TURN_RADIUS body lengths (turning on the spot is for
+    # standing starts: below walking speed the stance rule alone limits it).
+    w_max = np.minimum(MAX_LATERAL_G * 9.81 / np.maximum(np.abs(speed), 1e-3),
+                       np.maximum(np.abs(speed) / (MIN_TURN_RADIUS * morph.body_length), SPOT_TURN_RATE))
     turn_rate = np.clip(turn_rate, -w_max, w_max)
     yaw = np.concatenate([[0.0], np.cumsum(turn_rate[:-1]) / fps])
     fwd_dir = np.stack([np.sin(yaw), -np.cos(yaw)], axis=-1)
