@@ -16,6 +16,7 @@ from .channels import CH
 SPINE = [JOINT_INDEX[n] for n in ("pelvis0", "spine", "spine0", "spine1", "spine2", "spine3")]
 TAIL = [JOINT_INDEX[f"Tail{i}"] for i in range(1, 8)]
 NECK, HEAD = JOINT_INDEX["Neck"], JOINT_INDEX["Head"]
+EARS = [JOINT_INDEX["LEar"], JOINT_INDEX["REar"]]
 _TAIL_W = np.linspace(0.6, 1.4, 7) / 7.0
 
 
@@ -39,7 +40,8 @@ def compose(ch: np.ndarray, yaw: np.ndarray, times: np.ndarray, fps: float, yaw_
 
     ``rhythm`` holds the gait's own oscillations, added after the lagging springs (a spring at 1.5–1.8 Hz filters a
     stride-rate drive at 2–5 Hz down to a tenth): ``neck_pitch`` (N,), the head nod; ``tail_pitch`` and ``tail_yaw``
-    (N, 7), per tail joint, already lagged along the chain (a wave travelling to the tip)."""
+    (N, 7), per tail joint, already lagged along the chain (a wave travelling to the tip); ``ears`` (N, 2), how far
+    each ear (L, R) is laid back (radians, + = tip backwards)."""
     rhythm = rhythm or {}
     n = len(yaw)
     eul = np.zeros((n, NUM_JOINTS, 3))                    # (yaw, Rx angle, roll) per joint, ZXY
@@ -60,6 +62,9 @@ def compose(ch: np.ndarray, yaw: np.ndarray, times: np.ndarray, fps: float, yaw_
     neck_pitch = neck_pitch + rhythm.get("neck_pitch", 0.0)
     eul[:, NECK] = np.stack([neck_yaw, -neck_pitch,
                              c("neck_roll") + c("shake") * 0.3 * np.sin(2 * np.pi * 4.5 * t + 6.0)], axis=-1)
+    if "ears" in rhythm:
+        for k, j in enumerate(EARS):
+            eul[:, j, 1] = rhythm["ears"][:, k]         # +Rx swings an upward bone's tip backwards
     eul[:, HEAD] = np.stack([c("head_yaw") + sniff * 0.5, -(c("head_pitch") + sniff + chew),
                              c("shake") * 0.25 * np.sin(2 * np.pi * 4.5 * t + 6.8)], axis=-1)
     # Tail: spring-lagged reaction to turning and bouncing, plus wagging travelling to the tip.

@@ -173,9 +173,16 @@ def synthesize(program, rest_joints: np.ndarray, category: str = "", seed: int =
     lag = 0.35 * np.arange(7)                                   # radians of stride phase per tail joint
     tail_arg = cyc[:, None] - 2 * np.pi * mid_lh[:, None] + ind.tail_phase - lag[None, :]
     tail_w = np.linspace(0.10, 0.20, 7)[None, :]
+    # ears: laid back with speed in a run, and a flick now and then (each ear on its own, a few per 10 s)
+    ears = np.zeros((n, 2))
+    ears += (0.5 * asym * amp)[:, None]
+    ear_rng = np.random.default_rng([int(seed) & 0x7FFFFFFF, 0xEA5])
+    for side in range(2):
+        for t0 in ear_rng.uniform(times[0], times[-1], size=ear_rng.poisson(0.35 * (times[-1] - times[0]))):
+            ears[:, side] += 0.45 * np.exp(-0.5 * ((times - t0) / 0.06) ** 2)
     rhythm = {"neck_pitch": nod,
               "tail_pitch": tail_pitch_amp[:, None] * tail_w * np.sin(harm[:, None] * tail_arg),
-              "tail_yaw": tail_yaw_amp[:, None] * tail_w * np.sin(tail_arg)}
+              "tail_yaw": tail_yaw_amp[:, None] * tail_w * np.sin(tail_arg), "ears": ears}
     ch[:, CH["spine_yaw"]] += np.clip(0.12 * traj.yaw_rate, -0.35, 0.35)
     lean = np.arctan(np.clip(traj.speed * traj.yaw_rate / 9.81, -0.6, 0.6))
     ch[:, CH["roll"]] += 0.5 * lean
