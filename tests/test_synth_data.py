@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -333,7 +334,8 @@ def test_supplement_adds_runup_jumps_as_training_clips(tmp_path):
     added = [e for e in new if e["id"].startswith("runup_jumps-")]
     assert all(e["split"] == "train" and len(e["captions"]) == 6 for e in added)
     assert all(any(n.startswith("jump") for n in e["behaviours"]) and e["gaits"] for e in added)
-    assert all("jump" in e["captions"][0] for e in added)
+    jump_words = re.compile(r"\b(jump|leap|spring|hop|bounc|vault|hurdl|clear|launch|bounds forward)")
+    assert all(jump_words.search(e["captions"][0]) for e in added)      # "jumps", or "leaps", "clears a fence"…
     st_old, st_new = load_stats(base / "stats.npz"), load_stats(tmp_path / "sup" / "stats.npz")
     assert st_new.count > st_old.count and not np.allclose(st_new.mean, st_old.mean)
     # recaptioned: training clips get today's captions, their motion and the test split untouched
