@@ -54,7 +54,9 @@ def test_footfall_patterns(dog, gait):
 ])
 def test_planted_paws_reach_their_anchors(species, prog):
     """A planned stance foot is where the plan put it (IK in reach), so the contacts seen in the motion keep the
-    gait's footfalls: the check's phase error stays under 0.05 cycle on the outliers of the 500-clip build."""
+    gait's footfalls: the check's phase error stays under 0.05 cycle on the outliers of the 500-clip build, or under
+    one frame of the stride where a frame is more than that (a slow rhino's 17-frame stride: the individual's stride
+    rate moves its touch-downs by up to a frame against the 20-fps grid)."""
     m = load_default_model()
     rest = m.rest_joints(m.preset(species))
     res = synthesize(prog, rest, seed=1)
@@ -62,7 +64,9 @@ def test_planted_paws_reach_their_anchors(species, prog):
     assert res.info["ik_residual"][res.planted].max() < 0.005 * bl
     con, pos = clip_contacts(res.clip)
     ph = relative_phases(con, slice(10, res.clip.num_frames - 10))
-    assert ph is not None and footfall_error(prog[0].name, ph)[0] < 0.05
+    td = np.flatnonzero(res.planted[2, 1:] & ~res.planted[2, :-1])
+    frame = 1.0 / float(np.median(np.diff(td)))
+    assert ph is not None and footfall_error(prog[0].name, ph)[0] < max(0.05, frame)
     assert penetration(res.clip, pos) < 0.005
 
 
