@@ -72,7 +72,9 @@ def generate_clips(generator, prompt: str | None, image: str | os.PathLike | Non
     from .diffusion.generate import clamp_seconds
 
     from .diffusion.prompt_animals import quadruped_prompt
+    from .diffusion.prompt_limits import limited_prompt
     prompt = quadruped_prompt(check_generation_inputs(prompt, image, guidance, variations, flight_guidance), say)
+    prompt = limited_prompt(prompt, say)
     seconds = clamp_seconds(seconds, say)
     cond = generator.conditions(prompt, image or None, say)
     feats = generator.features(cond, seconds, seed=int(seed), guidance=guidance, variations=int(variations),

@@ -179,3 +179,18 @@ def test_a_prompt_naming_a_non_quadruped_is_made_on_the_nearest_quadruped_and_sa
     said.clear()
     assert quadruped_prompt("a dog trots, then a horse and a deer canter", said.append) == \
         "a dog trots, then a horse and a deer canter" and not said
+
+
+def test_stated_speeds_become_gait_words_and_impossible_turns_are_clamped_with_one_sentence():
+    from kirin_core.diffusion.prompt_limits import limited_prompt
+    said = []
+    assert limited_prompt("a horse gallops at 80 km/h", said.append) == "a horse gallops at full speed"
+    assert len(said) == 1 and "fastest gallop for a horse" in said[0] and said[0].count(". ") == 0
+    said.clear()
+    assert limited_prompt("a cow ambles at 1.5 m/s", said.append) == "a cow ambles at a walk" and not said
+    assert limited_prompt("a dog spins 5 times in a circle", said.append) == "a dog spins two times in a circle"
+    assert limited_prompt("a horse turns 1440 degrees", said.append) == "a horse turns in two full circles"
+    assert len(said) == 2
+    said.clear()
+    assert limited_prompt("a horse walks 3 steps, then turns 90 degrees", said.append) == \
+        "a horse walks 3 steps, then turns 90 degrees" and not said
