@@ -169,7 +169,7 @@ def test_unmappable_or_incomplete_onnx_is_one_sentence(tmp_path):
         onnx_checkpoint(bad)
     lone = tmp_path / "lone.onnx"
     lone.write_bytes(path.read_bytes())
-    with pytest.raises(KirinError, match="no readable config"):
+    with pytest.raises(KirinError, match="is missing next to"):
         onnx_checkpoint(lone)
     meta = json.loads(path.with_suffix(".json").read_text())
     meta["network"]["flight"] = True              # a json of another model than its graph

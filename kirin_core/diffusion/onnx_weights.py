@@ -28,7 +28,6 @@ Needs torch and the ``onnx`` package (training/export time only, never the Blend
 """
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
@@ -37,10 +36,10 @@ import torch
 
 from ..errors import KirinError
 from ..motion.events import FlightPrior
-from ..motion.features import FEATURE_DIM, LAYOUT
+from ..motion.features import FEATURE_DIM
 from ..motion.gait_phase import StrideModel
 from .denoiser import Denoiser, DenoiserConfig
-from .sampler import FLIGHT_INPUTS, MODEL_FORMAT, MODEL_VERSION, PHASE_INPUTS, _latent_settings
+from .sampler import FLIGHT_INPUTS, PHASE_INPUTS, _latent_settings, read_model_config
 
 ONNX_CHECKPOINT_FORMAT = "kirin-denoiser-onnx"
 WRAPPER = "model"          # the export's wrapper attribute (export_onnx._ByName.model)
@@ -182,26 +181,12 @@ def read_onnx_state_dict(onnx_path: str | os.PathLike, config: DenoiserConfig) -
 
 
 def read_model_json(onnx_path: str | os.PathLike) -> dict:
-    """The json beside an exported denoiser, checked like the sampler checks it (format, version, feature layout)."""
+    """The json beside an exported denoiser, checked as the sampler checks it (:func:`.sampler.read_model_config`)."""
     onnx_path = Path(onnx_path)
-    json_path = onnx_path.with_suffix(".json")
     if not onnx_path.is_file():
         raise KirinError(f"The ONNX denoiser {onnx_path} does not exist.")
-    try:
-        meta = json.loads(json_path.read_text(encoding="utf-8"))
-    except OSError:
-        raise KirinError(f"The ONNX denoiser {onnx_path} has no readable config {json_path.name} beside it.") \
-            from None
-    except ValueError:
-        raise KirinError(f"The denoiser config {json_path} is not valid JSON.") from None
-    if not isinstance(meta, dict) or meta.get("format") != MODEL_FORMAT:
-        raise KirinError(f"{json_path} is not a Kirin denoiser config.")
-    if meta.get("version") != MODEL_VERSION:
-        raise KirinError(f"{json_path} is denoiser version {meta.get('version')}; this Kirin reads version "
-                         f"{MODEL_VERSION}.")
-    if meta.get("feature_dim") != FEATURE_DIM or meta.get("layout") != [f"{n}:{k}" for n, k in LAYOUT]:
-        raise KirinError(f"{json_path} belongs to another motion feature layout than this Kirin's {FEATURE_DIM} "
-                         f"dimensions.")
+    json_path = onnx_path.with_suffix(".json")
+    meta = read_model_config(json_path, onnx_path)
     if not isinstance(meta.get("network"), dict) or not isinstance(meta.get("stats"), dict):
         raise KirinError(f"{json_path} lacks the network config or the feature statistics of its denoiser.")
     return meta

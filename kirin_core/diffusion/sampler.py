@@ -384,6 +384,26 @@ def _latent_settings(meta: dict, key: str, kind, json_path: Path, what: str, lat
 
 
 # ---- the ONNX model ---------------------------------------------------------------------------------------------
+def read_model_config(json_path: Path, onnx_path: Path) -> dict:
+    """The json config beside an exported denoiser, checked once for everyone who reads it (the sampler, warm starts):
+    present, JSON, Kirin's format and version, this Kirin's feature layout."""
+    if not json_path.is_file():
+        raise KirinError(f"The denoiser config {json_path} is missing next to {onnx_path.name}.")
+    try:
+        meta = json.loads(json_path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        raise KirinError(f"The denoiser config {json_path} is not readable JSON.") from None
+    if not isinstance(meta, dict) or meta.get("format") != MODEL_FORMAT:
+        raise KirinError(f"{json_path} is not a Kirin denoiser config.")
+    if meta.get("version") != MODEL_VERSION:
+        raise KirinError(f"{json_path} is denoiser version {meta.get('version')}; this Kirin reads version "
+                         f"{MODEL_VERSION}.")
+    if meta.get("feature_dim") != FEATURE_DIM or meta.get("layout") != [f"{n}:{k}" for n, k in LAYOUT]:
+        raise KirinError(f"{json_path} belongs to another motion feature layout than this Kirin's "
+                         f"{FEATURE_DIM} dimensions.")
+    return meta
+
+
 class OnnxDenoiser:
     """The shipped denoiser: an onnxruntime session of the one-step graph and its json config."""
 
@@ -394,21 +414,7 @@ class OnnxDenoiser:
         if not onnx_path.is_file():
             raise KirinError(f"The denoiser model {onnx_path} is missing; train and export one with "
                              f"`kirin train` and `kirin export denoiser`.")
-        if not json_path.is_file():
-            raise KirinError(f"The denoiser config {json_path} is missing next to {onnx_path.name}.")
-        try:
-            meta = json.loads(json_path.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            raise KirinError(f"The denoiser config {json_path} is not readable JSON.") from None
-        if not isinstance(meta, dict) or meta.get("format") != MODEL_FORMAT:
-            raise KirinError(f"{json_path} is not a Kirin denoiser config.")
-        if meta.get("version") != MODEL_VERSION:
-            raise KirinError(f"{json_path} is denoiser version {meta.get('version')}; this Kirin reads version "
-                             f"{MODEL_VERSION}.")
-        if meta.get("feature_dim") != FEATURE_DIM or meta.get("layout") != [f"{n}:{k}" for n, k in LAYOUT]:
-            raise KirinError(f"{json_path} belongs to another motion feature layout than this Kirin's "
-                             f"{FEATURE_DIM} dimensions.")
-        self.meta = meta
+        meta = self.meta = read_model_config(json_path, onnx_path)
         self.stats = FeatureStats(mean=meta["stats"]["mean"], std=meta["stats"]["std"],
                                   count=int(meta["stats"].get("count", 0)))
         import onnxruntime as ort
