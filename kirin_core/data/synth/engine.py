@@ -3,8 +3,8 @@
 Order of work: pose channels from the keyframes of every segment (continuity: each segment starts from the state the
 previous one left) → root trajectory and gait phases (:mod:`.trajectory`, at the individual's stride rate,
 :mod:`.individual`) → the gait's trunk motion (height bob, pitch/roll, spine flexion scaled by the kind's back, lean
-into turns), the head nod, the stride-driven tail and the ears → trunk/neck/head/tail rotations with secondary motion (:mod:`.body`) →
-foot plan (:mod:`.footsteps`) → the root lowered where a stance foot would be out of reach → leg IK (:mod:`.ik`)
+into turns), the head nod, the stride-driven tail and the ears → trunk/neck/head/tail rotations with secondary
+motion (:mod:`.body`) → foot plan (:mod:`.footsteps`) → the root lowered where a stance foot would be out of reach → leg IK (:mod:`.ik`)
 blended with posed legs → the root raised where anything would go below the ground (or lowered to rest the body on
 it while lying) → IK again. The clip is synthesised with one second of lead-in and lead-out and cropped, so it may
 start and end mid-stride like a clip cut from a video.
