@@ -59,6 +59,13 @@ def save_npz(path: str | os.PathLike, arrays: dict[str, Any], overwrite: bool = 
     return Path(path)
 
 
+def save_text(path: str | os.PathLike, text: str, overwrite: bool = False) -> Path:
+    """Write UTF-8 text atomically (reports, tables)."""
+    with atomic_path(path, overwrite) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    return Path(path)
+
+
 def read_bytes(path: str | os.PathLike, what: str) -> bytes:
     """The bytes of an input file, or one KirinError sentence if it is missing or unreadable."""
     path = Path(path)

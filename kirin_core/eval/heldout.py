@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import KirinError
+from ..fileio import save_text
 from ..motion.clip import MotionClip
 from .realism import ClipRealism, analyse, gait_family
 
@@ -177,8 +178,8 @@ def cli_eval_prompts(args) -> int:
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "heldout.json").write_text(json.dumps(res, indent=1, default=float))
-        (out / "heldout.md").write_text(to_markdown(res))
+        save_text(out / "heldout.json", json.dumps(res, indent=1, default=float), overwrite=True)
+        save_text(out / "heldout.md", to_markdown(res), overwrite=True)
     print(json.dumps(res, indent=1, default=float) if args.json else to_markdown(res))
     return 0
 

@@ -66,12 +66,10 @@ class ClipRealism:
     turn_radius: float = float("inf")          # body lengths, median over turning frames
     lateral_acceleration: float = 0.0          # g, 95th percentile over moving frames
     forward_speed: float = 0.0                 # m/s, mean signed speed along the body axis (< 0: backwards)
-    peak_froude: float = 0.0                   # over 1-s windows
     hip_low: float = 1.0                       # lowest hip height / standing (5th percentile)
     withers_low: float = 1.0
     hip_start: float = 1.0                     # first 0.25 s
     transition: float = float("nan")           # seconds from standing to the low posture; NaN if it never stood
-    flight: float = 0.0                        # fraction of strides with all four paws off the ground at some time
     under_floor: float = 0.0                   # body lengths, deepest joint below z = 0 (0 if none)
     hover: float = 0.0                         # fraction of still paw-frames held off the ground
     jerk: float = 0.0                          # body lengths/s³, mean joint jerk
@@ -258,10 +256,6 @@ def analyse(clip: MotionClip, name: str = "") -> ClipRealism:
                                   relative_stride=v * period / h,
                                   dimensionless_frequency=(1.0 / period) * np.sqrt(h / ref.GRAVITY),
                                   duty=duty, phases=ph, pattern=pat, pattern_error=err))
-        if not cont[:, a:b].any(axis=0).all():
-            out.flight += 1.0
-    if out.strides:
-        out.flight /= len(out.strides)
 
     # trunk, head, tail
     flex, lat = _sagittal_angles(pos, fwd, left)
@@ -292,10 +286,6 @@ def analyse(clip: MotionClip, name: str = "") -> ClipRealism:
         if turning.any():
             out.turn_radius = float(np.median(speed[turning] / np.abs(omega[turning])) / bl)
     out.forward_speed = float(np.mean(np.einsum("ti,ti->t", np.pad(vel, ((0, 0), (0, 1))), fwd))) if n else 0.0
-    win = max(int(fps), 1)
-    if n > win:
-        disp = np.linalg.norm(root[win:, :2] - root[:-win, :2], axis=-1)
-        out.peak_froude = float((disp.max() * fps / win) ** 2 / (ref.GRAVITY * h))
 
     # postures
     rest = clip.rest_joints
@@ -327,11 +317,10 @@ def analyse(clip: MotionClip, name: str = "") -> ClipRealism:
 
 
 def _longest(mask: np.ndarray, fps: float) -> float:
-    best = run = 0
-    for v in mask:
-        run = run + 1 if v else 0
-        best = max(best, run)
-    return best / fps
+    """Seconds of the longest run of True."""
+    m = np.concatenate([[0], np.asarray(mask, dtype=np.int8), [0]])
+    edges = np.flatnonzero(np.diff(m))
+    return float(np.max(edges[1::2] - edges[::2]) / fps) if edges.size else 0.0
 
 
 def _behaviour_measures(out: ClipRealism, pos, fps, rest, bl, h, speed, fwd, left, hip, withers) -> None:

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import KirinError
+from ..fileio import save_text
 from . import reference as ref
 from .realism import ClipRealism, analyse, judge, seed_spread
 
@@ -174,8 +175,8 @@ def evaluate(sources: list[str], cases: list[Case] | None = None, seeds: int = 4
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "realism.json").write_text(json.dumps(results, indent=1, default=float))
-        (out / "realism.md").write_text(to_markdown(results))
+        save_text(out / "realism.json", json.dumps(results, indent=1, default=float), overwrite=True)
+        save_text(out / "realism.md", to_markdown(results), overwrite=True)
         if pictures:
             from .realism_pictures import gait_diagrams, stride_strip
             for source, by in clips_by.items():
@@ -211,7 +212,8 @@ def measure_files(paths: list[str], bone_map: str | None = None, gait: str | Non
         rows.append({"file": str(path), "gait shown": m.gait, "strides": len(m.strides),
                      **{k: v[0] for k, v in j.items()}, **{k + " ok": v[2] for k, v in j.items()},
                      "spine lateral °": m.spine_lateral, "tail yaw °": m.tail_yaw, "heading change °":
-                     m.heading_change, "turn radius bl": m.turn_radius, "hip low": m.hip_low})
+                     m.heading_change, "turn rate °/s": m.turn_rate, "turn radius bl": m.turn_radius,
+                     "hip low": m.hip_low})
     return rows
 
 
