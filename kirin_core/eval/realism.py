@@ -30,7 +30,11 @@ _PAWS = np.array([JOINT_INDEX[n] for n in ("LFoot", "RFoot", "LFootBack", "RFoot
 _TOPS = np.array([JOINT_INDEX[n] for n in ("LLeg1", "RLeg1", "LLegBack1", "RLegBack1")])
 _J = JOINT_INDEX
 CONTACT_HEIGHT = 0.02        # body lengths above the paw's own ground level
-CONTACT_SPEED = 0.15         # body lengths/s, plus half the body's speed (a stance paw is still; a swing paw is fast)
+# body lengths/s, plus half the body's speed: excludes only swinging paws. A stance paw that slides still bears the
+# weight and times the gait (skating is measured apart, eval.metrics): at 0.15 bl/s the artists' Quaternius walks,
+# whose retargeted stance paws slide, read as "irregular" with duty 0.33–0.44; at 1.0 as lateral-sequence walks
+# (duty 0.59–0.69), while the duty of our synthesiser's stance plans is still matched (mean error 0.035).
+CONTACT_SPEED = 1.0
 MIN_STRIDE_S, MAX_STRIDE_S = 0.15, 3.0
 MOVING_FROUDE = 0.01         # a stride counts as locomotion above this Froude number
 
