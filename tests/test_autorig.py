@@ -60,12 +60,12 @@ def test_animation_follows_ground_truth(rigged_case):
     # Ground truth: the same model posed by the motion, placed like the asset.
     gt, gt_joints = model.pose(motion, beta)
     gt = s * gt @ A.T + t
-    got = rig.animate(motion)
+    got = rig.animate(motion, np.broadcast_to(rig.bind_translation, (3, 3)))    # the root where the mesh's is
     bl = body_length(s * joints @ A.T + t)
     err = np.linalg.norm(got - gt, axis=-1).mean() / bl
     assert err < 0.03, err
-    # The bind pose itself reproduces the asset (animate with θ_bind).
-    back = rig.animate(rig.bind_rotmats[None])[0]
+    # The bind pose itself reproduces the asset (animate with θ_bind, the root at the bind root).
+    back = rig.animate(rig.bind_rotmats[None], rig.bind_translation[None])[0]
     assert np.abs(back - rig.vertices).max() / bl < 1e-9
 
 
@@ -79,7 +79,7 @@ def test_bind_relative_identity_is_the_bind_pose(rigged_case):
     ident = np.broadcast_to(np.eye(3), (2, 35, 3, 3))
     theta = rig.from_bind_relative(ident)
     np.testing.assert_allclose(theta, np.broadcast_to(rig.bind_rotmats, theta.shape), atol=1e-12)
-    back = rig.animate(theta)
+    back = rig.animate(theta, np.broadcast_to(rig.bind_translation, (2, 3)))
     assert np.abs(back - rig.vertices).max() < 1e-9 * rig.fit.body_length
 
 

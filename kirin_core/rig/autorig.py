@@ -4,8 +4,14 @@ The one core implementation that the CLI (`kirin rig`), the Blender operator and
 
 * the *asset frame* is the mesh's own (whatever units and orientation it came in);
 * the *rig frame* is the template's: metres of the fitted template, Z up, facing −Y. ``placement = [s·R | t]`` maps
-  rig frame → asset frame. Bones, motions and bone frames all live in the rig frame; in Blender the armature object
-  carries ``placement`` as its matrix, so the user's mesh is never moved.
+  rig frame → asset frame. Bones, motions and bone frames all live in the rig frame; the user's mesh is never moved.
+
+The floor stays the floor (:func:`level_placement`): ``R`` is *level* — the rig frame's up is the asset's up axis
+(the nearest of ±X, ±Y, ±Z to the fitted up when within :data:`SNAP_UP_DEGREES`, else the fitted up) — and the
+rig frame's z = 0 plane is the floor the fitted animal stands on. The fit's residual tilt goes into the root's bind
+rotation and the bind pose's root offset (``bind_translation``), never into the placement: a motion's root travel in
+the rig frame's ground plane then stays on the asset's floor. (With the fit's 1–6° tilt carried by the placement, a
+donkey's hooves sank 12 % of its height under the floor within 3 s of a walk.)
 """
 from __future__ import annotations
 
@@ -35,19 +41,23 @@ class RigResult:
     weights: np.ndarray           # (V, 35) float32, rows sum to 1
     rest_joints: np.ndarray       # (35, 3) zero-pose joints of the fitted shape β̂, rig frame
     bind_rotmats: np.ndarray      # (35, 3, 3) θ̂_bind, local rotations of the pose the mesh is in
-    placement: np.ndarray         # (4, 4) rig frame → asset frame, [s·R | t]
+    placement: np.ndarray         # (4, 4) rig frame → asset frame, [s·R | t], R level (see the module docstring)
     beta: np.ndarray              # (S,)
     fit: FitResult
     timings: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    bind_translation: np.ndarray = field(default_factory=lambda: np.zeros(3))   # (3,) rig frame: the bind pose's
+    # root offset from the standing rest root (the mesh's root is where the fit put it; a motion's root is relative
+    # to the rest root, so that the zero pose stands on the rig frame's floor)
 
     @property
     def scale(self) -> float:
         return float(np.cbrt(np.linalg.det(self.placement[:3, :3])))
 
     def bind_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        """Global bind rotations (35, 3, 3) and bind joint positions (35, 3), rig frame: ``B_j = FK_j(β̂, θ̂_bind)``."""
-        return forward_kinematics(self.bind_rotmats, self.rest_joints)
+        """Global bind rotations (35, 3, 3) and bind joint positions (35, 3), rig frame:
+        ``B_j = FK_j(β̂, θ̂_bind) + bind_translation``."""
+        return forward_kinematics(self.bind_rotmats, self.rest_joints, self.bind_translation)
 
     def to_rig_frame(self, points: np.ndarray) -> np.ndarray:
         """Asset-frame points → rig frame."""
@@ -72,7 +82,8 @@ class RigResult:
         onto the bind-pose skeleton) → the rig's zero-pose parameterisation that :meth:`animate` takes.
 
         Globals compose as ``G_t = G'_t · G_bind`` (``G'`` from the bind-relative locals), then
-        ``θ_j = G_parent(j)ᵀ · G_j``; joint positions are unchanged because the bind skeleton is ``FK(J, θ_bind)``."""
+        ``θ_j = G_parent(j)ᵀ · G_j``; joint positions are unchanged because the bind skeleton is ``FK(J, θ_bind)``
+        (a root translation measured from the bind root adds :attr:`bind_translation`)."""
         from ..body.skeleton import PARENTS
         b_rot, _ = self.bind_pose()
         g_rel, _ = forward_kinematics(local_bind, np.zeros_like(self.rest_joints))
@@ -83,7 +94,9 @@ class RigResult:
 
     def animate(self, rotmats: np.ndarray, root_translation: np.ndarray | None = None) -> np.ndarray:
         """Deform the asset: ``ṽ_t = Σ_j w_j(v) · G_{j,t} · B_j⁻¹ · ṽ`` with G from FK(β̂, θ_t). Returns (..., V, 3)
-        in the asset frame. ``root_translation`` is in the rig frame (already scaled, see :func:`retarget_scale`)."""
+        in the asset frame. ``root_translation`` is in the rig frame (already scaled, see :func:`retarget_scale`),
+        from the standing rest root: zero puts the zero pose on the floor; ``bind_translation`` puts the root where the
+        mesh's is (``animate(bind_rotmats, bind_translation)`` is the mesh as given)."""
         b_rot, b_pos = self.bind_pose()
         g_rot, g_pos = forward_kinematics(rotmats, self.rest_joints, root_translation)
         tr = skinning_transforms(g_rot, g_pos, b_pos, b_rot)
@@ -107,6 +120,76 @@ def retarget_scale(rig_rest_joints: np.ndarray, motion_rest_joints: np.ndarray) 
     return leg_length(rig_rest_joints) / max(leg_length(motion_rest_joints), 1e-12)
 
 
+SNAP_UP_DEGREES = 20.0      # a fitted up within this of an asset axis is taken to be that axis (the asset's floor)
+
+
+@dataclass
+class LevelPlacement:
+    """A fit re-expressed with a level placement (see :func:`level_placement`)."""
+
+    placement: np.ndarray         # (4, 4) [s·R_level | t]
+    bind_rotmats: np.ndarray      # (35, 3, 3) θ_bind with the tilt in the root's rotation
+    up: np.ndarray                # (3,) the asset's up axis the rig stands on
+    tilt_degrees: float           # the tilt moved out of the placement
+
+
+def asset_up(fitted_up: np.ndarray, snap_degrees: float = SNAP_UP_DEGREES) -> np.ndarray:
+    """The asset's up axis: the nearest of ±X, ±Y, ±Z to the fitted up when within ``snap_degrees`` (meshes come
+    Z-up or Y-up; a fit 1–6° off is the fit's error, not the asset's floor), else the fitted up itself."""
+    u = np.asarray(fitted_up, np.float64) / np.linalg.norm(fitted_up)
+    k = int(np.argmax(np.abs(u)))
+    axis = np.zeros(3)
+    axis[k] = np.sign(u[k])
+    return axis if float(u @ axis) >= np.cos(np.radians(snap_degrees)) else u
+
+
+def level_placement(fit: FitResult, model: BodyModel, snap_degrees: float = SNAP_UP_DEGREES) -> LevelPlacement:
+    """Move the fit's tilt out of the placement.
+
+    With ``R = R_level · Q`` (``R_level`` maps rig Z onto :func:`asset_up` with the fitted heading; ``Q`` the residual
+    tilt, in the rig frame), the root's bind rotation becomes ``Q · θ_root`` (FK turns it about the root joint ``J₀``)
+    and the translation takes ``s · R_level · (Q·J₀ − J₀)``: the fitted template lands on exactly the same asset
+    points."""
+    s, R, t = float(fit.scale), np.asarray(fit.rotation, np.float64), np.asarray(fit.translation, np.float64)
+    up = asset_up(R[:, 2], snap_degrees)
+    fwd = -R[:, 1] - (-R[:, 1] @ up) * up
+    if np.linalg.norm(fwd) < 1e-6:                   # facing straight up or down: keep the fitted left axis
+        fwd = np.cross(up, R[:, 0])
+    fwd /= np.linalg.norm(fwd)
+    r_level = np.stack([np.cross(-fwd, up), -fwd, up], axis=1)
+    q = r_level.T @ R
+    rest = model.rest_joints(fit.beta)
+    bind = np.array(fit.bind_rotmats, np.float64, copy=True)
+    bind[0] = q @ bind[0]
+    placement = np.eye(4)
+    placement[:3, :3] = s * r_level
+    placement[:3, 3] = t + s * r_level @ (q @ rest[0] - rest[0])
+    tilt = float(np.degrees(np.arccos(np.clip((np.trace(q) - 1) / 2, -1.0, 1.0))))
+    return LevelPlacement(placement, bind, up, tilt)
+
+
+def floor_offset(rig_vertices: np.ndarray, weights: np.ndarray, bind_rotmats: np.ndarray,
+                 rest_joints: np.ndarray) -> float:
+    """Rig-frame height of the floor the mesh stands on above the floor its standing rest pose stands on.
+
+    Both floors are the lowest of the mesh's own paw vertices (dominant joint a foot; all vertices if there are
+    none): in the bind pose as given, and unposed to the zero pose by the rig's own skin
+    (``Σ w_j (B_jᵀ (v − b_j) + J_j)``). A motion drives the zero-pose skeleton, so this is how far its paws must be
+    raised to meet the asset's floor. (The fitted template's lowest point is no stand-in: the template's soles sat
+    0.8 % of the height above the dog preset's own, and every animated frame stood that far in the floor.)"""
+    from ..body.skeleton import FOOT_JOINTS
+    feet = np.isin(np.argmax(weights, axis=1), [JOINT_INDEX[n] for n in FOOT_JOINTS])
+    if feet.sum() < 4:
+        feet = np.ones(len(rig_vertices), bool)
+    v = np.asarray(rig_vertices, np.float64)[feet]
+    w = np.asarray(weights, np.float64)[feet]
+    b_rot, b_pos = forward_kinematics(bind_rotmats, rest_joints)
+    used = np.flatnonzero(w.max(axis=0) > 0)
+    local = np.einsum("jba,vjb->vja", b_rot[used], v[:, None, :] - b_pos[used][None])   # B_jᵀ (v − b_j)
+    zero = np.einsum("vj,vja->va", w[:, used], local + rest_joints[used][None])
+    return float(v[:, 2].min() - zero[:, 2].min())
+
+
 def rig_mesh(mesh: Mesh, model: BodyModel, *, mode: str = "clean", max_influences: int | None = 4,
              fit_config: FitConfig | None = None, progress: Progress | None = None) -> RigResult:
     """Rig ``mesh`` with ``model``: fit (β̂, θ̂_bind, similarity), then transfer skin weights."""
@@ -128,10 +211,7 @@ def rig_mesh(mesh: Mesh, model: BodyModel, *, mode: str = "clean", max_influence
 
     t0 = time.perf_counter()
     report(0.85, "transferring skin weights")
-    s, R, t = fit.scale, fit.rotation, fit.translation
-    placement = np.eye(4)
-    placement[:3, :3] = s * R
-    placement[:3, 3] = t
+    level = level_placement(fit, model)
     need_normals = mode == "clean"
     weights = transfer_weights(
         mesh.vertices, fit.vertices, model.weights, faces=mesh.faces,
@@ -140,10 +220,16 @@ def rig_mesh(mesh: Mesh, model: BodyModel, *, mode: str = "clean", max_influence
         mode=mode, max_influences=max_influences)
     timings["weights"] = time.perf_counter() - t0
     rest = model.rest_joints(fit.beta)
+    # the floor stays the floor: the rig frame shifted along up so that the zero pose's paws meet the mesh's floor,
+    # the bind pose by the opposite amount (the mesh stays where it is)
+    placement = level.placement.copy()
+    rig_vertices = (mesh.vertices - placement[:3, 3]) @ placement[:3, :3] / fit.scale ** 2
+    offset = floor_offset(rig_vertices, weights, level.bind_rotmats, rest)
+    placement[:3, 3] += fit.scale * offset * level.up
     report(1.0, "rigged")
     return RigResult(vertices=mesh.vertices, faces=mesh.faces, weights=weights, rest_joints=rest,
-                     bind_rotmats=fit.bind_rotmats, placement=placement, beta=fit.beta, fit=fit, timings=timings,
-                     warnings=list(fit.warnings))
+                     bind_rotmats=level.bind_rotmats, placement=placement, beta=fit.beta, fit=fit,
+                     timings=timings, warnings=list(fit.warnings), bind_translation=np.array([0.0, 0.0, -offset]))
 
 
 def rig_body_length(rig: RigResult) -> float:

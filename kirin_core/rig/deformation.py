@@ -95,7 +95,7 @@ def kirin_deformation(rig: RigResult, source, clip: str) -> np.ndarray:
         to_rig_rot(src.rotations), to_rig_pos(src.positions), to_rig_rot(src.rest_rotations),
         to_rig_pos(src.rest_positions), np.arange(NUM_JOINTS), bind_pos, scale=1.0,
         where=f"the {src.species} {src.clip} clip", track_positions=LEG_CHAINS)
-    return rig.animate(rig.from_bind_relative(local_bind), root_t)
+    return rig.animate(rig.from_bind_relative(local_bind), root_t + rig.bind_translation)   # root_t: from the bind root
 
 
 def strain_benchmark(model: BodyModel, species: tuple[str, ...] | None = None,
