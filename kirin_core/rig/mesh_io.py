@@ -8,6 +8,8 @@ and only :func:`check_mesh` applies.
 from __future__ import annotations
 
 import os
+import re
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,8 +36,20 @@ class Mesh:
         return float(np.linalg.norm(self.vertices.max(0) - self.vertices.min(0)))
 
 
-def check_mesh(vertices: np.ndarray, faces: np.ndarray, name: str = "the mesh") -> Mesh:
-    """Validate arrays (finite, has faces, not too large); drop degenerate faces. One KirinError sentence if unusable."""
+# Bad-input thresholds (DESIGN.md §11).
+FLAT_THICKNESS = 0.02   # RMS spread along the smallest principal axis / along the largest: below it, a sheet
+FAR_APART = 0.5         # pieces farther apart than this × the largest piece's size are separate objects
+_GRID = 64              # cells along the longest side of the bounding box, for telling touching pieces from far ones
+
+
+def check_mesh(vertices: np.ndarray, faces: np.ndarray, name: str = "the mesh", *, check_shape: bool = True) -> Mesh:
+    """Validate arrays (finite, has faces, not too large); drop degenerate faces. One KirinError sentence if unusable.
+
+    With ``check_shape`` (the default) two more refusals: a mesh whose pieces lie far apart (:func:`far_pieces`: two
+    animals, or an animal and stray geometry, in one file) and a mesh with no volume (:func:`thickness`: a plane, a
+    flat grid, a single sheet). Both are refused rather than half-handled: rigging only the largest piece would leave
+    the rest unskinned and frozen in place inside the user's object (or delete the user's geometry), so the one
+    sentence says how to separate or clean the mesh instead."""
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces)
     if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0:
@@ -50,7 +64,9 @@ def check_mesh(vertices: np.ndarray, faces: np.ndarray, name: str = "the mesh") 
     if len(v) > MAX_VERTICES:
         raise KirinError(f"{name} has {len(v):,} vertices; Kirin rigs meshes of up to {MAX_VERTICES:,}.")
     if not np.all(np.isfinite(v)):
-        raise KirinError(f"{name} has NaN or infinite vertex coordinates.")
+        bad = int((~np.isfinite(v)).any(1).sum())
+        raise KirinError(f"{name} has NaN or infinite vertex coordinates ({bad:,} of {len(v):,} vertices); fix or "
+                         "delete those vertices in the modelling tool and export it again.")
     tri = v[f]
     area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     extent = float(np.linalg.norm(v.max(0) - v.min(0)))
@@ -63,18 +79,142 @@ def check_mesh(vertices: np.ndarray, faces: np.ndarray, name: str = "the mesh") 
     used = np.unique(f)
     if len(used) < 4:
         raise KirinError(f"{name} is too small to rig (fewer than 4 vertices on faces).")
-    return Mesh(vertices=v, faces=f, parts=count_parts(len(v), f), name=name)
+    labels = component_labels(len(v), f)
+    parts = int(len(np.unique(labels[used])))
+    if check_shape:
+        pts, face_of = _samples_with_faces(v, f, 20000)
+        far = far_pieces(v, f, labels, pts, face_of)
+        if far is not None:
+            n, gap = far
+            raise KirinError(f"{name} is {n} separate pieces lying far apart (a gap of {gap:.1f}× the largest "
+                             "piece's size): rig one animal per mesh — separate them (Edit Mode → Mesh → Separate → "
+                             "By Loose Parts) or delete the stray geometry.")
+        thick = max(thickness(pts), thickness(v[used]))   # (by area and by vertices: a big base plate
+        # under an animal is flat by area, not by vertices)
+        if thick < FLAT_THICKNESS:
+            raise KirinError(f"{name} is flat, a single sheet with no volume (its thickness is {100 * thick:.2g} % of "
+                             "its length): Kirin rigs a solid animal body, not a plane, a grid or one open surface.")
+    return Mesh(vertices=v, faces=f, parts=parts, name=name)
 
 
-def count_parts(n_vertices: int, faces: np.ndarray) -> int:
-    """Number of connected components among vertices that lie on faces."""
+def component_labels(n_vertices: int, faces: np.ndarray) -> np.ndarray:
+    """(n_vertices,) connected-component label of each vertex (vertices on no face get their own labels)."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
     rows = np.concatenate([faces[:, 0], faces[:, 1]])
     cols = np.concatenate([faces[:, 1], faces[:, 2]])
     graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n_vertices, n_vertices))
-    _, labels = connected_components(graph, directed=False)
+    return connected_components(graph, directed=False)[1]
+
+
+def count_parts(n_vertices: int, faces: np.ndarray) -> int:
+    """Number of connected components among vertices that lie on faces."""
+    labels = component_labels(n_vertices, faces)
     return int(len(np.unique(labels[np.unique(faces)])))
+
+
+def thickness(points: np.ndarray) -> float:
+    """RMS spread of ``points`` along their smallest principal axis over that along the largest (0 for a plane)."""
+    c = np.asarray(points, dtype=np.float64)
+    c = c[:: max(1, len(c) // 50000)] - c.mean(0)
+    sv = np.linalg.svd(c, compute_uv=False)
+    return float(sv[-1] / max(sv[0], 1e-300))
+
+
+def _samples_with_faces(vertices: np.ndarray, faces: np.ndarray, count: int, seed: int = 0):
+    """Area-weighted surface points and the face each lies on."""
+    rng = np.random.default_rng(seed)
+    tri = vertices[faces]
+    area = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    pick = rng.choice(len(faces), size=count, p=area / area.sum())
+    u, w = rng.random(count), rng.random(count)
+    flip = u + w > 1
+    u[flip], w[flip] = 1 - u[flip], 1 - w[flip]
+    t = tri[pick]
+    return t[:, 0] + u[:, None] * (t[:, 1] - t[:, 0]) + w[:, None] * (t[:, 2] - t[:, 0]), pick
+
+
+def far_pieces(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray | None = None,
+               samples: np.ndarray | None = None, sample_faces: np.ndarray | None = None,
+               far: float = FAR_APART) -> tuple[int, float] | None:
+    """(number of pieces, smallest gap / size of the largest piece) when the mesh's pieces lie far apart, else None.
+
+    Connected components that touch or nearly touch (within about one cell of a 64-cell grid over the mesh: an eye
+    in its socket, a saddle on the back, a low-poly mesh split at its seams, a base plate under the hooves) form one
+    piece; the largest piece by surface area is the animal. Pieces whose gap to it is at most ``far`` × its size (the
+    longest side of its bounding box: about 1.3 body lengths for an animal with its head and tail) join it, and so on;
+    anything left is far away — a second animal, or stray geometry — and the mesh is reported."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    if labels is None:
+        labels = component_labels(len(v), f)
+    if samples is None:
+        samples, sample_faces = _samples_with_faces(v, f, 20000)
+    used = np.unique(f)
+    comp_of_face = labels[f[:, 0]]
+    pts = np.concatenate([v[used], samples])
+    comp = np.concatenate([labels[used], comp_of_face[sample_faces]])
+    if len(np.unique(comp)) == 1:
+        return None
+    # Cells: points in one cell or in neighbouring cells are near; union components through shared cells.
+    lo, hi = pts.min(0), pts.max(0)
+    cell = float((hi - lo).max()) / _GRID or 1.0
+    key = np.floor((pts - lo) / cell).astype(np.int64)
+    dims = key.max(0) + 1
+    flat = (key[:, 0] * dims[1] + key[:, 1]) * dims[2] + key[:, 2]
+    cells, cell_of = np.unique(flat, return_inverse=True)
+    cell_of = cell_of.reshape(-1)
+    ucomp, comp_idx = np.unique(comp, return_inverse=True)
+    comp_idx = comp_idx.reshape(-1)
+    nc, nk = len(ucomp), len(cells)
+    rows = [comp_idx]
+    cols = [nc + cell_of]
+    ck = np.stack(np.unravel_index(cells, tuple(dims)), 1)
+    for off in np.ndindex(3, 3, 3):
+        d = np.array(off) - 1
+        if tuple(d) <= (0, 0, 0):
+            continue                                    # each neighbour pair once
+        nb = ck + d
+        ok = np.all((nb >= 0) & (nb < dims), 1)
+        nb_flat = np.ravel_multi_index(tuple(nb[ok].T), tuple(dims))
+        pos = np.searchsorted(cells, nb_flat)
+        pos = np.minimum(pos, nk - 1)
+        hit = cells[pos] == nb_flat
+        rows.append(nc + np.nonzero(ok)[0][hit])
+        cols.append(nc + pos[hit])
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    graph = coo_matrix((np.ones(len(r)), (r, c)), shape=(nc + nk, nc + nk))
+    _, group = connected_components(graph, directed=False)
+    piece = group[comp_idx]                              # piece of every point
+    upiece, piece = np.unique(piece, return_inverse=True)
+    piece = piece.reshape(-1)
+    if len(upiece) == 1:
+        return None
+    # Surface area per piece from the samples (area-weighted), points per piece for sizes and gaps.
+    n_v = len(used)
+    area = np.bincount(piece[n_v:], minlength=len(upiece)).astype(np.float64)
+    from scipy.spatial import cKDTree
+    main = {int(np.argmax(area))}
+    rest = set(range(len(upiece))) - main
+    rng = np.random.default_rng(0)
+
+    def subset(ids):
+        idx = np.nonzero(np.isin(piece, list(ids)))[0]
+        return pts[idx if len(idx) <= 20000 else rng.choice(idx, 20000, replace=False)]
+
+    while rest:
+        body = subset(main)
+        size = float((body.max(0) - body.min(0)).max())
+        tree = cKDTree(body)
+        gaps = {k: float(tree.query(subset({k}), workers=1)[0].min()) for k in rest}
+        near = {k for k, g in gaps.items() if g <= far * size}
+        if not near:
+            return len(rest) + 1, min(gaps.values()) / max(size, 1e-300)
+        main |= near
+        rest -= near
+    return None
 
 
 def load_mesh(path: str | os.PathLike) -> Mesh:
@@ -141,3 +281,180 @@ def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int, seed: in
     u[flip], w[flip] = 1 - u[flip], 1 - w[flip]
     t = tri[pick]
     return t[:, 0] + u[:, None] * (t[:, 1] - t[:, 0]) + w[:, None] * (t[:, 2] - t[:, 0])
+
+
+# ---- raw file data: NaN/infinite vertices that an importer would hide -------------------------------------------------
+def check_file_finite(path: str | os.PathLike) -> None:
+    """Refuse a mesh file whose raw vertex data holds NaN or infinite coordinates, in one sentence.
+
+    Blender's importers hide them: the OBJ, PLY and STL readers (and the FBX one) turn each NaN or infinite
+    coordinate into 0, so the imported mesh looks finite with vertices pulled onto the axes, and the rig would be
+    written. So the file is read here first (:func:`nonfinite_vertices`) — OBJ, ASCII and binary PLY and STL,
+    GLB/glTF (plain float POSITION accessors) and OFF; a format or encoding it cannot read (Draco- or
+    meshopt-compressed glTF, FBX: the add-on reads FBX with Blender's own parser) is left to the importer."""
+    path = Path(path)
+    try:
+        bad = nonfinite_vertices(path)
+    except (OSError, ValueError, KeyError, IndexError, struct.error):
+        return                                           # unreadable here: the importer says what is wrong
+    if bad:
+        raise KirinError(f"{path.name} has NaN or infinite vertex coordinates ({bad:,} vertices); fix or delete "
+                         "those vertices in the modelling tool and export it again.")
+
+
+def nonfinite_vertices(path: str | os.PathLike) -> int | None:
+    """Number of vertices with a NaN/infinite (or unreadable) coordinate in the file's raw data; None when this
+    format or encoding is not read here."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".obj":
+        return _count_bad_text(re.findall(rb"(?m)^[ \t]*v[ \t]+(\S+)[ \t]+(\S+)[ \t]+(\S+)", path.read_bytes()))
+    if suffix == ".stl":
+        return _stl_bad(path.read_bytes())
+    if suffix == ".ply":
+        return _ply_bad(path.read_bytes())
+    if suffix == ".off":
+        return _off_bad(path.read_bytes())
+    if suffix in (".glb", ".gltf"):
+        return _gltf_bad(path)
+    return None
+
+
+def _count_bad_text(rows) -> int:
+    """Rows of 3 coordinate tokens (bytes) → how many hold a token that is not a finite number."""
+    if not rows:
+        return 0
+    try:
+        a = np.array(rows, dtype=np.float64)
+        return int((~np.isfinite(a)).any(1).sum())
+    except ValueError:                                   # some token is not a number at all (e.g. 1.#QNAN)
+        bad = 0
+        for row in rows:
+            try:
+                bad += not all(np.isfinite(float(x)) for x in row)
+            except ValueError:
+                bad += 1
+        return bad
+
+
+def _stl_bad(data: bytes) -> int | None:
+    if len(data) >= 84:
+        n = struct.unpack_from("<I", data, 80)[0]
+        if len(data) == 84 + 50 * n:                     # binary STL
+            rec = np.frombuffer(data, dtype=np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")]),
+                                count=n, offset=84)
+            return int((~np.isfinite(rec["v"])).any(2).sum())
+    if data.lstrip()[:5].lower() == b"solid":
+        return _count_bad_text(re.findall(rb"(?im)^[ \t]*vertex[ \t]+(\S+)[ \t]+(\S+)[ \t]+(\S+)", data))
+    return None
+
+
+_PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
+              "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+              "float": "f4", "float32": "f4", "double": "f8", "float64": "f8"}
+
+
+def _ply_bad(data: bytes) -> int | None:
+    end = data.find(b"end_header")
+    if not data.startswith(b"ply") or end < 0:
+        return None
+    header = data[:end].decode("ascii", "replace").splitlines()
+    body = data[data.index(b"\n", end) + 1:]
+    fmt, elements = None, []
+    for line in header:
+        w = line.split()
+        if not w:
+            continue
+        if w[0] == "format":
+            fmt = w[1]
+        elif w[0] == "element":
+            elements.append((w[1], int(w[2]), []))
+        elif w[0] == "property" and elements:
+            elements[-1][2].append(w[1:])
+    if not elements or elements[0][0] != "vertex":
+        return None                                      # (vertices after other elements: not read here)
+    _, n, props = elements[0]
+    if any(p[0] == "list" for p in props):
+        return None
+    names = [p[1] for p in props]
+    if not {"x", "y", "z"} <= set(names):
+        return None
+    cols = [names.index(c) for c in "xyz"]
+    if fmt == "ascii":
+        lines = body.split(b"\n", n)[:n]
+        rows = [tuple(ln.split()[i] for i in cols) for ln in lines]
+        return _count_bad_text(rows)
+    order = "<" if fmt == "binary_little_endian" else ">"
+    dt = np.dtype([(nm, order + _PLY_TYPES[p[0]]) for nm, p in zip(names, props)])
+    rec = np.frombuffer(body, dtype=dt, count=n)
+    xyz = np.stack([rec[c].astype(np.float64) for c in "xyz"], 1)
+    return int((~np.isfinite(xyz)).any(1).sum())
+
+
+def _off_bad(data: bytes) -> int | None:
+    toks = re.sub(rb"#[^\n]*", b"", data).split()
+    if not toks or not toks[0].endswith(b"OFF"):
+        return None
+    n = int(toks[1])
+    return _count_bad_text([tuple(toks[4 + 3 * i: 7 + 3 * i]) for i in range(n)])
+
+
+def _gltf_bad(path: Path) -> int | None:
+    import base64
+    import json
+    data = path.read_bytes()
+    bins: list[bytes | None] = []
+    if data[:4] == b"glTF":
+        length = struct.unpack_from("<I", data, 8)[0]
+        off, doc, glb_bin = 12, None, None
+        while off + 8 <= min(length, len(data)):
+            clen, ctype = struct.unpack_from("<II", data, off)
+            chunk = data[off + 8: off + 8 + clen]
+            if ctype == 0x4E4F534A:
+                doc = json.loads(chunk.decode("utf-8"))
+            elif ctype == 0x004E4942:
+                glb_bin = chunk
+            off += 8 + clen
+        if doc is None:
+            return None
+    else:
+        doc = json.loads(data.decode("utf-8"))
+        glb_bin = None
+    if set(doc.get("extensionsRequired", [])) & {"KHR_draco_mesh_compression", "EXT_meshopt_compression"}:
+        return None
+    for i, buf in enumerate(doc.get("buffers", [])):
+        uri = buf.get("uri")
+        if uri is None:
+            bins.append(glb_bin if i == 0 else None)
+        elif uri.startswith("data:"):
+            bins.append(base64.b64decode(uri.split(",", 1)[1]))
+        else:
+            from urllib.parse import unquote
+            f = path.parent / unquote(uri)
+            bins.append(f.read_bytes() if f.is_file() else None)
+    bad, bounds_bad = 0, False
+    seen = set()
+    for mesh in doc.get("meshes", []):
+        for prim in mesh.get("primitives", []):
+            acc_i = prim.get("attributes", {}).get("POSITION")
+            if acc_i is None or acc_i in seen:
+                continue
+            seen.add(acc_i)
+            acc = doc["accessors"][acc_i]
+            for key in ("min", "max"):                   # the JSON bounds themselves
+                if any(x is None or not np.isfinite(x) for x in acc.get(key, [])):
+                    bounds_bad = True
+            if acc.get("componentType") != 5126 or acc.get("type") != "VEC3" or "bufferView" not in acc:
+                continue
+            view = doc["bufferViews"][acc["bufferView"]]
+            raw = bins[view["buffer"]]
+            if raw is None:
+                continue
+            start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
+            stride = view.get("byteStride", 12)
+            count = acc["count"]
+            buf = np.frombuffer(raw, dtype=np.uint8, count=stride * (count - 1) + 12, offset=start)
+            xyz = np.lib.stride_tricks.as_strided(buf, shape=(count, 12), strides=(stride, 1)).copy()
+            pos = xyz.view("<f4").reshape(count, 3)
+            bad += int((~np.isfinite(pos)).any(1).sum())
+    return max(bad, int(bounds_bad))

@@ -1,0 +1,110 @@
+"""Is a computed rig usable? The one refusal rule that `kirin rig`, batch and the Auto-Rig operator all apply
+(DESIGN.md §11, §12 "its refusal rule in one place").
+
+A rig is **unusable** when the fit says the mesh is not a quadruped, or when its confidence is below
+:data:`REFUSE_CONFIDENCE`. ``kirin_core.rig.fit`` computes ``confidence = clip(min(1 − (r − 0.02)/0.06,
+1 − (d − 3.5)/3), 0, 1)`` from the fit residual ``r`` (fraction of body length) and the shape distance ``d`` (β̂ to the
+nearest preset), and warns "does not look like a quadruped" when ``r > 0.06`` or ``d > 4.5``. The residual term
+falls below 1 − 0.04/0.06 = **1/3** exactly where the residual warning starts (6 % of body length), and the shape
+term falls below 1/3 at ``d = 5.5``, where the measured non-quadrupeds begin. So the threshold is 1/3: below it the
+fit is as bad as the fit itself calls unusable; the warning alone (``d`` in 4.5–5.5, confidence 1/3–2/3) refuses too,
+because the fit said so. (Measured in ``fit.py``: the seven real species ≤ 3.2 shape units; spheres, boxes,
+cylinders, capsules, tori ≥ 5.5.) A change of the confidence formula that keeps its meaning keeps the rule.
+
+An unusable rig is never written silently: :func:`unusable_reason` gives the one sentence that says why and what to
+try; the caller refuses (``KirinError``) unless the user forces it (``--force``, ``"force": true``, "Rig Anyway").
+
+**Size** is a warning, not a refusal (:func:`size_warning`): a body length under :data:`MIN_BODY_LENGTH_M` or over
+:data:`MAX_BODY_LENGTH_M` in metres (scene units × the unit scale) is not an animal's size, but the rig itself is
+right at any scale — the fit is scale-invariant, bones, weights and root travel all scale with the mesh — and such
+files are usually deliberate or a units mix-up (a dog modelled in centimetres reads 80 m) that the user fixes by
+scaling, not by re-modelling. Refusing would block a correct rig; staying silent would hand engines (gravity, physics,
+navigation in metres) an 80-metre dog. So the warning says the size and the factor that brings the mesh to the size of
+the animal the fit found (the rig frame is in metres of the fitted template, whose presets have real animals' sizes).
+"""
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from ..errors import KirinError
+
+REFUSE_CONFIDENCE = 1.0 / 3.0
+MIN_BODY_LENGTH_M = 0.02
+MAX_BODY_LENGTH_M = 50.0
+NOT_QUADRUPED = "does not look like a quadruped"
+
+
+def _not_quadruped_warning(rig) -> str | None:
+    fit = getattr(rig, "fit", None)
+    flag = getattr(fit, "is_quadruped", None)          # (a fit that states it outright wins over its warnings)
+    for w in list(getattr(fit, "warnings", []) or []) + list(getattr(rig, "warnings", []) or []):
+        if NOT_QUADRUPED in w:
+            return w
+    if flag is False:
+        return f"The mesh {NOT_QUADRUPED}."
+    return None
+
+
+def is_unusable(rig) -> bool:
+    return unusable_reason(rig) is not None
+
+
+def unusable_reason(rig, force_hint: str = "rig it anyway with --force") -> str | None:
+    """One sentence saying why ``rig`` should not be used and what to try, or None when it is usable.
+
+    ``force_hint`` is how this entry point forces a rig (the CLI's ``--force``, batch's ``"force": true``, the add-on's
+    "Rig Anyway")."""
+    fit = rig.fit
+    confidence = float(fit.confidence)
+    warning = _not_quadruped_warning(rig)
+    if warning is not None:
+        m = re.search(r"\(([^()]*)\)", warning)
+        why = f"; {m.group(1)}" if m else ""
+        return (f"The fit does not look like a quadruped (confidence {confidence:.2f}{why}): check the mesh is one "
+                f"standing four-legged animal, or {force_hint}.")
+    if not np.isfinite(confidence) or confidence < REFUSE_CONFIDENCE:
+        return (f"The fit is too unsure to use (confidence {confidence:.2f}, below {REFUSE_CONFIDENCE:.2f}; fit "
+                f"residual {100 * float(fit.residual):.1f} % of body length): check the mesh is one four-legged "
+                f"animal, or {force_hint}.")
+    return None
+
+
+def body_length_m(rig, unit_scale: float = 1.0) -> float:
+    """The rigged animal's body length (jaw tip to tail base) in metres: asset units × ``unit_scale``."""
+    return float(rig.fit.body_length) * float(unit_scale)
+
+
+def size_warning(rig, unit_scale: float = 1.0) -> str | None:
+    """A sentence when the animal's size is implausible (see the module docstring), else None."""
+    length = body_length_m(rig, unit_scale)
+    if MIN_BODY_LENGTH_M <= length <= MAX_BODY_LENGTH_M:
+        return None
+    from ..body.model import body_length
+    real = float(body_length(rig.rest_joints))            # the fitted animal in metres (rig frame)
+    factor = real / max(length, 1e-30)
+    what = "small" if length < MIN_BODY_LENGTH_M else "large"
+    return (f"The animal is implausibly {what} ({_metres(length)} from jaw to tail base in scene units × unit scale): "
+            f"check the file's units, or scale it by {factor:.3g} to a real animal's size ({_metres(real)}).")
+
+
+def rig_warnings(rig, unit_scale: float = 1.0) -> list[str]:
+    """The rig's own warnings plus the size warning (each a sentence)."""
+    out = list(rig.warnings)
+    w = size_warning(rig, unit_scale)
+    if w:
+        out.append(w)
+    return out
+
+
+def _metres(x: float) -> str:
+    if x >= 1.0:
+        return f"{x:.3g} m"
+    if x >= 0.01:
+        return f"{100 * x:.3g} cm"
+    return f"{1000 * x:.3g} mm"
+
+
+class RigRefused(KirinError):
+    """A rig was computed but is unusable (:func:`unusable_reason`); nothing was written or changed."""
