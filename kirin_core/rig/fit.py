@@ -38,7 +38,11 @@ class FitConfig:
     coarse_iterations: int = 8
     scan_template: int = 700         # template vertices / asset points used to rank the orientation hypotheses
     scan_samples: int = 1000
-    fine_iterations: int = 30
+    fine_iterations: int = 30        # the full fit (pose free), on a mid-size subset: mid_template × mid_samples
+    mid_template: int = 1000
+    mid_samples: int = 1200
+    polish_iterations: int = 15      # then the winner alone on n_template × n_samples
+    scan_keep: int = 16              # orientations kept for the coarse scan after a one-shot Chamfer ranking
     keep_hypotheses: int = 2
     w_edge: float = 0.1              # λ_e relative to λ_ch = 1 (both per point, in units of body length)
     w_beta: float = 1e-6             # β prior
@@ -324,12 +328,22 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
     scan_prob = _Problem(model, scan_cfg)
     scan_pts = pts[rng.choice(len(pts), min(len(pts), cfg.scan_samples), replace=False)]
     scan_tree = cKDTree(scan_pts)
-    coarse = []
+    # First rank every orientation by one Chamfer evaluation of the moment-matched template (no iterations), so the
+    # iterated scan only looks at the plausible ones.
+    rest_rot = np.broadcast_to(np.eye(3), (NUM_JOINTS, 3, 3)).copy()
+    x0 = scan_prob.v0
+    ranked = []
     for i, R0 in enumerate(hyps):
-        params, cost = _fit_one(scan_prob, scan_pts, scan_tree, R0, cfg, scale_ref, 3, free_pose=False)
+        s0, _, t0 = _moment_similarity(scan_prob, np.zeros(scan_prob.S), rest_rot, R0, scan_pts)
+        d_tx, _, d_xt, _ = _chamfer(s0 * x0 @ R0.T + t0, scan_pts, scan_tree)
+        ranked.append((float((d_tx ** 2).mean() + (d_xt ** 2).mean()), i))
+    order = [i for _, i in sorted(ranked)[:max(1, cfg.scan_keep)]]
+    coarse = []
+    for k, i in enumerate(order):
+        params, cost = _fit_one(scan_prob, scan_pts, scan_tree, hyps[i], cfg, scale_ref, 3, free_pose=False)
         coarse.append((cost, i, params))
         if progress:
-            progress(0.4 * (i + 1) / len(hyps), f"orientation {i + 1}/{len(hyps)}")
+            progress(0.4 * (k + 1) / len(order), f"orientation {k + 1}/{len(order)}")
     coarse.sort(key=lambda c: c[0])
     refined = []
     starts = [model.preset(n) for n in cfg.preset_starts if n in model.presets]
@@ -355,14 +369,24 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
             break
         if c[0] < 1.5 * coarse[0][0] and all(c[1] != f[1] for f in finalists):
             finalists.append(c)
+    # Coarse to fine: the finalists' pose-free fits on a mid-size subset (most of the iterations, at a third of the
+    # cost), then the winner alone polished on the full subsets.
+    mid_prob = _Problem(model, FitConfig(**{**cfg.__dict__, "n_template": cfg.mid_template}))
+    mid_pts = pts[rng.choice(len(pts), min(len(pts), cfg.mid_samples), replace=False)]
+    mid_tree = cKDTree(mid_pts)
     for rank, (cost, i, params) in enumerate(finalists):
-        params, cost = _fit_one(prob, pts, tree_t, hyps[i], cfg, scale_ref, cfg.fine_iterations, free_pose=True,
-                                init=params)
+        params, cost = _fit_one(mid_prob, mid_pts, mid_tree, hyps[i], cfg, scale_ref, cfg.fine_iterations,
+                                free_pose=True, init=params)
         if best is None or cost < best[0]:
             best = (cost, i, params)
         if progress:
-            progress(0.6 + 0.4 * (rank + 1) / len(finalists), "refining the fit")
+            progress(0.6 + 0.3 * (rank + 1) / len(finalists), "refining the fit")
     _, hyp, (beta, rot, s, R, t) = best
+    if cfg.polish_iterations > 0:
+        (beta, rot, s, R, t), _ = _fit_one(prob, pts, tree_t, hyps[hyp], cfg, scale_ref, cfg.polish_iterations,
+                                           free_pose=True, init=(beta, rot, s, R, t))
+    if progress:
+        progress(1.0, "polishing the fit")
     # Evaluate on the full template.
     v_shaped = model.shaped_vertices(beta)
     rest = model.rest_joints(vertices=v_shaped)
