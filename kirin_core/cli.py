@@ -80,7 +80,12 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
                       (("--json",), dict(action="store_true")),
                       (("--held-out",), dict(action="store_true",
                                              help="also rig each species with a template built without it (~25 s "
-                                                  "per species)"))],
+                                                  "per species)")),
+                      (("--suite",), dict(action="store_true",
+                                          help="the robustness suite instead: antlers, horns, poses from the clips, "
+                                               "any rotation and scale, high-poly, base plates, two meshes, "
+                                               "non-quadrupeds, each rigged with a template built without its "
+                                               "species (markdown; --json; --quick: one species, a few cases)"))],
     ("eval", "motion"): [(("--quick",), dict(action="store_true")), (("--json",), dict(action="store_true")),
                          (("--out",), dict(default=".cache/eval")), (("--dataset",), dict(default=".cache/ds_main")),
                          (("--model",), dict(default=None)), (("--evaluator",), dict(default=None)),
