@@ -46,6 +46,10 @@ STAND = _merge(_STAND, _neutral_legs())
 # lifted against the trunk's pitch so it lies along the ground instead of going through it.
 SIT = _merge({"fwd": -0.2, "dz": -0.7, "pitch": 0.6, "neck_pitch": 0.1, "head_pitch": -0.1, "tail_pitch": 0.6,
               "ground": 0.0}, _legs("hind", {"phi": -1.3, "w": 0.0}), _legs("front", {"w": 0.0}))
+# The scratching hind leg's override (hip, stifle, hock angles and abduction, mirrored on the right): chosen so the paw
+# comes up to the neck (0.18 body lengths from it at the top, held above 0.12 bl for 0.6–0.7 s of a 3-s scratch in a
+# dog, cat and horse); the earlier pose swung the leg forward along the ground (paw lift ≤ 0.09 bl).
+SCRATCH_LEG = {"a0": -0.8, "a1": -1.2, "a2": 0.0, "abd": 0.35}
 LIE = _merge({"dz": -0.7, "pitch": 0.0, "ground": 1.0, "neck_pitch": 0.2, "head_pitch": -0.15, "tail_pitch": -0.2,
               "breath": 1.0}, _legs("front", _FRONT_REACH), _legs("hind", _HIND_FOLD))
 
@@ -114,13 +118,13 @@ def behaviour_keys(name: str, duration: float, rng: np.random.Generator, morph) 
         k = [(0.35, bow), (0.75, bow), (1.0, _merge({"pitch": 0.0, "dz": 0.0, "neck_pitch": 0.0, "head_pitch": 0.0,
                                                      "tail_pitch": 0.2, "wag": 0.3},
                                                     _legs("front", {"w": 0.0, "a0": 0.0, "a1": 0.0, "a2": 0.0})))]
-    elif name == "scratch":
+    elif name == "scratch":                    # sits, brings one hind paw up to the ear and scratches
         side = "LH" if rng.random() < 0.5 else "RH"
-        leg = {"w": 1.0, "a0": -1.2, "a1": 1.3, "a2": -0.6, "abd": 0.25 if side == "LH" else -0.25}
+        leg = {"w": 1.0, **SCRATCH_LEG, "abd": SCRATCH_LEG["abd"] * (1 if side == "LH" else -1)}
         yaw = 0.45 if side == "LH" else -0.45
-        k = [(0.35, SIT), (0.5, _merge({f"{side}_{c}": v for c, v in leg.items()},
+        k = [(0.3, SIT), (0.42, _merge({f"{side}_{c}": v for c, v in leg.items()},
                                        {"scratch": 1.0, "neck_yaw": yaw, "neck_roll": 0.3 * np.sign(yaw)})),
-             (0.85, {"scratch": 1.0}),
+             (0.88, {"scratch": 1.0}),
              (1.0, _merge({f"{side}_w": 0.0, f"{side}_a0": 0.0, f"{side}_a1": 0.0, f"{side}_a2": 0.0,
                            f"{side}_abd": 0.0}, {"scratch": 0.0, "neck_yaw": 0.0, "neck_roll": 0.0}))]
         facts["side"] = "left" if side == "LH" else "right"
