@@ -73,10 +73,6 @@ class RigResult:
         v = self.to_rig_frame(self.vertices)
         return v - np.array([0.0, 0.0, v[:, 2].min()])
 
-    def leg_length(self) -> float:
-        """Mean hip-to-hind-paw and shoulder-to-front-paw chain length of the fitted skeleton (rig frame)."""
-        return leg_length(self.rest_joints)
-
     def from_bind_relative(self, local_bind: np.ndarray) -> np.ndarray:
         """Local rotations that are relative to the *bind* pose (identity = the mesh as given; e.g. a motion retargeted
         onto the bind-pose skeleton) → the rig's zero-pose parameterisation that :meth:`animate` takes.
@@ -104,20 +100,13 @@ class RigResult:
         return self.to_asset_frame(posed)
 
 
-def leg_length(joints: np.ndarray) -> float:
-    """Mean length of the four leg chains (shoulder/hip to paw) of a (35, 3) skeleton."""
-    chains = (("LLeg1", "LLeg2", "LLeg3", "LFoot"), ("RLeg1", "RLeg2", "RLeg3", "RFoot"),
-              ("LLegBack1", "LLegBack2", "LLegBack3", "LFootBack"), ("RLegBack1", "RLegBack2", "RLegBack3", "RFootBack"))
-    total = 0.0
-    for chain in chains:
-        idx = [JOINT_INDEX[n] for n in chain]
-        total += float(np.linalg.norm(np.diff(joints[idx], axis=0), axis=1).sum())
-    return total / len(chains)
-
-
 def retarget_scale(rig_rest_joints: np.ndarray, motion_rest_joints: np.ndarray) -> float:
-    """Factor for a motion's root translation when it drives another skeleton: the ratio of leg lengths."""
-    return leg_length(rig_rest_joints) / max(leg_length(motion_rest_joints), 1e-12)
+    """Factor for a motion's root translation when it drives another skeleton: the one leg-length rule of
+    :func:`kirin_core.motion.retarget.leg_length_ratio` (hip-to-paw distances), which every retarget uses."""
+    from ..body.skeleton import NUM_JOINTS
+    from ..motion.retarget import leg_length_ratio
+    return leg_length_ratio(np.asarray(rig_rest_joints, np.float64), np.asarray(motion_rest_joints, np.float64),
+                            np.arange(NUM_JOINTS))
 
 
 SNAP_UP_DEGREES = 20.0      # a fitted up within this of an asset axis is taken to be that axis (the asset's floor)
