@@ -603,7 +603,7 @@ def case_two_species(a: _Asset) -> list[Case]:
                     0.2 * a.body_length, 0.0])
     vv, ff, src = _merge(a.vertices, a.faces, [(s * b.vertices + off, b.faces)])
     return [_case(a, "two_species", vv, ff, src, expect="refuse_or_largest", other_landmarks=s * b.joints + off,
-                  note=f"with a {b.species} at 60 %")]
+                  note=f"with {'an' if b.species[0] in 'aeiou' else 'a'} {b.species} at 60 %")]
 
 
 # ---- non-quadrupeds ---------------------------------------------------------------------------------------------
