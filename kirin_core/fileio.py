@@ -87,3 +87,41 @@ def load_npz(path: str | os.PathLike, what: str) -> dict[str, np.ndarray]:
             return {k: data[k] for k in data.files}
     except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
         raise KirinError(f"{path} is not a readable {what} file (it is truncated or corrupt: {exc}).") from None
+
+
+def _numpy_pickle_globals() -> list:
+    """The numpy names a checkpoint of plain arrays needs (array and scalar reconstruction, dtypes) — nothing that
+    calls other code. numpy 1.x keeps them in ``numpy.core``, 2.x in ``numpy._core``."""
+    import warnings
+    allowed: list = [np.ndarray, np.dtype]
+    for name in ("_core", "core"):
+        with warnings.catch_warnings():                    # numpy 2 warns that numpy.core is deprecated
+            warnings.simplefilter("ignore", DeprecationWarning)
+            multiarray = getattr(getattr(np, name, None), "multiarray", None)
+        for fn in ("_reconstruct", "scalar"):
+            f = getattr(multiarray, fn, None)
+            if f is not None and f not in allowed:
+                allowed.append(f)
+    kinds = (np.float64, np.float32, np.float16, np.int64, np.int32, np.int16, np.int8, np.uint8, np.bool_)
+    allowed += [type(np.dtype(k)) for k in kinds] + list(kinds)
+    return allowed
+
+
+def load_torch_data(path: str | os.PathLike, what: str) -> Any:
+    """A torch file (checkpoint, evaluator) read as *data only*: ``torch.load(weights_only=True)`` with numpy arrays
+    allowed, so a crafted file cannot run code (a pickle naming any other callable is refused before it is called).
+    One KirinError sentence if it is missing, unreadable or not plain data."""
+    import pickle
+
+    import torch
+    path = Path(path)
+    if not path.is_file():
+        raise KirinError(f"The {what} file {path} does not exist.")
+    try:
+        with torch.serialization.safe_globals(_numpy_pickle_globals()):
+            return torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError:
+        raise KirinError(f"{path} is not a {what} file Kirin can read as data (it names code to run, or is "
+                         f"corrupt); it was not loaded.") from None
+    except Exception as exc:  # noqa: BLE001 - any unreadable file is one sentence
+        raise KirinError(f"The {what} file {path} cannot be read ({type(exc).__name__}).") from None

@@ -12,6 +12,7 @@ torch = pytest.importorskip("torch")
 pytest.importorskip("onnx")
 
 from kirin_core.errors import KirinError  # noqa: E402
+from kirin_core.fileio import load_torch_data  # noqa: E402
 from kirin_core.motion.events import (APEX_SIGMA, PRIOR_BINS, FlightPrior, feature_apexes,  # noqa: E402
                                       flight_apexes, flight_frames, flight_signal, prior_label)
 
@@ -95,7 +96,7 @@ def flight_model(tmp_path_factory):
     raw = {**cfg.to_dict(), "out": str(d / "flight_run"), "model": {**cfg.model, "flight": True},
            "init_from": str(Path(cfg.out) / "latest.pt"), "steps": 6, "checkpoint_every": 6, "flight_lr_scale": 10.0}
     train(TrainConfig.from_dict(raw), progress=False)
-    state = torch.load(Path(raw["out"]) / "latest.pt", weights_only=False)
+    state = load_torch_data(Path(raw["out"]) / "latest.pt", "checkpoint")
     assert [len(g["params"]) for g in state["opt"]["param_groups"]] == [
         sum(1 for n, _ in state["model"].items() if not n.startswith("flight_mlp.")), 4]     # its own fast group
     with pytest.raises(KirinError, match="flight_lr_scale"):

@@ -481,13 +481,9 @@ def save_checkpoint(path: Path, state: dict) -> None:
 
 
 def load_checkpoint(path: str | os.PathLike) -> dict:
+    from ..fileio import load_torch_data
     path = Path(path)
-    if not path.is_file():
-        raise KirinError(f"The checkpoint {path} does not exist.")
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as exc:  # noqa: BLE001 - any unreadable file is one sentence
-        raise KirinError(f"The checkpoint {path} cannot be read ({type(exc).__name__}).") from None
+    state = load_torch_data(path, "checkpoint")                  # data only: a crafted file cannot run code
     if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
         raise KirinError(f"{path} is not a Kirin denoiser checkpoint.")
     return state

@@ -105,7 +105,8 @@ class Evaluator:
         if not path.is_file():
             raise KirinError(f"The evaluator {path} does not exist; train it with `kirin eval motion` "
                              f"(it trains one when missing).")
-        d = torch.load(path, map_location="cpu", weights_only=False)
+        from ..fileio import load_torch_data
+        d = load_torch_data(path, "evaluator")                  # data only: a crafted file cannot run code
         if not isinstance(d, dict) or d.get("format") != "kirin-evaluator":
             raise KirinError(f"{path} is not a Kirin evaluator file.")
         ev = cls(meta=d.get("meta", {}))
