@@ -12,6 +12,7 @@ bpy-free and torch-free:
 """
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 from typing import Callable
@@ -41,9 +42,31 @@ def load_motion(path: str | os.PathLike):
     raise KirinError(f"{p.name} is not a motion file Kirin reads (.npz clip or .bvh).")
 
 
+# Bounds of the numeric settings (issue 20: guidance 1e9 sent the root 45 km in 2 s, 1000 variations ran for minutes
+# and gigabytes). Guidance beyond ~10 only exaggerates (the shipped model is tuned at 1.5); 16 variations are one
+# batch of the sampler; seeds are numpy's 32-bit seeds; steps are the 1000 training steps at most.
+MAX_GUIDANCE = 20.0
+MAX_FLIGHT_GUIDANCE = 20.0
+MAX_VARIATIONS = 16
+MAX_SEED = 2 ** 32 - 1
+MAX_STEPS = 1000
+
+
+def _number(value, name: str, integer: bool = False) -> float:
+    """``value`` as a finite number, or one sentence naming the setting."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise KirinError(f"The {name} must be a number; got {value!r}.") from None
+    if not math.isfinite(v) or (integer and v != int(v)):
+        raise KirinError(f"The {name} must be a finite {'whole ' if integer else ''}number; got {value!r}.")
+    return v
+
+
 def check_generation_inputs(prompt: str | None, image: str | os.PathLike | None = None,
                             guidance: float | None = None, variations: int = 1,
-                            flight_guidance: float | None = None) -> str:
+                            flight_guidance: float | None = None, seed: int | None = None,
+                            steps: int | None = None) -> str:
     """The bad-input rules of generation, checked before any model is loaded; returns the normalised prompt."""
     if prompt is not None and not isinstance(prompt, str):
         raise KirinError(f"The prompt must be text, not {type(prompt).__name__}.")
@@ -52,12 +75,16 @@ def check_generation_inputs(prompt: str | None, image: str | os.PathLike | None 
         raise KirinError(f"The image {image} does not exist.")
     if not prompt and not image:
         raise KirinError("The prompt is empty and there is no image; give a prompt or an image of the animal.")
-    if guidance is not None and not guidance > 0:
-        raise KirinError(f"The guidance scale must be positive; got {guidance}.")
-    if flight_guidance is not None and not flight_guidance >= 0:
-        raise KirinError(f"The flight guidance must be zero or positive; got {flight_guidance}.")
-    if int(variations) < 1:
-        raise KirinError(f"The number of variations must be at least 1; got {variations}.")
+    if guidance is not None and not 0 < _number(guidance, "guidance scale") <= MAX_GUIDANCE:
+        raise KirinError(f"The guidance scale must be above 0 and at most {MAX_GUIDANCE:g}; got {guidance}.")
+    if flight_guidance is not None and not 0 <= _number(flight_guidance, "flight guidance") <= MAX_FLIGHT_GUIDANCE:
+        raise KirinError(f"The flight guidance must be from 0 to {MAX_FLIGHT_GUIDANCE:g}; got {flight_guidance}.")
+    if not 1 <= _number(variations, "number of variations", integer=True) <= MAX_VARIATIONS:
+        raise KirinError(f"The number of variations must be from 1 to {MAX_VARIATIONS}; got {variations}.")
+    if seed is not None and not 0 <= _number(seed, "seed", integer=True) <= MAX_SEED:
+        raise KirinError(f"The seed must be a whole number from 0 to {MAX_SEED}; got {seed}.")
+    if steps is not None and not 1 <= _number(steps, "number of sampling steps", integer=True) <= MAX_STEPS:
+        raise KirinError(f"The number of sampling steps must be from 1 to {MAX_STEPS}; got {steps}.")
     return prompt
 
 
@@ -73,7 +100,8 @@ def generate_clips(generator, prompt: str | None, image: str | os.PathLike | Non
 
     from .diffusion.prompt_animals import quadruped_prompt
     from .diffusion.prompt_limits import limited_prompt
-    prompt = quadruped_prompt(check_generation_inputs(prompt, image, guidance, variations, flight_guidance), say)
+    prompt = quadruped_prompt(check_generation_inputs(prompt, image, guidance, variations, flight_guidance, seed,
+                                                      steps), say)
     prompt = limited_prompt(prompt, say)
     seconds = clamp_seconds(seconds, say)
     cond = generator.conditions(prompt, image or None, say)

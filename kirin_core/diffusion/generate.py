@@ -119,7 +119,8 @@ def cli_generate(args) -> int:
         print(msg, file=sys.stderr)
     from ..pipeline import check_generation_inputs, generate_clips
     flight_guidance = getattr(args, "flight_guidance", None)
-    check_generation_inputs(args.prompt, args.image, args.guidance, args.variations, flight_guidance)
+    check_generation_inputs(args.prompt, args.image, args.guidance, args.variations, flight_guidance, args.seed,
+                            args.steps)
     paths = output_paths(args.out, args.variations)
     if not args.overwrite:
         for p in paths:
