@@ -388,8 +388,8 @@ def test_generate_command_and_bad_input(exported, tmp_path):
     long = " ".join(["wolf"] * 60)
     r = _kirin("generate", "--prompt", long, "--steps", "3", "--model", str(path), "--out", str(tmp_path / "c.npz"))
     assert r.returncode == 0 and "longer" in r.stderr
-    for args, needle in [(["--prompt", ""], "prompt or an image"), (["--prompt", "x", "--guidance", "0"], "positive"),
-                         (["--prompt", "x", "--flight-guidance", "-1"], "flight guidance must be zero or positive"),
+    for args, needle in [(["--prompt", ""], "prompt or an image"), (["--prompt", "x", "--guidance", "0"], "above 0"),
+                         (["--prompt", "x", "--flight-guidance", "-1"], "flight guidance must be from 0 to"),
                          (["--prompt", "x", "--model", str(tmp_path / "none.onnx")], "missing"),
                          (["--prompt", "x", "--image", str(tmp_path / "no.png")], "does not exist")]:
         a = list(args)

@@ -111,4 +111,4 @@ def test_batch_flight_guidance_key(tmp_path):
     assert r.returncode == 1, r.stdout[-3000:] + r.stderr[-3000:]
     st = {j["id"]: j for j in json.loads((out / "report.json").read_text())["jobs"]}
     assert st["off"]["status"] == "ok" and len(st["off"]["outputs"]) == 1
-    assert st["neg"]["status"] == "failed" and "flight guidance must be zero or positive" in st["neg"]["error"]
+    assert st["neg"]["status"] == "failed" and "flight guidance must be from 0 to" in st["neg"]["error"]
