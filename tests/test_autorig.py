@@ -91,7 +91,7 @@ def test_non_quadrupeds_get_a_warning_not_a_silent_rig():
     model = load_default_model()
     for shape in (trimesh.creation.icosphere(3), trimesh.creation.box((1.8, 4.5, 1.4))):
         rig = rig_mesh(check_mesh(shape.vertices, shape.faces, "shape"), model)
-        assert rig.warnings and "does not look like a quadruped" in rig.warnings[0]
+        assert any("does not look like a quadruped" in w for w in rig.warnings)
         assert rig.fit.confidence < 0.5
     v = model.shaped_vertices("wolf")
     rig = rig_mesh(check_mesh(v, model.faces, "wolf"), model)

@@ -25,7 +25,7 @@ from ..body.kinematics import forward_kinematics, skinning_transforms
 from ..body.model import BodyModel, body_length
 from ..body.skeleton import JOINT_INDEX
 from ..body.skinning import linear_blend_skinning
-from .fit import FitConfig, FitResult, fit_template
+from .fit import FitConfig, FitResult, fit_template, support_points
 from .mesh_io import Mesh, sample_surface, vertex_normals
 from .skin_transfer import transfer_weights
 
@@ -188,14 +188,28 @@ def rig_mesh(mesh: Mesh, model: BodyModel, *, mode: str = "clean", max_influence
     t0 = time.perf_counter()
     report(0.0, "sampling the surface")
     pts = sample_surface(mesh.vertices, mesh.faces, cfg.n_samples, seed=cfg.seed)
+    # A base plate or ground patch is left out of the fit (the template has nothing to match it; a plate 1.3× the
+    # footprint turned every orientation hypothesis), and the animal itself resampled as densely as without it.
+    support, up_hint, top = support_points(pts)
+    notes = []
+    animal = np.ones(len(mesh.vertices), bool)              # the mesh's vertices that are not the support
+    if up_hint is not None:
+        share = float(support.mean())
+        dense = sample_surface(mesh.vertices, mesh.faces, int(cfg.n_samples / max(1.0 - share, 0.05)) + 1,
+                               seed=cfg.seed + 1)
+        pts, animal = dense[dense @ up_hint > top], mesh.vertices @ up_hint > top
+        notes.append(f"A flat base or ground under the animal ({100 * share:.0f} % of the surface) was left out of "
+                     f"the fit.")
     # Include vertices too (thin parts such as ears and tails are under-sampled by area).
     rng = np.random.default_rng(cfg.seed)
-    vsel = mesh.vertices[rng.choice(len(mesh.vertices), min(len(mesh.vertices), cfg.n_samples // 3), replace=False)]
+    verts = mesh.vertices[animal]
+    vsel = verts[rng.choice(len(verts), min(len(verts), cfg.n_samples // 3), replace=False)]
     pts = np.concatenate([pts, vsel])
     timings["sample"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    fit = fit_template(model, pts, cfg, progress=lambda f, m: report(0.05 + 0.8 * f, m))
+    fit = fit_template(model, pts, cfg, progress=lambda f, m: report(0.05 + 0.8 * f, m), up_hint=up_hint)
+    fit.warnings[:0] = notes
     timings["fit"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -213,7 +227,7 @@ def rig_mesh(mesh: Mesh, model: BodyModel, *, mode: str = "clean", max_influence
     # the bind pose by the opposite amount (the mesh stays where it is)
     placement = level.placement.copy()
     rig_vertices = (mesh.vertices - placement[:3, 3]) @ placement[:3, :3] / fit.scale ** 2
-    offset = floor_offset(rig_vertices, weights, level.bind_rotmats, rest)
+    offset = floor_offset(rig_vertices[animal], weights[animal], level.bind_rotmats, rest)   # (its base is no paw)
     placement[:3, 3] += fit.scale * offset * level.up
     report(1.0, "rigged")
     return RigResult(vertices=mesh.vertices, faces=mesh.faces, weights=weights, rest_joints=rest,

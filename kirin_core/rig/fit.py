@@ -117,6 +117,49 @@ def orientation_hypotheses(points: np.ndarray) -> np.ndarray:
     return np.array(keep)
 
 
+SUPPORT_BAND = 0.15        # a base plate or ground patch lies in the lowest 15 % of the extent along some axis
+SUPPORT_BIN = 0.005        # in slabs this thin (fraction of the extent) ...
+SUPPORT_DENSITY = 0.04     # ... holding this fraction of the surface points or more
+SUPPORT_SPREAD = 0.5       # and spanning at least half the points' extent across the axis
+
+
+def support_points(points: np.ndarray) -> tuple[np.ndarray, np.ndarray | None, float]:
+    """Which surface points belong to a flat support under the animal (a display base, a ground patch), the
+    support's normal (None when there is none) and its top along that normal (points with ``p·n ≤ top`` are support).
+
+    A support is what the template has no counterpart for and what misleads every orientation hypothesis (a plate
+    1.3× the footprint is most of the surface): along each asset axis and each principal axis, the lowest
+    SUPPORT_BAND of the extent is cut into SUPPORT_BIN-thin slabs; slabs holding ≥ SUPPORT_DENSITY of all points
+    whose points span ≥ SUPPORT_SPREAD of the whole cloud across the axis are flat support (a lying animal's belly
+    or a standing animal's paws are neither that dense nor that wide); everything up to the top dense slab goes."""
+    pts = np.asarray(points, np.float64)
+    c = pts - pts.mean(0)
+    _, _, vt = np.linalg.svd(c[:: max(1, len(c) // 4000)], full_matrices=False)
+    dirs = np.concatenate([np.eye(3), -np.eye(3), vt, -vt])
+    best, best_mask, best_dir, best_top = 0.0, np.zeros(len(pts), bool), None, float("-inf")
+    for n in dirs:
+        h = pts @ n
+        lo, ext = float(h.min()), float(np.ptp(h))
+        if ext <= 0:
+            continue
+        nb = int(round(SUPPORT_BAND / SUPPORT_BIN))
+        idx = np.floor((h - lo) / (SUPPORT_BIN * ext)).astype(np.int64)
+        counts = np.bincount(idx[idx < nb], minlength=nb)
+        dense = np.flatnonzero(counts >= SUPPORT_DENSITY * len(pts))
+        if dense.size == 0:
+            continue
+        across = c - np.outer(c @ n, n)
+        span_all = np.ptp(across, axis=0).max()
+        slab = across[np.isin(idx, dense)]
+        if np.ptp(slab, axis=0).max() < SUPPORT_SPREAD * span_all:
+            continue
+        top = lo + (dense.max() + 2) * SUPPORT_BIN * ext
+        mask = h <= top
+        if mask.mean() > best and mask.mean() < 0.95:
+            best, best_mask, best_dir, best_top = float(mask.mean()), mask, n, top
+    return best_mask, best_dir, best_top
+
+
 def _skew_apply(d: np.ndarray) -> np.ndarray:
     """For vectors d (..., 3), the (..., 3, 3) matrix M with M @ ω = ω × d  (i.e. −[d]×)."""
     z = np.zeros(d.shape[:-1])
@@ -312,8 +355,9 @@ def _fit_one(prob: _Problem, target: np.ndarray, tree_t: cKDTree, R0: np.ndarray
 
 
 def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = None,
-                 hypotheses: np.ndarray | None = None, progress=None) -> FitResult:
-    """Fit ``model`` to asset surface ``points`` (N, 3). ``progress(fraction, message)`` is called as work advances."""
+                 hypotheses: np.ndarray | None = None, progress=None, up_hint: np.ndarray | None = None) -> FitResult:
+    """Fit ``model`` to asset surface ``points`` (N, 3). ``progress(fraction, message)`` is called as work advances;
+    ``up_hint`` (the normal of a base the animal stands on) keeps only the orientations within 45° of upright."""
     cfg = cfg or FitConfig()
     rng = np.random.default_rng(cfg.seed)
     pts = np.asarray(points, dtype=np.float64)
@@ -322,6 +366,9 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
     tree_t = cKDTree(pts)
     prob = _Problem(model, cfg)
     hyps = orientation_hypotheses(pts) if hypotheses is None else np.asarray(hypotheses)
+    if up_hint is not None and hypotheses is None:       # it stands on a base (:func:`support_points`): up is its normal
+        upright = hyps[hyps[:, :, 2] @ np.asarray(up_hint, np.float64) > np.cos(np.radians(45.0))]
+        hyps = upright if len(upright) else hyps
     scale_ref = float(np.sqrt(((pts - pts.mean(0)) ** 2).sum(1).mean())) * 2.0
     # Coarse search over orientations on a light subsample: a few similarity+β steps each; the most promising go on.
     scan_cfg = FitConfig(**{**cfg.__dict__, "n_template": cfg.scan_template})
@@ -369,6 +416,17 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
             break
         if c[0] < 1.5 * coarse[0][0] and all(c[1] != f[1] for f in finalists):
             finalists.append(c)
+    # Head and tail: a pose the coarse fit cannot read (grazing, mid-gallop) can leave the animal back to front with
+    # a similar Chamfer cost, so the best orientation turned 180° about its up joins the finalists and the pose-free
+    # fits decide (measured on the rig suite: a grazing horse and a galloping cow were fitted reversed).
+    _, i0, p0 = finalists[0]
+    flip_r = p0[3] @ np.diag([-1.0, -1.0, 1.0])
+    if all(float(geodesic_angle(flip_r, f[2][3])) > np.radians(90.0) for f in finalists):
+        init = (p0[0], p0[1]) + _moment_similarity(scan_prob, p0[0], p0[1], flip_r, scan_pts)
+        pf, cf = _fit_one(scan_prob, scan_pts, scan_tree, flip_r, cfg, scale_ref, cfg.coarse_iterations,
+                          free_pose=False, init=init)
+        hyps = np.concatenate([hyps, flip_r[None]])
+        finalists.append((cf, len(hyps) - 1, pf))
     # Coarse to fine: the finalists' pose-free fits on a mid-size subset (most of the iterations, at a third of the
     # cost), then the winner alone polished on the full subsets.
     mid_prob = _Problem(model, FitConfig(**{**cfg.__dict__, "n_template": cfg.mid_template}))

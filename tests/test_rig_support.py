@@ -1,0 +1,42 @@
+"""A display base or a ground patch under the animal (issue 18 suite: every such mesh was fitted on its side, joint
+error 52–117 %) is found, left out of the fit, and the animal rigged upright as without it."""
+import numpy as np
+import pytest
+import trimesh
+
+from kirin_core.body.model import body_length, load_default_model
+from kirin_core.rig.autorig import rig_mesh
+from kirin_core.rig.fit import support_points
+from kirin_core.rig.mesh_io import check_mesh, sample_surface
+
+
+@pytest.fixture(scope="module")
+def horse():
+    from kirin_core.data import quaternius
+    return quaternius.load_asset("horse")
+
+
+def _with_plate(v, f, thickness=0.04, grow=1.3):
+    lo, hi = v.min(0), v.max(0)
+    h = hi[2] - lo[2]
+    box = trimesh.creation.box((grow * (hi[0] - lo[0]) + 0.1 * h, 1.15 * (hi[1] - lo[1]), thickness * h))
+    bv = np.asarray(box.vertices) + [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2] + 0.01 * h - 0.5 * thickness * h]
+    return np.concatenate([v, bv]), np.concatenate([f, np.asarray(box.faces) + len(v)])
+
+
+def test_a_plate_is_found_and_a_plain_animal_has_none(horse):
+    v, f = _with_plate(horse.vertices, horse.faces)
+    mask, up, top = support_points(sample_surface(v, f, 3000, seed=0))
+    assert up is not None and up @ [0.0, 0.0, 1.0] > 0.99 and mask.mean() > 0.3
+    assert top < horse.vertices[:, 2].min() + 0.05 * np.ptp(horse.vertices[:, 2])
+    _, none, _ = support_points(sample_surface(horse.vertices, horse.faces, 3000, seed=0))
+    assert none is None
+
+
+def test_an_animal_on_a_plate_is_rigged_upright(horse):
+    v, f = _with_plate(horse.vertices, horse.faces)
+    rig = rig_mesh(check_mesh(v, f, "horse on a plate"), load_default_model())
+    err = np.linalg.norm(rig.fit.joints - horse.joints, axis=1).mean() / body_length(horse.joints)
+    assert err < 0.06, err
+    assert rig.fit.rotation[:, 2] @ [0.0, 0.0, 1.0] > np.cos(np.radians(15.0))
+    assert any("flat base" in w for w in rig.warnings)
