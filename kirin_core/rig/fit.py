@@ -49,7 +49,6 @@ class FitConfig:
     w_pose: float = 1e-6             # bind-pose prior (radians)
     damping: float = 1e-4
     tolerance: float = 2e-3          # stop when an iteration lowers the cost by less than this fraction
-    max_shape_distance: float = 4.5  # β̂ farther than this from every preset → "does not look like a quadruped"
     seed: int = 0
     # Shape presets tried as starting points for the most promising orientations (those the model has).
     preset_starts: tuple[str, ...] = ("cats", "dogs", "horses", "cows", "hippos", "rabbit", "elephant")
@@ -75,9 +74,10 @@ class FitResult:
     vertices: np.ndarray             # (V, 3) fitted template vertices in the asset frame
     residual: float                  # RMS bidirectional Chamfer distance / body length
     confidence: float                # 0..1
-    shape_distance: float            # distance of β̂ to the nearest shape preset (β units)
+    shape_distance: float            # distance of β̂ to the nearest shape preset (β units, "size" left out)
     hypothesis: int                  # index of the winning orientation hypothesis
     warnings: list[str] = field(default_factory=list)
+    shape_norm: float = 0.0          # |β̂| ("size" left out): its distance from the mean animal
 
     @property
     def body_length(self) -> float:
@@ -354,6 +354,29 @@ def _fit_one(prob: _Problem, target: np.ndarray, tree_t: cKDTree, R0: np.ndarray
     return (beta, rot, s, R, t), cost
 
 
+# How implausible a fitted shape is (β units): its distance from the mean animal, or from the nearest preset plus
+# PRESET_MARGIN when that is smaller (an elephant or hippo preset lies 9–11 units out). Measured on the rig suite with
+# leave-one-species-out templates (an unseen species has no preset of its own: under the earlier rule, distance to
+# the nearest preset alone, the held-out alpaca, wolf and cow read 5.2–8.0 and 26 of 121 good rigs were refused):
+# good fits ≤ 9.02, the procedural biped, bird and sphere ≥ 9.4. MAX_PLAUSIBILITY sits between them, where
+# fit_confidence reaches 1/3 (kirin_core.rig.verdict.REFUSE_CONFIDENCE). The margin is thin (a biped of other
+# proportions may pass); the residual and the verdict's other checks stand beside it.
+PRESET_MARGIN = 3.5
+MAX_PLAUSIBILITY = 9.2
+
+
+def shape_plausibility(shape_norm: float, shape_distance: float) -> float:
+    """min(|β̂|, distance to the nearest preset + PRESET_MARGIN): larger is less like any animal."""
+    return float(min(shape_norm, shape_distance + PRESET_MARGIN))
+
+
+def fit_confidence(residual: float, plausibility: float) -> float:
+    """0..1 from the fit residual (fraction of body length: 1/3 at 6 %) and the shape's implausibility (1/3 at
+    MAX_PLAUSIBILITY); the smaller of the two."""
+    return float(np.clip(min(1.0 - (residual - 0.02) / 0.06, 1.0 - (plausibility - (MAX_PLAUSIBILITY - 2.0)) / 3.0),
+                         0.0, 1.0))
+
+
 def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = None,
                  hypotheses: np.ndarray | None = None, progress=None, up_hint: np.ndarray | None = None) -> FitResult:
     """Fit ``model`` to asset surface ``points`` (N, 3). ``progress(fraction, message)`` is called as work advances;
@@ -457,19 +480,22 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
     bl = float(body_length(joints_a))
     residual = float(np.sqrt(0.5 * (np.mean(d1 ** 2) + np.mean(d2 ** 2)))) / max(bl, 1e-12)
     # A non-quadruped (a ball, a box, a car, a biped) can often be matched closely by an absurdly deformed template,
-    # so the residual alone does not reveal it; how far β̂ lies from every known animal does (measured: the seven
-    # real species ≤ 3.2, spheres, boxes, cylinders, capsules, tori ≥ 5.5; "size" excluded).
+    # so the residual alone does not reveal it; how implausible β̂ is does (shape_plausibility).
     presets = np.array([np.asarray(b) for b in model.presets.values()]) if model.presets else np.zeros((1, len(beta)))
     # Overall size trades off against the similarity's scale, so it is left out of the comparison.
     keep = np.array([n != "size" for n in model.shape_names]) if len(model.shape_names) == len(beta) \
         else np.ones(len(beta), bool)
     shape_distance = float(np.min(np.linalg.norm((presets - beta)[:, keep], axis=1)))
-    confidence = float(np.clip(min(1.0 - (residual - 0.02) / 0.06, 1.0 - (shape_distance - 3.5) / 3.0), 0.0, 1.0))
+    shape_norm = float(np.linalg.norm(beta[keep]))
+    plausibility = shape_plausibility(shape_norm, shape_distance)
+    confidence = fit_confidence(residual, plausibility)
     warnings = []
-    if residual > 0.06 or shape_distance > cfg.max_shape_distance:
+    if residual > 0.06 or plausibility > MAX_PLAUSIBILITY:
         why = (f"fit residual {100 * residual:.1f} % of body length" if residual > 0.06
-               else f"its fitted shape is {shape_distance:.1f} units from every known animal")
+               else f"its fitted shape is {shape_norm:.1f} units from the mean animal and {shape_distance:.1f} from "
+                    f"every known one")
         warnings.append(f"The mesh does not look like a quadruped ({why}); the rig may be unusable.")
     return FitResult(beta=beta, bind_rotmats=rot, scale=float(s), rotation=R, translation=t, joints=joints_a,
                      vertices=verts_a, residual=residual, confidence=confidence, shape_distance=shape_distance,
+                     shape_norm=shape_norm,
                      hypothesis=int(hyp), warnings=warnings)
