@@ -20,4 +20,6 @@ for sp in quaternius.SPECIES:
         res[name].append((dt, err))
 for name, rows in res.items():
     t = np.array(rows)
-    print(f"{name:8s} time {t[:,0].sum():6.2f} s (ratio to old {t[:,0].sum()/np.array(res['old'])[:,0].sum():.2f})  joint err mean {t[:,1].mean():.2f} max {t[:,1].max():.2f}  per: {np.round(t[:,1],2).tolist()}")
+    ratio = t[:, 0].sum() / np.array(res["old"])[:, 0].sum()
+    print(f"{name:8s} time {t[:, 0].sum():6.2f} s (ratio to old {ratio:.2f})  joint err mean {t[:, 1].mean():.2f} "
+          f"max {t[:, 1].max():.2f}  per: {np.round(t[:, 1], 2).tolist()}")

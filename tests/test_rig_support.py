@@ -20,7 +20,8 @@ def _with_plate(v, f, thickness=0.04, grow=1.3):
     lo, hi = v.min(0), v.max(0)
     h = hi[2] - lo[2]
     box = trimesh.creation.box((grow * (hi[0] - lo[0]) + 0.1 * h, 1.15 * (hi[1] - lo[1]), thickness * h))
-    bv = np.asarray(box.vertices) + [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2] + 0.01 * h - 0.5 * thickness * h]
+    centre = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2] + 0.01 * h - 0.5 * thickness * h]
+    bv = np.asarray(box.vertices) + centre
     return np.concatenate([v, bv]), np.concatenate([f, np.asarray(box.faces) + len(v)])
 
 
