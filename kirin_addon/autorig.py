@@ -1,9 +1,19 @@
 """Auto-rig a Blender mesh object: arrays out, ``kirin_core.rig.autorig.rig_mesh``, armature + groups + modifier in.
 
-No algorithm here (DESIGN.md §1): the fit and the weights come from the core. The user's mesh data is never moved or
-rewritten: the armature object carries the rig→asset similarity as its matrix, the mesh is parented to it keeping its
-world placement, and our vertex groups are added next to any others. Nothing is left behind when rigging fails or is
-cancelled (:func:`remove_rig` undoes exactly what :func:`apply_rig` created).
+No algorithm here (DESIGN.md §1): the fit, the weights and the verdict (:mod:`kirin_core.rig.verdict`) come from the
+core. A rig the verdict calls unusable is refused before anything is created (:class:`RigRefused`, one sentence),
+unless forced. Nothing is left behind when rigging fails or is cancelled (:func:`remove_rig` undoes exactly what
+:func:`apply_rig` created).
+
+Transforms (what engines see): the rig→asset similarity ``placement = [s·R | t]`` is applied *into the bones* —
+rest heads, tails and rolls are the placement-mapped bind skeleton, in world space — and the armature object has the
+identity transform, so an exported file's armature node has no scale or rotation. The user's mesh is never
+rewritten: its data and its object transform stay as they are (applying a non-identity object transform into the
+vertices would change the user's mesh data, and resetting it would move their object); it is parented to the
+identity armature keeping its world placement, and the Armature modifier deforms it correctly whatever its own
+transform. A mesh object that already has the identity transform (as every mesh `kirin rig` and batch import does:
+:func:`kirin_addon.import_mesh.import_mesh_file` applies the importer's object transform into *its own copy*) then
+gives a file whose armature and mesh nodes are both identity.
 """
 from __future__ import annotations
 
@@ -14,7 +24,10 @@ from . import blender_io
 from ._core import core
 
 KirinError = core("errors").KirinError
+_verdict = core("rig.verdict")
+RigRefused = _verdict.RigRefused
 JOINT_NAMES = blender_io.JOINT_NAMES
+ADDON_FORCE_HINT = "press Rig Anyway to rig it as it is"
 
 
 def check_rig_target(obj) -> None:
@@ -60,18 +73,36 @@ def compute_rig(obj, model=None, progress=None, mode: str = "clean"):
     return compute_rig_from_mesh(rig_input(obj), model, progress, mode)
 
 
-def apply_rig(obj, rig, name: str | None = None):
+def refusal(rig, force_hint: str = ADDON_FORCE_HINT) -> str | None:
+    """The verdict's sentence when ``rig`` is unusable (:func:`kirin_core.rig.verdict.unusable_reason`), else None."""
+    return _verdict.unusable_reason(rig, force_hint)
+
+
+def rig_warnings(rig, scene=None) -> list[str]:
+    """The rig's warnings and the size warning, measured in metres with the scene's unit scale."""
+    scene = scene if scene is not None else bpy.context.scene
+    unit = float(scene.unit_settings.scale_length) if scene is not None else 1.0
+    return _verdict.rig_warnings(rig, unit or 1.0)
+
+
+def apply_rig(obj, rig, name: str | None = None, force: bool = False, force_hint: str = ADDON_FORCE_HINT):
     """Create the armature for a computed rig and skin ``obj`` to it; returns the armature object.
 
-    On any error everything created so far is removed again and the error re-raised."""
+    An unusable rig (the verdict) raises :class:`RigRefused` before anything is created unless ``force``. The
+    placement goes into the bones and the armature object stays identity (see the module docstring). On any error
+    everything created so far is removed again and the error re-raised."""
     check_rig_target(obj)
+    why = refusal(rig, force_hint)
+    if why is not None and not force:
+        raise RigRefused(why)
     name = name or f"{obj.name}_rig"
     created = {"armature": None, "groups": [], "modifier": None, "parent": (obj.parent, obj.matrix_parent_inverse.copy(),
                                                                              obj.matrix_world.copy())}
     try:
         collection = obj.users_collection[0] if obj.users_collection else None
         arm = blender_io.build_armature(name, rig.rest_joints, collection, bind_rotmats=rig.bind_rotmats,
-                                        matrix_world=rig.placement)
+                                        placement=rig.placement,
+                                        bind_translation=getattr(rig, "bind_translation", None))
         created["armature"] = arm
         before = {g.name for g in obj.vertex_groups}
         blender_io.write_vertex_groups(obj, rig.weights)
@@ -81,6 +112,8 @@ def apply_rig(obj, rig, name: str | None = None):
         arm["kirin_rig_residual"] = float(rig.fit.residual)
         arm["kirin_rig_confidence"] = float(rig.fit.confidence)
         arm["kirin_beta"] = [float(b) for b in rig.beta]
+        if why is not None:
+            arm["kirin_forced"] = why
         return arm
     except BaseException:
         remove_rig(obj, created)
@@ -107,7 +140,9 @@ def remove_rig(obj, created: dict) -> None:
             bpy.data.armatures.remove(data)
 
 
-def rig_object(obj, model=None, progress=None, mode: str = "clean"):
-    """Synchronous auto-rig (background mode, batch, CLI): returns (armature object, core rig)."""
+def rig_object(obj, model=None, progress=None, mode: str = "clean", force: bool = False,
+               force_hint: str = ADDON_FORCE_HINT):
+    """Synchronous auto-rig (background mode, batch, CLI): returns (armature object, core rig). Raises
+    :class:`RigRefused` (nothing created) when the rig is unusable and not ``force``."""
     rig = compute_rig(obj, model, progress, mode)
-    return apply_rig(obj, rig), rig
+    return apply_rig(obj, rig, force=force, force_hint=force_hint), rig

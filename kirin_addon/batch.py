@@ -1,7 +1,7 @@
 """Batch entry for technical directors: many assets × motions in one go, headless.
 
-    blender -b -P <extension>/batch.py -- --jobs jobs.jsonl --out DIR [--workers N] [--overwrite]
-    python -m kirin_addon.batch --jobs jobs.jsonl --out DIR [--workers N] [--overwrite]     # PyPI bpy module
+    blender -b -P <extension>/batch.py -- --jobs jobs.jsonl --out DIR [--workers N] [--overwrite] [--force]
+    python -m kirin_addon.batch --jobs jobs.jsonl --out DIR [--workers N] [--overwrite] [--force]   # PyPI bpy
 
 (In a development checkout the script is ``kirin_addon/batch.py``; in the installed extension it sits at the
 extension's root.) ``jobs.jsonl`` holds one JSON object per line (blank lines and ``#`` lines are skipped)::
@@ -14,7 +14,10 @@ extension's root.) ``jobs.jsonl`` holds one JSON object per line (blank lines an
 A job is an asset — ``mesh`` (GLB/glTF/OBJ/FBX/PLY/STL, auto-rigged; relative paths are relative to the jobs
 file) or ``preset`` (the shipped template under a species preset) — plus either ``prompts``/``prompt`` (generation
 through the ONNX run-time path) or ``motions`` (our clip ``.npz`` or BVH files, retargeted onto the asset), plus
-``formats`` (default ``["glb"]``) and an optional engine preset. Each take is written to
+``formats`` (default ``["glb"]``) and an optional engine preset. A mesh whose rig the verdict calls unusable
+(:mod:`kirin_core.rig.verdict`: not a quadruped, or too unsure) fails its job with that one sentence and writes
+nothing, unless the job has ``"force": true`` or the batch ``--force`` (the record then has ``"forced": true`` and
+``"forced_reason"``). Each take is written to
 ``DIR/<id>/<id>_<take>.<format>`` atomically; existing files are never replaced without ``--overwrite`` (the job
 fails before doing any work). A failed job (or a broken line) is reported in one line and the others go on;
 ``DIR/report.json`` lists every job; the exit code is 1 when any job failed, 2 for bad arguments.
@@ -51,7 +54,7 @@ from pathlib import Path  # noqa: E402
 FORMATS = ("glb", "fbx")
 JOB_KEYS = {"id", "mesh", "preset", "strip_rig", "prompt", "prompts", "image", "seconds", "seed", "guidance",
             "flight_guidance", "variations", "motions", "formats", "engine", "in_place", "loop", "foot_lock", "fps",
-            "mode", "model"}
+            "mode", "model", "force"}
 
 
 class JobError(Exception):
@@ -103,6 +106,8 @@ def _job_id(d: dict, n: int) -> str:
 
 
 def _check_job(job: dict) -> None:
+    if "force" in job and not isinstance(job["force"], bool):
+        raise JobError(f"\"force\" must be true or false, got {job['force']!r}")
     if bool(job.get("mesh")) == bool(job.get("preset")):
         raise JobError("give exactly one of \"mesh\" (a file) or \"preset\" (a template species)")
     prompts = _prompts(job)
@@ -137,7 +142,10 @@ def _outputs(job: dict, out: Path, names: list[str]) -> list[Path]:
     return [out / job["id"] / f"{job['id']}_{n}.{f}" for n in names for f in job["formats"]]
 
 
-def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print) -> dict:
+FORCE_HINT = 'rig it anyway with "force": true in the job (or batch --force)'
+
+
+def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force: bool = False) -> dict:
     import bpy
 
     from . import autorig, blender_io, export, takes
@@ -182,10 +190,16 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print) -> dic
         scene.render.fps, scene.render.fps_base = int(job.get("fps", 30)), 1.0
         if job.get("mesh"):
             mesh_path = _resolve(job["mesh"], base)
-            obj = import_mesh_file(mesh_path, strip_rig=bool(job.get("strip_rig", False)))
-            arm, rig = autorig.rig_object(obj, mode=job.get("mode", "clean"))
+            obj = import_mesh_file(mesh_path, strip_rig=bool(job.get("strip_rig", False)), apply_transform=True)
+            rig = autorig.compute_rig(obj, mode=job.get("mode", "clean"))
             rec["fit_residual_pct"] = round(100 * rig.fit.residual, 3)
-            rec["warnings"] = list(rig.warnings)
+            rec["confidence"] = round(float(rig.fit.confidence), 3)
+            reason = autorig.refusal(rig, FORCE_HINT)
+            arm = autorig.apply_rig(obj, rig, force=force or bool(job.get("force", False)), force_hint=FORCE_HINT)
+            rec["forced"] = reason is not None
+            if reason is not None:
+                rec["forced_reason"] = reason
+            rec["warnings"] = autorig.rig_warnings(rig)
         else:
             model = core("body.model").load_default_model()
             beta = model.preset(str(job["preset"]))
@@ -223,19 +237,22 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print) -> dic
 
 
 # ---- the driver ---------------------------------------------------------------------------------------------------
-def _worker_command(jobs_file: Path, out: Path, report: Path, overwrite: bool) -> list[str]:
+def _worker_command(jobs_file: Path, out: Path, report: Path, overwrite: bool, force: bool = False) -> list[str]:
     import bpy
     args = ["--jobs", str(jobs_file), "--out", str(out), "--workers", "1", "--report", str(report),
             "--base", str(jobs_file.parent)]
     if overwrite:
         args.append("--overwrite")
+    if force:
+        args.append("--force")
     if bpy.app.binary_path and Path(bpy.app.binary_path).name.lower().startswith("blender"):
         return [bpy.app.binary_path, "-b", "--python-exit-code", "1", "-P", str(Path(__file__).resolve()), "--",
                 *args, "--worker"]
     return [sys.executable, "-m", f"{__package__}.batch", *args, "--worker"]
 
 
-def run_parallel(jobs: list[dict], out: Path, base: Path, overwrite: bool, workers: int) -> list[dict]:
+def run_parallel(jobs: list[dict], out: Path, base: Path, overwrite: bool, workers: int,
+                 force: bool = False) -> list[dict]:
     """Split the jobs round-robin over ``workers`` subprocesses; each writes a partial report; merge in job order."""
     with tempfile.TemporaryDirectory(prefix="kirin-batch-", dir=out) as tmp:
         procs = []
@@ -252,7 +269,7 @@ def run_parallel(jobs: list[dict], out: Path, base: Path, overwrite: bool, worke
             jf = Path(tmp) / f"jobs_{w}.jsonl"
             jf.write_text("".join(json.dumps(j) + "\n" for j in part))
             rp = Path(tmp) / f"report_{w}.json"
-            procs.append((subprocess.Popen(_worker_command(jf, out, rp, overwrite), env=env), rp, part))
+            procs.append((subprocess.Popen(_worker_command(jf, out, rp, overwrite, force), env=env), rp, part))
         records = []
         for proc, rp, part in procs:
             proc.wait()
@@ -271,6 +288,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", required=True, help="output folder (report.json goes here)")
     ap.add_argument("--workers", type=int, default=1, help="run the jobs in N subprocesses")
     ap.add_argument("--overwrite", action="store_true", help="replace existing output files")
+    ap.add_argument("--force", action="store_true",
+                    help="write every job's rig even when the fit says it is unusable (the report says why)")
     ap.add_argument("--report", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--base", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
@@ -298,9 +317,9 @@ def main(argv: list[str] | None = None) -> int:
     if not a.worker:
         print(f"kirin batch: {len(jobs)} job(s) from {jobs_file.name} → {out} ({a.workers} worker(s))", flush=True)
     if a.workers > 1 and len(jobs) > 1:
-        records = run_parallel(jobs, out, base, a.overwrite, min(a.workers, len(jobs)))
+        records = run_parallel(jobs, out, base, a.overwrite, min(a.workers, len(jobs)), a.force)
     else:
-        records = [run_job(j, out, Path(j.pop("_base", base)), a.overwrite) for j in jobs]
+        records = [run_job(j, out, Path(j.pop("_base", base)), a.overwrite, force=a.force) for j in jobs]
     failed = [r for r in records if r["status"] != "ok"]
     report = {"format": "kirin-batch-report", "version": 1, "jobs_file": str(jobs_file), "out": str(out),
               "workers": a.workers, "seconds": round(time.perf_counter() - t0, 3), "jobs": records,
@@ -320,6 +339,8 @@ def cli_batch(args) -> int:
     argv = ["--jobs", args.jobs, "--out", args.out, "--workers", str(args.workers)]
     if args.overwrite:
         argv.append("--overwrite")
+    if getattr(args, "force", False):
+        argv.append("--force")
     return main(argv)
 
 

@@ -84,15 +84,22 @@ def mesh_arrays(obj) -> tuple[np.ndarray, np.ndarray]:
 
 # ---- armature --------------------------------------------------------------------------------------------------
 def build_armature(name: str, rest_joints: np.ndarray, collection=None, tolerance: float = 1e-3,
-                   bind_rotmats: np.ndarray | None = None, matrix_world: np.ndarray | None = None):
+                   bind_rotmats: np.ndarray | None = None, matrix_world: np.ndarray | None = None,
+                   placement: np.ndarray | None = None, bind_translation: np.ndarray | None = None):
     """An armature object with the 35 SMAL bones (names, parents), built in one edit-mode pass.
 
     Each edit bone gets the head, tail and roll of ``bone_frames.bone_rest_frames`` (set through ``EditBone.matrix``),
     and after leaving edit mode every ``bone.matrix_local`` rotation is checked against the core frames. An
-    auto-rigged asset passes its bind pose θ_bind: the rest pose is then the bind pose (``bone_frames.bind_bone_frames``)
-    and the zero-pose joints and θ_bind are stored on the armature data (``kirin_rest_joints``,
-    ``kirin_bind_rotmats``) so that :func:`bake_motion` writes quaternions relative to the bind pose.
-    ``matrix_world`` (4×4, e.g. the rig→asset similarity) places the armature object.
+    auto-rigged asset passes its bind pose θ_bind: the rest pose is then the bind pose (``bone_frames.bind_bone_frames``,
+    shifted by the bind pose's root offset ``bind_translation``) and the zero-pose joints, θ_bind and the offset are
+    stored on the armature data (``kirin_rest_joints``, ``kirin_bind_rotmats``, ``kirin_bind_translation``) so that
+    :func:`bake_motion` writes quaternions relative to the bind pose.
+
+    ``placement`` (4×4 ``[s·R | t]``, the rig→asset similarity of an auto-rigged asset) is applied *into the bones*:
+    heads, tails and rolls are the rig-frame bind skeleton mapped by it (bone lengths × s, frames ``R·E``), the
+    armature object keeps the identity transform, and the placement is stored (``kirin_placement``) so that
+    :func:`bake_motion` turns core rig-frame motion into pose keys (engines then see no root scale or rotation).
+    ``matrix_world`` (4×4) places the armature object itself (default identity).
     """
     rest_joints = np.asarray(rest_joints, dtype=np.float64)
     if rest_joints.shape != (NUM_JOINTS, 3) or not np.all(np.isfinite(rest_joints)):
@@ -104,10 +111,22 @@ def build_armature(name: str, rest_joints: np.ndarray, collection=None, toleranc
     else:
         bind_rotmats = np.asarray(bind_rotmats, dtype=np.float64)
         frames, heads, tails = _bf.bind_bone_frames(rest_joints, bind_rotmats)
+    if bind_translation is not None:
+        bind_translation = np.asarray(bind_translation, dtype=np.float64).reshape(3)
+        heads, tails = heads + bind_translation, tails + bind_translation
+    if placement is not None:
+        placement = np.asarray(placement, dtype=np.float64)
+        s, rot, t = similarity_parts(placement)
+        frames = rot @ frames
+        heads, tails = s * heads @ rot.T + t, s * tails @ rot.T + t
     arm = bpy.data.armatures.new(name)
     arm["kirin_rest_joints"] = rest_joints.ravel().tolist()
     if bind_rotmats is not None:
         arm["kirin_bind_rotmats"] = bind_rotmats.ravel().tolist()
+    if bind_translation is not None:
+        arm["kirin_bind_translation"] = bind_translation.tolist()
+    if placement is not None:
+        arm["kirin_placement"] = placement.ravel().tolist()
     obj = bpy.data.objects.new(name, arm)
     if matrix_world is not None:
         obj.matrix_world = Matrix(np.asarray(matrix_world, dtype=np.float64).tolist())
@@ -175,6 +194,38 @@ def armature_bind_rotmats(arm_obj) -> np.ndarray | None:
     """θ_bind (35, 3, 3) stored by :func:`build_armature` for an auto-rigged asset, or None (bound at zero pose)."""
     data = arm_obj.data.get("kirin_bind_rotmats")
     return None if data is None else np.asarray(list(data), dtype=np.float64).reshape(NUM_JOINTS, 3, 3)
+
+
+def similarity_parts(placement: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """(s, R, t) of a 4×4 similarity ``[s·R | t]`` (R a proper rotation); one sentence if it is not one."""
+    a = np.asarray(placement, dtype=np.float64)[:3, :3]
+    det = float(np.linalg.det(a))
+    if not np.all(np.isfinite(placement)) or det <= 0:
+        raise KirinError("The rig placement is not a proper similarity (scale × rotation + translation).")
+    s = float(np.cbrt(det))
+    rot = a / s
+    if float(np.abs(rot.T @ rot - np.eye(3)).max()) > 1e-6:
+        raise KirinError("The rig placement has a non-uniform scale or shear; the bones cannot carry it.")
+    return s, rot, np.asarray(placement, dtype=np.float64)[:3, 3].copy()
+
+
+def armature_placement(arm_obj) -> np.ndarray:
+    """The rig→asset similarity applied into the bones by :func:`build_armature` (identity when none was)."""
+    data = arm_obj.data.get("kirin_placement")
+    return np.eye(4) if data is None else np.asarray(list(data), dtype=np.float64).reshape(4, 4)
+
+
+def armature_bind_translation(arm_obj) -> np.ndarray:
+    """The bind pose's root offset (rig frame) stored by :func:`build_armature` (zero when none was)."""
+    data = arm_obj.data.get("kirin_bind_translation")
+    return np.zeros(3) if data is None else np.asarray(list(data), dtype=np.float64).reshape(3)
+
+
+def armature_rig_frames(arm_obj) -> np.ndarray:
+    """(35, 3, 3) the bones' rest frames in the *rig frame* (``Rᵀ · matrix_local``): what the core's conventions
+    (``bone_frames``) are written in, whether or not the placement was applied into the bones."""
+    _, rot, _ = similarity_parts(armature_placement(arm_obj))
+    return rot.T @ armature_rest_frames(arm_obj)
 
 
 def armature_zero_pose_joints(arm_obj) -> np.ndarray:
@@ -327,7 +378,9 @@ def bake_motion(arm_obj, rotmats, root_translation=None, fps: float = 20.0, acti
                 frame_start: int = 1, set_scene_range: bool = True):
     """Key a motion onto the armature as one new action and assign it; returns the action.
 
-    ``rotmats`` (T, 35, 3, 3) are core local rotations, ``root_translation`` (T, 3) world-axis root offsets; frame t
+    ``rotmats`` (T, 35, 3, 3) are core local rotations, ``root_translation`` (T, 3) root offsets (both in the rig
+    frame, as :meth:`kirin_core.rig.autorig.RigResult.animate` takes them; the placement and bind offset stored by
+    :func:`build_armature` are applied here, so Blender shows what ``animate`` computes); frame t
     lands at scene frame ``frame_start + t · scene_fps / fps`` (so the timing is right at any scene fps).
     Quaternions come from ``bone_frames.local_to_pose_quaternions`` with the armature's own rest frames.
     """
@@ -344,9 +397,17 @@ def bake_motion(arm_obj, rotmats, root_translation=None, fps: float = 20.0, acti
             raise KirinError(f"The root translation must be ({n}, 3) finite values, got {root_translation.shape}.")
     if fps <= 0:
         raise KirinError(f"The motion fps must be positive, got {fps}.")
+    if root_translation is None and np.any(armature_bind_translation(arm_obj) != 0):
+        root_translation = np.zeros((n, 3))     # (the zero-pose root is off the bind root: key where it stands)
+    if root_translation is None:
+        arm_obj.pose.bones[JOINT_NAMES[0]].location = (0.0, 0.0, 0.0)   # (not left where an earlier take put it)
     scene = bpy.context.scene
     scene_fps = scene.render.fps / scene.render.fps_base
-    frames = armature_rest_frames(arm_obj)
+    # Core motion lives in the rig frame. With the placement [s·R | t] applied into the bones, a pose-bone
+    # quaternion is the same as in the rig frame (every rest frame is R·E, so Rᵀ cancels), and the root's location
+    # is the rig-frame root offset from the bind root, × s, in the root bone's rig-frame rest axes.
+    scale, _, _ = similarity_parts(armature_placement(arm_obj))
+    frames = armature_rig_frames(arm_obj)
     quats = _continuous(_bf.local_to_pose_quaternions(rotmats, frames, armature_bind_rotmats(arm_obj)))  # (T,35,4)
     key_frames = frame_start + np.arange(n) * (scene_fps / fps)
 
@@ -356,7 +417,7 @@ def bake_motion(arm_obj, rotmats, root_translation=None, fps: float = 20.0, acti
         for c in range(4):
             channels.append((name, path, c, quats[:, j, c]))
     if root_translation is not None:
-        loc = _bf.root_location(root_translation, frames)
+        loc = _bf.root_location(scale * (root_translation - armature_bind_translation(arm_obj)), frames)
         path = f'pose.bones["{JOINT_NAMES[0]}"].location'
         for c in range(3):
             channels.append((JOINT_NAMES[0], path, c, loc[:, c]))

@@ -3,6 +3,13 @@
 Blender's own importers read the file (so FBX works, and glTF's Y-up is handled by the importer); all mesh parts are
 joined into one object. A file that arrives with its own rig is refused unless ``strip_rig`` is set, in which case the
 imported copy loses its armature, Armature modifiers and vertex groups (the file on disk is never changed).
+
+NaN or infinite vertex coordinates are refused *before* the import, from the file's raw data: Blender's OBJ, PLY,
+STL and FBX importers silently turn each of them into 0 (checked on Blender 4.5), which would hide them and rig a
+mesh with vertices pulled onto the axes. OBJ, PLY, STL, OFF and glTF/GLB are read by
+:func:`kirin_core.rig.mesh_io.check_file_finite`; FBX through Blender's own FBX parser (``io_scene_fbx.parse_fbx``,
+its ``Vertices`` arrays). What neither can read (Draco-compressed glTF; an FBX parser that is missing) is left to the
+importer and to the check of the imported vertices (:func:`kirin_core.rig.mesh_io.check_mesh`).
 """
 from __future__ import annotations
 
@@ -24,14 +31,20 @@ IMPORTERS = {
 }
 
 
-def import_mesh_file(path: str | Path, strip_rig: bool = False, name: str | None = None):
-    """Import ``path`` into the current scene and return one joined mesh object (new objects only)."""
+def import_mesh_file(path: str | Path, strip_rig: bool = False, name: str | None = None,
+                     apply_transform: bool = False):
+    """Import ``path`` into the current scene and return one joined mesh object (new objects only).
+
+    ``apply_transform`` applies the imported object's transform into its (freshly imported) mesh data, leaving the
+    object at the identity: `kirin rig` and batch use it so that their files' nodes carry no scale or rotation (the
+    OBJ importer, for one, puts a 90° rotation on the object). The add-on's Import leaves it as the importer made it."""
     path = Path(path)
     if not path.is_file():
         raise KirinError(f"The mesh file {path} does not exist.")
     importer = IMPORTERS.get(path.suffix.lower())
     if importer is None:
         raise KirinError(f"{path.name} is not a mesh file Kirin can import ({', '.join(sorted(IMPORTERS))}).")
+    check_raw_vertices(path)
     before = set(bpy.data.objects)
     try:
         result = importer(str(path))
@@ -69,7 +82,55 @@ def import_mesh_file(path: str | Path, strip_rig: bool = False, name: str | None
         _remove([o for o in new if o not in meshes])
     obj = join(meshes)
     obj.name = name or path.stem
+    if apply_transform:
+        bake_object_transform(obj)
     return obj
+
+
+def bake_object_transform(obj) -> None:
+    """Apply ``obj``'s world transform into its mesh data and give it the identity transform (no parent)."""
+    from mathutils import Matrix
+    mw = obj.matrix_world.copy()
+    obj.parent = None
+    if mw != Matrix.Identity(4):
+        obj.data.transform(mw)
+        if mw.determinant() < 0:
+            obj.data.flip_normals()
+        obj.data.update()
+    obj.matrix_world = Matrix.Identity(4)
+
+
+def check_raw_vertices(path: Path) -> None:
+    """Refuse a file whose raw vertex data holds NaN or infinite coordinates (see the module docstring)."""
+    if path.suffix.lower() == ".fbx":
+        bad = _fbx_nonfinite(path)
+        if bad:
+            raise KirinError(core("rig.mesh_io").nonfinite_sentence(path.name, bad))
+        return
+    core("rig.mesh_io").check_file_finite(path)
+
+
+def _fbx_nonfinite(path: Path) -> int | None:
+    """Vertices with a non-finite coordinate in an FBX's geometry (Blender's own FBX parser); None if unread."""
+    import numpy as np
+    try:
+        from io_scene_fbx import parse_fbx
+    except ImportError:
+        return None
+    try:
+        root, _ = parse_fbx.parse(str(path))
+    except Exception:  # noqa: BLE001 — a broken file is the importer's to report
+        return None
+    bad = 0
+    stack = [root]
+    while stack:
+        elem = stack.pop()
+        for child in elem.elems:
+            if child.id == b"Vertices" and child.props and child.props_type[:1] in (b"d", b"f"):
+                v = np.asarray(child.props[0], dtype=np.float64)
+                bad += int((~np.isfinite(v[: len(v) // 3 * 3].reshape(-1, 3))).any(1).sum())
+            stack.append(child)
+    return bad
 
 
 def join(meshes):

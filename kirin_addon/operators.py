@@ -85,6 +85,11 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
     """Fit the quadruped template to the selected mesh (or to an imported file) and rig it: a 35-bone armature at the
     fitted joints, vertex groups from transferred skin weights and an Armature modifier. Esc cancels"""
 
+    # When the fit says the rig is unusable (kirin_core.rig.verdict), the mesh is left untouched — no armature,
+    # groups or modifier — and the one-sentence reason is stored on it (``Object.kirin_rig_refusal``) for the Asset
+    # panel, which offers "Rig Anyway" (this operator with ``force``). A mesh imported by this operator for the rig
+    # stays in the scene, unrigged, with the reason, so that Rig Anyway can rig it. A successful rig clears the reason.
+
     bl_idname = "kirin.auto_rig"
     bl_label = "Auto-Rig"
     bl_options = {"REGISTER", "UNDO"}
@@ -97,6 +102,8 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
     mode: bpy.props.EnumProperty(name="Weights", default="clean", items=[
         ("clean", "Clean", "The paper's kNN transfer plus the region constraint against bleeding between legs"),
         ("paper", "Paper", "Exactly the paper's kNN transfer (k = 10, inverse squared distance)")])
+    force: bpy.props.BoolProperty(name="Rig Anyway", default=False, options={"SKIP_SAVE"},
+                                  description="Rig the mesh even when the fit says the rig is unusable")
 
     # -- shared steps ---------------------------------------------------------------------------------------------
     def _target(self, context):
@@ -114,8 +121,16 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
 
     def _finish(self, context, obj, rig):
         from . import autorig
-        arm = autorig.apply_rig(obj, rig)
-        for w in rig.warnings:
+        try:
+            arm = autorig.apply_rig(obj, rig, force=self.force)
+        except autorig.RigRefused as exc:
+            return self._refused(context, obj, str(exc))
+        if hasattr(obj, "kirin_rig_refusal"):
+            obj.kirin_rig_refusal = ""
+        forced = arm.get("kirin_forced")
+        if forced:
+            self.report({"WARNING"}, f"Rigged anyway: {forced}")
+        for w in autorig.rig_warnings(rig, context.scene):
             self.report({"WARNING"}, w)
         for o in context.view_layer.objects:
             o.select_set(False)
@@ -124,6 +139,20 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
         self.report({"INFO"}, f"Rigged {obj.name!r}: fit residual {100 * rig.fit.residual:.1f} % of body length, "
                               f"confidence {rig.fit.confidence:.2f}.")
         return {"FINISHED"}
+
+    def _refused(self, context, obj, reason: str) -> set:
+        """An unusable rig: nothing created; the reason goes on the mesh for the Asset panel (and its Rig Anyway)."""
+        if hasattr(obj, "kirin_rig_refusal"):
+            obj.kirin_rig_refusal = reason
+        imported = getattr(self, "_imported", None) is not None
+        if imported:                      # keep the imported mesh, selected, so that Rig Anyway can rig it
+            for o in context.view_layer.objects:
+                o.select_set(False)
+            obj.select_set(True)
+            context.view_layer.objects.active = obj
+            self._imported = None
+        self.report({"ERROR"}, f"Not rigged: {reason}")
+        return {"FINISHED"} if imported else {"CANCELLED"}
 
     # -- synchronous path (background mode, scripts) ----------------------------------------------------------------
     def execute(self, context):

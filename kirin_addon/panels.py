@@ -33,6 +33,9 @@ class KIRIN_PT_asset(_KirinPanel, bpy.types.Panel):
             box.label(text=f"Mesh: {obj.name} ({len(obj.data.vertices):,} vertices)", icon="MESH_DATA")
         else:
             box.label(text="Select a mesh, or import / add one", icon="INFO")
+        refusal = getattr(obj, "kirin_rig_refusal", "") if obj is not None and obj.type == "MESH" else ""
+        if refusal:
+            _draw_refusal(layout, context, refusal)
         row = layout.row(align=True)
         row.operator("kirin.import_mesh", text="Import…", icon="IMPORT")
         row.operator("kirin.auto_rig", text="Auto-Rig", icon="ARMATURE_DATA")
@@ -50,6 +53,22 @@ class KIRIN_PT_asset(_KirinPanel, bpy.types.Panel):
         why = rodin.unavailable()
         if why is not None:
             col.label(text=why[1], icon="INFO")
+
+
+def _draw_refusal(layout, context, reason: str) -> None:
+    """Why Auto-Rig did not rig the active mesh, wrapped to the sidebar's width, and the Rig Anyway button."""
+    import textwrap
+    box = layout.box()
+    box.alert = True
+    col = box.column(align=True)
+    col.label(text="Not rigged", icon="ERROR")
+    region = getattr(context, "region", None)
+    width = region.width if region is not None and region.width > 1 else 300
+    scale = (context.preferences.system.ui_scale if context.preferences is not None else 1.0) or 1.0
+    for line in textwrap.wrap(reason, max(20, int(width / (6.5 * scale)) - 2), break_on_hyphens=False):
+        col.label(text=line)
+    op = box.operator("kirin.auto_rig", text="Rig Anyway", icon="ARMATURE_DATA")
+    op.force = True
 
 
 class KIRIN_PT_motion(_KirinPanel, bpy.types.Panel):

@@ -81,8 +81,14 @@ CLASSES = [KirinSceneProperties, KirinPreferences]
 
 def attach() -> None:
     bpy.types.Scene.kirin = PointerProperty(type=KirinSceneProperties)
+    # Why Auto-Rig refused this mesh (one sentence; empty = not refused). Shown in the Asset panel with Rig Anyway.
+    bpy.types.Object.kirin_rig_refusal = StringProperty(
+        name="Auto-Rig Refusal", default="",
+        description="Why Auto-Rig did not rig this mesh (the fit said the rig would be unusable)")
 
 
 def detach() -> None:
     if hasattr(bpy.types.Scene, "kirin"):
         del bpy.types.Scene.kirin
+    if hasattr(bpy.types.Object, "kirin_rig_refusal"):
+        del bpy.types.Object.kirin_rig_refusal

@@ -1,8 +1,11 @@
 """`kirin rig MESH --out RIGGED.glb`: auto-rig a mesh file through Blender (the PyPI bpy module or `blender -b`).
 
-The same steps as the Auto-Rig operator, synchronously: import → join parts → fit + weights (kirin_core) → armature,
-vertex groups, modifier (kirin_addon.autorig) → glTF export (atomic, never overwriting without --overwrite) and a
-read-back check of the written file.
+The same steps as the Auto-Rig operator, synchronously: import (NaN/infinite vertices refused from the raw file; the
+importer's object transform applied into the imported copy) → join parts → mesh checks (far-apart pieces, no volume)
+→ fit + weights (kirin_core) → the verdict (:mod:`kirin_core.rig.verdict`): an unusable rig is refused with one
+sentence and nothing is written, unless ``--force`` (then the report says ``"forced": true`` and why) → armature with
+the placement in its bones (identity object), vertex groups, modifier (kirin_addon.autorig) → glTF export (atomic,
+never overwriting without --overwrite) and a read-back check of the written file.
 """
 from __future__ import annotations
 
@@ -21,9 +24,14 @@ _fileio = core("fileio")
 KirinError = core("errors").KirinError
 
 
+FORCE_HINT = "rig it anyway with --force"
+
+
 def rig_file(mesh_path: str | Path, out: str | Path, overwrite: bool = False, strip_rig: bool = False,
-             mode: str = "clean", model=None, verbose: bool = True) -> dict:
-    """Rig one mesh file into a rigged GLB; returns a small report (timings, fit quality, warnings, check)."""
+             mode: str = "clean", model=None, verbose: bool = True, force: bool = False) -> dict:
+    """Rig one mesh file into a rigged GLB; returns a small report (timings, fit quality, warnings, check).
+
+    An unusable rig raises :class:`kirin_core.rig.verdict.RigRefused` (nothing written) unless ``force``."""
     say = print if verbose else (lambda *a, **k: None)
     out = Path(out)
     if out.suffix.lower() != ".glb":
@@ -31,7 +39,7 @@ def rig_file(mesh_path: str | Path, out: str | Path, overwrite: bool = False, st
     _fileio.check_writable(out, overwrite)
     t0 = time.perf_counter()
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    obj = import_mesh_file(mesh_path, strip_rig=strip_rig)
+    obj = import_mesh_file(mesh_path, strip_rig=strip_rig, apply_transform=True)
     t_import = time.perf_counter() - t0
     say(f"kirin rig: {obj.name}: {len(obj.data.vertices):,} vertices, {len(obj.data.polygons):,} faces")
 
@@ -43,8 +51,13 @@ def rig_file(mesh_path: str | Path, out: str | Path, overwrite: bool = False, st
             shown[0] = step
             print(f"  [{'#' * (3 * step):<30}] {100 * fraction:3.0f}% {message}", flush=True)
 
-    arm, rig = autorig.rig_object(obj, model, progress=progress, mode=mode)
-    for w in rig.warnings:
+    rig = autorig.compute_rig(obj, model, progress, mode)
+    reason = autorig.refusal(rig, FORCE_HINT)
+    arm = autorig.apply_rig(obj, rig, force=force, force_hint=FORCE_HINT)
+    warnings = autorig.rig_warnings(rig)
+    if reason is not None:
+        say(f"  forced: {reason}")
+    for w in warnings:
         say(f"  warning: {w}")
     t_rig = time.perf_counter() - t0 - t_import
     export_glb(out, overwrite, objects=[arm, obj])
@@ -53,7 +66,8 @@ def rig_file(mesh_path: str | Path, out: str | Path, overwrite: bool = False, st
         raise KirinError(f"{out} did not re-import with 35 bones.")
     report = {"mesh": str(mesh_path), "out": str(out), "vertices": len(rig.vertices),
               "fit_residual_pct": 100 * rig.fit.residual, "confidence": rig.fit.confidence,
-              "warnings": rig.warnings, "timings_s": {"import": t_import, "rig": t_rig, **rig.timings},
+              "forced": reason is not None, "forced_reason": reason,
+              "warnings": warnings, "timings_s": {"import": t_import, "rig": t_rig, **rig.timings},
               "bones": info["bones"], "vertex_groups": info["vertex_groups"]}
     say(f"  fit residual {report['fit_residual_pct']:.2f} % of body length, confidence {rig.fit.confidence:.2f}; "
         f"wrote {out} in {time.perf_counter() - t0:.1f} s")
@@ -62,7 +76,7 @@ def rig_file(mesh_path: str | Path, out: str | Path, overwrite: bool = False, st
 
 def cli_rig(args) -> int:
     report = rig_file(args.mesh, args.out, overwrite=args.overwrite, strip_rig=args.strip_rig, mode=args.mode,
-                      verbose=not args.json)
+                      verbose=not args.json, force=getattr(args, "force", False))
     if args.json:
         print(json.dumps(report, indent=1))
     return 0

@@ -77,7 +77,9 @@ def generate_clips(prompt: str, image: str | None = None, seconds: float = 4.0, 
 
 
 def armature_skeleton(arm) -> np.ndarray:
-    """(35, 3) the armature's zero-pose joints (armature space): what a clip is retargeted onto."""
+    """(35, 3) the armature's zero-pose joints in the rig frame (for an auto-rigged asset, before the placement that
+    :func:`blender_io.build_armature` applies into the bones): what a clip is retargeted and foot-locked on, in the
+    frame :func:`blender_io.bake_motion` takes."""
     return blender_io.armature_zero_pose_joints(arm)
 
 

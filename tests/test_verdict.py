@@ -12,9 +12,10 @@ from kirin_core.rig import verdict
 from kirin_core.rig.verdict import REFUSE_CONFIDENCE, size_warning, unusable_reason
 
 
-def _confidence(residual: float, shape_distance: float) -> float:
-    """The formula of kirin_core.rig.fit.fit_template (kept in step with it by test_threshold_matches_the_fit)."""
-    return float(np.clip(min(1.0 - (residual - 0.02) / 0.06, 1.0 - (shape_distance - 3.5) / 3.0), 0.0, 1.0))
+def _confidence(residual: float, plausibility: float) -> float:
+    """The fit's own formula (kirin_core.rig.fit.fit_confidence), which fit_template calls."""
+    from kirin_core.rig.fit import fit_confidence
+    return fit_confidence(residual, plausibility)
 
 
 def _fake(residual, shape_distance, warn=None):
@@ -29,10 +30,13 @@ def test_threshold_matches_the_fit():
 
     from kirin_core.rig import fit
     src = inspect.getsource(fit.fit_template)
-    assert "1.0 - (residual - 0.02) / 0.06" in src and "1.0 - (shape_distance - 3.5) / 3.0" in src
-    assert "residual > 0.06" in src
-    # where the fit starts warning about the residual (6 % of body length), confidence crosses the threshold
+    assert "fit_confidence(residual, plausibility)" in src
+    assert "residual > 0.06 or plausibility > MAX_PLAUSIBILITY" in src
+    # where the fit starts warning (a residual of 6 % of body length, a shape past MAX_PLAUSIBILITY), confidence
+    # crosses the threshold
     assert _confidence(0.0599, 0.0) > REFUSE_CONFIDENCE > _confidence(0.0601, 0.0)
+    m = fit.MAX_PLAUSIBILITY
+    assert _confidence(0.02, m - 1e-3) > REFUSE_CONFIDENCE > _confidence(0.02, m + 1e-3)
     assert unusable_reason(_fake(0.05, 3.0)) is None
     why = unusable_reason(_fake(0.0601, 3.0))
     assert why is not None and "--force" in why and "confidence 0.33" in why
@@ -43,7 +47,8 @@ def test_the_fits_warning_refuses_on_its_own():
     rig = _fake(0.02, 5.0, w)
     assert _confidence(0.02, 5.0) > REFUSE_CONFIDENCE               # confidence alone would pass it
     why = unusable_reason(rig, "press Rig Anyway")
-    assert why.startswith("The fit does not look like a quadruped (confidence 0.50; its fitted shape is 5.0 units")
+    assert why.startswith(f"The fit does not look like a quadruped (confidence {_confidence(0.02, 5.0):.2f}; its "
+                          f"fitted shape is 5.0 units")
     assert why.endswith("or press Rig Anyway.") and ". " not in why          # one sentence
 
 
@@ -68,13 +73,19 @@ def test_real_sphere_is_refused_and_real_wolf_is_not(model):
     wolf = rig_mesh(check_mesh(v, model.faces, "wolf"), model)
     assert unusable_reason(wolf) is None and size_warning(wolf) is None
     # the same wolf in centimetres (×100) and in millimetres-as-metres (÷1000): warned, with the factor back
-    for k, what in ((100.0, "large"), (1e-3, "small")):
+    length = wolf.fit.body_length
+    for k, what, unit in ((100.0, "large", "scaled by 0.01 (centimetres to metres), it is"),
+                          (1e-3, "small", "scaled by 1000, it is 1")):
         fit = dataclasses.replace(wolf.fit, joints=wolf.fit.joints * k)
         w = size_warning(dataclasses.replace(wolf, fit=fit))
-        assert w is not None and f"implausibly {what}" in w
-        factor = float(w.split("scale it by ")[1].split(" ")[0])
-        assert factor == pytest.approx(1.0 / (k * wolf.scale), rel=0.1)
+        assert w is not None and f"implausibly {what}" in w and unit in w, w
         assert unusable_reason(dataclasses.replace(wolf, fit=fit)) is None   # a warning, never a refusal
+    # no unit conversion near the fitted size: the factor to the fitted animal's size itself
+    fit = dataclasses.replace(wolf.fit, joints=wolf.fit.joints * 3e4)
+    w = size_warning(dataclasses.replace(wolf, fit=fit))
+    factor = float(w.split("scale it by ")[1].split(" ")[0])
+    real = float(np.linalg.norm(wolf.rest_joints[32] - wolf.rest_joints[25]))     # Mouth − Tail1, rig frame
+    assert factor == pytest.approx(real / (3e4 * length), rel=1e-2)
     # the scene's unit scale counts: 100 units of 1 cm are a 1 m animal
     fit = dataclasses.replace(wolf.fit, joints=wolf.fit.joints * 100.0)
     assert size_warning(dataclasses.replace(wolf, fit=fit), unit_scale=0.01) is None

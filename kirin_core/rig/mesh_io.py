@@ -64,9 +64,7 @@ def check_mesh(vertices: np.ndarray, faces: np.ndarray, name: str = "the mesh", 
     if len(v) > MAX_VERTICES:
         raise KirinError(f"{name} has {len(v):,} vertices; Kirin rigs meshes of up to {MAX_VERTICES:,}.")
     if not np.all(np.isfinite(v)):
-        bad = int((~np.isfinite(v)).any(1).sum())
-        raise KirinError(f"{name} has NaN or infinite vertex coordinates ({bad:,} of {len(v):,} vertices); fix or "
-                         "delete those vertices in the modelling tool and export it again.")
+        raise KirinError(nonfinite_sentence(name, int((~np.isfinite(v)).any(1).sum()), len(v)))
     tri = v[f]
     area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     extent = float(np.linalg.norm(v.max(0) - v.min(0)))
@@ -298,8 +296,16 @@ def check_file_finite(path: str | os.PathLike) -> None:
     except (OSError, ValueError, KeyError, IndexError, struct.error):
         return                                           # unreadable here: the importer says what is wrong
     if bad:
-        raise KirinError(f"{path.name} has NaN or infinite vertex coordinates ({bad:,} vertices); fix or delete "
-                         "those vertices in the modelling tool and export it again.")
+        raise KirinError(nonfinite_sentence(path.name, bad))
+
+
+def nonfinite_sentence(name: str, bad: int, total: int | None = None) -> str:
+    """The one sentence for a mesh with ``bad`` NaN/infinite vertices."""
+    count = f"{bad:,} vertex" if bad == 1 else f"{bad:,} vertices"
+    if total is not None:
+        count += f" of {total:,}"
+    return (f"{name} has NaN or infinite vertex coordinates ({count}); fix or delete those vertices in the "
+            "modelling tool and export it again.")
 
 
 def nonfinite_vertices(path: str | os.PathLike) -> int | None:

@@ -19,8 +19,10 @@ try; the caller refuses (``KirinError``) unless the user forces it (``--force``,
 right at any scale — the fit is scale-invariant, bones, weights and root travel all scale with the mesh — and such
 files are usually deliberate or a units mix-up (a dog modelled in centimetres reads 80 m) that the user fixes by
 scaling, not by re-modelling. Refusing would block a correct rig; staying silent would hand engines (gravity, physics,
-navigation in metres) an 80-metre dog. So the warning says the size and the factor that brings the mesh to the size of
-the animal the fit found (the rig frame is in metres of the fitted template, whose presets have real animals' sizes).
+navigation in metres) an 80-metre dog. So the warning says the size and the unit conversion (cm, mm, inch, foot → m,
+or ×10…×1000) that brings it near the size of the animal the fit found (the rig frame is in metres of the fitted
+template, whose presets have real animals' sizes; the fit's own size is only a guess, so a conversion within a factor
+2.5 of it is preferred), else the factor to exactly that size.
 """
 from __future__ import annotations
 
@@ -76,17 +78,31 @@ def body_length_m(rig, unit_scale: float = 1.0) -> float:
     return float(rig.fit.body_length) * float(unit_scale)
 
 
+# Unit mix-ups a file's size usually comes from: factor to metres, what it converts.
+_UNITS = ((1e-3, "millimetres to metres"), (1e-2, "centimetres to metres"), (0.0254, "inches to metres"),
+          (0.3048, "feet to metres"), (10.0, ""), (100.0, ""), (1000.0, ""))
+
+
 def size_warning(rig, unit_scale: float = 1.0) -> str | None:
-    """A sentence when the animal's size is implausible (see the module docstring), else None."""
+    """A sentence when the animal's size is implausible (see the module docstring), else None.
+
+    It offers the unit conversion that brings the animal nearest to the size of the animal the fit found (within a
+    factor 2.5 of it: the fit's own size is only a guess, the overall size trading off against its scale), else the
+    factor to exactly that size."""
     length = body_length_m(rig, unit_scale)
     if MIN_BODY_LENGTH_M <= length <= MAX_BODY_LENGTH_M:
         return None
     from ..body.model import body_length
     real = float(body_length(rig.rest_joints))            # the fitted animal in metres (rig frame)
-    factor = real / max(length, 1e-30)
     what = "small" if length < MIN_BODY_LENGTH_M else "large"
-    return (f"The animal is implausibly {what} ({_metres(length)} from jaw to tail base in scene units × unit scale): "
-            f"check the file's units, or scale it by {factor:.3g} to a real animal's size ({_metres(real)}).")
+    head = f"The animal is implausibly {what} ({_metres(length)} from jaw to tail base)"
+    best = min(_UNITS, key=lambda u: abs(np.log(max(length * u[0], 1e-30) / real)))
+    scaled = length * best[0]
+    if abs(np.log(scaled / real)) <= np.log(2.5) and MIN_BODY_LENGTH_M <= scaled <= MAX_BODY_LENGTH_M:
+        how = f"scaled by {best[0]:g}" + (f" ({best[1]})" if best[1] else "")
+        return f"{head}: check the file's units — {how}, it is {_metres(scaled)}, a real animal's size."
+    return (f"{head}: check the file's units, or scale it by {real / max(length, 1e-30):.3g} to a real animal's size "
+            f"({_metres(real)}).")
 
 
 def rig_warnings(rig, unit_scale: float = 1.0) -> list[str]:
