@@ -2,14 +2,16 @@
 (DESIGN.md §11, §12 "its refusal rule in one place").
 
 A rig is **unusable** when the fit says the mesh is not a quadruped, or when its confidence is below
-:data:`REFUSE_CONFIDENCE`. ``kirin_core.rig.fit`` computes ``confidence = clip(min(1 − (r − 0.02)/0.06,
-1 − (d − 3.5)/3), 0, 1)`` from the fit residual ``r`` (fraction of body length) and the shape distance ``d`` (β̂ to the
-nearest preset), and warns "does not look like a quadruped" when ``r > 0.06`` or ``d > 4.5``. The residual term
-falls below 1 − 0.04/0.06 = **1/3** exactly where the residual warning starts (6 % of body length), and the shape
-term falls below 1/3 at ``d = 5.5``, where the measured non-quadrupeds begin. So the threshold is 1/3: below it the
-fit is as bad as the fit itself calls unusable; the warning alone (``d`` in 4.5–5.5, confidence 1/3–2/3) refuses too,
-because the fit said so. (Measured in ``fit.py``: the seven real species ≤ 3.2 shape units; spheres, boxes,
-cylinders, capsules, tori ≥ 5.5.) A change of the confidence formula that keeps its meaning keeps the rule.
+:data:`REFUSE_CONFIDENCE`. ``kirin_core.rig.fit.fit_confidence`` is the smaller of a residual term
+``1 − (r − 0.02)/0.06`` (``r`` the fit residual as a fraction of body length) and a shape term that falls the same
+way with the shape's implausibility (``fit.shape_plausibility``: how far β̂ is from the mean animal and from every
+preset); the fit warns "does not look like a quadruped" when ``r > 0.06`` or the implausibility exceeds
+``fit.MAX_PLAUSIBILITY``. Both terms cross **1/3** exactly there (1 − 0.04/0.06 = 1/3 at a 6 % residual; the shape
+term is built to be 1/3 at ``MAX_PLAUSIBILITY``, measured between the real and leave-one-species-out animals and the
+procedural biped, bird and sphere). So the threshold is 1/3: below it the fit is as bad as the fit itself calls
+unusable, and the fit's warning refuses on its own too (whatever a later confidence formula says), because the fit
+said so. A change of the confidence formula that keeps its meaning keeps the rule (``tests/test_verdict.py`` checks
+the crossing points against the fit's own functions).
 
 An unusable rig is never written silently: :func:`unusable_reason` gives the one sentence that says why and what to
 try; the caller refuses (``KirinError``) unless the user forces it (``--force``, ``"force": true``, "Rig Anyway").
