@@ -80,15 +80,14 @@ def check_mesh(vertices: np.ndarray, faces: np.ndarray, name: str = "the mesh", 
     labels = component_labels(len(v), f)
     parts = int(len(np.unique(labels[used])))
     if check_shape:
-        pts, face_of = _samples_with_faces(v, f, 20000)
-        far = far_pieces(v, f, labels, pts, face_of)
+        far = far_pieces(v, f, labels, used=used) if parts > 1 else None
         if far is not None:
             n, gap = far
             raise KirinError(f"{name} is {n} separate pieces lying far apart (a gap of {gap:.1f}× the largest "
                              "piece's size): rig one animal per mesh — separate them (Edit Mode → Mesh → Separate → "
                              "By Loose Parts) or delete the stray geometry.")
-        thick = max(thickness(pts), thickness(v[used]))   # (by area and by vertices: a big base plate
-        # under an animal is flat by area, not by vertices)
+        thick = max(surface_thickness(v, f), thickness(v[used]))   # (by area and by vertices: a big base
+        # plate under an animal is flat by area, not by vertices)
         if thick < FLAT_THICKNESS:
             raise KirinError(f"{name} is flat, a single sheet with no volume (its thickness is {100 * thick:.2g} % of "
                              "its length): Kirin rigs a solid animal body, not a plane, a grid or one open surface.")
@@ -119,6 +118,23 @@ def thickness(points: np.ndarray) -> float:
     return float(sv[-1] / max(sv[0], 1e-300))
 
 
+def surface_thickness(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """:func:`thickness` of the surface itself (area-weighted, exact second moments of the triangles; every k-th of
+    more than 200k faces)."""
+    faces = faces[:: max(1, len(faces) // 200_000)]
+    tri = vertices[faces]
+    g = tri.mean(1)
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    w = area / max(float(area.sum()), 1e-300)
+    mu = w @ g
+    d = g - mu
+    cov = (d * w[:, None]).T @ d
+    e = (tri - g[:, None, :]).reshape(-1, 3)
+    cov += (e * np.repeat(w, 3)[:, None]).T @ e / 12.0        # a uniform triangle's spread about its centroid
+    ev = np.linalg.eigvalsh(cov)
+    return float(np.sqrt(max(ev[0], 0.0) / max(ev[-1], 1e-300)))
+
+
 def _samples_with_faces(vertices: np.ndarray, faces: np.ndarray, count: int, seed: int = 0):
     """Area-weighted surface points and the face each lies on."""
     rng = np.random.default_rng(seed)
@@ -133,8 +149,7 @@ def _samples_with_faces(vertices: np.ndarray, faces: np.ndarray, count: int, see
 
 
 def far_pieces(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray | None = None,
-               samples: np.ndarray | None = None, sample_faces: np.ndarray | None = None,
-               far: float = FAR_APART) -> tuple[int, float] | None:
+               far: float = FAR_APART, used: np.ndarray | None = None) -> tuple[int, float] | None:
     """(number of pieces, smallest gap / size of the largest piece) when the mesh's pieces lie far apart, else None.
 
     Connected components that touch or nearly touch (within about one cell of a 64-cell grid over the mesh: an eye
@@ -146,9 +161,10 @@ def far_pieces(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray | Non
     f = np.asarray(faces, dtype=np.int64)
     if labels is None:
         labels = component_labels(len(v), f)
-    if samples is None:
-        samples, sample_faces = _samples_with_faces(v, f, 20000)
-    used = np.unique(f)
+    used = np.unique(f) if used is None else used
+    if len(np.unique(labels[used])) == 1:
+        return None
+    samples, sample_faces = _samples_with_faces(v, f, 20000)
     comp_of_face = labels[f[:, 0]]
     pts = np.concatenate([v[used], samples])
     comp = np.concatenate([labels[used], comp_of_face[sample_faces]])
