@@ -90,8 +90,8 @@ def build_armature(name: str, rest_joints: np.ndarray, collection=None, toleranc
 
     Each edit bone gets the head, tail and roll of ``bone_frames.bone_rest_frames`` (set through ``EditBone.matrix``),
     and after leaving edit mode every ``bone.matrix_local`` rotation is checked against the core frames. An
-    auto-rigged asset passes its bind pose θ_bind: the rest pose is then the bind pose (``bone_frames.bind_bone_frames``,
-    shifted by the bind pose's root offset ``bind_translation``) and the zero-pose joints, θ_bind and the offset are
+    auto-rigged asset passes its bind pose θ_bind: the rest pose is then the bind pose
+    (``bone_frames.bind_bone_frames``, shifted by the bind pose's root offset ``bind_translation``) and the zero-pose joints, θ_bind and the offset are
     stored on the armature data (``kirin_rest_joints``, ``kirin_bind_rotmats``, ``kirin_bind_translation``) so that
     :func:`bake_motion` writes quaternions relative to the bind pose.
 

@@ -68,7 +68,7 @@ def test_weld_normals_and_sampling():
     np.testing.assert_array_equal(pts, sample_surface(v2, f2, 500, seed=3))
 
 
-# ---- bad input on real files: NaN/inf, parts far apart, no volume (issue 18) ------------------------------------------
+# ---- bad input on real files: NaN/inf, parts far apart, no volume (issue 18) -----------------------------------------
 def _quadruped():
     """A real four-legged mesh: the shipped template under the horse preset (skip while it is not built)."""
     from kirin_core.body.model import default_model_path, load_default_model

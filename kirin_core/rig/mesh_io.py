@@ -297,7 +297,7 @@ def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int, seed: in
     return t[:, 0] + u[:, None] * (t[:, 1] - t[:, 0]) + w[:, None] * (t[:, 2] - t[:, 0])
 
 
-# ---- raw file data: NaN/infinite vertices that an importer would hide -------------------------------------------------
+# ---- raw file data: NaN/infinite vertices that an importer would hide ------------------------------------------------
 def check_file_finite(path: str | os.PathLike) -> None:
     """Refuse a mesh file whose raw vertex data holds NaN or infinite coordinates, in one sentence.
 
