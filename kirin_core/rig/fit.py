@@ -377,6 +377,27 @@ def fit_confidence(residual: float, plausibility: float) -> float:
                          0.0, 1.0))
 
 
+CLOSE_COST = 1.15          # finalists whose Chamfer costs are within this factor are told apart by their pose
+POSE_RATIO = 0.85          # ... the one needing at most this fraction of the other's joint rotation wins
+
+
+def pose_energy(rot: np.ndarray) -> float:
+    """Sum of the bind pose's joint rotation angles below the root (radians): how bent the template had to be."""
+    return float(sum(geodesic_angle(r, np.eye(3)) for r in np.asarray(rot)[1:]))
+
+
+def _pick_fit(fitted: list[tuple]) -> tuple:
+    """The finalist with the lowest cost, unless one within CLOSE_COST of it needs clearly less bending (≤ POSE_RATIO of
+    its joint rotation): a template fitted back to front matches a mid-gallop cow about as closely (Chamfer 0.00135
+    vs 0.00143 on the rig suite's cow) but needed 11.4 rad of joint rotation against 8.8 the right way round."""
+    ranked = sorted(fitted, key=lambda f: f[0])
+    best = ranked[0]
+    for other in ranked[1:]:
+        if other[0] <= CLOSE_COST * best[0] and pose_energy(other[2][1]) <= POSE_RATIO * pose_energy(best[2][1]):
+            best = other
+    return best
+
+
 def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = None,
                  hypotheses: np.ndarray | None = None, progress=None, up_hint: np.ndarray | None = None) -> FitResult:
     """Fit ``model`` to asset surface ``points`` (N, 3). ``progress(fraction, message)`` is called as work advances;
@@ -389,7 +410,7 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
     tree_t = cKDTree(pts)
     prob = _Problem(model, cfg)
     hyps = orientation_hypotheses(pts) if hypotheses is None else np.asarray(hypotheses)
-    if up_hint is not None and hypotheses is None:       # it stands on a base (:func:`support_points`): up is its normal
+    if up_hint is not None and hypotheses is None:       # on a base (:func:`support_points`): up is its normal
         upright = hyps[hyps[:, :, 2] @ np.asarray(up_hint, np.float64) > np.cos(np.radians(45.0))]
         hyps = upright if len(upright) else hyps
     scale_ref = float(np.sqrt(((pts - pts.mean(0)) ** 2).sum(1).mean())) * 2.0
@@ -455,13 +476,14 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
     mid_prob = _Problem(model, FitConfig(**{**cfg.__dict__, "n_template": cfg.mid_template}))
     mid_pts = pts[rng.choice(len(pts), min(len(pts), cfg.mid_samples), replace=False)]
     mid_tree = cKDTree(mid_pts)
+    fitted = []
     for rank, (cost, i, params) in enumerate(finalists):
         params, cost = _fit_one(mid_prob, mid_pts, mid_tree, hyps[i], cfg, scale_ref, cfg.fine_iterations,
                                 free_pose=True, init=params)
-        if best is None or cost < best[0]:
-            best = (cost, i, params)
+        fitted.append((cost, i, params))
         if progress:
             progress(0.6 + 0.3 * (rank + 1) / len(finalists), "refining the fit")
+    best = _pick_fit(fitted)
     _, hyp, (beta, rot, s, R, t) = best
     if cfg.polish_iterations > 0:
         (beta, rot, s, R, t), _ = _fit_one(prob, pts, tree_t, hyps[hyp], cfg, scale_ref, cfg.polish_iterations,
