@@ -67,19 +67,21 @@ def import_mesh_file(path: str | Path, strip_rig: bool = False, name: str | None
         _remove(new)
         raise KirinError(f"{path.name} is already rigged ({len(armatures)} armature); pass --strip-rig to rig the mesh "
                          "afresh (the file itself is not changed).")
+    # Every mesh is unparented keeping its world placement before the other objects go: a file's parent nodes (a
+    # glTF root node with the file's scale or rotation, an FBX null) would otherwise take their transform with them.
+    bpy.context.view_layer.update()
+    for m in meshes:
+        if m.parent is not None:
+            world = m.matrix_world.copy()
+            m.parent = None
+            m.matrix_world = world
     if strip_rig:
         for m in meshes:
             for mod in [md for md in m.modifiers if md.type == "ARMATURE"]:
                 m.modifiers.remove(mod)
             m.vertex_groups.clear()
-            if m.parent is not None:
-                world = m.matrix_world.copy()
-                m.parent = None
-                m.matrix_world = world
             m.animation_data_clear()
-        _remove([o for o in new if o not in meshes])
-    else:
-        _remove([o for o in new if o not in meshes])
+    _remove([o for o in new if o not in meshes])
     obj = join(meshes)
     obj.name = name or path.stem
     if apply_transform:

@@ -349,3 +349,27 @@ def test_batch_fails_the_unusable_job_alone_and_forces_on_request(files, tmp_pat
     assert all(Path(p).exists() for p in rep["ball_forced"]["outputs"])
     assert rep["horse"]["status"] == "ok"
     assert rep["badforce"]["status"] == "failed" and '"force" must be true or false' in rep["badforce"]["error"]
+
+
+def test_import_keeps_the_placement_a_parent_node_gives(tmp_path):
+    """A glTF whose mesh sits under a scaled, rotated root node (as many marketplace files do): the imported mesh
+    keeps its world placement when the node is dropped, and `kirin rig`'s import bakes it into the copy's data."""
+    bpy.ops.mesh.primitive_cube_add()
+    cube = bpy.context.object
+    root = bpy.data.objects.new("Root", None)
+    bpy.context.scene.collection.objects.link(root)
+    root.scale, root.rotation_euler, root.location = (2.0, 2.0, 2.0), (0.5, 0.0, 0.2), (1.0, 0.0, 0.0)
+    cube.parent = root
+    bpy.context.view_layer.update()
+    world = np.array([tuple(cube.matrix_world @ v.co) for v in cube.data.vertices])
+    path = tmp_path / "parented.glb"
+    bpy.ops.export_scene.gltf(filepath=str(path), export_format="GLB")
+    for apply in (False, True):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        obj = import_mesh_file(path, apply_transform=apply)
+        got = np.array([tuple(obj.matrix_world @ v.co) for v in obj.data.vertices])
+        assert obj.parent is None and len(bpy.data.objects) == 1
+        dist = np.linalg.norm(got[:, None] - world[None], axis=-1).min(1)          # (the importer may reorder)
+        assert dist.max() < 1e-5, (apply, dist.max())
+        if apply:
+            assert np.allclose(np.array(obj.matrix_world), np.eye(4))
