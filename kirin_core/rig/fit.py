@@ -291,15 +291,22 @@ def _fit_one(prob: _Problem, target: np.ndarray, tree_t: cKDTree, R0: np.ndarray
     pose_vec = np.zeros(n_pose)
 
     def linearise(beta, rot, s, R, t, pose_vec):
-        """Residuals r and Jacobian A at the given parameters (correspondences re-found here)."""
+        """Cost, Gauss–Newton normal matrix H = AᵀA and gradient g = Aᵀr at the given parameters (correspondences
+        re-found here). A is never built: the target → template rows of a template vertex all share its Jacobian,
+        so they enter H as that vertex's rows weighted by how many targets chose it (half the rows, no gather)."""
         xa, J, g_rot = _jacobian(prob, beta, rot, s, R, free_pose)
         xa = xa + t
         d_tx, nn_t, d_xt, nn_x = _chamfer(xa, target, tree_t)
         unit = 1.0 / (scale_ref * np.sqrt(len(xa) + len(target)))
-        r1 = ((xa - target[nn_t]) * unit).ravel()
-        J1 = (J * unit).reshape(-1, P)
-        r2 = ((xa[nn_x] - target) * unit).ravel()
-        J2 = (J[nn_x] * unit).reshape(-1, P)
+        r1 = (xa - target[nn_t]) * unit                                   # (V, 3) template → target
+        r2 = (xa[nn_x] - target) * unit                                   # (N, 3) target → template
+        chosen = np.bincount(nn_x, minlength=len(xa)).astype(np.float64)
+        r2_sum = np.stack([np.bincount(nn_x, weights=r2[:, c], minlength=len(xa)) for c in range(3)], axis=1)
+        Ju = J * unit
+        Jw = (Ju * np.sqrt(1.0 + chosen)[:, None, None]).reshape(-1, P)
+        H = Jw.T @ Jw
+        g = Ju.reshape(-1, P).T @ (r1 + r2_sum).ravel()
+        cost = float((r1 ** 2).sum() + (r2 ** 2).sum())
         # Edge-length preservation: posed edge lengths equal s × rest edge lengths (of the current β).
         ea, eb = prob.edges[:, 0], prob.edges[:, 1]
         ev = xa[ea] - xa[eb]
@@ -310,37 +317,35 @@ def _fit_one(prob: _Problem, target: np.ndarray, tree_t: cKDTree, R0: np.ndarray
         r3 = (el - rest) * we
         J3 = np.einsum("ea,eap->ep", u, J[ea] - J[eb]) * we
         J3[:, 0] -= rest * we                   # d(s·rest)/dσ
-        rows_r = [r1, r2, r3, np.sqrt(cfg.w_beta) * beta]
-        Jb = np.zeros((S, P))
-        Jb[:, 7:7 + S] = np.sqrt(cfg.w_beta) * np.eye(S)
-        rows_J = [J1, J2, J3, Jb]
+        H += J3.T @ J3
+        g += J3.T @ r3
+        cost += float(r3 @ r3)
+        # priors on β and on the pose increments: diagonal rows
+        H[7:7 + S, 7:7 + S] += cfg.w_beta * np.eye(S)
+        g[7:7 + S] += cfg.w_beta * beta
+        cost += float(cfg.w_beta * beta @ beta)
         if free_pose:
-            rows_r.append(np.sqrt(cfg.w_pose) * pose_vec)
-            Jp = np.zeros((n_pose, P))
-            Jp[:, 7 + S:] = np.sqrt(cfg.w_pose) * np.eye(n_pose)
-            rows_J.append(Jp)
-        r = np.concatenate(rows_r)
-        return r, np.concatenate(rows_J), g_rot
+            H[7 + S:, 7 + S:] += cfg.w_pose * np.eye(n_pose)
+            g[7 + S:] += cfg.w_pose * pose_vec
+            cost += float(cfg.w_pose * pose_vec @ pose_vec)
+        return cost, H, g, g_rot
 
     # Levenberg–Marquardt: accept a step only if it lowers the cost, else return to the best point and damp more.
     params = (beta, rot, s, R, t, pose_vec)
-    best = None                                   # (cost, params, r, A, g_rot)
+    best = None                                   # (cost, params, H, g, g_rot)
     for _ in range(iterations):
-        r, A, g_rot = linearise(*params)
-        cost = float(r @ r)
+        cost, H, g, g_rot = linearise(*params)
         if best is not None and cost >= best[0]:
             lam *= 10.0
             if lam > 1e3:
                 break
         else:
             gain = np.inf if best is None else (best[0] - cost) / best[0]
-            best = (cost, params, r, A, g_rot)
+            best = (cost, params, H, g, g_rot)
             lam = max(lam / 3.0, cfg.damping)
             if gain < cfg.tolerance:
                 break
-        cost0, (beta, rot, s, R, t, pose_vec), r, A, g_rot = best
-        H = A.T @ A
-        g = A.T @ r
+        cost0, (beta, rot, s, R, t, pose_vec), H, g, g_rot = best
         step = -np.linalg.solve(H + lam * np.diag(np.diag(H) + 1e-9), g)
         s = s * np.exp(step[0])
         R = axis_angle_to_matrix(step[1:4]) @ R  # ω rotates s·R·x about the asset origin; t is separate
