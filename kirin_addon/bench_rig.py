@@ -6,12 +6,20 @@
 * Vertex-group writing on the same mesh: the fast path against the naive per-vertex ``VertexGroup.add`` loop, as a
   ratio measured in the same run.
 
-``--quick`` uses a 30k-vertex mesh and 250k points so it finishes in under a minute.
+* **The user's command** (issue 18): ``kirin rig MESH --out OUT.glb`` as a user runs it — a new process, Blender
+  import, rig, export — timed whole on ~5k, 50k and 300k-vertex meshes (targets: 50k ≤ 3 s, 300k ≤ 10 s; the fit
+  ≤ 1.5 s at any size), beside the bare cost of starting such a process (Python + bpy + the add-on's modules)
+  measured in the same run.
+
+``--quick`` uses a 30k-vertex mesh and 250k points and times the command on 5k and 50k only, so it finishes in about a
+minute.
 """
 from __future__ import annotations
 
 import json
 import os
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -49,6 +57,44 @@ def _bench_mesh(model, target: int, folder: Path) -> Path:
     return path
 
 
+COMMAND_TARGETS_S = {50_000: 3.0, 300_000: 10.0}
+FIT_TARGET_S = 1.5
+
+
+def _last_json(text: str) -> dict:
+    """The JSON report a `kirin rig --json` run prints last (progress lines may come before it)."""
+    start = text.rfind("\n{")
+    return json.loads(text[start + 1 if start >= 0 else text.find("{"):])
+
+
+def time_rig_command(model, sizes: tuple[int, ...], folder: Path) -> dict:
+    """Wall time of the whole `kirin rig` process per mesh size, its own stage timings, and the process-start
+    baseline (the same interpreter importing bpy and the add-on, nothing else), all in this run."""
+    env = dict(os.environ)
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "import bpy, kirin_addon.rig_cli"], check=True, env=env,
+                   capture_output=True, timeout=600)
+    rows = {"process_start_s": time.perf_counter() - t0, "meshes": []}
+    for n in sizes:
+        path = _bench_mesh(model, n, folder)
+        out = folder / f"rigged_{n}.glb"
+        t0 = time.perf_counter()
+        res = subprocess.run([sys.executable, "-m", "kirin_core.cli", "rig", str(path), "--out", str(out),
+                              "--overwrite", "--json", "--force"], env=env, capture_output=True, text=True,
+                             timeout=1200)
+        wall = time.perf_counter() - t0
+        if res.returncode != 0:
+            raise RuntimeError(f"kirin rig failed on the {n}-vertex mesh: {res.stderr.strip()[-300:]}")
+        rep = _last_json(res.stdout)
+        target = COMMAND_TARGETS_S.get(n)
+        rows["meshes"].append({"target_vertices": n, "vertices": rep["vertices"], "command_s": wall,
+                               "target_s": target, "ratio_to_target": wall / target if target else None,
+                               "fit_s": rep["timings_s"]["fit"], "fit_ratio_to_target": rep["timings_s"]["fit"] /
+                               FIT_TARGET_S, "stages_s": rep["timings_s"],
+                               "ratio_to_process_start": wall / rows["process_start_s"]})
+    return rows
+
+
 def run(quick: bool = False) -> dict:
     model = core("body.model").load_default_model()
     skin = core("rig.skin_transfer")
@@ -84,6 +130,8 @@ def run(quick: bool = False) -> dict:
         out["vertex_groups_naive_s"] = t_naive
         out["vertex_groups_speedup"] = t_naive / t_fast
 
+        out["command"] = time_rig_command(model, (5_000, 50_000) if quick else (5_000, 50_000, 300_000), Path(tmp))
+
     rng = np.random.default_rng(1)
     pts = rng.normal(size=(n_knn, 3)) * 0.3
     _, t_knn = _timed(skin.knn_weights, pts, rig.fit.vertices, model.weights)
@@ -106,6 +154,13 @@ def cli_bench(args) -> int:
           f"(target {res['end_to_end_target_s']:.0f} s, ratio {res['end_to_end_ratio_to_target']:.2f})")
     for k, v in res["breakdown_s"].items():
         print(f"    {k:<26} {v:7.3f} s")
+    cmd = res["command"]
+    print(f"  the user's command, `kirin rig MESH --out OUT.glb` (a new process; starting one costs "
+          f"{cmd['process_start_s']:.2f} s):")
+    for m in cmd["meshes"]:
+        tgt = f" (target {m['target_s']:.0f} s, ratio {m['ratio_to_target']:.2f})" if m["target_s"] else ""
+        print(f"    {m['vertices']:>8,} vertices: {m['command_s']:6.2f} s{tgt}; fit {m['fit_s']:.2f} s "
+              f"(target {FIT_TARGET_S} s, ratio {m['fit_ratio_to_target']:.2f})")
     print(f"  kNN transfer, {res['knn_points']:,} points: {res['knn_paper_s']:.2f} s (target 3 s, ratio "
           f"{res['knn_ratio_to_target']:.2f}); 4-influence limit {res['limit_4_influences_s']:.2f} s")
     print(f"  vertex groups: fast {res['vertex_groups_fast_s']:.3f} s vs naive loop {res['vertex_groups_naive_s']:.3f} s "

@@ -28,10 +28,12 @@ FORCE_HINT = "rig it anyway with --force"
 
 
 def rig_file(mesh_path: str | Path, out: str | Path, overwrite: bool = False, strip_rig: bool = False,
-             mode: str = "clean", model=None, verbose: bool = True, force: bool = False) -> dict:
+             mode: str = "clean", model=None, verbose: bool = True, force: bool = False, check: bool = False) -> dict:
     """Rig one mesh file into a rigged GLB; returns a small report (timings, fit quality, warnings, check).
 
-    An unusable rig raises :class:`kirin_core.rig.verdict.RigRefused` (nothing written) unless ``force``."""
+    An unusable rig raises :class:`kirin_core.rig.verdict.RigRefused` (nothing written) unless ``force``. ``check``
+    reads the written file back (35 bones, the vertex groups) — only when asked: on a 500k-vertex mesh the read-back
+    took longer than rigging (issue 18); a file that fails it is removed again."""
     say = print if verbose else (lambda *a, **k: None)
     out = Path(out)
     if out.suffix.lower() != ".glb":
@@ -60,15 +62,21 @@ def rig_file(mesh_path: str | Path, out: str | Path, overwrite: bool = False, st
     for w in warnings:
         say(f"  warning: {w}")
     t_rig = time.perf_counter() - t0 - t_import
+    t_export = time.perf_counter()
     export_glb(out, overwrite, objects=[arm, obj])
-    info = inspect_glb(out)
-    if info["bones"] != 35:
-        raise KirinError(f"{out} did not re-import with 35 bones.")
+    t_export = time.perf_counter() - t_export
+    info = {}
+    if check:
+        info = inspect_glb(out)
+        if info["bones"] != 35:
+            out.unlink(missing_ok=True)
+            raise KirinError(f"{out} did not re-import with 35 bones; it was removed.")
     report = {"mesh": str(mesh_path), "out": str(out), "vertices": len(rig.vertices),
               "fit_residual_pct": 100 * rig.fit.residual, "confidence": rig.fit.confidence,
               "forced": reason is not None, "forced_reason": reason,
-              "warnings": warnings, "timings_s": {"import": t_import, "rig": t_rig, **rig.timings},
-              "bones": info["bones"], "vertex_groups": info["vertex_groups"]}
+              "warnings": warnings,
+              "timings_s": {"import": t_import, "rig": t_rig, "export": t_export, **rig.timings},
+              "checked": bool(check), "bones": info.get("bones"), "vertex_groups": info.get("vertex_groups")}
     say(f"  fit residual {report['fit_residual_pct']:.2f} % of body length, confidence {rig.fit.confidence:.2f}; "
         f"wrote {out} in {time.perf_counter() - t0:.1f} s")
     return report
@@ -76,7 +84,7 @@ def rig_file(mesh_path: str | Path, out: str | Path, overwrite: bool = False, st
 
 def cli_rig(args) -> int:
     report = rig_file(args.mesh, args.out, overwrite=args.overwrite, strip_rig=args.strip_rig, mode=args.mode,
-                      verbose=not args.json, force=getattr(args, "force", False))
+                      verbose=not args.json, force=getattr(args, "force", False), check=getattr(args, "check", False))
     if args.json:
         print(json.dumps(report, indent=1))
     return 0

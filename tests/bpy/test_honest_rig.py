@@ -118,7 +118,7 @@ def test_kirin_rig_refuses_an_unusable_rig_and_force_writes_it(files, tmp_path, 
     assert err.startswith("kirin: The fit does not look like a quadruped (confidence 0.")
     assert err.endswith("check the mesh is one standing four-legged animal, or rig it anyway with --force.")
     assert list(tmp_path.iterdir()) == []                                    # nothing written, no partial file
-    assert cli.main(["rig", str(files["ball"]), "--out", str(out), "--force", "--json"]) == 0
+    assert cli.main(["rig", str(files["ball"]), "--out", str(out), "--force", "--json", "--check"]) == 0
     report = _json_tail(capsys.readouterr().out)
     assert report["forced"] is True and report["forced_reason"].startswith("The fit does not look like a quadruped")
     assert out.exists() and report["bones"] == 35
