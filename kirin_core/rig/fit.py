@@ -388,7 +388,7 @@ POSE_RATIO = 0.85          # ... the one needing at most this fraction of the ot
 
 def pose_energy(rot: np.ndarray) -> float:
     """Sum of the bind pose's joint rotation angles below the root (radians): how bent the template had to be."""
-    return float(sum(geodesic_angle(r, np.eye(3)) for r in np.asarray(rot)[1:]))
+    return float(np.sum(geodesic_angle(np.asarray(rot, np.float64)[1:], np.eye(3))))
 
 
 def _pick_fit(fitted: list[tuple]) -> tuple:
