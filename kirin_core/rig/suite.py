@@ -61,28 +61,34 @@ from .evaluate import group_weights, resolved_group_map, vertex_areas
 from .mesh_io import check_mesh
 from .skin_transfer import bleed_report, joint_regions
 
-try:  # the one refusal rule (issue 18 §3, DESIGN.md §12) lives in verdict.py; the suite applies the same rule
-    from .verdict import REFUSE_CONFIDENCE  # type: ignore[attr-defined]
-except ImportError:
-    # A rig whose fit confidence is below this is refused. fit.py's confidence is
-    # min(1 − (residual − 2 %)/6 %, 1 − (shape distance − 3.5)/3) clipped to [0, 1]; 1/3 is where its residual term
-    # reaches fit.py's "does not look like a quadruped" residual (6 % of body length) and its shape term a fitted
-    # shape 5.5 β units from every known animal (the seven real species measure ≤ 3.2, primitives ≥ 5.5).
-    REFUSE_CONFIDENCE = 1.0 / 3.0
-try:
-    from .verdict import unusable_reason as _unusable_reason  # type: ignore[attr-defined]
-except ImportError:
-    _unusable_reason = None
+from .verdict import REFUSE_CONFIDENCE, unusable_reason   # the one refusal rule (issue 18 §3, DESIGN.md §12)
 
 
 def refusal_reason(rig) -> str | None:
-    """Why the entry points would refuse this rig (None: usable): :func:`kirin_core.rig.verdict.unusable_reason`
-    where it exists (confidence below :data:`REFUSE_CONFIDENCE`, or the fit's own "does not look like a quadruped"),
-    else the confidence threshold alone."""
-    if _unusable_reason is not None:
-        return _unusable_reason(rig)
-    c = float(rig.fit.confidence)
-    return None if c >= REFUSE_CONFIDENCE else f"confidence {c:.2f} below {REFUSE_CONFIDENCE:.2f}"
+    """Why the entry points would refuse this rig (None: usable): :func:`kirin_core.rig.verdict.unusable_reason`."""
+    return unusable_reason(rig)
+
+
+FLOOR_SECONDS = 10.0        # the walk each rigged case is animated with for the floor measure (issue 18 §4)
+
+
+def floor_contact(rig, case: "Case") -> tuple[float, float]:
+    """How the rigged case keeps to its floor under a 10-s synthesised walk foot-locked on its own skeleton: the
+    median and the worst (most negative) height of the deformed animal's lowest point above the floor it stood on,
+    % of its height (the floor: the lowest of the animal's own vertices along the rig's up; added geometry such as a
+    base plate is not the animal)."""
+    from ..data.synth.engine import synthesize
+    from ..data.synth.program import Segment
+    from ..motion.retarget import clip_onto_skeleton
+    up = rig.placement[:3, 2] / np.linalg.norm(rig.placement[:3, 2])
+    own = case.source >= 0 if case.source is not None else np.ones(len(case.vertices), bool)
+    h = np.asarray(case.vertices, np.float64)[own] @ up
+    floor, height = float(h.min()), float(np.ptp(h))
+    clip = synthesize([Segment("walk", FLOOR_SECONDS, speed=0.5)], rig.rest_joints, category="dog", seed=0).clip
+    rot, root = clip_onto_skeleton(clip, rig.rest_joints, lock=True)
+    low = (rig.animate(rot[::4], root[::4])[:, own] @ up).min(axis=1)
+    rel = 100 * (low - floor) / max(height, 1e-12)
+    return float(np.median(rel)), float(rel.min())
 
 
 ORIENTATION_TOLERANCE_DEG = 30.0
@@ -766,6 +772,8 @@ class SuiteRow:
     note: str = ""
     error: str = ""
     warnings: list[str] = field(default_factory=list)
+    floor_median_pct: float = float("nan")   # a 10-s walk: the lowest point's height above the floor, % of height
+    floor_worst_pct: float = float("nan")    # ... its most negative frame (into the floor)
 
 
 def body_frame(joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -829,9 +837,12 @@ def evaluate_case(case: Case, model: BodyModel, template: str = "") -> SuiteRow:
         agree = 100 * float((area * (merge[ours_g] == merge[theirs_g])).sum() / area.sum())
         labels = joint_regions()[np.argmax(artist, 1)]
         bleed = 100 * bleed_report(ours, labels)["leg_leg"]
+    floor_med, floor_worst = floor_contact(rig, case) if (ok and not refused and case.other_landmarks is None) \
+        else (nan, nan)
     return SuiteRow(case.species, case.perturbation, case.name, template, len(case.vertices), case.expect, refused,
                     conf, ok, up_err, fwd_err, jerr, agree, agree_all, bleed, dt, outcome=outcome, note=case.note,
-                    error=reason or "", warnings=list(rig.warnings))
+                    error=reason or "", warnings=list(rig.warnings), floor_median_pct=floor_med,
+                    floor_worst_pct=floor_worst)
 
 
 def run_suite(species: tuple[str, ...] | None = None, cases: tuple[str, ...] | None = None,
@@ -908,6 +919,7 @@ def overall(rows: list[SuiteRow]) -> dict:
     je = _finite(r.joint_error_pct for r in one)
     ag = _finite(r.agreement_pct for r in one)
     bl = _finite(r.bleed_pct for r in one)
+    fl = [(r.floor_worst_pct, r.floor_median_pct, r.case) for r in one if np.isfinite(r.floor_worst_pct)]
     oriented = [r for r in one if r.orientation_ok is not None]
     loo = [r for r in rows if r.perturbation == "loo"]
     nq = [r for r in rows if r.expect == "refuse"]
@@ -921,6 +933,10 @@ def overall(rows: list[SuiteRow]) -> dict:
         "min_agreement_pct": float(np.min(ag)) if ag else None,
         "mean_agreement_pct": float(np.mean(ag)) if ag else None,
         "max_bleed_pct": float(np.max(bl)) if bl else None,
+        "floor_cases": len(fl),
+        "floor_worst_pct": min(fl)[0] if fl else None, "floor_worst_case": min(fl)[2] if fl else "",
+        "floor_max_median_pct": max(abs(m) for _, m, _ in fl) if fl else None,
+        "floor_within_1pct": int(sum(w > -1.0 and abs(m) < 1.0 for w, m, _ in fl)),
         "quadrupeds_refused": int(sum(r.refused for r in one)),
         # Silent failures: accepted although the skeleton is wrong (orientation, or joint error over 8 %) — and the
         # converse, refused although the rig is within the issue's 8 % with the right orientation.
@@ -967,6 +983,10 @@ def format_markdown(rows: list[SuiteRow], detail: bool = True) -> str:
               f"| dominant-joint agreement, min (mean) | {_f(o['min_agreement_pct'])} % "
               f"({_f(o['mean_agreement_pct'])} %) | ≥ 85 % |",
               f"| cross-leg bleed, max | {_f(o['max_bleed_pct'], '{:.2f}')} % | ≤ 0.5 % |",
+              f"| floor, 10-s walk on every rigged case: within 1 % of height (median frame, deepest frame) | "
+              f"{o['floor_within_1pct']}/{o['floor_cases']}; deepest {_f(o['floor_worst_pct'], '{:.2f}')} % "
+              f"({o['floor_worst_case']}), largest median offset {_f(o['floor_max_median_pct'], '{:.2f}')} % | "
+              "all |",
               f"| quadrupeds refused (confidence < {REFUSE_CONFIDENCE:.2f} or not-a-quadruped) | "
               f"{o['quadrupeds_refused']}/{o['quadruped_cases']} | 0 |",
               f"| non-quadrupeds refused | {o['non_quadrupeds_refused']} | all |",
@@ -977,14 +997,17 @@ def format_markdown(rows: list[SuiteRow], detail: bool = True) -> str:
     if detail:
         lines += ["", "Per case:", "",
                   "| case | template | vertices | orient (up°/fwd°) | joint error % | agreement % | bleed % | "
-                  "confidence | outcome | s | note |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "floor % (median / deepest) | confidence | outcome | s | note |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in rows:
             orient = "—" if r.orientation_ok is None else \
                 f"{'ok' if r.orientation_ok else '**wrong**'} ({r.up_error_deg:.0f}/{r.forward_error_deg:.0f})"
             note = r.note + (f" {r.error}" if r.outcome == "refused (error)" else "")
+            floor = "—" if not np.isfinite(r.floor_median_pct) else \
+                f"{r.floor_median_pct:+.2f} / {r.floor_worst_pct:+.2f}"
             lines.append(f"| {r.case} | {r.template} | {r.vertices:,} | {orient} | {_f(r.joint_error_pct)} | "
-                         f"{_f(r.agreement_pct)} | {_f(r.bleed_pct, '{:.2f}')} | {r.confidence:.2f} | {r.outcome} | "
-                         f"{r.seconds:.1f} | {note} |")
+                         f"{_f(r.agreement_pct)} | {_f(r.bleed_pct, '{:.2f}')} | {floor} | {r.confidence:.2f} | "
+                         f"{r.outcome} | {r.seconds:.1f} | {note} |")
     return "\n".join(lines)
 
 
