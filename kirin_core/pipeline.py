@@ -43,8 +43,8 @@ def load_motion(path: str | os.PathLike):
 
 
 # Bounds of the numeric settings (issue 20: guidance 1e9 sent the root 45 km in 2 s, 1000 variations ran for minutes
-# and gigabytes). Guidance beyond ~10 only exaggerates (the shipped model is tuned at 1.5); 16 variations are one
-# batch of the sampler; seeds are numpy's 32-bit seeds; steps are the 1000 training steps at most.
+# and gigabytes). Guidance far above the 1.5 the shipped model is tuned at only exaggerates; 16 variations is a
+# generous batch for one request; seeds are numpy's 32-bit seeds; steps are the 1000 training steps at most.
 MAX_GUIDANCE = 20.0
 MAX_FLIGHT_GUIDANCE = 20.0
 MAX_VARIATIONS = 16
