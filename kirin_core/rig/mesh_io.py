@@ -135,11 +135,12 @@ def surface_thickness(vertices: np.ndarray, faces: np.ndarray) -> float:
     return float(np.sqrt(max(ev[0], 0.0) / max(ev[-1], 1e-300)))
 
 
-def _samples_with_faces(vertices: np.ndarray, faces: np.ndarray, count: int, seed: int = 0):
-    """Area-weighted surface points and the face each lies on."""
+def sample_surface_faces(vertices: np.ndarray, faces: np.ndarray, count: int,
+                         seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Area-weighted random points on the surface and the face each lies on (deterministic for ``seed``)."""
     rng = np.random.default_rng(seed)
     tri = vertices[faces]
-    area = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     pick = rng.choice(len(faces), size=count, p=area / area.sum())
     u, w = rng.random(count), rng.random(count)
     flip = u + w > 1
@@ -164,7 +165,7 @@ def far_pieces(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray | Non
     used = np.unique(f) if used is None else used
     if len(np.unique(labels[used])) == 1:
         return None
-    samples, sample_faces = _samples_with_faces(v, f, 20000)
+    samples, sample_faces = sample_surface_faces(v, f, 20000)
     comp_of_face = labels[f[:, 0]]
     pts = np.concatenate([v[used], samples])
     comp = np.concatenate([labels[used], comp_of_face[sample_faces]])
@@ -285,16 +286,8 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 
 def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int, seed: int = 0) -> np.ndarray:
-    """Area-weighted random points on the surface (deterministic for ``seed``)."""
-    rng = np.random.default_rng(seed)
-    tri = vertices[faces]
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    pick = rng.choice(len(faces), size=count, p=area / area.sum())
-    u, w = rng.random(count), rng.random(count)
-    flip = u + w > 1
-    u[flip], w[flip] = 1 - u[flip], 1 - w[flip]
-    t = tri[pick]
-    return t[:, 0] + u[:, None] * (t[:, 1] - t[:, 0]) + w[:, None] * (t[:, 2] - t[:, 0])
+    """Area-weighted random points on the surface (deterministic for ``seed``; :func:`sample_surface_faces`)."""
+    return sample_surface_faces(vertices, faces, count, seed)[0]
 
 
 # ---- raw file data: NaN/infinite vertices that an importer would hide ------------------------------------------------
