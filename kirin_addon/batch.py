@@ -1,7 +1,7 @@
 """Batch entry for technical directors: many assets × motions in one go, headless.
 
-    blender -b -P <extension>/batch.py -- --jobs jobs.jsonl --out DIR [--workers N] [--overwrite] [--force]
-    python -m kirin_addon.batch --jobs jobs.jsonl --out DIR [--workers N] [--overwrite] [--force]   # PyPI bpy
+    blender -b -P <extension>/batch.py -- --jobs jobs.jsonl --out DIR [--workers N] [--overwrite|--resume] [--force]
+    python -m kirin_addon.batch --jobs jobs.jsonl --out DIR [--workers N] [--overwrite|--resume] [--force]  # PyPI bpy
 
 (In a development checkout the script is ``kirin_addon/batch.py``; in the installed extension it sits at the
 extension's root.) ``jobs.jsonl`` holds one JSON object per line (blank lines and ``#`` lines are skipped)::
@@ -17,10 +17,40 @@ through the ONNX run-time path) or ``motions`` (our clip ``.npz`` or BVH files, 
 ``formats`` (default ``["glb"]``) and an optional engine preset. A mesh whose rig the verdict calls unusable
 (:mod:`kirin_core.rig.verdict`: not a quadruped, or too unsure) fails its job with that one sentence and writes
 nothing, unless the job has ``"force": true`` or the batch ``--force`` (the record then has ``"forced": true`` and
-``"forced_reason"``). Each take is written to
-``DIR/<id>/<id>_<take>.<format>`` atomically; existing files are never replaced without ``--overwrite`` (the job
-fails before doing any work). A failed job (or a broken line) is reported in one line and the others go on;
-``DIR/report.json`` lists every job; the exit code is 1 when any job failed, 2 for bad arguments.
+``"forced_reason"``). Each take is written to ``DIR/<id>/<id>_<take>.<format>`` atomically.
+
+**Every job is checked before any work** (:func:`check_job`: each key's type and range, unknown keys with the
+nearest valid name, ids): a bad job — or a broken line — fails alone with one sentence and the others go on. Ids
+are kept as written, Unicode included (``"id": "狼_walk"`` writes ``DIR/狼_walk/狼_walk_walk.glb``); an id that
+cannot be a folder name (a path separator, ``..``, control or ``<>:"|?*`` characters, more than 100 characters) is
+refused in one sentence, never rewritten.
+
+**Existing outputs.** Outputs are never replaced without ``--overwrite``. A job whose outputs all exist and are
+complete (non-empty, with the GLB/FBX header; outputs are written atomically, so a file with its final name is
+whole) is *skipped* — ``"status": "skipped (exists)"``, not a failure — so re-running a batch does only what is
+missing. A job with only some of its outputs (a run cancelled or killed in its middle) fails with one sentence
+unless ``--resume`` is given: ``--resume`` writes just the missing takes of such jobs (the existing files are kept,
+and the takes are the same, generation being seeded) and skips the complete ones; it is for continuing a cancelled or
+crashed run with the same jobs file and ``--out``. ``--overwrite`` redoes every job; it and ``--resume`` exclude
+each other.
+
+**The report.** ``DIR/report.json`` lists every job of the run with its status (``ok``, ``failed``,
+``skipped (exists)``, ``cancelled``); a skipped job's record carries its outputs and the rig numbers of the earlier
+run's record (``"from_previous_run": true``). The report of the run before is never lost: it is kept as
+``DIR/report.prev.json`` (one generation). Exit code 0 when no job failed, 1 when any did, 2 for bad arguments, 130
+when cancelled.
+
+**Cancel.** Ctrl-C, SIGINT or SIGTERM stops the batch within 2 s: workers are told to stop (SIGTERM to their process
+groups) and killed if they have not within 1.5 s; the job in progress is dropped (its temporary files removed, its
+finished takes kept), ``report.json`` is written with what finished and every other job ``"cancelled"``, and the
+``kirin-batch-*`` folder is removed. A worker whose parent dies (``kill -9``) stops by itself within a second.
+
+**Leftovers of a killed run.** A run killed outright (SIGKILL, power loss) can leave a ``DIR/kirin-batch-*`` folder and
+hidden temporary files (``DIR/<id>/.<name>.kirin-tmp-XXXXXXXX.glb``). The next run on the same ``--out`` removes
+them before it starts — only folders holding Kirin's ``.kirin-batch`` marker file and files holding the
+``.kirin-tmp-`` marker in their name, and only while no other batch is writing there (a batch holds a lock on
+``DIR``; a second batch on the same folder is refused in one sentence).
+
 ``--workers N`` runs the jobs in N subprocesses (each with 1/N of the CPU threads) and merges their reports.
 """
 from __future__ import annotations
@@ -42,110 +72,309 @@ if __package__ in (None, ""):
     _os._exit(_code)           # Blender would otherwise go on (and return 0) after -P
 
 import argparse  # noqa: E402
+import difflib  # noqa: E402
 import json  # noqa: E402
+import math  # noqa: E402
 import os  # noqa: E402
 import re  # noqa: E402
+import shutil  # noqa: E402
+import signal  # noqa: E402
 import subprocess  # noqa: E402
 import tempfile  # noqa: E402
+import threading  # noqa: E402
 import time  # noqa: E402
 import traceback  # noqa: E402
+import unicodedata  # noqa: E402
 from pathlib import Path  # noqa: E402
 
+try:
+    import fcntl  # noqa: E402
+except ImportError:          # Windows: no lock on the output folder (and no stale clean-up while one might run)
+    fcntl = None
+
 FORMATS = ("glb", "fbx")
+MODES = ("clean", "paper")
 JOB_KEYS = {"id", "mesh", "preset", "strip_rig", "prompt", "prompts", "image", "seconds", "seed", "guidance",
             "flight_guidance", "variations", "motions", "formats", "engine", "in_place", "loop", "foot_lock", "fps",
             "mode", "model", "force"}
+BOOL_KEYS = ("strip_rig", "in_place", "loop", "foot_lock", "force")
+TEXT_KEYS = ("mesh", "preset", "image", "engine", "model")
+MAX_PROMPTS = 64
+MAX_MOTIONS = 256
+MAX_FPS = 240
+MAX_ID = 100
+MIN_SECONDS, MAX_SECONDS = 0.1, 60.0          # generation clamps to 1–10 s with a message; beyond this is a typo
+
+OK, FAILED, SKIPPED, CANCELLED = "ok", "failed", "skipped (exists)", "cancelled"
+TEMP_DIR_PREFIX = "kirin-batch-"
+TEMP_DIR_MARKER = ".kirin-batch"               # the file inside every kirin-batch-* folder this module makes
+REPORT, PREV_REPORT = "report.json", "report.prev.json"
+STOP_GRACE_S = 1.5                             # SIGTERM → SIGKILL for a worker that has not stopped
+MAGIC = {"glb": b"glTF", "fbx": b"Kaydara FBX Binary"}
 
 
 class JobError(Exception):
     pass
 
 
-# ---- jobs file ----------------------------------------------------------------------------------------------------
+def _temp_mark() -> str:
+    from ._core import core
+    return core("fileio").TEMP_MARK
+
+
+# ---- the job schema -----------------------------------------------------------------------------------------------
+def _sentence(msg: str) -> str:
+    return msg.rstrip(".") + "."
+
+
+def _show(v, n: int = 40) -> str:
+    s = json.dumps(v, ensure_ascii=False)
+    return s if len(s) <= n else s[:n - 1] + "…"
+
+
+def _number(job: dict, key: str, lo: float, hi: float, integer: bool = False, lo_open: bool = False) -> None:
+    if key not in job or job[key] is None:
+        job.pop(key, None)
+        return
+    v = job[key]
+    kind = "a whole number" if integer else "a number"
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise JobError(f"\"{key}\" must be {kind}, got {_show(v)}")
+    if integer and v != int(v):
+        raise JobError(f"\"{key}\" must be {kind}, got {_show(v)}")
+    if (v <= lo if lo_open else v < lo) or v > hi:
+        low = f"above {lo:g}" if lo_open else f"from {lo:g}"
+        raise JobError(f"\"{key}\" must be {low} {'to' if not lo_open else 'and at most'} {hi:g}, got {_show(v)}")
+    job[key] = int(v) if integer else float(v)
+
+
+def _texts(job: dict, key: str, what: str, limit: int) -> list[str]:
+    v = job[key]
+    items = [v] if isinstance(v, str) else v
+    if not isinstance(items, list) or not items or not all(isinstance(x, str) for x in items):
+        raise JobError(f"\"{key}\" must be {what} or a list of {'texts' if what == 'text' else 'them'}, "
+                       f"got {_show(v)}")
+    if not all(x.strip() for x in items):
+        raise JobError(f"\"{key}\" holds an empty {'text' if what == 'text' else 'file name'}")
+    if len(items) > limit:
+        raise JobError(f"\"{key}\" holds {len(items)} entries; a job takes at most {limit}")
+    return items
+
+
+def check_job(job: dict) -> None:
+    """The job schema, checked before any work (raises JobError with the reason, normalises ``job`` in place)."""
+    unknown = sorted(k for k in job if k not in JOB_KEYS and not k.startswith("_"))
+    if unknown:
+        k = unknown[0]
+        near = difflib.get_close_matches(k, sorted(JOB_KEYS), n=1, cutoff=0.6)
+        hint = f" (did you mean \"{near[0]}\"?)" if near else f"; the keys are {', '.join(sorted(JOB_KEYS))}"
+        raise JobError(f"unknown key \"{k}\"{hint}")
+    for k in BOOL_KEYS:
+        if k in job and not isinstance(job[k], bool):
+            raise JobError(f"\"{k}\" must be true or false, got {_show(job[k])}")
+    for k in TEXT_KEYS:
+        if k in job and job[k] is not None and (not isinstance(job[k], str) or not job[k].strip()):
+            raise JobError(f"\"{k}\" must be a non-empty text, got {_show(job[k])}")
+    if bool(job.get("mesh")) == bool(job.get("preset")):
+        raise JobError("give exactly one of \"mesh\" (a file) or \"preset\" (a template species)")
+    if "prompt" in job and "prompts" in job:
+        raise JobError("give \"prompt\" or \"prompts\", not both")
+    pkey = "prompts" if "prompts" in job else "prompt" if "prompt" in job else None
+    prompts = _texts(job, pkey, "text", MAX_PROMPTS) if pkey and job[pkey] is not None else []
+    motions = _texts(job, "motions", "a file name", MAX_MOTIONS) if job.get("motions") is not None else []
+    if bool(prompts) == bool(motions):
+        raise JobError("give either \"prompts\" (generation) or \"motions\" (files to retarget), not both or neither")
+    if prompts:
+        job["prompts"] = prompts
+        job.pop("prompt", None)
+    else:
+        job["motions"] = motions
+    fmts = job.get("formats", ["glb"])
+    if isinstance(fmts, str):
+        fmts = [fmts]
+    if not isinstance(fmts, list) or not fmts or not all(isinstance(f, str) for f in fmts):
+        raise JobError(f"\"formats\" must be a list such as [\"glb\", \"fbx\"], got {_show(job.get('formats'))}")
+    bad = [f for f in fmts if f.lower() not in FORMATS]
+    if bad:
+        raise JobError(f"unknown format {_show(bad[0])}; Kirin writes glb and fbx")
+    job["formats"] = list(dict.fromkeys(f.lower() for f in fmts))
+    if "mode" in job and job["mode"] not in MODES:
+        raise JobError(f"\"mode\" must be \"clean\" or \"paper\", got {_show(job['mode'])}")
+    from ._core import core
+    pl = core("pipeline")
+    _number(job, "seconds", MIN_SECONDS, MAX_SECONDS)
+    _number(job, "seed", 0, pl.MAX_SEED, integer=True)
+    _number(job, "guidance", 0, pl.MAX_GUIDANCE, lo_open=True)
+    _number(job, "flight_guidance", 0, pl.MAX_FLIGHT_GUIDANCE)
+    _number(job, "variations", 1, pl.MAX_VARIATIONS, integer=True)
+    _number(job, "fps", 1, MAX_FPS, integer=True)
+    if job.get("engine") and job["engine"].lower() != "none":
+        key = job["engine"].lower().replace(".", "").replace(" ", "")
+        engines = ("unity", "unreal", "godot")
+        try:
+            from .export import ENGINE_PRESETS
+            engines = tuple(ENGINE_PRESETS)
+        except Exception:  # noqa: BLE001 - outside Blender: the names as documented
+            pass
+        if key not in engines:
+            raise JobError(f"unknown engine preset {_show(job['engine'])}; choose one of {', '.join(engines)}")
+
+
+def _check_id(raw) -> str:
+    if not isinstance(raw, str):
+        raise JobError(f"\"id\" must be text, got {_show(raw)}")
+    s = unicodedata.normalize("NFC", raw)
+    if not s.strip():
+        raise JobError("\"id\" is empty")
+    if len(s) > MAX_ID:
+        raise JobError(f"the id {_show(s)} is longer than {MAX_ID} characters")
+    bad = sorted({c for c in s if c in '/\\<>:"|?*' or unicodedata.category(c).startswith("C")})
+    if bad or s in (".", "..") or s != s.strip() or s.endswith(".") or s.startswith("."):
+        what = f"the character(s) {' '.join(repr(c) for c in bad)}" if bad else "leading or trailing dots or spaces"
+        raise JobError(f"the id {_show(s)} cannot be a folder name ({what}); use letters, digits, '_', '-' and '.'")
+    return s
+
+
+def _auto_id(d: dict, n: int) -> str:
+    src = d.get("mesh") if isinstance(d.get("mesh"), str) else d.get("preset")
+    stem = Path(src).stem if isinstance(src, str) and src.strip() else "job"
+    safe = re.sub(r"[^\w.-]+", "_", stem).strip("._") or "job"
+    return f"{safe}_{n}"
+
+
 def read_jobs(path: Path) -> list[dict]:
-    """Parsed jobs; a line that is not a valid job becomes ``{"id": "line N", "_error": sentence}``."""
+    """Parsed, checked jobs; a line that is not a valid job becomes ``{"id": …, "_line": N, "_error": sentence}``."""
+    if path.is_dir():
+        raise JobError(f"The jobs file {path} is a folder, not a .jsonl file.")
     if not path.is_file():
         raise JobError(f"The jobs file {path} does not exist.")
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise JobError(f"The jobs file {path} is not UTF-8 text (byte {exc.start}).") from None
+    except OSError as exc:
+        raise JobError(f"The jobs file {path} cannot be read ({exc.strerror or exc}).") from None
     jobs, ids = [], set()
-    for n, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), 1):
-        s = line.strip()
+    for n, line in enumerate(text.splitlines(), 1):
+        s = line.strip().lstrip("\ufeff")
         if not s or s.startswith("#"):
             continue
         job: dict = {"_line": n}
+        checked_id = None
         try:
-            d = json.loads(s)
+            try:
+                d = json.loads(s)
+            except (json.JSONDecodeError, RecursionError) as exc:
+                raise JobError(getattr(exc, "msg", "the JSON is nested too deeply")) from None
             if not isinstance(d, dict):
-                raise JobError("a job must be a JSON object")
+                raise JobError(f"a job must be a JSON object {{…}}, got {_show(d)}")
             job.update(d)                   # (keys starting with "_" come from a worker's share of the jobs)
             job["_line"] = d.get("_line", n)
-            job["id"] = _job_id(d, n)
-            unknown = sorted(k for k in set(d) - JOB_KEYS if not k.startswith("_"))
-            if unknown:
-                raise JobError(f"unknown key(s) {', '.join(unknown)}")
-            if not job.get("_error"):
-                _check_job(job)
+            job["id"] = checked_id = _check_id(d["id"]) if "id" in d else _auto_id(d, n)
             if job["id"] in ids:
-                raise JobError(f"the id {job['id']!r} is used twice")
-        except (json.JSONDecodeError, JobError) as exc:
-            msg = exc.msg if isinstance(exc, json.JSONDecodeError) else str(exc)
-            job = {"id": job.get("id") or f"line{n}", "_line": n, "_error": f"line {n} of {path.name}: {msg}."}
+                checked_id = None
+                raise JobError(f"the id {_show(job['id'])} is used twice")
+            check_job(job)
+        except JobError as exc:
+            job = {"id": checked_id or f"line{n}", "_line": n, "_error": f"line {n} of {path.name}: {_sentence(str(exc))}"}
         ids.add(job["id"])
         jobs.append(job)
     return jobs
 
 
-def _job_id(d: dict, n: int) -> str:
-    raw = str(d.get("id") or "")
-    if not raw:
-        src = d.get("mesh") or d.get("preset") or "job"
-        raw = f"{Path(str(src)).stem}_{n}"
-    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", raw).strip("._")
-    if not safe:
-        raise JobError(f"the id {raw!r} has no usable characters")
-    return safe
-
-
-def _check_job(job: dict) -> None:
-    if "force" in job and not isinstance(job["force"], bool):
-        raise JobError(f"\"force\" must be true or false, got {job['force']!r}")
-    if bool(job.get("mesh")) == bool(job.get("preset")):
-        raise JobError("give exactly one of \"mesh\" (a file) or \"preset\" (a template species)")
-    prompts = _prompts(job)
-    motions = job.get("motions") or []
-    if isinstance(motions, str):
-        job["motions"] = motions = [motions]
-    if bool(prompts) == bool(motions):
-        raise JobError("give either \"prompts\" (generation) or \"motions\" (files to retarget), not both or neither")
-    fmts = job.get("formats") or ["glb"]
-    if isinstance(fmts, str):
-        fmts = [fmts]
-    bad = [f for f in fmts if str(f).lower() not in FORMATS]
-    if bad:
-        raise JobError(f"unknown format(s) {', '.join(map(str, bad))}; Kirin writes glb and fbx")
-    job["formats"] = [str(f).lower() for f in fmts]
-
-
-def _prompts(job: dict) -> list[str]:
-    p = job.get("prompts", job.get("prompt"))
-    if p is None:
-        return []
-    return [p] if isinstance(p, str) else list(p)
-
-
-# ---- one job (inside Blender) -------------------------------------------------------------------------------------
+# ---- outputs: plan, existing, complete ----------------------------------------------------------------------------
 def _resolve(p: str, base: Path) -> Path:
     q = Path(p).expanduser()
     return q if q.is_absolute() else (base / q)
+
+
+def take_names(job: dict, base: Path) -> list[str]:
+    """The take names of a (checked) job: ``gen<i>``/``gen<i>_v<k>`` for prompts, the motion files' stems."""
+    if job.get("prompts"):
+        v = int(job.get("variations", 1))
+        return [f"gen{i}" if v == 1 else f"gen{i}_v{k}" for i in range(len(job["prompts"])) for k in range(v)]
+    names = [re.sub(r"[^\w.-]+", "_", _resolve(m, base).stem) for m in job["motions"]]
+    if len(set(names)) != len(names):
+        names = [f"{i}_{n}" for i, n in enumerate(names)]
+    return names
 
 
 def _outputs(job: dict, out: Path, names: list[str]) -> list[Path]:
     return [out / job["id"] / f"{job['id']}_{n}.{f}" for n in names for f in job["formats"]]
 
 
+def is_complete(p: Path) -> bool:
+    """A finished output: non-empty with its format's header (outputs are written atomically, so this is whole)."""
+    try:
+        with open(p, "rb") as fh:
+            head = fh.read(32)
+    except OSError:
+        return False
+    return head.startswith(MAGIC.get(p.suffix.lower().lstrip("."), b"")) and len(head) > 0
+
+
+def existing_outputs(job: dict, out: Path, base: Path) -> tuple[list[Path], list[Path], list[Path]]:
+    """(all targets, the complete ones that exist, the ones that exist but are not complete Kirin outputs)."""
+    targets = _outputs(job, out, take_names(job, base))
+    exist = [p for p in targets if p.exists()]
+    return targets, [p for p in exist if is_complete(p)], [p for p in exist if not is_complete(p)]
+
+
+# ---- cancel -------------------------------------------------------------------------------------------------------
+class _Cancel:
+    """SIGINT/SIGTERM → ``flag``; in a process that runs jobs itself the first signal also raises KeyboardInterrupt
+    (so the job in progress unwinds through its ``finally`` clean-ups); later signals are ignored while the report
+    is written (a bounded moment)."""
+    def __init__(self):
+        self.flag = False
+        self.raise_now = False
+        self.signum = None
+
+    def handler(self, signum, frame):
+        if self.flag:
+            return
+        self.flag, self.signum = True, signum
+        if self.raise_now:
+            self.raise_now = False
+            raise KeyboardInterrupt
+
+    def install(self) -> dict:
+        saved = {}
+        for s in (signal.SIGINT, signal.SIGTERM):
+            try:
+                saved[s] = signal.signal(s, self.handler)
+            except (ValueError, OSError):      # not the main thread (an embedding caller): leave signals alone
+                pass
+        return saved
+
+
+CANCEL = _Cancel()
+
+
+def _watch_parent(parent: int) -> None:
+    """A worker stops (as if cancelled) when the batch that started it is gone — killed with SIGKILL, say."""
+    def loop():
+        while True:
+            time.sleep(0.25)
+            if os.getppid() != parent:
+                os.kill(os.getpid(), signal.SIGTERM)
+                return
+    threading.Thread(target=loop, name="kirin-batch-parent-watch", daemon=True).start()
+
+
+# ---- one job (inside Blender) -------------------------------------------------------------------------------------
 FORCE_HINT = 'rig it anyway with "force": true in the job (or batch --force)'
 
 
-def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force: bool = False) -> dict:
+def _record(job: dict, status: str, error: str | None = None, outputs=None) -> dict:
+    return {"id": job["id"], "line": job.get("_line"), "status": status, "outputs": [str(p) for p in outputs or []],
+            "error": error}
+
+
+def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force: bool = False,
+            resume: bool = False) -> dict:
+    """One job; never raises for the job's own failures (the record says why). A KeyboardInterrupt (cancel) passes
+    through after the temporary files are removed."""
     import bpy
 
     from . import autorig, blender_io, export, takes
@@ -153,44 +382,46 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
     from .import_mesh import import_mesh_file
     KirinError = core("errors").KirinError
     t0 = time.perf_counter()
-    rec = {"id": job["id"], "line": job.get("_line"), "status": "failed", "outputs": [], "error": None}
+    rec = _record(job, FAILED)
     try:
         if job.get("_error"):
             raise JobError(job["_error"])
-        # motions first (cheap, and a bad file fails before the expensive rig)
-        prompts = _prompts(job)
-        if prompts:
-            names = []
-            variations = int(job.get("variations", 1))
-            for i, _ in enumerate(prompts):
-                names += [f"gen{i}" if variations == 1 else f"gen{i}_v{k}" for k in range(variations)]
-        else:
-            paths = [_resolve(m, base) for m in job["motions"]]
-            names = [re.sub(r"[^A-Za-z0-9_.-]+", "_", p.stem) for p in paths]
-            if len(set(names)) != len(names):
-                names = [f"{i}_{n}" for i, n in enumerate(names)]
-        targets = _outputs(job, out, names)
-        if not overwrite:
-            exist = [p for p in targets if p.exists()]
-            if exist:
-                raise JobError(f"{exist[0]} already exists; pass --overwrite to replace it")
+        prompts = job.get("prompts") or []
+        names = take_names(job, base)
+        targets, complete, partial = existing_outputs(job, out, base)
+        if partial and not overwrite:
+            raise JobError(f"{partial[0]} exists but is not a complete {partial[0].suffix[1:].upper()} file; "
+                           f"pass --overwrite to replace it")
+        skip = set()
+        if complete and not overwrite:
+            if not resume:
+                raise JobError(f"{len(complete)} of its {len(targets)} output files exist ({complete[0].name}); pass "
+                               f"--resume to write only the missing ones or --overwrite to redo the job")
+            skip = set(complete)
+            rec["kept"] = [str(p) for p in complete]
+        # cheap checks first (a bad preset or motion file fails before the expensive rig)
+        if job.get("preset"):
+            model = core("body.model").load_default_model()
+            beta = model.preset(str(job["preset"]))
         clips = []
         if prompts:
+            image = job.get("image") and str(_resolve(job["image"], base))
+            mdl = job.get("model") and str(_resolve(job["model"], base))
             for p in prompts:
-                clips += takes.generate_clips(p, job.get("image") and str(_resolve(job["image"], base)),
-                                              seconds=float(job.get("seconds", 4.0)), seed=int(job.get("seed", 0)),
-                                              guidance=job.get("guidance"), variations=int(job.get("variations", 1)),
+                clips += takes.generate_clips(p, image, seconds=float(job.get("seconds", 4.0)),
+                                              seed=int(job.get("seed", 0)), guidance=job.get("guidance"),
+                                              variations=int(job.get("variations", 1)),
                                               flight_guidance=job.get("flight_guidance"), say=lambda m: None,
-                                              model=job.get("model") and str(_resolve(job["model"], base)))
+                                              model=mdl)
         else:
-            clips = [takes.load_motion(p) for p in paths]
+            clips = [takes.load_motion(_resolve(m, base)) for m in job["motions"]]
         # the asset
         bpy.ops.wm.read_factory_settings(use_empty=True)
         scene = bpy.context.scene
         scene.render.fps, scene.render.fps_base = int(job.get("fps", 30)), 1.0
         if job.get("mesh"):
-            mesh_path = _resolve(job["mesh"], base)
-            obj = import_mesh_file(mesh_path, strip_rig=bool(job.get("strip_rig", False)), apply_transform=True)
+            obj = import_mesh_file(_resolve(job["mesh"], base), strip_rig=bool(job.get("strip_rig", False)),
+                                   apply_transform=True)
             rig = autorig.compute_rig(obj, mode=job.get("mode", "clean"))
             rec["fit_residual_pct"] = round(100 * rig.fit.residual, 3)
             rec["confidence"] = round(float(rig.fit.confidence), 3)
@@ -201,8 +432,6 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
                 rec["forced_reason"] = reason
             rec["warnings"] = autorig.rig_warnings(rig)
         else:
-            model = core("body.model").load_default_model()
-            beta = model.preset(str(job["preset"]))
             verts = model.shaped_vertices(beta)
             joints = model.rest_joints(vertices=verts)
             lift = [0.0, 0.0, float(verts[:, 2].min())]
@@ -210,12 +439,16 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
                                               joints - lift)
         # takes → files
         for name, clip in zip(names, clips):
+            todo = [out / job["id"] / f"{job['id']}_{name}.{f}" for f in job["formats"]]
+            if all(p in skip for p in todo):
+                continue
             action = takes.bake_take(arm, clip, f"{job['id']}_{name}", in_place=bool(job.get("in_place", False)),
                                      loop=bool(job.get("loop", False)),
                                      foot_lock=bool(prompts) and bool(job.get("foot_lock", True)))
             takes.use_take(arm, action)
-            for fmt in job["formats"]:
-                p = out / job["id"] / f"{job['id']}_{name}.{fmt}"
+            for p, fmt in zip(todo, job["formats"]):
+                if p in skip:
+                    continue
                 p.parent.mkdir(parents=True, exist_ok=True)
                 export.export_asset(p, fmt=fmt, engine=job.get("engine"), overwrite=overwrite, objects=[arm, obj])
                 rec["outputs"].append(str(p))
@@ -223,63 +456,244 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
             arm.animation_data.action = None
             bpy.data.actions.remove(action)
         rec["takes"] = len(clips)
-        rec["status"] = "ok"
+        rec["status"] = OK
     except (JobError, KirinError) as exc:
-        rec["error"] = str(exc).rstrip(".") + "."
+        rec["error"] = _sentence(str(exc))
     except Exception as exc:  # noqa: BLE001 — a batch never dies of one job
-        rec["error"] = f"{type(exc).__name__}: {exc}".rstrip(".") + "."
+        rec["error"] = _sentence(f"{type(exc).__name__}: {exc}")
         rec["traceback"] = traceback.format_exc(limit=6)
     rec["seconds"] = round(time.perf_counter() - t0, 3)
-    state = "ok" if rec["status"] == "ok" else "FAILED"
-    detail = f"{len(rec['outputs'])} file(s)" if rec["status"] == "ok" else rec["error"]
+    if CANCEL.flag and rec["status"] != OK:            # an operator swallowed the interrupt: still cancelled
+        rec.update(status=CANCELLED, error=None)
+        rec.pop("traceback", None)
+    state = {OK: "ok", CANCELLED: "cancelled"}.get(rec["status"], "FAILED")
+    detail = f"{len(rec['outputs'])} file(s)" if rec["status"] == OK else rec["error"] or ""
     say(f"kirin batch: job {rec['id']}: {state} in {rec['seconds']:.1f} s — {detail}", flush=True)
     return rec
 
 
+def _interruptible(fn):
+    """``fn()`` with the cancel signal raising KeyboardInterrupt inside it; None when it was interrupted."""
+    try:
+        try:
+            CANCEL.raise_now = True
+            return fn()
+        finally:
+            CANCEL.raise_now = False
+    except KeyboardInterrupt:
+        CANCEL.flag = True
+        return None
+
+
+def run_sequential(jobs: list[dict], out: Path, base: Path, overwrite: bool, force: bool, resume: bool,
+                   stream=None) -> list[dict]:
+    """Run ``jobs`` here in order; each record is also appended to ``stream`` (a worker's progress file) as soon
+    as the job ends. On cancel the job in progress and the rest are ``cancelled``."""
+    records = []
+    for job in jobs:
+        if CANCEL.flag:
+            break
+        rec = _interruptible(lambda: run_job(job, out, Path(job.get("_base", base)), overwrite, force=force,
+                                             resume=resume))
+        if rec is None:                                 # interrupted between the job's end and here
+            CANCEL.flag = True
+            rec = _record(job, CANCELLED)
+        records.append(rec)
+        if stream is not None:
+            stream.write(json.dumps(rec, ensure_ascii=False) + "\n")
+            stream.flush()
+        if rec["status"] == CANCELLED:
+            break
+    return records
+
+
 # ---- the driver ---------------------------------------------------------------------------------------------------
-def _worker_command(jobs_file: Path, out: Path, report: Path, overwrite: bool, force: bool = False) -> list[str]:
+def _worker_command(jobs_file: Path, out: Path, report: Path, overwrite: bool, force: bool,
+                    resume: bool) -> list[str]:
     import bpy
     args = ["--jobs", str(jobs_file), "--out", str(out), "--workers", "1", "--report", str(report),
             "--base", str(jobs_file.parent)]
-    if overwrite:
-        args.append("--overwrite")
-    if force:
-        args.append("--force")
+    args += ["--overwrite"] * overwrite + ["--force"] * force + ["--resume"] * resume
     if bpy.app.binary_path and Path(bpy.app.binary_path).name.lower().startswith("blender"):
         return [bpy.app.binary_path, "-b", "--python-exit-code", "1", "-P", str(Path(__file__).resolve()), "--",
                 *args, "--worker"]
     return [sys.executable, "-m", f"{__package__}.batch", *args, "--worker"]
 
 
-def run_parallel(jobs: list[dict], out: Path, base: Path, overwrite: bool, workers: int,
-                 force: bool = False) -> list[dict]:
-    """Split the jobs round-robin over ``workers`` subprocesses; each writes a partial report; merge in job order."""
-    with tempfile.TemporaryDirectory(prefix="kirin-batch-", dir=out) as tmp:
-        procs = []
+def _read_stream(path: Path) -> list[dict]:
+    recs = []
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except OSError:
+        return recs
+    for line in lines:
+        try:
+            recs.append(json.loads(line))
+        except json.JSONDecodeError:          # the last line of a killed worker
+            pass
+    return recs
+
+
+def _signal_group(proc: subprocess.Popen, sig) -> None:
+    try:
+        if os.name == "posix":
+            os.killpg(proc.pid, sig)
+        elif sig == signal.SIGTERM:
+            proc.terminate()
+        else:
+            proc.kill()
+    except (ProcessLookupError, PermissionError, OSError):
+        pass
+
+
+def run_parallel(jobs: list[dict], out: Path, base: Path, overwrite: bool, workers: int, force: bool = False,
+                 resume: bool = False, lock_fd: int | None = None) -> list[dict]:
+    """Split the jobs round-robin over ``workers`` subprocesses (each in its own process group, each streaming its
+    records to a file as its jobs end); merge in job order. On cancel every worker's group gets SIGTERM, then SIGKILL
+    after :data:`STOP_GRACE_S`; jobs without a record are ``cancelled``."""
+    tmp = Path(tempfile.mkdtemp(prefix=TEMP_DIR_PREFIX, dir=out))
+    procs = []
+    try:
+        (tmp / TEMP_DIR_MARKER).write_text(json.dumps({"pid": os.getpid(), "started": time.time()}))
         env = dict(os.environ)
         threads = str(max(1, (os.cpu_count() or 1) // workers))
         for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "KIRIN_THREADS"):
             env[k] = threads
         root = str(Path(__file__).resolve().parents[1])
         env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+        env["KIRIN_BATCH_PARENT"] = str(os.getpid())
+        popen_kw: dict = {"env": env}
+        if os.name == "posix":
+            popen_kw["start_new_session"] = True       # the terminal's Ctrl-C reaches the parent; it stops them
+            if lock_fd is not None:
+                popen_kw["pass_fds"] = (lock_fd,)      # the lock on DIR lives as long as any worker does
+        else:
+            popen_kw["creationflags"] = getattr(subprocess, "CREATE_NEW_PROCESS_GROUP", 0)
         for w in range(workers):
-            part = [dict(j, _base=str(base)) for j in jobs[w::workers]]
+            if CANCEL.flag:
+                break
+            part = [dict(j, _base=str(j.get("_base", base))) for j in jobs[w::workers]]
             if not part:
                 continue
-            jf = Path(tmp) / f"jobs_{w}.jsonl"
-            jf.write_text("".join(json.dumps(j) + "\n" for j in part))
-            rp = Path(tmp) / f"report_{w}.json"
-            procs.append((subprocess.Popen(_worker_command(jf, out, rp, overwrite, force), env=env), rp, part))
+            jf = tmp / f"jobs_{w}.jsonl"
+            jf.write_text("".join(json.dumps(j, ensure_ascii=False) + "\n" for j in part), encoding="utf-8")
+            rp = tmp / f"records_{w}.jsonl"
+            procs.append((subprocess.Popen(_worker_command(jf, out, rp, overwrite, force, resume), **popen_kw),
+                          rp, part))
+        while not CANCEL.flag and any(p.poll() is None for p, _, _ in procs):
+            time.sleep(0.05)
+        if CANCEL.flag:
+            for p, _, _ in procs:
+                if p.poll() is None:
+                    _signal_group(p, signal.SIGTERM)
+            deadline = time.monotonic() + STOP_GRACE_S
+            while time.monotonic() < deadline and any(p.poll() is None for p, _, _ in procs):
+                time.sleep(0.05)
+        for p, _, _ in procs:
+            if p.poll() is None:
+                _signal_group(p, signal.SIGKILL)
+            p.wait()
         records = []
-        for proc, rp, part in procs:
-            proc.wait()
-            if rp.exists():
-                records += json.loads(rp.read_text())["jobs"]
-            else:
-                records += [{"id": j["id"], "line": j.get("_line"), "status": "failed", "outputs": [],
-                             "error": f"its worker process died (exit code {proc.returncode})."} for j in part]
-    order = {j["id"]: i for i, j in enumerate(jobs)}
-    return sorted(records, key=lambda r: order.get(r["id"], 1 << 30))
+        for p, rp, part in procs:
+            got = {r["id"]: r for r in _read_stream(rp)}
+            for j in part:
+                if j["id"] in got:
+                    records.append(got[j["id"]])
+                elif CANCEL.flag:
+                    records.append(_record(j, CANCELLED))
+                else:
+                    records.append(_record(j, FAILED, f"its worker process died (exit code {p.returncode})."))
+        sent = {j["id"] for _, _, part in procs for j in part}
+        records += [_record(j, CANCELLED) for j in jobs if j["id"] not in sent]
+    finally:
+        for p, _, _ in procs:
+            if p.poll() is None:
+                _signal_group(p, signal.SIGKILL)
+                p.wait()
+        shutil.rmtree(tmp, ignore_errors=True)
+    return records
+
+
+def _lock(out: Path) -> int | None:
+    """An exclusive lock on the output folder for this batch (and its workers); JobError if another batch holds it."""
+    if fcntl is None:
+        return None
+    fd = os.open(out, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        raise JobError(f"Another kirin batch is writing into {out}; wait for it to finish or choose another --out.")
+    return fd
+
+
+def clean_stale(out: Path, job_ids=None) -> int:
+    """Remove what a killed batch left in ``out``: ``kirin-batch-*`` folders that hold the marker file, and files
+    with Kirin's temporary-file marker in their name in ``out`` and its job folders. Returns how many went."""
+    mark = _temp_mark()
+    n = 0
+    for d in out.glob(TEMP_DIR_PREFIX + "*"):
+        if d.is_dir() and not d.is_symlink() and (d / TEMP_DIR_MARKER).is_file():
+            shutil.rmtree(d, ignore_errors=True)
+            n += 1
+    folders = [out] + ([out / i for i in job_ids] if job_ids is not None else [d for d in out.iterdir() if d.is_dir()])
+    for folder in folders:
+        try:
+            entries = list(folder.iterdir())
+        except OSError:
+            continue
+        for f in entries:
+            if f.name.startswith(".") and mark in f.name and f.is_file() and not f.is_symlink():
+                try:
+                    f.unlink()
+                    n += 1
+                except OSError:
+                    pass
+    return n
+
+
+def _drop_empty(out: Path, records: list[dict], existed: set[str]) -> None:
+    """Remove the empty job folders this run made for jobs that wrote nothing."""
+    for r in records:
+        if r["status"] != OK and r["id"] not in existed:
+            d = out / r["id"]
+            try:
+                if d.is_dir() and not any(d.iterdir()):
+                    d.rmdir()
+            except OSError:
+                pass
+
+
+def _previous(out: Path) -> dict:
+    try:
+        rep = json.loads((out / REPORT).read_text(encoding="utf-8"))
+        return {r["id"]: r for r in rep.get("jobs", []) if isinstance(r, dict) and "id" in r}
+    except (OSError, ValueError, TypeError, AttributeError):
+        return {}
+
+
+def _skipped(job: dict, complete: list[Path], prev: dict) -> dict:
+    rec = _record(job, SKIPPED, outputs=complete)
+    old = prev.get(job["id"])
+    if old and old.get("status") in (OK, SKIPPED):
+        rec.update({k: v for k, v in old.items() if k not in ("id", "line", "status", "outputs", "error",
+                                                             "seconds", "kept")})
+        rec["from_previous_run"] = True
+    rec["seconds"] = 0.0
+    return rec
+
+
+def write_report(out: Path, report: dict, path: Path | None = None) -> Path:
+    """``report.json`` written atomically; the one it replaces is kept as ``report.prev.json``."""
+    rp = path or out / REPORT
+    fd, tmp = tempfile.mkstemp(prefix=f".{rp.stem}{_temp_mark()}", suffix=".json", dir=rp.parent)
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(json.dumps(report, indent=1, ensure_ascii=False))
+    os.chmod(tmp, 0o644)
+    if path is None and rp.exists():
+        os.replace(rp, out / PREV_REPORT)
+    os.replace(tmp, rp)
+    return rp
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -287,7 +701,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", required=True, help="jobs file (.jsonl, one JSON object per line)")
     ap.add_argument("--out", required=True, help="output folder (report.json goes here)")
     ap.add_argument("--workers", type=int, default=1, help="run the jobs in N subprocesses")
-    ap.add_argument("--overwrite", action="store_true", help="replace existing output files")
+    ap.add_argument("--overwrite", action="store_true", help="replace existing output files (redo every job)")
+    ap.add_argument("--resume", action="store_true",
+                    help="continue a cancelled run: skip complete jobs, write only the missing takes of the others")
     ap.add_argument("--force", action="store_true",
                     help="write every job's rig even when the fit says it is unusable (the report says why)")
     ap.add_argument("--report", default=None, help=argparse.SUPPRESS)
@@ -298,47 +714,113 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:
         return int(exc.code or 0) and 2
     t0 = time.perf_counter()
-    jobs_file, out = Path(a.jobs).resolve(), Path(a.out).resolve()
+    CANCEL.__init__()
+    saved = CANCEL.install()
     try:
-        if a.workers < 1:
-            raise JobError(f"--workers must be at least 1; got {a.workers}.")
+        return _main(a, t0)
+    finally:
+        for s, h in saved.items():
+            try:
+                signal.signal(s, h)
+            except (ValueError, OSError, TypeError):
+                pass
+
+
+def _main(a, t0: float) -> int:
+    jobs_file, out = Path(a.jobs).resolve(), Path(a.out).resolve()
+    lock_fd = None
+    try:
+        if not 1 <= a.workers <= 64:
+            raise JobError(f"--workers must be from 1 to 64; got {a.workers}.")
+        if a.overwrite and a.resume:
+            raise JobError("--overwrite and --resume exclude each other; --resume keeps what exists, --overwrite "
+                           "redoes it.")
         if out.exists() and not out.is_dir():
             raise JobError(f"The output {out} is a file, not a folder.")
         jobs = read_jobs(jobs_file)
         if not jobs:
             raise JobError(f"The jobs file {jobs_file} holds no jobs.")
-        out.mkdir(parents=True, exist_ok=True)
-        if not os.access(out, os.W_OK):
+        if not a.worker:
+            out.mkdir(parents=True, exist_ok=True)
+        if not out.is_dir():
+            raise JobError(f"The output folder {out} does not exist.")
+        if not os.access(out, os.W_OK | os.X_OK):
             raise JobError(f"The output folder {out} is not writable.")
+        if not a.worker:
+            lock_fd = _lock(out)
     except (JobError, OSError) as exc:
-        print(f"kirin batch: {exc}", file=sys.stderr)
+        msg = str(exc) if isinstance(exc, JobError) else f"The output folder {out} cannot be made ({exc.strerror})."
+        print(f"kirin batch: {msg}", file=sys.stderr)
         return 2
     base = Path(a.base).resolve() if a.base else jobs_file.parent
-    if not a.worker:
+    if a.worker:
+        if os.environ.get("KIRIN_BATCH_PARENT", "").isdigit():
+            _watch_parent(int(os.environ["KIRIN_BATCH_PARENT"]))
+        with open(a.report, "a", encoding="utf-8") as stream:
+            records = run_sequential(jobs, out, base, a.overwrite, a.force, a.resume, stream)
+        return 130 if CANCEL.flag else 0
+    try:
+        stale = clean_stale(out)
+        if stale:
+            print(f"kirin batch: removed {stale} temporary file(s)/folder(s) a killed run left in {out}", flush=True)
         print(f"kirin batch: {len(jobs)} job(s) from {jobs_file.name} → {out} ({a.workers} worker(s))", flush=True)
-    if a.workers > 1 and len(jobs) > 1:
-        records = run_parallel(jobs, out, base, a.overwrite, min(a.workers, len(jobs)), a.force)
-    else:
-        records = [run_job(j, out, Path(j.pop("_base", base)), a.overwrite, force=a.force) for j in jobs]
-    failed = [r for r in records if r["status"] != "ok"]
-    report = {"format": "kirin-batch-report", "version": 1, "jobs_file": str(jobs_file), "out": str(out),
-              "workers": a.workers, "seconds": round(time.perf_counter() - t0, 3), "jobs": records,
-              "ok": len(records) - len(failed), "failed": len(failed)}
-    rp = Path(a.report) if a.report else out / "report.json"
-    tmp = rp.with_name(rp.name + ".part")
-    tmp.write_text(json.dumps(report, indent=1))
-    os.replace(tmp, rp)
-    if not a.worker:
-        print(f"kirin batch: {report['ok']} ok, {report['failed']} failed in {report['seconds']:.1f} s; report {rp}")
-        for r in failed:
+        prev = _previous(out)
+        existed = {j["id"] for j in jobs if (out / j["id"]).exists()}
+        by_id: dict[str, dict] = {}
+        todo = []
+        for j in jobs:
+            if j.get("_error"):
+                by_id[j["id"]] = dict(_record(j, FAILED, j["_error"]), seconds=0.0)
+                continue
+            if not a.overwrite:
+                try:
+                    targets, complete, partial = existing_outputs(j, out, base)
+                except Exception:  # noqa: BLE001 - the job itself will say what is wrong
+                    targets, complete, partial = [], [], []
+                if targets and len(complete) == len(targets):
+                    by_id[j["id"]] = _skipped(j, complete, prev)
+                    print(f"kirin batch: job {j['id']}: skipped — its {len(complete)} file(s) exist", flush=True)
+                    continue
+            todo.append(j)
+        if a.workers > 1 and len(todo) > 1:
+            recs = run_parallel(todo, out, base, a.overwrite, min(a.workers, len(todo)), a.force, a.resume, lock_fd)
+        else:
+            recs = run_sequential(todo, out, base, a.overwrite, a.force, a.resume)
+            done = {r["id"] for r in recs}
+            recs += [_record(j, CANCELLED) for j in todo if j["id"] not in done]
+        by_id.update({r["id"]: r for r in recs})
+        CANCEL.flag = CANCEL.flag or any(r["status"] == CANCELLED for r in recs)
+        records = [by_id[j["id"]] for j in jobs]
+        clean_stale(out, [j["id"] for j in jobs])          # what a SIGKILLed worker left
+        _drop_empty(out, records, existed)
+        count = {s: sum(r["status"] == s for r in records) for s in (OK, FAILED, SKIPPED, CANCELLED)}
+        report = {"format": "kirin-batch-report", "version": 2, "jobs_file": str(jobs_file), "out": str(out),
+                  "workers": a.workers, "status": "cancelled" if CANCEL.flag else "complete",
+                  "overwrite": a.overwrite, "resume": a.resume,
+                  "seconds": round(time.perf_counter() - t0, 3), "jobs": records, "ok": count[OK],
+                  "failed": count[FAILED], "skipped": count[SKIPPED], "cancelled": count[CANCELLED],
+                  "previous_report": PREV_REPORT if (out / REPORT).exists() else None}
+        rp = write_report(out, report)
+    finally:
+        if lock_fd is not None:
+            os.close(lock_fd)
+    summary = (f"{count[OK]} ok, {count[FAILED]} failed, {count[SKIPPED]} skipped (exist), "
+               f"{count[CANCELLED]} cancelled in {report['seconds']:.1f} s; report {rp}")
+    print(f"kirin batch: {'cancelled — ' if CANCEL.flag else ''}{summary}", flush=True)
+    for r in records:
+        if r["status"] == FAILED:
             print(f"kirin batch: FAILED {r['id']}: {r['error']}", file=sys.stderr)
-    return 1 if failed else 0
+    if CANCEL.flag:
+        return 130
+    return 1 if count[FAILED] else 0
 
 
 def cli_batch(args) -> int:
     argv = ["--jobs", args.jobs, "--out", args.out, "--workers", str(args.workers)]
     if args.overwrite:
         argv.append("--overwrite")
+    if getattr(args, "resume", False):
+        argv.append("--resume")
     if getattr(args, "force", False):
         argv.append("--force")
     return main(argv)

@@ -72,6 +72,8 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
     ("bench", "addon"): [(("--quick",), dict(action="store_true")), (("--json",), dict(action="store_true"))],
     ("batch",): [(("--jobs",), dict(required=True)), (("--out",), dict(required=True)),
                  (("--workers",), dict(type=int, default=1)), (("--overwrite",), dict(action="store_true")),
+                 (("--resume",), dict(action="store_true",
+                                      help="continue a cancelled run: skip complete jobs, write only missing takes")),
                  (("--force",), dict(action="store_true",
                                      help="write every job's rig even when the fit says it is unusable"))],
     ("rig",): [(("mesh",), dict(help="GLB/glTF/OBJ/FBX/PLY/STL file")), (("--out",), dict(required=True)),

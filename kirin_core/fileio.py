@@ -17,12 +17,16 @@ import numpy as np
 
 from .errors import KirinError
 
+# Every temporary file Kirin writes beside an output holds this in its name (``.<stem>.kirin-tmp-XXXXXXXX<suffix>``):
+# the marker by which the batch's clean-up finds what a killed run left behind, and never touches a user's file.
+TEMP_MARK = ".kirin-tmp-"
+
 
 def check_writable(path: str | os.PathLike, overwrite: bool) -> Path:
     """Validate an output path before any work is done; returns it as a Path."""
     path = Path(path)
     if path.exists() and not overwrite:
-        raise KirinError(f"{path} already exists; pass overwrite to replace it.")
+        raise KirinError(f"{path} already exists; pass --overwrite to replace it.")
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.exists():
         raise KirinError(f"The folder {parent} does not exist.")
@@ -35,7 +39,7 @@ def check_writable(path: str | os.PathLike, overwrite: bool) -> Path:
 def atomic_path(path: str | os.PathLike, overwrite: bool = False) -> Iterator[Path]:
     """Yield a temporary path to write; on success it replaces ``path`` atomically, on error it is removed."""
     path = check_writable(path, overwrite)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix or ".tmp", dir=path.parent or ".")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}{TEMP_MARK}", suffix=path.suffix or ".tmp", dir=path.parent or ".")
     os.close(fd)
     umask = os.umask(0)
     os.umask(umask)

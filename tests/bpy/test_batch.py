@@ -66,12 +66,17 @@ def test_batch_jobs_fail_alone(jobs, tmp_path):
     assert files == ["horse_trot.fbx", "horse_trot.glb", "horse_walk.fbx", "horse_walk.glb"]
     assert not [p for p in out.rglob(".*") if p.is_file()]                 # no temporary leftovers
 
-    # existing outputs are never replaced without --overwrite (the job fails before any work) …
+    # existing outputs are never replaced without --overwrite: a job whose files are all there is skipped (not a
+    # failure), and the first report is kept as report.prev.json …
+    first = json.loads((out / "report.json").read_text())
+    mtime = (out / "horse" / "horse_walk.glb").stat().st_mtime_ns
     r2 = _batch(jobs, out)
     rep2 = {j["id"]: j for j in json.loads((out / "report.json").read_text())["jobs"]}
-    assert rep2["horse"]["status"] == "failed" and "already exists" in rep2["horse"]["error"]
+    assert rep2["horse"]["status"] == "skipped (exists)" and len(rep2["horse"]["outputs"]) == 4
+    assert rep2["corrupt"]["status"] == "failed"
+    assert json.loads((out / "report.prev.json").read_text()) == first
+    assert (out / "horse" / "horse_walk.glb").stat().st_mtime_ns == mtime
     # … and are with it
-    mtime = (out / "horse" / "horse_walk.glb").stat().st_mtime_ns
     r3 = _batch(jobs, out, "--overwrite")
     rep3 = {j["id"]: j for j in json.loads((out / "report.json").read_text())["jobs"]}
     assert rep3["horse"]["status"] == "ok"
@@ -111,4 +116,4 @@ def test_batch_flight_guidance_key(tmp_path):
     assert r.returncode == 1, r.stdout[-3000:] + r.stderr[-3000:]
     st = {j["id"]: j for j in json.loads((out / "report.json").read_text())["jobs"]}
     assert st["off"]["status"] == "ok" and len(st["off"]["outputs"]) == 1
-    assert st["neg"]["status"] == "failed" and "flight guidance must be from 0 to" in st["neg"]["error"]
+    assert st["neg"]["status"] == "failed" and "\"flight_guidance\" must be from 0 to" in st["neg"]["error"]
