@@ -399,7 +399,11 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
                                f"--resume to write only the missing ones or --overwrite to redo the job")
             skip = set(complete)
             rec["kept"] = [str(p) for p in complete]
-        # cheap checks first (a bad preset or motion file fails before the expensive rig)
+        # cheap checks first (a bad preset, mesh or motion file fails before the expensive rig)
+        if job.get("mesh"):
+            core("fileio").check_input_file(_resolve(job["mesh"], base), "mesh")
+        if job.get("image"):
+            core("fileio").check_input_file(_resolve(job["image"], base), "image")
         if job.get("preset"):
             model = core("body.model").load_default_model()
             beta = model.preset(str(job["preset"]))

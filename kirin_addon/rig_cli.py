@@ -35,6 +35,7 @@ def rig_file(mesh_path: str | Path, out: str | Path, overwrite: bool = False, st
     reads the written file back (35 bones, the vertex groups) — only when asked: on a 500k-vertex mesh the read-back
     took longer than rigging (issue 18); a file that fails it is removed again."""
     say = print if verbose else (lambda *a, **k: None)
+    _fileio.check_input_file(mesh_path, "mesh")
     out = Path(out)
     if out.suffix.lower() != ".glb":
         raise KirinError(f"--out must name a .glb file, got {out.name}.")

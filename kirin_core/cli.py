@@ -224,6 +224,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("kirin: cancelled.", file=sys.stderr)
         return 130
+    except OSError as exc:            # a read-only folder, a full disk: one sentence, not a traceback
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"kirin: could not use{where} ({exc.strerror or type(exc).__name__}).", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -22,15 +22,39 @@ from .errors import KirinError
 TEMP_MARK = ".kirin-tmp-"
 
 
-def check_writable(path: str | os.PathLike, overwrite: bool) -> Path:
-    """Validate an output path before any work is done; returns it as a Path."""
+def check_input_file(path: str | os.PathLike, what: str) -> Path:
+    """An input file that exists, is a file (not a folder) and can be read, or one KirinError sentence."""
     path = Path(path)
+    if path.is_dir():
+        raise KirinError(f"{path} is a folder, not a {what} file.")
+    if not path.exists():
+        raise KirinError(f"The {what} file {path} does not exist.")
+    if not path.is_file():
+        raise KirinError(f"{path} is not a regular file (a {what} file was expected).")
+    if not os.access(path, os.R_OK):
+        raise KirinError(f"The {what} file {path} cannot be read (permission denied).")
+    return path
+
+
+def check_writable(path: str | os.PathLike, overwrite: bool, make_parents: bool = False) -> Path:
+    """Validate an output path before any work is done; returns it as a Path. With ``make_parents`` the folder may
+    be missing (the writer makes it): its nearest existing ancestor must then be a writable folder."""
+    path = Path(path)
+    if path.is_dir():
+        raise KirinError(f"The output {path} is a folder; give a file name inside it.")
     if path.exists() and not overwrite:
         raise KirinError(f"{path} already exists; pass --overwrite to replace it.")
     parent = path.parent if str(path.parent) else Path(".")
+    if make_parents:
+        while not parent.exists() and parent != parent.parent:
+            if parent.is_symlink():
+                break
+            parent = parent.parent
     if not parent.exists():
         raise KirinError(f"The folder {parent} does not exist.")
-    if not os.access(parent, os.W_OK):
+    if not parent.is_dir():
+        raise KirinError(f"{parent} is a file, so the output {path} cannot be written inside it.")
+    if not os.access(parent, os.W_OK | os.X_OK):
         raise KirinError(f"The folder {parent} is not writable.")
     return path
 
@@ -39,7 +63,11 @@ def check_writable(path: str | os.PathLike, overwrite: bool) -> Path:
 def atomic_path(path: str | os.PathLike, overwrite: bool = False) -> Iterator[Path]:
     """Yield a temporary path to write; on success it replaces ``path`` atomically, on error it is removed."""
     path = check_writable(path, overwrite)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}{TEMP_MARK}", suffix=path.suffix or ".tmp", dir=path.parent or ".")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}{TEMP_MARK}", suffix=path.suffix or ".tmp",
+                                   dir=path.parent or ".")
+    except OSError as exc:
+        raise KirinError(f"The folder {path.parent} cannot be written ({exc.strerror or exc}).") from None
     os.close(fd)
     umask = os.umask(0)
     os.umask(umask)
@@ -72,9 +100,7 @@ def save_text(path: str | os.PathLike, text: str, overwrite: bool = False) -> Pa
 
 def read_bytes(path: str | os.PathLike, what: str) -> bytes:
     """The bytes of an input file, or one KirinError sentence if it is missing or unreadable."""
-    path = Path(path)
-    if not path.is_file():
-        raise KirinError(f"The {what} file {path} does not exist.")
+    path = check_input_file(path, what)
     try:
         return path.read_bytes()
     except OSError as exc:
@@ -83,9 +109,14 @@ def read_bytes(path: str | os.PathLike, what: str) -> bytes:
 
 def load_npz(path: str | os.PathLike, what: str) -> dict[str, np.ndarray]:
     """Read every array of an .npz file into memory, or raise KirinError naming ``what`` the file should be."""
-    path = Path(path)
-    if not path.is_file():
-        raise KirinError(f"The {what} file {path} does not exist.")
+    path = check_input_file(path, what)
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4)
+    except OSError as exc:
+        raise KirinError(f"The {what} file {path} cannot be read ({exc.strerror or exc}).") from None
+    if head != b"PK\x03\x04":
+        raise KirinError(f"{path} is not a readable {what} file (it is not an .npz archive, so not a Kirin file).")
     try:
         with np.load(path, allow_pickle=False) as data:
             return {k: data[k] for k in data.files}
@@ -118,9 +149,7 @@ def load_torch_data(path: str | os.PathLike, what: str) -> Any:
     import pickle
 
     import torch
-    path = Path(path)
-    if not path.is_file():
-        raise KirinError(f"The {what} file {path} does not exist.")
+    path = check_input_file(path, what)
     try:
         with torch.serialization.safe_globals(_numpy_pickle_globals()):
             return torch.load(path, map_location="cpu", weights_only=True)

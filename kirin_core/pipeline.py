@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 import os
-from pathlib import Path
 from typing import Callable
 
 from .errors import KirinError
@@ -25,9 +24,8 @@ MOTION_SUFFIXES = (".npz", ".bvh")
 def load_motion(path: str | os.PathLike):
     """A MotionClip from our clip ``.npz`` or a BVH file (a BVH whose skeleton does not cover our 35 joints is put on
     the template's rest skeleton)."""
-    p = Path(path)
-    if not p.is_file():
-        raise KirinError(f"The motion file {p} does not exist.")
+    from .fileio import check_input_file
+    p = check_input_file(path, "motion")
     suffix = p.suffix.lower()
     if suffix == ".npz":
         from .motion.clip import load_clip
@@ -71,8 +69,9 @@ def check_generation_inputs(prompt: str | None, image: str | os.PathLike | None 
     if prompt is not None and not isinstance(prompt, str):
         raise KirinError(f"The prompt must be text, not {type(prompt).__name__}.")
     prompt = " ".join((prompt or "").split())
-    if image and not Path(image).is_file():
-        raise KirinError(f"The image {image} does not exist.")
+    if image:
+        from .fileio import check_input_file
+        check_input_file(image, "image")
     if not prompt and not image:
         raise KirinError("The prompt is empty and there is no image; give a prompt or an image of the animal.")
     if guidance is not None and not 0 < _number(guidance, "guidance scale") <= MAX_GUIDANCE:

@@ -2,17 +2,14 @@
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
-from ..errors import KirinError
 from .model import BodyModel, body_length, load_body_model
 
 
 def load_any_body_model(path: str | os.PathLike) -> BodyModel:
     """A body model from a Kirin ``.npz`` or a SMAL pickle (chosen by content, not only by suffix)."""
-    path = Path(path)
-    if not path.is_file():
-        raise KirinError(f"The body-model file {path} does not exist.")
+    from ..fileio import check_input_file
+    path = check_input_file(path, "body-model")
     with open(path, "rb") as fh:
         head = fh.read(4)
     if path.suffix.lower() in (".pkl", ".pickle") or head[:1] == b"\x80":

@@ -310,13 +310,31 @@ def write_index_and_stats(out: Path, entries: list[dict], acc, counted: set[str]
 
 def read_index(root: str | os.PathLike) -> list[dict]:
     root = Path(root)
+    if root.is_file():
+        raise KirinError(f"{root} is a file; give the dataset folder (the one holding index.jsonl).")
+    if not root.is_dir():
+        raise KirinError(f"The dataset folder {root} does not exist.")
     f = root / "index.jsonl"
     if not f.is_file():
         raise KirinError(f"{root} has no index.jsonl; build it with `kirin data build --out {root} --clips N`.")
+    entries = []
     try:
-        return [json.loads(ln) for ln in f.read_text(encoding="utf-8").splitlines() if ln.strip()]
-    except ValueError as exc:
-        raise KirinError(f"{f} is not valid JSON lines ({exc}).") from None
+        lines = f.read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise KirinError(f"{f} cannot be read as UTF-8 text ({type(exc).__name__}).") from None
+    for n, ln in enumerate(lines, 1):
+        if not ln.strip():
+            continue
+        try:
+            e = json.loads(ln)
+        except ValueError as exc:
+            raise KirinError(f"Line {n} of {f} is not valid JSON ({exc}).") from None
+        if not isinstance(e, dict):
+            raise KirinError(f"Line {n} of {f} is not a JSON object.")
+        if not isinstance(e.get("file"), str) or not e["file"].strip():
+            raise KirinError(f"Line {n} of {f} has no \"file\" (the clip's .npz path inside the dataset).")
+        entries.append(e)
+    return entries
 
 
 # ---- stats ------------------------------------------------------------------------------------------------------
@@ -427,6 +445,9 @@ def cli_stats(args) -> int:
 
 
 def cli_check(args) -> int:
+    if args.limit is not None and args.limit < 1:
+        raise KirinError(f"--limit must be a number of clips, 1 or more; got {args.limit} (leave it out to check "
+                         f"every clip).")
     rep = check_dataset(args.dir, limit=args.limit)
     if args.json:
         print(json.dumps(rep, indent=1))

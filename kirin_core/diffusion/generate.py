@@ -69,8 +69,8 @@ class Generator:
             say("kirin: no prompt; generating from the image alone.")
         z_img = None
         if image is not None:
-            if not Path(image).is_file():
-                raise KirinError(f"The image {image} does not exist.")
+            from ..fileio import check_input_file
+            check_input_file(image, "image")
             z_img = self.image_enc.encode([image])[0]
         return Conditions(z_text, mask, z_img)
 
@@ -121,11 +121,10 @@ def cli_generate(args) -> int:
     flight_guidance = getattr(args, "flight_guidance", None)
     check_generation_inputs(args.prompt, args.image, args.guidance, args.variations, flight_guidance, args.seed,
                             args.steps)
+    from ..fileio import check_writable
     paths = output_paths(args.out, args.variations)
-    if not args.overwrite:
-        for p in paths:
-            if p.exists():
-                raise KirinError(f"{p} already exists; pass --overwrite to replace it.")
+    for p in paths:                    # every output checked before the model loads and minutes of sampling
+        check_writable(p, args.overwrite, make_parents=True)
     clips, cond = generate_clips(Generator(args.model), args.prompt, args.image, args.seconds, seed=args.seed,
                                  guidance=args.guidance, variations=args.variations, steps=args.steps,
                                  skeleton=args.skeleton, say=say, lock=not args.no_foot_lock,

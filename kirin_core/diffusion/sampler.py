@@ -409,6 +409,10 @@ class OnnxDenoiser:
 
     def __init__(self, path: str | os.PathLike | None = None, threads: int | None = None):
         path = Path(path) if path else default_model_path()
+        if path.is_dir():
+            raise KirinError(f"{path} is a folder, not a denoiser model (give its .onnx file).")
+        if path.suffix.lower() not in ("", ".onnx", ".json"):
+            raise KirinError(f"The denoiser model must be an .onnx file (with its .json beside it); got {path.name}.")
         onnx_path = path.with_suffix(".onnx")
         json_path = path.with_suffix(".json")
         if not onnx_path.is_file():

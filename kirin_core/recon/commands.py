@@ -33,6 +33,8 @@ def cli_recon(args) -> int:
     from .inputs import load_video_dir
     from .pipeline import reconstruct
     from .refine import RefineConfig
+    _check_iters(args.iters_per_epoch)
+    _check_clip_out(args.out)
     check_writable(args.out, args.overwrite)
     model = _model(args.model)
     inp = load_video_dir(args.video_dir, model.num_shapes)
@@ -56,9 +58,22 @@ def cli_recon(args) -> int:
     return 0
 
 
+MAX_ITERS_PER_EPOCH = 10_000
+
+
+def _check_iters(n: int) -> None:
+    if not 1 <= n <= MAX_ITERS_PER_EPOCH:
+        raise KirinError(f"--iters-per-epoch must be from 1 to {MAX_ITERS_PER_EPOCH}; got {n}.")
+
+
+def _check_clip_out(out) -> None:
+    if Path(out).suffix.lower() != ".npz" and not Path(out).is_dir():
+        raise KirinError(f"--out must name a clip .npz file, got {Path(out).name}.")
+
+
 def _read_captions(path: Path) -> dict[str, list[str]]:
-    if not path.is_file():
-        raise KirinError(f"The captions file {path} does not exist.")
+    from ..fileio import check_input_file
+    check_input_file(path, "captions")
     text = path.read_text(encoding="utf-8")
     try:
         obj = json.loads(text)
@@ -161,9 +176,9 @@ def build_dataset(videos: list[Path], captions: dict[str, list[str]], out: Path,
 
 def cli_recon_dataset(args) -> int:
     from .refine import RefineConfig
-    lst = Path(args.videos)
-    if not lst.is_file():
-        raise KirinError(f"The video list {lst} does not exist.")
+    from ..fileio import check_input_file
+    _check_iters(args.iters_per_epoch)
+    lst = check_input_file(args.videos, "video list")
     videos = []
     for ln in lst.read_text(encoding="utf-8").splitlines():
         ln = ln.split("#", 1)[0].strip()

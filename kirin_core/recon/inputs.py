@@ -183,9 +183,20 @@ def validate(inp: VideoInputs, num_shapes: int, where: str = "the video") -> Vid
     return inp
 
 
+def _load_array(p: Path, what: str) -> np.ndarray:
+    """An ``.npy`` array, or one KirinError sentence (a pickle, random bytes, a folder of that name)."""
+    if p.is_dir():
+        raise KirinError(f"{p} is a folder, not the {what} array (.npy).")
+    try:
+        return np.load(p, allow_pickle=False)
+    except (ValueError, OSError, EOFError) as exc:
+        why = "it holds pickled objects" if "pickle" in str(exc) else "it is not a .npy array or is truncated"
+        raise KirinError(f"{p} is not a readable {what} array ({why}).") from None
+
+
 def _load_masks(d: Path, T: int) -> np.ndarray | None:
-    if (d / "masks.npy").is_file():
-        return np.load(d / "masks.npy", allow_pickle=False)
+    if (d / "masks.npy").exists():
+        return _load_array(d / "masks.npy", "mask")
     mdir = d / "masks"
     if not mdir.is_dir():
         return None
@@ -205,7 +216,14 @@ def _load_masks(d: Path, T: int) -> np.ndarray | None:
     out = []
     shape = None
     for i in frames:
-        a = np.asarray(Image.open(files[i]).convert("L")) > 127
+        try:
+            with Image.open(files[i]) as im:
+                if im.format != "PNG":
+                    raise KirinError(f"{files[i]} is a {im.format} image, not a PNG; masks must be PNG files.")
+                a = np.asarray(im.convert("L")) > 127
+        except (OSError, ValueError, SyntaxError) as exc:     # PIL.UnidentifiedImageError is an OSError
+            kind = "a folder" if files[i].is_dir() else "not a readable PNG image"
+            raise KirinError(f"The mask {files[i]} is {kind} ({type(exc).__name__}).") from None
         if shape is not None and a.shape != shape:
             raise KirinError(f"{files[i]} is {a.shape[1]}×{a.shape[0]}, the other masks {shape[1]}×{shape[0]}.")
         shape = a.shape
@@ -216,6 +234,8 @@ def _load_masks(d: Path, T: int) -> np.ndarray | None:
 def load_video_dir(path: str | os.PathLike, num_shapes: int) -> VideoInputs:
     """Read and validate a ``--video-dir`` folder (layout in the module docstring)."""
     d = Path(path)
+    if d.is_file():
+        raise KirinError(f"{d} is a file; --video-dir takes a folder (see kirin_core.recon.inputs for the layout).")
     if not d.is_dir():
         raise KirinError(f"The video folder {d} does not exist.")
     try:
@@ -230,16 +250,13 @@ def load_video_dir(path: str | os.PathLike, num_shapes: int) -> VideoInputs:
     for key in ("betas", "poses", "cam_t"):
         if key not in init:
             raise KirinError(f"{d / 'init.npz'} lacks {key!r} (it needs betas, poses, cam_t).")
-    if not (d / "keypoints.npy").is_file():
+    if not (d / "keypoints.npy").exists():
         raise KirinError(f"{d} has no keypoints.npy.")
-    try:
-        kp = np.load(d / "keypoints.npy", allow_pickle=False)
-    except (ValueError, OSError) as exc:
-        raise KirinError(f"{d / 'keypoints.npy'} is not a readable array ({exc}).") from None
+    kp = _load_array(d / "keypoints.npy", "keypoint")
     T = int(np.asarray(init["poses"]).shape[0])
     masks = _load_masks(d, T)
     tracks = load_npz(d / "tracks.npz", "tracks") if (d / "tracks.npz").is_file() else {}
-    boxes = np.load(d / "crop_boxes.npy", allow_pickle=False) if (d / "crop_boxes.npy").is_file() else None
+    boxes = _load_array(d / "crop_boxes.npy", "crop box") if (d / "crop_boxes.npy").exists() else None
     fs = meta.get("frame_size")
     inp = VideoInputs(
         betas=init["betas"], poses=init["poses"], cam_t=init["cam_t"], keypoints=kp,

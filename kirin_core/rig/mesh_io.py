@@ -236,9 +236,8 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
     """Load every mesh of a file, merged into one in Kirin's Z-up frame (world transforms of the scene applied)."""
     import trimesh
 
-    path = Path(path)
-    if not path.is_file():
-        raise KirinError(f"The mesh file {path} does not exist.")
+    from ..fileio import check_input_file
+    path = check_input_file(path, "mesh")
     if path.suffix.lower() == ".fbx":
         raise KirinError(f"{path.name}: FBX files are read through Blender; use `kirin rig` or the add-on.")
     if path.suffix.lower() not in MESH_SUFFIXES:
