@@ -143,8 +143,9 @@ def _number(job: dict, key: str, lo: float, hi: float, integer: bool = False, lo
     if integer and v != int(v):
         raise JobError(f"\"{key}\" must be {kind}, got {_show(v)}")
     if (v <= lo if lo_open else v < lo) or v > hi:
-        low = f"above {lo:g}" if lo_open else f"from {lo:g}"
-        raise JobError(f"\"{key}\" must be {low} {'to' if not lo_open else 'and at most'} {hi:g}, got {_show(v)}")
+        fmt = (lambda x: str(int(x))) if integer else (lambda x: f"{x:g}")
+        low = f"above {fmt(lo)} and at most" if lo_open else f"from {fmt(lo)} to"
+        raise JobError(f"\"{key}\" must be {low} {fmt(hi)}, got {_show(v)}")
     job[key] = int(v) if integer else float(v)
 
 
@@ -700,8 +701,13 @@ def write_report(out: Path, report: dict, path: Path | None = None) -> Path:
     return rp
 
 
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):                      # one line, as every Kirin bad-input answer
+        self.exit(2, f"{self.prog}: {message.rstrip('.')} (see {self.prog} --help).\n")
+
+
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="kirin batch", description="Kirin batch: assets × motions → GLB/FBX files.")
+    ap = _Parser(prog="kirin batch", description="Kirin batch: assets × motions → GLB/FBX files.")
     ap.add_argument("--jobs", required=True, help="jobs file (.jsonl, one JSON object per line)")
     ap.add_argument("--out", required=True, help="output folder (report.json goes here)")
     ap.add_argument("--workers", type=int, default=1, help="run the jobs in N subprocesses")

@@ -191,8 +191,15 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
 }
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a usage error in one sentence on one line (the full usage is one --help away)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: {message.rstrip('.')} (see {self.prog} --help).\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="kirin", description="Kirin: rigged, animated quadrupeds from a prompt.")
+    parser = _Parser(prog="kirin", description="Kirin: rigged, animated quadrupeds from a prompt.")
     sub = parser.add_subparsers(dest="cmd", metavar="COMMAND")
     groups: dict[str, argparse._SubParsersAction] = {}
     for path, (_, _, help_text) in COMMANDS.items():
@@ -211,7 +218,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:          # --help (0) or a usage error (2, one line already printed)
+        return exc.code if isinstance(exc.code, int) else 2
     if not hasattr(args, "_command"):
         parser.print_help()
         return 0 if not argv and argv is not None else 2

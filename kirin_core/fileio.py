@@ -150,8 +150,10 @@ def load_torch_data(path: str | os.PathLike, what: str) -> Any:
 
     import torch
     path = check_input_file(path, what)
+    import warnings
     try:
-        with torch.serialization.safe_globals(_numpy_pickle_globals()):
+        with torch.serialization.safe_globals(_numpy_pickle_globals()), warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)      # "Detected pickle protocol 4 …": noise for a user
             return torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError:
         raise KirinError(f"{path} is not a {what} file Kirin can read as data (it names code to run, or is "

@@ -107,11 +107,12 @@ class TrainConfig:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "TrainConfig":
-        path = Path(path)
+        from ..fileio import check_input_file
+        path = check_input_file(path, "training config")
         try:
             text = path.read_text(encoding="utf-8")
-        except OSError:
-            raise KirinError(f"The training config {path} cannot be read.") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise KirinError(f"The training config {path} cannot be read ({type(exc).__name__}).") from None
         try:
             if path.suffix.lower() == ".toml":
                 import tomllib

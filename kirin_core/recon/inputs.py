@@ -221,6 +221,8 @@ def _load_masks(d: Path, T: int) -> np.ndarray | None:
                 if im.format != "PNG":
                     raise KirinError(f"{files[i]} is a {im.format} image, not a PNG; masks must be PNG files.")
                 a = np.asarray(im.convert("L")) > 127
+        except KirinError:
+            raise
         except (OSError, ValueError, SyntaxError) as exc:     # PIL.UnidentifiedImageError is an OSError
             kind = "a folder" if files[i].is_dir() else "not a readable PNG image"
             raise KirinError(f"The mask {files[i]} is {kind} ({type(exc).__name__}).") from None
