@@ -226,8 +226,13 @@ def test_bad_bvh_input(tmp_path):
 def test_unknown_skeleton_and_bad_bone_maps():
     text, bone_map = _foreign_bvh_text(2, frames=3)
     bvh = B.parse_bvh(text, "foreign.bvh")
-    with pytest.raises(KirinError, match="unknown skeleton") as err:
-        B.bvh_to_clip(bvh)
+    assert B.bvh_to_clip(bvh).num_frames == 3       # another quadruped skeleton: the automatic bone map reads it
+    snake = "HIERARCHY\nROOT a\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation " \
+            "Yrotation\n" + "".join(f" JOINT j{k}\n {{\n OFFSET 0 0 10\n CHANNELS 3 Zrotation Xrotation Yrotation\n"
+                                    for k in range(9)) + " End Site\n {\n OFFSET 0 0 10\n }\n" + " }\n" * 9 + \
+            "}\nMOTION\nFrames: 1\nFrame Time: 0.05\n" + " ".join(["0"] * 33) + "\n"
+    with pytest.raises(KirinError, match="legs cannot be found") as err:     # not a quadruped: one sentence
+        B.bvh_to_clip(B.parse_bvh(snake, "snake.bvh"))
     _assert_one_sentence(err)
     with pytest.raises(KirinError, match="does not have"):
         B.bvh_to_clip(bvh, {**bone_map, "Head": "Bip_Nope"}, rest_joints=toy_rest_joints())

@@ -67,6 +67,8 @@ HIND_FRACTIONS = np.array([1.0, 0.76, 0.446, 0.143])
 SPINE_JOINTS = ("root", "pelvis0", "spine", "spine0", "spine1", "spine2", "spine3")
 TAIL_JOINTS = tuple(f"Tail{k}" for k in range(1, 8))
 UNMAPPED_COST = 0.5          # per leg joint left without a bone (in units of the height fraction)
+STRAIGHT_COST = 0.15         # … and per leg joint put where the chain runs straight on (within 3°)
+MIDLINE = 0.04              # a jaw lies within this fraction of H of the midline
 LOW_FEET = 0.15              # paw candidates: leaf ends within this fraction of H above the lowest point
 SAME_FOOT = 0.30             # two paw candidates share a foot when their common ancestor is below this fraction of H
 ATTACH = 0.05                # a second root joins the bone whose line passes within this fraction of H …
@@ -262,6 +264,7 @@ class _Tree:
         """The undirected path from ``start`` (excluded) through unblocked bones to the bone with the best
         ``score(bone)``; [] if there is none."""
         best, best_s = None, -np.inf
+        t_depth = self.depth * self.height
         prev = {start: -1}
         stack = [start]
         while stack:
@@ -271,7 +274,7 @@ class _Tree:
                     continue
                 prev[m] = k
                 stack.append(m)
-                s = score(m)
+                s = score(m) + 1e-9 * t_depth[m]          # ties (a leaf's guessed tail): the deeper bone
                 if s > best_s:
                     best, best_s = m, s
         if best is None:
@@ -503,7 +506,7 @@ def auto_bone_map(rig: RigSkeleton) -> BoneMap:
             p = int(t.parent[head_bone])
             # a short face hub (many small children) under the skull bone: the skull bone is the head
             if (upto > 0 and p == neck[upto - 1] and len(t.kids[head_bone]) >= 4
-                    and _length(rig, head_bone) < 0.5 * _length(rig, p)):
+                    and _length(rig, head_bone) < _length(rig, p)):
                 head_bone = p
         else:
             hub = next((i for i, k in enumerate(neck) if len(t.kids[k]) >= 3), len(neck) - 1)
@@ -543,6 +546,12 @@ def _leg_joints(chain: list[int], heads: np.ndarray, tails: np.ndarray, attach_h
         start += 1
     cand = chain[start:]
     z = heads[cand, 2] - ground
+    # a joint where the chain runs straight on (a twist bone split in two) is a poor place for a Kirin joint
+    straight = np.zeros(len(cand))
+    for i in range(1, len(cand)):
+        a, b = tails[cand[i - 1]] - heads[cand[i - 1]], tails[cand[i]] - heads[cand[i]]
+        cos = a @ b / max(np.linalg.norm(a) * np.linalg.norm(b), 1e-12)
+        straight[i] = STRAIGHT_COST if cos > np.cos(np.deg2rad(3.0)) else 0.0
     best, best_cost = None, np.inf
     m = len(cand)
     rel = fractions / fractions[0]                     # Kirin's leg joints' heights as fractions of its top's
@@ -551,8 +560,9 @@ def _leg_joints(chain: list[int], heads: np.ndarray, tails: np.ndarray, attach_h
         if combo[0] < 0 or any(b <= a for a, b in zip(used, used[1:])):   # the top joint always has a bone
             continue
         top = max(float(z[combo[0]]), 1e-9)
-        cost = abs(top / max(attach_h, 1e-9) - fractions[0])               # the top's height under the spine
-        cost += sum(abs(z[c] / top - f) if c >= 0 else UNMAPPED_COST for c, f in zip(combo[1:], rel[1:]))
+        cost = 2.0 * abs(top / max(attach_h, 1e-9) - fractions[0])         # the top's height under the spine
+        cost += sum(abs(z[c] / top - f) + straight[c] if c >= 0 else UNMAPPED_COST
+                    for c, f in zip(combo[1:], rel[1:]))
         if cost < best_cost - 1e-12:
             best, best_cost = combo, cost
     return [cand[c] if c >= 0 else None for c in best]
@@ -573,7 +583,7 @@ def _find_ears(t: _Tree, neck: list[int], region: set[int], left: np.ndarray,
             if abs(xa) < 0.01 * H or xa * xb >= 0:
                 continue
             mirror = heads[b] - 2 * (heads[b] @ left) * left
-            if np.linalg.norm(mirror - heads[a]) > 0.02 * H:
+            if np.linalg.norm(mirror - heads[a]) > 0.15 * H:
                 continue
             z = max(float(np.max(np.r_[heads[t.subtree(a), 2], tails[t.subtree(a), 2]])),
                     float(np.max(np.r_[heads[t.subtree(b), 2], tails[t.subtree(b), 2]])))
@@ -593,12 +603,12 @@ def _find_jaw(t: _Tree, head: int, ears: set[int], neck: list[int], fwd3: np.nda
             continue
         d = tails[k] - heads[k]
         length = float(np.linalg.norm(d))
-        if length < 1e-9 or abs(heads[k] @ left) > 0.01 * H or abs(tails[k] @ left) > 0.01 * H:
+        if length < 1e-9 or abs(heads[k] @ left) > MIDLINE * H or abs(tails[k] @ left) > MIDLINE * H:
             continue
-        if heads[k, 2] >= heads[head, 2] or d @ fwd3 < 0.5 * length * 0.5:
+        if heads[k, 2] >= heads[head, 2] or (heads[k] - heads[head]) @ fwd3 <= 0:   # below and before the pivot
             continue
         chain_len = length + sum(float(np.linalg.norm(tails[c] - heads[c])) for c in t.subtree(k) if c != k
-                                 and abs(heads[c] @ left) < 0.01 * H)
+                                 and abs(heads[c] @ left) < MIDLINE * H)
         if chain_len > best_len:
             best, best_len = k, chain_len
     return best

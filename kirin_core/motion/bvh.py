@@ -406,7 +406,9 @@ def bvh_to_clip(bvh: Bvh, bone_map: dict[str, str] | None = None, rest_joints: n
                 rest_frame: int | None = None, beta: np.ndarray | None = None, **meta) -> MotionClip:
     """Retarget a parsed BVH onto the 35 joints (method in the module docstring).
 
-    bone_map: ``{our_joint: their_joint}``; None works only for files with Kirin's joint names.
+    bone_map: ``{our_joint: their_joint}``; None: Kirin's joint names when the file has them, else the automatic
+    bone map of :mod:`kirin_core.motion.bone_map` (any quadruped skeleton; the clip keeps the file's proportions
+    and units unless ``rest_joints``/``scale`` say otherwise; ``rest_frame`` is not used then).
     rest_joints: the skeleton to put the motion on (e.g. the template's); None takes it from the file's rest pose,
     which needs every one of our joints mapped. scale: their units → ours (default: the leg-length ratio when
     ``rest_joints`` is given, else 1). rest_frame: a frame of the file to use as their rest pose instead of the
@@ -415,10 +417,16 @@ def bvh_to_clip(bvh: Bvh, bone_map: dict[str, str] | None = None, rest_joints: n
     where = bvh.source
     if bone_map is None:
         bone_map = identity_bone_map(bvh)
-        if bone_map is None:
-            sample = ", ".join(n for n in bvh.names[:6] if not n.endswith("_end"))
-            raise KirinError(f"{where} has an unknown skeleton (joints {sample}, …); pass a bone map from Kirin's "
-                             f"joint names to its joint names.")
+        if bone_map is None:               # any other skeleton: the automatic bone map (kirin_core.motion.bone_map)
+            meta.setdefault("source", where)
+            from .retarget import bvh_rig, clip_onto_skeleton, rig_motion_to_clip
+            rig, g_rot, g_pos = bvh_rig(bvh, axis_forward, axis_up)
+            clip = rig_motion_to_clip(rig, g_rot, g_pos, bvh.fps, beta=beta, where=where, **meta)
+            if rest_joints is not None or scale is not None:
+                target = clip.rest_joints * (scale or 1.0) if rest_joints is None else np.asarray(rest_joints)
+                rot, root = clip_onto_skeleton(clip, target)
+                clip = MotionClip.from_matrices(clip.fps, rot, root, target, beta=beta, **meta)
+            return clip
     unknown_ours = [k for k in bone_map if k not in JOINT_INDEX]
     if unknown_ours:
         raise KirinError(f"The bone map names {unknown_ours[0]!r}, which is not one of Kirin's {NUM_JOINTS} joints.")

@@ -15,11 +15,15 @@ the leg-length ratio, our mean hip-to-foot distance over theirs).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..body.rotations import rotation_between
 from ..body.skeleton import JOINT_INDEX, JOINT_NAMES, MAIN_CHILD, NUM_JOINTS, PARENTS, children
 from ..errors import KirinError
+from .bone_map import (LEG_JOINTS, BoneMap, RigSkeleton, auto_bone_map, bone_aims, bone_drivers, check_covers_legs,
+                       rest_joints_from_rig, topological_order)
 
 # The legs used for the leg-length scale: (hip, foot) of our skeleton.
 LEGS = (("LLeg1", "LFoot"), ("RLeg1", "RFoot"), ("LLegBack1", "LFootBack"), ("RLegBack1", "RFootBack"))
@@ -50,6 +54,45 @@ def leg_length_ratio(rest_joints: np.ndarray, their_rest: np.ndarray, theirs: np
     if not ours_l or sum(theirs_l) < 1e-12:
         return 1.0
     return float(sum(ours_l) / sum(theirs_l))
+
+
+def retarget_tree(g_rot: np.ndarray, g_pos: np.ndarray, r_rot: np.ndarray, r_pos: np.ndarray, theirs: np.ndarray,
+                  rest: np.ndarray, parents: np.ndarray, aim: np.ndarray, s: float = 1.0,
+                  track: list[int] | tuple[int, ...] = ()) -> tuple[np.ndarray, np.ndarray]:
+    """The retargeting loop on any target tree (the method of the module docstring): global rotations (F, J, 3, 3)
+    and FK positions (F, J, 3) of the target's J joints.
+
+    theirs (J,): source joint per target joint (−1: inherit the parent's rotation); rest (J, 3): the target's rest
+    joints; parents (J,): the target's tree (any order; −1 marks a root, which is put at its source joint's scaled
+    position); aim (J,): the target joint each joint's bone points at (−1: none; need not be a child — an IK foot
+    control at the end of a leg counts), which must be mapped; track: target joints whose bone aims at the source's
+    scaled position of its aim from where FK put the joint (instead of parallel to the source bone)."""
+    theirs = np.asarray(theirs, dtype=np.int64)
+    n_f, n_j = g_rot.shape[0], len(theirs)
+    glob = np.empty((n_f, n_j, 3, 3))
+    pos = np.empty((n_f, n_j, 3))
+    track = set(int(k) for k in track)
+    for j in topological_order(np.asarray(parents)):
+        p = int(parents[j])
+        b = theirs[j]
+        if p >= 0:
+            pos[:, j] = pos[:, p] + np.einsum("fab,b->fa", glob[:, p], rest[j] - rest[p])
+        else:
+            pos[:, j] = s * g_pos[:, b] if b >= 0 else rest[j]
+        if b < 0:
+            glob[:, j] = np.eye(3) if p < 0 else glob[:, p]
+            continue
+        g = g_rot[:, b] @ np.swapaxes(r_rot[b], -1, -2)
+        c = int(aim[j])
+        if c >= 0 and theirs[c] >= 0:
+            ours_dir = rest[c] - rest[j]
+            their_rest_dir = r_pos[theirs[c]] - r_pos[b]
+            g = g @ rotation_between(ours_dir, their_rest_dir)
+            now = np.einsum("fab,b->fa", g, ours_dir)
+            target = (s * g_pos[:, theirs[c]] - pos[:, j]) if j in track else g_pos[:, theirs[c]] - g_pos[:, b]
+            g = rotation_between(now, target) @ g
+        glob[:, j] = g
+    return glob, pos
 
 
 def retarget_global_motion(g_rot: np.ndarray, g_pos: np.ndarray, r_rot: np.ndarray, r_pos: np.ndarray,
@@ -84,34 +127,23 @@ def retarget_global_motion(g_rot: np.ndarray, g_pos: np.ndarray, r_rot: np.ndarr
             raise KirinError(f"The rest joints to retarget onto must be a finite ({NUM_JOINTS}, 3) array.")
         s = leg_length_ratio(rest, r_pos, theirs) if scale is None else unit
 
-    n_f = g_rot.shape[0]
-    glob = np.empty((n_f, NUM_JOINTS, 3, 3))
-    track = {JOINT_INDEX[n] for n in track_positions}
-    pos = np.empty((n_f, NUM_JOINTS, 3))            # our FK positions, built as we go (only for tracking)
-    pos[:, 0] = s * g_pos[:, theirs[0]]
-    for j in range(NUM_JOINTS):
-        p = PARENTS[j]
-        b = theirs[j]
-        if p >= 0:
-            pos[:, j] = pos[:, p] + np.einsum("fab,b->fa", glob[:, p], rest[j] - rest[p])
-        if b < 0:
-            glob[:, j] = np.eye(3) if p < 0 else glob[:, p]
-            continue
-        g = g_rot[:, b] @ np.swapaxes(r_rot[b], -1, -2)
-        c = main_chain_target(j, mapped)
-        if c is not None:
-            ours_dir = rest[c] - rest[j]
-            their_rest_dir = r_pos[theirs[c]] - r_pos[b]
-            g = g @ rotation_between(ours_dir, their_rest_dir)
-            now = np.einsum("fab,b->fa", g, ours_dir)
-            target = (s * g_pos[:, theirs[c]] - pos[:, j]) if j in track else g_pos[:, theirs[c]] - g_pos[:, b]
-            g = rotation_between(now, target) @ g
-        glob[:, j] = g
+    aim = np.array([-1 if (c := main_chain_target(j, mapped)) is None else c for j in range(NUM_JOINTS)])
+    glob, _ = retarget_tree(g_rot, g_pos, r_rot, r_pos, theirs, rest, np.asarray(PARENTS), aim, s,
+                            [JOINT_INDEX[n] for n in track_positions])
     local = glob.copy()
     for j in range(1, NUM_JOINTS):
         local[:, j] = np.swapaxes(glob[:, PARENTS[j]], -1, -2) @ glob[:, j]
     root_world = s * g_pos[:, theirs[0]]
     return local, root_world - rest[0], rest, s
+
+
+def lock_contacts(clip, target) -> np.ndarray:
+    """(T, 4) bool: where a clip put on another skeleton (``target``, same frames) keeps each paw planted — where it
+    is planted in the source (where the motion was made) or low and slow on the target."""
+    from .features import foot_contacts
+    said = foot_contacts(clip.joint_positions(), clip.rest_joints, clip.fps) > 0.5
+    seen = foot_contacts(target.joint_positions(), target.rest_joints, clip.fps) > 0.5
+    return said | seen
 
 
 def clip_onto_skeleton(clip, rest_joints: np.ndarray, in_place: bool = False,
@@ -130,13 +162,9 @@ def clip_onto_skeleton(clip, rest_joints: np.ndarray, in_place: bool = False,
     rot = clip.rotation_matrices()
     if lock and clip.num_frames > 1:
         from .clip import MotionClip
-        from .features import foot_contacts
         from .footlock import lock_feet
         target = MotionClip.from_matrices(clip.fps, rot, root, rest)
-        # planted where the paw is planted in the source (where the motion was made) or low and slow on the target
-        said = foot_contacts(clip.joint_positions(), clip.rest_joints, clip.fps) > 0.5
-        seen = foot_contacts(target.joint_positions(), rest, clip.fps) > 0.5
-        locked = lock_feet(target, said | seen)
+        locked = lock_feet(target, lock_contacts(clip, target))
         rot, root = locked.rotation_matrices(), locked.root_translation
     if in_place:
         root = root.copy()
@@ -144,4 +172,128 @@ def clip_onto_skeleton(clip, rest_joints: np.ndarray, in_place: bool = False,
     return rot, root
 
 
-__all__ = ["LEGS", "clip_onto_skeleton", "leg_length_ratio", "main_chain_target", "retarget_global_motion"]
+
+
+# ---- any rig: a Kirin take onto the user's bones, and a foreign rig's animation into a Kirin take ---------------
+@dataclass
+class RigMotion:
+    """A take on a user's rig: each bone's world rotation relative to its rest (identity at rest) and its world head
+    position per frame, plus the foot-locked Kirin take on the rig's proportions that the bones follow."""
+
+    fps: float
+    names: list[str]
+    rotations: np.ndarray          # (T, B, 3, 3)
+    heads: np.ndarray              # (T, B, 3)
+    kirin: "MotionClip"            # noqa: F821  (the 35-joint take on rest_joints_from_rig(rig, map))
+    bone_map: BoneMap
+
+    def pose_errors(self, rig: RigSkeleton) -> np.ndarray:
+        """(T, M) distance of every mapped bone's head from its Kirin joint (M mapped joints, ``root`` excluded:
+        it sits between the hips, not at a bone head)."""
+        idx = rig.index
+        pos = self.kirin.joint_positions()
+        pairs = [(JOINT_INDEX[j], idx[b]) for j, b in self.bone_map.joints.items() if b and j != "root"]
+        return np.linalg.norm(self.heads[:, [b for _, b in pairs]] - pos[:, [j for j, _ in pairs]], axis=-1)
+
+
+def clip_onto_rig(clip, rig: RigSkeleton, bmap: BoneMap | None = None, lock: bool = True,
+                  in_place: bool = False) -> RigMotion:
+    """Bake a Kirin clip onto any rig (its bones, names and rest pose kept): Kirin's skeleton is placed on the rig
+    (:func:`~kirin_core.motion.bone_map.rest_joints_from_rig`), the clip put on it with the leg-length scale and foot
+    locking on the rig's own legs (:func:`clip_onto_skeleton`), every bone is carried by the Kirin joint that drives
+    it (:func:`~kirin_core.motion.bone_map.bone_drivers`) — these "virtual source joints" share the rig's rest pose
+    — and :func:`retarget_tree` turns the rig's bones, each aiming at the next bone down its chain, so chains of
+    other bone counts than Kirin's follow it and the legs end where Kirin's locked paws are."""
+    from .clip import MotionClip
+    from ..body.kinematics import forward_kinematics
+    bmap = auto_bone_map(rig) if bmap is None else bmap
+    check_covers_legs(bmap, f"The bone map of {rig.where}")
+    rest_k = rest_joints_from_rig(rig, bmap)
+    rot, root = clip_onto_skeleton(clip, rest_k, in_place=in_place, lock=lock)
+    kirin = MotionClip.from_matrices(clip.fps, rot, root, rest_k, captions=clip.captions, category=clip.category,
+                                     source=clip.source, licence=clip.licence, name=clip.name)
+    k_rot, k_pos = forward_kinematics(rot, rest_k, root)
+    drivers = bone_drivers(rig, bmap)
+    aims = bone_aims(rig, bmap, drivers)
+    v_rot = k_rot[:, drivers]
+    v_pos = k_pos[:, drivers] + np.einsum("tbxy,by->tbx", v_rot, rig.heads - rest_k[drivers])
+    n_b = len(rig.names)
+    eye = np.broadcast_to(np.eye(3), (n_b, 3, 3))
+    glob, pos = retarget_tree(v_rot, v_pos, eye, rig.heads, np.arange(n_b), rig.heads, rig.parents, aims, 1.0,
+                              range(n_b))
+    return RigMotion(fps=clip.fps, names=list(rig.names), rotations=glob, heads=pos, kirin=kirin, bone_map=bmap)
+
+
+def rig_motion_to_clip(rig: RigSkeleton, g_rot: np.ndarray, g_pos: np.ndarray, fps: float,
+                       bmap: BoneMap | None = None, r_rot: np.ndarray | None = None, where: str | None = None,
+                       **meta):
+    """A foreign rig's animation → a Kirin clip on the rig's own proportions (and units).
+
+    g_rot (T, B, 3, 3) / g_pos (T, B, 3): every bone's world rotation and head position per frame (Kirin's frame);
+    r_rot (B, 3, 3): the bones' rest world rotations (None: identity, a BVH's zero-channel pose). Each mapped Kirin
+    joint becomes a virtual source joint at its rest place on the rig (:func:`rest_joints_from_rig`) carried by its
+    bone, and :func:`retarget_global_motion` (legs tracking positions) turns Kirin's joints to follow them; joints
+    without a bone inherit their parent's rotation."""
+    from .clip import MotionClip
+    where = where or rig.where
+    bmap = auto_bone_map(rig) if bmap is None else bmap
+    check_covers_legs(bmap, f"The bone map of {where}")
+    g_rot = np.asarray(g_rot, dtype=np.float64)
+    g_pos = np.asarray(g_pos, dtype=np.float64)
+    n_b = len(rig.names)
+    if g_rot.ndim != 4 or g_rot.shape[1:] != (n_b, 3, 3) or g_pos.shape != g_rot.shape[:2] + (3,):
+        raise KirinError(f"{where}'s animation must give (frames, {n_b}, 3, 3) rotations and (frames, {n_b}, 3) "
+                         f"positions.")
+    if len(g_rot) < 1:
+        raise KirinError(f"{where} has no animation frames.")
+    r_rot = np.broadcast_to(np.eye(3), (n_b, 3, 3)) if r_rot is None else np.asarray(r_rot, dtype=np.float64)
+    rest_k = rest_joints_from_rig(rig, bmap)
+    idx = rig.index
+    carrier = np.zeros(NUM_JOINTS, dtype=np.int64)
+    theirs = np.full(NUM_JOINTS, -1, dtype=np.int64)
+    for j, name in enumerate(JOINT_NAMES):
+        b = bmap.joints.get(name)
+        if b:
+            carrier[j] = idx[b]
+            theirs[j] = j
+        else:
+            carrier[j] = carrier[PARENTS[j]] if PARENTS[j] >= 0 else 0
+    delta = g_rot[:, carrier] @ np.swapaxes(r_rot[carrier], -1, -2)          # (T, 35, 3, 3) carrier turns
+    v_pos = g_pos[:, carrier] + np.einsum("tjxy,jy->tjx", delta, rest_k - rig.heads[carrier])
+    leg_joints = [n for js in LEG_JOINTS.values() for n in js[:3]]
+    local, root_t, rest, _ = retarget_global_motion(g_rot[:, carrier], v_pos, r_rot[carrier], rest_k, theirs,
+                                                    rest_k, 1.0, where, track_positions=leg_joints)
+    meta.setdefault("source", where)
+    return MotionClip.from_matrices(fps, local, root_t, rest, **meta)
+
+
+def bvh_rig(bvh, axis_forward: str = "-Z", axis_up: str = "Y") -> tuple[RigSkeleton, np.ndarray, np.ndarray]:
+    """A parsed BVH as a rig (its joints as bones: head at the joint, tail at its child or End Site) and its
+    animation in Kirin's axes: (rig, global rotations (T, B, 3, 3), positions (T, B, 3)); End Sites are dropped."""
+    from .bvh import axis_conversion
+    conv = axis_conversion(axis_forward, axis_up)
+    keep = [k for k, j in enumerate(bvh.joints) if not j.end_site]
+    new = {k: i for i, k in enumerate(keep)}
+    rest = bvh.rest_positions() @ conv.T
+    kids: dict[int, list[int]] = {k: [] for k in range(len(bvh.joints))}
+    for k, j in enumerate(bvh.joints):
+        if j.parent >= 0:
+            kids[j.parent].append(k)
+    tails = []
+    for k in keep:
+        c = kids[k]
+        if c:
+            tails.append(rest[c].mean(0) if len(c) > 1 else rest[c[0]])
+        else:
+            p = bvh.joints[k].parent
+            tails.append(rest[k] + 0.5 * (rest[k] - rest[p]) if p >= 0 else rest[k])
+    parents = [new.get(bvh.joints[k].parent, -1) for k in keep]
+    rig = RigSkeleton([bvh.joints[k].name for k in keep], parents, rest[keep], np.array(tails), where=bvh.source)
+    g_rot, g_pos = bvh.forward_kinematics()
+    g_rot = conv @ g_rot[:, keep] @ conv.T
+    g_pos = g_pos[:, keep] @ conv.T
+    return rig, g_rot, g_pos
+
+
+__all__ = ["LEGS", "RigMotion", "bvh_rig", "clip_onto_rig", "clip_onto_skeleton", "leg_length_ratio",
+           "main_chain_target", "retarget_global_motion", "retarget_tree", "rig_motion_to_clip"]
