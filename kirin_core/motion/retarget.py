@@ -186,6 +186,22 @@ class RigMotion:
     heads: np.ndarray              # (T, B, 3)
     kirin: "MotionClip"            # noqa: F821  (the 35-joint take on rest_joints_from_rig(rig, map))
     bone_map: BoneMap
+    contacts: np.ndarray | None = None   # (T, 4) where the paws are planted (FOOT_JOINTS order)
+
+    def paw_tips(self, rig: RigSkeleton) -> np.ndarray:
+        """(T, 4, 3) the tip (tail) of each leg's last bone: where the rig's paw meets the floor."""
+        idx = rig.index
+        b = [idx[self.bone_map.chains[k][-1]] for k in LEG_JOINTS]
+        return self.heads[:, b] + np.einsum("tkab,kb->tka", self.rotations[:, b], rig.tails[b] - rig.heads[b])
+
+    def foot_slip(self, rig: RigSkeleton) -> tuple[float, float]:
+        """(mean, max) over contact runs of the paw tips' slip (farthest from the run's mean place), in metres — or
+        the rig's units."""
+        from .features import contact_runs
+        tips = self.paw_tips(rig)
+        slips = [float(np.linalg.norm(tips[a:e, f] - tips[a:e, f].mean(0), axis=1).max())
+                 for f in range(4) for a, e in contact_runs(self.contacts[:, f]) if e - a >= 2]
+        return (float(np.mean(slips)), float(np.max(slips))) if slips else (0.0, 0.0)
 
     def pose_errors(self, rig: RigSkeleton) -> np.ndarray:
         """(T, M) distance of every mapped bone's head from its Kirin joint (M mapped joints, ``root`` excluded:
@@ -209,6 +225,8 @@ def clip_onto_rig(clip, rig: RigSkeleton, bmap: BoneMap | None = None, lock: boo
     bmap = auto_bone_map(rig) if bmap is None else bmap
     check_covers_legs(bmap, f"The bone map of {rig.where}")
     rest_k = rest_joints_from_rig(rig, bmap)
+    rot0, root0 = clip_onto_skeleton(clip, rest_k)
+    contacts = lock_contacts(clip, MotionClip.from_matrices(clip.fps, rot0, root0, rest_k))
     rot, root = clip_onto_skeleton(clip, rest_k, in_place=in_place, lock=lock)
     kirin = MotionClip.from_matrices(clip.fps, rot, root, rest_k, captions=clip.captions, category=clip.category,
                                      source=clip.source, licence=clip.licence, name=clip.name)
@@ -221,7 +239,77 @@ def clip_onto_rig(clip, rig: RigSkeleton, bmap: BoneMap | None = None, lock: boo
     eye = np.broadcast_to(np.eye(3), (n_b, 3, 3))
     glob, pos = retarget_tree(v_rot, v_pos, eye, rig.heads, np.arange(n_b), rig.heads, rig.parents, aims, 1.0,
                               range(n_b))
-    return RigMotion(fps=clip.fps, names=list(rig.names), rotations=glob, heads=pos, kirin=kirin, bone_map=bmap)
+    if lock and not in_place and clip.num_frames > 1:
+        glob, pos = _plant_toes(glob, pos, rig, bmap, contacts)
+    return RigMotion(fps=clip.fps, names=list(rig.names), rotations=glob, heads=pos, kirin=kirin, bone_map=bmap,
+                     contacts=contacts)
+
+
+def _plant_toes(glob: np.ndarray, pos: np.ndarray, rig: RigSkeleton, bmap: BoneMap,
+                contacts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Foot locking of the rig's own paws: Kirin's lock plants its paw joints; a rig's last leg bone (a hoof, a toe)
+    reaches beyond them and would sweep the floor as the leg turns over a planted paw. Its tip is planted too, with
+    the same contacts and fades (:func:`kirin_core.motion.footlock.lock_offsets`, at its rest height), by turning
+    the bone at Kirin's paw joint (and what hangs from it) about its head, which Kirin's lock has planted."""
+    from .footlock import lock_offsets
+    idx = rig.index
+    kids: list[list[int]] = [[] for _ in rig.names]
+    for i, p in enumerate(rig.parents):
+        if p >= 0:
+            kids[p].append(i)
+    glob, pos = glob.copy(), pos.copy()
+    last = [idx[bmap.chains[k][-1]] for k in LEG_JOINTS]
+    tips = pos[:, last] + np.einsum("tkab,kb->tka", glob[:, last], rig.tails[last] - rig.heads[last])
+    offset, planted = lock_offsets(tips, contacts, rig.tails[last, 2])
+    for f, (key, b) in enumerate(zip(LEG_JOINTS, last)):
+        if not planted[:, f].any():
+            continue
+        # turn about the head of the bone at Kirin's paw joint (planted by Kirin's lock), so the tip stays put
+        paw = bmap.joints.get(LEG_JOINTS[key][3])
+        b = idx[paw] if paw in bmap.chains[key] else b
+        turn = rotation_between(tips[:, f] - pos[:, b], tips[:, f] + offset[:, f] - pos[:, b])   # (T, 3, 3)
+        sub, stack = [], [b]
+        while stack:
+            k = stack.pop()
+            sub.append(k)
+            stack.extend(kids[k])
+        head = pos[:, b].copy()
+        glob[:, sub] = turn[:, None] @ glob[:, sub]
+        pos[:, sub] = head[:, None] + np.einsum("tab,tkb->tka", turn, pos[:, sub] - head[:, None])
+    return glob, pos
+
+
+def rig_pose_basis(motion: RigMotion, rest_local: np.ndarray, parents: np.ndarray,
+                   object_matrix: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Blender pose values of a :class:`RigMotion`: (location (T, B, 3), quaternion w, x, y, z (T, B, 4)) per bone.
+
+    rest_local (B, 4, 4): each bone's rest matrix in armature space (``bone.matrix_local``); parents (B,); the
+    armature object's world matrix (None: identity; it may carry a rotation and uniform scale). The bone's posed
+    world matrix is ``Δ_b · W · L_b`` with ``Δ_b = [G_b | h_b(t) − G_b h_b]`` (its world turn about its head and the
+    head's travel), so in armature space ``X_b = W⁻¹ Δ_b W L_b``, and Blender's ``matrix_basis`` is
+    ``L_b⁻¹ L_p X_p⁻¹ X_b`` (``L_b⁻¹ X_b`` for a bone without parent) — the inverse of what Blender evaluates."""
+    from ..body.rotations import matrix_to_quat
+    W = np.eye(4) if object_matrix is None else np.asarray(object_matrix, dtype=np.float64)
+    L = np.asarray(rest_local, dtype=np.float64)
+    n_t, n_b = motion.rotations.shape[:2]
+    rest_heads = (L[:, :3, 3] @ W[:3, :3].T) + W[:3, 3]                       # world rest heads
+    delta = np.zeros((n_t, n_b, 4, 4))
+    delta[..., :3, :3] = motion.rotations
+    delta[..., :3, 3] = motion.heads - np.einsum("tbxy,by->tbx", motion.rotations, rest_heads)
+    delta[..., 3, 3] = 1.0
+    X = np.linalg.inv(W) @ delta @ (W @ L)                                     # (T, B, 4, 4) armature space
+    Linv = np.linalg.inv(L)
+    basis = np.empty_like(X)
+    par = np.asarray(parents)
+    roots = par < 0
+    basis[:, roots] = Linv[roots] @ X[:, roots]
+    kids = np.nonzero(~roots)[0]
+    if len(kids):
+        p = par[kids]
+        basis[:, kids] = Linv[kids] @ L[p] @ np.linalg.inv(X[:, p]) @ X[:, kids]
+    rot = basis[..., :3, :3]
+    u, _, vt = np.linalg.svd(rot)                                              # (rigid up to round-off)
+    return basis[..., :3, 3], matrix_to_quat(u @ vt)
 
 
 def rig_motion_to_clip(rig: RigSkeleton, g_rot: np.ndarray, g_pos: np.ndarray, fps: float,
@@ -296,4 +384,4 @@ def bvh_rig(bvh, axis_forward: str = "-Z", axis_up: str = "Y") -> tuple[RigSkele
 
 
 __all__ = ["LEGS", "RigMotion", "bvh_rig", "clip_onto_rig", "clip_onto_skeleton", "leg_length_ratio",
-           "main_chain_target", "retarget_global_motion", "retarget_tree", "rig_motion_to_clip"]
+           "main_chain_target", "retarget_global_motion", "retarget_tree", "rig_motion_to_clip", "rig_pose_basis"]
