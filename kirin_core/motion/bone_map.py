@@ -67,6 +67,7 @@ HIND_FRACTIONS = np.array([1.0, 0.76, 0.446, 0.143])
 SPINE_JOINTS = ("root", "pelvis0", "spine", "spine0", "spine1", "spine2", "spine3")
 TAIL_JOINTS = tuple(f"Tail{k}" for k in range(1, 8))
 UNMAPPED_COST = 0.5          # per leg joint left without a bone (in units of the height fraction)
+UNMAPPED_PAW_COST = 0.25    # … or per paw left without a bone (it then sits at the tip of the leg's last bone)
 STRAIGHT_COST = 0.15         # … and per leg joint put where the chain runs straight on (within 3°)
 MIDLINE = 0.04              # a jaw lies within this fraction of H of the midline
 LOW_FEET = 0.15              # paw candidates: leaf ends within this fraction of H above the lowest point
@@ -461,11 +462,11 @@ def auto_bone_map(rig: RigSkeleton) -> BoneMap:
     for pair, tag, fr in ((front, "F", FRONT_FRACTIONS), (hind, "B", HIND_FRACTIONS)):
         pair = sorted(pair, key=side_of, reverse=True)   # left first
         att = a_front if tag == "F" else a_hind
-        for g, s_tag in zip(pair, "LR"):
+        picks = _pair_leg_joints([g["chain"] for g in pair], heads, tails, float(heads[att, 2] - t.ground),
+                                 t.ground, fr)
+        for g, s_tag, picked in zip(pair, "LR", picks):
             key = f"{s_tag}{tag}"
-            chain = g["chain"]
-            chains[key] = [names[k] for k in chain]
-            picked = _leg_joints(chain, heads, tails, float(heads[att, 2] - t.ground), t.ground, fr)
+            chains[key] = [names[k] for k in g["chain"]]
             for jn, b in zip(LEG_JOINTS[key], picked):
                 joints[jn] = None if b is None else names[b]
     # 5. spine
@@ -500,7 +501,8 @@ def auto_bone_map(rig: RigSkeleton) -> BoneMap:
             # the ear bases is the head (not past a hub: a head with jaw, eyes, … keeps them)
             ear_base = float(np.mean([heads[e] @ fwd3 for e in ears]))
             while (upto + 1 < len(neck) and len(t.kids[neck[upto]]) <= 3 and t.parent[neck[upto + 1]] == neck[upto]
-                   and heads[neck[upto + 1]] @ fwd3 <= ear_base):
+                   and heads[neck[upto + 1]] @ fwd3 <= ear_base
+                   and heads[neck[upto + 1], 2] >= heads[neck[upto], 2] - 0.02 * H):     # (not down into a jaw)
                 upto += 1
                 head_bone = neck[upto]
             p = int(t.parent[head_bone])
@@ -535,9 +537,10 @@ def auto_bone_map(rig: RigSkeleton) -> BoneMap:
     return BoneMap(joints=joints, chains=chains, forward=fwd3, source="auto")
 
 
-def _leg_joints(chain: list[int], heads: np.ndarray, tails: np.ndarray, attach_h: float, ground: float,
-                fractions: np.ndarray) -> list[int | None]:
-    """Kirin's four leg joints → bones of one leg chain (step 4 of the module docstring)."""
+def _leg_costs(chain: list[int], heads: np.ndarray, tails: np.ndarray, attach_h: float, ground: float,
+               fractions: np.ndarray) -> tuple[list[int], dict[tuple[int, ...], float]]:
+    """Step 4 of the module docstring for one leg chain: its candidate bones (top bones that do not descend left
+    out) and the cost of every ordered choice of bones (−1: none) for Kirin's four leg joints."""
     start = 0
     while start < len(chain) - 1:
         d = tails[chain[start]] - heads[chain[start]]
@@ -552,20 +555,31 @@ def _leg_joints(chain: list[int], heads: np.ndarray, tails: np.ndarray, attach_h
         a, b = tails[cand[i - 1]] - heads[cand[i - 1]], tails[cand[i]] - heads[cand[i]]
         cos = a @ b / max(np.linalg.norm(a) * np.linalg.norm(b), 1e-12)
         straight[i] = STRAIGHT_COST if cos > np.cos(np.deg2rad(3.0)) else 0.0
-    best, best_cost = None, np.inf
-    m = len(cand)
     rel = fractions / fractions[0]                     # Kirin's leg joints' heights as fractions of its top's
-    for combo in itertools.product(range(-1, m), repeat=4):
+    costs: dict[tuple[int, ...], float] = {}
+    for combo in itertools.product(range(-1, len(cand)), repeat=4):
         used = [c for c in combo if c >= 0]
-        if combo[0] < 0 or any(b <= a for a, b in zip(used, used[1:])):   # the top joint always has a bone
+        if combo[0] < 0 or any(q <= p for p, q in zip(used, used[1:])):   # the top joint always has a bone
             continue
         top = max(float(z[combo[0]]), 1e-9)
         cost = 2.0 * abs(top / max(attach_h, 1e-9) - fractions[0])         # the top's height under the spine
         cost += sum(abs(z[c] / top - f) + straight[c] if c >= 0 else UNMAPPED_COST
-                    for c, f in zip(combo[1:], rel[1:]))
-        if cost < best_cost - 1e-12:
-            best, best_cost = combo, cost
-    return [cand[c] if c >= 0 else None for c in best]
+                    for c, f in zip(combo[1:3], rel[1:3]))
+        # a paw without a bone of its own sits at the end of the leg's last bone: a cheaper gap than a missing joint
+        cost += abs(z[combo[3]] / top - rel[3]) + straight[combo[3]] if combo[3] >= 0 else UNMAPPED_PAW_COST
+        costs[combo] = cost
+    return cand, costs
+
+
+def _pair_leg_joints(chains: list[list[int]], heads: np.ndarray, tails: np.ndarray, attach_h: float,
+                     ground: float, fractions: np.ndarray) -> list[list[int | None]]:
+    """Kirin's leg joints → bones for a left/right pair: the same choice on both sides when their chains match."""
+    found = [_leg_costs(c, heads, tails, attach_h, ground, fractions) for c in chains]
+    if len(found) == 2 and len(found[0][0]) == len(found[1][0]):
+        both = {k: found[0][1][k] + found[1][1][k] for k in found[0][1]}
+        best = min(both, key=both.get)
+        return [[cand[c] if c >= 0 else None for c in best] for cand, _ in found]
+    return [[cand[c] if c >= 0 else None for c in min(costs, key=costs.get)] for cand, costs in found]
 
 
 def _find_ears(t: _Tree, neck: list[int], region: set[int], left: np.ndarray,
@@ -855,6 +869,40 @@ def write_bone_map(bmap: BoneMap, path: str | os.PathLike, overwrite: bool = Fal
     return Path(path)
 
 
+def rig_from_gltf(path: str | os.PathLike) -> RigSkeleton:
+    """The skin of a GLB/glTF as a RigSkeleton without Blender (Kirin's frame: glTF's Y up becomes Z up). Tails are
+    placed as Blender's importer places them: along the bone's +Y axis, as long as the distance to its first child's
+    head (a leaf: its parent's length)."""
+    from ..gltf import load_gltf, y_up_to_z_up
+    g = load_gltf(path)
+    node = g.skinned_mesh_node()
+    joints = list(g.skins[g.nodes[node].skin].joints)
+    world = g.world_matrices()
+    pos = {j: k for k, j in enumerate(joints)}
+    parents = []
+    for j in joints:
+        p = g.nodes[j].parent
+        while p >= 0 and p not in pos:
+            p = g.nodes[p].parent
+        parents.append(pos[p] if p >= 0 else -1)
+    parents = np.array(parents)
+    heads = np.array([world[j][:3, 3] for j in joints])
+    kids = [np.nonzero(parents == k)[0] for k in range(len(joints))]
+    length = np.zeros(len(joints))
+    tails = np.zeros_like(heads)
+    for k in topological_order(parents):
+        y = world[joints[k]][:3, 1]
+        y = y / max(np.linalg.norm(y), 1e-12)
+        if len(kids[k]):
+            length[k] = np.linalg.norm(heads[kids[k][0]] - heads[k])
+        else:
+            length[k] = length[parents[k]] if parents[k] >= 0 else 0.1
+        length[k] = max(length[k], 1e-3)
+        tails[k] = heads[k] + y * length[k]
+    return RigSkeleton([g.nodes[j].name for j in joints], parents, y_up_to_z_up(heads), y_up_to_z_up(tails),
+                       where=str(path))
+
+
 def kirin_rig(rest_joints: np.ndarray) -> RigSkeleton:
     """Kirin's own 35-joint skeleton as a :class:`RigSkeleton` (bone tails as the add-on builds them)."""
     from ..body.bone_frames import bone_rest_frames
@@ -863,5 +911,5 @@ def kirin_rig(rest_joints: np.ndarray) -> RigSkeleton:
 
 
 __all__ = ["BoneMap", "RigSkeleton", "auto_bone_map", "bone_aims", "bone_drivers", "bone_map_from_json",
-           "check_covers_legs", "kirin_rig", "read_bone_map", "rest_joints_from_rig", "topological_order",
+           "check_covers_legs", "kirin_rig", "read_bone_map", "rest_joints_from_rig", "rig_from_gltf", "topological_order",
            "write_bone_map"]
