@@ -73,6 +73,7 @@ if __package__ in (None, ""):
 
 import argparse  # noqa: E402
 import difflib  # noqa: E402
+import gc  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import os  # noqa: E402
@@ -504,6 +505,7 @@ def run_sequential(jobs: list[dict], out: Path, base: Path, overwrite: bool, for
             CANCEL.flag = True
             rec = _record(job, CANCELLED)
         records.append(rec)
+        gc.collect()              # a job's cyclic garbage (bpy wrappers, arrays) goes now: memory stays flat
         if stream is not None:
             stream.write(json.dumps(rec, ensure_ascii=False) + "\n")
             stream.flush()
