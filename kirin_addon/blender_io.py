@@ -17,6 +17,7 @@ from ._core import core
 
 _bf = core("body.bone_frames")
 _sk = core("body.skeleton")
+_resample = core("motion.resample")
 KirinError = core("errors").KirinError
 
 JOINT_NAMES = _sk.JOINT_NAMES
@@ -380,8 +381,9 @@ def bake_motion(arm_obj, rotmats, root_translation=None, fps: float = 20.0, acti
 
     ``rotmats`` (T, 35, 3, 3) are core local rotations, ``root_translation`` (T, 3) root offsets (both in the rig
     frame, as :meth:`kirin_core.rig.autorig.RigResult.animate` takes them; the placement and bind offset stored by
-    :func:`build_armature` are applied here, so Blender shows what ``animate`` computes); frame t
-    lands at scene frame ``frame_start + t · scene_fps / fps`` (so the timing is right at any scene fps).
+    :func:`build_armature` are applied here, so Blender shows what ``animate`` computes). The motion is re-timed
+    onto whole scene frames from ``frame_start`` (:func:`kirin_core.motion.resample.onto_whole_frames`: first and
+    last frame kept, the span rounded to whole scene frames), so every exporter sees the same keys at any scene fps.
     Quaternions come from ``bone_frames.local_to_pose_quaternions`` with the armature's own rest frames.
     """
     _check_bones(arm_obj)
@@ -403,13 +405,15 @@ def bake_motion(arm_obj, rotmats, root_translation=None, fps: float = 20.0, acti
         arm_obj.pose.bones[JOINT_NAMES[0]].location = (0.0, 0.0, 0.0)   # (not left where an earlier take put it)
     scene = bpy.context.scene
     scene_fps = scene.render.fps / scene.render.fps_base
+    rotmats, root_translation = _resample.onto_whole_frames(rotmats, root_translation, fps, scene_fps)
+    n = len(rotmats)
     # Core motion lives in the rig frame. With the placement [s·R | t] applied into the bones, a pose-bone
     # quaternion is the same as in the rig frame (every rest frame is R·E, so Rᵀ cancels), and the root's location
     # is the rig-frame root offset from the bind root, × s, in the root bone's rig-frame rest axes.
     scale, _, _ = similarity_parts(armature_placement(arm_obj))
     frames = armature_rig_frames(arm_obj)
     quats = _continuous(_bf.local_to_pose_quaternions(rotmats, frames, armature_bind_rotmats(arm_obj)))  # (T,35,4)
-    key_frames = frame_start + np.arange(n) * (scene_fps / fps)
+    key_frames = frame_start + np.arange(n, dtype=np.float64)
 
     channels: list[tuple[str, str, int, np.ndarray]] = []
     for j, name in enumerate(JOINT_NAMES):

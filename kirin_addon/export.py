@@ -6,10 +6,12 @@ Engine presets (:data:`ENGINE_PRESETS`; the README's "Studios" section explains 
 engine     format   what the preset sets
 =========  =======  ====================================================================================================
 unity      FBX      metres (FBX unit scale "all", so Unity's import scale is 1 and no 100× root), −Z forward / Y up,
-                    Apply Transform (no −90° X root rotation), no leaf bones, Y primary / X secondary bone axis, one
-                    baked take per action; glTF (glTFast / UnityGLTF) through ``--format glb``
+                    the axis change baked into the mesh and the bones (no −90° X rotation on any node: the exporter's
+                    Apply Transform alone leaves it on the armature), no leaf bones, Y primary / X secondary bone axis,
+                    one take per Kirin take; glTF (glTFast / UnityGLTF) through ``--format glb``
 unreal     FBX      centimetres (global scale 1, FBX unit scale "units": Unreal reads centimetres and scales by 100),
-                    −Y forward / Z up (Unreal is Z-up, so no axis change), no leaf bones, armature object named
+                    Blender's own axes (Y forward / Z up: Unreal is Z-up, so no axis change and no rotation on the root
+                    nodes; the animal faces +Y in Unreal, as its skeletal meshes do), no leaf bones, armature object named
                     ``Armature`` so Unreal does not add it as an extra root bone above ``root``
 godot      GLB      glTF Y-up, 4 influences, sampled actions; a loopable take gets Godot's ``-loop`` name suffix so the
                     importer loops it
@@ -31,6 +33,7 @@ from . import blender_io
 from ._core import core
 
 _fileio = core("fileio")
+_skeleton = core("body.skeleton")
 KirinError = core("errors").KirinError
 
 FORMATS = ("glb", "fbx")
@@ -41,7 +44,7 @@ ENGINE_PRESETS: dict[str, dict] = {
                           apply_scale_options="FBX_SCALE_ALL", bake_space_transform=True),
               "gltf": dict(export_yup=True)},
     "unreal": {"label": "Unreal", "format": "fbx", "armature_name": "Armature",
-               "fbx": dict(axis_forward="-Y", axis_up="Z", global_scale=1.0, apply_unit_scale=True,
+               "fbx": dict(axis_forward="Y", axis_up="Z", global_scale=1.0, apply_unit_scale=True,
                            apply_scale_options="FBX_SCALE_UNITS", bake_space_transform=False),
                "gltf": dict(export_yup=True)},
     "godot": {"label": "Godot", "format": "glb", "loop_suffix": "-loop",
@@ -105,6 +108,219 @@ def _engine_names(preset: dict, objects):
             thing.name = name
 
 
+def _skinned(objects) -> list:
+    """The meshes among ``objects`` (default: the view layer's) that an Armature modifier deforms."""
+    pool = objects if objects is not None else list(bpy.context.view_layer.objects)
+    return [o for o in pool if o.type == "MESH" and any(m.type == "ARMATURE" and m.object for m in o.modifiers)]
+
+
+@contextmanager
+def _skinned_meshes_at_root(objects):
+    """glTF: skinned meshes unparented for the export (world placement kept), so each is a root node — a skinned
+    mesh under the armature's node is the validator's NODE_SKINNED_MESH_NON_ROOT (its node transform is ignored by
+    skinning); the parent, parent inverse and local transform are put back afterwards."""
+    undo = []
+    try:
+        for m in _skinned(objects):
+            if m.parent is None:
+                continue
+            undo.append((m, m.parent, m.parent_type, m.parent_bone, m.matrix_parent_inverse.copy(),
+                         m.matrix_basis.copy()))
+            world = m.matrix_world.copy()
+            m.parent = None
+            m.matrix_world = world
+        yield
+    finally:
+        for m, parent, ptype, pbone, pinv, basis in reversed(undo):
+            m.parent, m.parent_type, m.parent_bone = parent, ptype, pbone
+            m.matrix_parent_inverse = pinv
+            m.matrix_basis = basis
+
+
+def _takes_by_armature(objects) -> dict:
+    return {o: _take_actions(o) for o in (objects or bpy.context.view_layer.objects) if o.type == "ARMATURE"}
+
+
+def _take_actions(arm) -> list:
+    """The takes an armature exports: its Kirin takes (creation order), else its active action. (Read before the
+    engine preset renames the armature: takes are tagged with its name.)"""
+    takes = [a for a in bpy.data.actions if a.get("kirin_take") and a.get("kirin_armature") == arm.name]
+    if not takes and arm.animation_data is not None and arm.animation_data.action is not None:
+        takes = [arm.animation_data.action]
+    return takes
+
+
+@contextmanager
+def _fbx_axes_into_bones(objects, settings: dict):
+    """FBX with an axis change (Unity's Y up): the exporter puts the conversion C on the root nodes, and its "Apply
+    Transform" bakes C into meshes but not into armatures, so the armature node kept a −90° X rotation. Here C goes
+    into a temporary copy of the armature data (``Armature.transform``) and the object gets C⁻¹ — the same pose in
+    Blender, and in the file an armature node with no rotation. Skinned meshes are unparented meanwhile (world
+    placement kept) so their node is not given the armature's C⁻¹. All undone afterwards."""
+    from bpy_extras.io_utils import axis_conversion
+    conv = axis_conversion(to_forward=settings["axis_forward"], to_up=settings["axis_up"]).to_4x4()
+    arms = [o for o in (objects or bpy.context.view_layer.objects) if o.type == "ARMATURE"]
+    if not settings.get("bake_space_transform") or conv == conv.Identity(4) or not arms:
+        yield
+        return
+    undo = []
+    with _skinned_meshes_at_root(objects):
+        try:
+            for arm in arms:
+                orig, world = arm.data, arm.matrix_world.copy()
+                tmp = orig.copy()
+                arm.data = tmp
+                undo.append((arm, orig, tmp, world))
+                tmp.transform(conv @ world)
+                arm.matrix_world = conv.inverted()
+            yield
+        finally:
+            for arm, orig, tmp, world in reversed(undo):
+                arm.data = orig
+                bpy.data.armatures.remove(tmp)
+                arm.matrix_world = world
+
+
+@contextmanager
+def _fbx_takes(takes_by_armature: dict):
+    """FBX: one take per action, named as the action. The FBX exporter names a baked take after the *scene*
+    ("Scene") unless it bakes NLA strips, whose names it keeps and whose range it slides to 0 — so each take becomes
+    a temporary unmuted NLA strip of its own (the armature's own tracks muted meanwhile), all undone afterwards."""
+    undo = []       # (armature, its tracks' mute flags, temporary tracks, active action, slot)
+    try:
+        for arm, takes in takes_by_armature.items():
+            if not takes:
+                continue
+            ad = arm.animation_data or arm.animation_data_create()
+            slot = getattr(ad, "action_slot", None)
+            entry = (arm, [(t, t.mute) for t in ad.nla_tracks], [], ad.action, slot)
+            undo.append(entry)
+            for t in ad.nla_tracks:
+                t.mute = True
+            for action in takes:
+                track = ad.nla_tracks.new()
+                entry[2].append(track)
+                track.name = f"kirin_export_{action.name}"
+                strip = track.strips.new(action.name, int(round(action.frame_range[0])), action)
+                strip.name = action.name
+                if blender_io.SLOTTED_ACTIONS and len(action.slots) and hasattr(strip, "action_slot"):
+                    strip.action_slot = action.slots[0]
+        yield bool(undo)
+    finally:
+        for arm, mutes, temps, action, slot in reversed(undo):
+            ad = arm.animation_data
+            for track in temps:
+                ad.nla_tracks.remove(track)
+            for track, mute in mutes:
+                track.mute = mute
+            ad.action = action
+            if slot is not None and action is not None:
+                ad.action_slot = slot
+
+
+@contextmanager
+def _bone_names(style: str, takes_by_armature: dict):
+    """Kirin armatures' bones renamed to ``style`` (``kirin_core.body.skeleton.styled_joint_names``) for the export,
+    with their vertex groups and every take's F-curve paths (a bone rename only fixes the *assigned* action's
+    paths); all undone afterwards. Yields {SMAL name: exported name} (empty for "smal")."""
+    names = _skeleton.styled_joint_names(style)
+    rename = {a: b for a, b in zip(_skeleton.JOINT_NAMES, names) if a != b}
+    arms = [a for a in takes_by_armature if set(_skeleton.JOINT_NAMES) <= set(a.data.bones.keys())]
+    if not rename or not arms:
+        yield {}
+        return
+    done = []
+    try:
+        for arm in arms:
+            done.append(arm)
+            _rename_bones(arm, rename, takes_by_armature[arm])
+        yield dict(zip(_skeleton.JOINT_NAMES, names))
+    finally:
+        back = {b: a for a, b in rename.items()}
+        for arm in reversed(done):
+            _rename_bones(arm, back, takes_by_armature[arm])
+
+
+def _rename_bones(arm, rename: dict, actions) -> None:
+    for bone in arm.data.bones:
+        if bone.name in rename:
+            bone.name = rename[bone.name]       # (Blender renames the deformed meshes' vertex groups too)
+    for action in actions:
+        for fc in blender_io.action_fcurves(action):
+            path = fc.data_path
+            if path.startswith('pose.bones["'):
+                bone = path[len('pose.bones["'):path.index('"]')]
+                if bone in rename:
+                    fc.data_path = f'pose.bones["{rename[bone]}"]' + path[path.index('"]') + 2:]
+            if fc.group is not None and fc.group.name in rename:
+                fc.group.name = rename[fc.group.name]
+
+
+def write_bone_map(path: Path, names: dict, overwrite: bool = False) -> Path | None:
+    """``<asset>.bonemap.json`` beside an export whose bones were renamed: {SMAL joint: bone name in the file}."""
+    if not names:
+        return None
+    out = Path(path).with_suffix(".bonemap.json")
+    import json
+    text = json.dumps({"skeleton": "SMAL-35", "bones": names}, indent=1) + "\n"
+    return _fileio.save_text(out, text, overwrite=overwrite)
+
+
+MAX_INFLUENCES = 4
+
+
+@contextmanager
+def _fbx_influences(objects, limit: int = MAX_INFLUENCES):
+    """FBX: at most ``limit`` bone weights per vertex, renormalised (the FBX exporter writes every vertex-group
+    weight; glTF's limit is 4, Unity's default skin quality 4). The limited weights go into a temporary copy of each
+    skinned mesh's data (same name while exporting), so the artist's weights are never touched."""
+    undo = []
+    try:
+        for obj in _skinned(objects):
+            arm = next(m.object for m in obj.modifiers if m.type == "ARMATURE" and m.object)
+            bones = {b.name for b in arm.data.bones if b.use_deform}
+            deform = {vg.index for vg in obj.vertex_groups if vg.name in bones}
+            rows = [[(g.group, g.weight) for g in v.groups if g.group in deform and g.weight > 0]
+                    for v in obj.data.vertices]
+            if max((len(r) for r in rows), default=0) <= limit:
+                continue
+            orig = obj.data
+            tmp = orig.copy()
+            name = orig.name
+            orig.name = f"{name}.kirin_orig"
+            tmp.name = name
+            obj.data = tmp
+            undo.append((obj, orig, tmp, name))
+            _limit_rows(obj, rows, limit)
+        yield
+    finally:
+        for obj, orig, tmp, name in reversed(undo):
+            obj.data = orig
+            bpy.data.meshes.remove(tmp)
+            orig.name = name
+
+
+def _limit_rows(obj, rows: list, limit: int) -> None:
+    """Keep each vertex's ``limit`` largest weights, renormalised to its old total (vertex-group data API)."""
+    groups = {vg.index: vg for vg in obj.vertex_groups}
+    drop: dict[int, list[int]] = {}
+    set_to: dict[tuple[int, float], list[int]] = {}
+    for v, row in enumerate(rows):
+        if len(row) <= limit:
+            continue
+        row = sorted(row, key=lambda gw: -gw[1])
+        total = sum(w for _, w in row)
+        kept = sum(w for _, w in row[:limit])
+        for g, _ in row[limit:]:
+            drop.setdefault(g, []).append(v)
+        for g, w in row[:limit]:
+            set_to.setdefault((g, round(w * total / kept, 7)), []).append(v)
+    for g, verts in drop.items():
+        groups[g].remove(verts)
+    for (g, w), verts in set_to.items():
+        groups[g].add(verts, w, "REPLACE")
+
+
 def _check_dir(path: Path) -> None:
     parent = path.parent if str(path.parent) else Path(".")
     if parent.exists() and not parent.is_dir():
@@ -117,49 +333,69 @@ def _check_dir(path: Path) -> None:
         raise KirinError(f"Cannot write {path}: {probe} is not writable.")
 
 
-def export_glb(path: Path, overwrite: bool = False, objects=None, engine: str | None = None) -> Path:
-    """Export the given objects (default: all) as a binary glTF with skins and animations, atomically."""
+def export_glb(path: Path, overwrite: bool = False, objects=None, engine: str | None = None,
+               bone_names: str = "smal") -> Path:
+    """Export the given objects (default: all) as a binary glTF with skins and animations, atomically: skinned
+    meshes as root nodes, 4 weights per vertex, every action a clip starting at t = 0."""
     path = Path(path)
     preset = _preset(engine)
     _check_dir(path)
-    with _fileio.atomic_path(path, overwrite=overwrite) as tmp, _selection(objects), _engine_names(preset, objects):
+    takes = _takes_by_armature(objects)
+    with _fileio.atomic_path(path, overwrite=overwrite) as tmp, _selection(objects), _engine_names(preset, objects), \
+            _skinned_meshes_at_root(objects), _bone_names(bone_names, takes) as renamed:
         settings = dict(
             filepath=str(tmp), export_format="GLB", use_selection=objects is not None,
             export_yup=True, export_apply=False, export_skins=True, export_influence_nb=4,
             export_all_influences=False, export_animations=True, export_animation_mode="ACTIONS",
-            export_force_sampling=True, export_materials="EXPORT", export_cameras=False, export_lights=False)
+            export_force_sampling=True, export_anim_slide_to_zero=True, export_materials="EXPORT",
+            export_cameras=False, export_lights=False)
         settings.update(preset.get("gltf", {}))
         bpy.ops.export_scene.gltf(**settings)
         if not tmp.exists() or tmp.stat().st_size == 0:
             raise KirinError(f"The glTF exporter wrote nothing for {path}.")
+    write_bone_map(path, renamed, overwrite=True)
     return path
 
 
-def export_fbx(path: Path, overwrite: bool = False, objects=None, engine: str | None = None) -> Path:
-    """Export armature + skinned mesh as FBX: no leaf bones, the active action baked on every frame, atomically."""
+def export_fbx(path: Path, overwrite: bool = False, objects=None, engine: str | None = None,
+               bone_names: str = "smal") -> Path:
+    """Export armature + skinned mesh as FBX, atomically: no leaf bones, ≤ 4 weights per vertex, one take per Kirin
+    take (else the active action) named as its action, baked on every frame from t = 0."""
     path = Path(path)
     preset = _preset(engine)
     _check_dir(path)
-    with _fileio.atomic_path(path, overwrite=overwrite) as tmp, _selection(objects), _engine_names(preset, objects):
-        settings = dict(
-            filepath=str(tmp), use_selection=objects is not None, object_types={"ARMATURE", "MESH"},
-            axis_forward="-Z", axis_up="Y", global_scale=1.0, apply_unit_scale=True,
-            apply_scale_options="FBX_SCALE_NONE", bake_space_transform=False, use_mesh_modifiers=False,
-            mesh_smooth_type="FACE", add_leaf_bones=False, primary_bone_axis="Y", secondary_bone_axis="X",
-            use_armature_deform_only=True, armature_nodetype="NULL",
-            bake_anim=True, bake_anim_use_all_bones=True, bake_anim_use_nla_strips=False,
-            bake_anim_use_all_actions=False, bake_anim_force_startend_keying=True, bake_anim_step=1.0,
-            bake_anim_simplify_factor=0.0, path_mode="COPY", embed_textures=True)
-        settings.update(preset.get("fbx", {}))
-        bpy.ops.export_scene.fbx(**settings)
+    takes = _takes_by_armature(objects)
+    with _fileio.atomic_path(path, overwrite=overwrite) as tmp, _selection(objects), _engine_names(preset, objects), \
+            _bone_names(bone_names, takes) as renamed, _fbx_takes(takes) as per_take, _fbx_influences(objects):
+        settings = _fbx_settings(preset)
+        settings.update(filepath=str(tmp), use_selection=objects is not None, bake_anim_use_nla_strips=per_take)
+        with _fbx_axes_into_bones(objects, settings):
+            bpy.ops.export_scene.fbx(**settings)
         if not tmp.exists() or tmp.stat().st_size == 0:
             raise KirinError(f"The FBX exporter wrote nothing for {path}.")
+    write_bone_map(path, renamed, overwrite=True)
     return path
 
 
+def _fbx_settings(preset: dict) -> dict:
+    """The FBX exporter's settings: Kirin's defaults with the engine preset's on top."""
+    settings = dict(
+        object_types={"ARMATURE", "MESH"},
+        axis_forward="-Z", axis_up="Y", global_scale=1.0, apply_unit_scale=True,
+        apply_scale_options="FBX_SCALE_NONE", bake_space_transform=False, use_mesh_modifiers=False,
+        mesh_smooth_type="FACE", add_leaf_bones=False, primary_bone_axis="Y", secondary_bone_axis="X",
+        use_armature_deform_only=True, armature_nodetype="NULL",
+        bake_anim=True, bake_anim_use_all_bones=True,
+        bake_anim_use_all_actions=False, bake_anim_force_startend_keying=True, bake_anim_step=1.0,
+        bake_anim_simplify_factor=0.0, path_mode="COPY", embed_textures=True)
+    settings.update(preset.get("fbx", {}))
+    return settings
+
+
 def export_asset(path: Path, fmt: str | None = None, engine: str | None = None, overwrite: bool = False,
-                 objects=None) -> Path:
-    """Export in ``fmt`` ("glb"/"fbx"; default: the path's suffix, else the engine preset's format)."""
+                 objects=None, bone_names: str = "smal") -> Path:
+    """Export in ``fmt`` ("glb"/"fbx"; default: the path's suffix, else the engine preset's format). ``bone_names``
+    "blender" / "unreal" writes side-suffixed bone names (and ``<asset>.bonemap.json``); "smal" keeps SMAL's."""
     path = Path(path)
     fmt = (fmt or path.suffix.lstrip(".") or _preset(engine).get("format", "glb")).lower()
     if fmt == "gltf":
@@ -168,7 +404,8 @@ def export_asset(path: Path, fmt: str | None = None, engine: str | None = None, 
         raise KirinError(f"Cannot export {fmt!r}; Kirin writes {' and '.join(FORMATS)}.")
     if path.suffix.lower() != f".{fmt}":
         path = path.with_suffix(f".{fmt}")
-    return (export_glb if fmt == "glb" else export_fbx)(path, overwrite, objects, engine)
+    _skeleton.styled_joint_names(bone_names)          # (an unknown style is refused before anything is written)
+    return (export_glb if fmt == "glb" else export_fbx)(path, overwrite, objects, engine, bone_names)
 
 
 def _count(info: dict) -> dict:

@@ -4,6 +4,11 @@ Blender's own importers read the file (so FBX works, and glTF's Y-up is handled 
 joined into one object. A file that arrives with its own rig is refused unless ``strip_rig`` is set, in which case the
 imported copy loses its armature, Armature modifiers and vertex groups (the file on disk is never changed).
 
+Whatever else the import brought is removed with the objects it belonged to: the file's own animations (the glTF and
+FBX importers make one action per clip; left behind, every later GLB carried them beside Kirin's take and three.js
+played one of them first), its armature and camera/light data, and the collections the importer made that end up
+empty (the glTF importer's ``glTF_not_exported``).
+
 NaN or infinite vertex coordinates are refused *before* the import, from the file's raw data: Blender's OBJ, PLY,
 STL and FBX importers silently turn each of them into 0 (checked on Blender 4.5), which would hide them and rig a
 mesh with vertices pulled onto the axes. OBJ, PLY, STL, OFF and glTF/GLB are read by
@@ -31,13 +36,17 @@ IMPORTERS = {
 }
 
 
+RIG_HINT = "pass --strip-rig"
+
+
 def import_mesh_file(path: str | Path, strip_rig: bool = False, name: str | None = None,
-                     apply_transform: bool = False):
+                     apply_transform: bool = False, rig_hint: str = RIG_HINT):
     """Import ``path`` into the current scene and return one joined mesh object (new objects only).
 
     ``apply_transform`` applies the imported object's transform into its (freshly imported) mesh data, leaving the
     object at the identity: `kirin rig` and batch use it so that their files' nodes carry no scale or rotation (the
-    OBJ importer, for one, puts a 90° rotation on the object). The add-on's Import leaves it as the importer made it."""
+    OBJ importer, for one, puts a 90° rotation on the object). The add-on's Import leaves it as the importer made it.
+    ``rig_hint`` is the refusal's advice for a rigged file, worded for the caller (a CLI flag, an operator option)."""
     path = Path(path)
     if not path.is_file():
         raise KirinError(f"The mesh file {path} does not exist.")
@@ -46,15 +55,18 @@ def import_mesh_file(path: str | Path, strip_rig: bool = False, name: str | None
         raise KirinError(f"{path.name} is not a mesh file Kirin can import ({', '.join(sorted(IMPORTERS))}).")
     check_raw_vertices(path)
     before = set(bpy.data.objects)
+    before_data = _datablocks()
     try:
         result = importer(str(path))
     except (RuntimeError, ValueError, TypeError, AttributeError, IndexError, KeyError) as exc:
         _remove(set(bpy.data.objects) - before)
+        _remove_new_data(before_data, keep=())
         first = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
         raise KirinError(f"{path.name} could not be imported as a mesh ({first[:160]}).") from None
     new = [o for o in bpy.data.objects if o not in before]
     if "FINISHED" not in result or not new:
         _remove(new)
+        _remove_new_data(before_data, keep=())
         raise KirinError(f"{path.name} could not be imported as a mesh (the importer read nothing).")
     armatures = [o for o in new if o.type == "ARMATURE"]
     # Bone display shapes are not part of the animal (the glTF importer adds an "Icosphere" for them).
@@ -62,10 +74,12 @@ def import_mesh_file(path: str | Path, strip_rig: bool = False, name: str | None
     meshes = [o for o in new if o.type == "MESH" and len(o.data.polygons) > 0 and o not in shapes]
     if not meshes:
         _remove(new)
+        _remove_new_data(before_data, keep=())
         raise KirinError(f"{path.name} contains no mesh with faces.")
     if armatures and not strip_rig:
         _remove(new)
-        raise KirinError(f"{path.name} is already rigged ({len(armatures)} armature); pass --strip-rig to rig the mesh "
+        _remove_new_data(before_data, keep=())
+        raise KirinError(f"{path.name} is already rigged ({len(armatures)} armature); {rig_hint} to rig the mesh "
                          "afresh (the file itself is not changed).")
     # Every mesh is unparented keeping its world placement before the other objects go: a file's parent nodes (a
     # glTF root node with the file's scale or rotation, an FBX null) would otherwise take their transform with them.
@@ -84,6 +98,7 @@ def import_mesh_file(path: str | Path, strip_rig: bool = False, name: str | None
     _remove([o for o in new if o not in meshes])
     obj = join(meshes)
     obj.name = name or path.stem
+    _remove_new_data(before_data, keep=(obj,))
     if apply_transform:
         bake_object_transform(obj)
     return obj
@@ -150,3 +165,27 @@ def _remove(objects) -> None:
     for o in list(objects):
         if o.name in bpy.data.objects:
             bpy.data.objects.remove(o)
+    bpy.context.view_layer.update()     # (else view_layer.objects still lists the removed objects, as None)
+
+
+_DATA_KINDS = ("actions", "armatures", "cameras", "lights", "collections")
+
+
+def _datablocks() -> dict[str, set]:
+    return {kind: set(getattr(bpy.data, kind)) for kind in _DATA_KINDS}
+
+
+def _remove_new_data(before: dict[str, set], keep) -> None:
+    """Remove the actions, armature/camera/light data and empty collections an import added (``keep``'s own stay)."""
+    kept = {o.data for o in keep} | {o.animation_data.action for o in keep
+                                     if o.animation_data is not None and o.animation_data.action is not None}
+    for kind in _DATA_KINDS[:-1]:
+        store = getattr(bpy.data, kind)
+        for block in [b for b in store if b not in before[kind] and b not in kept]:
+            store.remove(block)
+    # Collections last, innermost first: one is removed only when nothing is left in it.
+    for coll in sorted((c for c in bpy.data.collections if c not in before["collections"]),
+                       key=lambda c: len(c.children_recursive)):
+        if not coll.all_objects and not coll.children:
+            bpy.data.collections.remove(coll)
+    bpy.context.view_layer.update()

@@ -38,6 +38,42 @@ MIRROR_PAIRS: tuple[tuple[str, str], ...] = (
 MAIN_CHILD: dict[str, str] = {"root": "pelvis0", "spine3": "Neck", "Head": "Mouth"}
 
 
+# Bone-name styles for exported assets: SMAL's own names, or names whose side suffix tools understand — Blender's
+# X-mirror / pose flip (``.L``/``.R``) and Unreal's mirror tables (``_l``/``_r``). Legs are named front/hind.
+NAME_STYLES: tuple[str, ...] = ("smal", "blender", "unreal")
+
+
+def _side_name(name: str) -> tuple[str, str] | None:
+    """(side-free name, "l"/"r") for a sided SMAL joint name, else None."""
+    if name[:1] not in "LR" or name == "root":
+        return None
+    side, rest = name[0].lower(), name[1:]
+    if rest.startswith("LegBack") or rest == "FootBack":
+        rest = "HindLeg" + rest[len("LegBack"):] if rest.startswith("LegBack") else "HindFoot"
+    elif rest.startswith("Leg") or rest == "Foot":
+        rest = "FrontLeg" + rest[len("Leg"):] if rest.startswith("Leg") else "FrontFoot"
+    return rest, side
+
+
+def styled_joint_names(style: str = "smal") -> tuple[str, ...]:
+    """The 35 joint names in ``style`` (:data:`NAME_STYLES`), in joint order: ``LLeg1`` → ``FrontLeg1.L`` (blender)
+    or ``FrontLeg1_l`` (unreal); unsided joints keep their names."""
+    if style not in NAME_STYLES:
+        from ..errors import KirinError
+        raise KirinError(f"Unknown bone-name style {style!r}; choose one of {', '.join(NAME_STYLES)}.")
+    if style == "smal":
+        return JOINT_NAMES
+    out = []
+    for name in JOINT_NAMES:
+        sided = _side_name(name)
+        if sided is None:
+            out.append(name)
+        else:
+            base, side = sided
+            out.append(f"{base}.{side.upper()}" if style == "blender" else f"{base}_{side}")
+    return tuple(out)
+
+
 def parents_array() -> np.ndarray:
     """The parent table as an int64 array (root's parent is -1)."""
     return np.asarray(PARENTS, dtype=np.int64)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..body.rotations import quat_slerp
+from ..body.rotations import matrix_to_quat, quat_slerp, quat_to_matrix
 from ..errors import KirinError
 from .clip import MotionClip
 
@@ -23,13 +23,43 @@ def sample_times(num_frames: int, fps: float, new_fps: float) -> np.ndarray:
 
 def interpolate(clip: MotionClip, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rotations (N, 35, 4) and root translation (N, 3) at fractional frame indices ``frames`` (in [0, T-1])."""
-    frames = np.clip(np.asarray(frames, dtype=np.float64), 0.0, clip.num_frames - 1)
-    i0 = np.minimum(np.floor(frames).astype(np.int64), max(clip.num_frames - 2, 0))
-    i1 = np.minimum(i0 + 1, clip.num_frames - 1)
+    return interpolate_arrays(clip.rotations, clip.root_translation, frames)
+
+
+def interpolate_arrays(quats: np.ndarray, root: np.ndarray | None,
+                       frames: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """(T, J, 4) quaternions and (T, 3) root offsets (or None) at fractional frame indices in [0, T-1]."""
+    n = len(quats)
+    frames = np.clip(np.asarray(frames, dtype=np.float64), 0.0, n - 1)
+    i0 = np.minimum(np.floor(frames).astype(np.int64), max(n - 2, 0))
+    i1 = np.minimum(i0 + 1, n - 1)
     frac = frames - i0
-    rot = quat_slerp(clip.rotations[i0], clip.rotations[i1], frac[:, None])
-    trans = (1.0 - frac)[:, None] * clip.root_translation[i0] + frac[:, None] * clip.root_translation[i1]
+    rot = quat_slerp(quats[i0], quats[i1], frac[:, None])
+    trans = None if root is None else (1.0 - frac)[:, None] * root[i0] + frac[:, None] * root[i1]
     return rot, trans
+
+
+def whole_frame_count(num_frames: int, fps: float, new_fps: float) -> int:
+    """Frames of a clip re-timed onto whole frames at ``new_fps`` with its first and last frame kept: the span
+    ``(T−1)/fps`` rounded to whole ``new_fps`` periods (so a loop whose last frame repeats its first stays seamless,
+    and the length changes by at most half a frame)."""
+    if num_frames < 2:
+        return num_frames
+    return max(int(np.floor((num_frames - 1) * new_fps / fps + 0.5)), 1) + 1
+
+
+def onto_whole_frames(rotmats: np.ndarray, root: np.ndarray | None, fps: float,
+                      new_fps: float) -> tuple[np.ndarray, np.ndarray | None]:
+    """(T, J, 3, 3) local rotations and (T, 3) root offsets at ``fps`` → the same motion on every whole frame at
+    ``new_fps`` (:func:`whole_frame_count` frames, first and last kept; slerp / linear). Why: keys on fractional
+    scene frames make exporters disagree — glTF samples T keys, FBX bakes every whole frame (89 vs 90)."""
+    rotmats = np.asarray(rotmats, dtype=np.float64)
+    n_new = whole_frame_count(len(rotmats), fps, new_fps)
+    if n_new == len(rotmats):
+        return rotmats, root
+    pos = np.linspace(0.0, len(rotmats) - 1, n_new)
+    quats, root_new = interpolate_arrays(matrix_to_quat(rotmats), None if root is None else np.asarray(root), pos)
+    return quat_to_matrix(quats), root_new
 
 
 def resample(clip: MotionClip, fps: float) -> MotionClip:
