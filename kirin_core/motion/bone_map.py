@@ -68,7 +68,7 @@ SPINE_JOINTS = ("root", "pelvis0", "spine", "spine0", "spine1", "spine2", "spine
 TAIL_JOINTS = tuple(f"Tail{k}" for k in range(1, 8))
 UNMAPPED_COST = 0.5          # per leg joint left without a bone (in units of the height fraction)
 UNMAPPED_PAW_COST = 0.25    # … or per paw left without a bone (it then sits at the tip of the leg's last bone)
-STRAIGHT_COST = 0.15         # … and per leg joint put where the chain runs straight on (within 3°)
+STRAIGHT_COST = 0.15         # … and per leg joint put where the chain runs straight on (within 1°: a split bone)
 MIDLINE = 0.04              # a jaw lies within this fraction of H of the midline
 LOW_FEET = 0.15              # paw candidates: leaf ends within this fraction of H above the lowest point
 SAME_FOOT = 0.30             # two paw candidates share a foot when their common ancestor is below this fraction of H
@@ -263,10 +263,11 @@ class _Tree:
 
     def farthest_path(self, start: int, blocked: set[int], score) -> list[int]:
         """The undirected path from ``start`` (excluded) through unblocked bones to the bone with the best
-        ``score(bone)``; [] if there is none."""
+        ``score(bone, path length to its tail)``; [] if there is none."""
         best, best_s = None, -np.inf
         t_depth = self.depth * self.height
         prev = {start: -1}
+        acc = {start: 0.0}
         stack = [start]
         while stack:
             k = stack.pop()
@@ -274,8 +275,9 @@ class _Tree:
                 if m in prev or m in blocked:
                     continue
                 prev[m] = k
+                acc[m] = acc[k] + _length(self.rig, m)
                 stack.append(m)
-                s = score(m) + 1e-9 * t_depth[m]          # ties (a leaf's guessed tail): the deeper bone
+                s = score(m, acc[m]) + 1e-9 * t_depth[m]  # ties (a leaf's guessed tail): the deeper bone
                 if s > best_s:
                     best, best_s = m, s
         if best is None:
@@ -432,7 +434,7 @@ def auto_bone_map(rig: RigSkeleton) -> BoneMap:
     def end_cues(start: int, sign: float) -> tuple[float, bool]:
         """How high the branches beyond one attachment reach, and whether they hold a mirrored pair (ears)."""
         blocked = blocked_legs | set(spine_path) - {start}
-        p = t.farthest_path(start, blocked, lambda m: sign * float(max(heads[m] @ fwd3, tails[m] @ fwd3)))
+        p = t.farthest_path(start, blocked, lambda m, _: sign * float(max(heads[m] @ fwd3, tails[m] @ fwd3)))
         if not p:
             return -np.inf, False
         region = {k for q in p for k in t.subtree(q) if t.depth[q] > t.depth[start]} | set(p)
@@ -462,8 +464,7 @@ def auto_bone_map(rig: RigSkeleton) -> BoneMap:
     for pair, tag, fr in ((front, "F", FRONT_FRACTIONS), (hind, "B", HIND_FRACTIONS)):
         pair = sorted(pair, key=side_of, reverse=True)   # left first
         att = a_front if tag == "F" else a_hind
-        picks = _pair_leg_joints([g["chain"] for g in pair], heads, tails, float(heads[att, 2] - t.ground),
-                                 t.ground, fr)
+        picks = _pair_leg_joints([g["chain"] for g in pair], heads, tails, float(heads[att, 2]), fr)
         for g, s_tag, picked in zip(pair, "LR", picks):
             key = f"{s_tag}{tag}"
             chains[key] = [names[k] for k in g["chain"]]
@@ -482,7 +483,7 @@ def auto_bone_map(rig: RigSkeleton) -> BoneMap:
     blocked = blocked_legs | set(spine_path) - {a_front}
     if a_front == a_hind:
         blocked = blocked_legs
-    neck = t.farthest_path(a_front, blocked, lambda m: float(max(heads[m] @ fwd3, tails[m] @ fwd3)))
+    neck = t.farthest_path(a_front, blocked, lambda m, _: float(max(heads[m] @ fwd3, tails[m] @ fwd3)))
     neck = [k for k in neck if t.parent[k] >= 0]
     region = set()
     for k in neck:
@@ -526,7 +527,13 @@ def auto_bone_map(rig: RigSkeleton) -> BoneMap:
         chains["ears"] = [names[ears[0]], names[ears[1]]]
     # 7. tail: the path from the hind attachment to the back-most point, its downward bones spread over Tail1..7
     blocked = blocked_legs | set(spine_path) - {a_hind} | region
-    tail = t.farthest_path(a_hind, blocked, lambda m: float(-min(heads[m] @ fwd3, tails[m] @ fwd3)))
+    behind = float(-(heads[a_hind] @ fwd3)) + 0.05 * H
+
+    def tail_score(m: int, length: float) -> float:         # the longest chain that ends behind the hips (a curled
+        back = float(-min(heads[m] @ fwd3, tails[m] @ fwd3))  # tail's tip need not be its back-most point)
+        return length if back > behind else -np.inf
+
+    tail = t.farthest_path(a_hind, blocked, tail_score)
     down = [k for i, k in enumerate(tail) if t.parent[k] == (tail[i - 1] if i else a_hind)]   # bones run root→tip
     start_back = float(-(heads[a_hind] @ fwd3))
     if down and float(-(tails[down[-1]] @ fwd3)) > start_back + 0.05 * H:
@@ -537,7 +544,7 @@ def auto_bone_map(rig: RigSkeleton) -> BoneMap:
     return BoneMap(joints=joints, chains=chains, forward=fwd3, source="auto")
 
 
-def _leg_costs(chain: list[int], heads: np.ndarray, tails: np.ndarray, attach_h: float, ground: float,
+def _leg_costs(chain: list[int], heads: np.ndarray, tails: np.ndarray, attach_z: float,
                fractions: np.ndarray) -> tuple[list[int], dict[tuple[int, ...], float]]:
     """Step 4 of the module docstring for one leg chain: its candidate bones (top bones that do not descend left
     out) and the cost of every ordered choice of bones (−1: none) for Kirin's four leg joints."""
@@ -548,13 +555,14 @@ def _leg_costs(chain: list[int], heads: np.ndarray, tails: np.ndarray, attach_h:
             break
         start += 1
     cand = chain[start:]
+    ground = min(float(heads[chain, 2].min()), float(tails[chain[-1], 2]))   # this leg's own lowest point
     z = heads[cand, 2] - ground
     # a joint where the chain runs straight on (a twist bone split in two) is a poor place for a Kirin joint
     straight = np.zeros(len(cand))
     for i in range(1, len(cand)):
         a, b = tails[cand[i - 1]] - heads[cand[i - 1]], tails[cand[i]] - heads[cand[i]]
         cos = a @ b / max(np.linalg.norm(a) * np.linalg.norm(b), 1e-12)
-        straight[i] = STRAIGHT_COST if cos > np.cos(np.deg2rad(3.0)) else 0.0
+        straight[i] = STRAIGHT_COST if cos > np.cos(np.deg2rad(1.0)) else 0.0
     rel = fractions / fractions[0]                     # Kirin's leg joints' heights as fractions of its top's
     costs: dict[tuple[int, ...], float] = {}
     for combo in itertools.product(range(-1, len(cand)), repeat=4):
@@ -562,7 +570,7 @@ def _leg_costs(chain: list[int], heads: np.ndarray, tails: np.ndarray, attach_h:
         if combo[0] < 0 or any(q <= p for p, q in zip(used, used[1:])):   # the top joint always has a bone
             continue
         top = max(float(z[combo[0]]), 1e-9)
-        cost = 2.0 * abs(top / max(attach_h, 1e-9) - fractions[0])         # the top's height under the spine
+        cost = 2.0 * abs(top / max(attach_z - ground, 1e-9) - fractions[0])   # the top's height under the spine
         cost += sum(abs(z[c] / top - f) + straight[c] if c >= 0 else UNMAPPED_COST
                     for c, f in zip(combo[1:3], rel[1:3]))
         # a paw without a bone of its own sits at the end of the leg's last bone: a cheaper gap than a missing joint
@@ -571,10 +579,10 @@ def _leg_costs(chain: list[int], heads: np.ndarray, tails: np.ndarray, attach_h:
     return cand, costs
 
 
-def _pair_leg_joints(chains: list[list[int]], heads: np.ndarray, tails: np.ndarray, attach_h: float,
-                     ground: float, fractions: np.ndarray) -> list[list[int | None]]:
+def _pair_leg_joints(chains: list[list[int]], heads: np.ndarray, tails: np.ndarray, attach_z: float,
+                     fractions: np.ndarray) -> list[list[int | None]]:
     """Kirin's leg joints → bones for a left/right pair: the same choice on both sides when their chains match."""
-    found = [_leg_costs(c, heads, tails, attach_h, ground, fractions) for c in chains]
+    found = [_leg_costs(c, heads, tails, attach_z, fractions) for c in chains]
     if len(found) == 2 and len(found[0][0]) == len(found[1][0]):
         both = {k: found[0][1][k] + found[1][1][k] for k in found[0][1]}
         best = min(both, key=both.get)
