@@ -28,7 +28,8 @@ FORCE_HINT = "rig it anyway with --force"
 
 
 def rig_file(mesh_path: str | Path, out: str | Path, overwrite: bool = False, strip_rig: bool = False,
-             mode: str = "clean", model=None, verbose: bool = True, force: bool = False, check: bool = False) -> dict:
+             mode: str = "clean", model=None, verbose: bool = True, force: bool = False, check: bool = False,
+             bone_names: str = "smal") -> dict:
     """Rig one mesh file into a rigged GLB; returns a small report (timings, fit quality, warnings, check).
 
     An unusable rig raises :class:`kirin_core.rig.verdict.RigRefused` (nothing written) unless ``force``. ``check``
@@ -64,7 +65,7 @@ def rig_file(mesh_path: str | Path, out: str | Path, overwrite: bool = False, st
         say(f"  warning: {w}")
     t_rig = time.perf_counter() - t0 - t_import
     t_export = time.perf_counter()
-    export_glb(out, overwrite, objects=[arm, obj])
+    export_glb(out, overwrite, objects=[arm, obj], bone_names=bone_names)
     t_export = time.perf_counter() - t_export
     info = {}
     if check:
@@ -85,7 +86,8 @@ def rig_file(mesh_path: str | Path, out: str | Path, overwrite: bool = False, st
 
 def cli_rig(args) -> int:
     report = rig_file(args.mesh, args.out, overwrite=args.overwrite, strip_rig=args.strip_rig, mode=args.mode,
-                      verbose=not args.json, force=getattr(args, "force", False), check=getattr(args, "check", False))
+                      verbose=not args.json, force=getattr(args, "force", False), check=getattr(args, "check", False),
+                      bone_names=getattr(args, "bone_names", "smal"))
     if args.json:
         print(json.dumps(report, indent=1))
     return 0

@@ -90,7 +90,10 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
                (("--force",), dict(action="store_true",
                                    help="write the rig even when the fit says it is unusable (the report says why)")),
                (("--check",), dict(action="store_true",
-                                   help="read the written GLB back and check its 35 bones and vertex groups"))],
+                                   help="read the written GLB back and check its 35 bones and vertex groups")),
+               (("--bone-names",), dict(choices=["smal", "blender", "unreal"], default="smal",
+                                        help="bone names in the file: SMAL's, or side-suffixed (.L/.R, _l/_r) with "
+                                             "<out>.bonemap.json beside it"))],
     ("retarget",): [(("source",), dict(help="Kirin clip .npz, BVH (any skeleton), or animated GLB/glTF/FBX/.blend")),
                     (("--onto",), dict(required=True, help="the rigged quadruped GLB/glTF/FBX/.blend to animate")),
                     (("--out",), dict(required=True, help=".glb or .fbx; the bone map goes beside it")),

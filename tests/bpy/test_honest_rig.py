@@ -127,12 +127,18 @@ def test_kirin_rig_refuses_an_unusable_rig_and_force_writes_it(files, tmp_path, 
 
 def test_kirin_rig_warns_about_an_implausible_size(files, tmp_path, capsys):
     out = tmp_path / "wolf.glb"
-    assert cli.main(["rig", str(files["wolf_cm"]), "--out", str(out), "--json"]) == 0
+    assert cli.main(["rig", str(files["wolf_cm"]), "--out", str(out), "--json", "--bone-names", "unreal"]) == 0
     report = _json_tail(capsys.readouterr().out)
     assert report["forced"] is False and report["forced_reason"] is None
     size = [w for w in report["warnings"] if "implausibly large" in w]
     assert len(size) == 1 and "scaled by 0.01 (centimetres to metres), it is" in size[0], report["warnings"]
     _assert_identity_nodes(out, "wolf_cm_rig")
+    # (the same run with --bone-names unreal: side-suffixed joints in the file, the map beside it)
+    from kirin_core.body.skeleton import styled_joint_names
+    doc = _glb_nodes(out)
+    joints = {doc["nodes"][j]["name"] for j in doc["skins"][0]["joints"]}
+    assert joints == set(styled_joint_names("unreal")) and "HindFoot_r" in joints
+    assert json.loads(out.with_suffix(".bonemap.json").read_text())["bones"]["RFootBack"] == "HindFoot_r"
 
 
 @pytest.mark.parametrize("name,msg", [("two", r"is 2 separate pieces lying far apart"),
