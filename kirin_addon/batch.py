@@ -85,7 +85,7 @@ import tempfile  # noqa: E402
 import threading  # noqa: E402
 import time  # noqa: E402
 import traceback  # noqa: E402
-import unicodedata  # noqa: E402
+import unicodedata  # noqa: E402  (character categories of ids)
 from pathlib import Path  # noqa: E402
 
 try:
@@ -225,7 +225,7 @@ def check_job(job: dict) -> None:
 def _check_id(raw) -> str:
     if not isinstance(raw, str):
         raise JobError(f"\"id\" must be text, got {_show(raw)}")
-    s = unicodedata.normalize("NFC", raw)
+    s = raw                                   # kept exactly as written (no normalisation, no rewriting)
     if not s.strip():
         raise JobError("\"id\" is empty")
     if len(s) > MAX_ID:
@@ -541,9 +541,13 @@ def _read_stream(path: Path) -> list[dict]:
     return recs
 
 
+_KILL = getattr(signal, "SIGKILL", None)       # (Windows has none: Popen.kill there)
+
+
 def _signal_group(proc: subprocess.Popen, sig) -> None:
+    """``sig`` to the worker's process group (POSIX; the worker and anything it started), else to the worker."""
     try:
-        if os.name == "posix":
+        if os.name == "posix" and sig is not None:
             os.killpg(proc.pid, sig)
         elif sig == signal.SIGTERM:
             proc.terminate()
@@ -598,7 +602,7 @@ def run_parallel(jobs: list[dict], out: Path, base: Path, overwrite: bool, worke
                 time.sleep(0.05)
         for p, _, _ in procs:
             if p.poll() is None:
-                _signal_group(p, signal.SIGKILL)
+                _signal_group(p, _KILL)
             p.wait()
         records = []
         for p, rp, part in procs:
@@ -615,7 +619,7 @@ def run_parallel(jobs: list[dict], out: Path, base: Path, overwrite: bool, worke
     finally:
         for p, _, _ in procs:
             if p.poll() is None:
-                _signal_group(p, signal.SIGKILL)
+                _signal_group(p, _KILL)
                 p.wait()
         shutil.rmtree(tmp, ignore_errors=True)
     return records
