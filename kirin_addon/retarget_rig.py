@@ -57,7 +57,7 @@ def import_rig_file(path: str | Path, what: str = "TARGET"):
         if suffix in (".glb", ".gltf"):
             bpy.ops.import_scene.gltf(filepath=str(path))
         elif suffix == ".fbx":
-            bpy.ops.import_scene.fbx(filepath=str(path), use_anim=True, ignore_leaf_bones=True,
+            bpy.ops.import_scene.fbx(filepath=str(path), use_anim=True, ignore_leaf_bones=False,
                                      automatic_bone_orientation=False)
         else:
             with bpy.data.libraries.load(str(path), link=False) as (src, dst):

@@ -629,8 +629,12 @@ def _find_jaw(t: _Tree, head: int, ears: set[int], neck: list[int], fwd3: np.nda
             continue
         if heads[k, 2] >= heads[head, 2] or (heads[k] - heads[head]) @ fwd3 <= 0:   # below and before the pivot
             continue
-        chain_len = length + sum(float(np.linalg.norm(tails[c] - heads[c])) for c in t.subtree(k) if c != k
-                                 and abs(heads[c] @ left) < MIDLINE * H)
+        if len(t.kids[k]) >= 3:                              # a face hub, not a jaw
+            continue
+        chain_len, c = length, k
+        while len(t.kids[c]) == 1:                           # the jaw's own chain (jaw, chin, …)
+            c = t.kids[c][0]
+            chain_len += _length(t.rig, c)
         if chain_len > best_len:
             best, best_len = k, chain_len
     return best
