@@ -170,6 +170,66 @@ JOBS = [
     ("job-line-too-deep", "[" * 100000 + "]" * 100000, "nested too deeply"),
 ]
 
+# (case id, operator, its properties, the scene before it: empty | camera | rig | rig+take | nan_mesh | empty_mesh |
+# image_missing | image_folder, a phrase its one-sentence report must contain)
+def _known(case, why):
+    """A case that fails today in a file another engineer owns: expected to fail (strict, so that the fix shows)."""
+    return pytest.param(*case, marks=pytest.mark.xfail(strict=True, reason=why), id=case[0])
+
+
+FOLDER = "kirin_addon/import_mesh.py says a folder 'does not exist' (its is_file check; fileio.check_input_file says so)"
+ORPHAN = "kirin_addon/import_mesh.py leaves the faceless file's mesh data-block behind (orphan data)"
+
+OPERATORS = [
+    ("op-auto-rig-nothing-selected", "kirin.auto_rig", {}, "empty", "mesh"),
+    ("op-auto-rig-camera", "kirin.auto_rig", {}, "camera", "not a mesh"),
+    ("op-auto-rig-empty-mesh", "kirin.auto_rig", {}, "empty_mesh", "Empty"),
+    ("op-auto-rig-nan-mesh", "kirin.auto_rig", {}, "nan_mesh", "NaN"),
+    ("op-auto-rig-file-missing", "kirin.auto_rig", {"filepath": "{out}/none.glb"}, "empty", "does not exist"),
+    _known(("op-auto-rig-file-folder", "kirin.auto_rig", {"filepath": "{in}/folder.obj"}, "empty", "is a folder"),
+           FOLDER),
+    ("op-auto-rig-file-not-mesh", "kirin.auto_rig", {"filepath": "{in}/not_a_mesh.obj"}, "empty", "not_a_mesh.obj"),
+    _known(("op-auto-rig-file-no-faces", "kirin.auto_rig", {"filepath": "{in}/no_faces.obj"}, "empty",
+            "no_faces.obj"), ORPHAN),
+    ("op-auto-rig-file-nan", "kirin.auto_rig", {"filepath": "{in}/nan.obj"}, "empty", "NaN"),
+    ("op-auto-rig-file-txt", "kirin.auto_rig", {"filepath": "{in}/mesh.txt"}, "empty", "not a mesh file"),
+    ("op-auto-rig-file-random-glb", "kirin.auto_rig", {"filepath": "{in}/rand.glb"}, "empty", "rand.glb"),
+    ("op-import-mesh-empty-path", "kirin.import_mesh", {"filepath": ""}, "empty", "mesh"),
+    ("op-import-mesh-missing", "kirin.import_mesh", {"filepath": "{out}/none.obj"}, "empty", "does not exist"),
+    _known(("op-import-mesh-folder", "kirin.import_mesh", {"filepath": "{in}/folder.glb"}, "empty", "is a folder"),
+           FOLDER),
+    ("op-import-mesh-not-mesh", "kirin.import_mesh", {"filepath": "{in}/not_a_mesh.obj"}, "empty", "not_a_mesh"),
+    _known(("op-import-mesh-no-faces", "kirin.import_mesh", {"filepath": "{in}/no_faces.obj"}, "empty",
+            "no_faces.obj"), ORPHAN),
+    ("op-import-mesh-nan", "kirin.import_mesh", {"filepath": "{in}/nan.obj"}, "empty", "NaN"),
+    ("op-import-mesh-empty-glb", "kirin.import_mesh", {"filepath": "{in}/empty.glb"}, "empty", "empty.glb"),
+    ("op-load-motion-no-rig", "kirin.load_motion", {"filepath": "{in}/walk.npz"}, "empty", "Select a Kirin rig"),
+    ("op-load-motion-missing", "kirin.load_motion", {"filepath": "{out}/none.npz"}, "rig", "does not exist"),
+    ("op-load-motion-folder", "kirin.load_motion", {"filepath": "{in}/folder.npz"}, "rig", "is a folder"),
+    ("op-load-motion-random", "kirin.load_motion", {"filepath": "{in}/rand.npz"}, "rig", "not a readable"),
+    ("op-load-motion-txt", "kirin.load_motion", {"filepath": "{in}/walk.txt"}, "rig", "not a motion file"),
+    ("op-load-motion-bad-bvh", "kirin.load_motion", {"filepath": "{in}/bad.bvh"}, "rig", "bad.bvh"),
+    ("op-take-use-no-rig", "kirin.take_use", {"action": "walk"}, "empty", "Select a Kirin rig"),
+    ("op-take-use-unknown", "kirin.take_use", {"action": "nope"}, "rig+take", "no take named"),
+    ("op-take-delete-unknown", "kirin.take_delete", {"action": "nope"}, "rig+take", "no take named"),
+    ("op-take-push-nla-unknown", "kirin.take_push_nla", {"action": ""}, "rig+take", "no take named"),
+    ("op-generate-no-rig", "kirin.generate", {"prompt": "a dog walks"}, "empty", "Select a Kirin rig"),
+    ("op-generate-empty-prompt", "kirin.generate", {"prompt": "   "}, "rig", "prompt is empty"),
+    ("op-generate-image-missing", "kirin.generate", {"prompt": "a dog walks"}, "image_missing", "does not exist"),
+    _known(("op-generate-image-folder", "kirin.generate", {"prompt": "a dog walks"}, "image_folder", "is a folder"),
+           "kirin_addon/operators.py (Generate) says a folder given as the image 'does not exist' (os.path.isfile)"),
+    ("op-generate-model-glb", "kirin.generate", {"prompt": "a dog walks", "model": "{in}/rand.glb"}, "rig",
+     "must be an .onnx file"),
+    ("op-export-no-rig", "kirin.export", {"filepath": "{out}/x.glb"}, "empty", "Select a Kirin rig"),
+    ("op-export-to-folder", "kirin.export", {"filepath": "{out}/a_dir.glb"}, "rig", "is a folder"),
+    ("op-export-missing-folder", "kirin.export", {"filepath": "{out}/no/such/x.glb"}, "rig", "does not exist"),
+    ("op-export-under-file", "kirin.export", {"filepath": "{out}/a_file/x.glb"}, "rig", "is not a folder"),
+    ("op-export-existing", "kirin.export", {"filepath": "{out}/existing.glb", "overwrite": False}, "rig",
+     "already exists"),
+    ("op-add-template-unknown-preset", "kirin.add_template", {"preset": "dragon"}, "empty", "Unknown shape preset"),
+    ("op-render-reference-nothing", "kirin.render_reference", {}, "empty", "Kirin"),
+]
+
 pytestmark = pytest.mark.skipif(importlib.util.find_spec("bpy") is None,
                                 reason="the PyPI bpy module is not installed")
 
@@ -179,7 +239,7 @@ def results(inputs, tmp_path_factory):
     work = tmp_path_factory.mktemp("bpy_cases")
     spec = {"inputs": str(inputs), "work": str(work / "w"), "cli": [c[:2] for c in CLI],
             "batch_args": [c[:2] for c in BATCH_ARGS], "jobs": [[GOOD["id"], json.dumps(GOOD)]]
-            + [c[:2] for c in JOBS]}
+            + [c[:2] for c in JOBS], "operators": [list(getattr(c, "values", c))[:4] for c in OPERATORS]}
     (work / "cases.json").write_text(json.dumps(spec, ensure_ascii=False), encoding="utf-8")
     env = dict(os.environ, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1")
     r = subprocess.run([sys.executable, str(Path(__file__).with_name("bpy_runner.py")), str(work / "cases.json"),
@@ -215,3 +275,18 @@ def test_bad_job_one_sentence(case_id, line, phrase, results):
     assert phrase in err, (case_id, err)
     assert "\n" not in err and "Traceback" not in err and "traceback" not in rec, (case_id, rec)
     assert err.endswith("."), (case_id, err)
+
+
+@pytest.mark.parametrize("case_id,op,props,scene,phrase", OPERATORS,
+                         ids=[list(getattr(c, "values", c))[0] for c in OPERATORS])
+def test_operator_bad_input_cancelled_scene_unchanged(case_id, op, props, scene, phrase, results):
+    r = results[case_id]
+    assert r["ret"] in (["CANCELLED"], ["ERROR"]), (case_id, r["ret"], r["msg"][-2000:])
+    msg = r["msg"].strip()
+    if msg.startswith("Error: "):
+        msg = msg[len("Error: "):]
+    assert phrase in msg and "Traceback" not in msg and "Traceback" not in r["stderr"], (case_id, r["msg"])
+    assert msg.count("\n") == 0 and re.search(r"[.)]$", msg), (case_id, r["msg"])     # one sentence
+    before, after = r["counts"]
+    assert after == before, (case_id, before, after)                                  # the scene as it was
+    assert not r["changed"], case_id                                                  # and no file written
