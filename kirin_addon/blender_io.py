@@ -464,6 +464,16 @@ def bake_motion(arm_obj, rotmats, root_translation=None, fps: float = 20.0, acti
     return action
 
 
+def action_channels(action):
+    """(fcurves, groups) collections that new F-curves of ``action`` go into (its first slot's channel bag on 4.4+)."""
+    if SLOTTED_ACTIONS:
+        if not len(action.slots) or not len(action.layers) or not len(action.layers[0].strips):
+            raise KirinError(f"The action {action.name!r} has no slot to add channels to.")
+        bag = action.layers[0].strips[0].channelbag(action.slots[0], ensure=True)
+        return bag.fcurves, bag.groups
+    return action.fcurves, action.groups
+
+
 def action_fcurves(action, arm_obj=None):
     """The F-curves of an action on any supported Blender (slotted 4.4+ or legacy)."""
     if SLOTTED_ACTIONS:

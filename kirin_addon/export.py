@@ -28,12 +28,14 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import bpy
+import numpy as np
 
 from . import blender_io
 from ._core import core
 
 _fileio = core("fileio")
 _skeleton = core("body.skeleton")
+_ground = core("motion.ground_bone")
 KirinError = core("errors").KirinError
 
 FORMATS = ("glb", "fbx")
@@ -266,6 +268,134 @@ def write_bone_map(path: Path, names: dict, overwrite: bool = False) -> Path | N
     return _fileio.save_text(out, text, overwrite=overwrite)
 
 
+@contextmanager
+def _ground_bone(variant: str | None, takes_by_armature: dict):
+    """A ``ground`` bone on the floor under the pelvis, parent of ``root``, carrying the travel (``root_motion``) or
+    standing still with the travel removed (``in_place``) — :mod:`kirin_core.motion.ground_bone` — added to each
+    Kirin armature for the export, every take's root keys re-expressed under it; all undone afterwards (the bone
+    removed, the root's keys put back value for value)."""
+    arms = [a for a in takes_by_armature if set(_skeleton.JOINT_NAMES) <= set(a.data.bones.keys())
+            and "ground" not in a.data.bones]
+    if not variant or not arms:
+        yield
+        return
+    _ground.ground_keys(np.eye(4), np.eye(4), np.zeros((1, 3)), np.array([[1.0, 0, 0, 0]]), variant)  # (checks)
+    undo_bones, undo_keys = [], []
+    try:
+        for arm in arms:
+            _add_ground_bone(arm)
+            undo_bones.append(arm)
+            r0 = np.array(arm.data.bones["root"].matrix_local, dtype=np.float64)
+            g0 = np.array(arm.data.bones["ground"].matrix_local, dtype=np.float64)
+            arm.pose.bones["ground"].rotation_mode = "QUATERNION"
+            for action in takes_by_armature[arm]:
+                undo_keys.append(_ground_take(action, r0, g0, variant))
+        yield
+    finally:
+        for action, saved, added in reversed(undo_keys):
+            fcurves, _ = blender_io.action_channels(action)
+            for fc in added:
+                fcurves.remove(fc)
+            for fc, co in saved:
+                fc.keyframe_points.foreach_set("co", co)
+                fc.update()
+        for arm in reversed(undo_bones):
+            _remove_ground_bone(arm)
+
+
+def _edit_armature(arm):
+    """Context for one edit-mode pass on ``arm`` (active and selected meanwhile; selection and mode restored)."""
+    @contextmanager
+    def cm():
+        view_layer = bpy.context.view_layer
+        active = view_layer.objects.active
+        selected = [o for o in view_layer.objects if o.select_get()]
+        if bpy.context.object is not None and bpy.context.object.mode != "OBJECT":
+            bpy.ops.object.mode_set(mode="OBJECT")
+        for o in selected:
+            o.select_set(False)
+        view_layer.objects.active = arm
+        arm.select_set(True)
+        bpy.ops.object.mode_set(mode="EDIT")
+        try:
+            yield arm.data.edit_bones
+        finally:
+            bpy.ops.object.mode_set(mode="OBJECT")
+            arm.select_set(False)
+            for o in selected:
+                o.select_set(True)
+            view_layer.objects.active = active
+    return cm()
+
+
+def _add_ground_bone(arm) -> None:
+    r0 = np.array(arm.data.bones["root"].matrix_local, dtype=np.float64)
+    heads = np.array([b.head_local for b in arm.data.bones])
+    head, tail = _ground.ground_rest(r0, 0.15 * float(np.ptp(heads, 0).max()))
+    with _edit_armature(arm) as bones:
+        eb = bones.new("ground")
+        eb.head, eb.tail, eb.roll = head.tolist(), tail.tolist(), 0.0
+        eb.use_deform = False
+        bones["root"].parent = eb
+        bones["root"].use_connect = False
+
+
+def _remove_ground_bone(arm) -> None:
+    with _edit_armature(arm) as bones:
+        bones["root"].parent = None
+        bones.remove(bones["ground"])
+
+
+def _ground_take(action, r0: np.ndarray, g0: np.ndarray, variant: str):
+    """Re-key one take's root under the ground bone; returns what undoes it: (action, [(fcurve, old co)], added)."""
+    fcurves, groups = blender_io.action_channels(action)
+    by_path = {(fc.data_path, fc.array_index): fc for fc in blender_io.action_fcurves(action)}
+    rot = [by_path.get(('pose.bones["root"].rotation_quaternion', i)) for i in range(4)]
+    loc = [by_path.get(('pose.bones["root"].location', i)) for i in range(3)]
+    base = next((fc for fc in rot + loc if fc is not None), None)
+    if base is None:
+        return action, [], []
+    frames = np.array([k.co[0] for k in base.keyframe_points])
+    if any(fc is not None and len(fc.keyframe_points) != len(frames) for fc in rot + loc):
+        raise KirinError(f"The take {action.name!r} keys the root's channels on different frames; bake it on every "
+                         "frame before exporting with a ground bone.")
+    quat = np.stack([np.array([fc.evaluate(f) for f in frames]) if fc else np.full(len(frames), float(i == 0))
+                     for i, fc in enumerate(rot)], 1)
+    xyz = np.stack([np.array([fc.evaluate(f) for f in frames]) if fc else np.zeros(len(frames)) for fc in loc], 1)
+    keys = _ground.ground_keys(r0, g0, xyz, quat, variant)
+    saved, added = [], []
+    group = groups.get("ground") if hasattr(groups, "get") else None
+    group = group or groups.new("ground")
+
+    def put(fc, values):
+        co = np.empty((len(frames), 2), dtype=np.float32)
+        co[:, 0], co[:, 1] = frames, values
+        if len(fc.keyframe_points) != len(frames):
+            fc.keyframe_points.clear()
+            fc.keyframe_points.add(len(frames))
+        fc.keyframe_points.foreach_set("co", co.ravel())
+        fc.update()
+
+    for channel, name, size in (("root_quat", "rotation_quaternion", 4), ("root_loc", "location", 3)):
+        for i in range(size):
+            fc = by_path.get((f'pose.bones["root"].{name}', i))
+            if fc is None:
+                fc = fcurves.new(f'pose.bones["root"].{name}', index=i)
+                added.append(fc)
+            else:
+                co = np.empty(2 * len(fc.keyframe_points), dtype=np.float32)
+                fc.keyframe_points.foreach_get("co", co)
+                saved.append((fc, co))
+            put(fc, keys[channel][:, i])
+    for channel, name, size in (("ground_quat", "rotation_quaternion", 4), ("ground_loc", "location", 3)):
+        for i in range(size):
+            fc = fcurves.new(f'pose.bones["ground"].{name}', index=i)
+            fc.group = group
+            added.append(fc)
+            put(fc, keys[channel][:, i])
+    return action, saved, added
+
+
 MAX_INFLUENCES = 4
 
 
@@ -334,7 +464,7 @@ def _check_dir(path: Path) -> None:
 
 
 def export_glb(path: Path, overwrite: bool = False, objects=None, engine: str | None = None,
-               bone_names: str = "smal") -> Path:
+               bone_names: str = "smal", ground: str | None = None) -> Path:
     """Export the given objects (default: all) as a binary glTF with skins and animations, atomically: skinned
     meshes as root nodes, 4 weights per vertex, every action a clip starting at t = 0."""
     path = Path(path)
@@ -342,7 +472,7 @@ def export_glb(path: Path, overwrite: bool = False, objects=None, engine: str | 
     _check_dir(path)
     takes = _takes_by_armature(objects)
     with _fileio.atomic_path(path, overwrite=overwrite) as tmp, _selection(objects), _engine_names(preset, objects), \
-            _skinned_meshes_at_root(objects), _bone_names(bone_names, takes) as renamed:
+            _skinned_meshes_at_root(objects), _ground_bone(ground, takes), _bone_names(bone_names, takes) as renamed:
         settings = dict(
             filepath=str(tmp), export_format="GLB", use_selection=objects is not None,
             export_yup=True, export_apply=False, export_skins=True, export_influence_nb=4,
@@ -358,7 +488,7 @@ def export_glb(path: Path, overwrite: bool = False, objects=None, engine: str | 
 
 
 def export_fbx(path: Path, overwrite: bool = False, objects=None, engine: str | None = None,
-               bone_names: str = "smal") -> Path:
+               bone_names: str = "smal", ground: str | None = None) -> Path:
     """Export armature + skinned mesh as FBX, atomically: no leaf bones, ≤ 4 weights per vertex, one take per Kirin
     take (else the active action) named as its action, baked on every frame from t = 0."""
     path = Path(path)
@@ -366,7 +496,8 @@ def export_fbx(path: Path, overwrite: bool = False, objects=None, engine: str | 
     _check_dir(path)
     takes = _takes_by_armature(objects)
     with _fileio.atomic_path(path, overwrite=overwrite) as tmp, _selection(objects), _engine_names(preset, objects), \
-            _bone_names(bone_names, takes) as renamed, _fbx_takes(takes) as per_take, _fbx_influences(objects):
+            _ground_bone(ground, takes), _bone_names(bone_names, takes) as renamed, _fbx_takes(takes) as per_take, \
+            _fbx_influences(objects):
         settings = _fbx_settings(preset)
         settings.update(filepath=str(tmp), use_selection=objects is not None, bake_anim_use_nla_strips=per_take)
         with _fbx_axes_into_bones(objects, settings):
@@ -393,9 +524,10 @@ def _fbx_settings(preset: dict) -> dict:
 
 
 def export_asset(path: Path, fmt: str | None = None, engine: str | None = None, overwrite: bool = False,
-                 objects=None, bone_names: str = "smal") -> Path:
+                 objects=None, bone_names: str = "smal", ground: str | None = None) -> Path:
     """Export in ``fmt`` ("glb"/"fbx"; default: the path's suffix, else the engine preset's format). ``bone_names``
-    "blender" / "unreal" writes side-suffixed bone names (and ``<asset>.bonemap.json``); "smal" keeps SMAL's."""
+    "blender" / "unreal" writes side-suffixed bone names (and ``<asset>.bonemap.json``); "smal" keeps SMAL's.
+    ``ground`` "root_motion" / "in_place" adds a ``ground`` bone under the pelvis as the skeleton's top bone."""
     path = Path(path)
     fmt = (fmt or path.suffix.lstrip(".") or _preset(engine).get("format", "glb")).lower()
     if fmt == "gltf":
@@ -405,7 +537,9 @@ def export_asset(path: Path, fmt: str | None = None, engine: str | None = None, 
     if path.suffix.lower() != f".{fmt}":
         path = path.with_suffix(f".{fmt}")
     _skeleton.styled_joint_names(bone_names)          # (an unknown style is refused before anything is written)
-    return (export_glb if fmt == "glb" else export_fbx)(path, overwrite, objects, engine, bone_names)
+    if ground and ground not in _ground.VARIANTS:
+        raise KirinError(f"Unknown ground-bone variant {ground!r}; choose one of {', '.join(_ground.VARIANTS)}.")
+    return (export_glb if fmt == "glb" else export_fbx)(path, overwrite, objects, engine, bone_names, ground)
 
 
 def _count(info: dict) -> dict:

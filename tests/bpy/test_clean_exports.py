@@ -232,3 +232,39 @@ def test_unknown_bone_name_style_writes_nothing(shipped_template, tmp_path):
     with pytest.raises(export.KirinError, match="bone-name style"):
         export.export_asset(tmp_path / "x.glb", objects=[arm, mesh], bone_names="maya")
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("variant", ["root_motion", "in_place"])
+def test_ground_bone_carries_the_travel_and_the_scene_is_left_as_it_was(variant, shipped_template, tmp_path):
+    arm, mesh, _ = _animal(shipped_template)
+    frame = 40
+    ours = blender_io.evaluated_vertices(mesh, frame)
+    first = blender_io.evaluated_vertices(mesh, 1)
+    keys_before = {a.name: [tuple(k.co) for fc in blender_io.action_fcurves(a) for k in fc.keyframe_points]
+                   for a in bpy.data.actions}
+    glb = export.export_asset(tmp_path / "g.glb", engine="unity", objects=[arm, mesh], ground=variant)
+    fbx = export.export_asset(tmp_path / "g.fbx", engine="unreal", objects=[arm, mesh], ground=variant)
+    assert "ground" not in arm.data.bones and arm.data.bones["root"].parent is None
+    assert {a.name: [tuple(k.co) for fc in blender_io.action_fcurves(a) for k in fc.keyframe_points]
+            for a in bpy.data.actions} == keys_before
+    np.testing.assert_allclose(blender_io.evaluated_vertices(mesh, frame), ours, atol=1e-6)
+    travel = np.linalg.norm(ours.mean(0)[:2] - first.mean(0)[:2])
+    assert travel > 0.5                                               # the walk really travels
+    for path in (glb, fbx):
+        export.inspect(path)
+        arm_back = [o for o in bpy.data.objects if o.type == "ARMATURE"][0]
+        bones = arm_back.data.bones
+        assert bones["root"].parent.name == "ground" and bones["ground"].parent is None
+        assert abs((arm_back.matrix_world @ bones["ground"].head_local)[2]) < 1e-4     # on the floor
+        takes.use_take(arm_back, next(a for a in bpy.data.actions if a.name.endswith("Horse_walk")))
+        back = [o for o in bpy.data.objects if o.type == "MESH" and len(o.vertex_groups)][0]
+        f0 = int(min(a.frame_range[0] for a in bpy.data.actions))
+        fps_back = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base   # (the importer's scene)
+        theirs = blender_io.evaluated_vertices(back, f0 + (frame - 1) * fps_back / SCENE_FPS)
+        ground_moved = np.linalg.norm(np.array(arm_back.pose.bones["ground"].location))
+        if variant == "root_motion":               # same animal in the same place, the travel on the ground bone
+            assert np.abs(theirs - ours).max() / np.ptp(ours[:, 2]) < 0.02, path.suffix
+            assert ground_moved > 0.5 * travel
+        else:                                      # stays over its first spot; the ground does not move
+            assert np.linalg.norm(theirs.mean(0)[:2] - first.mean(0)[:2]) < 0.25 * travel, path.suffix
+            assert ground_moved < 1e-4
