@@ -360,7 +360,9 @@ def _watch_parent(parent: int) -> None:
             time.sleep(0.25)
             if os.getppid() != parent:
                 os.kill(os.getpid(), signal.SIGTERM)
-                return
+                time.sleep(STOP_GRACE_S)       # still here (an operator swallowed the interrupt): stop for sure;
+                os._exit(130)                  # the next run removes what this leaves
+
     threading.Thread(target=loop, name="kirin-batch-parent-watch", daemon=True).start()
 
 

@@ -177,7 +177,10 @@ def _known(case, why):
     return pytest.param(*case, marks=pytest.mark.xfail(strict=True, reason=why), id=case[0])
 
 
+WOLF = str(ROOT.parent / "shared" / "data" / "quaternius" / "Wolf.glb")     # a file with its own rig
 FOLDER = "kirin_addon/import_mesh.py says a folder 'does not exist' (its is_file check; fileio.check_input_file says so)"
+RIGGED = ("kirin_addon/import_mesh.py: refused as already rigged, the file's meshes and materials stay as orphan "
+          "data-blocks (issue 20)")
 ORPHAN = "kirin_addon/import_mesh.py leaves the faceless file's mesh data-block behind (orphan data)"
 
 OPERATORS = [
@@ -194,6 +197,14 @@ OPERATORS = [
     ("op-auto-rig-file-nan", "kirin.auto_rig", {"filepath": "{in}/nan.obj"}, "empty", "NaN"),
     ("op-auto-rig-file-txt", "kirin.auto_rig", {"filepath": "{in}/mesh.txt"}, "empty", "not a mesh file"),
     ("op-auto-rig-file-random-glb", "kirin.auto_rig", {"filepath": "{in}/rand.glb"}, "empty", "rand.glb"),
+    pytest.param("op-auto-rig-already-rigged", "kirin.auto_rig", {"filepath": WOLF, "strip_rig": False}, "empty",
+                 "already rigged", id="op-auto-rig-already-rigged",
+                 marks=[pytest.mark.skipif(not Path(WOLF).exists(), reason="shared data missing"),
+                        pytest.mark.xfail(strict=True, reason=RIGGED)]),
+    pytest.param("op-import-mesh-already-rigged", "kirin.import_mesh", {"filepath": WOLF, "strip_rig": False},
+                 "empty", "already rigged", id="op-import-mesh-already-rigged",
+                 marks=[pytest.mark.skipif(not Path(WOLF).exists(), reason="shared data missing"),
+                        pytest.mark.xfail(strict=True, reason=RIGGED)]),
     ("op-import-mesh-empty-path", "kirin.import_mesh", {"filepath": ""}, "empty", "mesh"),
     ("op-import-mesh-missing", "kirin.import_mesh", {"filepath": "{out}/none.obj"}, "empty", "does not exist"),
     _known(("op-import-mesh-folder", "kirin.import_mesh", {"filepath": "{in}/folder.glb"}, "empty", "is a folder"),
