@@ -48,8 +48,9 @@ finished takes kept), ``report.json`` is written with what finished and every ot
 **Leftovers of a killed run.** A run killed outright (SIGKILL, power loss) can leave a ``DIR/kirin-batch-*`` folder and
 hidden temporary files (``DIR/<id>/.<name>.kirin-tmp-XXXXXXXX.glb``). The next run on the same ``--out`` removes
 them before it starts — only folders holding Kirin's ``.kirin-batch`` marker file and files holding the
-``.kirin-tmp-`` marker in their name, and only while no other batch is writing there (a batch holds a lock on
-``DIR``; a second batch on the same folder is refused in one sentence).
+``.kirin-tmp-`` marker in their name (in the folders of the jobs file's ids; in other sub-folders, which another
+Kirin command could be writing into, only such files older than an hour), and only while no other batch is writing
+there (a batch holds a lock on ``DIR``; a second batch on the same folder is refused in one sentence).
 
 ``--workers N`` runs the jobs in N subprocesses (each with 1/N of the CPU threads) and merges their reports.
 """
@@ -640,28 +641,41 @@ def _lock(out: Path) -> int | None:
     return fd
 
 
-def clean_stale(out: Path, job_ids=None) -> int:
-    """Remove what a killed batch left in ``out``: ``kirin-batch-*`` folders that hold the marker file, and files
-    with Kirin's temporary-file marker in their name in ``out`` and its job folders. Returns how many went."""
+OTHER_TEMP_AGE_S = 3600      # a marked temporary file in a folder that is no job's of this run: removed after 1 h
+
+
+def clean_stale(out: Path, job_ids, dirs: bool = True) -> int:
+    """Remove what a killed batch left in ``out`` (called while this batch holds the lock on ``out``, so no other
+    batch is writing there): ``kirin-batch-*`` folders that hold the marker file, and files with Kirin's
+    temporary-file marker in their name in ``out`` and in the folders of ``job_ids``; in other sub-folders (which some
+    other Kirin command might be writing into right now) only marked files older than an hour. Returns how many
+    went."""
     mark = _temp_mark()
     n = 0
-    for d in out.glob(TEMP_DIR_PREFIX + "*"):
+    for d in out.glob(TEMP_DIR_PREFIX + "*") if dirs else ():
         if d.is_dir() and not d.is_symlink() and (d / TEMP_DIR_MARKER).is_file():
             shutil.rmtree(d, ignore_errors=True)
             n += 1
-    folders = [out] + ([out / i for i in job_ids] if job_ids is not None else [d for d in out.iterdir() if d.is_dir()])
-    for folder in folders:
+    ours = {out, *(out / i for i in job_ids)}
+    try:
+        others = [d for d in out.iterdir() if d.is_dir() and d not in ours and not d.name.startswith(TEMP_DIR_PREFIX)]
+    except OSError:
+        others = []
+    now = time.time()
+    for folder in [*ours, *others]:
         try:
             entries = list(folder.iterdir())
         except OSError:
             continue
         for f in entries:
-            if f.name.startswith(".") and mark in f.name and f.is_file() and not f.is_symlink():
-                try:
+            if not (f.name.startswith(".") and mark in f.name and f.is_file() and not f.is_symlink()):
+                continue
+            try:
+                if folder in ours or now - f.stat().st_mtime >= OTHER_TEMP_AGE_S:
                     f.unlink()
                     n += 1
-                except OSError:
-                    pass
+            except OSError:
+                pass
     return n
 
 
@@ -778,7 +792,7 @@ def _main(a, t0: float) -> int:
             records = run_sequential(jobs, out, base, a.overwrite, a.force, a.resume, stream)
         return 130 if CANCEL.flag else 0
     try:
-        stale = clean_stale(out)
+        stale = clean_stale(out, [j["id"] for j in jobs])
         if stale:
             print(f"kirin batch: removed {stale} temporary file(s)/folder(s) a killed run left in {out}", flush=True)
         print(f"kirin batch: {len(jobs)} job(s) from {jobs_file.name} → {out} ({a.workers} worker(s))", flush=True)
@@ -809,7 +823,7 @@ def _main(a, t0: float) -> int:
         by_id.update({r["id"]: r for r in recs})
         CANCEL.flag = CANCEL.flag or any(r["status"] == CANCELLED for r in recs)
         records = [by_id[j["id"]] for j in jobs]
-        clean_stale(out, [j["id"] for j in jobs])          # what a SIGKILLed worker left
+        clean_stale(out, [j["id"] for j in jobs], dirs=False)          # what a SIGKILLed worker left
         _drop_empty(out, records, existed)
         count = {s: sum(r["status"] == s for r in records) for s in (OK, FAILED, SKIPPED, CANCELLED)}
         report = {"format": "kirin-batch-report", "version": 2, "jobs_file": str(jobs_file), "out": str(out),

@@ -241,8 +241,8 @@ OPERATORS = [
     ("op-render-reference-nothing", "kirin.render_reference", {}, "empty", "Kirin"),
 ]
 
-pytestmark = pytest.mark.skipif(importlib.util.find_spec("bpy") is None,
-                                reason="the PyPI bpy module is not installed")
+pytestmark = [pytest.mark.bpy, pytest.mark.skipif(importlib.util.find_spec("bpy") is None,
+                                                 reason="the PyPI bpy module is not installed")]
 
 
 @pytest.fixture(scope="module")

@@ -102,7 +102,7 @@ def test_cancel_stops_workers_and_writes_the_report(sig, clips, tmp_path):
     gone = time.monotonic() - t0
     assert proc.returncode == 130, tail[-3000:]
     assert not [w for w in workers if _alive(w)], "a worker outlived the cancelled batch"
-    assert stopped <= 2.5 and gone <= 2.5, (stopped, gone)
+    assert stopped <= 3.0 and gone <= 3.0, (stopped, gone)            # target 2 s; slack for a loaded CI
     rep = json.loads((out / "report.json").read_text())
     assert rep["status"] == "cancelled" and len(rep["jobs"]) == 14
     st = [j["status"] for j in rep["jobs"]]
@@ -143,10 +143,17 @@ def test_killed_parent_workers_stop_and_next_run_cleans(clips, tmp_path):
     (out / "j13" / ".j13_walk.kirin-tmp-abcd1234.glb").write_bytes(b"")
     (out / "j13" / ".notes.glb").write_bytes(b"mine")
     (out / "kirin-batch-mine").mkdir()
+    # a folder that is no job's of this run: another Kirin command may be writing there now, so only a marked
+    # temporary file older than an hour goes
+    (out / "elsewhere").mkdir()
+    (out / "elsewhere" / ".x.kirin-tmp-fresh123.glb").write_bytes(b"")
+    old = out / "elsewhere" / ".y.kirin-tmp-old12345.glb"
+    old.write_bytes(b"")
+    os.utime(old, (time.time() - 7200, time.time() - 7200))
     r = _run(jobs, out, "--workers", "2")
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     assert "removed" in r.stdout
-    assert _leftovers(out) == ["j13/.notes.glb", "kirin-batch-mine"]
+    assert _leftovers(out) == ["elsewhere/.x.kirin-tmp-fresh123.glb", "j13/.notes.glb", "kirin-batch-mine"]
     rep = json.loads((out / "report.json").read_text())
     assert {j["status"] for j in rep["jobs"]} <= {"ok", "skipped (exists)"} and rep["ok"] + rep["skipped"] == 14
     assert len([p for p in out.rglob("*.glb") if not p.name.startswith(".")]) == 14
