@@ -268,3 +268,17 @@ def test_ground_bone_carries_the_travel_and_the_scene_is_left_as_it_was(variant,
         else:                                      # stays over its first spot; the ground does not move
             assert np.linalg.norm(theirs.mean(0)[:2] - first.mean(0)[:2]) < 0.25 * travel, path.suffix
             assert ground_moved < 1e-4
+
+
+def test_threejs_plays_the_ground_bone_and_side_named_glb(shipped_template, tmp_path):
+    why = webcheck.missing(need_browser=True)
+    if why:
+        pytest.skip(why)
+    arm, mesh, _ = _animal(shipped_template)
+    bpy.data.actions.remove(bpy.data.actions["Horse_stand"])          # (the page plays the first clip)
+    path = export.export_asset(tmp_path / "g.glb", engine="threejs", objects=[arm, mesh], bone_names="blender",
+                               ground="root_motion")
+    res = webcheck.threejs_check(path)
+    assert res["ok"], res.get("error")
+    assert res["skinned"] == 1 and res["bones"] == 36 and res["animations"] == 1 and res["maxInfluences"] == 4
+    assert res["moved"] > 1e-3
