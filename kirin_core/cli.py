@@ -56,6 +56,41 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
     ("bench", "recon"): ("kirin_core.recon.bench", "cli_bench", "synthetic video-reconstruction benchmark (Table 3 shape)"),
 }
 
+def _count(lo: int, hi: int):
+    """An argparse type: a whole number from ``lo`` to ``hi`` (the message names the range)."""
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a whole number from {lo} to {hi}, got {text!r}") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"must be from {lo} to {hi}, got {v}")
+        return v
+    return parse
+
+
+def _positive(hi: float):
+    """An argparse type: a finite number above 0 and at most ``hi``."""
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a number above 0, got {text!r}") from None
+        if not 0 < v <= hi:                   # (NaN fails this too)
+            raise argparse.ArgumentTypeError(f"must be above 0 and at most {hi:g}, got {text}")
+        return v
+    return parse
+
+
+def _size(text: str) -> str:
+    """An argparse type: a picture size WIDTHxHEIGHT, each from 16 to 4096 pixels."""
+    parts = text.lower().split("x")
+    if len(parts) != 2 or not all(p.strip().isdigit() and 16 <= int(p) <= 4096 for p in parts):
+        raise argparse.ArgumentTypeError(f"must be WIDTHxHEIGHT in pixels (each 16 to 4096), e.g. 200x160, "
+                                         f"got {text!r}")
+    return text
+
+
 # Arguments of each subcommand: name → list of (flags, kwargs).
 ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
     ("export", "encoders"): [(("--out",), dict(default="models", help="output folder (default models/)")),
@@ -139,9 +174,10 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
     ("data", "render"): [(("clip",), dict(help="clip .npz, BVH, or quaternius:SPECIES:CLIP")),
                          (("--out",), dict(required=True, help=".gif (animation) or .png (contact sheet)")),
                          (("--mode",), dict(default="mesh", choices=["mesh", "skeleton", "both"])),
-                         (("--preset",), dict(default=None)), (("--frames",), dict(type=int, default=8)),
-                         (("--fps",), dict(type=float, default=10.0)), (("--seconds",), dict(type=float, default=6.0)),
-                         (("--size",), dict(default="200x160")), (("--azimuth",), dict(type=float, default=35.0)),
+                         (("--preset",), dict(default=None)), (("--frames",), dict(type=_count(1, 64), default=8)),
+                         (("--fps",), dict(type=_positive(120), default=10.0)),
+                         (("--seconds",), dict(type=_positive(600), default=6.0)),
+                         (("--size",), dict(type=_size, default="200x160")), (("--azimuth",), dict(type=float, default=35.0)),
                          (("--elevation",), dict(type=float, default=18.0)), (("--overwrite",), dict(action="store_true"))],
     ("data", "images"): [(("--out",), dict(required=True)), (("--per-category",), dict(type=int, default=2)),
                          (("--categories",), dict(nargs="*", default=None)), (("--seed",), dict(type=int, default=0)),

@@ -421,6 +421,8 @@ def check_dataset(root: str | os.PathLike, limit: int | None = None) -> dict:
 
 # ---- CLI --------------------------------------------------------------------------------------------------------
 def cli_build(args) -> int:
+    if not 1 <= args.workers <= 256:
+        raise KirinError(f"--workers must be from 1 to 256; got {args.workers}.")
     summary = build(args.out, args.clips, seed=args.seed, workers=args.workers, sources=args.source or [],
                     mirror=getattr(args, "mirror", True))
     print(f"{args.out}: {summary['clips']} clips ({summary['train']} train, {summary['test']} test) and "

@@ -100,6 +100,10 @@ def run(model: str | None = None, repeats: int = 5, seconds: float = 4.0, steps:
 
 
 def cli_bench(args) -> int:
+    if not 1 <= args.repeats <= 1000:
+        raise KirinError(f"--repeats must be from 1 to 1000; got {args.repeats}.")
+    if args.threads is not None and not 1 <= args.threads <= 256:
+        raise KirinError(f"--threads must be from 1 to 256; got {args.threads}.")
     res = run(args.model, repeats=args.repeats, threads=args.threads, checkpoint=args.checkpoint,
               full_ddpm=not args.no_ddpm)
     if args.json:

@@ -228,6 +228,8 @@ def cli_eval_realism(args) -> int:
         return 0
     if args.seeds < 2:
         raise KirinError("Give at least 2 seeds (--seeds); the seed spread needs two clips per case.")
+    if not 0 < args.seconds <= 60:                  # (NaN fails this too)
+        raise KirinError(f"--seconds must be above 0 and at most 60; got {args.seconds}.")
     sources = args.source or ["model", "synth"]
     cases = default_cases()
     if args.quick:

@@ -41,6 +41,10 @@ CLI = [
     ("rig-out-missing-folder", RIG + ["{out}/no/such/r.glb"], "does not exist"),
     ("rig-out-under-file", RIG + ["{out}/a_file/r.glb"], "is a file"),
     ("rig-mode-unknown", RIG + ["{out}/r.glb", "--mode", "fast"], "invalid choice"),
+    # ---- kirin demo (its numbers and outputs before any work)
+    ("demo-seconds-nan", ["demo", "--seconds", "nan", "--out", "{out}/d"], "--seconds must be positive"),
+    ("demo-seconds-0", ["demo", "--seconds", "0", "--out", "{out}/d"], "--seconds must be positive"),
+    ("template-render-existing", ["template", "render", "--out", "{out}/existing.glb"], "already exists"),
     # ---- batch through `kirin batch`
     ("kirin-batch-no-jobs", ["batch", "--out", "{out}/o"], "required: --jobs"),
 ]
