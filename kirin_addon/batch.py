@@ -392,6 +392,9 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
         if job.get("_error"):
             raise JobError(job["_error"])
         prompts = job.get("prompts") or []
+        folder = out / job["id"]
+        if folder.exists() and not folder.is_dir():
+            raise JobError(f"{folder} is a file, so the job's folder cannot be made; move it or change the id")
         names = take_names(job, base)
         targets, complete, partial = existing_outputs(job, out, base)
         if partial and not overwrite:

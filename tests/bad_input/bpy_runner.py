@@ -152,6 +152,8 @@ def main() -> int:
     jobs.write_text("".join(line.replace("{in}", json.dumps(str(inputs))[1:-1]) + "\n"
                             for _, line in spec["jobs"]), encoding="utf-8")
     out = d / "out"
+    out.mkdir()
+    (out / "jobfile").write_text("a file where the job's folder would go\n")
     code, err = run(batch.main, ["--jobs", str(jobs), "--out", str(out)])
     report = json.loads((out / "report.json").read_text(encoding="utf-8")) if (out / "report.json").exists() else {}
     by_line = {r.get("line"): r for r in report.get("jobs", [])}

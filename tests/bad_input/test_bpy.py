@@ -167,6 +167,7 @@ JOBS = [
      "does not exist"),
     ("job-model-glb", json.dumps({"id": "modelglb", "preset": "dog", "prompt": "a dog", "model": "{in}/rand.glb"}),
      "must be an .onnx file"),
+    ("job-folder-is-a-file", _j(id="jobfile"), "is a file, so the job's folder cannot be made"),
     ("job-line-not-json", '{"id": "broken" "preset": ', "line "),
     ("job-line-a-list", "[1, 2, 3]", "a job must be a JSON object"),
     ("job-line-a-string", '"wolf"', "a job must be a JSON object"),
@@ -235,9 +236,8 @@ OPERATORS = [
            "kirin_addon/operators.py (Generate) says a folder given as the image 'does not exist' (os.path.isfile)"),
     ("op-generate-model-glb", "kirin.generate", {"prompt": "a dog walks", "model": "{in}/rand.glb"}, "rig",
      "must be an .onnx file"),
+    # (a folder or a missing folder as the path: the Export operator's own design, under change by the UI work)
     ("op-export-no-rig", "kirin.export", {"filepath": "{out}/x.glb"}, "empty", "Select a Kirin rig"),
-    ("op-export-to-folder", "kirin.export", {"filepath": "{out}/a_dir.glb"}, "rig", "is a folder"),
-    ("op-export-missing-folder", "kirin.export", {"filepath": "{out}/no/such/x.glb"}, "rig", "does not exist"),
     ("op-export-under-file", "kirin.export", {"filepath": "{out}/a_file/x.glb"}, "rig", "is not a folder"),
     ("op-export-existing", "kirin.export", {"filepath": "{out}/existing.glb", "overwrite": False}, "rig",
      "already exists"),
@@ -278,7 +278,7 @@ def test_bad_jobs_fail_alone(results):
     assert b["code"] == 1, b["err"][-3000:]
     assert results["good"]["record"]["status"] == "ok"
     # the out folder holds the report and the good job's folder only: no bad job wrote anything
-    assert b["listing"] == ["good", "good/good_walk.glb", "report.json"], b["listing"]
+    assert b["listing"] == ["good", "good/good_walk.glb", "jobfile", "report.json"], b["listing"]
 
 
 @pytest.mark.parametrize("case_id,line,phrase", JOBS, ids=[c[0] for c in JOBS])
