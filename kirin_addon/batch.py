@@ -332,11 +332,20 @@ class _Cancel:
         self.flag = False
         self.raise_now = False
         self.signum = None
+        self.quiet = False          # a worker: once cancelled, its output is noise (Blender prints the interrupt
+                                    # it caught inside an operator as a traceback); the batch reports the cancel
 
     def handler(self, signum, frame):
         if self.flag:
             return
         self.flag, self.signum = True, signum
+        if self.quiet:
+            try:
+                null = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(null, 1)
+                os.dup2(null, 2)
+            except OSError:
+                pass
         if self.raise_now:
             self.raise_now = False
             raise KeyboardInterrupt
@@ -789,6 +798,7 @@ def _main(a, t0: float) -> int:
         return 2
     base = Path(a.base).resolve() if a.base else jobs_file.parent
     if a.worker:
+        CANCEL.quiet = True
         if os.environ.get("KIRIN_BATCH_PARENT", "").isdigit():
             _watch_parent(int(os.environ["KIRIN_BATCH_PARENT"]))
         with open(a.report, "a", encoding="utf-8") as stream:
