@@ -1,7 +1,222 @@
-"""Kirin's operators. Each one reports bad input in one sentence through ``self.report`` and supports undo."""
+"""Kirin's operators. Each one reports bad input in one sentence through ``self.report`` and supports undo.
+
+What they act on (:func:`kirin_target`): the active object when it is selected, else the one selected object — never
+an active object the artist cannot see selected. Every operator that can be greyed out says why in its tooltip
+(``poll_message_set``; the panels repeat the sentence where it helps). The long ones (Auto-Rig, Generate, Rodin) run
+their work in a worker thread with real progress (:class:`_ModalProgress`): a fraction of the work done, shown as the
+panel's progress bar, Blender's window progress and the status text, updated every 0.1 s; Esc cancels at once. The
+last run's summary (time, confidence, warnings) stays on the scene for the panels (``scene.kirin.last_*``).
+"""
 from __future__ import annotations
 
+import re
+import time
+
 import bpy
+
+
+# ---- what Kirin acts on ------------------------------------------------------------------------------------------
+def _selected(context) -> list:
+    sel = getattr(context, "selected_objects", None)
+    if sel is None:
+        view_layer = getattr(context, "view_layer", None)
+        sel = [o for o in view_layer.objects if o.select_get()] if view_layer is not None else []
+    return list(sel)
+
+
+def kirin_target(context):
+    """The object Kirin acts on: the active object when it is selected, else the only selected object, else None.
+    In background mode (scripts, ``blender -b``: nobody sees a selection) the active object counts as it is."""
+    obj = getattr(context, "active_object", None)
+    if obj is not None and (obj.select_get() or bpy.app.background):
+        return obj
+    sel = _selected(context)
+    return sel[0] if len(sel) == 1 else None
+
+
+def armature_of(obj):
+    """The Kirin armature ``obj`` is or is skinned to (35 bones named as the joints), else None."""
+    from .blender_io import JOINT_NAMES
+    if obj is not None and obj.type == "MESH":
+        mod = next((m for m in obj.modifiers if m.type == "ARMATURE" and m.object is not None), None)
+        obj = mod.object if mod is not None else obj.parent
+    if obj is None or obj.type != "ARMATURE" or not all(n in obj.data.bones for n in JOINT_NAMES):
+        return None
+    return obj
+
+
+def kirin_armature(context):
+    """The Kirin armature the user means: the target armature, or the armature of the target skinned mesh."""
+    return armature_of(kirin_target(context))
+
+
+def skinned_meshes(arm):
+    return [o for o in arm.children if o.type == "MESH"] + [
+        o for o in bpy.data.objects if o.type == "MESH" and o.parent != arm
+        and any(m.type == "ARMATURE" and m.object == arm for m in o.modifiers)]
+
+
+NEED_RIG = "Select a Kirin rig or its mesh (Auto-Rig a mesh or Add Template first)."
+NEED_MESH = "Select the animal's mesh (or Import… one) to auto-rig it."
+
+
+def rig_target_problem(context) -> str | None:
+    """Why Auto-Rig cannot run on the current target (one sentence), or None."""
+    from ._core import core
+    obj = kirin_target(context)
+    if obj is None:
+        return NEED_MESH
+    if armature_of(obj) is not None:
+        return f"{obj.name!r} is already rigged by Kirin; select an unrigged mesh."
+    from . import autorig
+    try:
+        autorig.check_rig_target(obj)
+    except core("errors").KirinError as exc:
+        return str(exc)
+    return None
+
+
+# ---- the one job at a time: progress, summary --------------------------------------------------------------------
+# The running long operator's progress, read by the panels (the modal operator refreshes it every timer tick);
+# ``tick`` is when it was last refreshed, so a job whose operator Blender dropped (a file load) does not stay busy.
+JOB: dict = {}
+# The last run's progress trace [(seconds since start, fraction, message)], kept for tests and measurements.
+LAST_TRACE: list = []
+
+
+def busy(context=None) -> str | None:
+    """The sentence that greys the long operators while another Kirin job runs, or None."""
+    if JOB and time.monotonic() - JOB.get("tick", 0.0) < 2.0:
+        return f"Kirin is busy with {JOB['kind']} ({100 * JOB['fraction']:.0f} %); wait, or press Esc to cancel it."
+    return None
+
+
+# The last poll sentence of each operator (the panels repeat it under a greyed button).
+POLL_WHY: dict[str, str] = {}
+
+
+def _poll_fail(cls, message: str) -> bool:
+    """A failed poll with its reason: the tooltip of the greyed button (Blender 3.0+) and :data:`POLL_WHY`."""
+    POLL_WHY[cls.bl_idname] = message
+    if hasattr(cls, "poll_message_set"):
+        cls.poll_message_set(message)
+    return False
+
+
+def set_summary(context, kind: str, lines: list[str], level: str = "INFO") -> None:
+    """The last run's summary for the panels: stays until the next run (saved with the file; undone with it)."""
+    p = getattr(context.scene, "kirin", None)
+    if p is None:
+        return
+    p.last_kind, p.last_level, p.last_summary = kind, level, "\n".join(line for line in lines if line)
+
+
+def progress_bar_text(fraction: float, width: int = 20) -> str:
+    """A text progress bar for Blender versions without ``UILayout.progress`` (before 4.0)."""
+    n = int(round(max(0.0, min(1.0, fraction)) * width))
+    return "[" + "#" * n + "-" * (width - n) + f"] {100 * fraction:.0f} %"
+
+
+def _redraw_panels() -> None:
+    wm = bpy.context.window_manager
+    for win in getattr(wm, "windows", []):
+        for area in win.screen.areas:
+            if area.type == "VIEW_3D":
+                for region in area.regions:
+                    if region.type == "UI":
+                        region.tag_redraw()
+
+
+class _Cancelled(Exception):
+    pass
+
+
+class _Progress:
+    """Thread-safe progress of one job: ``report(fraction, message)`` from the worker (raises :class:`_Cancelled`
+    once Esc was pressed), read by the timer tick. Fractions never go back; every change is traced."""
+
+    def __init__(self, lo: float = 0.0, hi: float = 1.0):
+        self.fraction, self.message, self.cancel = 0.0, "starting", False
+        self.t0 = time.perf_counter()
+        self.lo, self.hi = lo, hi
+        self.trace = LAST_TRACE
+        self.trace.clear()
+
+    def span(self, lo: float, hi: float) -> "_Progress":
+        """Map the following reports' 0…1 onto lo…hi of the whole job."""
+        self.lo, self.hi = lo, hi
+        return self
+
+    def report(self, fraction: float, message: str) -> None:
+        if self.cancel:
+            raise _Cancelled()
+        f = self.lo + (self.hi - self.lo) * max(0.0, min(1.0, float(fraction)))
+        self.fraction = max(self.fraction, f)
+        self.message = message
+        self.trace.append((time.perf_counter() - self.t0, self.fraction, message))
+
+    @property
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.t0
+
+
+class _ModalProgress:
+    """The modal half shared by the long operators (Auto-Rig, Generate, Rodin): a 0.1 s timer drives the panel's
+    progress bar, Blender's window progress and the status line while the work runs in a worker thread; Esc
+    (handled first, before anything else in the tick) cancels; ``_stop`` takes all of it down again."""
+
+    _kind = "Kirin"
+
+    def _begin_modal(self, context) -> set:
+        wm = context.window_manager
+        wm.progress_begin(0, 1000)
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.modal_handler_add(self)
+        JOB.clear()
+        JOB.update(kind=self._kind, fraction=0.0, message="starting", tick=time.monotonic())
+        return {"RUNNING_MODAL"}
+
+    def _stop(self, context) -> None:
+        wm = context.window_manager
+        if getattr(self, "_timer", None) is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+        wm.progress_end()
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+        JOB.clear()
+        _redraw_panels()
+
+    def _show(self, context, fraction: float, message: str) -> None:
+        """One timer tick's feedback: the panel's bar, the window progress and the status line."""
+        fraction = max(0.0, min(1.0, float(fraction)))
+        JOB.update(kind=self._kind, fraction=fraction, message=message, tick=time.monotonic())
+        context.window_manager.progress_update(int(1000 * fraction))
+        if context.workspace is not None:
+            context.workspace.status_text_set(f"Kirin {self._kind}: {100 * fraction:.0f} % — {message} "
+                                              "(Esc to cancel)")
+        _redraw_panels()
+
+    def _report_failure(self, context, err, what: str, elapsed: float) -> set:
+        """The worker's error as one sentence (a KirinError says it itself); the operator is cancelled."""
+        from ._core import core
+        if isinstance(err, core("errors").KirinError):
+            msg = str(err)
+        else:
+            msg = f"{what} failed: {type(err).__name__}: {err}"
+        self.report({"ERROR"}, msg)
+        set_summary(context, what, [f"{what} failed after {elapsed:.1f} s:", msg], "ERROR")
+        return {"CANCELLED"}
+
+
+def _sync_progress(context, prog: _Progress):
+    """A progress function for the synchronous paths (background mode, scripts): window progress + trace."""
+    wm = context.window_manager
+
+    def report(fraction, message):
+        prog.report(fraction, message)
+        wm.progress_update(int(1000 * prog.fraction))
+    return report
 
 
 class KIRIN_OT_add_template(bpy.types.Operator):
@@ -12,6 +227,12 @@ class KIRIN_OT_add_template(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     preset: bpy.props.StringProperty(name="Preset", default="", description="Shape preset; empty = the scene's")
+
+    @classmethod
+    def poll(cls, context):
+        if context.scene is None:
+            return _poll_fail(cls, "There is no scene to add the template to.")
+        return True
 
     def execute(self, context):
         from ._core import core
@@ -43,44 +264,6 @@ class KIRIN_OT_add_template(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class _Cancelled(Exception):
-    pass
-
-
-class _ModalProgress:
-    """The modal half shared by the long operators (Auto-Rig, Generate, Rodin): a 0.1 s timer drives the progress bar
-    and the status line while the work runs in a worker thread; ``_stop`` takes all of it down again."""
-
-    def _begin_modal(self, context) -> set:
-        wm = context.window_manager
-        wm.progress_begin(0, 100)
-        self._timer = wm.event_timer_add(0.1, window=context.window)
-        wm.modal_handler_add(self)
-        return {"RUNNING_MODAL"}
-
-    def _stop(self, context) -> None:
-        wm = context.window_manager
-        wm.event_timer_remove(self._timer)
-        wm.progress_end()
-        context.workspace.status_text_set(None)
-
-    @staticmethod
-    def _show(context, percent: int, text: str) -> None:
-        """One timer tick's feedback: the progress bar and the status line."""
-        context.window_manager.progress_update(int(percent))
-        context.workspace.status_text_set(f"Kirin {text} (Esc to cancel)")
-
-    def _report_failure(self, err, what: str) -> set:
-        """The worker's error as one sentence (a KirinError says it itself); the operator is cancelled."""
-        from ._core import core
-        if isinstance(err, core("errors").KirinError):
-            msg = str(err)
-        else:
-            msg = f"{what} failed: {type(err).__name__}: {err}"
-        self.report({"ERROR"}, msg)
-        return {"CANCELLED"}
-
-
 class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
     """Fit the quadruped template to the selected mesh (or to an imported file) and rig it: a 35-bone armature at the
     fitted joints, vertex groups from transferred skin weights and an Armature modifier. Esc cancels"""
@@ -89,14 +272,18 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
     # groups or modifier — and the one-sentence reason is stored on it (``Object.kirin_rig_refusal``) for the Asset
     # panel, which offers "Rig Anyway" (this operator with ``force``). A mesh imported by this operator for the rig
     # stays in the scene, unrigged, with the reason, so that Rig Anyway can rig it. A successful rig clears the reason.
+    # Progress: the core's fit reports after every fit iteration (kirin_core.rig.fit._Work) and maps onto 0–95 %;
+    # building the armature and writing the groups (main thread) is the last 5 %.
 
     bl_idname = "kirin.auto_rig"
     bl_label = "Auto-Rig"
     bl_options = {"REGISTER", "UNDO"}
+    _kind = "Auto-Rig"
+    CORE_SHARE = 0.95
 
     filepath: bpy.props.StringProperty(name="File", subtype="FILE_PATH", default="",
                                        description="Import this mesh file first (GLB/glTF/OBJ/FBX/PLY/STL); "
-                                                   "empty = rig the active object")
+                                                   "empty = rig the selected mesh")
     strip_rig: bpy.props.BoolProperty(name="Replace File's Rig", default=False,
                                       description="When the imported file has its own rig, drop it from the copy")
     mode: bpy.props.EnumProperty(name="Weights", default="clean", items=[
@@ -105,6 +292,13 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
     force: bpy.props.BoolProperty(name="Rig Anyway", default=False, options={"SKIP_SAVE"},
                                   description="Rig the mesh even when the fit says the rig is unusable")
 
+    @classmethod
+    def poll(cls, context):
+        why = busy(context)
+        if why is None and not bpy.app.background:   # scripts may pass a file to import instead of a selection
+            why = rig_target_problem(context)
+        return True if why is None else _poll_fail(cls, why)
+
     # -- shared steps ---------------------------------------------------------------------------------------------
     def _target(self, context):
         from .import_mesh import import_mesh_file
@@ -112,35 +306,39 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
         if self.filepath:
             self._imported = import_mesh_file(bpy.path.abspath(self.filepath), strip_rig=self.strip_rig)
             return self._imported
-        return context.active_object
+        return kirin_target(context)
 
     def _discard_import(self):
         if getattr(self, "_imported", None) is not None and self._imported.name in bpy.data.objects:
             bpy.data.objects.remove(self._imported)
         self._imported = None
 
-    def _finish(self, context, obj, rig):
+    def _finish(self, context, obj, rig, elapsed: float):
         from . import autorig
         try:
             arm = autorig.apply_rig(obj, rig, force=self.force)
         except autorig.RigRefused as exc:
-            return self._refused(context, obj, str(exc))
+            return self._refused(context, obj, str(exc), elapsed)
         if hasattr(obj, "kirin_rig_refusal"):
             obj.kirin_rig_refusal = ""
+        warnings = []
         forced = arm.get("kirin_forced")
         if forced:
-            self.report({"WARNING"}, f"Rigged anyway: {forced}")
-        for w in autorig.rig_warnings(rig, context.scene):
+            warnings.append(f"Rigged anyway: {forced}")
+        warnings += list(autorig.rig_warnings(rig, context.scene))
+        for w in warnings:
             self.report({"WARNING"}, w)
         for o in context.view_layer.objects:
             o.select_set(False)
         arm.select_set(True)
         context.view_layer.objects.active = arm
-        self.report({"INFO"}, f"Rigged {obj.name!r}: fit residual {100 * rig.fit.residual:.1f} % of body length, "
-                              f"confidence {rig.fit.confidence:.2f}.")
+        line = (f"Rigged {obj.name!r} in {elapsed:.1f} s: confidence {rig.fit.confidence:.2f}, fit residual "
+                f"{100 * rig.fit.residual:.1f} % of body length.")
+        self.report({"INFO"}, line)
+        set_summary(context, "Auto-Rig", [line, *warnings], "WARNING" if warnings else "INFO")
         return {"FINISHED"}
 
-    def _refused(self, context, obj, reason: str) -> set:
+    def _refused(self, context, obj, reason: str, elapsed: float) -> set:
         """An unusable rig: nothing created; the reason goes on the mesh for the Asset panel (and its Rig Anyway)."""
         if hasattr(obj, "kirin_rig_refusal"):
             obj.kirin_rig_refusal = reason
@@ -152,7 +350,14 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
             context.view_layer.objects.active = obj
             self._imported = None
         self.report({"ERROR"}, f"Not rigged: {reason}")
+        set_summary(context, "Auto-Rig", [f"Not rigged ({elapsed:.1f} s): {reason}"], "ERROR")
         return {"FINISHED"} if imported else {"CANCELLED"}
+
+    def _failed(self, context, msg: str, elapsed: float) -> set:
+        self._discard_import()
+        self.report({"ERROR"}, msg)
+        set_summary(context, "Auto-Rig", [f"Auto-Rig failed after {elapsed:.1f} s:", msg], "ERROR")
+        return {"CANCELLED"}
 
     # -- synchronous path (background mode, scripts) ----------------------------------------------------------------
     def execute(self, context):
@@ -160,20 +365,22 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
         from ._core import core
         KirinError = core("errors").KirinError
         wm = context.window_manager
+        prog = _Progress()
         try:
             obj = self._target(context)
             mesh = autorig.rig_input(obj)
-            wm.progress_begin(0, 100)
+            wm.progress_begin(0, 1000)
             try:
                 rig = autorig.compute_rig_from_mesh(mesh, mode=self.mode,
-                                                    progress=lambda f, m: wm.progress_update(int(100 * f)))
+                                                    progress=_sync_progress(context, prog.span(0, self.CORE_SHARE)))
+                prog.span(0, 1).report(self.CORE_SHARE, "building the armature")
+                out = self._finish(context, obj, rig, prog.elapsed)
+                prog.report(1.0, "done")
+                return out
             finally:
                 wm.progress_end()
-            return self._finish(context, obj, rig)
         except KirinError as exc:
-            self._discard_import()
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
+            return self._failed(context, str(exc), prog.elapsed)
 
     # -- interactive path: the fit runs in a worker thread, the UI stays live, Esc cancels ---------------------------
     def invoke(self, context, event):
@@ -184,88 +391,131 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
         from . import autorig
         from ._core import core
         KirinError = core("errors").KirinError
+        self._prog = prog = _Progress()
         try:
             self._obj = self._target(context)
             mesh = autorig.rig_input(self._obj)
         except KirinError as exc:
-            self._discard_import()
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
-        self._state = {"fraction": 0.0, "message": "starting", "cancel": False, "rig": None, "error": None}
-        state = self._state
-        mode = self.mode
-
-        def progress(fraction, message):
-            state["fraction"], state["message"] = fraction, message
-            if state["cancel"]:
-                raise _Cancelled()
+            return self._failed(context, str(exc), prog.elapsed)
+        self._result = {"rig": None, "error": None}
+        result, mode, core_share = self._result, self.mode, self.CORE_SHARE
+        set_summary(context, "Auto-Rig", [], "INFO")          # the last summary goes when the next run starts
 
         def work():
             try:
-                state["rig"] = autorig.compute_rig_from_mesh(mesh, mode=mode, progress=progress)
+                result["rig"] = autorig.compute_rig_from_mesh(mesh, mode=mode,
+                                                              progress=prog.span(0, core_share).report)
             except _Cancelled:
                 pass
             except Exception as exc:  # reported in the main thread
-                state["error"] = exc
+                result["error"] = exc
 
         self._thread = threading.Thread(target=work, daemon=True)
         self._thread.start()
+        self._applying = False
         return self._begin_modal(context)
 
     def modal(self, context, event):
         from ._core import core
         KirinError = core("errors").KirinError
-        if event.type == "ESC":
-            self._state["cancel"] = True
-            self._thread.join()
+        prog = self._prog
+        if event.type == "ESC" and event.value == "PRESS" and not self._applying:
+            prog.cancel = True           # the worker stops at its next fit iteration; nothing waits for it here
+            self._thread.join(timeout=0.3)
             self._stop(context)
             self._discard_import()
             self.report({"INFO"}, "Auto-Rig cancelled; nothing was changed.")
+            set_summary(context, "Auto-Rig", [f"Auto-Rig cancelled after {prog.elapsed:.1f} s; nothing was changed."],
+                        "INFO")
             return {"CANCELLED"}
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
-        st = self._state
-        self._show(context, 100 * st["fraction"], f"Auto-Rig: {100 * st['fraction']:.0f} % — {st['message']}")
         if self._thread.is_alive():
+            self._show(context, prog.fraction, prog.message)
+            return {"RUNNING_MODAL"}
+        st = self._result
+        if st["error"] is not None or st["rig"] is None:
+            self._stop(context)
+            self._discard_import()
+            return self._report_failure(context, st["error"], "Auto-Rig", prog.elapsed)
+        if not self._applying:           # one tick showing the last step before the main thread is busy with it
+            self._applying = True
+            prog.span(0, 1).report(self.CORE_SHARE, "building the armature and the vertex groups")
+            self._show(context, prog.fraction, prog.message)
             return {"RUNNING_MODAL"}
         self._stop(context)
-        if st["error"] is not None or st["rig"] is None:
-            self._discard_import()
-            return self._report_failure(st["error"], "Auto-Rig")
         try:
-            return self._finish(context, self._obj, st["rig"])
+            out = self._finish(context, self._obj, st["rig"], prog.elapsed)
+            prog.report(1.0, "done")
+            return out
         except KirinError as exc:
-            self._discard_import()
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
+            return self._failed(context, str(exc), prog.elapsed)
 
 
 # ---- motion: Generate, takes, export -----------------------------------------------------------------------------
-def kirin_armature(context):
-    """The Kirin armature the user means: the active armature, or the armature of the active skinned mesh."""
-    from .blender_io import JOINT_NAMES
-    obj = context.active_object
-    if obj is not None and obj.type == "MESH":
-        mod = next((m for m in obj.modifiers if m.type == "ARMATURE" and m.object is not None), None)
-        obj = mod.object if mod is not None else obj.parent
-    if obj is None or obj.type != "ARMATURE" or not all(n in obj.data.bones for n in JOINT_NAMES):
-        return None
-    return obj
+_NAME_SKIP = {"a", "an", "the"}
+TAKE_WORDS = 5
 
 
-def skinned_meshes(arm):
-    return [o for o in arm.children if o.type == "MESH"] + [
-        o for o in bpy.data.objects if o.type == "MESH" and o.parent != arm
-        and any(m.type == "ARMATURE" and m.object == arm for m in o.modifiers)]
+def take_base(prompt: str) -> str:
+    """The readable part of a take's name: the prompt's first words, letters and digits only (any script),
+    lower case, articles left out, joined by underscores ("The stag trots forward, then…" → stag_trots_forward_then…)."""
+    words = [w.lower() for w in re.findall(r"[^\W_]+", prompt or "")]
+    words = [w for w in words if w not in _NAME_SKIP] or words
+    return "_".join(words[:TAKE_WORDS]) or "image"
+
+
+def take_names(prompt: str, seed: int, count: int, taken=None) -> list[str]:
+    """``count`` unique take names for one Generate: ``<words>_s<seed>`` (``_v1``, ``_v2``… for variations), then
+    ``_2``, ``_3``… where a name is already used (``taken``: default every action's name) — never Blender's ``.001``."""
+    taken = set(a.name for a in bpy.data.actions) if taken is None else set(taken)
+    base = f"{take_base(prompt)}_s{int(seed)}"
+    out = []
+    for k in range(count):
+        out.append(unique_name(base + (f"_v{k + 1}" if count > 1 else ""), taken))
+        taken.add(out[-1])
+    return out
+
+
+def unique_name(name: str, taken) -> str:
+    """``name``, or ``name_2``, ``name_3``… — the first not in ``taken``."""
+    unique, n = name, 2
+    while unique in taken:
+        unique, n = f"{name}_{n}", n + 1
+    return unique
+
+
+RECENT_PROMPTS = 10
+
+
+def remember_prompt(props, prompt: str) -> None:
+    """Put ``prompt`` at the top of the scene's recent prompts (no duplicates, at most :data:`RECENT_PROMPTS`)."""
+    prompt = " ".join((prompt or "").split())
+    if not prompt:
+        return
+    rec = props.recent_prompts
+    for i in reversed(range(len(rec))):
+        if rec[i].text == prompt:
+            rec.remove(i)
+    item = rec.add()
+    item.text = prompt
+    rec.move(len(rec) - 1, 0)
+    while len(rec) > RECENT_PROMPTS:
+        rec.remove(len(rec) - 1)
 
 
 class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
     """Generate motion from the prompt (and the reference image) and bake each variation as a new take on the
     selected Kirin rig. Esc cancels"""
 
+    # Progress: loading the model (first run) 0–5 %, the core's encode / sampling steps / decoding
+    # (kirin_core.pipeline.GENERATE_STAGES) 5–90 %, baking the takes (main thread, one per timer tick) 90–100 %.
+
     bl_idname = "kirin.generate"
     bl_label = "Generate"
     bl_options = {"REGISTER", "UNDO"}
+    _kind = "Generate"
+    LOAD, CORE = 0.05, 0.90
 
     prompt: bpy.props.StringProperty(name="Prompt", default="", description="Empty = the panel's prompt")
     seconds: bpy.props.FloatProperty(name="Seconds", default=0.0, description="0 = the panel's length")
@@ -274,7 +524,10 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return context.scene is not None
+        if context.scene is None or getattr(context.scene, "kirin", None) is None:
+            return _poll_fail(cls, "There is no scene with Kirin settings.")
+        why = busy(context) or (NEED_RIG if kirin_armature(context) is None else None)
+        return True if why is None else _poll_fail(cls, why)
 
     def _settings(self, context):
         from ._core import core
@@ -282,7 +535,7 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
         p = context.scene.kirin
         arm = kirin_armature(context)
         if arm is None:
-            raise KirinError("Select a Kirin rig (Auto-Rig a mesh or Add Template first).")
+            raise KirinError(NEED_RIG)
         prompt = " ".join((self.prompt or p.prompt).split())
         image = bpy.path.abspath(p.image_path) if p.use_image and p.image_path.strip() else None
         if p.use_image and not image:           # no picture given: render one of the animal
@@ -295,90 +548,215 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
         if not prompt and not image:
             raise KirinError("The prompt is empty; type what the animal should do.")
         from .takes import model_settings
-        return arm, dict(prompt=prompt, image=image, seconds=self.seconds or p.seconds, seed=p.seed,
-                         guidance=p.guidance, flight_guidance=p.jump_guidance, variations=p.variations,
-                         model=bpy.path.abspath(self.model) if self.model else model_settings()[0])
+        s = dict(prompt=prompt, image=image, seconds=self.seconds or p.seconds, seed=p.seed,
+                 guidance=p.guidance, flight_guidance=p.jump_guidance, variations=p.variations,
+                 model=bpy.path.abspath(self.model) if self.model else model_settings()[0])
+        core("pipeline").check_generation_inputs(prompt, image, s["guidance"], s["variations"], s["flight_guidance"])
+        return arm, s
 
-    def _bake(self, context, arm, clips, s):
+    @classmethod
+    def _clips(cls, s: dict, say, prog: _Progress) -> list:
+        """The worker's half: the model (cached after the first run), then the core's generation with progress."""
+        from . import takes
+        from ._core import core
+        prog.span(0, 1).report(0.0, "loading the motion model")
+        gen = takes.generator(s["model"])
+        prog.report(cls.LOAD, "encoding the prompt")
+        clips, _ = core("pipeline").generate_clips(
+            gen, s["prompt"], s["image"] or None, s["seconds"], seed=int(s["seed"]), guidance=s["guidance"],
+            variations=int(s["variations"]), say=say, flight_guidance=s["flight_guidance"],
+            progress=prog.span(cls.LOAD, cls.CORE).report)
+        return clips
+
+    def _bake_one(self, context, arm, clip, name, s) -> object:
         from . import takes
         p = context.scene.kirin
-        base = "_".join(s["prompt"].split()[:4]) or "image"
-        first = None
-        for k, clip in enumerate(clips):
-            name = f"{base}_s{s['seed']}" + (f"_v{k}" if len(clips) > 1 else "")
-            act = takes.bake_take(arm, clip, name, in_place=p.root_motion == "IN_PLACE", loop=p.loop,
-                                  prompt=s["prompt"], foot_lock=p.foot_lock)
-            first = first or act
-        takes.use_take(arm, first)
-        self.report({"INFO"}, f"Generated {len(clips)} take(s) of {clips[0].duration:.1f} s on {arm.name!r}.")
+        return takes.bake_take(arm, clip, name, in_place=p.root_motion == "IN_PLACE", loop=p.loop,
+                               prompt=s["prompt"], foot_lock=p.foot_lock)
+
+    def _done(self, context, arm, clips, actions, s, msgs, elapsed) -> set:
+        from . import takes
+        takes.use_take(arm, actions[0])
+        names = ", ".join(a.name for a in actions)
+        line = f"Generated {len(clips)} take(s) of {clips[0].duration:.1f} s on {arm.name!r} in {elapsed:.1f} s."
+        self.report({"INFO"}, line)
+        notes = [m.removeprefix("kirin: ") for m in msgs]
+        set_summary(context, "Generate", [line, f"Takes: {names}", *notes], "WARNING" if notes else "INFO")
         return {"FINISHED"}
 
     def execute(self, context):
-        from . import takes
         from ._core import core
         KirinError = core("errors").KirinError
+        wm = context.window_manager
+        prog = _Progress()
+        msgs = []
         try:
             arm, s = self._settings(context)
-            clips = takes.generate_clips(**s, say=lambda m: self.report({"INFO"}, m))
-            return self._bake(context, arm, clips, s)
+            remember_prompt(context.scene.kirin, s["prompt"])
+            wm.progress_begin(0, 1000)
+            try:
+                clips = self._clips(s, msgs.append, prog)
+                names = take_names(s["prompt"], s["seed"], len(clips))
+                actions = []
+                for k, clip in enumerate(clips):
+                    prog.span(self.CORE, 1.0).report(k / len(clips), f"baking take {k + 1}/{len(clips)}")
+                    wm.progress_update(int(1000 * prog.fraction))
+                    actions.append(self._bake_one(context, arm, clip, names[k], s))
+                prog.report(1.0, "done")
+            finally:
+                wm.progress_end()
+            for m in msgs:
+                self.report({"INFO"}, m)
+            return self._done(context, arm, clips, actions, s, msgs, prog.elapsed)
         except KirinError as exc:
             self.report({"ERROR"}, str(exc))
+            set_summary(context, "Generate", [f"Generate failed after {prog.elapsed:.1f} s:", str(exc)], "ERROR")
             return {"CANCELLED"}
 
     def invoke(self, context, event):
         if bpy.app.background:
             return self.execute(context)
         import threading
-        import time
 
-        from . import takes
         from ._core import core
         KirinError = core("errors").KirinError
+        self._prog = prog = _Progress()
         try:
             self._arm, self._s = self._settings(context)
         except KirinError as exc:
             self.report({"ERROR"}, str(exc))
+            set_summary(context, "Generate", [str(exc)], "ERROR")
             return {"CANCELLED"}
-        state = self._state = {"clips": None, "error": None, "t0": time.perf_counter(), "msgs": []}
-        s = self._s
+        remember_prompt(context.scene.kirin, self._s["prompt"])
+        set_summary(context, "Generate", [], "INFO")
+        result = self._result = {"clips": None, "error": None, "msgs": []}
+        s, clips_of = self._s, self._clips
 
         def work():
             try:
-                state["clips"] = takes.generate_clips(**s, say=state["msgs"].append)
+                result["clips"] = clips_of(s, result["msgs"].append, prog)
+            except _Cancelled:
+                pass
             except Exception as exc:  # reported in the main thread
-                state["error"] = exc
+                result["error"] = exc
 
         self._thread = threading.Thread(target=work, daemon=True)
         self._thread.start()
+        self._baked, self._names = [], None
         return self._begin_modal(context)
 
-    def modal(self, context, event):
-        import time
+    def _drop_baked(self):
+        for act in self._baked:
+            if act.name in bpy.data.actions:
+                bpy.data.actions.remove(act)
+        self._baked = []
 
+    def modal(self, context, event):
         from ._core import core
         KirinError = core("errors").KirinError
-        if event.type == "ESC":
-            self._stop(context)          # the worker finishes on its own; its result is dropped
+        prog = self._prog
+        if event.type == "ESC" and event.value == "PRESS":
+            prog.cancel = True           # the worker stops at its next sampling step; its result is dropped
+            self._stop(context)
+            self._drop_baked()
             self.report({"INFO"}, "Generate cancelled; nothing was changed.")
+            set_summary(context, "Generate", [f"Generate cancelled after {prog.elapsed:.1f} s; nothing was changed."],
+                        "INFO")
             return {"CANCELLED"}
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
-        st = self._state
-        el = time.perf_counter() - st["t0"]
-        self._show(context, min(99, 100 * el / (el + 3.0)), f"Generate: {el:.1f} s — sampling motion")
         if self._thread.is_alive():
+            self._show(context, prog.fraction, prog.message)
             return {"RUNNING_MODAL"}
-        self._stop(context)
-        for m in st["msgs"]:
-            self.report({"INFO"}, m)
-        err = st["error"]
-        if err is not None or not st["clips"]:
-            return self._report_failure(err, "Generate")
+        st = self._result
+        if st["error"] is not None or not st["clips"]:
+            self._stop(context)
+            return self._report_failure(context, st["error"], "Generate", prog.elapsed)
+        clips = st["clips"]
         try:
-            return self._bake(context, self._arm, st["clips"], self._s)
+            if self._names is None:      # first tick after sampling: name the takes, show the baking step
+                self._names = take_names(self._s["prompt"], self._s["seed"], len(clips))
+            elif len(self._baked) < len(clips):     # one take per tick, so the bar moves between them
+                k = len(self._baked)
+                self._baked.append(self._bake_one(context, self._arm, clips[k], self._names[k], self._s))
+            if len(self._baked) < len(clips):
+                k = len(self._baked)
+                prog.span(self.CORE, 1.0).report(k / len(clips), f"baking take {k + 1}/{len(clips)}")
+                self._show(context, prog.fraction, prog.message)
+                return {"RUNNING_MODAL"}
+            prog.report(1.0, "done")
+            self._stop(context)
+            for m in st["msgs"]:
+                self.report({"INFO"}, m)
+            return self._done(context, self._arm, clips, self._baked, self._s, st["msgs"], prog.elapsed)
         except KirinError as exc:
+            self._stop(context)
+            self._drop_baked()
             self.report({"ERROR"}, str(exc))
+            set_summary(context, "Generate", [f"Generate failed after {prog.elapsed:.1f} s:", str(exc)], "ERROR")
             return {"CANCELLED"}
+
+
+class KIRIN_OT_prompt_edit(bpy.types.Operator):
+    """Edit the whole prompt in a wide box (the sidebar's field cuts long prompts short)"""
+
+    bl_idname = "kirin.prompt_edit"
+    bl_label = "Prompt"
+    bl_options = {"REGISTER", "UNDO"}
+
+    prompt: bpy.props.StringProperty(name="Prompt", default="", options={"SKIP_SAVE"},
+                                     description="What the animal should do, in plain words")
+
+    @classmethod
+    def poll(cls, context):
+        if getattr(context.scene, "kirin", None) is None:
+            return _poll_fail(cls, "There is no scene with Kirin settings.")
+        return True
+
+    def invoke(self, context, event):
+        self.prompt = context.scene.kirin.prompt
+        return context.window_manager.invoke_props_dialog(self, width=720)
+
+    def draw(self, context):
+        col = self.layout.column()
+        col.prop(self, "prompt", text="")
+        col.label(text="The text encoder reads about 30 words; say what, how fast, which way.", icon="INFO")
+
+    def execute(self, context):
+        context.scene.kirin.prompt = " ".join(self.prompt.split())
+        return {"FINISHED"}
+
+
+class KIRIN_OT_prompt_recent(bpy.types.Operator):
+    """Use this recent prompt"""
+
+    bl_idname = "kirin.prompt_recent"
+    bl_label = "Use Recent Prompt"
+    bl_options = {"REGISTER", "UNDO"}
+
+    index: bpy.props.IntProperty(name="Index", default=0, min=0)
+
+    @classmethod
+    def poll(cls, context):
+        p = getattr(context.scene, "kirin", None)
+        if p is None or not len(p.recent_prompts):
+            return _poll_fail(cls, "No recent prompts yet: each Generate adds its prompt here.")
+        return True
+
+    @classmethod
+    def description(cls, context, properties):
+        p = getattr(context.scene, "kirin", None)
+        if p is not None and properties.index < len(p.recent_prompts):
+            return p.recent_prompts[properties.index].text
+        return "Use this recent prompt"
+
+    def execute(self, context):
+        p = context.scene.kirin
+        if self.index >= len(p.recent_prompts):
+            self.report({"ERROR"}, f"There is no recent prompt number {self.index + 1}.")
+            return {"CANCELLED"}
+        p.prompt = p.recent_prompts[self.index].text
+        return {"FINISHED"}
 
 
 def render_reference(context, obj, size: int = 384) -> str:
@@ -395,7 +773,7 @@ def render_reference(context, obj, size: int = 384) -> str:
     KirinError = core("errors").KirinError
     meshes = [obj] if obj is not None and obj.type == "MESH" else (skinned_meshes(obj) if obj is not None else [])
     if not meshes:
-        raise KirinError("Select the animal's mesh (or its Kirin rig) to render a reference image of it.")
+        raise KirinError(NEED_ANIMAL)
     pts = np.concatenate([blender_io.evaluated_vertices(m) for m in meshes], 0)
     try:
         folder = bpy.utils.extension_path_user(__package__, path="references", create=True)
@@ -430,6 +808,18 @@ def render_reference(context, obj, size: int = 384) -> str:
     return path
 
 
+NEED_ANIMAL = "Select the animal's mesh or its Kirin rig to render a reference image of it."
+
+
+def _animal(context):
+    obj = kirin_target(context)
+    if obj is None or obj.type not in ("MESH", "ARMATURE"):
+        return None
+    if obj.type == "ARMATURE" and (armature_of(obj) is None or not skinned_meshes(obj)):
+        return None
+    return obj
+
+
 class KIRIN_OT_render_reference(bpy.types.Operator):
     """Render a reference image of the selected animal (Workbench, three-quarter view) and use it as the
     Motion panel's image"""
@@ -438,16 +828,28 @@ class KIRIN_OT_render_reference(bpy.types.Operator):
     bl_label = "Render Reference"
     bl_options = {"REGISTER"}
 
+    @classmethod
+    def poll(cls, context):
+        if getattr(context.scene, "kirin", None) is None:
+            return _poll_fail(cls, "There is no scene with Kirin settings.")
+        return True if _animal(context) is not None else _poll_fail(cls, NEED_ANIMAL)
+
     def execute(self, context):
         from ._core import core
         try:
-            path = render_reference(context, context.active_object)
+            path = render_reference(context, _animal(context))
         except core("errors").KirinError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         context.scene.kirin.image_path = path
         self.report({"INFO"}, f"Reference image: {path}")
         return {"FINISHED"}
+
+
+def _need_rig(cls, context) -> bool:
+    if getattr(context.scene, "kirin", None) is None:
+        return _poll_fail(cls, "There is no scene with Kirin settings.")
+    return True if kirin_armature(context) is not None else _poll_fail(cls, NEED_RIG)
 
 
 class KIRIN_OT_load_motion(bpy.types.Operator):
@@ -460,6 +862,10 @@ class KIRIN_OT_load_motion(bpy.types.Operator):
     filepath: bpy.props.StringProperty(name="File", subtype="FILE_PATH", default="")
     filter_glob: bpy.props.StringProperty(default="*.npz;*.bvh", options={"HIDDEN"})
 
+    @classmethod
+    def poll(cls, context):
+        return _need_rig(cls, context)
+
     def execute(self, context):
         from pathlib import Path
 
@@ -470,9 +876,10 @@ class KIRIN_OT_load_motion(bpy.types.Operator):
         try:
             arm = kirin_armature(context)
             if arm is None:
-                raise KirinError("Select a Kirin rig (Auto-Rig a mesh or Add Template first).")
+                raise KirinError(NEED_RIG)
             clip = takes.load_motion(bpy.path.abspath(self.filepath))
-            act = takes.bake_take(arm, clip, Path(self.filepath).stem, in_place=p.root_motion == "IN_PLACE",
+            name = unique_name(take_base(Path(self.filepath).stem), {a.name for a in bpy.data.actions})
+            act = takes.bake_take(arm, clip, name, in_place=p.root_motion == "IN_PLACE",
                                   loop=p.loop, source=self.filepath)
             takes.use_take(arm, act)
         except KirinError as exc:
@@ -490,13 +897,17 @@ class _TakeOperator:
     bl_options = {"REGISTER", "UNDO"}
     action: bpy.props.StringProperty(name="Take", default="")
 
+    @classmethod
+    def poll(cls, context):
+        return _need_rig(cls, context)
+
     def _take(self, context):
         from ._core import core
         KirinError = core("errors").KirinError
         arm = kirin_armature(context)
         act = bpy.data.actions.get(self.action)
         if arm is None:
-            raise KirinError("Select a Kirin rig first.")
+            raise KirinError(NEED_RIG)
         if act is None:
             raise KirinError(f"There is no take named {self.action!r}.")
         return arm, act
@@ -545,35 +956,179 @@ class KIRIN_OT_take_push_nla(_TakeOperator, bpy.types.Operator):
         return {"FINISHED"}
 
 
+# ---- export ------------------------------------------------------------------------------------------------------
+# The format and the engine preset always agree: the Export panel offers only the presets of the chosen format, a
+# preset set from a script switches the format to its own (properties._engine_changed), and the file's extension
+# follows the format (typing a .fbx/.glb path picks that format). An unsaved .blend has no folder for "//", so Export
+# then opens a file browser instead of writing into Blender's working directory.
+FORMAT_SUFFIX = {"GLB": ".glb", "FBX": ".fbx"}
+_MESH_SUFFIXES = (".glb", ".gltf", ".fbx")
+
+
+def engine_format(engine: str) -> str | None:
+    """The format ("GLB"/"FBX") an engine preset writes (kirin_addon.export.ENGINE_PRESETS); None for Plain."""
+    from .export import ENGINE_PRESETS
+    preset = ENGINE_PRESETS.get(engine or "none")
+    return str(preset["format"]).upper() if preset else None
+
+
+def engines_for(fmt: str) -> list[str]:
+    """The engine choices that make sense for ``fmt``: Plain, then the presets of that format."""
+    from .export import ENGINE_PRESETS
+    return ["none"] + [k for k, v in ENGINE_PRESETS.items() if str(v["format"]).upper() == fmt.upper()]
+
+
+def with_format_suffix(path: str, fmt: str) -> str:
+    """``path`` with the extension of ``fmt`` (a .glb/.gltf/.fbx one replaced, none added); folders and "" kept."""
+    import os
+    if not path.strip() or path.endswith(("/", "\\")):
+        return path
+    root, ext = os.path.splitext(path)
+    suffix = FORMAT_SUFFIX[fmt.upper()]
+    if ext.lower() in _MESH_SUFFIXES:
+        return root + suffix
+    return path + suffix
+
+
+def format_of_path(path: str) -> str | None:
+    import os
+    ext = os.path.splitext(path)[1].lower()
+    return {".glb": "GLB", ".gltf": "GLB", ".fbx": "FBX"}.get(ext)
+
+
+def export_target(context, filepath: str = "", arm=None) -> tuple[str | None, str | None]:
+    """(absolute output file, None), or (None, why not) when no folder the artist chose is known: nothing given, a
+    "//" path in an unsaved .blend, or a path relative to Blender's working directory."""
+    import os
+    p = context.scene.kirin
+    raw = (filepath or p.export_path).strip()
+    if not raw:
+        return None, "No export file chosen yet; Export asks where to save."
+    if raw.startswith("//") and not bpy.data.filepath:
+        return None, "The .blend is not saved, so '//' has no folder; Export asks where to save."
+    path = bpy.path.abspath(raw)
+    if not os.path.isabs(path):
+        return None, f"{raw!r} is not a full path; Export asks where to save."
+    if os.path.isdir(path) or raw.endswith(("/", "\\")):
+        path = os.path.join(path, take_base(arm.name if arm is not None else "kirin"))
+    return os.path.normpath(with_format_suffix(path, p.export_format)), None
+
+
+def _blocking_file(path: str) -> str | None:
+    """The first ancestor of ``path`` that exists and is not a folder, else None."""
+    import os
+    probe = os.path.dirname(path)
+    while probe and not os.path.exists(probe):
+        parent = os.path.dirname(probe)
+        if parent == probe:
+            return None
+        probe = parent
+    return probe if probe and not os.path.isdir(probe) else None
+
+
 class KIRIN_OT_export(bpy.types.Operator):
-    """Export the selected Kirin rig and its skinned meshes (glTF or FBX, with the chosen engine preset)"""
+    """Export the selected Kirin rig and its skinned meshes (glTF or FBX, with the chosen engine preset); asks where
+    when no folder was chosen, and before replacing a file"""
 
     bl_idname = "kirin.export"
     bl_label = "Export"
     bl_options = {"REGISTER"}
 
-    filepath: bpy.props.StringProperty(name="File", subtype="FILE_PATH", default="",
+    filepath: bpy.props.StringProperty(name="File", subtype="FILE_PATH", default="", options={"SKIP_SAVE"},
                                        description="Empty = the panel's file")
-    overwrite: bpy.props.BoolProperty(name="Overwrite", default=True)
+    filter_glob: bpy.props.StringProperty(default="*.glb;*.fbx", options={"HIDDEN"})
+    check_existing: bpy.props.BoolProperty(default=True, options={"HIDDEN"})   # the browser marks an existing file
+    overwrite: bpy.props.BoolProperty(name="Overwrite", default=False, options={"SKIP_SAVE"},
+                                      description="Replace an existing file (from the panel, Export asks first)")
+    from_browser: bpy.props.BoolProperty(default=False, options={"HIDDEN", "SKIP_SAVE"})
+
+    @classmethod
+    def poll(cls, context):
+        if getattr(context.scene, "kirin", None) is None:
+            return _poll_fail(cls, "There is no scene with Kirin settings.")
+        return True if kirin_armature(context) is not None else _poll_fail(
+            cls, "Select a Kirin rig or its mesh to export it.")
+
+    def invoke(self, context, event):
+        import os
+        arm = kirin_armature(context)
+        path, _ = export_target(context, self.filepath, arm)
+        if path is None:                       # no folder the artist chose: ask, next to the .blend or at home
+            folder = os.path.dirname(bpy.data.filepath) if bpy.data.filepath else os.path.expanduser("~")
+            name = take_base(arm.name if arm is not None else "kirin") + FORMAT_SUFFIX[context.scene.kirin.export_format]
+            self.filepath = os.path.join(folder, name)
+            self.from_browser = True
+            context.window_manager.fileselect_add(self)
+            return {"RUNNING_MODAL"}
+        self.filepath = path
+        if os.path.exists(path) and not self.overwrite:
+            self.overwrite = True
+            try:
+                return context.window_manager.invoke_confirm(
+                    self, event, title="Replace the file?", message=f"{path} exists. Replace it?",
+                    confirm_text="Replace", icon="WARNING")
+            except TypeError:                  # Blender before 4.1: the plain confirmation
+                return context.window_manager.invoke_confirm(self, event)
+        return self.execute(context)
 
     def execute(self, context):
+        import os
+
         from . import export
         from ._core import core
         KirinError = core("errors").KirinError
         p = context.scene.kirin
+        made = []
         try:
             arm = kirin_armature(context)
             if arm is None:
-                raise KirinError("Select a Kirin rig to export.")
-            path = bpy.path.abspath(self.filepath or p.export_path)
-            if not path.strip() or path.startswith("//"):
-                raise KirinError("Choose an export file (save the .blend first to use a relative path).")
+                raise KirinError("Select a Kirin rig or its mesh to export it.")
+            if self.from_browser and format_of_path(self.filepath) and format_of_path(self.filepath) != p.export_format:
+                p.export_format = format_of_path(self.filepath)      # a .fbx chosen in the browser means FBX
+            path, why = export_target(context, self.filepath, arm)
+            if path is None:
+                raise KirinError(why.replace("Export asks where to save", "choose an export file"))
+            ef = engine_format(p.export_engine)
+            if ef is not None and ef != p.export_format:
+                label = export.ENGINE_PRESETS[p.export_engine]["label"]
+                raise KirinError(f"The {label} preset writes {ef}; choose Format {ef} or another engine.")
+            blocker = _blocking_file(path)
+            if blocker is not None:
+                raise KirinError(f"Cannot write {path}: {blocker} is not a folder.")
+            overwrite = self.overwrite or self.from_browser      # the browser showed the existing file in red
+            if os.path.exists(path) and not overwrite:
+                raise KirinError(f"{path} already exists; Export from the panel asks before replacing it "
+                                 "(scripts: overwrite=True).")
+            folder = os.path.dirname(path)
+            probe = folder
+            while probe and not os.path.exists(probe):
+                made.append(probe)
+                probe = os.path.dirname(probe)
+            if made:
+                try:
+                    os.makedirs(folder, exist_ok=True)
+                except OSError as exc:
+                    made = []
+                    raise KirinError(f"Cannot create the folder {folder}: {exc.strerror or exc}.") from None
             out = export.export_asset(path, fmt=p.export_format.lower(), engine=p.export_engine,
-                                      overwrite=self.overwrite, objects=[arm, *skinned_meshes(arm)])
+                                      overwrite=overwrite, objects=[arm, *skinned_meshes(arm)])
         except KirinError as exc:
+            for d in made:                      # a folder made for a file that was not written goes again
+                try:
+                    os.rmdir(d)
+                except OSError:
+                    break
             self.report({"ERROR"}, str(exc))
+            set_summary(context, "Export", [str(exc)], "ERROR")
             return {"CANCELLED"}
-        self.report({"INFO"}, f"Wrote {out}.")
+        raw = (self.filepath or p.export_path).strip()
+        p.export_path = bpy.path.relpath(str(out)) if raw.startswith("//") and bpy.data.filepath else str(out)
+        lines = [f"Wrote {out}."]
+        if made:
+            lines.append(f"Created the folder {folder}.")
+        for line in lines:
+            self.report({"INFO"}, line)
+        set_summary(context, "Export", lines, "INFO")
         return {"FINISHED"}
 
 
@@ -592,7 +1147,8 @@ class KIRIN_OT_import_mesh(bpy.types.Operator):
         from ._core import core
         from .import_mesh import import_mesh_file
         try:
-            obj = import_mesh_file(bpy.path.abspath(self.filepath), strip_rig=self.strip_rig)
+            obj = import_mesh_file(bpy.path.abspath(self.filepath), strip_rig=self.strip_rig,
+                                   rig_hint="tick \u201cReplace File's Rig\u201d")
         except core("errors").KirinError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -615,6 +1171,7 @@ class KIRIN_OT_rodin_mesh(_ModalProgress, bpy.types.Operator):
     bl_idname = "kirin.rodin_mesh"
     bl_label = "Generate Mesh with Rodin"
     bl_options = {"REGISTER", "UNDO"}
+    _kind = "Rodin"
 
     filepath: bpy.props.StringProperty(name="Image", subtype="FILE_PATH", default="",
                                        description="Picture of the animal (PNG/JPEG/WebP); empty = the Asset "
@@ -633,9 +1190,12 @@ class KIRIN_OT_rodin_mesh(_ModalProgress, bpy.types.Operator):
         from . import rodin
         why = rodin.unavailable()
         if why is not None:
-            cls.poll_message_set(why[0])
-            return False
-        return context.scene is not None
+            return _poll_fail(cls, why[0])
+        if busy(context):
+            return _poll_fail(cls, busy(context))
+        if context.scene is None:
+            return _poll_fail(cls, "There is no scene to import the mesh into.")
+        return True
 
     def _settings(self, context):
         from . import rodin
@@ -685,6 +1245,7 @@ class KIRIN_OT_rodin_mesh(_ModalProgress, bpy.types.Operator):
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         self._image = s["image"]
+        self._t0 = time.perf_counter()
         self._job = rodin.RodinJob(s).start()
         return self._begin_modal(context)
 
@@ -692,19 +1253,19 @@ class KIRIN_OT_rodin_mesh(_ModalProgress, bpy.types.Operator):
         from ._core import core
         KirinError = core("errors").KirinError
         job = self._job
-        if event.type == "ESC":
+        if event.type == "ESC" and event.value == "PRESS":
             job.cancel()                 # the worker stops at its next check; a request in flight is dropped
             self._stop(context)
             self.report({"INFO"}, "Rodin cancelled; nothing was imported.")
             return {"CANCELLED"}
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
-        self._show(context, 100 * job.fraction, f"Rodin: {100 * job.fraction:.0f} % — {job.message}")
+        self._show(context, job.fraction, job.message)
         if job.running:
             return {"RUNNING_MODAL"}
         self._stop(context)
         if job.error is not None or job.path is None:
-            return self._report_failure(job.error, "Rodin")
+            return self._report_failure(context, job.error, "Rodin", time.perf_counter() - self._t0)
         try:
             return self._finish(context, job.path, self._image)
         except KirinError as exc:
@@ -713,4 +1274,5 @@ class KIRIN_OT_rodin_mesh(_ModalProgress, bpy.types.Operator):
 
 
 CLASSES = [KIRIN_OT_add_template, KIRIN_OT_import_mesh, KIRIN_OT_rodin_mesh, KIRIN_OT_auto_rig, KIRIN_OT_generate,
-           KIRIN_OT_render_reference, KIRIN_OT_load_motion, KIRIN_OT_take_use, KIRIN_OT_take_delete, KIRIN_OT_take_push_nla, KIRIN_OT_export]
+           KIRIN_OT_prompt_edit, KIRIN_OT_prompt_recent, KIRIN_OT_render_reference, KIRIN_OT_load_motion,
+           KIRIN_OT_take_use, KIRIN_OT_take_delete, KIRIN_OT_take_push_nla, KIRIN_OT_export]

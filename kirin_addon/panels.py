@@ -1,4 +1,8 @@
-"""The "Kirin" tab of the 3D viewport's sidebar (N panel): Asset, Motion, Takes, Export (DESIGN.md §8)."""
+"""The "Kirin" tab of the 3D viewport's sidebar (N panel): Asset, Motion, Takes, Export (DESIGN.md §8).
+
+Each panel says what Kirin will act on (:func:`kirin_addon.operators.kirin_target`), why a greyed button is greyed
+(the operator's poll sentence, repeated as a line), a running job's progress bar, and the last run's summary until
+the next run."""
 from __future__ import annotations
 
 import bpy
@@ -7,6 +11,67 @@ import bpy
 def _arm(context):
     from .operators import kirin_armature
     return kirin_armature(context)
+
+
+def _wrap_width(context) -> int:
+    """Characters that fit on one line of the sidebar."""
+    region = getattr(context, "region", None)
+    width = region.width if region is not None and region.width > 1 else 300
+    prefs = getattr(context, "preferences", None)
+    scale = (prefs.system.ui_scale if prefs is not None else 1.0) or 1.0
+    return max(20, int(width / (6.5 * scale)) - 2)
+
+
+def _wrapped(layout, context, text: str, icon: str = "NONE") -> None:
+    import textwrap
+    col = layout.column(align=True)
+    for k, line in enumerate(textwrap.wrap(text, _wrap_width(context), break_on_hyphens=False) or [""]):
+        col.label(text=line, icon=icon if k == 0 else "BLANK1" if icon != "NONE" else "NONE")
+
+
+def draw_progress(layout, kind: str) -> bool:
+    """The running job's bar (when it is ``kind``); True when drawn. ``UILayout.progress`` is Blender 4.0+; before,
+    a text bar."""
+    from .operators import JOB, busy
+    if not JOB or JOB.get("kind") != kind or busy() is None:
+        return False
+    box = layout.box()
+    f = float(JOB["fraction"])
+    text = f"{100 * f:.0f} % — {JOB['message']}"
+    if hasattr(box, "progress"):
+        box.progress(factor=f, type="BAR", text=text)
+    else:
+        from .operators import progress_bar_text
+        box.label(text=progress_bar_text(f))
+        box.label(text=JOB["message"])
+    box.label(text="Esc cancels", icon="CANCEL")
+    return True
+
+
+_LEVEL_ICON = {"INFO": "CHECKMARK", "WARNING": "ERROR", "ERROR": "CANCEL"}
+
+
+def draw_summary(layout, context, kinds: tuple) -> None:
+    """The last run's summary (time, confidence, warnings) while it is one of ``kinds``."""
+    p = context.scene.kirin
+    if p.last_kind not in kinds or not p.last_summary.strip():
+        return
+    box = layout.box()
+    box.alert = p.last_level == "ERROR"
+    lines = p.last_summary.split("\n")
+    _wrapped(box, context, lines[0], _LEVEL_ICON.get(p.last_level, "INFO"))
+    for line in lines[1:]:
+        _wrapped(box, context, line, "DOT")
+
+
+def poll_reason(op_cls, context) -> str | None:
+    """``op_cls.poll``'s sentence when it would grey the button (drawn under it), else None."""
+    from .operators import POLL_WHY
+    try:
+        ok = op_cls.poll(context)
+    except Exception:  # noqa: BLE001 — drawing must not fail on a poll
+        return None
+    return None if ok else POLL_WHY.get(op_cls.bl_idname, "Not available here.")
 
 
 class _KirinPanel:
@@ -20,25 +85,21 @@ class KIRIN_PT_asset(_KirinPanel, bpy.types.Panel):
     bl_label = "Asset"
 
     def draw(self, context):
+        from . import operators
         layout = self.layout
         layout.use_property_split = True
         layout.use_property_decorate = False
         props = context.scene.kirin
-        obj = context.active_object
-        arm = _arm(context)
-        box = layout.box()
-        if arm is not None:
-            box.label(text=f"Rig: {arm.name}", icon="ARMATURE_DATA")
-        elif obj is not None and obj.type == "MESH":
-            box.label(text=f"Mesh: {obj.name} ({len(obj.data.vertices):,} vertices)", icon="MESH_DATA")
-        else:
-            box.label(text="Select a mesh, or import / add one", icon="INFO")
+        draw_asset_box(layout, context)
+        obj = operators.kirin_target(context)
         refusal = getattr(obj, "kirin_rig_refusal", "") if obj is not None and obj.type == "MESH" else ""
         if refusal:
             _draw_refusal(layout, context, refusal)
         row = layout.row(align=True)
         row.operator("kirin.import_mesh", text="Import…", icon="IMPORT")
         row.operator("kirin.auto_rig", text="Auto-Rig", icon="ARMATURE_DATA")
+        if not draw_progress(layout, "Auto-Rig"):
+            draw_summary(layout, context, ("Auto-Rig",))
         layout.separator()
         col = layout.column(align=True)
         col.prop(props, "preset")
@@ -53,22 +114,62 @@ class KIRIN_PT_asset(_KirinPanel, bpy.types.Panel):
         why = rodin.unavailable()
         if why is not None:
             col.label(text=why[1], icon="INFO")
+        draw_progress(layout, "Rodin")
+
+
+def asset_state(context) -> tuple[str, str, str | None]:
+    """(what the Asset box says, its icon, the hint under it or None): what Kirin will act on."""
+    from . import operators
+    obj = operators.kirin_target(context)
+    if obj is None:
+        n = len(operators._selected(context))
+        what = "Nothing selected" if n == 0 else f"{n} objects selected"
+        return what, "INFO", "Select the animal's mesh or a Kirin rig"
+    arm = operators.armature_of(obj)
+    if arm is not None:
+        meshes = operators.skinned_meshes(arm)
+        conf = arm.get("kirin_rig_confidence")
+        text = f"Rig: {arm.name}" + (f" ({meshes[0].name})" if len(meshes) == 1 and meshes[0] != obj else "")
+        hint = f"Rig confidence {float(conf):.2f}" if conf is not None else None
+        return text, "ARMATURE_DATA", hint
+    if obj.type == "MESH":
+        text = f"Mesh: {obj.name} ({len(obj.data.vertices):,} vertices)"
+        problem = operators.rig_target_problem(context)
+        return text, "MESH_DATA", problem
+    return f"{obj.name} ({obj.type.lower()})", "QUESTION", "Select the animal's mesh or a Kirin rig"
+
+
+def draw_asset_box(layout, context) -> None:
+    text, icon, hint = asset_state(context)
+    box = layout.box()
+    box.label(text=text, icon=icon)
+    if hint:
+        _wrapped(box, context, hint)
 
 
 def _draw_refusal(layout, context, reason: str) -> None:
     """Why Auto-Rig did not rig the active mesh, wrapped to the sidebar's width, and the Rig Anyway button."""
-    import textwrap
     box = layout.box()
     box.alert = True
     col = box.column(align=True)
     col.label(text="Not rigged", icon="ERROR")
-    region = getattr(context, "region", None)
-    width = region.width if region is not None and region.width > 1 else 300
-    scale = (context.preferences.system.ui_scale if context.preferences is not None else 1.0) or 1.0
-    for line in textwrap.wrap(reason, max(20, int(width / (6.5 * scale)) - 2), break_on_hyphens=False):
-        col.label(text=line)
+    _wrapped(col, context, reason)
     op = box.operator("kirin.auto_rig", text="Rig Anyway", icon="ARMATURE_DATA")
     op.force = True
+
+
+class KIRIN_MT_recent_prompts(bpy.types.Menu):
+    bl_idname = "KIRIN_MT_recent_prompts"
+    bl_label = "Recent Prompts"
+
+    def draw(self, context):
+        layout = self.layout
+        rec = context.scene.kirin.recent_prompts
+        if not len(rec):
+            layout.label(text="No recent prompts yet", icon="INFO")
+        for i, item in enumerate(rec):
+            text = item.text if len(item.text) <= 90 else item.text[:87] + "…"
+            layout.operator("kirin.prompt_recent", text=text).index = i
 
 
 class KIRIN_PT_motion(_KirinPanel, bpy.types.Panel):
@@ -76,9 +177,17 @@ class KIRIN_PT_motion(_KirinPanel, bpy.types.Panel):
     bl_label = "Motion"
 
     def draw(self, context):
+        from . import operators
         layout = self.layout
         props = context.scene.kirin
-        layout.prop(props, "prompt", text="")
+        # the whole prompt, wrapped, when the field would cut it; the field, a wide editor and the recent prompts
+        if len(props.prompt) > _wrap_width(context) - 12:
+            box = layout.box()
+            _wrapped(box, context, props.prompt)
+        row = layout.row(align=True)
+        row.prop(props, "prompt", text="")
+        row.operator("kirin.prompt_edit", text="", icon="GREASEPENCIL")
+        row.menu("KIRIN_MT_recent_prompts", text="", icon="RECOVER_LAST")
         layout.use_property_split = True
         layout.use_property_decorate = False
         layout.prop(props, "use_image")
@@ -97,8 +206,12 @@ class KIRIN_PT_motion(_KirinPanel, bpy.types.Panel):
         layout.label(text=f"Scene: {scene.render.fps / scene.render.fps_base:g} fps", icon="TIME")
         row = layout.row(align=True)
         row.scale_y = 1.4
-        row.enabled = _arm(context) is not None
-        row.operator("kirin.generate", text="Generate", icon="PLAY")
+        row.operator("kirin.generate", text="Generate", icon="PLAY")       # greyed by its poll, which says why
+        why = poll_reason(operators.KIRIN_OT_generate, context)
+        if why and not operators.busy():
+            _wrapped(layout, context, why, "INFO")
+        if not draw_progress(layout, "Generate"):
+            draw_summary(layout, context, ("Generate",))
         layout.operator("kirin.load_motion", text="Load Motion File…", icon="FILE_MOVIE")
 
 
@@ -111,7 +224,7 @@ class KIRIN_PT_takes(_KirinPanel, bpy.types.Panel):
         layout = self.layout
         arm = _arm(context)
         if arm is None:
-            layout.label(text="Select a Kirin rig", icon="INFO")
+            layout.label(text="Select a Kirin rig or its mesh", icon="INFO")
             return
         items = takes.takes_of(arm)
         if not items:
@@ -137,17 +250,35 @@ class KIRIN_PT_export(_KirinPanel, bpy.types.Panel):
     bl_label = "Export"
 
     def draw(self, context):
+        import os
+
+        from . import operators
+        from .export import ENGINE_PRESETS
         layout = self.layout
         layout.use_property_split = True
         layout.use_property_decorate = False
         props = context.scene.kirin
-        layout.prop(props, "export_format")
-        layout.prop(props, "export_engine")
+        layout.prop(props, "export_format", expand=True)
+        # only the presets of the chosen format (the format and the preset always agree)
+        col = layout.column(heading="Engine", align=True)
+        for key in operators.engines_for(props.export_format):
+            label = "Plain" if key == "none" else ENGINE_PRESETS[key]["label"]
+            col.prop_enum(props, "export_engine", key, text=label)
         layout.prop(props, "export_path")
+        arm = _arm(context)
+        path, why = operators.export_target(context, "", arm)
+        if path is not None:
+            _wrapped(layout, context, f"→ {path}" + (" (exists: Export asks before replacing it)"
+                                                     if os.path.exists(path) else ""), "FILE")
+        else:
+            _wrapped(layout, context, why, "INFO")
         row = layout.row()
         row.scale_y = 1.2
-        row.enabled = _arm(context) is not None
         row.operator("kirin.export", text="Export", icon="EXPORT")
+        why = poll_reason(operators.KIRIN_OT_export, context)
+        if why:
+            _wrapped(layout, context, why, "INFO")
+        draw_summary(layout, context, ("Export",))
 
 
-CLASSES = [KIRIN_PT_asset, KIRIN_PT_motion, KIRIN_PT_takes, KIRIN_PT_export]
+CLASSES = [KIRIN_MT_recent_prompts, KIRIN_PT_asset, KIRIN_PT_motion, KIRIN_PT_takes, KIRIN_PT_export]

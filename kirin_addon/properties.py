@@ -3,13 +3,46 @@
 from __future__ import annotations
 
 import bpy
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
+from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty,
+                       StringProperty)
 
+# The ids are kirin_addon.export.ENGINE_PRESETS' keys (each preset's format comes from there; a test checks both).
 ENGINES = [("none", "Plain", "Blender's defaults for the format (metres, glTF Y-up / FBX −Z forward)"),
            ("unity", "Unity", "FBX: metres, Apply Transform, −Z forward / Y up, no leaf bones"),
            ("unreal", "Unreal", "FBX: centimetre units, Z up, armature named 'Armature' (no extra root bone)"),
            ("godot", "Godot", "GLB: Y up, loopable takes named '-loop' so Godot loops them"),
            ("threejs", "three.js", "GLB: Y up, 4 influences, sampled clips for AnimationMixer")]
+
+
+def _format_changed(self, context):
+    """The file's extension follows the format; an engine preset of the other format falls back to Plain."""
+    from .operators import engine_format, with_format_suffix
+    ef = engine_format(self.export_engine)
+    if ef is not None and ef != self.export_format:
+        self.export_engine = "none"
+    path = with_format_suffix(self.export_path, self.export_format)
+    if path != self.export_path:
+        self.export_path = path
+
+
+def _engine_changed(self, context):
+    """A preset picks its own format (the panel offers only the chosen format's; scripts may set any)."""
+    from .operators import engine_format
+    ef = engine_format(self.export_engine)
+    if ef is not None and ef != self.export_format:
+        self.export_format = ef
+
+
+def _path_changed(self, context):
+    """A typed .glb/.gltf/.fbx path picks that format (which keeps the extension and the format in step)."""
+    from .operators import format_of_path
+    fmt = format_of_path(self.export_path)
+    if fmt is not None and fmt != self.export_format:
+        self.export_format = fmt
+
+
+class KirinRecentPrompt(bpy.types.PropertyGroup):
+    text: StringProperty(name="Prompt", default="")
 
 
 class KirinSceneProperties(bpy.types.PropertyGroup):
@@ -20,6 +53,8 @@ class KirinSceneProperties(bpy.types.PropertyGroup):
     # Motion
     prompt: StringProperty(name="Prompt", default="a horse walks forward, then trots",
                            description="What the animal should do, in plain words")
+    recent_prompts: CollectionProperty(type=KirinRecentPrompt, name="Recent Prompts",
+                                       description="The prompts of the last Generate runs, newest first")
     use_image: BoolProperty(name="Use Image", default=False,
                             description="Condition the motion on the reference image as well (none chosen: one is rendered)")
     image_path: StringProperty(name="Image", subtype="FILE_PATH", default="",
@@ -39,11 +74,18 @@ class KirinSceneProperties(bpy.types.PropertyGroup):
     foot_lock: BoolProperty(name="Foot Lock", default=True,
                             description="Keep planted paws from sliding or sinking, solved on this rig's own legs")
     # Export
-    export_format: EnumProperty(name="Format", default="GLB", items=[
+    export_format: EnumProperty(name="Format", default="GLB", update=_format_changed, items=[
         ("GLB", "glTF (.glb)", "Binary glTF with skin and animations"), ("FBX", "FBX", "FBX, baked, no leaf bones")])
-    export_engine: EnumProperty(name="Engine", default="none", items=ENGINES)
-    export_path: StringProperty(name="File", subtype="FILE_PATH", default="//kirin_export.glb",
-                                description="Where to write the file")
+    export_engine: EnumProperty(name="Engine", default="none", items=ENGINES, update=_engine_changed,
+                                description="Engine preset (only the chosen format's are offered)")
+    export_path: StringProperty(name="File", subtype="FILE_PATH", default="", update=_path_changed,
+                                description="Where to write the file (empty: Export asks); the extension follows "
+                                            "the format")
+    # The last run's summary (operators.set_summary): which operator, its level and its lines; shown by the panels
+    # until the next run. Not drawn as fields.
+    last_kind: StringProperty(name="Last Run", default="")
+    last_level: StringProperty(name="Last Run Level", default="INFO")
+    last_summary: StringProperty(name="Last Run Summary", default="")
 
 
 class KirinPreferences(bpy.types.AddonPreferences):
@@ -76,7 +118,7 @@ def preferences():
     return addon.preferences if addon is not None else None
 
 
-CLASSES = [KirinSceneProperties, KirinPreferences]
+CLASSES = [KirinRecentPrompt, KirinSceneProperties, KirinPreferences]
 
 
 def attach() -> None:

@@ -90,9 +90,13 @@ def check_generation_inputs(prompt: str | None, image: str | os.PathLike | None 
 def generate_clips(generator, prompt: str | None, image: str | os.PathLike | None = None, seconds: float = 4.0,
                    seed: int = 0, guidance: float | None = None, variations: int = 1, steps: int | None = None,
                    skeleton="generated", say: Callable[[str], None] = print, lock: bool = True,
-                   method: str | None = None, flight_guidance: float | None = None) -> tuple[list, object]:
+                   method: str | None = None, flight_guidance: float | None = None,
+                   progress: Callable[[float, str], None] | None = None) -> tuple[list, object]:
     """Prompt (+ image) → ``variations`` MotionClips with a loaded :class:`kirin_core.diffusion.generate.Generator`,
     foot-locked unless ``lock`` is False (:mod:`kirin_core.motion.footlock`).
+
+    ``progress(fraction, message)`` is called as the work advances: encoding the conditions (to 5 %), every
+    denoising step (to 85 %), decoding each clip (to 100 %) — see :data:`GENERATE_STAGES`. It may raise to cancel.
 
     Returns (clips, conditions) — the conditions say which mode ran (text, image or text+image)."""
     from .diffusion.generate import clamp_seconds
@@ -103,10 +107,23 @@ def generate_clips(generator, prompt: str | None, image: str | os.PathLike | Non
                                                       steps), say)
     prompt = limited_prompt(prompt, say)
     seconds = clamp_seconds(seconds, say)
+    report = progress or (lambda f, m: None)
+    (c0, c1), (s0, s1), (d0, d1) = GENERATE_STAGES.values()
+    report(c0, "encoding the prompt" + (" and the image" if image else ""))
     cond = generator.conditions(prompt, image or None, say)
+    report(c1, "sampling motion")
     feats = generator.features(cond, seconds, seed=int(seed), guidance=guidance, variations=int(variations),
-                               steps=steps, method=method, flight_guidance=flight_guidance)
-    return generator.clips(feats, skeleton, prompt=prompt, lock=lock), cond
+                               steps=steps, method=method, flight_guidance=flight_guidance,
+                               progress=lambda i, n: report(s0 + (s1 - s0) * i / n, f"sampling step {i}/{n}"))
+    report(d0, "decoding the motion")
+    clips = generator.clips(feats, skeleton, prompt=prompt, lock=lock,
+                            progress=lambda k, n: report(d0 + (d1 - d0) * k / n, f"decoded take {k}/{n}"))
+    return clips, cond
+
+
+# The share of :func:`generate_clips`' progress each stage spans. Measured with the shipped model, one thread, 6 s and
+# 2 variations: encoding 0.03 s, 50 sampling steps 2.5 s (0.04–0.11 s each), decoding + foot lock 0.46 s.
+GENERATE_STAGES = {"encode": (0.0, 0.05), "sample": (0.05, 0.85), "decode": (0.85, 1.0)}
 
 
 def rig_mesh(mesh, model=None, **kwargs):

@@ -76,23 +76,32 @@ class Generator:
 
     def features(self, cond: Conditions, seconds: float, seed: int = 0, guidance: float | None = None,
                  variations: int = 1, steps: int | None = None, method: str | None = None,
-                 flight_guidance: float | None = None) -> np.ndarray:
+                 flight_guidance: float | None = None,
+                 progress: Callable[[int, int], None] | None = None) -> np.ndarray:
+        """(K, T, D) sampled features; ``progress(step, steps)`` after every denoising step."""
         frames = max(int(round(seconds * FPS)), 2)
         return self.denoiser.sample(cond, frames, seed=seed, guidance=guidance, variations=variations, steps=steps,
-                                    method=method, flight_guidance=flight_guidance)
+                                    method=method, flight_guidance=flight_guidance, progress=progress)
 
     def clips(self, features: np.ndarray, skeleton: str | np.ndarray | None = "generated",
-              prompt: str = "", lock: bool = True) -> list[MotionClip]:
+              prompt: str = "", lock: bool = True,
+              progress: Callable[[int, int], None] | None = None) -> list[MotionClip]:
         """Decode (K, T, D) features to clips on ``skeleton`` (a rest-joint array, a template preset name, or
-        "generated": the one the features imply), foot-locked unless ``lock`` is False."""
+        "generated": the one the features imply), foot-locked unless ``lock`` is False; ``progress(k, K)`` after
+        each clip."""
         rest = None
         if isinstance(skeleton, np.ndarray):
             rest = np.asarray(skeleton, np.float64)
         elif skeleton not in (None, "", "generated"):
             from ..body.model import load_default_model
             rest = load_default_model().rest_joints(str(skeleton))
-        return [generated_clip(f, rest, lock=lock, captions=[prompt] if prompt else [], source="kirin generate",
-                               name=f"kirin_{k}") for k, f in enumerate(features)]
+        out = []
+        for k, f in enumerate(features):
+            out.append(generated_clip(f, rest, lock=lock, captions=[prompt] if prompt else [],
+                                      source="kirin generate", name=f"kirin_{k}"))
+            if progress is not None:
+                progress(k + 1, len(features))
+        return out
 
 
 def output_paths(out: str | os.PathLike, k: int) -> list[Path]:

@@ -277,7 +277,8 @@ def _moment_similarity(prob: _Problem, beta: np.ndarray, rot: np.ndarray, R: np.
 
 
 def _fit_one(prob: _Problem, target: np.ndarray, tree_t: cKDTree, R0: np.ndarray, cfg: FitConfig, scale_ref: float,
-             iterations: int, free_pose: bool, init=None):
+             iterations: int, free_pose: bool, init=None, tick=None):
+    """One Levenberg–Marquardt fit; ``tick()`` (optional) is called after every iteration (progress, cancel)."""
     S = prob.S
     if init is None:
         beta = np.zeros(S)
@@ -355,6 +356,8 @@ def _fit_one(prob: _Problem, target: np.ndarray, tree_t: cKDTree, R0: np.ndarray
             rot = _apply_pose_update(rot, g_rot, prob.pose_joints, step[7 + S:].reshape(-1, 3))
             pose_vec = pose_vec + step[7 + S:]
         params = (beta, rot, s, R, t, pose_vec)
+        if tick is not None:
+            tick()
     cost, (beta, rot, s, R, t, _), *_ = best
     return (beta, rot, s, R, t), cost
 
@@ -403,6 +406,43 @@ def _pick_fit(fitted: list[tuple]) -> tuple:
     return best
 
 
+class _Work:
+    """Progress of :func:`fit_template` as a fraction of planned work: each Levenberg–Marquardt iteration counts as
+    its problem's template vertices × parameters (what one Jacobian and normal matrix cost), so the fraction moves
+    after every iteration of every stage, not once per stage. A fit that converges early is credited its planned
+    iterations when it ends, so the fraction never goes back."""
+
+    def __init__(self, progress, total: float):
+        self.progress, self.total, self.done, self.message = progress, max(float(total), 1e-9), 0.0, ""
+
+    @staticmethod
+    def unit(prob: "_Problem", free_pose: bool) -> float:
+        return float(len(prob.idx) * (7 + prob.S + (3 * len(prob.pose_joints) if free_pose else 0)))
+
+    def say(self, message: str) -> None:
+        self.message = message
+        if self.progress:
+            self.progress(min(1.0, self.done / self.total), message)
+
+    def fit(self, prob, free_pose: bool, iterations: int, message: str, *args, **kwargs):
+        """``_fit_one`` with a tick per iteration; credits the planned iterations at the end."""
+        unit, start = self.unit(prob, free_pose), self.done
+        count = [0]
+
+        def tick():
+            count[0] += 1
+            self.done = start + unit * min(count[0], iterations)
+            self.say(f"{message} (iteration {count[0]}/{iterations})")
+        self.say(message)
+        out = _fit_one(prob, *args, iterations=iterations, free_pose=free_pose, tick=tick if self.progress else None,
+                       **kwargs)
+        self.done = start + unit * iterations
+        return out
+
+    def skip(self, prob, free_pose: bool, iterations: int) -> None:
+        self.done += self.unit(prob, free_pose) * iterations
+
+
 def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = None,
                  hypotheses: np.ndarray | None = None, progress=None, up_hint: np.ndarray | None = None) -> FitResult:
     """Fit ``model`` to asset surface ``points`` (N, 3). ``progress(fraction, message)`` is called as work advances;
@@ -434,27 +474,33 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
         d_tx, _, d_xt, _ = _chamfer(s0 * x0 @ R0.T + t0, scan_pts, scan_tree)
         ranked.append((float((d_tx ** 2).mean() + (d_xt ** 2).mean()), i))
     order = [i for _, i in sorted(ranked)[:max(1, cfg.scan_keep)]]
+    starts = [model.preset(n) for n in cfg.preset_starts if n in model.presets]
+    n_refine = min(len(order), 3 * cfg.keep_hypotheses)
+    mid_prob = _Problem(model, FitConfig(**{**cfg.__dict__, "n_template": cfg.mid_template}))
+    scan_unit, mid_unit, full_unit = (_Work.unit(scan_prob, False), _Work.unit(mid_prob, True),
+                                      _Work.unit(prob, True))
+    work = _Work(progress, scan_unit * (3 * len(order) + cfg.coarse_iterations * (n_refine + len(starts) + 1))
+                 + mid_unit * cfg.fine_iterations * (cfg.keep_hypotheses + 1)
+                 + full_unit * max(cfg.polish_iterations, 0))
     coarse = []
     for k, i in enumerate(order):
-        params, cost = _fit_one(scan_prob, scan_pts, scan_tree, hyps[i], cfg, scale_ref, 3, free_pose=False)
+        params, cost = work.fit(scan_prob, False, 3, f"orientation {k + 1}/{len(order)}",
+                                scan_pts, scan_tree, hyps[i], cfg, scale_ref)
         coarse.append((cost, i, params))
-        if progress:
-            progress(0.4 * (k + 1) / len(order), f"orientation {k + 1}/{len(order)}")
     coarse.sort(key=lambda c: c[0])
     refined = []
-    starts = [model.preset(n) for n in cfg.preset_starts if n in model.presets]
-    for cost, i, params in coarse[:3 * cfg.keep_hypotheses]:
-        params, cost = _fit_one(scan_prob, scan_pts, scan_tree, hyps[i], cfg, scale_ref, cfg.coarse_iterations,
-                                free_pose=False, init=params)
+    for k, (cost, i, params) in enumerate(coarse[:n_refine]):
+        params, cost = work.fit(scan_prob, False, cfg.coarse_iterations, f"refining orientation {k + 1}/{n_refine}",
+                                scan_pts, scan_tree, hyps[i], cfg, scale_ref, init=params)
         refined.append((cost, i, params))
     # From the best orientation, also start from shape presets: extreme shapes (rabbit, elephant) are far from β = 0.
     for cost, i, params in sorted(refined, key=lambda c: c[0])[:1]:
-        for b0 in starts:
+        for k, b0 in enumerate(starts):
             # The similarity found for β ≈ 0 does not suit another shape (a preset's size and proportions differ):
             # start each preset with the scale and translation that match its own centroid and spread.
             init = (b0, params[1]) + _moment_similarity(scan_prob, b0, params[1], params[3], scan_pts)
-            p2, c2 = _fit_one(scan_prob, scan_pts, scan_tree, hyps[i], cfg, scale_ref, cfg.coarse_iterations,
-                              free_pose=False, init=init)
+            p2, c2 = work.fit(scan_prob, False, cfg.coarse_iterations, f"shape start {k + 1}/{len(starts)}",
+                              scan_pts, scan_tree, hyps[i], cfg, scale_ref, init=init)
             refined.append((c2, i, p2))
     coarse = sorted(refined, key=lambda c: c[0])
     best = None
@@ -472,29 +518,30 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
     flip_r = p0[3] @ np.diag([-1.0, -1.0, 1.0])
     if all(float(geodesic_angle(flip_r, f[2][3])) > np.radians(90.0) for f in finalists):
         init = (p0[0], p0[1]) + _moment_similarity(scan_prob, p0[0], p0[1], flip_r, scan_pts)
-        pf, cf = _fit_one(scan_prob, scan_pts, scan_tree, flip_r, cfg, scale_ref, cfg.coarse_iterations,
-                          free_pose=False, init=init)
+        pf, cf = work.fit(scan_prob, False, cfg.coarse_iterations, "head or tail",
+                          scan_pts, scan_tree, flip_r, cfg, scale_ref, init=init)
         hyps = np.concatenate([hyps, flip_r[None]])
         finalists.append((cf, len(hyps) - 1, pf))
+    else:
+        work.skip(scan_prob, False, cfg.coarse_iterations)
     # Coarse to fine: the finalists' pose-free fits on a mid-size subset (most of the iterations, at a third of the
     # cost), then the winner alone polished on the full subsets.
-    mid_prob = _Problem(model, FitConfig(**{**cfg.__dict__, "n_template": cfg.mid_template}))
     mid_pts = pts[rng.choice(len(pts), min(len(pts), cfg.mid_samples), replace=False)]
     mid_tree = cKDTree(mid_pts)
     fitted = []
     for rank, (cost, i, params) in enumerate(finalists):
-        params, cost = _fit_one(mid_prob, mid_pts, mid_tree, hyps[i], cfg, scale_ref, cfg.fine_iterations,
-                                free_pose=True, init=params)
+        params, cost = work.fit(mid_prob, True, cfg.fine_iterations, f"fitting the pose {rank + 1}/{len(finalists)}",
+                                mid_pts, mid_tree, hyps[i], cfg, scale_ref, init=params)
         fitted.append((cost, i, params))
-        if progress:
-            progress(0.6 + 0.3 * (rank + 1) / len(finalists), "refining the fit")
+    for _ in range(len(finalists), cfg.keep_hypotheses + 1):
+        work.skip(mid_prob, True, cfg.fine_iterations)
     best = _pick_fit(fitted)
     _, hyp, (beta, rot, s, R, t) = best
     if cfg.polish_iterations > 0:
-        (beta, rot, s, R, t), _ = _fit_one(prob, pts, tree_t, hyps[hyp], cfg, scale_ref, cfg.polish_iterations,
-                                           free_pose=True, init=(beta, rot, s, R, t))
-    if progress:
-        progress(1.0, "polishing the fit")
+        (beta, rot, s, R, t), _ = work.fit(prob, True, cfg.polish_iterations, "polishing the fit",
+                                           pts, tree_t, hyps[hyp], cfg, scale_ref, init=(beta, rot, s, R, t))
+    work.done = work.total
+    work.say("fit done")
     # Evaluate on the full template.
     v_shaped = model.shaped_vertices(beta)
     rest = model.rest_joints(vertices=v_shaped)
