@@ -115,6 +115,7 @@ def make_inputs(d: Path) -> Path:
     (d / "captions.json").write_text(json.dumps({"vid_ok": ["a dog walks"]}))
     # a crafted checkpoint: unpickling it would call os.system (it must never run)
     (d / "evil.pt").write_bytes(_evil_pickle(d / "PWNED"))
+    (d / "evil.pkl").write_bytes(_evil_pickle(d / "PWNED"))
     return d
 
 

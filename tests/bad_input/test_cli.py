@@ -68,6 +68,7 @@ CASES = [
     ("model-info-pickled-arrays", ["model", "info", "{in}/pickled.npz"], "not a readable body-model file"),
     ("model-info-other-npz", ["model", "info", "{in}/other.npz"], "not a Kirin body-model file"),
     ("model-info-random-pickle", ["model", "info", "{in}/rand.pkl"], "SMAL"),
+    ("model-info-crafted-pickle", ["model", "info", "{in}/evil.pkl"], "not loaded"),
     ("model-info-folder", ["model", "info", "{in}/folder.npz"], "is a folder"),
     ("model-info-missing", ["model", "info", "{out}/none.npz"], "does not exist"),
     # ---- data check / stats
