@@ -115,7 +115,7 @@ def load_npz(path: str | os.PathLike, what: str) -> dict[str, np.ndarray]:
             head = fh.read(4)
     except OSError as exc:
         raise KirinError(f"The {what} file {path} cannot be read ({exc.strerror or exc}).") from None
-    if head != b"PK\x03\x04":
+    if head not in (b"PK\x03\x04", b"PK\x05\x06"):        # a zip archive (the second: one with no arrays)
         raise KirinError(f"{path} is not a readable {what} file (it is not an .npz archive, so not a Kirin file).")
     try:
         with np.load(path, allow_pickle=False) as data:
