@@ -24,11 +24,17 @@ def _selected(context) -> list:
     return list(sel)
 
 
+def scripted() -> bool:
+    """Background mode (``blender -b``, the PyPI bpy module): nobody sees a selection, and scripts set only the active
+    object or pass a file to Auto-Rig. (A function, so tests can ask for the interactive rules.)"""
+    return bool(bpy.app.background)
+
+
 def kirin_target(context):
     """The object Kirin acts on: the active object when it is selected, else the only selected object, else None.
-    In background mode (scripts, ``blender -b``: nobody sees a selection) the active object counts as it is."""
+    In background mode (:func:`scripted`) the active object counts as it is."""
     obj = getattr(context, "active_object", None)
-    if obj is not None and (obj.select_get() or bpy.app.background):
+    if obj is not None and (obj.select_get() or scripted()):
         return obj
     sel = _selected(context)
     return sel[0] if len(sel) == 1 else None
@@ -295,7 +301,7 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
     @classmethod
     def poll(cls, context):
         why = busy(context)
-        if why is None and not bpy.app.background:   # scripts may pass a file to import instead of a selection
+        if why is None and not scripted():   # scripts may pass a file to import instead of a selection
             why = rig_target_problem(context)
         return True if why is None else _poll_fail(cls, why)
 

@@ -129,7 +129,7 @@ def asset_state(context) -> tuple[str, str, str | None]:
     if arm is not None:
         meshes = operators.skinned_meshes(arm)
         conf = arm.get("kirin_rig_confidence")
-        text = f"Rig: {arm.name}" + (f" ({meshes[0].name})" if len(meshes) == 1 and meshes[0] != obj else "")
+        text = f"Rig: {arm.name}" + (f" ({meshes[0].name})" if len(meshes) == 1 else "")
         hint = f"Rig confidence {float(conf):.2f}" if conf is not None else None
         return text, "ARMATURE_DATA", hint
     if obj.type == "MESH":

@@ -49,6 +49,22 @@ class Recorder:
         self._icon({"icon": icon})
         self.log.append(("label", text))
 
+    def progress(self, factor=0.0, type="BAR", text=""):
+        assert 0.0 <= factor <= 1.0
+        self.log.append(("progress", factor, text))
+
+    def prop_enum(self, data, prop, value, **k):
+        self._icon(k)
+        assert prop in data.bl_rna.properties, f"{type(data).__name__} has no property {prop!r}"
+        assert value in data.bl_rna.properties[prop].enum_items.keys(), f"{prop} has no item {value!r}"
+        self.log.append(("prop", type(data).__name__, prop))
+        self.log.append(("prop_enum", prop, value))
+
+    def menu(self, idname, **k):
+        self._icon(k)
+        assert hasattr(bpy.types, idname), f"unknown menu {idname!r}"
+        self.log.append(("menu", idname))
+
     def prop(self, data, prop, **k):
         self._icon(k)
         assert data is not None, f"prop {prop!r} drawn on None"
@@ -69,6 +85,8 @@ class Recorder:
 def _draw_all(context) -> list:
     log = []
     for cls in panels.CLASSES:
+        if issubclass(cls, bpy.types.Menu):
+            continue
         assert cls.bl_category == "Kirin" and cls.bl_space_type == "VIEW_3D" and cls.bl_region_type == "UI"
         fake = type("P", (), {})()
         fake.layout = Recorder(log)
@@ -87,7 +105,8 @@ def test_panels_with_nothing_selected(addon):
     log = _draw_all(bpy.context)
     assert ("operator", "kirin.auto_rig") in log and ("operator", "kirin.generate") in log
     assert ("operator", "kirin.export") in log
-    assert [c.bl_label for c in panels.CLASSES] == ["Asset", "Motion", "Takes", "Export"]
+    assert [c.bl_label for c in panels.CLASSES if issubclass(c, bpy.types.Panel)] == ["Asset", "Motion", "Takes",
+                                                                                  "Export"]
     # the optional Rodin source is drawn, with the reason it is unavailable (offline here)
     assert ("operator", "kirin.rodin_mesh") in log
     assert ("label", "Rodin needs online access") in log
@@ -110,7 +129,8 @@ def test_panels_with_a_rig_and_takes(addon, shipped_template):
     assert any(e[0] == "label" and "Rig: Kirin" in e[1] for e in log)
     # every Kirin scene property the panels show exists; every one of them is shown somewhere
     shown = {e[2] for e in log if e[0] == "prop" and e[1] == "KirinSceneProperties"}
-    declared = {p.identifier for p in bpy.types.Scene.bl_rna.properties["kirin"].fixed_type.properties} - {"rna_type", "name"}
+    declared = {p.identifier for p in bpy.types.Scene.bl_rna.properties["kirin"].fixed_type.properties} - {
+        "rna_type", "name", "recent_prompts", "last_kind", "last_level", "last_summary"}   # drawn as text, a menu
     assert declared <= shown, declared - shown
 
 
