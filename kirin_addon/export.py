@@ -24,7 +24,7 @@ an empty scene with Blender's own importer and count bones, frames, skinned mesh
 """
 from __future__ import annotations
 
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
 import bpy
@@ -166,21 +166,35 @@ def _fbx_axes_into_bones(objects, settings: dict):
         yield
         return
     undo = []
-    with _skinned_meshes_at_root(objects):
+    with _skinned_meshes_at_root(objects), ExitStack() as stack:
         try:
             for arm in arms:
-                orig, world = arm.data, arm.matrix_world.copy()
-                tmp = orig.copy()
-                arm.data = tmp
-                undo.append((arm, orig, tmp, world))
-                tmp.transform(conv @ world)
+                world = arm.matrix_world.copy()
+                undo.append((arm, world))
+                stack.enter_context(_data_copy(arm)).transform(conv @ world)
                 arm.matrix_world = conv.inverted()
             yield
         finally:
-            for arm, orig, tmp, world in reversed(undo):
-                arm.data = orig
-                bpy.data.armatures.remove(tmp)
+            for arm, world in reversed(undo):
                 arm.matrix_world = world
+
+
+@contextmanager
+def _data_copy(obj):
+    """``obj`` given a copy of its data under the data's own name (what exporters write) for the ``with`` block;
+    yields the copy. Afterwards the original is back and the copy is gone: the artist's data is never edited."""
+    orig = obj.data
+    name = orig.name
+    tmp = orig.copy()
+    orig.name = f"{name}.kirin_orig"
+    tmp.name = name
+    obj.data = tmp
+    try:
+        yield tmp
+    finally:
+        obj.data = orig
+        (bpy.data.armatures if obj.type == "ARMATURE" else bpy.data.meshes).remove(tmp)
+        orig.name = name
 
 
 @contextmanager
@@ -404,8 +418,7 @@ def _fbx_influences(objects, limit: int = MAX_INFLUENCES):
     """FBX: at most ``limit`` bone weights per vertex, renormalised (the FBX exporter writes every vertex-group
     weight; glTF's limit is 4, Unity's default skin quality 4). The limited weights go into a temporary copy of each
     skinned mesh's data (same name while exporting), so the artist's weights are never touched."""
-    undo = []
-    try:
+    with ExitStack() as stack:
         for obj in _skinned(objects):
             arm = next(m.object for m in obj.modifiers if m.type == "ARMATURE" and m.object)
             bones = {b.name for b in arm.data.bones if b.use_deform}
@@ -414,20 +427,9 @@ def _fbx_influences(objects, limit: int = MAX_INFLUENCES):
                     for v in obj.data.vertices]
             if max((len(r) for r in rows), default=0) <= limit:
                 continue
-            orig = obj.data
-            tmp = orig.copy()
-            name = orig.name
-            orig.name = f"{name}.kirin_orig"
-            tmp.name = name
-            obj.data = tmp
-            undo.append((obj, orig, tmp, name))
+            stack.enter_context(_data_copy(obj))
             _limit_rows(obj, rows, limit)
         yield
-    finally:
-        for obj, orig, tmp, name in reversed(undo):
-            obj.data = orig
-            bpy.data.meshes.remove(tmp)
-            orig.name = name
 
 
 def _limit_rows(obj, rows: list, limit: int) -> None:
