@@ -47,6 +47,10 @@ CLI = [
     ("template-render-existing", ["template", "render", "--out", "{out}/existing.glb"], "already exists"),
     # ---- batch through `kirin batch`
     ("kirin-batch-no-jobs", ["batch", "--out", "{out}/o"], "required: --jobs"),
+    ("kirin-batch-overwrite-and-resume", ["batch", "--jobs", "{in}/latin1.jsonl", "--out", "{out}/o", "--overwrite",
+                                          "--resume"], "exclude each other"),
+    ("kirin-batch-workers-0", ["batch", "--jobs", "{in}/latin1.jsonl", "--out", "{out}/o", "--workers", "0"],
+     "--workers must be"),
 ]
 
 BATCH_ARGS = [
