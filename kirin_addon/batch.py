@@ -279,7 +279,8 @@ def read_jobs(path: Path) -> list[dict]:
                 raise JobError(f"the id {_show(job['id'])} is used twice")
             check_job(job)
         except JobError as exc:
-            job = {"id": checked_id or f"line{n}", "_line": n, "_error": f"line {n} of {path.name}: {_sentence(str(exc))}"}
+            job = {"id": checked_id or f"line{n}", "_line": n,
+                   "_error": f"line {n} of {path.name}: {_sentence(str(exc))}"}
         ids.add(job["id"])
         jobs.append(job)
     return jobs
@@ -656,24 +657,32 @@ def _lock(out: Path) -> int | None:
 OTHER_TEMP_AGE_S = 3600      # a marked temporary file in a folder that is no job's of this run: removed after 1 h
 
 
-def clean_stale(out: Path, job_ids, dirs: bool = True) -> int:
+def clean_stale(out: Path, job_ids, dirs: bool = True, locked: bool = True) -> int:
     """Remove what a killed batch left in ``out`` (called while this batch holds the lock on ``out``, so no other
     batch is writing there): ``kirin-batch-*`` folders that hold the marker file, and files with Kirin's
     temporary-file marker in their name in ``out`` and in the folders of ``job_ids``; in other sub-folders (which some
-    other Kirin command might be writing into right now) only marked files older than an hour. Returns how many
-    went."""
+    other Kirin command might be writing into right now) only marked files older than an hour. Without the lock
+    (``locked`` False: no fcntl, Windows) another batch might be running there, so only what is older than an hour
+    goes. Returns how many went."""
     mark = _temp_mark()
     n = 0
+    now = time.time()
+
+    def old(p: Path) -> bool:
+        try:
+            return now - p.stat().st_mtime >= OTHER_TEMP_AGE_S
+        except OSError:
+            return False
     for d in out.glob(TEMP_DIR_PREFIX + "*") if dirs else ():
-        if d.is_dir() and not d.is_symlink() and (d / TEMP_DIR_MARKER).is_file():
+        marker = d / TEMP_DIR_MARKER
+        if d.is_dir() and not d.is_symlink() and marker.is_file() and (locked or old(marker)):
             shutil.rmtree(d, ignore_errors=True)
             n += 1
-    ours = {out, *(out / i for i in job_ids)}
+    ours = {out, *(out / i for i in job_ids)} if locked else {out}
     try:
         others = [d for d in out.iterdir() if d.is_dir() and d not in ours and not d.name.startswith(TEMP_DIR_PREFIX)]
     except OSError:
         others = []
-    now = time.time()
     for folder in [*ours, *others]:
         try:
             entries = list(folder.iterdir())
@@ -683,7 +692,7 @@ def clean_stale(out: Path, job_ids, dirs: bool = True) -> int:
             if not (f.name.startswith(".") and mark in f.name and f.is_file() and not f.is_symlink()):
                 continue
             try:
-                if folder in ours or now - f.stat().st_mtime >= OTHER_TEMP_AGE_S:
+                if (folder in ours and locked) or old(f):
                     f.unlink()
                     n += 1
             except OSError:
@@ -805,7 +814,7 @@ def _main(a, t0: float) -> int:
             records = run_sequential(jobs, out, base, a.overwrite, a.force, a.resume, stream)
         return 130 if CANCEL.flag else 0
     try:
-        stale = clean_stale(out, [j["id"] for j in jobs])
+        stale = clean_stale(out, [j["id"] for j in jobs], locked=lock_fd is not None)
         if stale:
             print(f"kirin batch: removed {stale} temporary file(s)/folder(s) a killed run left in {out}", flush=True)
         print(f"kirin batch: {len(jobs)} job(s) from {jobs_file.name} → {out} ({a.workers} worker(s))", flush=True)
@@ -836,7 +845,7 @@ def _main(a, t0: float) -> int:
         by_id.update({r["id"]: r for r in recs})
         CANCEL.flag = CANCEL.flag or any(r["status"] == CANCELLED for r in recs)
         records = [by_id[j["id"]] for j in jobs]
-        clean_stale(out, [j["id"] for j in jobs], dirs=False)          # what a SIGKILLed worker left
+        clean_stale(out, [j["id"] for j in jobs], dirs=False)   # what this run's killed workers left
         _drop_empty(out, records, existed)
         count = {s: sum(r["status"] == s for r in records) for s in (OK, FAILED, SKIPPED, CANCELLED)}
         report = {"format": "kirin-batch-report", "version": 2, "jobs_file": str(jobs_file), "out": str(out),

@@ -6,7 +6,8 @@
 CASES.json: {"inputs": DIR, "work": DIR, "cli": [[id, argv], …], "batch_args": [[id, argv], …],
 "jobs": [[id, line], …], "operators": [[id, operator, {property: value}, scene set-up], …]}. An operator case
 runs in a fresh factory scene with the add-on registered; its result holds the operator's return (or the error it
-reported: in background mode ``bpy.ops`` raises it as RuntimeError), and the data-block counts before and after. Each CLI/batch case runs in its own folder ``work/<id>`` (made with the same fixtures as
+reported: in background mode ``bpy.ops`` raises it as RuntimeError), and the data-block counts before and after.
+Each CLI/batch case runs in its own folder ``work/<id>`` (made with the same fixtures as
 test_cli.py's); the result holds the exit code, stderr, and the folder's snapshot before and after."""
 from __future__ import annotations
 

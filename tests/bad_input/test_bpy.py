@@ -187,7 +187,8 @@ def _known(case, why):
 
 
 WOLF = str(ROOT.parent / "shared" / "data" / "quaternius" / "Wolf.glb")     # a file with its own rig
-FOLDER = "kirin_addon/import_mesh.py says a folder 'does not exist' (its is_file check; fileio.check_input_file says so)"
+FOLDER = ("kirin_addon/import_mesh.py says a folder 'does not exist' (its is_file check; fileio.check_input_file "
+          "says so)")
 RIGGED = ("kirin_addon/import_mesh.py: refused as already rigged, the file's meshes and materials stay as orphan "
           "data-blocks (issue 20)")
 ORPHAN = "kirin_addon/import_mesh.py leaves the faceless file's mesh data-block behind (orphan data)"
