@@ -790,6 +790,9 @@ def _main(a, t0: float) -> int:
                            "redoes it.")
         if out.exists() and not out.is_dir():
             raise JobError(f"The output {out} is a file, not a folder.")
+        for name in (REPORT, PREV_REPORT):
+            if (out / name).exists() and not (out / name).is_file():
+                raise JobError(f"{out / name} is a folder, so the batch's report cannot be written; move it.")
         jobs = read_jobs(jobs_file)
         if not jobs:
             raise JobError(f"The jobs file {jobs_file} holds no jobs.")

@@ -36,6 +36,7 @@ def case_folder(work: Path, cid: str) -> Path:
     (d / "a_dir.glb").mkdir()
     (d / "a_file").write_text("a file\n")
     (d / "a_file.jsonl").write_text("")
+    (d / "rep" / "report.json").mkdir(parents=True)
     return d
 
 

@@ -59,6 +59,8 @@ def make_inputs(d: Path) -> Path:
         (d / name).mkdir(exist_ok=True)
     (d / "a_file").write_text("a file, not a folder\n")
     _clip(d / JOBS_GOOD_MOTION)
+    (d / "jobs_ok.jsonl").write_text(json.dumps({"id": "ok", "preset": "dog", "motions": [str(d / JOBS_GOOD_MOTION)]})
+                                     + "\n")
     (d / "walk.txt").write_text("not a motion\n")
     (d / "bad.bvh").write_text("HIERARCHY\nROOT Hips\n{\n")
     (d / "existing.npz").write_bytes(b"someone's file")

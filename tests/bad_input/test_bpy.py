@@ -69,6 +69,7 @@ BATCH_ARGS = [
      "exclude each other"),
     ("batch-out-is-file", ["--jobs", "{in}/latin1.jsonl", "--out", "{out}/a_file"], "is a file"),
     ("batch-no-out", ["--jobs", "{in}/latin1.jsonl"], "required: --out"),
+    ("batch-report-is-a-folder", ["--jobs", "{in}/jobs_ok.jsonl", "--out", "{out}/rep"], "report cannot be written"),
 ]
 
 GOOD = {"id": "good", "preset": "dog", "motions": [J]}
