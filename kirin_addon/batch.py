@@ -126,7 +126,8 @@ def _temp_mark() -> str:
 
 # ---- the job schema -----------------------------------------------------------------------------------------------
 def _sentence(msg: str) -> str:
-    return msg.rstrip(".") + "."
+    """One line ending in a full stop (an exception's text may hold newlines: Blender's operator errors do)."""
+    return " ".join(str(msg).split()).rstrip(".") + "."
 
 
 def _show(v, n: int = 40) -> str:
