@@ -53,6 +53,8 @@ def run_demo(out_dir: str | Path = "out", seconds: float = 4.0, overwrite: bool 
     if not seconds > 0:
         raise KirinError(f"--seconds must be positive, got {seconds}.")
     out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise KirinError(f"The output {out} is a file; --out takes a folder.")
     out.mkdir(parents=True, exist_ok=True)
     glb, png, fbx = out / GLB_NAME, out / PNG_NAME, out / FBX_NAME
     for p in (glb, fbx, png) if render else (glb, fbx):

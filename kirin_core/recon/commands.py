@@ -178,6 +178,9 @@ def cli_recon_dataset(args) -> int:
     from .refine import RefineConfig
     from ..fileio import check_input_file
     _check_iters(args.iters_per_epoch)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise KirinError(f"The output {out} is a file; --out takes the dataset folder.")
     lst = check_input_file(args.videos, "video list")
     videos = []
     for ln in lst.read_text(encoding="utf-8").splitlines():

@@ -44,6 +44,7 @@ CLI = [
     # ---- kirin demo (its numbers and outputs before any work)
     ("demo-seconds-nan", ["demo", "--seconds", "nan", "--out", "{out}/d"], "--seconds must be positive"),
     ("demo-seconds-0", ["demo", "--seconds", "0", "--out", "{out}/d"], "--seconds must be positive"),
+    ("demo-out-is-file", ["demo", "--out", "{out}/a_file"], "is a file"),
     ("template-render-existing", ["template", "render", "--out", "{out}/existing.glb"], "already exists"),
     # ---- batch through `kirin batch`
     ("kirin-batch-no-jobs", ["batch", "--out", "{out}/o"], "required: --jobs"),

@@ -146,6 +146,8 @@ CASES = [
     ("export-encoders-max-tokens-0", ["export", "encoders", "--out", "{out}", "--max-tokens", "0"], "at least 3"),
     ("template-build-out-folder", ["template", "build", "--out", "{out}/a_dir"], "is a folder"),
     ("template-build-out-existing", ["template", "build", "--out", "{out}/existing.npz"], "already exists"),
+    ("recon-dataset-out-is-file", ["recon-dataset", "--videos", "{in}/videos_missing.txt", "--captions",
+                                   "{in}/captions.json", "--out", "{out}/a_file"], "is a file"),
     ("recon-dataset-bad-captions", ["recon-dataset", "--videos", "{in}/videos_missing.txt", "--captions",
                                     "{in}/text.json", "--out", "{out}/ds"], "captions"),
     # ---- other commands
