@@ -86,8 +86,10 @@ def rig_target_problem(context) -> str | None:
 # The running long operator's progress, read by the panels (the modal operator refreshes it every timer tick);
 # ``tick`` is when it was last refreshed, so a job whose operator Blender dropped (a file load) does not stay busy.
 JOB: dict = {}
-# The last run's progress trace [(seconds since start, fraction, message)], kept for tests and measurements.
+# The last run's progress trace [(seconds since start, fraction, message)], kept for tests and measurements; and
+# when the last Esc reached a Kirin modal operator (time.perf_counter()), for the Esc-latency measurement.
 LAST_TRACE: list = []
+LAST_ESC: list = []
 
 
 def busy(context=None) -> str | None:
@@ -426,8 +428,8 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
         KirinError = core("errors").KirinError
         prog = self._prog
         if event.type == "ESC" and event.value == "PRESS" and not self._applying:
+            LAST_ESC[:] = [time.perf_counter()]
             prog.cancel = True           # the worker stops at its next fit iteration; nothing waits for it here
-            self._thread.join(timeout=0.3)
             self._stop(context)
             self._discard_import()
             self.report({"INFO"}, "Auto-Rig cancelled; nothing was changed.")
@@ -662,6 +664,7 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
         KirinError = core("errors").KirinError
         prog = self._prog
         if event.type == "ESC" and event.value == "PRESS":
+            LAST_ESC[:] = [time.perf_counter()]
             prog.cancel = True           # the worker stops at its next sampling step; its result is dropped
             self._stop(context)
             self._drop_baked()

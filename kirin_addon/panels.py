@@ -22,6 +22,15 @@ def _wrap_width(context) -> int:
     return max(20, int(width / (6.5 * scale)) - 2)
 
 
+def _field_chars(context) -> int:
+    """Characters a one-line text field beside two icon buttons shows before Blender cuts it in the middle."""
+    region = getattr(context, "region", None)
+    width = region.width if region is not None and region.width > 1 else 300
+    prefs = getattr(context, "preferences", None)
+    scale = (prefs.system.ui_scale if prefs is not None else 1.0) or 1.0
+    return max(10, int((width - 80 * scale) / (6.2 * scale)))
+
+
 def _wrapped(layout, context, text: str, icon: str = "NONE") -> None:
     import textwrap
     col = layout.column(align=True)
@@ -181,7 +190,7 @@ class KIRIN_PT_motion(_KirinPanel, bpy.types.Panel):
         layout = self.layout
         props = context.scene.kirin
         # the whole prompt, wrapped, when the field would cut it; the field, a wide editor and the recent prompts
-        if len(props.prompt) > _wrap_width(context) - 12:
+        if len(props.prompt) > _field_chars(context):
             box = layout.box()
             _wrapped(box, context, props.prompt)
         row = layout.row(align=True)

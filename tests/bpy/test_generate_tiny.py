@@ -42,7 +42,7 @@ def test_generate_operator_bakes_takes(tiny_denoiser, shipped_template):
         p.prompt, p.seconds, p.variations, p.seed, p.root_motion, p.loop = "a dog trots", 2.0, 2, 3, "IN_PLACE", True
         assert bpy.ops.kirin.generate(model=str(tiny_denoiser)) == {"FINISHED"}
         made = takes.takes_of(arm)
-        assert [a.name for a in made] == ["a_dog_trots_s3_v0", "a_dog_trots_s3_v1"]
+        assert [a.name for a in made] == ["dog_trots_s3_v1", "dog_trots_s3_v2"]          # words, seed, variation
         assert arm.animation_data.action == made[0]
         lo, hi = made[0].frame_range
         assert abs((hi - lo) - 2.0 * 30) <= 2                      # 2 s at the scene's 30 fps (+1 loop frame)

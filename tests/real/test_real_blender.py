@@ -111,3 +111,45 @@ def test_ui_panel_auto_rig_and_screenshots(installed, real_blender, clip, denois
     assert res["rodin_vertices"] > 1000
     for name in ("kirin_panel.png", "kirin_posed.png"):
         assert (shots / name).stat().st_size > 10_000
+
+
+def test_ui_artist_session(installed, real_blender):
+    """Issue 22's session on a mesh that is not the template (Quaternius Deer, its rig replaced): greyed buttons say
+    why, real progress in Auto-Rig and Generate (the shipped denoiser), Esc within 0.5 s, the summary stays, Export
+    asks where (unsaved .blend), creates the folder, follows the format, and asks before replacing."""
+    import shutil
+    src = ROOT.parent / "shared" / "data" / "quaternius" / "Deer.glb"
+    if not src.exists():
+        pytest.skip(f"{src} is missing")
+    shutil.copy(src, WORK / "Deer.glb")
+    shots = ROOT / "docs" if os.environ.get("KIRIN_UPDATE_DOCS") == "1" else WORK / "session_shots"
+    out = WORK / "session_out"
+    shutil.rmtree(out, ignore_errors=True)
+    res = _result(real_blender.run("-P", "tests/real/ui_session.py", "--", "/project/build/real/Deer.glb",
+                                   "/project/" + shots.relative_to(ROOT).as_posix(),
+                                   "/project/" + out.relative_to(ROOT).as_posix(), ui=True, timeout=900))
+    (WORK / "session_result.json").write_text(json.dumps(res, indent=1))       # the measurements, for the record
+    assert "error" not in res, res.get("error")
+    assert res["ui_category"] == "Kirin"
+    # nothing selected (the startup Cube active but unselected): the box says so, the buttons are greyed with reasons
+    assert res["asset_nothing"][0] == "Nothing selected"
+    assert res["polls_nothing"] == {"auto_rig": False, "generate": False, "export": False}
+    assert all(res["poll_why"].get(f"kirin.{n}") for n in ("auto_rig", "generate", "export"))
+    assert res["import"] == ["FINISHED"] and res["asset_mesh"][0].startswith("Mesh: ")
+    # Auto-Rig: Esc cancels within 0.5 s and changes nothing; the full run's bar moves at least every 2 s
+    assert res["rig_modal_before_esc"] and res["esc_latency_auto_rig_s"] < 0.5
+    assert res["objects_after_esc"] == res["objects_before_esc"]
+    assert res["bones"] == 35 and res["rig_panel_gap_s"] < 2.0 and res["rig_panel_values"] > 20
+    assert res["rig_summary"][0] == "Auto-Rig" and "confidence" in res["rig_summary"][2]
+    assert "GEOMETRY_OT_attribute_convert" not in res["info_log_ops"]
+    # Generate: the same for sampling, decoding and baking; readable take names; the prompt remembered
+    assert res["gen_modal_before_esc"] and res["esc_latency_generate_s"] < 0.5 and res["takes_after_cancel"] == 0
+    assert res["gen_panel_gap_s"] < 2.0 and len(res["takes"]) == 2
+    assert all(n.startswith("deer_trots_forward_then_stops_s0_v") for n in res["takes"])
+    assert res["recent"][0].startswith("a deer trots forward")
+    # Export: a browser for an unsaved .blend; a missing folder made; FBX preset → .fbx; overwrite asked
+    assert res["blend_saved"] is False and res["export_browser_invoke"] == ["RUNNING_MODAL"]
+    assert res["file_browser_open"] and res["file_browser_closed"]
+    assert res["export_settings"][:2] == ["FBX", "unity"] and res["export_settings"][2].endswith("deer.fbx")
+    assert res["export_file"] and "Created the folder" in res["export_summary"]
+    assert res["overwritten_after_confirm"]

@@ -1,0 +1,302 @@
+"""The artist's session (issue 22) in the real Blender with a window:
+``real-blender run --ui -- -P tests/real/ui_session.py -- MESH SHOTS_DIR OUT_DIR``.
+
+On a mesh that is not the template (a Quaternius GLB, imported with its rig replaced): the Asset box with nothing
+selected, Import, Auto-Rig the interactive way (worker thread, modal, timer) once cancelled with a real Esc key and
+once to the end, Generate (2 variations, the shipped denoiser) once cancelled with Esc and once to the end, then
+Export from an unsaved .blend (a file browser opens instead of writing to '//'), Export into a missing folder
+(created), and Export again over the file (the confirmation answered with a real Return key). Every 0.05 s a timer
+samples what the panel shows (the running job's fraction), and the worker's own progress trace is kept, so the
+longest stretch without movement is measured per stage; Esc latency is the time from the key to the modal operator
+being gone. Screenshots of the panel at each step and of a posed and an animated frame go to SHOTS_DIR. Prints one
+JSON line (KIRIN_RESULT …) and quits."""
+import importlib
+import json
+import os
+import subprocess
+import sys
+import time
+
+import bpy
+
+argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+MESH = argv[0]
+SHOTS = argv[1] if len(argv) > 1 else "/project/build/real/session_shots"
+OUT = argv[2] if len(argv) > 2 else "/project/build/real/session_out"
+EXT = "bl_ext.user_default.kirin"
+ops_mod = importlib.import_module(f"{EXT}.operators")
+panels_mod = importlib.import_module(f"{EXT}.panels")
+
+R: dict = {"shots": []}
+S = {"step": "start", "t": time.time()}
+SAMPLES: list = []          # (time, kind, fraction) as the panel would draw it
+
+
+def view3d():
+    win = bpy.context.window_manager.windows[0]
+    area = max((a for a in win.screen.areas if a.type == "VIEW_3D"), key=lambda a: a.width * a.height)
+    region = next(r for r in area.regions if r.type == "WINDOW")
+    ui = next(r for r in area.regions if r.type == "UI")
+    return win, area, region, ui
+
+
+def shot(name, crop_ui=False):
+    os.makedirs(SHOTS, exist_ok=True)
+    cmd = ["import", "-window", "root"]
+    if crop_ui:
+        win, area, region, ui = view3d()
+        cmd += ["-crop", f"{ui.width}x{ui.height}+{ui.x}+{win.height - ui.y - ui.height}", "+repage"]
+    subprocess.run(cmd + [f"{SHOTS}/{name}"], check=True)
+    R["shots"].append(name)
+
+
+def key(name, delay=0.2):
+    win, area, region, ui = view3d()
+    x, y = region.x + region.width // 2, win.height - (region.y + region.height // 2)
+    subprocess.run(["xdotool", "mousemove", str(x), str(y), "sleep", str(max(delay, 0.05))], check=False)
+    t = time.perf_counter()
+    subprocess.run(["xdotool", "key", name], check=False)
+    R.setdefault("xdotool_key_s", []).append(round(time.perf_counter() - t, 3))   # its start-up, for the record
+    return t
+
+
+def modal_names():
+    win = bpy.context.window_manager.windows[0]
+    return [op.bl_idname for op in getattr(win, "modal_operators", [])]
+
+
+def invoke(op, **kw):
+    win, area, region, ui = view3d()
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        return sorted(op("INVOKE_DEFAULT", **kw))
+
+
+def sampler():
+    """What the panel would draw, every 0.05 s (the panels read operators.JOB)."""
+    job = ops_mod.JOB
+    if job and ops_mod.busy() is not None:
+        SAMPLES.append((time.perf_counter(), job["kind"], float(job["fraction"]), job["message"]))
+    return 0.05
+
+
+def gaps(kind):
+    """Longest time the panel's fraction did not change, and how many distinct values it showed."""
+    pts = [(t, f) for t, k, f, _ in SAMPLES if k == kind]
+    if len(pts) < 2:
+        return None, len(pts)
+    longest, last_t, last_f = 0.0, pts[0][0], pts[0][1]
+    for t, f in pts[1:]:
+        if f != last_f:
+            longest, last_t, last_f = max(longest, t - last_t), t, f
+    longest = max(longest, pts[-1][0] - last_t)
+    return round(longest, 2), len({f for _, f in pts})
+
+
+def trace_stats():
+    """From the worker's own trace: per stage (message before ' ('), the longest gap between reports."""
+    tr = list(ops_mod.LAST_TRACE)
+    per = {}
+    for (t0, _, m0), (t1, _, _) in zip(tr, tr[1:]):
+        stage = m0.split(" (")[0].rstrip("0123456789/ ")
+        per[stage] = max(per.get(stage, 0.0), t1 - t0)
+    return {k: round(v, 3) for k, v in per.items()}, round(tr[-1][0], 2) if tr else None
+
+
+def wait_gone(name, t_key, field):
+    """Poll every 0.01 s until the modal operator is gone; Esc latency from the key press."""
+    def poll():
+        if name not in modal_names():
+            R[field] = round(time.perf_counter() - t_key, 3)
+            esc = list(ops_mod.LAST_ESC)
+            R[field.replace("_s", "_seen_by_operator_s")] = round(esc[0] - t_key, 3) if esc else None
+            return None
+        if time.perf_counter() - t_key > 10:
+            R[field] = "not cancelled after 10 s"
+            return None
+        return 0.01
+    bpy.app.timers.register(poll, first_interval=0.0)
+
+
+def panel_state():
+    return list(panels_mod.asset_state(bpy.context))
+
+
+def step():
+    s = S
+    try:
+        now = time.time()
+        if s["step"] == "start":
+            s["_online"] = bpy.context.preferences.system.use_online_access
+            bpy.context.preferences.system.use_online_access = False
+            win, area, region, ui = view3d()
+            space = area.spaces.active
+            space.show_region_ui = True
+            space.shading.type = "SOLID"
+            for o in bpy.context.view_layer.objects:
+                o.select_set(False)                       # the startup Cube stays active, unselected
+            s["step"] = "tab"
+            return 1.0
+        if s["step"] == "tab":
+            win, area, region, ui = view3d()
+            if ui.active_panel_category != "Kirin" and s.setdefault("tries", 0) < 60:
+                s["tries"] += 1
+                x = ui.x + ui.width - 10
+                y = win.height - (ui.y + ui.height) + 20 + 12 * s["tries"]
+                subprocess.run(["xdotool", "mousemove", str(x), str(y), "click", "1"], check=False)
+                return 0.25
+            R["ui_category"] = ui.active_panel_category
+            R["asset_nothing"] = panel_state()
+            R["polls_nothing"] = {n: getattr(bpy.ops.kirin, n).poll() for n in ("auto_rig", "generate", "export")}
+            R["poll_why"] = dict(ops_mod.POLL_WHY)
+            shot("session_1_nothing_selected.png", crop_ui=True)
+            r = bpy.ops.kirin.import_mesh(filepath=MESH, strip_rig=True)
+            R["import"] = sorted(r)
+            obj = bpy.context.view_layer.objects.active
+            R["mesh"] = [obj.name, len(obj.data.vertices)]
+            for o in list(bpy.data.objects):               # the startup Cube, Camera, Light go (a clean view)
+                if o is not obj:
+                    bpy.data.objects.remove(o)
+            win, area, region, ui = view3d()
+            with bpy.context.temp_override(window=win, area=area, region=region):
+                bpy.ops.view3d.view_axis(type="FRONT")
+                bpy.ops.view3d.view_orbit(angle=0.7, type="ORBITLEFT")
+                bpy.ops.view3d.view_orbit(angle=0.3, type="ORBITUP")
+                bpy.ops.view3d.view_selected()
+            s["step"] = "imported"
+            return 1.0
+        if s["step"] == "imported":
+            R["asset_mesh"] = panel_state()
+            shot("session_2_mesh.png", crop_ui=True)
+            R["rig_cancel_invoke"] = invoke(bpy.ops.kirin.auto_rig)
+            s["step"], s["t"] = "rig_cancel", now
+            return 1.5
+        if s["step"] == "rig_cancel":
+            R["rig_modal_before_esc"] = "KIRIN_OT_auto_rig" in modal_names()
+            R["objects_before_esc"] = sorted(o.name for o in bpy.data.objects)
+            t_key = key("Escape", 0.0)
+            wait_gone("KIRIN_OT_auto_rig", t_key, "esc_latency_auto_rig_s")
+            s["step"] = "rig"
+            return 1.5
+        if s["step"] == "rig":
+            R["objects_after_esc"] = sorted(o.name for o in bpy.data.objects)
+            SAMPLES.clear()
+            R["rig_invoke"] = invoke(bpy.ops.kirin.auto_rig)
+            s["step"], s["t"], s["shot"] = "rig_wait", now, False
+            return 0.5
+        if s["step"] == "rig_wait":
+            if "KIRIN_OT_auto_rig" in modal_names() and now - s["t"] < 600:
+                if not s["shot"] and now - s["t"] > 1.0:
+                    shot("session_3_auto_rig_progress.png", crop_ui=True)
+                    s["shot"] = True
+                return 0.25
+            R["rig_s"] = round(now - s["t"], 1)
+            R["rig_panel_gap_s"], R["rig_panel_values"] = gaps("Auto-Rig")
+            R["rig_trace_gaps"], R["rig_trace_s"] = trace_stats()
+            arms = [o for o in bpy.data.objects if o.type == "ARMATURE"]
+            R["bones"] = len(arms[0].data.bones) if arms else 0
+            p = bpy.context.scene.kirin
+            R["rig_summary"] = [p.last_kind, p.last_level, p.last_summary]
+            R["info_log_ops"] = [o.bl_idname for o in bpy.context.window_manager.operators][-40:]
+            R["asset_rig"] = panel_state()
+            s["step"] = "rigged"
+            return 1.0
+        if s["step"] == "rigged":
+            shot("session_4_rigged.png", crop_ui=True)
+            p = bpy.context.scene.kirin
+            p.prompt = "a deer trots forward, then stops and looks around, its tail swishing"
+            p.variations, p.seconds, p.seed = 2, 4.0, 0
+            R["gen_cancel_invoke"] = invoke(bpy.ops.kirin.generate)
+            s["step"] = "gen_cancel"
+            return 0.8
+        if s["step"] == "gen_cancel":
+            R["gen_modal_before_esc"] = "KIRIN_OT_generate" in modal_names()
+            t_key = key("Escape", 0.0)
+            wait_gone("KIRIN_OT_generate", t_key, "esc_latency_generate_s")
+            s["step"] = "gen"
+            return 1.5
+        if s["step"] == "gen":
+            R["takes_after_cancel"] = sum(1 for a in bpy.data.actions if a.get("kirin_take"))
+            SAMPLES.clear()
+            R["gen_invoke"] = invoke(bpy.ops.kirin.generate)
+            s["step"], s["t"], s["shot"] = "gen_wait", now, False
+            return 0.3
+        if s["step"] == "gen_wait":
+            if "KIRIN_OT_generate" in modal_names() and now - s["t"] < 300:
+                if not s["shot"] and any(k == "Generate" and f > 0.2 for _, k, f, _ in SAMPLES):
+                    shot("session_5_generate_progress.png", crop_ui=True)
+                    s["shot"] = True
+                return 0.1
+            R["gen_s"] = round(now - s["t"], 1)
+            R["gen_panel_gap_s"], R["gen_panel_values"] = gaps("Generate")
+            R["gen_trace_gaps"], R["gen_trace_s"] = trace_stats()
+            R["takes"] = [a.name for a in bpy.data.actions if a.get("kirin_take")]
+            p = bpy.context.scene.kirin
+            R["gen_summary"] = [p.last_kind, p.last_level, p.last_summary]
+            R["recent"] = [r.text for r in p.recent_prompts]
+            sc = bpy.context.scene
+            sc.frame_set(sc.frame_start + (sc.frame_end - sc.frame_start) // 3)
+            s["step"] = "generated"
+            return 1.0
+        if s["step"] == "generated":
+            shot("session_6_generated.png", crop_ui=True)
+            subprocess.run(["xdotool", "mousemove", "700", "500"], check=False)
+            shot("session_posed.png")
+            sc = bpy.context.scene
+            sc.frame_set(sc.frame_start + 2 * (sc.frame_end - sc.frame_start) // 3)
+            s["step"] = "animated"
+            return 0.8
+        if s["step"] == "animated":
+            shot("session_animated.png")
+            # Export from an unsaved .blend with no file chosen: a file browser, never a silent '//'
+            R["blend_saved"] = bool(bpy.data.filepath)
+            R["export_browser_invoke"] = invoke(bpy.ops.kirin.export)
+            s["step"] = "browser"
+            return 1.5
+        if s["step"] == "browser":
+            wm = bpy.context.window_manager
+            R["file_browser_open"] = any(a.type == "FILE_BROWSER" for w in wm.windows for a in w.screen.areas)
+            shot("session_7_export_browser.png")
+            key("Escape", 0.0)                           # the artist closes it: nothing written
+            s["step"] = "export"
+            return 1.5
+        if s["step"] == "export":
+            wm = bpy.context.window_manager
+            R["file_browser_closed"] = not any(a.type == "FILE_BROWSER" for w in wm.windows for a in w.screen.areas)
+            p = bpy.context.scene.kirin
+            p.export_format = "FBX"
+            p.export_path = f"{OUT}/new_folder/deer.glb"     # a missing folder, the other format's extension
+            p.export_engine = "unity"                        # an FBX preset: the format and extension follow
+            R["export_settings"] = [p.export_format, p.export_engine, p.export_path]
+            R["export_invoke"] = invoke(bpy.ops.kirin.export)
+            R["export_summary"] = p.last_summary
+            R["export_file"] = os.path.exists(f"{OUT}/new_folder/deer.fbx")
+            s["mtime"] = os.stat(f"{OUT}/new_folder/deer.fbx").st_mtime_ns if R["export_file"] else 0
+            s["step"] = "export_panel"
+            return 1.0
+        if s["step"] == "export_panel":
+            shot("session_8_exported.png", crop_ui=True)
+            time.sleep(0.05)
+            R["overwrite_invoke"] = invoke(bpy.ops.kirin.export)    # the file exists: Blender asks
+            s["step"] = "confirm"
+            return 1.0
+        if s["step"] == "confirm":
+            shot("session_9_overwrite_confirm.png")
+            key("Return", 0.0)
+            s["step"] = "confirmed"
+            return 2.0
+        if s["step"] == "confirmed":
+            st = os.stat(f"{OUT}/new_folder/deer.fbx").st_mtime_ns
+            R["overwritten_after_confirm"] = st != s["mtime"]
+            s["step"] = "done"
+    except Exception:  # noqa: BLE001
+        import traceback
+        R["error"] = traceback.format_exc()
+    if "_online" in s:
+        bpy.context.preferences.system.use_online_access = s.pop("_online")
+    print("KIRIN_RESULT " + json.dumps(R), flush=True)
+    bpy.ops.wm.quit_blender()
+    return None
+
+
+bpy.app.timers.register(sampler, first_interval=1.0, persistent=True)
+bpy.app.timers.register(step, first_interval=2.0)
