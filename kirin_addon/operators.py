@@ -198,8 +198,12 @@ class _ModalProgress:
     def _show(self, context, fraction: float, message: str) -> None:
         """One timer tick's feedback: the panel's bar, the window progress and the status line."""
         fraction = max(0.0, min(1.0, float(fraction)))
+        shown = (int(1000 * fraction), message)
         JOB.update(kind=self._kind, fraction=fraction, message=message, tick=time.monotonic())
-        context.window_manager.progress_update(int(1000 * fraction))
+        if shown == getattr(self, "_shown", None):       # nothing new: no redraw (software GL redraws are slow)
+            return
+        self._shown = shown
+        context.window_manager.progress_update(shown[0])
         if context.workspace is not None:
             context.workspace.status_text_set(f"Kirin {self._kind}: {100 * fraction:.0f} % — {message} "
                                               "(Esc to cancel)")

@@ -188,6 +188,7 @@ def rig_mesh(mesh: Mesh, model: BodyModel, *, mode: str = "clean", max_influence
     t0 = time.perf_counter()
     report(0.0, "sampling the surface")
     pts = sample_surface(mesh.vertices, mesh.faces, cfg.n_samples, seed=cfg.seed)
+    report(0.01, "looking for a base under the animal")
     # A base plate or ground patch is left out of the fit (the template has nothing to match it; a plate 1.3× the
     # footprint turned every orientation hypothesis), and the animal itself resampled as densely as without it.
     support, up_hint, top = support_points(pts)
@@ -208,6 +209,7 @@ def rig_mesh(mesh: Mesh, model: BodyModel, *, mode: str = "clean", max_influence
     timings["sample"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
+    report(0.03, "preparing the fit")
     fit = fit_template(model, pts, cfg, progress=lambda f, m: report(0.05 + 0.8 * f, m), up_hint=up_hint)
     fit.warnings[:0] = notes
     timings["fit"] = time.perf_counter() - t0

@@ -468,20 +468,25 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
     # iterated scan only looks at the plausible ones.
     rest_rot = np.broadcast_to(np.eye(3), (NUM_JOINTS, 3, 3)).copy()
     x0 = scan_prob.v0
+    n_order = min(len(hyps), max(1, cfg.scan_keep))
+    starts = [model.preset(n) for n in cfg.preset_starts if n in model.presets]
+    n_refine = min(n_order, 3 * cfg.keep_hypotheses)
+    mid_prob = _Problem(model, FitConfig(**{**cfg.__dict__, "n_template": cfg.mid_template}))
+    scan_unit, mid_unit, full_unit = (_Work.unit(scan_prob, False), _Work.unit(mid_prob, True),
+                                      _Work.unit(prob, True))
+    rank_unit = 0.5 * scan_unit                 # one Chamfer evaluation, no Jacobian (measured: ~half an iteration)
+    work = _Work(progress, rank_unit * len(hyps)
+                 + scan_unit * (3 * n_order + cfg.coarse_iterations * (n_refine + len(starts) + 1))
+                 + mid_unit * cfg.fine_iterations * (cfg.keep_hypotheses + 1)
+                 + full_unit * max(cfg.polish_iterations, 0))
     ranked = []
     for i, R0 in enumerate(hyps):
         s0, _, t0 = _moment_similarity(scan_prob, np.zeros(scan_prob.S), rest_rot, R0, scan_pts)
         d_tx, _, d_xt, _ = _chamfer(s0 * x0 @ R0.T + t0, scan_pts, scan_tree)
         ranked.append((float((d_tx ** 2).mean() + (d_xt ** 2).mean()), i))
-    order = [i for _, i in sorted(ranked)[:max(1, cfg.scan_keep)]]
-    starts = [model.preset(n) for n in cfg.preset_starts if n in model.presets]
-    n_refine = min(len(order), 3 * cfg.keep_hypotheses)
-    mid_prob = _Problem(model, FitConfig(**{**cfg.__dict__, "n_template": cfg.mid_template}))
-    scan_unit, mid_unit, full_unit = (_Work.unit(scan_prob, False), _Work.unit(mid_prob, True),
-                                      _Work.unit(prob, True))
-    work = _Work(progress, scan_unit * (3 * len(order) + cfg.coarse_iterations * (n_refine + len(starts) + 1))
-                 + mid_unit * cfg.fine_iterations * (cfg.keep_hypotheses + 1)
-                 + full_unit * max(cfg.polish_iterations, 0))
+        work.done += rank_unit
+        work.say(f"ranking orientation {i + 1}/{len(hyps)}")
+    order = [i for _, i in sorted(ranked)[:n_order]]
     coarse = []
     for k, i in enumerate(order):
         params, cost = work.fit(scan_prob, False, 3, f"orientation {k + 1}/{len(order)}",
