@@ -49,6 +49,8 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
                              "export a denoiser checkpoint as a one-step ONNX graph + config json (torch)"),
     ("generate",): ("kirin_core.diffusion.generate", "cli_generate",
                     "prompt (+ image) → motion clip .npz/.bvh through the ONNX run-time path"),
+    ("direct",): ("kirin_core.diffusion.direct", "cli_direct",
+                  "direct the animal from a JSON spec: prompt segments joined, a path, in-between, re-do a range"),
     ("bench", "generate"): ("kirin_core.diffusion.bench", "cli_bench", "speed of a 4-second generation, with ratios"),
     ("recon",): ("kirin_core.recon.commands", "cli_recon", "video folder (estimates, keypoints, masks, tracks) → motion clip (torch)"),
     ("recon-dataset",): ("kirin_core.recon.commands", "cli_recon_dataset",
@@ -214,6 +216,12 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
                              (("--raw",), dict(action="store_true", help="export the raw weights, not the EMA")),
                              (("--encoder-tag",), dict(default=None, help="override the recorded encoder tag")),
                              (("--overwrite",), dict(action="store_true"))],
+    ("direct",): [(("spec",), dict(help='JSON: {"segments": [{"prompt", "seconds"}…]} | {"path": [[x, y(, t)]…], '
+                                        '"prompt", "seconds"} | {"inbetween": {"from", "to"}, …} | '
+                                        '{"redo": {"clip", "from", "to"}, "prompt"}')),
+                  (("--out",), dict(required=True, help="clip .npz or .bvh")),
+                  (("--model",), dict(default=None, help="denoiser .onnx (default models/kirin_denoiser.onnx)")),
+                  (("--overwrite",), dict(action="store_true"))],
     ("generate",): [(("--prompt",), dict(default="")), (("--image",), dict(default=None)),
                     (("--seconds",), dict(type=float, default=4.0)), (("--seed",), dict(type=int, default=0)),
                     (("--guidance",), dict(type=float, default=None, help="classifier-free guidance g (> 0)")),

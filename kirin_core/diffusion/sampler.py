@@ -160,10 +160,16 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
                     guidance: float = 1.5, variations: int = 1, steps: int = DEFAULT_SAMPLE_STEPS,
                     train_steps: int = 1000, method: str = "ddpm", schedule: str = "cosine",
                     progress: Callable[[int, int], None] | None = None,
-                    flight_guidance: float = FLIGHT_GUIDANCE) -> np.ndarray:
+                    flight_guidance: float = FLIGHT_GUIDANCE, known: np.ndarray | None = None,
+                    known_mask: np.ndarray | None = None) -> np.ndarray:
     """(K, T, D) denormalised float64 features. ``step(feed) → x̂0`` is the ONNX session or the torch model. Rows of
     each call: K conditional, K unconditional, then (flight clock, ``flight_guidance`` > 0, the noisier steps
-    t ≥ FLIGHT_GUIDANCE_FROM·T) one conditional row without the clock for each variation that drew a jump."""
+    t ≥ FLIGHT_GUIDANCE_FROM·T) one conditional row without the clock for each variation that drew a jump.
+
+    Inpainting (MDM's editing, for :mod:`kirin_core.diffusion.direct`): with ``known`` ((T, D) or (K, T, D)
+    denormalised features) and ``known_mask`` (broadcastable to (K, T, D), weights in [0, 1]), every step's guided x̂0
+    is ``m·known + (1 − m)·x̂0`` — the known frames or feature blocks (a take's frames, a path's root velocities)
+    are held and the network fills the rest consistently with them; a mask easing from 1 to 0 joins them smoothly."""
     if not guidance > 0:
         raise KirinError(f"The guidance scale must be positive; got {guidance}.")
     if not flight_guidance >= 0:
@@ -188,6 +194,15 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
             jumpers = np.flatnonzero(flight["flight"][:k].max(axis=1) > 0)
     if flight is not None:                # the jumpers' extra rows: their conditional rows without the flight clock
         flight = {n: np.concatenate([v, np.zeros_like(v[jumpers])], 0) for n, v in flight.items()}
+    held = None
+    if known is not None:
+        if known_mask is None:
+            raise KirinError("Inpainting needs a mask saying which features are known.")
+        known_n = stats.normalise(np.broadcast_to(np.asarray(known, np.float64), (k, frames, FEATURE_DIM)))
+        m = np.broadcast_to(np.clip(np.asarray(known_mask, np.float64), 0.0, 1.0), (k, frames, FEATURE_DIM))
+        if not (np.all(np.isfinite(known_n[m > 0])) and np.all(np.isfinite(m))):
+            raise KirinError("The known features for inpainting contain NaN or infinite values.")
+        held = (np.where(m > 0, known_n, 0.0), m)
     both = np.arange(2 * k)
     guided_rows = np.r_[both, jumpers]
     fixed = {}                                        # the constant part of the feed, with and without the extra rows
@@ -208,12 +223,16 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
         x0 = guide(out[:k], out[k:2 * k], guidance)
         if guided:
             x0[jumpers] += flight_guidance * (out[jumpers] - out[2 * k:])
+        if held is not None:
+            x0 = held[1] * held[0] + (1.0 - held[1]) * x0
         if clock is not None:
             clock.update(x0)
         return x0
 
     x = sample_loop(denoise, (k, frames, FEATURE_DIM), sched, np.random.default_rng(seed), method=method,
                     progress=progress)
+    if held is not None:                     # the last step's posterior mean, held exactly where fully known
+        x = np.where(held[1] >= 1.0, held[0], x)
     return stats.denormalise(x)
 
 
@@ -450,7 +469,8 @@ class OnnxDenoiser:
 
     def sample(self, cond: Conditions, frames: int, seed: int = 0, guidance: float | None = None,
                variations: int = 1, steps: int | None = None, method: str | None = None,
-               progress=None, flight_guidance: float | None = None) -> np.ndarray:
+               progress=None, flight_guidance: float | None = None, known: np.ndarray | None = None,
+               known_mask: np.ndarray | None = None) -> np.ndarray:
         """(K, T, D) denormalised features; guidance, flight guidance, steps and method default to the ones the
         model's json records (its ``guidance``, ``flight_guidance``, ``schedule.sample_steps``,
         ``schedule.method``; :data:`FLIGHT_GUIDANCE` where it records none)."""
@@ -462,7 +482,8 @@ class OnnxDenoiser:
                                guidance=float(self.meta.get("guidance", 1.5) if guidance is None else guidance),
                                variations=variations, steps=int(steps or sch.get("sample_steps", 50)),
                                train_steps=int(sch["train_steps"]), method=method, schedule=sch.get("kind", "cosine"),
-                               progress=progress, flight_guidance=flight_guidance)
+                               progress=progress, flight_guidance=flight_guidance, known=known,
+                               known_mask=known_mask)
 
 
 def load_model(path: str | os.PathLike | None = None, threads: int | None = None) -> OnnxDenoiser:

@@ -1,0 +1,326 @@
+"""Directing the generated animal (issue 23): long sequences of prompts, a path on the ground, the motion between two
+poses, and re-doing part of a take — all with the one shipped denoiser, by inpainting its features (MDM's editing:
+the known frames or feature blocks are held in every step's x̂0 and the network fills the rest,
+:func:`kirin_core.diffusion.sampler.sample_features`).
+
+* :func:`sequence_features` — segments (prompt, seconds) joined into one motion of any length: each window after
+  the first starts with the last :data:`OVERLAP` seconds of the one before, held and then eased free
+  (:func:`join_mask`), so the joins have no seam in the features; the whole is decoded once.
+* :func:`path_features` — the root's yaw and planar velocity blocks held to follow ground points (times optional: at
+  an even pace over ``seconds`` otherwise); the body faces along the path, turns as wide as the path.
+* :func:`inbetween_features` — the first and last frame held to two given poses (two clips' end and start).
+* :func:`redo_features` — frames [a, b) of a take sampled anew with a new seed or prompt, the rest held, the hold
+  easing in and out over :data:`REDO_EASE` seconds inside the range so it joins without a pop.
+
+bpy-free. :func:`direct` runs a JSON spec (``kirin direct SPEC.json``, batch jobs' ``direct`` field).
+"""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from ..errors import KirinError
+from ..motion.clip import MotionClip
+from ..motion.features import FEATURE_DIM, SLICES, encode, initial_state, rot_z, wrap_angle
+from .sampler import FPS, MAX_SECONDS
+
+OVERLAP = 1.0           # seconds of the previous window held at the start of the next
+REDO_EASE = 0.4         # seconds over which a re-done range's hold eases off and back on
+MAX_FRAMES = int(round(MAX_SECONDS * FPS))
+MAX_TOTAL_SECONDS = 120.0
+_ROOT = np.r_[np.arange(SLICES["root_yaw_velocity"].start, SLICES["root_yaw_velocity"].stop),
+              np.arange(SLICES["root_velocity"].start, SLICES["root_velocity"].stop)]
+Say = Callable[[str], None]
+
+
+def _frames(seconds: float) -> int:
+    return max(int(round(float(seconds) * FPS)), 2)
+
+
+def _sample(gen, prompt: str, image, frames: int, seed: int, known=None, mask=None, guidance=None,
+            say: Say = print) -> np.ndarray:
+    cond = gen.conditions(prompt, image, say)
+    return gen.features(cond, frames / FPS, seed=int(seed), guidance=guidance, known=known, known_mask=mask)[0]
+
+
+# ---- long sequences ------------------------------------------------------------------------------------------------
+def sequence_features(gen, segments: Sequence[tuple[str, float]], seed: int = 0, image=None, guidance=None,
+                      overlap: float = OVERLAP, say: Say = print,
+                      progress: Callable[[int, int], None] | None = None) -> np.ndarray:
+    """(T, D) features of the segments one after another (each ``(prompt, seconds)``, seconds ≤ 10 − overlap)."""
+    if not segments:
+        raise KirinError("A sequence needs at least one segment (a prompt and its seconds).")
+    ov = _frames(overlap)
+    total = sum(float(s) for _, s in segments)
+    if total > MAX_TOTAL_SECONDS:
+        raise KirinError(f"The sequence is {total:g} s long; Kirin joins up to {MAX_TOTAL_SECONDS:g} s.")
+    out = None
+    for i, (prompt, seconds) in enumerate(segments):
+        if not (np.isfinite(float(seconds)) and float(seconds) > 0):
+            raise KirinError(f"Segment {i + 1} ({prompt!r}) needs a positive length in seconds, got {seconds}.")
+        own = _frames(seconds)
+        if own + (ov if i else 0) > MAX_FRAMES:
+            limit = MAX_SECONDS - (overlap if i else 0.0)
+            raise KirinError(f"Segment {i + 1} ({prompt!r}) is {float(seconds):g} s; a segment is at most "
+                             f"{limit:g} s — split it into two segments.")
+        if out is None:
+            out = _sample(gen, prompt, image, own, seed, guidance=guidance, say=say)
+        else:
+            frames = own + ov
+            known = np.zeros((frames, FEATURE_DIM))
+            known[:ov] = out[-ov:]
+            f = _sample(gen, prompt, image, frames, seed + 7919 * i, known, join_mask(frames, ov), guidance, say)
+            out = np.concatenate([out[:-ov], f], 0)
+        if progress is not None:
+            progress(i + 1, len(segments))
+    return out
+
+
+def join_mask(frames: int, overlap: int) -> np.ndarray:
+    """(frames, 1) hold of the previous window's last ``overlap`` frames: fully held over their first half, then
+    easing to free (cosine) over the second — a cross-fade the network completes, so the join has neither a seam
+    (the held frames are the previous window's own) nor a pop where the held part ends."""
+    mask = np.zeros((frames, 1))
+    hard = overlap // 2
+    mask[:hard] = 1.0
+    ease = overlap - hard
+    mask[hard:overlap, 0] = 0.5 * (1 + np.cos(np.pi * (np.arange(ease) + 1) / (ease + 1)))
+    return mask
+
+
+# ---- a path on the ground ------------------------------------------------------------------------------------------
+def path_root_features(points: np.ndarray, seconds: float | None = None) -> tuple[np.ndarray, tuple[float, float, float]]:
+    """The root blocks that follow ``points`` ((N, 2) ground points, or (N, 3) with times in seconds as the third
+    column): (T, 3) [yaw velocity, velocity x, velocity y] in the features' heading frame, and the start (x, y, ψ)
+    for decoding. Without times the path is walked at an even pace over ``seconds``."""
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] not in (2, 3) or len(p) < 2 or not np.all(np.isfinite(p)):
+        raise KirinError("A path is a list of at least two finite ground points [x, y] (or [x, y, seconds]).")
+    xy = p[:, :2]
+    seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+    if seg.sum() < 1e-6:
+        raise KirinError("The path's points are all in one place; give points that go somewhere.")
+    if p.shape[1] == 3:
+        times = p[:, 2] - p[0, 2]
+        if np.any(np.diff(times) <= 0):
+            raise KirinError("The path's times must increase from point to point.")
+    else:
+        if seconds is None or not float(seconds) > 0:
+            raise KirinError("A path without times needs the motion's length in seconds.")
+        times = np.concatenate([[0.0], np.cumsum(seg)]) / seg.sum() * float(seconds)
+    duration = float(times[-1])
+    if duration > MAX_SECONDS:
+        raise KirinError(f"The path takes {duration:g} s; a path is at most {MAX_SECONDS:g} s (join segments for "
+                         "longer shots).")
+    frames = _frames(duration)
+    t = np.arange(frames) / FPS
+    pos = np.stack([np.interp(t, times, xy[:, 0]), np.interp(t, times, xy[:, 1])], 1)
+    # the corners of a polyline smoothed over ±0.25 s, so the heading turns through them instead of snapping; the
+    # window narrows towards the ends (symmetric), so the path still starts and ends on its first and last point
+    width = max(int(round(0.25 * FPS)), 1)
+    half = np.minimum(np.minimum(np.arange(frames), np.arange(frames)[::-1]), width)
+    csum = np.concatenate([np.zeros((1, 2)), np.cumsum(pos, axis=0)], 0)
+    idx = np.arange(frames)
+    pos = (csum[idx + half + 1] - csum[idx - half]) / (2 * half + 1)[:, None]
+    vel = np.diff(pos, axis=0) * FPS
+    vel = np.concatenate([vel, vel[-1:]], 0)
+    speed = np.linalg.norm(vel, axis=1)
+    yaw = np.arctan2(vel[:, 0], -vel[:, 1])            # ψ = 0 faces −Y, ψ > 0 turned left
+    moving = speed > 1e-3
+    first = int(np.argmax(moving))
+    yaw[:first] = yaw[first]
+    for i in range(first + 1, frames):                # standing still: keep the heading it had
+        if not moving[i]:
+            yaw[i] = yaw[i - 1]
+    yaw = yaw[0] + np.concatenate([[0.0], np.cumsum(wrap_angle(np.diff(yaw)))])
+    yaw_rate = np.concatenate([np.diff(yaw) * FPS, [0.0]])
+    local = np.einsum("tba,tb->ta", rot_z(yaw)[:, :2, :2], vel)     # H_t · v (Rz(−ψ) = Rz(ψ)ᵀ)
+    if len(yaw_rate) > 1:
+        yaw_rate[-1] = yaw_rate[-2]
+    return np.concatenate([yaw_rate[:, None], local], 1), (float(pos[0, 0]), float(pos[0, 1]), float(yaw[0]))
+
+
+def path_features(gen, prompt: str, points: np.ndarray, seconds: float | None = None, seed: int = 0, image=None,
+                  guidance=None, say: Say = print) -> tuple[np.ndarray, tuple[float, float, float]]:
+    """(T, D) features whose root follows ``points`` (see :func:`path_root_features`), and the decoding start."""
+    root, start = path_root_features(points, seconds)
+    frames = len(root)
+    known = np.zeros((frames, FEATURE_DIM))
+    known[:, _ROOT] = root
+    mask = np.zeros((1, FEATURE_DIM))
+    mask[0, _ROOT] = 1.0
+    return _sample(gen, prompt, image, frames, seed, known, mask, guidance, say), start
+
+
+# ---- in-betweening ---------------------------------------------------------------------------------------------------
+def inbetween_features(gen, prompt: str, start: MotionClip, end: MotionClip, seconds: float, seed: int = 0,
+                       image=None, guidance=None, say: Say = print) -> tuple[np.ndarray, tuple[float, float, float]]:
+    """(T, D) features from ``start``'s last pose to ``end``'s first (their whole frames: pose, height, velocities),
+    and the decoding start that puts it where ``start`` ends."""
+    frames = _frames(seconds)
+    if frames > MAX_FRAMES:
+        raise KirinError(f"An in-between is at most {MAX_SECONDS:g} s; got {float(seconds):g} s.")
+    a, b = encode(_at_fps(start))[-1], encode(_at_fps(end))[0]
+    known = np.zeros((frames, FEATURE_DIM))
+    known[0], known[-1] = a, b
+    mask = np.zeros((frames, 1))
+    mask[0] = mask[-1] = 1.0
+    last = start.copy(rotations=start.rotations[-1:], root_translation=start.root_translation[-1:])
+    return _sample(gen, prompt, image, frames, seed, known, mask, guidance, say), initial_state(last)
+
+
+# ---- re-do a range ---------------------------------------------------------------------------------------------------
+def redo_features(gen, prompt: str, take: MotionClip, a: float, b: float, seed: int = 0, image=None,
+                  guidance=None, ease: float = REDO_EASE,
+                  say: Say = print) -> tuple[np.ndarray, tuple[float, float, float]]:
+    """The take's (T, D) features with seconds [a, b) generated anew (the window sampled is the range plus up to 2 s
+    either side, at most 10 s), and the take's own decoding start."""
+    clip = _at_fps(take)
+    feats = encode(clip)
+    n = len(feats)
+    fa, fb = int(round(float(a) * FPS)), int(round(float(b) * FPS))
+    if not (0 <= fa < fb <= n):
+        raise KirinError(f"The range {float(a):g}–{float(b):g} s is not inside the take (0–{(n - 1) / FPS:g} s).")
+    if fb - fa > MAX_FRAMES - 2:
+        raise KirinError(f"A re-done range is at most {MAX_SECONDS - 0.1:g} s; got {float(b) - float(a):g} s.")
+    context = min(2 * int(FPS), (MAX_FRAMES - (fb - fa)) // 2)
+    w0, w1 = max(0, fa - context), min(n, fb + context)
+    known = feats[w0:w1]
+    mask = np.ones((w1 - w0, 1))
+    e = max(int(round(ease * FPS)), 1)
+    ramp = np.linspace(1.0, 0.0, e + 2)[1:-1]
+    lo, hi = fa - w0, fb - w0
+    mask[lo:hi] = 0.0
+    head = ramp[: max(0, min(e, (hi - lo) // 2))]
+    mask[lo:lo + len(head), 0] = head
+    if fb < n:
+        mask[hi - len(head):hi, 0] = head[::-1]
+    new = _sample(gen, prompt, image, w1 - w0, seed, known, mask, guidance, say)
+    out = feats.copy()
+    out[w0:w1] = new
+    return out, initial_state(clip)
+
+
+def _at_fps(clip: MotionClip) -> MotionClip:
+    if abs(clip.fps - FPS) < 1e-9:
+        return clip
+    from ..motion.resample import resample
+    return resample(clip, FPS)
+
+
+# ---- the spec ---------------------------------------------------------------------------------------------------------
+SPEC_KINDS = ("segments", "path", "inbetween", "redo")
+
+
+def check_spec(spec) -> str:
+    """The kind of a direct spec (one of :data:`SPEC_KINDS`), or a one-sentence refusal."""
+    if not isinstance(spec, dict):
+        raise KirinError("A direct spec is a JSON object with one of: " + ", ".join(SPEC_KINDS) + ".")
+    kinds = [k for k in SPEC_KINDS if k in spec]
+    if len(kinds) != 1:
+        raise KirinError("A direct spec needs exactly one of " + ", ".join(SPEC_KINDS) +
+                         (f"; it has {', '.join(kinds)}." if kinds else "; it has none."))
+    unknown = set(spec) - set(SPEC_KINDS) - {"prompt", "seconds", "seed", "image", "guidance", "skeleton"}
+    if unknown:
+        raise KirinError(f"Unknown key(s) in the direct spec: {', '.join(sorted(unknown))}.")
+    kind = kinds[0]
+    if kind == "segments":
+        segs = spec["segments"]
+        if not isinstance(segs, list) or not segs or not all(
+                isinstance(s, dict) and isinstance(s.get("prompt"), str) and isinstance(s.get("seconds"), (int, float))
+                and not isinstance(s.get("seconds"), bool) for s in segs):
+            raise KirinError('"segments" must be a list of {"prompt": TEXT, "seconds": NUMBER}.')
+    elif kind in ("path", "inbetween", "redo") and not isinstance(spec.get("prompt", ""), str):
+        raise KirinError('"prompt" must be text.')
+    if kind == "inbetween" and not (isinstance(spec["inbetween"], dict) and
+                                    {"from", "to"} <= set(spec["inbetween"])):
+        raise KirinError('"inbetween" must be {"from": CLIP, "to": CLIP} (Kirin clip .npz or BVH files).')
+    if kind == "redo" and not (isinstance(spec["redo"], dict) and {"clip", "from", "to"} <= set(spec["redo"])):
+        raise KirinError('"redo" must be {"clip": CLIP, "from": SECONDS, "to": SECONDS}.')
+    for key in ("seconds", "seed", "guidance"):
+        v = spec.get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
+            raise KirinError(f'"{key}" must be a number.')
+    return kind
+
+
+def direct(gen, spec: dict, base: str | os.PathLike = ".", say: Say = print) -> MotionClip:
+    """Run a direct spec with a loaded :class:`kirin_core.diffusion.generate.Generator`; one foot-locked clip."""
+    from ..pipeline import load_motion
+    from .sampler import generated_clip, rest_from_features
+    kind = check_spec(spec)
+    seed = int(spec.get("seed", 0))
+    image = spec.get("image")
+    guidance = spec.get("guidance")
+    prompt = spec.get("prompt", "")
+    base = Path(base)
+    start = (0.0, 0.0, 0.0)
+
+    def clip_file(p) -> MotionClip:
+        return load_motion(base / p if not Path(p).is_absolute() else p)
+
+    if kind == "segments":
+        segs = [(s["prompt"], float(s["seconds"])) for s in spec["segments"]]
+        feats = sequence_features(gen, segs, seed, image, guidance, say=say)
+        caption = " Then ".join(s for s, _ in segs)
+    elif kind == "path":
+        feats, start = path_features(gen, prompt, spec["path"], spec.get("seconds"), seed, image, guidance, say)
+        caption = prompt
+    elif kind == "inbetween":
+        ib = spec["inbetween"]
+        feats, start = inbetween_features(gen, prompt, clip_file(ib["from"]), clip_file(ib["to"]),
+                                          float(spec.get("seconds", 2.0)), seed, image, guidance, say)
+        caption = prompt
+    else:
+        rd = spec["redo"]
+        take = clip_file(rd["clip"])
+        feats, start = redo_features(gen, prompt or (take.captions[0] if take.captions else ""), take,
+                                     float(rd["from"]), float(rd["to"]), seed, image, guidance, say=say)
+        caption = prompt
+    skeleton = spec.get("skeleton", "generated")
+    rest = None
+    if skeleton not in (None, "", "generated"):
+        from ..body.model import load_default_model
+        rest = load_default_model().rest_joints(str(skeleton))
+    if rest is None:
+        from ..body.model import load_default_model
+        rest = rest_from_features(feats, load_default_model().rest_joints(None))
+    return generated_clip(feats, rest, start=start, captions=[caption] if caption else [],
+                          source=f"kirin direct ({kind})", name=f"kirin_{kind}")
+
+
+def load_spec(path: str | os.PathLike) -> dict:
+    from ..fileio import check_input_file
+    p = check_input_file(path, "direct spec")
+    try:
+        return json.loads(p.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise KirinError(f"{p.name} is not a JSON direct spec ({exc}).") from None
+
+
+def cli_direct(args) -> int:
+    import sys
+    from ..fileio import check_writable
+    from .generate import Generator, save_clip
+
+    def say(msg: str) -> None:
+        print(msg, file=sys.stderr)
+    spec = load_spec(args.spec)
+    check_spec(spec)
+    out = Path(args.out)
+    if out.suffix.lower() not in (".npz", ".bvh"):
+        raise KirinError(f"The output {out} must end in .npz (Kirin clip) or .bvh.")
+    check_writable(out, args.overwrite, make_parents=True)
+    clip = direct(Generator(args.model), spec, base=Path(args.spec).parent, say=say)
+    save_clip(clip, out, args.overwrite)
+    say(f"kirin direct: wrote {out} ({clip.num_frames / clip.fps:.1f} s).")
+    return 0
+
+
+__all__ = ["MAX_TOTAL_SECONDS", "OVERLAP", "REDO_EASE", "SPEC_KINDS", "check_spec", "cli_direct", "direct",
+           "inbetween_features", "load_spec", "path_features", "path_root_features", "redo_features",
+           "sequence_features"]

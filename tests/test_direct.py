@@ -1,0 +1,134 @@
+"""Directing the animal (issue 23) with the shipped denoiser: inpainting holds what is known and only that; prompt
+segments join into one motion longer than one window; the root follows a path and faces along it; a re-done range
+keeps the rest of the take; an in-between starts and ends on its poses; bad specs are one sentence."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from kirin_core.diffusion import direct as D
+from kirin_core.diffusion.sampler import FPS, decode_features, rest_from_features
+from kirin_core.errors import KirinError
+from kirin_core.motion.features import FEATURE_DIM, SLICES, encode, heading_yaw
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = ROOT / "models" / "kirin_denoiser.onnx"
+QUIET = lambda m: None  # noqa: E731
+
+
+@pytest.fixture(scope="module")
+def gen():
+    if not SHIPPED.exists():
+        pytest.skip("the shipped denoiser is not in models/")
+    from kirin_core.diffusion.generate import Generator
+    return Generator(threads=1)
+
+
+def _clip(gen, feats, start=(0.0, 0.0, 0.0)):
+    from kirin_core.body.model import load_default_model
+    return decode_features(feats, rest_from_features(feats, load_default_model().rest_joints(None)), start=start)
+
+
+def test_inpainting_holds_the_known_frames_and_only_those(gen):
+    cond = gen.conditions("A dog walks forward.", None, QUIET)
+    free = gen.features(cond, 3.0, seed=1)[0]
+    other = gen.features(gen.conditions("A dog gallops.", None, QUIET), 3.0, seed=2)[0]
+    mask = np.zeros((len(free), 1))
+    mask[:20] = 1.0
+    held = gen.features(cond, 3.0, seed=1, known=other, known_mask=mask)[0]
+    np.testing.assert_allclose(held[:20], other[:20], atol=1e-9)
+    assert np.abs(held[20:] - other[20:]).mean() > 1e-3 and np.abs(held - free).mean() > 1e-3
+    with pytest.raises(KirinError, match="mask"):
+        gen.features(cond, 3.0, known=other)
+
+
+def test_segments_join_into_one_motion_longer_than_a_window(gen):
+    segs = [("A dog trots forward.", 6.0), ("The dog walks slowly.", 6.0)]
+    feats = D.sequence_features(gen, segs, seed=0, say=QUIET)
+    assert feats.shape == (int(12 * FPS), FEATURE_DIM)
+    first = D.sequence_features(gen, segs[:1], seed=0, say=QUIET)
+    ov = int(D.OVERLAP * FPS)
+    # the first window is kept up to the overlap, whose held half is the same frames exactly (no seam)
+    np.testing.assert_allclose(feats[:len(first) - ov // 2], first[:len(first) - ov // 2], atol=1e-9)
+    clip = _clip(gen, feats)
+    assert clip.num_frames == 240
+    step = np.linalg.norm(np.diff(clip.root_positions(), axis=0), axis=1)
+    j = len(first) - ov
+    assert step[j - 3:j + ov + 3].max() < 3 * np.percentile(step, 95) + 1e-6          # no jump at the join
+    with pytest.raises(KirinError, match="at most"):
+        D.sequence_features(gen, [("A dog walks.", 4.0), ("A dog trots.", 9.5)], say=QUIET)
+
+
+def test_root_follows_the_path_and_faces_along_it(gen):
+    u = np.linspace(0, 1, 30)
+    pts = np.stack([2.0 * np.sin(np.pi * u), 6.0 * u], 1)          # a wide arc to the side, 6 m ahead
+    feats, start = D.path_features(gen, "A dog trots along.", pts, seconds=5.0, seed=3, say=QUIET)
+    clip = _clip(gen, feats, start)
+    dense = np.stack([np.interp(np.linspace(0, 1, 500), u, pts[:, c]) for c in range(2)], 1)
+    root = clip.root_positions()[:, :2]
+    dist = np.linalg.norm(root[:, None] - dense[None], axis=2).min(1)
+    assert dist.max() < 0.1                                         # on the path (metres)
+    assert np.linalg.norm(root[-1] - pts[-1]) < 0.15 and np.linalg.norm(root[0] - pts[0]) < 0.15
+    v = np.diff(root, axis=0)
+    travel_yaw = np.arctan2(v[:, 0], -v[:, 1])
+    body_yaw = heading_yaw(clip.rotation_matrices()[:-1, 0])
+    err = np.abs((body_yaw - travel_yaw + np.pi) % (2 * np.pi) - np.pi)
+    assert np.degrees(np.median(err)) < 20                          # facing along the path
+    timed = np.c_[pts, np.linspace(0, 4.0, len(pts))]
+    f2, _ = D.path_features(gen, "A dog trots along.", timed, seed=3, say=QUIET)
+    assert len(f2) == int(4.0 * FPS)
+    for bad, msg in ((pts[:1], "at least two"), (np.zeros((3, 2)), "one place"),
+                     (np.c_[pts, np.zeros(len(pts))], "increase"), (np.c_[pts * 10, np.linspace(0, 30, 30)], "at most")):
+        with pytest.raises(KirinError, match=msg):
+            D.path_features(gen, "x", bad, seconds=5.0, say=QUIET)
+
+
+def test_redo_keeps_the_rest_of_the_take_and_inbetween_hits_its_poses(gen):
+    base = gen.features(gen.conditions("A dog walks forward.", None, QUIET), 6.0, seed=4)[0]
+    take = _clip(gen, base)
+    feats, start = D.redo_features(gen, "A dog trots forward.", take, 2.0, 3.5, seed=9, say=QUIET)
+    ref = encode(take)
+    fa, fb = int(2.0 * FPS), int(3.5 * FPS)
+    np.testing.assert_allclose(feats[:fa], ref[:fa], atol=1e-9)
+    np.testing.assert_allclose(feats[fb:], ref[fb:], atol=1e-9)
+    assert np.abs(feats[fa + 8:fb - 8] - ref[fa + 8:fb - 8]).mean() > 1e-3
+    with pytest.raises(KirinError, match="not inside"):
+        D.redo_features(gen, "x", take, 5.0, 9.0, say=QUIET)
+
+    a = _clip(gen, gen.features(gen.conditions("A dog trots forward.", None, QUIET), 2.0, seed=5)[0])
+    b = _clip(gen, gen.features(gen.conditions("A dog sits.", None, QUIET), 2.0, seed=6)[0])
+    ib, start = D.inbetween_features(gen, "The dog slows and sits down.", a, b, 3.0, seed=7, say=QUIET)
+    np.testing.assert_allclose(ib[0], encode(a)[-1], atol=1e-9)
+    np.testing.assert_allclose(ib[-1], encode(b)[0], atol=1e-9)
+    clip = _clip(gen, ib, start)
+    np.testing.assert_allclose(clip.root_positions()[0], a.root_positions()[-1], atol=1e-6)   # where a ends
+    sl = SLICES["rotations_6d"]
+    np.testing.assert_allclose(encode(clip)[-1, sl], encode(b)[0, sl], atol=1e-6)
+
+
+def test_kirin_direct_cli_writes_one_clip_and_refuses_bad_specs(gen, tmp_path, capsys):
+    from kirin_core import cli
+    spec = tmp_path / "seq.json"
+    spec.write_text(json.dumps({"segments": [{"prompt": "A dog trots forward.", "seconds": 3},
+                                             {"prompt": "The dog lies down.", "seconds": 3}], "seed": 2}))
+    out = tmp_path / "seq.npz"
+    assert cli.main(["direct", str(spec), "--out", str(out)]) == 0
+    from kirin_core.motion.clip import load_clip
+    clip = load_clip(out)
+    assert clip.num_frames == 120 and "Then" in clip.captions[0]
+    capsys.readouterr()
+    bad = {"a.json": {"segments": [], "path": [[0, 0], [1, 1]]}, "b.json": {"segments": [{"prompt": 3}]},
+           "c.json": {"path": [[0, 0], [1, 1]], "speed": 3}, "d.json": [1, 2], "e.json": {"redo": {"clip": "x.npz"}}}
+    for name, body in bad.items():
+        (tmp_path / name).write_text(json.dumps(body))
+        target = tmp_path / f"{name}.npz"
+        assert cli.main(["direct", str(tmp_path / name), "--out", str(target)]) == 2, name
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("kirin: ") and "Traceback" not in err[0], (name, err)
+        assert not target.exists()
+    (tmp_path / "f.json").write_text("{not json")
+    assert cli.main(["direct", str(tmp_path / "f.json"), "--out", str(tmp_path / "f.npz")]) == 2
+    assert "not a JSON direct spec" in capsys.readouterr().err
