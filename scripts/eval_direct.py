@@ -23,6 +23,7 @@ from kirin_core.diffusion import direct as D  # noqa: E402
 from kirin_core.diffusion.generate import Generator  # noqa: E402
 from kirin_core.diffusion.sampler import FPS, decode_features, rest_from_features  # noqa: E402
 from kirin_core.body.model import load_default_model  # noqa: E402
+from kirin_core.motion.features import SLICES  # noqa: E402
 
 TRUNK = [JOINT_INDEX[n] for n in ("root", "pelvis0", "spine", "spine0", "spine1", "spine2", "spine3", "Neck", "Head")]
 SEQUENCE = [("A dog trots forward.", 4.0), ("The dog stops and looks around.", 3.0), ("The dog lies down.", 3.0)]
@@ -45,6 +46,16 @@ def pop_ratio(clip, lo: int, hi: int) -> float:
     width = hi + 1 - max(lo - 2, 0)
     peaks = np.array([a[i:i + width].max() for i in range(0, len(a) - width + 1)])
     return float(a[max(lo - 2, 0):hi + 1].max() / max(np.median(peaks), 1e-9))
+
+
+def skating(clip, feats) -> float:
+    """Paws' ground speed (body lengths/s) on the frames the network's contact block says they are planted, before
+    foot locking: what the constraint costs in foot sliding."""
+    from kirin_core.motion.features import FOOT_INDICES
+    p = clip.joint_positions()[:, FOOT_INDICES, :2]
+    speed = np.linalg.norm(np.diff(p, axis=0), axis=2) * FPS / clip.body_length()
+    contact = feats[:-1, SLICES["foot_contacts"]] > 0.5
+    return float(speed[contact].mean()) if contact.any() else float("nan")
 
 
 def main(argv=None) -> int:
@@ -74,6 +85,16 @@ def main(argv=None) -> int:
             [np.interp(np.linspace(0, 1, 400), u, pts[:, c]) for c in range(2)]).T[None], axis=2), axis=1)
         rows.append({"what": "path (S-curve 8 m, 5 s)", "seed": seed, "path_error_m": float(d.mean()),
                      "path_error_max_m": float(d.max())})
+        # marks: walk there by 3 s, face the other way there by 6 s — against the same prompt unconstrained
+        prompt = "A dog walks forward."
+        free = gen.features(gen.conditions(prompt, None, quiet), 6.0, seed=seed)[0]
+        marks = D.check_marks([{"time": 3.0, "at": [1.0, -2.5]}, {"time": 6.0 - 1 / FPS, "at": [2.0, -1.0],
+                                                                  "facing": 180}], int(6 * FPS))
+        mf = D.marks_features(gen, prompt, 6.0, marks, seed, say=quiet)
+        mc = _clip(mf)
+        hit = max(np.linalg.norm(mc.root_positions()[m["frame"], :2] - m["at"]) for m in marks)
+        rows.append({"what": "marks (2 places, 1 heading, 6 s walk)", "seed": seed, "mark_error_m": float(hit),
+                     "skating": skating(mc, mf), "skating_free": skating(_clip(free), free)})
         # re-do 2–3.5 s of a generated walk with a new seed
         base = gen.features(gen.conditions("A dog walks forward.", None, quiet), 6.0, seed=seed)[0]
         take = _clip(base)
@@ -93,14 +114,16 @@ def main(argv=None) -> int:
     if args.json:
         print(json.dumps(rows, indent=1))
         return 0
-    print("| what | seed | path error mean / max (m) | join pop (× typical) | held frames max diff |")
-    print("|---|---|---|---|---|")
+    print("| what | seed | path / mark error (m) | join pop (× typical) | held frames max diff | skating bl/s (free) |")
+    print("|---|---|---|---|---|---|")
     for r in rows:
-        path = f"{r['path_error_m']:.3f} / {r['path_error_max_m']:.3f}" if "path_error_m" in r else "—"
+        path = (f"{r['path_error_m']:.3f} / {r['path_error_max_m']:.3f}" if "path_error_m" in r else
+                f"{r['mark_error_m']:.2g}" if "mark_error_m" in r else "—")
+        skate = f" {r['skating']:.3f} ({r['skating_free']:.3f}) |" if "skating" in r else " — |"
         pop = f"{r['pop']:.2f}" if "pop" in r else "—"
         held = r.get("kept_frames_max_diff", r.get("end_poses_max_diff"))
-        print(f"| {r['what']} | {r['seed']} | {path} | {pop} | {held:.2g} |" if held is not None else
-              f"| {r['what']} | {r['seed']} | {path} | {pop} | — |")
+        print((f"| {r['what']} | {r['seed']} | {path} | {pop} | {held:.2g} |" if held is not None else
+               f"| {r['what']} | {r['seed']} | {path} | {pop} | — |") + skate)
     return 0
 
 

@@ -132,3 +132,21 @@ def test_kirin_direct_cli_writes_one_clip_and_refuses_bad_specs(gen, tmp_path, c
     (tmp_path / "f.json").write_text("{not json")
     assert cli.main(["direct", str(tmp_path / "f.json"), "--out", str(tmp_path / "f.npz")]) == 2
     assert "not a JSON direct spec" in capsys.readouterr().err
+
+
+def test_marks_put_the_animal_there_facing_that_way_in_that_pose(gen):
+    marks = D.check_marks([{"time": 2.5, "at": [1.5, -2.5]}, {"time": 5.0, "at": [3.0, -3.0], "facing": 90},
+                           {"time": 4.0, "pose": {"clip": "x"}}], D._frames(6.0))
+    sit = gen.features(gen.conditions("A dog sits.", None, QUIET), 3.0, seed=1)[0]
+    feats = D.marks_features(gen, "A dog walks.", 6.0, marks, seed=2, poses={2: sit[-1]}, say=QUIET)
+    clip = _clip(gen, feats)
+    root = clip.root_positions()[:, :2]
+    np.testing.assert_allclose(root[50], [1.5, -2.5], atol=1e-6)
+    np.testing.assert_allclose(root[100], [3.0, -3.0], atol=1e-6)
+    assert abs(np.degrees(heading_yaw(clip.rotation_matrices()[100, 0])) - 90) < 1.0
+    sl = SLICES["rotations_6d"]
+    np.testing.assert_allclose(feats[80, sl], sit[-1, sl], atol=1e-9)
+    for bad, msg in (([{"time": 9.0, "at": [0, 0]}], "outside"), ([{"time": 1.0}], "nothing to hit"),
+                     ([{"time": 1.0, "at": [0]}], "two numbers"), ([], "list")):
+        with pytest.raises(KirinError, match=msg):
+            D.check_marks(bad, D._frames(6.0))

@@ -8,6 +8,8 @@ the known frames or feature blocks are held in every step's x̂0 and the network
   (:func:`join_mask`), so the joins have no seam in the features; the whole is decoded once.
 * :func:`path_features` — the root's yaw and planar velocity blocks held to follow ground points (times optional: at
   an even pace over ``seconds`` otherwise); the body faces along the path, turns as wide as the path.
+* :func:`marks_features` — be here, face this way, be in this pose at chosen times: positions and headings by
+  projecting every step's x̂0 onto them (:func:`marks_projection`), poses by holding that frame.
 * :func:`inbetween_features` — the first and last frame held to two given poses (two clips' end and start).
 * :func:`redo_features` — frames [a, b) of a take sampled anew with a new seed or prompt, the rest held, the hold
   easing in and out over :data:`REDO_EASE` seconds inside the range so it joins without a pop.
@@ -156,6 +158,105 @@ def path_features(gen, prompt: str, points: np.ndarray, seconds: float | None = 
     return _sample(gen, prompt, image, frames, seed, known, mask, guidance, say), start
 
 
+# ---- marks ----------------------------------------------------------------------------------------------------------
+def root_track(feats: np.ndarray, start: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """(..., T) heading ψ and (..., T, 2) ground position of the root from features, as :func:`decode` integrates."""
+    dt = 1.0 / FPS
+    yaw = start[2] + np.concatenate([np.zeros(feats.shape[:-2] + (1,)),
+                                     np.cumsum(feats[..., :-1, SLICES["root_yaw_velocity"].start], -1) * dt], -1)
+    v = np.einsum("...tab,...tb->...ta", rot_z(yaw)[..., :2, :2], feats[..., SLICES["root_velocity"]])
+    xy = np.asarray(start[:2]) + np.concatenate([np.zeros(feats.shape[:-2] + (1, 2)),
+                                                 np.cumsum(v[..., :-1, :], -2) * dt], -2)
+    return yaw, xy
+
+
+def marks_projection(marks: Sequence[dict], start: tuple[float, float, float]) -> Callable[[np.ndarray], np.ndarray]:
+    """A projection of (K, T, D) features onto the marks' headings and positions: the yaw velocity over the frames
+    before each heading mark (since the previous one) shifted by one constant so the heading at the mark is the
+    asked one (the nearer way round), then the world velocity over the frames before each position mark shifted so
+    the root is there. The least even change that meets each mark, spread over the approach to it; the network
+    re-fits the legs to the new speeds in the steps that follow."""
+    dt = 1.0 / FPS
+    heads = sorted((int(m["frame"]), float(m["facing"])) for m in marks if m.get("facing") is not None)
+    places = sorted((int(m["frame"]), np.asarray(m["at"], np.float64)) for m in marks if m.get("at") is not None)
+    yv, sv = SLICES["root_yaw_velocity"].start, SLICES["root_velocity"]
+
+    def project(feats: np.ndarray) -> np.ndarray:
+        f = np.array(feats, dtype=np.float64, copy=True)
+        prev = 0
+        for k, target in heads:
+            yaw, _ = root_track(f, start)
+            if k > prev:
+                miss = wrap_angle(target - yaw[..., k])
+                f[..., prev:k, yv] += (miss / ((k - prev) * dt))[..., None]
+            prev = k
+        yaw, xy = root_track(f, start)
+        v = np.einsum("...tab,...tb->...ta", rot_z(yaw)[..., :2, :2], f[..., sv])
+        prev = 0
+        for k, target in places:
+            _, xy = root_track(f, start)
+            if k > prev:
+                v[..., prev:k, :] += ((target - xy[..., k, :]) / ((k - prev) * dt))[..., None, :]
+                f[..., sv] = np.einsum("...tba,...tb->...ta", rot_z(yaw)[..., :2, :2], v)
+            prev = k
+        return f
+    return project
+
+
+def check_marks(marks, frames: int) -> list[dict]:
+    """Marks as given in a spec (``time`` in seconds; ``at`` [x, y]; ``facing`` degrees, 0 = facing −Y, + = to the
+    animal's left; ``pose`` a clip file and its ``time``) → dicts with ``frame`` and ``facing`` in radians."""
+    if not isinstance(marks, list) or not marks:
+        raise KirinError('"marks" must be a list of {"time": SECONDS, "at": [x, y], "facing": DEGREES, "pose": …}.')
+    out = []
+    for i, m in enumerate(marks):
+        if not isinstance(m, dict) or not isinstance(m.get("time"), (int, float)) or isinstance(m.get("time"), bool):
+            raise KirinError(f"Mark {i + 1} needs a \"time\" in seconds.")
+        if not ({"at", "facing", "pose"} & set(m)):
+            raise KirinError(f"Mark {i + 1} says nothing to hit: give \"at\", \"facing\" or \"pose\".")
+        k = int(round(float(m["time"]) * FPS))
+        if not 1 <= k <= frames - 1:
+            raise KirinError(f"Mark {i + 1} at {m['time']} s is outside the motion (0–{(frames - 1) / FPS:g} s).")
+        at = m.get("at")
+        if at is not None and (np.shape(at) != (2,) or not np.all(np.isfinite(np.asarray(at, np.float64)))):
+            raise KirinError(f"Mark {i + 1}'s \"at\" must be two numbers [x, y].")
+        facing = m.get("facing")
+        if facing is not None and (isinstance(facing, bool) or not isinstance(facing, (int, float))):
+            raise KirinError(f"Mark {i + 1}'s \"facing\" must be a number of degrees.")
+        out.append({"frame": k, "at": at, "facing": None if facing is None else np.radians(float(facing)),
+                    "pose": m.get("pose")})
+    return out
+
+
+def marks_features(gen, prompt: str, seconds: float, marks: Sequence[dict], seed: int = 0, image=None,
+                   guidance=None, start: tuple[float, float, float] = (0.0, 0.0, 0.0), poses: dict | None = None,
+                   say: Say = print) -> np.ndarray:
+    """(T, D) features that hit ``marks`` (from :func:`check_marks`): positions and headings by projection in every
+    step, poses by holding that frame's pose (eased over ±3 frames). ``poses`` maps a mark's index to the (D,)
+    features of its pose."""
+    frames = _frames(seconds)
+    if frames > MAX_FRAMES:
+        raise KirinError(f"A motion with marks is at most {MAX_SECONDS:g} s; got {float(seconds):g} s.")
+    known = mask = None
+    if poses:
+        known = np.zeros((frames, FEATURE_DIM))
+        mask = np.zeros((frames, FEATURE_DIM))
+        pose_dims = np.r_[SLICES["root_height"].start, np.arange(SLICES["joint_positions"].start,
+                                                                 SLICES["rotations_6d"].stop)]
+        for i, f in poses.items():
+            k = marks[i]["frame"]
+            for d, w in ((0, 1.0), (1, 0.75), (2, 0.5), (3, 0.25)):
+                for j in {k - d, k + d}:
+                    if 0 <= j < frames and w > mask[j, pose_dims[0]]:
+                        known[j, pose_dims] = f[pose_dims]
+                        mask[j, pose_dims] = w
+    project = marks_projection(marks, start) if any(m["at"] is not None or m["facing"] is not None
+                                                    for m in marks) else None
+    cond = gen.conditions(prompt, image, say)
+    return gen.features(cond, frames / FPS, seed=int(seed), guidance=guidance, known=known, known_mask=mask,
+                        project=project)[0]
+
+
 # ---- in-betweening ---------------------------------------------------------------------------------------------------
 def inbetween_features(gen, prompt: str, start: MotionClip, end: MotionClip, seconds: float, seed: int = 0,
                        image=None, guidance=None, say: Say = print) -> tuple[np.ndarray, tuple[float, float, float]]:
@@ -213,7 +314,7 @@ def _at_fps(clip: MotionClip) -> MotionClip:
 
 
 # ---- the spec ---------------------------------------------------------------------------------------------------------
-SPEC_KINDS = ("segments", "path", "inbetween", "redo")
+SPEC_KINDS = ("segments", "path", "marks", "inbetween", "redo")
 
 
 def check_spec(spec) -> str:
@@ -224,7 +325,7 @@ def check_spec(spec) -> str:
     if len(kinds) != 1:
         raise KirinError("A direct spec needs exactly one of " + ", ".join(SPEC_KINDS) +
                          (f"; it has {', '.join(kinds)}." if kinds else "; it has none."))
-    unknown = set(spec) - set(SPEC_KINDS) - {"prompt", "seconds", "seed", "image", "guidance", "skeleton"}
+    unknown = set(spec) - set(SPEC_KINDS) - {"prompt", "seconds", "seed", "image", "guidance", "skeleton", "start"}
     if unknown:
         raise KirinError(f"Unknown key(s) in the direct spec: {', '.join(sorted(unknown))}.")
     kind = kinds[0]
@@ -234,7 +335,7 @@ def check_spec(spec) -> str:
                 isinstance(s, dict) and isinstance(s.get("prompt"), str) and isinstance(s.get("seconds"), (int, float))
                 and not isinstance(s.get("seconds"), bool) for s in segs):
             raise KirinError('"segments" must be a list of {"prompt": TEXT, "seconds": NUMBER}.')
-    elif kind in ("path", "inbetween", "redo") and not isinstance(spec.get("prompt", ""), str):
+    elif kind in ("path", "marks", "inbetween", "redo") and not isinstance(spec.get("prompt", ""), str):
         raise KirinError('"prompt" must be text.')
     if kind == "inbetween" and not (isinstance(spec["inbetween"], dict) and
                                     {"from", "to"} <= set(spec["inbetween"])):
@@ -269,6 +370,24 @@ def direct(gen, spec: dict, base: str | os.PathLike = ".", say: Say = print) -> 
         caption = " Then ".join(s for s, _ in segs)
     elif kind == "path":
         feats, start = path_features(gen, prompt, spec["path"], spec.get("seconds"), seed, image, guidance, say)
+        caption = prompt
+    elif kind == "marks":
+        seconds = float(spec.get("seconds", 4.0))
+        marks = check_marks(spec["marks"], _frames(seconds))
+        st = spec.get("start", [0.0, 0.0, 0.0])
+        if np.shape(st) != (3,):
+            raise KirinError('"start" must be [x, y, facing degrees].')
+        start = (float(st[0]), float(st[1]), float(np.radians(st[2])))
+        poses = {}
+        for i, m in enumerate(marks):
+            if m["pose"] is not None:
+                pose = m["pose"]
+                if not isinstance(pose, dict) or "clip" not in pose:
+                    raise KirinError(f'Mark {i + 1}\'s "pose" must be {{"clip": FILE, "time": SECONDS}}.')
+                c = _at_fps(clip_file(pose["clip"]))
+                j = min(max(int(round(float(pose.get("time", 0.0)) * FPS)), 0), c.num_frames - 1)
+                poses[i] = encode(c)[j]
+        feats = marks_features(gen, prompt, seconds, marks, seed, image, guidance, start, poses, say)
         caption = prompt
     elif kind == "inbetween":
         ib = spec["inbetween"]
@@ -321,6 +440,6 @@ def cli_direct(args) -> int:
     return 0
 
 
-__all__ = ["MAX_TOTAL_SECONDS", "OVERLAP", "REDO_EASE", "SPEC_KINDS", "check_spec", "cli_direct", "direct",
-           "inbetween_features", "load_spec", "path_features", "path_root_features", "redo_features",
-           "sequence_features"]
+__all__ = ["MAX_TOTAL_SECONDS", "OVERLAP", "REDO_EASE", "SPEC_KINDS", "check_marks", "check_spec", "cli_direct",
+           "direct", "inbetween_features", "join_mask", "load_spec", "marks_features", "marks_projection",
+           "path_features", "path_root_features", "redo_features", "root_track", "sequence_features"]

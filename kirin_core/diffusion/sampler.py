@@ -161,7 +161,8 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
                     train_steps: int = 1000, method: str = "ddpm", schedule: str = "cosine",
                     progress: Callable[[int, int], None] | None = None,
                     flight_guidance: float = FLIGHT_GUIDANCE, known: np.ndarray | None = None,
-                    known_mask: np.ndarray | None = None) -> np.ndarray:
+                    known_mask: np.ndarray | None = None,
+                    project: Callable[[np.ndarray], np.ndarray] | None = None) -> np.ndarray:
     """(K, T, D) denormalised float64 features. ``step(feed) → x̂0`` is the ONNX session or the torch model. Rows of
     each call: K conditional, K unconditional, then (flight clock, ``flight_guidance`` > 0, the noisier steps
     t ≥ FLIGHT_GUIDANCE_FROM·T) one conditional row without the clock for each variation that drew a jump.
@@ -169,7 +170,9 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
     Inpainting (MDM's editing, for :mod:`kirin_core.diffusion.direct`): with ``known`` ((T, D) or (K, T, D)
     denormalised features) and ``known_mask`` (broadcastable to (K, T, D), weights in [0, 1]), every step's guided x̂0
     is ``m·known + (1 − m)·x̂0`` — the known frames or feature blocks (a take's frames, a path's root velocities)
-    are held and the network fills the rest consistently with them; a mask easing from 1 to 0 joins them smoothly."""
+    are held and the network fills the rest consistently with them; a mask easing from 1 to 0 joins them smoothly.
+    ``project`` maps (K, T, D) denormalised features onto a constraint set (a mark's position or heading) and is
+    applied to every step's x̂0 after the hold, and to the result."""
     if not guidance > 0:
         raise KirinError(f"The guidance scale must be positive; got {guidance}.")
     if not flight_guidance >= 0:
@@ -225,6 +228,8 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
             x0[jumpers] += flight_guidance * (out[jumpers] - out[2 * k:])
         if held is not None:
             x0 = held[1] * held[0] + (1.0 - held[1]) * x0
+        if project is not None:
+            x0 = stats.normalise(project(stats.denormalise(x0)))
         if clock is not None:
             clock.update(x0)
         return x0
@@ -233,7 +238,7 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
                     progress=progress)
     if held is not None:                     # the last step's posterior mean, held exactly where fully known
         x = np.where(held[1] >= 1.0, held[0], x)
-    return stats.denormalise(x)
+    return stats.denormalise(x) if project is None else project(stats.denormalise(x))
 
 
 # ---- decoding -------------------------------------------------------------------------------------------------
@@ -470,7 +475,7 @@ class OnnxDenoiser:
     def sample(self, cond: Conditions, frames: int, seed: int = 0, guidance: float | None = None,
                variations: int = 1, steps: int | None = None, method: str | None = None,
                progress=None, flight_guidance: float | None = None, known: np.ndarray | None = None,
-               known_mask: np.ndarray | None = None) -> np.ndarray:
+               known_mask: np.ndarray | None = None, project=None) -> np.ndarray:
         """(K, T, D) denormalised features; guidance, flight guidance, steps and method default to the ones the
         model's json records (its ``guidance``, ``flight_guidance``, ``schedule.sample_steps``,
         ``schedule.method``; :data:`FLIGHT_GUIDANCE` where it records none)."""
@@ -483,7 +488,7 @@ class OnnxDenoiser:
                                variations=variations, steps=int(steps or sch.get("sample_steps", 50)),
                                train_steps=int(sch["train_steps"]), method=method, schedule=sch.get("kind", "cosine"),
                                progress=progress, flight_guidance=flight_guidance, known=known,
-                               known_mask=known_mask)
+                               known_mask=known_mask, project=project)
 
 
 def load_model(path: str | os.PathLike | None = None, threads: int | None = None) -> OnnxDenoiser:
