@@ -85,12 +85,14 @@ def rig_warnings(rig, scene=None) -> list[str]:
     return _verdict.rig_warnings(rig, unit or 1.0)
 
 
-def apply_rig(obj, rig, name: str | None = None, force: bool = False, force_hint: str = ADDON_FORCE_HINT):
+def apply_rig(obj, rig, name: str | None = None, force: bool = False, force_hint: str = ADDON_FORCE_HINT,
+              vertex_groups: str = "auto"):
     """Create the armature for a computed rig and skin ``obj`` to it; returns the armature object.
 
     An unusable rig (the verdict) raises :class:`RigRefused` before anything is created unless ``force``. The
     placement goes into the bones and the armature object stays identity (see the module docstring). On any error
-    everything created so far is removed again and the error re-raised."""
+    everything created so far is removed again and the error re-raised. ``vertex_groups`` is
+    :func:`blender_io.write_vertex_groups`' method ("batched": the data API only, no operator in the Info log)."""
     check_rig_target(obj)
     why = refusal(rig, force_hint)
     if why is not None and not force:
@@ -105,7 +107,7 @@ def apply_rig(obj, rig, name: str | None = None, force: bool = False, force_hint
                                         bind_translation=getattr(rig, "bind_translation", None))
         created["armature"] = arm
         before = {g.name for g in obj.vertex_groups}
-        blender_io.write_vertex_groups(obj, rig.weights)
+        blender_io.write_vertex_groups(obj, rig.weights, method=vertex_groups)
         created["groups"] = [g.name for g in obj.vertex_groups if g.name not in before]
         mod = blender_io.skin_to_armature(obj, arm, modifier_name="Kirin Armature")
         created["modifier"] = mod.name

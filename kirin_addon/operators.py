@@ -135,6 +135,11 @@ def _redraw_panels() -> None:
                         region.tag_redraw()
 
 
+# Least seconds between two progress redraws (panel, status bar, window progress). Each redraw costs the main thread
+# (and, with software OpenGL, the CPU the worker needs); Esc is still handled on every 0.1 s tick.
+REDRAW_INTERVAL = 0.1
+
+
 class _Cancelled(Exception):
     pass
 
@@ -200,9 +205,10 @@ class _ModalProgress:
         fraction = max(0.0, min(1.0, float(fraction)))
         shown = (int(1000 * fraction), message)
         JOB.update(kind=self._kind, fraction=fraction, message=message, tick=time.monotonic())
-        if shown == getattr(self, "_shown", None):       # nothing new: no redraw (software GL redraws are slow)
-            return
-        self._shown = shown
+        now = time.monotonic()
+        if shown == getattr(self, "_shown", None) or now - getattr(self, "_shown_at", 0.0) < REDRAW_INTERVAL:
+            return                                        # nothing new, or shown just now: no redraw
+        self._shown, self._shown_at = shown, now
         context.window_manager.progress_update(shown[0])
         if context.workspace is not None:
             context.workspace.status_text_set(f"Kirin {self._kind}: {100 * fraction:.0f} % — {message} "
@@ -328,7 +334,11 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
     def _finish(self, context, obj, rig, elapsed: float):
         from . import autorig
         try:
-            arm = autorig.apply_rig(obj, rig, force=self.force)
+            # With a window, every operator Kirin calls lands in the Info log (one line per call, nested or not):
+            # the vertex groups go in through the data API there (35 attribute_convert lines before). Background
+            # mode has no Info log and keeps the faster attribute path.
+            arm = autorig.apply_rig(obj, rig, force=self.force,
+                                    vertex_groups="auto" if bpy.app.background else "batched")
         except autorig.RigRefused as exc:
             return self._refused(context, obj, str(exc), elapsed)
         if hasattr(obj, "kirin_rig_refusal"):
@@ -428,8 +438,6 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
         return self._begin_modal(context)
 
     def modal(self, context, event):
-        from ._core import core
-        KirinError = core("errors").KirinError
         prog = self._prog
         if event.type == "ESC" and event.value == "PRESS" and not self._applying:
             LAST_ESC[:] = [time.perf_counter()]
@@ -456,11 +464,12 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
             self._show(context, prog.fraction, prog.message)
             return {"RUNNING_MODAL"}
         self._stop(context)
+        from ._core import core
         try:
             out = self._finish(context, self._obj, st["rig"], prog.elapsed)
             prog.report(1.0, "done")
             return out
-        except KirinError as exc:
+        except core("errors").KirinError as exc:
             return self._failed(context, str(exc), prog.elapsed)
 
 

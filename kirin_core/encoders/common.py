@@ -56,6 +56,9 @@ def make_session(model_path: Path, threads: int | None = None):
     opts.inter_op_num_threads = 1
     opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
     opts.log_severity_level = 3
+    # No busy-waiting threads between ops: on a 2-core machine a spinning pool starved Blender's UI (Esc reached
+    # Generate 0.9–3 s late), and a 4 s × 2 generation ran faster without spinning (1.5–2.2 s vs 2.7–3.6 s).
+    opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
     try:
         return ort.InferenceSession(str(model_path), sess_options=opts, providers=["CPUExecutionProvider"])
     except Exception as exc:  # onnxruntime raises its own exception types for broken files

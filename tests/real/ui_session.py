@@ -25,9 +25,12 @@ SHOTS = argv[1] if len(argv) > 1 else "/project/build/real/session_shots"
 OUT = argv[2] if len(argv) > 2 else "/project/build/real/session_out"
 EXT = "bl_ext.user_default.kirin"
 ops_mod = importlib.import_module(f"{EXT}.operators")
+if len(argv) > 3:                      # an experiment: another least interval between progress redraws
+    ops_mod.REDRAW_INTERVAL = float(argv[3])
+R_REDRAW = ops_mod.REDRAW_INTERVAL
 panels_mod = importlib.import_module(f"{EXT}.panels")
 
-R: dict = {"shots": []}
+R: dict = {"shots": [], "redraw_interval_s": R_REDRAW}
 S = {"step": "start", "t": time.time()}
 SAMPLES: list = []          # (time, kind, fraction) as the panel would draw it
 
@@ -103,18 +106,55 @@ def trace_stats():
 
 
 def wait_gone(name, t_key, field):
-    """Poll every 0.01 s until the modal operator is gone; Esc latency from the key press."""
+    """Poll every 0.01 s until the modal operator is gone; Esc latency from the key press (appended to R[field])."""
     def poll():
         if name not in modal_names():
-            R[field] = round(time.perf_counter() - t_key, 3)
-            esc = list(ops_mod.LAST_ESC)
-            R[field.replace("_s", "_seen_by_operator_s")] = round(esc[0] - t_key, 3) if esc else None
+            R.setdefault(field, []).append(round(time.perf_counter() - t_key, 3))
             return None
         if time.perf_counter() - t_key > 10:
-            R[field] = "not cancelled after 10 s"
+            R.setdefault(field, []).append(99.0)              # not cancelled after 10 s
             return None
         return 0.01
     bpy.app.timers.register(poll, first_interval=0.0)
+
+
+ESC_AFTER = (0.6, 1.2, 2.0)          # seconds after the start at which the artist presses Esc (three tries each)
+
+
+def frame_animal():
+    """Frame the (moving) animal in the viewport, keeping the rig the selected, active object."""
+    arm = next((o for o in bpy.data.objects if o.type == "ARMATURE"), None)
+    meshes = [o for o in bpy.data.objects if o.type == "MESH"]
+    win, area, region, ui = view3d()
+    for o in meshes:
+        o.select_set(True)
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.view3d.view_selected()
+    for o in meshes:
+        o.select_set(False)
+    if arm is not None:
+        arm.select_set(True)
+        bpy.context.view_layer.objects.active = arm
+
+
+def info_log():
+    """The Info editor's lines (what the artist sees in Window → Info): an area briefly turned into the Info editor,
+    every report selected and copied to the clipboard."""
+    win = bpy.context.window_manager.windows[0]
+    area = min((a for a in win.screen.areas if a.type in ("PROPERTIES", "OUTLINER")), key=lambda a: a.width * a.height)
+    old = area.type
+    area.type = "INFO"
+    try:
+        region = next(r for r in area.regions if r.type == "WINDOW")
+        with bpy.context.temp_override(window=win, area=area, region=region):
+            bpy.ops.info.select_all(action="SELECT")
+            bpy.ops.info.report_copy()
+        lines = bpy.context.window_manager.clipboard.splitlines()
+    finally:
+        area.type = old
+    return {"lines": len(lines), "bpy_ops_lines": [ln for ln in lines if "bpy.ops." in ln][:20],
+            "attribute_convert": sum("attribute_convert" in ln for ln in lines),
+            "rigged": [ln for ln in lines if "Rigged " in ln][:3]}
 
 
 def panel_state():
@@ -132,6 +172,8 @@ def step():
             space = area.spaces.active
             space.show_region_ui = True
             space.shading.type = "SOLID"
+            space.shading.color_type = "MATERIAL"
+            space.overlay.show_floor = True
             for o in bpy.context.view_layer.objects:
                 o.select_set(False)                       # the startup Cube stays active, unselected
             s["step"] = "tab"
@@ -167,15 +209,21 @@ def step():
         if s["step"] == "imported":
             R["asset_mesh"] = panel_state()
             shot("session_2_mesh.png", crop_ui=True)
-            R["rig_cancel_invoke"] = invoke(bpy.ops.kirin.auto_rig)
-            s["step"], s["t"] = "rig_cancel", now
-            return 1.5
-        if s["step"] == "rig_cancel":
-            R["rig_modal_before_esc"] = "KIRIN_OT_auto_rig" in modal_names()
             R["objects_before_esc"] = sorted(o.name for o in bpy.data.objects)
+            s["step"], s["try"] = "rig_try", 0
+            return 0.2
+        if s["step"] == "rig_try":
+            if s["try"] == len(ESC_AFTER):
+                s["step"] = "rig"
+                return 0.2
+            R.setdefault("rig_cancel_invoke", []).append(invoke(bpy.ops.kirin.auto_rig))
+            s["step"] = "rig_cancel"
+            return ESC_AFTER[s["try"]]
+        if s["step"] == "rig_cancel":
+            R.setdefault("rig_modal_before_esc", []).append("KIRIN_OT_auto_rig" in modal_names())
             t_key = key("Escape", 0.0)
             wait_gone("KIRIN_OT_auto_rig", t_key, "esc_latency_auto_rig_s")
-            s["step"] = "rig"
+            s["step"], s["try"] = "rig_try", s["try"] + 1
             return 1.5
         if s["step"] == "rig":
             R["objects_after_esc"] = sorted(o.name for o in bpy.data.objects)
@@ -205,14 +253,20 @@ def step():
             p = bpy.context.scene.kirin
             p.prompt = "a deer trots forward, then stops and looks around, its tail swishing"
             p.variations, p.seconds, p.seed = 2, 4.0, 0
-            R["gen_cancel_invoke"] = invoke(bpy.ops.kirin.generate)
+            s["step"], s["try"] = "gen_try", 0
+            return 0.2
+        if s["step"] == "gen_try":
+            if s["try"] == len(ESC_AFTER):
+                s["step"] = "gen"
+                return 0.2
+            R.setdefault("gen_cancel_invoke", []).append(invoke(bpy.ops.kirin.generate))
             s["step"] = "gen_cancel"
-            return 0.8
+            return ESC_AFTER[s["try"]] / 2          # generation is faster: Esc while it samples
         if s["step"] == "gen_cancel":
-            R["gen_modal_before_esc"] = "KIRIN_OT_generate" in modal_names()
+            R.setdefault("gen_modal_before_esc", []).append("KIRIN_OT_generate" in modal_names())
             t_key = key("Escape", 0.0)
             wait_gone("KIRIN_OT_generate", t_key, "esc_latency_generate_s")
-            s["step"] = "gen"
+            s["step"], s["try"] = "gen_try", s["try"] + 1
             return 1.5
         if s["step"] == "gen":
             R["takes_after_cancel"] = sum(1 for a in bpy.data.actions if a.get("kirin_take"))
@@ -235,6 +289,7 @@ def step():
             R["recent"] = [r.text for r in p.recent_prompts]
             sc = bpy.context.scene
             sc.frame_set(sc.frame_start + (sc.frame_end - sc.frame_start) // 3)
+            frame_animal()
             s["step"] = "generated"
             return 1.0
         if s["step"] == "generated":
@@ -243,6 +298,7 @@ def step():
             shot("session_posed.png")
             sc = bpy.context.scene
             sc.frame_set(sc.frame_start + 2 * (sc.frame_end - sc.frame_start) // 3)
+            frame_animal()
             s["step"] = "animated"
             return 0.8
         if s["step"] == "animated":
@@ -287,6 +343,7 @@ def step():
         if s["step"] == "confirmed":
             st = os.stat(f"{OUT}/new_folder/deer.fbx").st_mtime_ns
             R["overwritten_after_confirm"] = st != s["mtime"]
+            R["info_log"] = info_log()
             s["step"] = "done"
     except Exception:  # noqa: BLE001
         import traceback
