@@ -19,7 +19,8 @@ import numpy as np
 from kirin_core.data.dataset import read_index
 from kirin_core.diffusion.gaussian import guide, make_schedule
 from kirin_core.diffusion.generate import Generator
-from kirin_core.diffusion.sampler import clock_feed, generated_clip, guided_batch
+from kirin_core.diffusion.sampler import clock_feed, guided_batch
+from kirin_core.motion.generated import generated_clip
 from kirin_core.motion.clip import load_clip
 from kirin_core.motion.features import SLICES, encode
 from kirin_core.motion.gait_phase import phase_clock

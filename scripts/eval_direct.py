@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from kirin_core.body.skeleton import JOINT_INDEX  # noqa: E402
 from kirin_core.diffusion import direct as D  # noqa: E402
 from kirin_core.diffusion.generate import Generator  # noqa: E402
-from kirin_core.diffusion.sampler import FPS, decode_features, rest_from_features  # noqa: E402
+from kirin_core.motion.generated import FPS, decode_features, rest_from_features  # noqa: E402
 from kirin_core.body.model import load_default_model  # noqa: E402
 from kirin_core.motion.features import SLICES  # noqa: E402
 

@@ -11,8 +11,8 @@ import argparse
 import numpy as np
 
 from kirin_core.diffusion.generate import Generator
-from kirin_core.diffusion.sampler import (FLIGHT_GUIDANCE, clock_feed, decode_features, flight_feed, guided_batch,
-                                          sample_features)
+from kirin_core.diffusion.sampler import FLIGHT_GUIDANCE, clock_feed, flight_feed, guided_batch, sample_features
+from kirin_core.motion.generated import decode_features
 from kirin_core.diffusion.train import TorchStep, load_checkpoint_model
 
 

@@ -19,7 +19,7 @@ from kirin_core.body.model import body_length, load_default_model  # noqa: E402
 from kirin_core.body.skeleton import JOINT_INDEX as J  # noqa: E402
 from kirin_core.data.images import default_folder  # noqa: E402
 from kirin_core.diffusion.generate import Generator  # noqa: E402
-from kirin_core.diffusion.sampler import rest_from_features  # noqa: E402
+from kirin_core.motion.generated import rest_from_features  # noqa: E402
 from kirin_core.motion.features import SLICES  # noqa: E402
 
 SPECIES = ("dog", "horse", "cat")

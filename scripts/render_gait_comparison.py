@@ -15,7 +15,7 @@ from pathlib import Path
 from PIL import Image, ImageDraw
 
 from kirin_core.diffusion.generate import Generator
-from kirin_core.diffusion.sampler import generated_clip
+from kirin_core.motion.generated import generated_clip
 from kirin_core.motion.picture import contact_sheet
 
 

@@ -4,7 +4,7 @@
 where the contact block says > 0.5 or the decoded paw is low and slow, shifting the paw path around each plant
 (``lock_feet`` with its defaults). ``--compare slide`` (docs/paw_slide_before_after.png, "The rabbit pronks straight
 ahead at a fast pace.", seed 3): "before" is today's decoding without stepping dragged paws
-(``lock_feet(slide_low=0)``). "After" is what ``kirin generate`` writes now (``sampler.generated_clip``: soft
+(``lock_feet(slide_low=0)``). "After" is what ``kirin generate`` writes now (``motion.generated.generated_clip``: soft
 contacts, easing, swing floor, one-frame plants, dragged paws stepped). Each curve is a paw's height above its floor
 over time (body lengths); red where the skating measure of `kirin eval motion` counts the paw as on the ground
 (within 0.01 bl of the floor) while it moves over it faster than 0.3 bl/s.
@@ -23,10 +23,10 @@ from PIL import Image, ImageDraw
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from kirin_core.diffusion.generate import Generator  # noqa: E402
-from kirin_core.diffusion.sampler import (SLICES, SWING_CLEARANCE, generated_clip, generated_contacts,  # noqa: E402
-                                          generated_paws)
+from kirin_core.motion.generated import (SWING_CLEARANCE, generated_clip, generated_contacts,  # noqa: E402
+                                         generated_paws)
 from kirin_core.eval.metrics import physical  # noqa: E402
-from kirin_core.motion.features import FOOT_INDICES, foot_contacts  # noqa: E402
+from kirin_core.motion.features import FOOT_INDICES, SLICES, foot_contacts  # noqa: E402
 from kirin_core.motion.footlock import lock_feet  # noqa: E402
 
 PAWS = ("left fore", "right fore", "left hind", "right hind")

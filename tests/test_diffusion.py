@@ -219,7 +219,8 @@ def _cond(seed=1, image=True):
 
 
 def test_onnx_one_step_parity(exported):
-    from kirin_core.diffusion.sampler import guided_batch, load_model
+    from kirin_core.diffusion.onnx_model import load_model
+    from kirin_core.diffusion.sampler import guided_batch
     from kirin_core.diffusion.train import TorchStep
     model, _, path = exported
     om = load_model(path, threads=1)
@@ -233,7 +234,9 @@ def test_onnx_one_step_parity(exported):
 @pytest.mark.parametrize("mode", ["text+image", "text", "image"])
 def test_seeded_sampling_parity_onnx_vs_torch(exported, mode):
     from kirin_core.body.model import body_length, load_default_model
-    from kirin_core.diffusion.sampler import Conditions, decode_features, load_model, sample_features
+    from kirin_core.diffusion.onnx_model import load_model
+    from kirin_core.diffusion.sampler import Conditions, sample_features
+    from kirin_core.motion.generated import decode_features
     from kirin_core.diffusion.train import TorchStep
     model, stats, path = exported
     c = _cond()
@@ -259,7 +262,7 @@ def test_model_json_records_the_default_sampler(exported, tmp_path):
     unless told otherwise; an explicit method still wins."""
     import json
     import shutil
-    from kirin_core.diffusion.sampler import load_model
+    from kirin_core.diffusion.onnx_model import load_model
     _, _, path = exported
     om = load_model(path, threads=1)
     assert om.meta["schedule"]["method"] == "ddpm"
@@ -280,7 +283,7 @@ def test_model_json_records_the_default_sampler(exported, tmp_path):
 def test_rest_from_features_recovers_bone_lengths():
     from kirin_core.body.model import load_default_model
     from kirin_core.body.skeleton import PARENTS
-    from kirin_core.diffusion.sampler import rest_from_features
+    from kirin_core.motion.generated import rest_from_features
     from kirin_core.motion.clip import MotionClip
     from kirin_core.motion.features import encode
     bm = load_default_model()
@@ -289,7 +292,7 @@ def test_rest_from_features_recovers_bone_lengths():
     feats = encode(clip)
     r = rest_from_features(feats, bm.rest_joints(None))
     from kirin_core.body.skeleton import FOOT_JOINTS, JOINT_INDEX
-    from kirin_core.diffusion.sampler import decode_features
+    from kirin_core.motion.generated import decode_features
     feet = [JOINT_INDEX[n] for n in FOOT_JOINTS]
     legs = {j for f in feet for j in (f, PARENTS[f], PARENTS[PARENTS[f]])}
     for j, p in enumerate(PARENTS):
@@ -309,7 +312,7 @@ def test_rest_from_features_sizes_legs_where_they_stand_not_in_a_tucked_flight()
     from kirin_core.body.model import load_default_model
     from kirin_core.body.skeleton import FOOT_JOINTS, JOINT_INDEX, PARENTS
     from kirin_core.data.synth import Segment, synthesize
-    from kirin_core.diffusion.sampler import rest_from_features
+    from kirin_core.motion.generated import rest_from_features
     from kirin_core.motion.events import feature_flight
     from kirin_core.motion.features import SLICES, encode
     bm = load_default_model()
@@ -347,7 +350,7 @@ def test_rest_from_features_gives_back_a_real_sitting_clips_own_skeleton():
     from kirin_core.body.skeleton import PARENTS
     from kirin_core.data.motion_checks import penetration
     from kirin_core.data.synth import Segment, synthesize
-    from kirin_core.diffusion.sampler import decode_features, generated_clip, rest_from_features
+    from kirin_core.motion.generated import decode_features, generated_clip, rest_from_features
     from kirin_core.motion.features import encode
     bm = load_default_model()
     rest = bm.rest_joints(bm.preset("cat"))
@@ -401,7 +404,7 @@ def test_generate_command_and_bad_input(exported, tmp_path):
 
 def test_mismatched_model_json_is_one_sentence(exported, tmp_path):
     import shutil
-    from kirin_core.diffusion.sampler import load_model
+    from kirin_core.diffusion.onnx_model import load_model
     _, _, path = exported
     shutil.copy(path, tmp_path / "m.onnx")
     meta = json.loads(path.with_suffix(".json").read_text())
@@ -419,7 +422,8 @@ def test_mismatched_model_json_is_one_sentence(exported, tmp_path):
 
 
 def test_sampler_path_imports_no_torch():
-    code = ("import sys; import kirin_core.diffusion.sampler, kirin_core.diffusion.generate, "
+    code = ("import sys; import kirin_core.diffusion.sampler, kirin_core.diffusion.onnx_model, "
+            "kirin_core.diffusion.generate, kirin_core.motion.generated, "
             "kirin_core.diffusion.gaussian, kirin_core.diffusion.conditions; "
             "assert 'torch' not in sys.modules, 'torch imported'")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=60)

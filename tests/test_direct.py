@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from kirin_core.diffusion import direct as D
-from kirin_core.diffusion.sampler import FPS, decode_features, rest_from_features
+from kirin_core.motion.generated import FPS, decode_features, rest_from_features
 from kirin_core.errors import KirinError
 from kirin_core.motion.features import FEATURE_DIM, SLICES, encode, heading_yaw
 

@@ -143,8 +143,8 @@ def test_warm_start_adds_the_flight_clock_without_changing_the_function(flight_m
 def test_flight_model_exports_and_samples_the_same_on_both_paths(flight_model, tmp_path):
     from kirin_core.diffusion.conditions import HashTextEncoder, stack_text
     from kirin_core.diffusion.export_onnx import export_model
-    from kirin_core.diffusion.sampler import (Conditions, clock_feed, flight_feed, guided_batch, load_model,
-                                              sample_features)
+    from kirin_core.diffusion.onnx_model import load_model
+    from kirin_core.diffusion.sampler import Conditions, clock_feed, flight_feed, guided_batch, sample_features
     from kirin_core.diffusion.train import TorchStep, load_checkpoint_model
     from tiny_denoiser import copy_without
     _, _, ckpt = flight_model

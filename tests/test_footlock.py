@@ -93,7 +93,7 @@ def test_retarget_with_lock_holds_paws_on_another_skeleton(walk):
 def test_paw_targets_restore_the_swing_a_generator_garbled(walk):
     """A generated motion's joint-position block knows where the paws are better than its rotations: with the clean
     walk's paws as targets, the spoiled walk's paws follow them in swing as well as in stance."""
-    from kirin_core.diffusion.sampler import generated_paws
+    from kirin_core.motion.generated import generated_paws
     from kirin_core.motion.features import encode
     feats = encode(walk)
     targets = generated_paws(feats, walk)
@@ -165,8 +165,8 @@ def test_ease_lifts_a_sliding_paw_off_its_plant_slowly():
 def test_generated_contacts_recover_plants_from_a_soft_contact_block(walk):
     """A model's contact block is soft: with the walk's true contacts scaled to 0.4 the block alone finds no plant;
     with the paws' stillness over the ground the plants come back, and a swing is not mistaken for one."""
-    from kirin_core.diffusion.sampler import SLICES, generated_contacts
-    from kirin_core.motion.features import encode
+    from kirin_core.motion.generated import generated_contacts
+    from kirin_core.motion.features import SLICES, encode
     feats = encode(walk)
     truth = feats[:, SLICES["foot_contacts"]] > 0.5
     soft = feats.copy()
@@ -230,8 +230,8 @@ def test_lock_feet_steps_paws_a_generator_drags(walk):
 def test_generated_clip_keeps_a_jump_whose_contact_block_blurs_over_the_flight():
     """A generated contact block that says "planted" through a jump's flight must not pull the body to the floor:
     paws held well above where they stand elsewhere are no plants, so the decoded jump keeps its height."""
-    from kirin_core.diffusion.sampler import SLICES, generated_clip, generated_contacts
-    from kirin_core.motion.features import encode
+    from kirin_core.motion.generated import generated_clip, generated_contacts
+    from kirin_core.motion.features import SLICES, encode
     m = load_default_model()
     clip = synthesize([Segment("idle", 1.0), Segment("jump_forward", 2.0), Segment("idle", 1.0)],
                       m.rest_joints(m.preset("dog")), seed=4).clip

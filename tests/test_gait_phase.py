@@ -131,8 +131,8 @@ def test_warm_start_adds_phase_without_changing_the_function(base):
 def test_phase_model_trains_exports_and_samples_the_same_on_both_paths(phase_model, tmp_path):
     from kirin_core.diffusion.conditions import HashTextEncoder, stack_text
     from kirin_core.diffusion.export_onnx import export_model
-    from kirin_core.diffusion.sampler import (Conditions, clock_feed, draw_phases, guided_batch, load_model,
-                                              sample_features)
+    from kirin_core.diffusion.onnx_model import load_model
+    from kirin_core.diffusion.sampler import Conditions, clock_feed, draw_phases, guided_batch, sample_features
     from kirin_core.diffusion.train import TorchStep, load_checkpoint_model
     d, ckpt = phase_model
     model, stats, meta = load_checkpoint_model(ckpt)

@@ -2,7 +2,8 @@
 
 Modules that are training / ONNX-export / research tools may import torch; they must be listed in
 TORCH_ALLOWED. They are imported last, so a run-time module that imports torch cannot hide behind one of them.
-Nothing in kirin_core may import bpy, ever.
+Nothing in kirin_core may import bpy, ever. Layering: no module-level import circle in kirin_core, kirin_core.motion
+never imports kirin_core.diffusion, and no circle inside kirin_core.diffusion even through imports inside functions.
 """
 from __future__ import annotations
 
@@ -73,3 +74,88 @@ def test_no_file_in_kirin_core_imports_bpy():
                 or "__import__(\"bpy\")" in text:
             offenders.append(str(path.relative_to(ROOT)))
     assert not offenders, f"bpy imported in kirin_core: {offenders}"
+
+
+# ---- layering: who may import whom -------------------------------------------------------------------------------
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+_MODULES = {_module_name(p): p for p in CORE.rglob("*.py")}
+
+
+def _imports(path: Path, top_level_only: bool) -> set[str]:
+    """The kirin_core modules a file imports (``from pkg import sub`` counts ``pkg.sub``); with ``top_level_only``
+    the ones its module body imports, else also those inside functions. A module's own enclosing packages do not
+    count (a submodule importing its package's other submodules is not a circle)."""
+    import ast
+    name = _module_name(path)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    found = set()
+    for node in (tree.body if top_level_only else ast.walk(tree)):
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = package.split(".")
+                base = ".".join(parts[:len(parts) - node.level + 1] + ([node.module] if node.module else []))
+            found.add(base)
+            found.update(f"{base}.{a.name}" for a in node.names)
+    return {m for m in found if m in _MODULES and not (name == m or name.startswith(m + "."))}
+
+
+def _circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan)."""
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_import_circle_between_kirin_core_modules_at_import_time():
+    graph = {m: _imports(p, top_level_only=True) for m, p in _MODULES.items()}
+    assert not _circles(graph), f"module-level import circles in kirin_core: {_circles(graph)}"
+
+
+def test_motion_never_imports_diffusion():
+    """Motion features, clips and their decoding (kirin_core.motion.generated) do not depend on how the features were
+    sampled: nothing in kirin_core.motion imports kirin_core.diffusion, not even inside a function."""
+    offenders = {m: sorted(d for d in _imports(p, top_level_only=False) if d.startswith("kirin_core.diffusion"))
+                 for m, p in _MODULES.items() if m.startswith("kirin_core.motion")}
+    offenders = {m: d for m, d in offenders.items() if d}
+    assert not offenders, f"kirin_core.motion imports kirin_core.diffusion: {offenders}"
+
+
+def test_no_import_circle_inside_diffusion_even_inside_functions():
+    """The run-time path is one way: onnx_model (loading, checks) → sampler (guided sampling) → motion.generated
+    (decoding); generate and direct above them."""
+    diffusion = {m: p for m, p in _MODULES.items() if m.startswith("kirin_core.diffusion")}
+    graph = {m: _imports(p, top_level_only=False) & set(diffusion) for m, p in diffusion.items()}
+    assert not _circles(graph), f"import circles inside kirin_core.diffusion: {_circles(graph)}"
+    assert "kirin_core.diffusion.onnx_model" not in _imports(diffusion["kirin_core.diffusion.sampler"], False)

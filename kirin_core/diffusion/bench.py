@@ -35,7 +35,8 @@ def _default_image() -> Path:
 def run(model: str | None = None, repeats: int = 5, seconds: float = 4.0, steps: int = 50, threads: int | None = None,
         checkpoint: str | None = None, image: str | None = None, torch_repeats: int = 1, full_ddpm: bool = True) -> dict:
     from .generate import Generator
-    from .sampler import FPS, sample_features
+    from ..motion.generated import FPS
+    from .sampler import sample_features
     gen = Generator(model, threads)
     img = str(image or _default_image())
     frames = int(round(seconds * FPS))

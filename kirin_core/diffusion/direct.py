@@ -28,7 +28,8 @@ import numpy as np
 from ..errors import KirinError
 from ..motion.clip import MotionClip
 from ..motion.features import FEATURE_DIM, SLICES, encode, initial_state, rot_z, wrap_angle
-from .sampler import FPS, MAX_SECONDS
+from ..motion.generated import FPS
+from .sampler import MAX_SECONDS
 
 OVERLAP = 1.0           # seconds of the previous window held at the start of the next
 REDO_EASE = 0.4         # seconds over which a re-done range's hold eases off and back on
@@ -352,7 +353,7 @@ def check_spec(spec) -> str:
 def direct(gen, spec: dict, base: str | os.PathLike = ".", say: Say = print) -> MotionClip:
     """Run a direct spec with a loaded :class:`kirin_core.diffusion.generate.Generator`; one foot-locked clip."""
     from ..pipeline import load_motion
-    from .sampler import generated_clip, rest_from_features
+    from ..motion.generated import generated_clip, rest_from_features
     kind = check_spec(spec)
     seed = int(spec.get("seed", 0))
     image = spec.get("image")

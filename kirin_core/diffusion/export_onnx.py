@@ -5,7 +5,7 @@ Graph inputs (float32; batch B, frames T and text tokens L are dynamic): ``x_t (
 ``x0 (B,T,D)``; a model with the gait clock also takes ``phase (B,T,2)`` and ``phase_flag (B,T)``. Conditional
 and unconditional rows go in one batch (the sampler stacks them). The json next to it
 (``<name>.json``) holds the format/version, the feature dimension and layout, the dataset statistics, the schedule,
-the network config and provenance; :func:`kirin_core.diffusion.sampler.load_model` checks them.
+the network config and provenance; :func:`kirin_core.diffusion.onnx_model.load_model` checks them.
 
 Torch is needed here (export time only).
 """
@@ -23,7 +23,7 @@ from ..errors import KirinError
 from ..fileio import atomic_path
 from ..motion.features import FEATURE_DIM, LAYOUT, FeatureStats
 from .denoiser import Denoiser
-from .sampler import BASE_INPUTS, FLIGHT_INPUTS, MODEL_FORMAT, MODEL_VERSION, PHASE_INPUTS
+from .onnx_model import BASE_INPUTS, FLIGHT_INPUTS, MODEL_FORMAT, MODEL_VERSION, PHASE_INPUTS
 
 INPUT_NAMES = BASE_INPUTS
 PHASE_INPUT_NAMES = PHASE_INPUTS

@@ -16,8 +16,10 @@ import numpy as np
 
 from ..errors import KirinError
 from ..motion.clip import MotionClip
+from ..motion.generated import FPS, generated_clip
 from .conditions import encoder_tag, get_encoders, stack_text
-from .sampler import FPS, MAX_SECONDS, Conditions, OnnxDenoiser, generated_clip, load_model
+from .onnx_model import OnnxDenoiser, load_model
+from .sampler import MAX_SECONDS, Conditions
 
 MIN_SECONDS = 1.0
 

@@ -39,7 +39,7 @@ from ..motion.events import FlightPrior
 from ..motion.features import FEATURE_DIM
 from ..motion.gait_phase import StrideModel
 from .denoiser import Denoiser, DenoiserConfig
-from .sampler import FLIGHT_INPUTS, PHASE_INPUTS, _latent_settings, read_model_config
+from .onnx_model import FLIGHT_INPUTS, PHASE_INPUTS, _latent_settings, read_model_config
 
 ONNX_CHECKPOINT_FORMAT = "kirin-denoiser-onnx"
 WRAPPER = "model"          # the export's wrapper attribute (export_onnx._ByName.model)
@@ -181,7 +181,7 @@ def read_onnx_state_dict(onnx_path: str | os.PathLike, config: DenoiserConfig) -
 
 
 def read_model_json(onnx_path: str | os.PathLike) -> dict:
-    """The json beside an exported denoiser, checked as the sampler checks it (:func:`.sampler.read_model_config`)."""
+    """The json beside an exported denoiser, checked as the sampler checks it (:func:`.onnx_model.read_model_config`)."""
     onnx_path = Path(onnx_path)
     if not onnx_path.is_file():
         raise KirinError(f"The ONNX denoiser {onnx_path} does not exist.")

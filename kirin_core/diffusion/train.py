@@ -49,10 +49,11 @@ from ..motion.clip import load_clip
 from ..motion.events import FlightPrior, feature_apexes, flight_signal, prior_label
 from ..motion.features import FEATURE_DIM, FOOT_INDICES, SLICES, FeatureStats, block_weights, encode, load_stats
 from ..motion.gait_phase import StrideModel, clip_strides, phase_clock, phase_features
+from ..motion.generated import FPS
 from .conditions import IMAGE_DIM, MAX_TOKENS, TEXT_DIM, encoder_tag, get_encoders, stack_text
 from .denoiser import Denoiser, DenoiserConfig
 from .gaussian import make_schedule
-from .sampler import BASE_INPUTS, FLIGHT_INPUTS, FPS, PHASE_INPUTS
+from .onnx_model import BASE_INPUTS, FLIGHT_INPUTS, PHASE_INPUTS
 
 CHECKPOINT_FORMAT = "kirin-denoiser-checkpoint"
 

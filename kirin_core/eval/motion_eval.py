@@ -53,7 +53,7 @@ def get_evaluator(train, path: Path, seconds: float, retrain: bool = False):
 
 def _decode_gen(f: np.ndarray, lock: bool = True):
     """What ``kirin generate`` writes for these features (the generated skeleton, foot-locked unless ``lock``)."""
-    from ..diffusion.sampler import generated_clip
+    from ..motion.generated import generated_clip
     return generated_clip(f, lock=lock)
 
 
