@@ -150,3 +150,16 @@ def test_marks_put_the_animal_there_facing_that_way_in_that_pose(gen):
                      ([{"time": 1.0, "at": [0]}], "two numbers"), ([], "list")):
         with pytest.raises(KirinError, match=msg):
             D.check_marks(bad, D._frames(6.0))
+
+
+def test_join_two_takes_keeps_both_and_transitions(gen):
+    a = _clip(gen, gen.features(gen.conditions("A dog trots forward.", None, QUIET), 3.0, seed=1)[0])
+    b = _clip(gen, gen.features(gen.conditions("A dog sits.", None, QUIET), 3.0, seed=2)[0])
+    feats, start = D.join_features(gen, "The dog slows down and sits.", a, b, seconds=2.0, seed=3, say=QUIET)
+    ov = int(D.OVERLAP * FPS)
+    assert len(feats) == 60 - ov + (ov + 40 + ov) + 60 - ov
+    fa, fb = encode(a), encode(b)
+    np.testing.assert_allclose(feats[:60 - ov // 2], fa[:60 - ov // 2], atol=1e-9)      # the first take kept
+    np.testing.assert_allclose(feats[-(60 - ov // 2):], fb[-(60 - ov // 2):], atol=1e-9)  # and the second
+    with pytest.raises(KirinError, match="at most"):
+        D.join_features(gen, "x", a, b, seconds=9.0, say=QUIET)

@@ -11,6 +11,7 @@ the known frames or feature blocks are held in every step's x̂0 and the network
 * :func:`marks_features` — be here, face this way, be in this pose at chosen times: positions and headings by
   projecting every step's x̂0 onto them (:func:`marks_projection`), poses by holding that frame.
 * :func:`inbetween_features` — the first and last frame held to two given poses (two clips' end and start).
+* :func:`join_features` — two takes joined by a generated transition, each end held and eased free.
 * :func:`redo_features` — frames [a, b) of a take sampled anew with a new seed or prompt, the rest held, the hold
   easing in and out over :data:`REDO_EASE` seconds inside the range so it joins without a pop.
 
@@ -275,6 +276,29 @@ def inbetween_features(gen, prompt: str, start: MotionClip, end: MotionClip, sec
     return _sample(gen, prompt, image, frames, seed, known, mask, guidance, say), initial_state(last)
 
 
+def join_features(gen, prompt: str, first: MotionClip, then: MotionClip, seconds: float = 2.0, seed: int = 0,
+                  image=None, guidance=None, overlap: float = OVERLAP,
+                  say: Say = print) -> tuple[np.ndarray, tuple[float, float, float]]:
+    """Two takes joined into one: ``first``, a generated transition of ``seconds``, then ``then`` — the window
+    holds ``first``'s last and ``then``'s first ``overlap`` seconds (each held on its outer half and eased free
+    towards the middle, :func:`join_mask`), so neither take is cut with a seam. Returns the (T, D) features of the
+    whole and ``first``'s decoding start."""
+    a, b = encode(_at_fps(first)), encode(_at_fps(then))
+    ov = _frames(overlap)
+    mid = _frames(seconds)
+    frames = ov + mid + ov
+    if frames > MAX_FRAMES:
+        raise KirinError(f"A join's transition is at most {MAX_SECONDS - 2 * overlap:g} s; got {float(seconds):g} s.")
+    if len(a) < ov or len(b) < ov:
+        raise KirinError(f"Each take to join needs at least {overlap:g} s of motion.")
+    known = np.zeros((frames, FEATURE_DIM))
+    known[:ov], known[-ov:] = a[-ov:], b[:ov]
+    mask = join_mask(frames, ov)
+    mask[-ov:] = join_mask(ov, ov)[::-1]
+    window = _sample(gen, prompt, image, frames, seed, known, mask, guidance, say)
+    return np.concatenate([a[:-ov], window, b[ov:]], 0), initial_state(_at_fps(first))
+
+
 # ---- re-do a range ---------------------------------------------------------------------------------------------------
 def redo_features(gen, prompt: str, take: MotionClip, a: float, b: float, seed: int = 0, image=None,
                   guidance=None, ease: float = REDO_EASE,
@@ -315,7 +339,7 @@ def _at_fps(clip: MotionClip) -> MotionClip:
 
 
 # ---- the spec ---------------------------------------------------------------------------------------------------------
-SPEC_KINDS = ("segments", "path", "marks", "inbetween", "redo")
+SPEC_KINDS = ("segments", "path", "marks", "inbetween", "join", "redo")
 
 
 def check_spec(spec) -> str:
@@ -336,11 +360,13 @@ def check_spec(spec) -> str:
                 isinstance(s, dict) and isinstance(s.get("prompt"), str) and isinstance(s.get("seconds"), (int, float))
                 and not isinstance(s.get("seconds"), bool) for s in segs):
             raise KirinError('"segments" must be a list of {"prompt": TEXT, "seconds": NUMBER}.')
-    elif kind in ("path", "marks", "inbetween", "redo") and not isinstance(spec.get("prompt", ""), str):
+    elif kind != "segments" and not isinstance(spec.get("prompt", ""), str):
         raise KirinError('"prompt" must be text.')
     if kind == "inbetween" and not (isinstance(spec["inbetween"], dict) and
                                     {"from", "to"} <= set(spec["inbetween"])):
         raise KirinError('"inbetween" must be {"from": CLIP, "to": CLIP} (Kirin clip .npz or BVH files).')
+    if kind == "join" and not (isinstance(spec["join"], dict) and {"first", "then"} <= set(spec["join"])):
+        raise KirinError('"join" must be {"first": CLIP, "then": CLIP} (Kirin clip .npz or BVH files).')
     if kind == "redo" and not (isinstance(spec["redo"], dict) and {"clip", "from", "to"} <= set(spec["redo"])):
         raise KirinError('"redo" must be {"clip": CLIP, "from": SECONDS, "to": SECONDS}.')
     for key in ("seconds", "seed", "guidance"):
@@ -395,6 +421,11 @@ def direct(gen, spec: dict, base: str | os.PathLike = ".", say: Say = print) -> 
         feats, start = inbetween_features(gen, prompt, clip_file(ib["from"]), clip_file(ib["to"]),
                                           float(spec.get("seconds", 2.0)), seed, image, guidance, say)
         caption = prompt
+    elif kind == "join":
+        jn = spec["join"]
+        feats, start = join_features(gen, prompt, clip_file(jn["first"]), clip_file(jn["then"]),
+                                     float(spec.get("seconds", 2.0)), seed, image, guidance, say=say)
+        caption = prompt
     else:
         rd = spec["redo"]
         take = clip_file(rd["clip"])
@@ -442,5 +473,6 @@ def cli_direct(args) -> int:
 
 
 __all__ = ["MAX_TOTAL_SECONDS", "OVERLAP", "REDO_EASE", "SPEC_KINDS", "check_marks", "check_spec", "cli_direct",
-           "direct", "inbetween_features", "join_mask", "load_spec", "marks_features", "marks_projection",
-           "path_features", "path_root_features", "redo_features", "root_track", "sequence_features"]
+           "direct", "inbetween_features", "join_features", "join_mask", "load_spec", "marks_features",
+           "marks_projection", "path_features", "path_root_features", "redo_features", "root_track",
+           "sequence_features"]
