@@ -102,8 +102,47 @@ def bake_take(arm, clip, name: str, in_place: bool = False, loop: bool = False, 
     action["kirin_loop"] = bool(loop)
     action["kirin_prompt"] = prompt or (clip.captions[0] if clip.captions else "")
     action["kirin_source"] = source or clip.source
+    store_clip(action, clip)
     action.use_fake_user = True          # takes survive while not assigned (saved with the .blend)
     return action
+
+
+def store_clip(action, clip) -> None:
+    """Keep the take's source clip on its action (ID-property arrays, saved with the .blend), so the take can be
+    re-done in part or joined to another later (:mod:`kirin_core.diffusion.direct` works on the clip's features)."""
+    action["kirin_clip_fps"] = float(clip.fps)
+    action["kirin_clip_rotations"] = np.asarray(clip.rotations, np.float32).ravel().tolist()
+    action["kirin_clip_root"] = np.asarray(clip.root_translation, np.float32).ravel().tolist()
+    action["kirin_clip_rest"] = np.asarray(clip.rest_joints, np.float32).ravel().tolist()
+
+
+def take_clip(action):
+    """The source clip a take was baked from (:func:`store_clip`), or None for an action Kirin did not make."""
+    if "kirin_clip_rotations" not in action:
+        return None
+    from_mat = core("motion.clip").MotionClip
+    rot = np.asarray(action["kirin_clip_rotations"], np.float64).reshape(-1, 35, 4)
+    root = np.asarray(action["kirin_clip_root"], np.float64).reshape(-1, 3)
+    rest = np.asarray(action["kirin_clip_rest"], np.float64).reshape(35, 3)
+    return from_mat(fps=float(action["kirin_clip_fps"]), rotations=rot, root_translation=root, rest_joints=rest,
+                    captions=[str(action.get("kirin_prompt", ""))], source=str(action.get("kirin_source", "")),
+                    name=action.name)
+
+
+def direct_take(arm, spec: dict, name: str, takes: dict | None = None, say: Callable[[str], None] = print,
+                model: str | None = None, **bake):
+    """Run a direct spec (:func:`kirin_core.diffusion.direct.direct`) and bake the clip as a new take; the spec may
+    name existing takes (by action name, in ``takes``: {name: action}) as its clips — "join" and "redo" then work
+    on the takes' own source clips."""
+    clips = {}
+    for key, action in (takes or {}).items():
+        clip = take_clip(action)
+        if clip is None:
+            raise KirinError(f"The take {action.name!r} has no source clip stored (made before this version of "
+                             "Kirin, or not by Kirin); generate it again to re-do or join it.")
+        clips[key] = clip
+    clip = core("diffusion.direct").direct(generator(model), spec, say=say, clips=clips)
+    return bake_take(arm, clip, name, prompt=spec.get("prompt", ""), source=clip.source, **bake)
 
 
 def takes_of(arm) -> list:

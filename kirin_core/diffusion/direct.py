@@ -331,6 +331,31 @@ def redo_features(gen, prompt: str, take: MotionClip, a: float, b: float, seed: 
     return out, initial_state(clip)
 
 
+def splice_held(new: MotionClip, source: MotionClip, new_at: int, source_at: int, count: int) -> MotionClip:
+    """``new`` with its frames [new_at, new_at + count) replaced by ``source``'s [source_at, source_at + count),
+    moved rigidly (a turn about Z and a shift on the ground) so that their first frame's root sits and faces where
+    ``new``'s does. Why: held frames decode to the same motion, but foot locking run again on a locked take moves its
+    legs a little; the frames that were kept are given back exactly as they were."""
+    from ..body.rotations import quat_multiply, matrix_to_quat
+    from ..motion.features import heading_yaw
+    if count <= 0:
+        return new
+    rot, root = new.rotations.copy(), new.root_translation.copy()
+    s_rot = source.rotation_matrices()[source_at:source_at + count, 0]
+    d_yaw = float(heading_yaw(new.rotation_matrices()[new_at, 0]) - heading_yaw(s_rot[0]))
+    turn = rot_z(np.array(d_yaw))
+    s_root = source.root_positions()[source_at:source_at + count]
+    anchor_new, anchor_src = new.root_positions()[new_at], s_root[0]
+    moved = (s_root - anchor_src) @ turn.T + anchor_new
+    moved[:, 2] = s_root[:, 2]
+    rot[new_at:new_at + count] = source.rotations[source_at:source_at + count]
+    q_turn = matrix_to_quat(turn)
+    rot[new_at:new_at + count, 0] = quat_multiply(np.broadcast_to(q_turn, (count, 4)),
+                                                  source.rotations[source_at:source_at + count, 0])
+    root[new_at:new_at + count] = moved - new.rest_joints[0]
+    return new.copy(rotations=rot, root_translation=root)
+
+
 def _at_fps(clip: MotionClip) -> MotionClip:
     if abs(clip.fps - FPS) < 1e-9:
         return clip
@@ -376,8 +401,11 @@ def check_spec(spec) -> str:
     return kind
 
 
-def direct(gen, spec: dict, base: str | os.PathLike = ".", say: Say = print) -> MotionClip:
-    """Run a direct spec with a loaded :class:`kirin_core.diffusion.generate.Generator`; one foot-locked clip."""
+def direct(gen, spec: dict, base: str | os.PathLike = ".", say: Say = print,
+           clips: dict[str, MotionClip] | None = None) -> MotionClip:
+    """Run a direct spec with a loaded :class:`kirin_core.diffusion.generate.Generator`; one foot-locked clip.
+    A clip the spec names is read from its file (relative to ``base``) unless ``clips`` has it by that name (the
+    add-on passes its takes' own clips)."""
     from ..pipeline import load_motion
     from ..motion.generated import generated_clip, rest_from_features
     kind = check_spec(spec)
@@ -387,8 +415,14 @@ def direct(gen, spec: dict, base: str | os.PathLike = ".", say: Say = print) -> 
     prompt = spec.get("prompt", "")
     base = Path(base)
     start = (0.0, 0.0, 0.0)
+    own_rest = None             # re-done, joined and in-between motion is decoded on its source clip's skeleton
+    kept: list[tuple[MotionClip, int, int, int]] = []     # (source, at in the result, at in the source, frames)
 
     def clip_file(p) -> MotionClip:
+        if clips and isinstance(p, str) and p in clips:
+            return clips[p]
+        if not isinstance(p, str):
+            raise KirinError(f"A clip in the direct spec must be a file name, not {p!r}.")
         return load_motion(base / p if not Path(p).is_absolute() else p)
 
     if kind == "segments":
@@ -418,30 +452,44 @@ def direct(gen, spec: dict, base: str | os.PathLike = ".", say: Say = print) -> 
         caption = prompt
     elif kind == "inbetween":
         ib = spec["inbetween"]
-        feats, start = inbetween_features(gen, prompt, clip_file(ib["from"]), clip_file(ib["to"]),
+        first = clip_file(ib["from"])
+        own_rest = first.rest_joints
+        feats, start = inbetween_features(gen, prompt, first, clip_file(ib["to"]),
                                           float(spec.get("seconds", 2.0)), seed, image, guidance, say)
         caption = prompt
     elif kind == "join":
         jn = spec["join"]
-        feats, start = join_features(gen, prompt, clip_file(jn["first"]), clip_file(jn["then"]),
-                                     float(spec.get("seconds", 2.0)), seed, image, guidance, say=say)
+        first, then = _at_fps(clip_file(jn["first"])), _at_fps(clip_file(jn["then"]))
+        own_rest = first.rest_joints
+        feats, start = join_features(gen, prompt, first, then, float(spec.get("seconds", 2.0)), seed, image,
+                                     guidance, say=say)
+        hard = _frames(OVERLAP) // 2
+        kept = [(first, 0, 0, first.num_frames - _frames(OVERLAP) + hard),
+                (then, len(feats) - then.num_frames + _frames(OVERLAP) - hard, _frames(OVERLAP) - hard,
+                 then.num_frames - _frames(OVERLAP) + hard)]
         caption = prompt
     else:
         rd = spec["redo"]
-        take = clip_file(rd["clip"])
+        take = _at_fps(clip_file(rd["clip"]))
+        own_rest = take.rest_joints
         feats, start = redo_features(gen, prompt or (take.captions[0] if take.captions else ""), take,
                                      float(rd["from"]), float(rd["to"]), seed, image, guidance, say=say)
+        fa, fb = int(round(float(rd["from"]) * FPS)), int(round(float(rd["to"]) * FPS))
+        kept = [(take, 0, 0, fa), (take, fb, fb, take.num_frames - fb)]
         caption = prompt
     skeleton = spec.get("skeleton", "generated")
-    rest = None
+    rest = own_rest if "skeleton" not in spec else None
     if skeleton not in (None, "", "generated"):
         from ..body.model import load_default_model
         rest = load_default_model().rest_joints(str(skeleton))
     if rest is None:
         from ..body.model import load_default_model
         rest = rest_from_features(feats, load_default_model().rest_joints(None))
-    return generated_clip(feats, rest, start=start, captions=[caption] if caption else [],
-                          source=f"kirin direct ({kind})", name=f"kirin_{kind}")
+    out = generated_clip(feats, rest, start=start, captions=[caption] if caption else [],
+                         source=f"kirin direct ({kind})", name=f"kirin_{kind}")
+    for src, new_at, src_at, count in kept:           # the source takes' held frames, exactly as they were
+        out = splice_held(out, src, new_at, src_at, count)
+    return out
 
 
 def load_spec(path: str | os.PathLike) -> dict:
