@@ -419,13 +419,20 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
             mesh = autorig.rig_input(self._obj)
         except KirinError as exc:
             return self._failed(context, str(exc), prog.elapsed)
+        try:
+            # The template and the fit's modules (scipy, the core) load here, in the main thread: their first import
+            # holds Python's lock for a moment, and in the worker that delayed the first Esc (0.4–0.75 s measured).
+            model = core("body.model").load_default_model()
+            core("rig.autorig")
+        except KirinError as exc:
+            return self._failed(context, str(exc), prog.elapsed)
         self._result = {"rig": None, "error": None}
         result, mode, core_share = self._result, self.mode, self.CORE_SHARE
         set_summary(context, "Auto-Rig", [], "INFO")          # the last summary goes when the next run starts
 
         def work():
             try:
-                result["rig"] = autorig.compute_rig_from_mesh(mesh, mode=mode,
+                result["rig"] = autorig.compute_rig_from_mesh(mesh, model=model, mode=mode,
                                                               progress=prog.span(0, core_share).report)
             except _Cancelled:
                 pass
@@ -650,6 +657,10 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
             return {"CANCELLED"}
         remember_prompt(context.scene.kirin, self._s["prompt"])
         set_summary(context, "Generate", [], "INFO")
+        try:                              # the generation modules import here, not in the worker (see Auto-Rig)
+            core("diffusion.generate")
+        except ImportError:
+            pass                          # the worker reports it in one sentence (takes.generator)
         result = self._result = {"clips": None, "error": None, "msgs": []}
         s, clips_of = self._s, self._clips
 

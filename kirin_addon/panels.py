@@ -19,7 +19,7 @@ def _wrap_width(context) -> int:
     width = region.width if region is not None and region.width > 1 else 300
     prefs = getattr(context, "preferences", None)
     scale = (prefs.system.ui_scale if prefs is not None else 1.0) or 1.0
-    return max(20, int(width / (6.5 * scale)) - 2)
+    return max(20, int(width / (7.6 * scale)) - 3)        # (paths and names are wider than prose)
 
 
 def _field_chars(context) -> int:
@@ -269,10 +269,14 @@ class KIRIN_PT_export(_KirinPanel, bpy.types.Panel):
         props = context.scene.kirin
         layout.prop(props, "export_format", expand=True)
         # only the presets of the chosen format (the format and the preset always agree)
-        col = layout.column(heading="Engine", align=True)
+        split = layout.split(factor=0.4, align=True)
+        split.alignment = "RIGHT"
+        split.label(text="Engine")
+        row = split.row(align=True)
+        row.use_property_split = False
         for key in operators.engines_for(props.export_format):
             label = "Plain" if key == "none" else ENGINE_PRESETS[key]["label"]
-            col.prop_enum(props, "export_engine", key, text=label)
+            row.prop_enum(props, "export_engine", key, text=label)
         layout.prop(props, "export_path")
         arm = _arm(context)
         path, why = operators.export_target(context, "", arm)

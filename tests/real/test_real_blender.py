@@ -127,7 +127,8 @@ def test_ui_artist_session(installed, real_blender):
     if not src.exists():
         pytest.skip(f"{src} is missing")
     shutil.copy(src, WORK / "Deer.glb")
-    shots = ROOT / "docs" if os.environ.get("KIRIN_UPDATE_DOCS") == "1" else WORK / "session_shots"
+    shots = WORK / "session_shots"
+    shutil.rmtree(shots, ignore_errors=True)
     out = WORK / "session_out"
     shutil.rmtree(out, ignore_errors=True)
     res = _result(real_blender.run("-P", "tests/real/ui_session.py", "--", "/project/build/real/Deer.glb",
@@ -162,3 +163,13 @@ def test_ui_artist_session(installed, real_blender):
     assert res["export_settings"][:2] == ["FBX", "unity"] and res["export_settings"][2].endswith("deer.fbx")
     assert res["export_file"] and "Created the folder" in res["export_summary"]
     assert res["overwritten_after_confirm"]
+    for name in res["shots"]:
+        assert (shots / name).stat().st_size > 10_000
+    if os.environ.get("KIRIN_UPDATE_DOCS") == "1":       # the README's session pictures
+        for name in DOC_SHOTS:
+            shutil.copy(shots / name, ROOT / "docs" / name)
+
+
+DOC_SHOTS = ("session_1_nothing_selected.png", "session_3_auto_rig_progress.png", "session_4_rigged.png",
+             "session_5_generate_progress.png", "session_6_generated.png", "session_8_exported.png",
+             "session_posed.png", "session_animated.png")

@@ -53,6 +53,18 @@ def shot(name, crop_ui=False):
     R["shots"].append(name)
 
 
+def scroll_sidebar(clicks):
+    """Scroll the sidebar with the mouse wheel (positive: down), as the artist would to reach a lower panel."""
+    win, area, region, ui = view3d()
+    # (xdotool's wheel clicks do not reach Blender under Xvfb here; the sidebar's own View2D scroll operator does)
+    with bpy.context.temp_override(window=win, area=area, region=ui):
+        for _ in range(abs(clicks)):
+            if clicks > 0:
+                bpy.ops.view2d.scroll_down(deltay=40)
+            else:
+                bpy.ops.view2d.scroll_up(deltay=40)
+
+
 def key(name, delay=0.2):
     win, area, region, ui = view3d()
     x, y = region.x + region.width // 2, win.height - (region.y + region.height // 2)
@@ -293,7 +305,12 @@ def step():
             s["step"] = "generated"
             return 1.0
         if s["step"] == "generated":
+            scroll_sidebar(8)
+            s["step"] = "generated_shot"
+            return 0.8
+        if s["step"] == "generated_shot":
             shot("session_6_generated.png", crop_ui=True)
+            scroll_sidebar(-30)
             subprocess.run(["xdotool", "mousemove", "700", "500"], check=False)
             shot("session_posed.png")
             sc = bpy.context.scene
@@ -330,7 +347,12 @@ def step():
             s["step"] = "export_panel"
             return 1.0
         if s["step"] == "export_panel":
+            scroll_sidebar(30)
+            s["step"] = "export_shot"
+            return 0.8
+        if s["step"] == "export_shot":
             shot("session_8_exported.png", crop_ui=True)
+            scroll_sidebar(-30)
             time.sleep(0.05)
             R["overwrite_invoke"] = invoke(bpy.ops.kirin.export)    # the file exists: Blender asks
             s["step"] = "confirm"
