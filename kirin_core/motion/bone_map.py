@@ -168,6 +168,21 @@ class _Tree:
             while p >= 0 and not use[p]:
                 p = int(rig.parents[p])
             par[i] = p
+        # a deforming bone under a helper chain (Rigify's DEF-thigh under ORG-spine.005): it hangs from the
+        # deforming twin of its nearest helper ancestor (the deforming bone lying on that ancestor, within 2 % H)
+        scale = max(float(np.ptp(rig.heads[:, 2])), 1e-9)
+        for i in range(n):
+            if not use[i] or par[i] >= 0 or rig.parents[i] < 0:
+                continue
+            a = int(rig.parents[i])
+            while a >= 0 and par[i] < 0:
+                d = (np.linalg.norm(rig.heads - rig.heads[a], axis=1) + np.linalg.norm(rig.tails - rig.tails[a], axis=1))
+                d[~use] = np.inf
+                d[i] = np.inf
+                k = int(np.argmin(d))
+                if d[k] < 0.02 * scale and i not in self._up(k, par):             # (no cycle)
+                    par[i] = k
+                a = int(rig.parents[a])
         self.use = use
         self.ground = float(rig.heads[use, 2].min())    # (a leaf's tail is often a guess, so heads only)
         self.height = max(float(rig.heads[use, 2].max() - self.ground), 1e-9)
@@ -210,6 +225,14 @@ class _Tree:
             self.depth[i] = 0 if par[i] < 0 else self.depth[par[i]] + 1
 
     @staticmethod
+    def _up(i: int, par: np.ndarray) -> set[int]:
+        out = {i}
+        while par[i] >= 0 and par[i] not in out:
+            i = int(par[i])
+            out.add(i)
+        return out
+
+    @staticmethod
     def _root_of(i: int, par: np.ndarray) -> int:
         while par[i] >= 0:
             i = int(par[i])
@@ -217,15 +240,7 @@ class _Tree:
 
     @staticmethod
     def _subtree(r: int, par: np.ndarray) -> set[int]:
-        out = {r}
-        changed = True
-        while changed:
-            changed = False
-            for i, p in enumerate(par):
-                if p in out and i not in out:
-                    out.add(i)
-                    changed = True
-        return out
+        return {i for i in range(len(par)) if r in _Tree._up(i, par)}
 
     def subtree(self, r: int) -> list[int]:
         out, stack = [], [r]
@@ -607,8 +622,10 @@ def _find_ears(t: _Tree, neck: list[int], region: set[int], left: np.ndarray,
             mirror = heads[b] - 2 * (heads[b] @ left) * left
             if np.linalg.norm(mirror - heads[a]) > 0.15 * H:
                 continue
-            z = max(float(np.max(np.r_[heads[t.subtree(a), 2], tails[t.subtree(a), 2]])),
+            # both chains must reach high (a pair is as high as its lower member), the better mirror first
+            z = min(float(np.max(np.r_[heads[t.subtree(a), 2], tails[t.subtree(a), 2]])),
                     float(np.max(np.r_[heads[t.subtree(b), 2], tails[t.subtree(b), 2]])))
+            z -= 0.1 * float(np.linalg.norm(mirror - heads[a]))
             if z > best_z:
                 best, best_z = ((a, b) if xa > 0 else (b, a)), z
     return best
