@@ -8,31 +8,35 @@ ties (a ``.L``/``_l``/``Left`` suffix when the geometry cannot tell the sides ap
 
 Method (every threshold is relative to the rig's height H above its lowest point):
 
-1. **Effective tree.** Non-deforming bones are left out (their children hang from the nearest deforming ancestor).
-   A second root (an IK foot control hanging from the armature, as in the Quaternius rigs) is attached to the bone
-   whose line (its segment, continued to three lengths: a leaf's tail is often a guess) passes within 5 % H of its
-   head — the leg it ends.
-2. **Feet.** Leaves whose end (tail) lies within 15 % H of the lowest point are paw candidates; two of them belong to
-   one paw when their lowest common ancestor is below 30 % H (the toes of one foot). Each paw's leg climbs from the
-   paw to the highest ancestor whose subtree holds no other paw; the bone above is the leg's attachment. Four paws
-   are needed (two: a biped; none, one or three: the legs cannot be found).
+1. **Effective tree.** Non-deforming bones are left out: their children hang from the nearest deforming ancestor,
+   or — under a helper chain, like Rigify's generated ``DEF-`` bones under ``ORG-`` ones — from the deforming bone
+   that lies on that helper (its twin, within 2 % H). A second root (an IK foot control hanging from the armature,
+   as in the Quaternius rigs) joins the leaf whose line (its segment continued to three lengths: a leaf's tail is
+   often a guess) passes within 20 % H of its head, else a bone within 5 % H — the leg it ends.
+2. **Feet.** Leaves whose end (tail) lies within 15 % H of the lowest bone head are paw candidates; two of them
+   belong to one paw when their lowest common ancestor is below 30 % H (the toes of one foot). Each paw's leg climbs
+   from the paw to the highest ancestor whose subtree holds no other paw; the bone above is the leg's attachment.
+   Four paws are needed (two: a biped; none, one or three: the legs cannot be found).
 3. **Body axis, front/back, left/right.** The legs' tops are split into two pairs along their principal horizontal
-   axis; the front pair is the one on the head's side (the end of the body whose branches reach higher: the head is
-   carried above the tail), or on −Y (Kirin's convention) when that is not clear. Left is ``up × forward`` (+X for an
-   animal facing −Y).
+   axis; the front pair is the one on −Y (Kirin's convention) unless both head cues say the other end — its branches
+   reach higher (the head is carried above the tail) and hold a mirrored pair (ears). Left is ``up × forward`` (+X
+   for an animal facing −Y).
 4. **Leg joints.** Top bones of a leg that do not descend (a clavicle, a pelvis bone) are skipped; the remaining
-   bones' heads are matched in order to Kirin's four leg joints by their height as a fraction of the attachment's
-   height (Kirin's template: front 0.86 / 0.44 / 0.16 / 0.01 — shoulder, carpus or elbow, fetlock or wrist, paw;
-   hind 1.0 / 0.76 / 0.45 / 0.14 — hip, stifle, hock, fetlock), minimising the summed difference with a small cost
-   per joint left without a bone. So a leg of 3, 4, 5 or 6 bones maps sensibly.
+   bones' heads are matched in order to Kirin's four leg joints by height: the top joint's height as a fraction of
+   the attachment's, the others' as fractions of the top's, all above the leg's own lowest point (Kirin's template:
+   front 0.86 · 1 / 0.51 / 0.18 / 0.01 — shoulder, carpus or elbow, fetlock or wrist, paw; hind 1.0 · 1 / 0.76 /
+   0.45 / 0.14 — hip, stifle, hock, fetlock), minimising the summed difference plus a cost per joint left without a
+   bone (less for the paw, which then sits at the leg's tip) and per joint put where the chain runs straight on (a
+   split twist bone); the left and right legs get the same choice. So legs of 3, 4, 5 or 6 bones map sensibly.
 5. **Spine.** The tree path from the hind legs' attachment (Kirin's ``root``) to the front legs' (``spine3``); the
-   path's inner bones are spread over ``pelvis0 … spine2`` by arc length (7 Kirin joints over however many bones).
+   path's bones are spread over ``root … spine3`` by arc length (7 Kirin joints over however many bones).
 6. **Neck, head, jaw, ears.** From the front attachment, the path to the front-most point. The ears are the mirrored
-   pair of sibling chains in that region reaching highest; the head is the deepest path bone that still starts
-   behind the ear bases (or the path's last bone before a face hub when there are no ears); ``Neck`` is the path's
-   first bone; ``Mouth`` is a forward-pointing midline chain below the head's pivot (a jaw), if any.
-7. **Tail.** From the hind attachment, the path (up or down the tree) to the back-most point; its downward bones are
-   spread over ``Tail1 … Tail7`` by arc length.
+   pair of sibling chains in that region whose lower member reaches highest; the head is the ears' parent (the next
+   bone when the ears hang from the neck's last bone and the skull bone starts behind them; the bone above when the
+   ears' parent is a small face hub), or without ears the path's last bone before a hub; ``Neck`` is the path's
+   first bone; ``Mouth`` is a forward-pointing midline chain starting below and before the head's pivot (a jaw).
+7. **Tail.** From the hind attachment, the longest path (up or down the tree) that ends behind the hips (a curled
+   tail's tip need not be its back-most point); its downward bones are spread over ``Tail1 … Tail7`` by arc length.
 
 :func:`auto_bone_map` returns a :class:`BoneMap` (Kirin joint → bone name or None) and refuses a non-quadruped or
 legless rig with one sentence. :func:`rest_joints_from_rig` places Kirin's 35 joints on the rig (mapped joints at
