@@ -180,7 +180,8 @@ class _Tree:
                 continue
             a = int(rig.parents[i])
             while a >= 0 and par[i] < 0:
-                d = (np.linalg.norm(rig.heads - rig.heads[a], axis=1) + np.linalg.norm(rig.tails - rig.tails[a], axis=1))
+                d = (np.linalg.norm(rig.heads - rig.heads[a], axis=1)
+                     + np.linalg.norm(rig.tails - rig.tails[a], axis=1))
                 d[~use] = np.inf
                 d[i] = np.inf
                 k = int(np.argmin(d))
@@ -944,5 +945,6 @@ def kirin_rig(rest_joints: np.ndarray) -> RigSkeleton:
 
 
 __all__ = ["BoneMap", "RigSkeleton", "auto_bone_map", "bone_aims", "bone_drivers", "bone_map_from_json",
-           "check_covers_legs", "kirin_rig", "read_bone_map", "rest_joints_from_rig", "rig_from_gltf", "topological_order",
+           "check_covers_legs", "kirin_rig", "read_bone_map", "rest_joints_from_rig", "rig_from_gltf",
+           "topological_order",
            "write_bone_map"]
