@@ -308,6 +308,7 @@ def retarget_file(source: str | Path, onto: str | Path, out: str | Path, map_fil
         slip_mean, slip_max = motion.foot_slip(rig)
         err = motion.pose_errors(rig)
         takes_report.append({"take": label, "frames": int(motion.rotations.shape[0]), "fps": motion.fps,
+                             "contact_runs": motion.contact_runs(),
                              "foot_slip_mean_pct": round(100 * slip_mean / leg, 3),
                              "foot_slip_max_pct": round(100 * slip_max / leg, 3),
                              "pose_error_mean_pct": round(100 * float(err.mean()) / leg, 3),
@@ -326,8 +327,9 @@ def retarget_file(source: str | Path, onto: str | Path, out: str | Path, map_fil
     say(f"kirin retarget: {len(bmap.mapped())}/35 Kirin joints mapped onto {len(rig.names)} bones of "
         f"{Path(onto).name}; {len(takes_report)} take(s) → {written}")
     for t in takes_report:
-        say(f"  {t['take']}: {t['frames']} frames, paw slip {t['foot_slip_mean_pct']:.2f} % (max "
-            f"{t['foot_slip_max_pct']:.2f} %) of leg length, pose error {t['pose_error_mean_pct']:.2f} %")
+        say(f"  {t['take']}: {t['frames']} frames, {t['contact_runs']} paw contacts, paw slip "
+            f"{t['foot_slip_mean_pct']:.2f} % (max {t['foot_slip_max_pct']:.2f} %) of leg length, pose error "
+            f"{t['pose_error_mean_pct']:.2f} % (max {t['pose_error_max_pct']:.2f} %) against Kirin's own rig")
     say(f"  bone map: {mpath}")
     return report
 

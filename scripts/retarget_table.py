@@ -82,16 +82,19 @@ def main() -> int:
             err = motion.pose_errors(rig)
             rows.append({"rig": label, "bones": len(rig.names), "mapped": len(bmap.mapped()),
                          "unmapped": [j for j, b in bmap.joints.items() if not b], "take": take,
+                         "contacts": motion.contact_runs(),
                          "slip_mean": round(100 * s_mean / leg, 2), "slip_max": round(100 * s_max / leg, 2),
                          "pose_mean": round(100 * float(err.mean()) / leg, 3),
                          "pose_max": round(100 * float(err.max()) / leg, 3)})
     if "--json" in sys.argv:
         print(json.dumps(rows, indent=2))
         return 0
-    print("| rig | bones | Kirin joints mapped | take | paw slip mean / max (% leg) | pose error mean / max (% leg) |")
-    print("|---|---|---|---|---|---|")
+    print("| rig | bones | Kirin joints mapped | take | contacts | paw slip mean / max (% leg) | "
+          "pose error mean / max (% leg) |")
+    print("|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['rig']} | {r['bones']} | {r['mapped']}/35 | {r['take']} | {r['slip_mean']:.2f} / "
+        print(f"| {r['rig']} | {r['bones']} | {r['mapped']}/35 | {r['take']} | {r['contacts']} | "
+              f"{r['slip_mean']:.2f} / "
               f"{r['slip_max']:.2f} | {r['pose_mean']:.3f} / {r['pose_max']:.3f} |")
     return 0
 

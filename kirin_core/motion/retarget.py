@@ -194,6 +194,11 @@ class RigMotion:
         b = [idx[self.bone_map.chains[k][-1]] for k in LEG_JOINTS]
         return self.heads[:, b] + np.einsum("tkab,kb->tka", self.rotations[:, b], rig.tails[b] - rig.heads[b])
 
+    def contact_runs(self) -> int:
+        """How many paw contacts (runs of at least 2 frames) the take carries."""
+        from .features import contact_runs
+        return sum(1 for f in range(4) for a, e in contact_runs(self.contacts[:, f]) if e - a >= 2)
+
     def foot_slip(self, rig: RigSkeleton) -> tuple[float, float]:
         """(mean, max) over contact runs of the paw tips' slip (farthest from the run's mean place), in metres — or
         the rig's units."""
