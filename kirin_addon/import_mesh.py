@@ -47,9 +47,7 @@ def import_mesh_file(path: str | Path, strip_rig: bool = False, name: str | None
     object at the identity: `kirin rig` and batch use it so that their files' nodes carry no scale or rotation (the
     OBJ importer, for one, puts a 90° rotation on the object). The add-on's Import leaves it as the importer made it.
     ``rig_hint`` is the refusal's advice for a rigged file, worded for the caller (a CLI flag, an operator option)."""
-    path = Path(path)
-    if not path.is_file():
-        raise KirinError(f"The mesh file {path} does not exist.")
+    path = core("fileio").check_input_file(path, "mesh")
     importer = IMPORTERS.get(path.suffix.lower())
     if importer is None:
         raise KirinError(f"{path.name} is not a mesh file Kirin can import ({', '.join(sorted(IMPORTERS))}).")
@@ -168,7 +166,8 @@ def _remove(objects) -> None:
     bpy.context.view_layer.update()     # (else view_layer.objects still lists the removed objects, as None)
 
 
-_DATA_KINDS = ("actions", "armatures", "cameras", "lights", "collections")
+_DATA_KINDS = ("actions", "armatures", "cameras", "lights", "meshes", "materials", "images", "collections")
+_IF_UNUSED = {"meshes", "materials", "images"}      # removed only once nothing uses them (the kept mesh's stay)
 
 
 def _datablocks() -> dict[str, set]:
@@ -176,13 +175,15 @@ def _datablocks() -> dict[str, set]:
 
 
 def _remove_new_data(before: dict[str, set], keep) -> None:
-    """Remove the actions, armature/camera/light data and empty collections an import added (``keep``'s own stay)."""
+    """Remove what an import added besides ``keep``: actions, armature/camera/light data, the meshes, materials and
+    images no object uses any more (a refused file's own, the bone shapes'), and the collections left empty."""
     kept = {o.data for o in keep} | {o.animation_data.action for o in keep
                                      if o.animation_data is not None and o.animation_data.action is not None}
-    for kind in _DATA_KINDS[:-1]:
+    for kind in _DATA_KINDS[:-1]:                # in this order: a mesh goes before its materials, they before images
         store = getattr(bpy.data, kind)
         for block in [b for b in store if b not in before[kind] and b not in kept]:
-            store.remove(block)
+            if kind not in _IF_UNUSED or block.users == 0:
+                store.remove(block)
     # Collections last, innermost first: one is removed only when nothing is left in it.
     for coll in sorted((c for c in bpy.data.collections if c not in before["collections"]),
                        key=lambda c: len(c.children_recursive)):

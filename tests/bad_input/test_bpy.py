@@ -189,11 +189,6 @@ def _known(case, why):
 
 
 WOLF = str(ROOT.parent / "shared" / "data" / "quaternius" / "Wolf.glb")     # a file with its own rig
-FOLDER = ("kirin_addon/import_mesh.py says a folder 'does not exist' (its is_file check; fileio.check_input_file "
-          "says so)")
-RIGGED = ("kirin_addon/import_mesh.py: refused as already rigged, the file's meshes and materials stay as orphan "
-          "data-blocks (issue 20)")
-ORPHAN = "kirin_addon/import_mesh.py leaves the faceless file's mesh data-block behind (orphan data)"
 
 OPERATORS = [
     ("op-auto-rig-nothing-selected", "kirin.auto_rig", {}, "empty", "mesh"),
@@ -201,29 +196,23 @@ OPERATORS = [
     ("op-auto-rig-empty-mesh", "kirin.auto_rig", {}, "empty_mesh", "Empty"),
     ("op-auto-rig-nan-mesh", "kirin.auto_rig", {}, "nan_mesh", "NaN"),
     ("op-auto-rig-file-missing", "kirin.auto_rig", {"filepath": "{out}/none.glb"}, "empty", "does not exist"),
-    _known(("op-auto-rig-file-folder", "kirin.auto_rig", {"filepath": "{in}/folder.obj"}, "empty", "is a folder"),
-           FOLDER),
+    ("op-auto-rig-file-folder", "kirin.auto_rig", {"filepath": "{in}/folder.obj"}, "empty", "is a folder"),
     ("op-auto-rig-file-not-mesh", "kirin.auto_rig", {"filepath": "{in}/not_a_mesh.obj"}, "empty", "not_a_mesh.obj"),
-    _known(("op-auto-rig-file-no-faces", "kirin.auto_rig", {"filepath": "{in}/no_faces.obj"}, "empty",
-            "no_faces.obj"), ORPHAN),
+    ("op-auto-rig-file-no-faces", "kirin.auto_rig", {"filepath": "{in}/no_faces.obj"}, "empty", "no_faces.obj"),
     ("op-auto-rig-file-nan", "kirin.auto_rig", {"filepath": "{in}/nan.obj"}, "empty", "NaN"),
     ("op-auto-rig-file-txt", "kirin.auto_rig", {"filepath": "{in}/mesh.txt"}, "empty", "not a mesh file"),
     ("op-auto-rig-file-random-glb", "kirin.auto_rig", {"filepath": "{in}/rand.glb"}, "empty", "rand.glb"),
     pytest.param("op-auto-rig-already-rigged", "kirin.auto_rig", {"filepath": WOLF, "strip_rig": False}, "empty",
                  "already rigged", id="op-auto-rig-already-rigged",
-                 marks=[pytest.mark.skipif(not Path(WOLF).exists(), reason="shared data missing"),
-                        pytest.mark.xfail(strict=True, reason=RIGGED)]),
+                 marks=[pytest.mark.skipif(not Path(WOLF).exists(), reason="shared data missing")]),
     pytest.param("op-import-mesh-already-rigged", "kirin.import_mesh", {"filepath": WOLF, "strip_rig": False},
                  "empty", "already rigged", id="op-import-mesh-already-rigged",
-                 marks=[pytest.mark.skipif(not Path(WOLF).exists(), reason="shared data missing"),
-                        pytest.mark.xfail(strict=True, reason=RIGGED)]),
+                 marks=[pytest.mark.skipif(not Path(WOLF).exists(), reason="shared data missing")]),
     ("op-import-mesh-empty-path", "kirin.import_mesh", {"filepath": ""}, "empty", "mesh"),
     ("op-import-mesh-missing", "kirin.import_mesh", {"filepath": "{out}/none.obj"}, "empty", "does not exist"),
-    _known(("op-import-mesh-folder", "kirin.import_mesh", {"filepath": "{in}/folder.glb"}, "empty", "is a folder"),
-           FOLDER),
+    ("op-import-mesh-folder", "kirin.import_mesh", {"filepath": "{in}/folder.glb"}, "empty", "is a folder"),
     ("op-import-mesh-not-mesh", "kirin.import_mesh", {"filepath": "{in}/not_a_mesh.obj"}, "empty", "not_a_mesh"),
-    _known(("op-import-mesh-no-faces", "kirin.import_mesh", {"filepath": "{in}/no_faces.obj"}, "empty",
-            "no_faces.obj"), ORPHAN),
+    ("op-import-mesh-no-faces", "kirin.import_mesh", {"filepath": "{in}/no_faces.obj"}, "empty", "no_faces.obj"),
     ("op-import-mesh-nan", "kirin.import_mesh", {"filepath": "{in}/nan.obj"}, "empty", "NaN"),
     ("op-import-mesh-empty-glb", "kirin.import_mesh", {"filepath": "{in}/empty.glb"}, "empty", "empty.glb"),
     ("op-load-motion-no-rig", "kirin.load_motion", {"filepath": "{in}/walk.npz"}, "empty", "Select a Kirin rig"),
