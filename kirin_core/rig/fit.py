@@ -97,8 +97,10 @@ def axis_rotations() -> np.ndarray:
     return np.array(mats)
 
 
-def orientation_hypotheses(points: np.ndarray) -> np.ndarray:
-    """Candidate rotations R (asset ← template): the 24 axis-aligned ones and the 24 of the asset's principal frame."""
+def orientation_hypotheses(points: np.ndarray, kinds: bool = False):
+    """Candidate rotations R (asset ← template): the 24 axis-aligned ones, the 24 of the asset's principal frame and
+    the principal frame's :func:`sagittal_hypotheses`; with ``kinds`` also a bool array, True for the sagittal
+    ones."""
     axis = axis_rotations()
     c = points - points.mean(0)
     _, _, vt = np.linalg.svd(c[:: max(1, len(c) // 4000)], full_matrices=False)
@@ -108,13 +110,38 @@ def orientation_hypotheses(points: np.ndarray) -> np.ndarray:
     # Template principal order is (length=Y, height=Z, width=X) roughly; map its axes onto the asset's.
     tmpl_frame = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # columns: Y, Z, X in template
     pca = np.array([frame @ a @ tmpl_frame.T for a in axis])
-    hyps = np.concatenate([axis, pca])
+    sag = sagittal_hypotheses(frame[:, 2], frame[:, 0])
+    hyps = np.concatenate([axis, pca, sag])
+    is_sag = np.r_[np.zeros(len(axis) + len(pca), bool), np.ones(len(sag), bool)]
     # Drop near-duplicates (within 20°: an almost axis-aligned asset gives nearly the same set twice).
-    keep: list[np.ndarray] = []
-    for h in hyps:
-        if all(float(geodesic_angle(h, k)) > np.radians(20.0) for k in keep):
-            keep.append(h)
-    return np.array(keep)
+    keep: list[int] = []
+    for i, h in enumerate(hyps):
+        if all(float(geodesic_angle(h, hyps[k])) > np.radians(20.0) for k in keep):
+            keep.append(i)
+    return (hyps[keep], is_sag[keep]) if kinds else hyps[keep]
+
+
+SAGITTAL_STEP_DEG = 30.0
+SAGITTAL_GAIN = 0.8        # ... and each must cost under this fraction of the best principal-frame start
+
+
+def sagittal_hypotheses(width: np.ndarray, major: np.ndarray, step_deg: float = SAGITTAL_STEP_DEG) -> np.ndarray:
+    """Rotations that put the template's width axis (X) on ``width`` (either way) and its length axis anywhere in the
+    plane across it, every ``step_deg``. Why: an animal is narrow, so its thinnest principal axis is its width, but
+    its longest need not be its length — a long neck and head (an alpaca) tilt the principal frame in the body's own
+    plane, and every one of the 24 principal-frame hypotheses then started 30–45° off (the suite's rotated alpaca was
+    fitted upside down and refused)."""
+    w = np.asarray(width, np.float64) / np.linalg.norm(width)
+    u = np.asarray(major, np.float64) - np.dot(major, w) * w
+    u /= np.linalg.norm(u)
+    v = np.cross(w, u)
+    out = []
+    for sign in (1.0, -1.0):
+        for theta in np.radians(np.arange(0.0, 360.0, step_deg)):
+            y = np.cos(theta) * u + np.sin(theta) * v
+            x = sign * w
+            out.append(np.stack([x, y, np.cross(x, y)], axis=1))
+    return np.array(out)
 
 
 SUPPORT_BAND = 0.15        # a base plate or ground patch lies in the lowest 15 % of the extent along some axis
@@ -454,10 +481,15 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
         pts = pts[rng.choice(len(pts), cfg.n_samples, replace=False)]
     tree_t = cKDTree(pts)
     prob = _Problem(model, cfg)
-    hyps = orientation_hypotheses(pts) if hypotheses is None else np.asarray(hypotheses)
+    if hypotheses is None:
+        hyps, sagittal = orientation_hypotheses(pts, kinds=True)
+    else:
+        hyps = np.asarray(hypotheses)
+        sagittal = np.zeros(len(hyps), bool)
     if up_hint is not None and hypotheses is None:       # on a base (:func:`support_points`): up is its normal
-        upright = hyps[hyps[:, :, 2] @ np.asarray(up_hint, np.float64) > np.cos(np.radians(45.0))]
-        hyps = upright if len(upright) else hyps
+        up_ok = hyps[:, :, 2] @ np.asarray(up_hint, np.float64) > np.cos(np.radians(45.0))
+        if up_ok.any():
+            hyps, sagittal = hyps[up_ok], sagittal[up_ok]
     scale_ref = float(np.sqrt(((pts - pts.mean(0)) ** 2).sum(1).mean())) * 2.0
     # Coarse search over orientations on a light subsample: a few similarity+β steps each; the most promising go on.
     scan_cfg = FitConfig(**{**cfg.__dict__, "n_template": cfg.scan_template})
@@ -493,6 +525,12 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
                                 scan_pts, scan_tree, hyps[i], cfg, scale_ref)
         coarse.append((cost, i, params))
     coarse.sort(key=lambda c: c[0])
+    # A sagittal hypothesis goes on only when it beats every principal-frame one clearly (SAGITTAL_GAIN): it is there
+    # for bodies whose principal frame is tilted (a long neck); on a shape with no body axes (a ball) the extra
+    # starts only gave a non-animal more chances to pass as one (the suite's sphere and biped were rigged).
+    plain = [c[0] for c in coarse if not sagittal[c[1]]]
+    if plain:
+        coarse = [c for c in coarse if not sagittal[c[1]] or c[0] < SAGITTAL_GAIN * min(plain)]
     refined = []
     for k, (cost, i, params) in enumerate(coarse[:n_refine]):
         params, cost = work.fit(scan_prob, False, cfg.coarse_iterations, f"refining orientation {k + 1}/{n_refine}",
