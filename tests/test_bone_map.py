@@ -220,6 +220,8 @@ def test_bone_map_json_round_trip_and_edits(tmp_path):
         BM.read_bone_map(tmp_path / "bad.json", rig)
     plain = BM.bone_map_from_json({j: b for j, b in bmap.joints.items() if b}, rig)   # a plain {joint: bone} object
     assert plain.joints == bmap.joints
+    named = {"skeleton": "SMAL-35", "bones": {j: b for j, b in bmap.joints.items() if b}}   # an export's naming map
+    assert BM.bone_map_from_json(named, rig).joints == bmap.joints
 
 
 @pytest.mark.parametrize("turn", [0.0, np.pi / 2])

@@ -836,6 +836,8 @@ def bone_map_from_json(data: dict, rig: RigSkeleton | None = None, where: str = 
             raise KirinError(f"{where} is bone-map version {data.get('version')}; this Kirin reads version "
                              f"{FORMAT_VERSION}.")
         joints = data.get("joints")
+    elif data.get("skeleton") == "SMAL-35" and isinstance(data.get("bones"), dict):
+        joints = data["bones"]             # the naming map an export writes beside a renamed Kirin rig (export.py)
     else:
         joints = data
     if not isinstance(joints, dict):
