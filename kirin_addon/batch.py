@@ -14,7 +14,11 @@ extension's root.) ``jobs.jsonl`` holds one JSON object per line (blank lines an
 A job is an asset — ``mesh`` (GLB/glTF/OBJ/FBX/PLY/STL, auto-rigged; relative paths are relative to the jobs
 file) or ``preset`` (the shipped template under a species preset) — plus either ``prompts``/``prompt`` (generation
 through the ONNX run-time path) or ``motions`` (our clip ``.npz`` or BVH files, retargeted onto the asset), plus
-``formats`` (default ``["glb"]``) and an optional engine preset. A mesh whose rig the verdict calls unusable
+``formats`` (default ``["glb"]``) and an optional engine preset. Instead of prompts or motions, ``direct`` is a
+directed take (:mod:`kirin_core.diffusion.direct`: prompt segments joined, a path, marks, an in-between, a join or a
+re-do; its clip files relative to the jobs file), written as the take ``direct``. ``bone_names`` ("smal", "blender",
+"unreal") and ``ground`` ("root_motion", "in_place") are the export's bone-name style and ground bone
+(:func:`kirin_addon.export.export_asset`). A mesh whose rig the verdict calls unusable
 (:mod:`kirin_core.rig.verdict`: not a quadruped, or too unsure) fails its job with that one sentence and writes
 nothing, unless the job has ``"force": true`` or the batch ``--force`` (the record then has ``"forced": true`` and
 ``"forced_reason"``). Each take is written to ``DIR/<id>/<id>_<take>.<format>`` atomically.
@@ -98,7 +102,7 @@ FORMATS = ("glb", "fbx")
 MODES = ("clean", "paper")
 JOB_KEYS = {"id", "mesh", "preset", "strip_rig", "prompt", "prompts", "image", "seconds", "seed", "guidance",
             "flight_guidance", "variations", "motions", "formats", "engine", "in_place", "loop", "foot_lock", "fps",
-            "mode", "model", "force"}
+            "mode", "model", "force", "bone_names", "ground", "direct"}
 BOOL_KEYS = ("strip_rig", "in_place", "loop", "foot_lock", "force")
 TEXT_KEYS = ("mesh", "preset", "image", "engine", "model")
 MAX_PROMPTS = 64
@@ -186,12 +190,20 @@ def check_job(job: dict) -> None:
     pkey = "prompts" if "prompts" in job else "prompt" if "prompt" in job else None
     prompts = _texts(job, pkey, "text", MAX_PROMPTS) if pkey and job[pkey] is not None else []
     motions = _texts(job, "motions", "a file name", MAX_MOTIONS) if job.get("motions") is not None else []
-    if bool(prompts) == bool(motions):
-        raise JobError("give either \"prompts\" (generation) or \"motions\" (files to retarget), not both or neither")
+    direct = job.get("direct")
+    if sum(map(bool, (prompts, motions, direct is not None))) != 1:
+        raise JobError("give one of \"prompts\" (generation), \"motions\" (files to retarget) or \"direct\" (a "
+                       "directed take: segments, a path, marks, in-between, join or re-do)")
+    if direct is not None:
+        from ._core import core as _c
+        try:
+            _c("diffusion.direct").check_spec(direct)
+        except _c("errors").KirinError as exc:
+            raise JobError(f"\"direct\": {str(exc)[0].lower()}{str(exc)[1:]}") from None
     if prompts:
         job["prompts"] = prompts
         job.pop("prompt", None)
-    else:
+    elif motions:
         job["motions"] = motions
     fmts = job.get("formats", ["glb"])
     if isinstance(fmts, str):
@@ -202,6 +214,9 @@ def check_job(job: dict) -> None:
     if bad:
         raise JobError(f"unknown format {_show(bad[0])}; Kirin writes glb and fbx")
     job["formats"] = list(dict.fromkeys(f.lower() for f in fmts))
+    for key, allowed in (("bone_names", ("smal", "blender", "unreal")), ("ground", ("root_motion", "in_place"))):
+        if key in job and job[key] is not None and job[key] not in allowed:
+            raise JobError(f"\"{key}\" must be one of {', '.join(allowed)}, got {_show(job[key])}")
     if "mode" in job and job["mode"] not in MODES:
         raise JobError(f"\"mode\" must be \"clean\" or \"paper\", got {_show(job['mode'])}")
     from ._core import core
@@ -298,6 +313,8 @@ def take_names(job: dict, base: Path) -> list[str]:
     if job.get("prompts"):
         v = int(job.get("variations", 1))
         return [f"gen{i}" if v == 1 else f"gen{i}_v{k}" for i in range(len(job["prompts"])) for k in range(v)]
+    if job.get("direct") is not None:
+        return ["direct"]
     names = [re.sub(r"[^\w.-]+", "_", _resolve(m, base).stem) for m in job["motions"]]
     if len(set(names)) != len(names):
         names = [f"{i}_{n}" for i, n in enumerate(names)]
@@ -436,6 +453,10 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
                                               variations=int(job.get("variations", 1)),
                                               flight_guidance=job.get("flight_guidance"), say=lambda m: None,
                                               model=mdl)
+        elif job.get("direct") is not None:
+            mdl = job.get("model") and str(_resolve(job["model"], base))
+            clips = [core("diffusion.direct").direct(takes.generator(mdl), job["direct"], base=base,
+                                                    say=lambda m: None)]
         else:
             clips = [takes.load_motion(_resolve(m, base)) for m in job["motions"]]
         # the asset
@@ -467,13 +488,14 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
                 continue
             action = takes.bake_take(arm, clip, f"{job['id']}_{name}", in_place=bool(job.get("in_place", False)),
                                      loop=bool(job.get("loop", False)),
-                                     foot_lock=bool(prompts) and bool(job.get("foot_lock", True)))
+                                     foot_lock=not job.get("motions") and bool(job.get("foot_lock", True)))
             takes.use_take(arm, action)
             for p, fmt in zip(todo, job["formats"]):
                 if p in skip:
                     continue
                 p.parent.mkdir(parents=True, exist_ok=True)
-                export.export_asset(p, fmt=fmt, engine=job.get("engine"), overwrite=overwrite, objects=[arm, obj])
+                export.export_asset(p, fmt=fmt, engine=job.get("engine"), overwrite=overwrite, objects=[arm, obj],
+                                    bone_names=job.get("bone_names") or "smal", ground=job.get("ground"))
                 rec["outputs"].append(str(p))
             # the next take goes on the same rig: drop this action from the armature (files hold it)
             arm.animation_data.action = None

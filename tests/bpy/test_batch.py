@@ -117,3 +117,35 @@ def test_batch_flight_guidance_key(tmp_path):
     st = {j["id"]: j for j in json.loads((out / "report.json").read_text())["jobs"]}
     assert st["off"]["status"] == "ok" and len(st["off"]["outputs"]) == 1
     assert st["neg"]["status"] == "failed" and "\"flight_guidance\" must be from 0 to" in st["neg"]["error"]
+
+
+def test_batch_direct_take_with_bone_names_and_ground_bone(tmp_path):
+    """A job's "direct" spec (prompt segments joined) becomes its take "direct"; "bone_names" and "ground" reach the
+    export; bad values fail that job alone."""
+    if not _generation_available():
+        pytest.skip("the shipped denoiser is not in models/")
+    spec = {"segments": [{"prompt": "A dog trots forward.", "seconds": 3}, {"prompt": "The dog sits.", "seconds": 2}]}
+    lines = [json.dumps({"id": "seq", "preset": "dog", "direct": spec, "bone_names": "unreal", "ground": "in_place",
+                         "formats": ["glb"], "fps": 20}),
+             json.dumps({"id": "badground", "preset": "dog", "direct": spec, "ground": "sideways"}),
+             json.dumps({"id": "baddirect", "preset": "dog", "direct": {"path": [[0, 0]], "marks": []}}),
+             json.dumps({"id": "both", "preset": "dog", "direct": spec, "prompt": "a dog"})]
+    (tmp_path / "jobs.jsonl").write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    r = _batch(tmp_path, out)
+    rep = {j["id"]: j for j in json.loads((out / "report.json").read_text())["jobs"]}
+    assert rep["seq"]["status"] == "ok", rep["seq"]
+    glb = out / "seq" / "seq_direct.glb"
+    assert glb.exists() and json.loads((out / "seq" / "seq_direct.bonemap.json").read_text())["bones"]["LFoot"] \
+        == "FrontFoot_l"
+    import struct
+    data = glb.read_bytes()
+    doc = json.loads(data[20:20 + struct.unpack_from("<I", data, 12)[0]])
+    names = {n.get("name") for n in doc["nodes"]}
+    assert {"ground", "FrontFoot_l", "HindFoot_r"} <= names
+    counts = [doc["accessors"][smp["input"]]["count"] for smp in doc["animations"][0]["samplers"]]
+    assert len(doc["animations"]) == 1 and max(counts) == 100        # 3 s + 2 s at 20 fps, one take
+    assert "ground" in rep["badground"]["error"] and rep["badground"]["status"] == "failed"
+    assert "exactly one of" in rep["baddirect"]["error"]
+    assert "one of" in rep["both"]["error"]
+    assert r.returncode == 1
