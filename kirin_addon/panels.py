@@ -108,7 +108,7 @@ class KIRIN_PT_asset(_KirinPanel, bpy.types.Panel):
         row.operator("kirin.import_mesh", text="Import…", icon="IMPORT")
         row.operator("kirin.auto_rig", text="Auto-Rig", icon="ARMATURE_DATA")
         if not draw_progress(layout, "Auto-Rig"):
-            draw_summary(layout, context, ("Auto-Rig",))
+            draw_summary(layout, context, ("Auto-Rig", "Rodin"))
         layout.separator()
         col = layout.column(align=True)
         col.prop(props, "preset")

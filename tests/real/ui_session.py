@@ -110,10 +110,12 @@ def gaps(kind):
 def trace_stats():
     """From the worker's own trace: per stage (message before ' ('), the longest gap between reports."""
     tr = list(ops_mod.LAST_TRACE)
-    per = {}
+    per, total = {}, {}
     for (t0, _, m0), (t1, _, _) in zip(tr, tr[1:]):
         stage = m0.split(" (")[0].rstrip("0123456789/ ")
         per[stage] = max(per.get(stage, 0.0), t1 - t0)
+        total[stage] = total.get(stage, 0.0) + (t1 - t0)
+    R.setdefault("stage_seconds", []).append({k: round(v, 2) for k, v in total.items()})
     return {k: round(v, 3) for k, v in per.items()}, round(tr[-1][0], 2) if tr else None
 
 
