@@ -322,7 +322,8 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
         from .import_mesh import import_mesh_file
         self._imported = None
         if self.filepath:
-            self._imported = import_mesh_file(bpy.path.abspath(self.filepath), strip_rig=self.strip_rig)
+            self._imported = import_mesh_file(bpy.path.abspath(self.filepath), strip_rig=self.strip_rig,
+                                              rig_hint="tick \u201cReplace File's Rig\u201d")
             return self._imported
         return kirin_target(context)
 
@@ -570,9 +571,8 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
             image = render_reference(context, arm)
             p.image_path = image
         if image:
-            import os
-            if not os.path.isfile(image):
-                raise KirinError(f"The image {image} does not exist.")
+            from ._core import core
+            image = str(core("fileio").check_input_file(image, "image"))
         if not prompt and not image:
             raise KirinError("The prompt is empty; type what the animal should do.")
         from .takes import model_settings

@@ -58,7 +58,8 @@ def generator(model: str | None = None):
                 gen_mod = core("diffusion.generate")
             except ImportError as exc:
                 raise KirinError(f"Generation is not available in this build ({exc}).") from None
-            _generator = gen_mod.Generator(model, threads)
+            # (in the UI, onnxruntime's threads must not spin between calls: they starved Blender's event loop)
+            _generator = gen_mod.Generator(model, threads, spin=bool(bpy.app.background))
             _generator_key = key
         return _generator
 

@@ -40,8 +40,8 @@ def clamp_seconds(seconds: float, say: Callable[[str], None] = print) -> float:
 class Generator:
     """The loaded run-time models (denoiser + the encoders it was trained with); reuse it for many prompts."""
 
-    def __init__(self, model: str | os.PathLike | None = None, threads: int | None = None):
-        self.denoiser: OnnxDenoiser = load_model(model, threads)
+    def __init__(self, model: str | os.PathLike | None = None, threads: int | None = None, spin: bool = True):
+        self.denoiser: OnnxDenoiser = load_model(model, threads, spin)
         kind = self.denoiser.encoders
         self.text_enc, self.image_enc = get_encoders(kind)
         self.kind = kind

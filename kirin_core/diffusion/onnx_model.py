@@ -62,7 +62,7 @@ def read_model_config(json_path: Path, onnx_path: Path) -> dict:
 class OnnxDenoiser:
     """The shipped denoiser: an onnxruntime session of the one-step graph and its json config."""
 
-    def __init__(self, path: str | os.PathLike | None = None, threads: int | None = None):
+    def __init__(self, path: str | os.PathLike | None = None, threads: int | None = None, spin: bool = True):
         path = Path(path) if path else default_model_path()
         if path.is_dir():
             raise KirinError(f"{path} is a folder, not a denoiser model (give its .onnx file).")
@@ -81,6 +81,11 @@ class OnnxDenoiser:
         so.intra_op_num_threads = threads or min(os.cpu_count() or 1, 4)
         so.inter_op_num_threads = 1
         so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+        # ``spin=False`` (the add-on's UI): no busy-waiting pool between calls — on 2 cores a spinning pool starved
+        # Blender's UI and Esc reached Generate up to 0.9 s late. Kept for the CLI and batch: `kirin bench generate`
+        # here, 4 s of motion, 0.32 s spinning against 0.38 s not (same run, 2 cores).
+        if not spin:
+            so.add_session_config_entry("session.intra_op.allow_spinning", "0")
         try:
             self.session = ort.InferenceSession(str(onnx_path), so, providers=["CPUExecutionProvider"])
         except Exception as exc:  # noqa: BLE001 - onnxruntime raises several types for a bad file
@@ -122,8 +127,8 @@ class OnnxDenoiser:
                                known_mask=known_mask, project=project)
 
 
-def load_model(path: str | os.PathLike | None = None, threads: int | None = None) -> OnnxDenoiser:
-    return OnnxDenoiser(path, threads)
+def load_model(path: str | os.PathLike | None = None, threads: int | None = None, spin: bool = True) -> OnnxDenoiser:
+    return OnnxDenoiser(path, threads, spin)
 
 
 __all__ = ["BASE_INPUTS", "FLIGHT_INPUTS", "MODEL_FORMAT", "MODEL_VERSION", "OnnxDenoiser", "PHASE_INPUTS",

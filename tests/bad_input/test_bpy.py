@@ -183,11 +183,6 @@ JOBS = [
 
 # (case id, operator, its properties, the scene before it: empty | camera | rig | rig+take | nan_mesh | empty_mesh |
 # image_missing | image_folder, a phrase its one-sentence report must contain)
-def _known(case, why):
-    """A case that fails today in a file another engineer owns: expected to fail (strict, so that the fix shows)."""
-    return pytest.param(*case, marks=pytest.mark.xfail(strict=True, reason=why), id=case[0])
-
-
 WOLF = str(ROOT.parent / "shared" / "data" / "quaternius" / "Wolf.glb")     # a file with its own rig
 
 OPERATORS = [
@@ -228,8 +223,7 @@ OPERATORS = [
     ("op-generate-no-rig", "kirin.generate", {"prompt": "a dog walks"}, "empty", "Select a Kirin rig"),
     ("op-generate-empty-prompt", "kirin.generate", {"prompt": "   "}, "rig", "prompt is empty"),
     ("op-generate-image-missing", "kirin.generate", {"prompt": "a dog walks"}, "image_missing", "does not exist"),
-    _known(("op-generate-image-folder", "kirin.generate", {"prompt": "a dog walks"}, "image_folder", "is a folder"),
-           "kirin_addon/operators.py (Generate) says a folder given as the image 'does not exist' (os.path.isfile)"),
+    ("op-generate-image-folder", "kirin.generate", {"prompt": "a dog walks"}, "image_folder", "is a folder"),
     ("op-generate-model-glb", "kirin.generate", {"prompt": "a dog walks", "model": "{in}/rand.glb"}, "rig",
      "must be an .onnx file"),
     # (a folder or a missing folder as the path: the Export operator's own design, under change by the UI work)
