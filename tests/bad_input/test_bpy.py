@@ -226,8 +226,8 @@ OPERATORS = [
     ("op-generate-image-folder", "kirin.generate", {"prompt": "a dog walks"}, "image_folder", "is a folder"),
     ("op-generate-model-glb", "kirin.generate", {"prompt": "a dog walks", "model": "{in}/rand.glb"}, "rig",
      "must be an .onnx file"),
-    # (a folder or a missing folder as the path: the Export operator's own design, under change by the UI work)
     ("op-export-no-rig", "kirin.export", {"filepath": "{out}/x.glb"}, "empty", "Select a Kirin rig"),
+    # (a folder as the path is not bad input: Export writes the rig's file into it — tests/bpy/test_artist_session.py)
     ("op-export-under-file", "kirin.export", {"filepath": "{out}/a_file/x.glb"}, "rig", "is not a folder"),
     ("op-export-existing", "kirin.export", {"filepath": "{out}/existing.glb", "overwrite": False}, "rig",
      "already exists"),
