@@ -132,9 +132,12 @@ def test_bvh_of_another_skeleton_through_a_bone_map(model, tmp_path):
     direct = analyse(res.clip)
     assert row["gait shown"] == "trot" and row["footfall error ok"]
     assert row["duty factor"] == pytest.approx(direct.duty(), abs=0.03)
-    r = subprocess.run([sys.executable, "-m", "kirin_core", "eval", "realism", "--clips", str(tmp_path / "theirs.bvh")],
-                       capture_output=True, text=True, cwd=ROOT)
-    assert r.returncode == 2 and "bone map" in r.stderr and r.stderr.count("\n") == 1
+    # without a bone map the automatic one (kirin_core.motion.bone_map) finds the same joints in the renamed file
+    r = subprocess.run([sys.executable, "-m", "kirin_core", "eval", "realism", "--clips", str(tmp_path / "theirs.bvh"),
+                        "--gait", "trot", "--species", "dog", "--json"], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    auto = json.loads(r.stdout)[0]
+    assert auto["gait shown"] == "trot" and auto["duty factor"] == pytest.approx(row["duty factor"], abs=1e-6)
     r = subprocess.run([sys.executable, "-m", "kirin_core", "eval", "realism", "--clips", str(tmp_path / "none.npz")],
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 2 and "does not exist" in r.stderr and r.stderr.count("\n") == 1
