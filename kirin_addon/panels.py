@@ -211,6 +211,7 @@ class KIRIN_PT_motion(_KirinPanel, bpy.types.Panel):
         row.prop(props, "root_motion", expand=True)
         layout.prop(props, "loop")
         layout.prop(props, "foot_lock")
+        draw_direct(layout, context)
         scene = context.scene
         layout.label(text=f"Scene: {scene.render.fps / scene.render.fps_base:g} fps", icon="TIME")
         row = layout.row(align=True)
@@ -222,6 +223,56 @@ class KIRIN_PT_motion(_KirinPanel, bpy.types.Panel):
         if not draw_progress(layout, "Generate"):
             draw_summary(layout, context, ("Generate",))
         layout.operator("kirin.load_motion", text="Load Motion File…", icon="FILE_MOVIE")
+        draw_sequence(layout, context)
+
+
+def draw_direct(layout, context) -> None:
+    """Where Generate takes the animal: along a curve, or onto the marks (the Empties with timeline markers)."""
+    from . import operators
+    props = context.scene.kirin
+    box = layout.box()
+    box.prop(props, "path_curve")
+    if props.path_curve is not None:
+        box.label(text=f"Follows {props.path_curve.name} over {props.seconds:g} s", icon="CURVE_PATH")
+    row = box.row(align=True)
+    row.prop(props, "use_marks")
+    row.operator("kirin.mark_add", text="Add Mark", icon="MARKER_HLT")
+    marks = operators.scene_marks(context)
+    if props.use_marks:
+        scene = context.scene
+        fps = scene.render.fps / scene.render.fps_base
+        if marks:
+            for obj, marker in marks:
+                box.label(text=f"{obj.name}: frame {marker.frame} "
+                               f"({(marker.frame - scene.frame_start) / fps:.2f} s)", icon="DOT")
+        else:
+            _wrapped(box, context, "No marks yet: Add Mark puts one at the 3D cursor and the current frame", "INFO")
+        if props.path_curve is not None:
+            _wrapped(box, context, "Clear the Path or turn off Use Marks: Generate does one of them", "ERROR")
+
+
+def draw_sequence(layout, context) -> None:
+    """The long sequence: parts (prompt, seconds) joined into one take by Generate Sequence."""
+    from . import operators
+    props = context.scene.kirin
+    box = layout.box()
+    row = box.row(align=True)
+    total = sum(seg.seconds for seg in props.segments)
+    row.label(text=f"Sequence ({len(props.segments)} parts, {total:g} s)" if len(props.segments) else "Sequence",
+              icon="SEQUENCE")
+    row.operator("kirin.segment_add", text="", icon="ADD")
+    for i, seg in enumerate(props.segments):
+        row = box.row(align=True)
+        row.prop(seg, "prompt", text="")
+        sub = row.row(align=True)
+        sub.ui_units_x = 3.5
+        sub.prop(seg, "seconds", text="")
+        row.operator("kirin.segment_remove", text="", icon="X").index = i
+    box.operator("kirin.generate_sequence", text="Generate Sequence", icon="PLAY")
+    why = poll_reason(operators.KIRIN_OT_generate_sequence, context)
+    if why and not operators.busy():
+        _wrapped(box, context, why, "INFO")
+    draw_summary(box, context, ("Sequence",))
 
 
 class KIRIN_PT_takes(_KirinPanel, bpy.types.Panel):
@@ -252,6 +303,40 @@ class KIRIN_PT_takes(_KirinPanel, bpy.types.Panel):
         row = layout.row(align=True)
         row.operator("screen.animation_play", text="Preview", icon="PLAY")
         row.operator("screen.frame_jump", text="", icon="REW").end = False
+        draw_take_edits(layout, context)
+
+
+def draw_take_edits(layout, context) -> None:
+    """Join the active take with another; re-do a range of it (each a new take)."""
+    from . import operators
+    props = context.scene.kirin
+    layout.use_property_split = True
+    layout.use_property_decorate = False
+    box = layout.box()
+    box.label(text="Join With…", icon="AUTOMERGE_ON")
+    box.prop(props, "join_take")
+    box.prop(props, "join_seconds")
+    box.prop(props, "join_prompt", text="Prompt")
+    box.operator("kirin.take_join", text="Join With…", icon="AUTOMERGE_ON")
+    why = poll_reason(operators.KIRIN_OT_take_join, context)
+    if why:
+        _wrapped(box, context, why, "INFO")
+    box = layout.box()
+    box.label(text="Re-do Range", icon="FILE_REFRESH")
+    scene = context.scene
+    if scene.use_preview_range:
+        box.label(text=f"Preview range: frames {scene.frame_preview_start}–{scene.frame_preview_end}", icon="PREVIEW_RANGE")
+    else:
+        col = box.column(align=True)
+        col.prop(props, "redo_start")
+        col.prop(props, "redo_end")
+    box.prop(props, "redo_prompt", text="Prompt")
+    box.prop(props, "redo_seed", text="Seed")
+    box.operator("kirin.take_redo", text="Re-do Range", icon="FILE_REFRESH")
+    why = poll_reason(operators.KIRIN_OT_take_redo, context)
+    if why:
+        _wrapped(box, context, why, "INFO")
+    draw_summary(layout, context, ("Join", "Re-do"))
 
 
 class KIRIN_PT_export(_KirinPanel, bpy.types.Panel):
@@ -277,6 +362,14 @@ class KIRIN_PT_export(_KirinPanel, bpy.types.Panel):
         for key in operators.engines_for(props.export_format):
             label = "Plain" if key == "none" else ENGINE_PRESETS[key]["label"]
             row.prop_enum(props, "export_engine", key, text=label)
+        layout.prop(props, "export_bone_names")
+        _wrapped(layout, context, "Keeps the joints' SMAL names (LLeg1…)" if props.export_bone_names == "smal" else
+                 "Writes <file>.bonemap.json beside it (SMAL joint → bone name)", "BLANK1")
+        layout.prop(props, "export_ground")
+        _wrapped(layout, context, {"none": "Top bone: root, at the pelvis",
+                                   "root_motion": "A 'ground' bone on the floor under the pelvis carries the travel",
+                                   "in_place": "A 'ground' bone on the floor under the pelvis; travel removed"}
+                 [props.export_ground], "BLANK1")
         layout.prop(props, "export_path")
         arm = _arm(context)
         path, why = operators.export_target(context, "", arm)

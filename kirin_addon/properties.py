@@ -45,6 +45,32 @@ class KirinRecentPrompt(bpy.types.PropertyGroup):
     text: StringProperty(name="Prompt", default="")
 
 
+class KirinSegment(bpy.types.PropertyGroup):
+    """One part of a long sequence (Generate Sequence): what the animal does and for how long."""
+    prompt: StringProperty(name="Prompt", default="", description="What the animal does in this part")
+    seconds: FloatProperty(name="Seconds", default=3.0, min=0.5, max=9.0,
+                           description="Length of this part (the parts are joined without a seam)")
+
+
+def _is_curve(self, obj) -> bool:
+    return obj.type == "CURVE"
+
+
+# Blender keeps only references to an enum callback's strings: the items must outlive the call.
+_TAKE_ITEMS: list = []
+
+
+def _other_takes(self, context):
+    """The rig's takes other than the active one (Join With…)."""
+    from . import takes
+    from .operators import kirin_armature
+    arm = kirin_armature(context) if context is not None else None
+    active = arm.animation_data.action if arm is not None and arm.animation_data else None
+    items = [(a.name, a.name, f"Join the active take with {a.name}") for a in takes.takes_of(arm) if a != active]
+    _TAKE_ITEMS[:] = items or [("", "(no other take)", "The rig has no other take to join with")]
+    return _TAKE_ITEMS
+
+
 class KirinSceneProperties(bpy.types.PropertyGroup):
     # Asset
     preset: StringProperty(
@@ -73,11 +99,42 @@ class KirinSceneProperties(bpy.types.PropertyGroup):
     loop: BoolProperty(name="Loopable", default=False, description="End the take on its first pose")
     foot_lock: BoolProperty(name="Foot Lock", default=True,
                             description="Keep planted paws from sliding or sinking, solved on this rig's own legs")
+    # Directing (issue 23): a path to follow, marks to hit, a long sequence
+    path_curve: PointerProperty(name="Path", type=bpy.types.Object, poll=_is_curve,
+                                description="A curve on the ground for the animal to follow over Seconds (empty: it "
+                                            "goes where the motion takes it)")
+    use_marks: BoolProperty(name="Use Marks", default=False,
+                            description="Generate hits the marks (Add Mark: an Empty and a timeline marker of the "
+                                        "same name): there at the marker's frame, facing the Empty's way (−Y)")
+    segments: CollectionProperty(type=KirinSegment, name="Sequence",
+                                 description="Prompts with their lengths, joined into one take by Generate Sequence")
+    segment_index: IntProperty(name="Segment", default=0, min=0)
+    # Takes: join two, re-do a range
+    join_take: EnumProperty(name="Then", items=_other_takes,
+                            description="The take that follows the active one")
+    join_seconds: FloatProperty(name="Transition", default=2.0, min=0.5, max=6.0,
+                                description="Seconds of generated motion between the two takes")
+    join_prompt: StringProperty(name="Transition Prompt", default="",
+                                description="What the animal does between the takes (empty: the second take's prompt)")
+    redo_start: IntProperty(name="From", default=1, description="First frame to re-do (when no preview range is set)")
+    redo_end: IntProperty(name="To", default=40, description="Last frame to re-do (when no preview range is set)")
+    redo_prompt: StringProperty(name="Re-do Prompt", default="",
+                                description="What the animal does in the range instead (empty: the take's prompt)")
+    redo_seed: IntProperty(name="Re-do Seed", default=1, min=0, description="A new seed gives a new variation")
     # Export
     export_format: EnumProperty(name="Format", default="GLB", update=_format_changed, items=[
         ("GLB", "glTF (.glb)", "Binary glTF with skin and animations"), ("FBX", "FBX", "FBX, baked, no leaf bones")])
     export_engine: EnumProperty(name="Engine", default="none", items=ENGINES, update=_engine_changed,
                                 description="Engine preset (only the chosen format's are offered)")
+    export_bone_names: EnumProperty(name="Bone Names", default="smal", items=[
+        ("smal", "SMAL Names", "The 35 joints' own names (LLeg1, RFootBack…)"),
+        ("blender", "Blender .L .R", "Side suffixes Blender's X-mirror and pose flip understand (writes a bone map)"),
+        ("unreal", "Unreal _l _r", "Side suffixes Unreal's mirror tables understand (writes a bone map)")])
+    export_ground: EnumProperty(name="Ground Bone", default="none", items=[
+        ("none", "None", "The skeleton's top bone is the root at the pelvis"),
+        ("root_motion", "Root Motion", "A ground bone on the floor under the pelvis carries the travel (engines' root "
+                                       "motion)"),
+        ("in_place", "In Place", "A ground bone on the floor under the pelvis; the travel is removed")])
     export_path: StringProperty(name="File", subtype="FILE_PATH", default="", update=_path_changed,
                                 description="Where to write the file (empty: Export asks); the extension follows "
                                             "the format")
@@ -118,7 +175,7 @@ def preferences():
     return addon.preferences if addon is not None else None
 
 
-CLASSES = [KirinRecentPrompt, KirinSceneProperties, KirinPreferences]
+CLASSES = [KirinRecentPrompt, KirinSegment, KirinSceneProperties, KirinPreferences]
 
 
 def attach() -> None:
