@@ -277,3 +277,30 @@ def test_new_buttons_say_why_without_a_rig(addon):
     assert bpy.ops.kirin.mark_add.poll() and bpy.ops.kirin.segment_add.poll()
     assert not bpy.ops.kirin.segment_remove.poll()
     assert "no parts" in operators.POLL_WHY["kirin.segment_remove"]
+
+
+def test_panels_draw_the_new_controls(rig):
+    from test_panels import _draw_all
+    arm, _ = rig
+    scene = bpy.context.scene
+    p = scene.kirin
+    log = _draw_all(bpy.context)
+    for prop in ("path_curve", "use_marks", "export_bone_names", "export_ground"):
+        assert ("prop", "KirinSceneProperties", prop) in log, prop
+    assert ("operator", "kirin.generate_sequence") in log and ("operator", "kirin.mark_add") in log
+    assert any("SMAL names" in e[1] for e in log if e[0] == "label")
+    p.export_bone_names, p.export_ground = "unreal", "in_place"
+    p.path_curve = _curve("Route", [(0.0, 0.0, 0.0), (2.0, -1.0, 0.0)])
+    bpy.ops.kirin.segment_add()
+    _generate("a horse walks forward", 2.0)
+    _generate("a horse trots", 2.0)
+    scene.frame_current = 11
+    bpy.ops.kirin.mark_add()
+    log = _draw_all(bpy.context)
+    texts = [e[1] for e in log if e[0] == "label"]
+    assert any(t.startswith("Follows Route") for t in texts)
+    assert any(t.startswith("Mark_1: frame 11") for t in texts)
+    assert any("bonemap.json" in t for t in texts) and any("travel removed" in t for t in texts)
+    assert ("operator", "kirin.take_join") in log and ("operator", "kirin.take_redo") in log
+    assert ("prop", "KirinSceneProperties", "join_take") in log and ("prop", "KirinSegment", "prompt") in log
+    assert "Clear the Path or turn off Use Marks" in " ".join(texts)
