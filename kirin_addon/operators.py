@@ -582,7 +582,16 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
         core("pipeline").check_generation_inputs(prompt, image, s["guidance"], s["variations"], s["flight_guidance"])
         spec, notes = directed_spec(context, arm, prompt, s["seconds"], s["seed"], s["guidance"], image)
         if spec is not None:              # a path or marks: one take, decoded to land on the scene's points
-            s.update(spec=spec, notes=notes, skeleton=_rig_skeleton(arm), variations=1,
+            what = "path" if "path" in spec else "marks"
+            if p.root_motion == "IN_PLACE":
+                notes.append(f"In Place does not apply to a take with {what}: it travels through the scene.")
+            if p.loop:
+                notes.append(f"Loopable does not apply to a take with {what}.")
+            if p.variations > 1:
+                notes.append(f"One take is made with {what} (Variations is for free takes).")
+            said = (f"Follows {p.path_curve.name!r}." if what == "path" else
+                    f"Hits {len(spec['marks'])} mark(s): " + ", ".join(o.name for o, _ in scene_marks(context)) + ".")
+            s.update(spec=spec, notes=notes, said=said, skeleton=_rig_skeleton(arm), variations=1,
                      frame_start=context.scene.frame_start)
         return arm, s
 
@@ -621,7 +630,8 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
         line = f"Generated {len(clips)} take(s) of {clips[0].duration:.1f} s on {arm.name!r} in {elapsed:.1f} s."
         self.report({"INFO"}, line)
         notes = [*s.get("notes", []), *(m.removeprefix("kirin: ") for m in msgs)]
-        set_summary(context, "Generate", [line, f"Takes: {names}", *notes], "WARNING" if notes else "INFO")
+        set_summary(context, "Generate", [line, f"Takes: {names}", s.get("said", ""), *notes],
+                    "WARNING" if notes else "INFO")
         return {"FINISHED"}
 
     def execute(self, context):
@@ -1133,7 +1143,7 @@ class KIRIN_OT_take_join(_DirectOperator, bpy.types.Operator):
         if first is None:
             raise KirinError(NEED_TAKE)
         then_name = self.then or p.join_take
-        then = bpy.data.actions.get(then_name) if then_name else None
+        then = bpy.data.actions.get(then_name) if then_name and then_name != "NONE" else None
         if then is None or then not in takes.takes_of(arm):
             raise KirinError("Choose the take to join with (Then) — one of this rig's takes.")
         if then == first:

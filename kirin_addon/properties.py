@@ -67,7 +67,7 @@ def _other_takes(self, context):
     arm = kirin_armature(context) if context is not None else None
     active = arm.animation_data.action if arm is not None and arm.animation_data else None
     items = [(a.name, a.name, f"Join the active take with {a.name}") for a in takes.takes_of(arm) if a != active]
-    _TAKE_ITEMS[:] = items or [("", "(no other take)", "The rig has no other take to join with")]
+    _TAKE_ITEMS[:] = items or [("NONE", "(no other take)", "The rig has no other take to join with")]
     return _TAKE_ITEMS
 
 

@@ -150,6 +150,7 @@ def test_generate_follows_a_curve(rig):
     _generate("a horse walks forward", 5.0)
     act = _active(arm)
     assert _frames(act) == 100 and act.name.startswith("horse_walks_forward")
+    assert "Follows 'Path'." in p.last_summary and p.last_level == "INFO"
     lo = int(act.frame_range[0])
     for f in range(lo, lo + 100, 9):
         xy, _ = _root(arm, f)
@@ -162,6 +163,12 @@ def test_generate_follows_a_curve(rig):
     xy_b, _ = _root(arm, lo + 53)
     d = xy_b - xy_a
     assert _angle(head, math.degrees(math.atan2(d[0], -d[1]))) < 20
+    # In Place cannot apply to a path take: said, as a warning
+    p.root_motion = "IN_PLACE"
+    _generate("a horse walks forward", 5.0)
+    assert p.last_level == "WARNING" and "In Place does not apply" in p.last_summary
+    xy1, _ = _root(arm, int(_active(arm).frame_range[0]) + 99)
+    assert np.linalg.norm(xy1 - pts[-1, :2]) < 0.15
     # the path and marks at once: one sentence
     p.use_marks = True
     with pytest.raises(RuntimeError, match="path or hits marks, not both"):
@@ -188,7 +195,7 @@ def test_marks_are_hit_at_their_frames(rig):
     assert np.linalg.norm(xy - np.array(mark.matrix_world.translation[:2])) < 0.05
     assert _angle(head, 90.0) < 5.0
     assert _angle(_body_heading(arm, 61), 90.0) < 25.0  # the body faces +X too: the sign is Kirin's
-    assert act.get("kirin_take")
+    assert act.get("kirin_take") and "Hits 1 mark(s): Mark_1." in scene.kirin.last_summary
     # a marker past the take: one sentence, nothing made
     scene.timeline_markers[mark.name].frame = 1 + 6 * 24
     n = len(bpy.data.actions)
@@ -251,6 +258,9 @@ def test_join_and_redo_make_new_active_takes(rig):
     assert bpy.ops.kirin.take_redo() == {"FINISHED"}
     redo = _active(arm)
     assert redo != walk and redo.name == f"{walk.name}_redo_s7" and _frames(redo) == _frames(walk)
+    before = [_root(arm, f)[0] for f in (1, 5, 10)]     # before the range (less its ease): the walk as it was
+    takes.use_take(arm, walk)
+    np.testing.assert_allclose(before, [_root(arm, f)[0] for f in (1, 5, 10)], atol=0.02)
     # the preview range wins when it is on; a range outside the take is one sentence
     takes.use_take(arm, walk)
     scene.use_preview_range = True
