@@ -314,3 +314,26 @@ def test_panels_draw_the_new_controls(rig):
     assert ("operator", "kirin.take_join") in log and ("operator", "kirin.take_redo") in log
     assert ("prop", "KirinSceneProperties", "join_take") in log and ("prop", "KirinSegment", "prompt") in log
     assert "Clear the Path or turn off Use Marks" in " ".join(texts)
+
+
+def test_generate_worker_directs_a_path_off_the_main_thread(rig):
+    """The window session's Generate runs ``_clips`` in a worker thread: with a path it needs nothing from bpy there
+    (the curve and the rig's skeleton are read in ``_settings``), and its progress only goes up."""
+    import threading
+    import types
+    arm, _ = rig
+    p = bpy.context.scene.kirin
+    p.path_curve = _curve("Path", [(0.0, 0.0, 0.0), (2.0, -1.0, 0.0)])
+    p.variations = 3
+    fake = types.SimpleNamespace(prompt="a horse walks forward", seconds=3.0, model="")
+    _, s = operators.KIRIN_OT_generate._settings(fake, bpy.context)
+    assert s["variations"] == 1 and "path" in s["spec"] and s["frame_start"] == bpy.context.scene.frame_start
+    assert any("One take is made with path" in n for n in s["notes"])
+    prog = operators._Progress()
+    out = {}
+    t = threading.Thread(target=lambda: out.update(clips=operators.KIRIN_OT_generate._clips(s, lambda m: None, prog)))
+    t.start()
+    t.join(120)
+    assert len(out["clips"]) == 1 and out["clips"][0].num_frames == 60
+    fr = [f for _, f, _ in prog.trace]
+    assert fr == sorted(fr) and fr[-1] >= operators.KIRIN_OT_generate.CORE - 1e-9
