@@ -782,6 +782,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="continue a cancelled run: skip complete jobs, write only the missing takes of the others")
     ap.add_argument("--force", action="store_true",
                     help="write every job's rig even when the fit says it is unusable (the report says why)")
+    ap.add_argument("--ray", default=None, metavar="ADDRESS",
+                    help="run the jobs on a Ray cluster: auto | local | HOST:PORT (kirin_addon/batch_ray.py)")
+    ap.add_argument("--ray-worker", default=None, metavar="PROGRAM",
+                    help="the worker program on the Ray nodes (blender, or a Python with bpy); default: this one")
     ap.add_argument("--report", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--base", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
@@ -819,6 +823,9 @@ def _main(a, t0: float) -> int:
         jobs = read_jobs(jobs_file)
         if not jobs:
             raise JobError(f"The jobs file {jobs_file} holds no jobs.")
+        if a.ray and not a.worker:              # a cluster that does not answer: one sentence before any work
+            from .batch_ray import connect
+            connect(a.ray, JobError)
         if not a.worker:
             out.mkdir(parents=True, exist_ok=True)
         if not out.is_dir():
@@ -862,7 +869,11 @@ def _main(a, t0: float) -> int:
                     print(f"kirin batch: job {j['id']}: skipped — its {len(complete)} file(s) exist", flush=True)
                     continue
             todo.append(j)
-        if a.workers > 1 and len(todo) > 1:
+        if a.ray and todo:
+            from .batch_ray import run_ray
+            recs = run_ray(sys.modules[__name__], todo, out, base, a.overwrite, a.force, a.resume, a.ray,
+                           a.ray_worker)
+        elif a.workers > 1 and len(todo) > 1:
             recs = run_parallel(todo, out, base, a.overwrite, min(a.workers, len(todo)), a.force, a.resume, lock_fd)
         else:
             recs = run_sequential(todo, out, base, a.overwrite, a.force, a.resume)
@@ -875,7 +886,7 @@ def _main(a, t0: float) -> int:
         _drop_empty(out, records, existed)
         count = {s: sum(r["status"] == s for r in records) for s in (OK, FAILED, SKIPPED, CANCELLED)}
         report = {"format": "kirin-batch-report", "version": 2, "jobs_file": str(jobs_file), "out": str(out),
-                  "workers": a.workers, "status": "cancelled" if CANCEL.flag else "complete",
+                  "workers": a.workers, "ray": a.ray, "status": "cancelled" if CANCEL.flag else "complete",
                   "overwrite": a.overwrite, "resume": a.resume,
                   "seconds": round(time.perf_counter() - t0, 3), "jobs": records, "ok": count[OK],
                   "failed": count[FAILED], "skipped": count[SKIPPED], "cancelled": count[CANCELLED],
@@ -897,6 +908,10 @@ def _main(a, t0: float) -> int:
 
 def cli_batch(args) -> int:
     argv = ["--jobs", args.jobs, "--out", args.out, "--workers", str(args.workers)]
+    if getattr(args, "ray", None):
+        argv += ["--ray", args.ray]
+    if getattr(args, "ray_worker", None):
+        argv += ["--ray-worker", args.ray_worker]
     if args.overwrite:
         argv.append("--overwrite")
     if getattr(args, "resume", False):
