@@ -363,8 +363,10 @@ class KIRIN_PT_export(_KirinPanel, bpy.types.Panel):
             label = "Plain" if key == "none" else ENGINE_PRESETS[key]["label"]
             row.prop_enum(props, "export_engine", key, text=label)
         layout.prop(props, "export_bone_names")
+        target, _ = operators.export_target(context, "", _arm(context))
+        bonemap = os.path.splitext(os.path.basename(target))[0] + ".bonemap.json" if target else "<file>.bonemap.json"
         _wrapped(layout, context, "Keeps the joints' SMAL names (LLeg1…)" if props.export_bone_names == "smal" else
-                 "Writes <file>.bonemap.json beside it (SMAL joint → bone name)", "BLANK1")
+                 f"Writes {bonemap} beside it (SMAL joint → bone name)", "BLANK1")
         layout.prop(props, "export_ground")
         _wrapped(layout, context, {"none": "Top bone: root, at the pelvis",
                                    "root_motion": "A 'ground' bone on the floor under the pelvis carries the travel",

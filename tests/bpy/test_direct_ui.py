@@ -310,7 +310,7 @@ def test_panels_draw_the_new_controls(rig):
     texts = [e[1] for e in log if e[0] == "label"]
     assert any(t.startswith("Follows Route") for t in texts)
     assert any(t.startswith("Mark_1: frame 11") for t in texts)
-    assert any("bonemap.json" in t for t in texts) and any("travel removed" in t for t in texts)
+    assert "bonemap.json" in " ".join(texts) and any("travel removed" in t for t in texts)
     assert ("operator", "kirin.take_join") in log and ("operator", "kirin.take_redo") in log
     assert ("prop", "KirinSceneProperties", "join_take") in log and ("prop", "KirinSegment", "prompt") in log
     assert "Clear the Path or turn off Use Marks" in " ".join(texts)
@@ -337,3 +337,12 @@ def test_generate_worker_directs_a_path_off_the_main_thread(rig):
     assert len(out["clips"]) == 1 and out["clips"][0].num_frames == 60
     fr = [f for _, f, _ in prog.trace]
     assert fr == sorted(fr) and fr[-1] >= operators.KIRIN_OT_generate.CORE - 1e-9
+
+
+def test_export_hint_names_the_bone_map(rig, tmp_path):
+    from test_panels import _draw_all
+    p = bpy.context.scene.kirin
+    p.export_path = str(tmp_path / "stag.glb")
+    p.export_bone_names = "blender"
+    texts = " ".join(e[1] for e in _draw_all(bpy.context) if e[0] == "label")
+    assert "Writes stag.bonemap.json beside it" in texts
