@@ -1,10 +1,10 @@
 """``kirin batch --ray ADDRESS``: the same jobs, the same report, on a Ray cluster (issue 19 §3).
 
-Each job is one Ray task (1 CPU) that starts one Blender worker process on its node — exactly the worker the local
-``--workers N`` starts (``python -m kirin_addon.batch --worker`` with the PyPI bpy, or ``blender -b -P <extension>/
-batch.py -- --worker``), on a one-job share of the jobs — and returns that worker's record. So a job's failure stays
-that job's (a crashed worker becomes a failed record, never a lost batch), outputs are written atomically by the worker
-itself, and the report is the local one.
+The jobs are dealt into one share per cluster CPU; each share is one Ray task (1 CPU) that starts one Blender worker
+process on its node — exactly the worker the local ``--workers N`` starts (``python -m kirin_addon.batch --worker``
+with the PyPI bpy, or ``blender -b -P <extension>/batch.py -- --worker``) — and returns that worker's records. So a
+job's failure stays that job's (the worker records each job as it ends; a worker that dies fails only its unfinished
+jobs, never the batch), outputs are written atomically by the worker itself, and the report is the local one.
 
 What a studio needs: every node sees the jobs file's folder and ``--out`` at the same paths (a shared file system),
 and has the worker program: ``--ray-worker`` names it (``blender`` on the nodes' PATH, a full path, or the Python
@@ -23,6 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
+SHARES_PER_CPU = 1
 def _records_of(stream: Path) -> list[dict]:
     out = []
     try:
@@ -36,19 +37,15 @@ def _records_of(stream: Path) -> list[dict]:
     return out
 
 
-def run_one(job: dict, command: list[str], env: dict) -> dict | None:
-    """On a node: run one worker process on a one-job share; its record, or None if it wrote none."""
+def run_share(jobs: list[dict], command: list[str], env: dict) -> tuple[list[dict], int]:
+    """On a node: one worker process on a share of the jobs; (the records it wrote, its exit code)."""
     tmp = Path(tempfile.mkdtemp(prefix="kirin-ray-"))
     try:
-        jobs_file, stream = tmp / "job.jsonl", tmp / "records.jsonl"
-        jobs_file.write_text(json.dumps(job, ensure_ascii=False) + "\n", encoding="utf-8")
+        jobs_file, stream = tmp / "jobs.jsonl", tmp / "records.jsonl"
+        jobs_file.write_text("".join(json.dumps(j, ensure_ascii=False) + "\n" for j in jobs), encoding="utf-8")
         argv = [a.replace("{jobs}", str(jobs_file)).replace("{report}", str(stream)) for a in command]
-        proc = subprocess.run(argv, env={**os.environ, **env}, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                              text=True)
-        got = _records_of(stream)
-        if got:
-            return got[-1]
-        return {"_died": proc.returncode, "_stderr": (proc.stderr or "")[-400:]}
+        proc = subprocess.run(argv, env={**os.environ, **env}, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        return _records_of(stream), proc.returncode
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
@@ -117,28 +114,34 @@ def run_ray(batch, jobs: list[dict], out: Path, base: Path, overwrite: bool, for
         env = {"OMP_NUM_THREADS": "1", "PYTHONPATH": os.pathsep.join(
             p for p in (str(Path(__file__).resolve().parents[1]), os.environ.get("PYTHONPATH", "")) if p)}
         command = worker_command(batch, out, base, overwrite, force, resume, program)
-        task = ray.remote(num_cpus=1, max_retries=0)(run_one)
+        task = ray.remote(num_cpus=1, max_retries=0)(run_share)
         nodes = len([n for n in ray.nodes() if n.get("Alive")])
-        say(f"kirin batch: {len(jobs)} job(s) on the Ray cluster at {address} ({nodes} node(s), "
-            f"{int(ray.cluster_resources().get('CPU', 0))} CPU(s))")
-        pending = {task.remote(dict(j, _base=str(j.get("_base", base))), command, env): j for j in jobs}
+        cpus = max(int(ray.cluster_resources().get("CPU", 1)), 1)
+        # SHARES_PER_CPU shares per CPU: one worker start (Blender + Kirin, about a second) serves several jobs, as
+        # with --workers, and a slow share does not hold the others back (one task per job measured 4.4x local)
+        n = min(len(jobs), SHARES_PER_CPU * cpus)
+        say(f"kirin batch: {len(jobs)} job(s) on the Ray cluster at {address} ({nodes} node(s), {cpus} CPU(s), "
+            f"{n} task(s))")
+        shares = [[dict(j, _base=str(j.get("_base", base))) for j in jobs[k::n]] for k in range(n)]
+        pending = {task.remote(share, command, env): share for share in shares}
         by_id: dict[str, dict] = {}
         while pending and not CANCEL.flag:
             done, _ = ray.wait(list(pending), num_returns=1, timeout=0.2)
             for ref in done:
-                job = pending.pop(ref)
+                share = pending.pop(ref)
                 try:
-                    rec = ray.get(ref)
+                    recs, code = ray.get(ref)
                 except Exception as exc:  # noqa: BLE001 — a task that died on its node
-                    rec = {"_died": -1, "_stderr": f"{type(exc).__name__}: {str(exc)[:200]}"}
-                if rec is None or "_died" in rec:
-                    code = rec.get("_died") if rec else None
-                    rec = _record(job, FAILED, f"its worker process died on the cluster (exit code {code}).")
-                by_id[job["id"]] = rec
+                    recs, code = [], f"{type(exc).__name__}"
+                got = {r["id"]: r for r in recs}
+                for job in share:
+                    by_id[job["id"]] = got.get(job["id"]) or _record(
+                        job, FAILED, f"its worker process died on the cluster (exit code {code}).")
         if CANCEL.flag:
-            for ref, job in pending.items():
+            for ref, share in pending.items():
                 ray.cancel(ref, force=True)
-                by_id[job["id"]] = _record(job, CANCELLED)
+                for job in share:
+                    by_id[job["id"]] = _record(job, CANCELLED)
         return [by_id[j["id"]] for j in jobs]
     finally:
         ray.shutdown()
