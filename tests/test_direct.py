@@ -121,7 +121,9 @@ def test_kirin_direct_cli_writes_one_clip_and_refuses_bad_specs(gen, tmp_path, c
     assert clip.num_frames == 120 and "Then" in clip.captions[0]
     capsys.readouterr()
     bad = {"a.json": {"segments": [], "path": [[0, 0], [1, 1]]}, "b.json": {"segments": [{"prompt": 3}]},
-           "c.json": {"path": [[0, 0], [1, 1]], "speed": 3}, "d.json": [1, 2], "e.json": {"redo": {"clip": "x.npz"}}}
+           "c.json": {"path": [[0, 0], [1, 1]], "speed": 3}, "d.json": [1, 2], "e.json": {"redo": {"clip": "x.npz"}},
+           "g.json": {"path": [[0, 0], [1]], "seconds": 3}, "h.json": {"path": [[0, 0], [1, 1]], "seconds": 3,
+                                                                      "seed": -4}}
     for name, body in bad.items():
         (tmp_path / name).write_text(json.dumps(body))
         target = tmp_path / f"{name}.npz"

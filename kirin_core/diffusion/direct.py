@@ -47,6 +47,11 @@ def _frames(seconds: float) -> int:
 
 def _sample(gen, prompt: str, image, frames: int, seed: int, known=None, mask=None, guidance=None,
             say: Say = print) -> np.ndarray:
+    from ..pipeline import check_generation_inputs
+    from .prompt_animals import quadruped_prompt
+    from .prompt_limits import limited_prompt
+    prompt = limited_prompt(quadruped_prompt(check_generation_inputs(prompt, image, guidance, 1, None, seed), say),
+                            say)                       # the same prompt rules as kirin generate
     cond = gen.conditions(prompt, image, say)
     return gen.features(cond, frames / FPS, seed=int(seed), guidance=guidance, known=known, known_mask=mask)[0]
 
@@ -77,7 +82,8 @@ def sequence_features(gen, segments: Sequence[tuple[str, float]], seed: int = 0,
             frames = own + ov
             known = np.zeros((frames, FEATURE_DIM))
             known[:ov] = out[-ov:]
-            f = _sample(gen, prompt, image, frames, seed + 7919 * i, known, join_mask(frames, ov), guidance, say)
+            f = _sample(gen, prompt, image, frames, (seed + 7919 * i) % 2 ** 32, known, join_mask(frames, ov), guidance,
+                        say)
             out = np.concatenate([out[:-ov], f], 0)
         if progress is not None:
             progress(i + 1, len(segments))
@@ -101,7 +107,10 @@ def path_root_features(points: np.ndarray, seconds: float | None = None) -> tupl
     """The root blocks that follow ``points`` ((N, 2) ground points, or (N, 3) with times in seconds as the third
     column): (T, 3) [yaw velocity, velocity x, velocity y] in the features' heading frame, and the start (x, y, ψ)
     for decoding. Without times the path is walked at an even pace over ``seconds``."""
-    p = np.asarray(points, dtype=np.float64)
+    try:
+        p = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError):
+        p = np.zeros(0)
     if p.ndim != 2 or p.shape[1] not in (2, 3) or len(p) < 2 or not np.all(np.isfinite(p)):
         raise KirinError("A path is a list of at least two finite ground points [x, y] (or [x, y, seconds]).")
     xy = p[:, :2]
