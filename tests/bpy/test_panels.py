@@ -130,7 +130,8 @@ def test_panels_with_a_rig_and_takes(addon, shipped_template):
     # every Kirin scene property the panels show exists; every one of them is shown somewhere
     shown = {e[2] for e in log if e[0] == "prop" and e[1] == "KirinSceneProperties"}
     declared = {p.identifier for p in bpy.types.Scene.bl_rna.properties["kirin"].fixed_type.properties} - {
-        "rna_type", "name", "recent_prompts", "last_kind", "last_level", "last_summary"}   # drawn as text, a menu
+        "rna_type", "name", "recent_prompts", "last_kind", "last_level", "last_summary",   # drawn as text, a menu
+        "segments", "segment_index"}           # (the sequence: each part's own prompt and seconds, one row each)
     assert declared <= shown, declared - shown
 
 
