@@ -365,14 +365,57 @@ def rigged_mesh(name: str, verts, faces, weights, rest_joints, collection=None, 
 
 
 # ---- animation -------------------------------------------------------------------------------------------------
-def _continuous(quats: np.ndarray) -> np.ndarray:
+def continuous_quaternions(quats: np.ndarray) -> np.ndarray:
     """Flip quaternion signs along time so neighbouring keys lie in one hemisphere (q and −q are the same rotation;
-    this keeps Blender's component-wise key interpolation short)."""
-    q = quats.copy()
-    for t in range(1, len(q)):
-        flip = np.sum(q[t] * q[t - 1], axis=-1) < 0
-        q[t][flip] *= -1
-    return q
+    this keeps Blender's component-wise key interpolation short). (T, …, 4); vectorised: a key's sign is the product
+    of the sign changes up to it."""
+    q = np.asarray(quats, dtype=np.float64)
+    if len(q) < 2:
+        return q.copy()
+    step = np.where(np.sum(q[1:] * q[:-1], axis=-1) < 0, -1.0, 1.0)
+    sign = np.concatenate([np.ones((1,) + step.shape[1:]), np.cumprod(step, axis=0)], 0)
+    return q * sign[..., None]
+
+
+def new_action(arm_obj, name: str):
+    """A new action for ``arm_obj`` (a slot, a layer and a keyframe strip on Blender 4.4+): (action, slot or None,
+    the F-curve collection, the group collection)."""
+    action = bpy.data.actions.new(name)
+    action.use_fake_user = False
+    if arm_obj.animation_data is None:
+        arm_obj.animation_data_create()
+    if SLOTTED_ACTIONS:
+        slot = action.slots.new(id_type="OBJECT", name=arm_obj.name)
+        strip = action.layers.new("Layer").strips.new(type="KEYFRAME")
+        bag = strip.channelbag(slot, ensure=True)
+        return action, slot, bag.fcurves, bag.groups
+    return action, None, action.fcurves, action.groups
+
+
+def write_keys(fcurves, groups, channels, key_frames: np.ndarray) -> None:
+    """One F-curve per ``(bone, data path, index, values)`` of ``channels``, grouped by bone, keyed at ``key_frames``
+    (linear) with ``keyframe_points.add`` + ``foreach_set``."""
+    n = len(key_frames)
+    group_of: dict[str, object] = {}
+    co = np.empty((n, 2), dtype=np.float32)
+    co[:, 0] = key_frames
+    interp = np.full(n, _LINEAR, dtype=np.int32)
+    for bone, path, index, values in channels:
+        fc = fcurves.new(path, index=index)
+        if bone not in group_of:
+            group_of[bone] = groups.new(bone)
+        fc.group = group_of[bone]
+        fc.keyframe_points.add(n)
+        co[:, 1] = values
+        fc.keyframe_points.foreach_set("co", co.ravel())
+        fc.keyframe_points.foreach_set("interpolation", interp)
+        fc.update()
+
+
+def assign_action(arm_obj, action, slot) -> None:
+    arm_obj.animation_data.action = action
+    if slot is not None:
+        arm_obj.animation_data.action_slot = slot
 
 
 def bake_motion(arm_obj, rotmats, root_translation=None, fps: float = 20.0, action_name: str = "Kirin",
@@ -412,7 +455,8 @@ def bake_motion(arm_obj, rotmats, root_translation=None, fps: float = 20.0, acti
     # is the rig-frame root offset from the bind root, × s, in the root bone's rig-frame rest axes.
     scale, _, _ = similarity_parts(armature_placement(arm_obj))
     frames = armature_rig_frames(arm_obj)
-    quats = _continuous(_bf.local_to_pose_quaternions(rotmats, frames, armature_bind_rotmats(arm_obj)))  # (T,35,4)
+    quats = continuous_quaternions(                                                           # (T, 35, 4)
+        _bf.local_to_pose_quaternions(rotmats, frames, armature_bind_rotmats(arm_obj)))
     key_frames = frame_start + np.arange(n, dtype=np.float64)
 
     channels: list[tuple[str, str, int, np.ndarray]] = []
@@ -426,36 +470,9 @@ def bake_motion(arm_obj, rotmats, root_translation=None, fps: float = 20.0, acti
         for c in range(3):
             channels.append((JOINT_NAMES[0], path, c, loc[:, c]))
 
-    action = bpy.data.actions.new(action_name)
-    action.use_fake_user = False
-    if arm_obj.animation_data is None:
-        arm_obj.animation_data_create()
-    if SLOTTED_ACTIONS:
-        slot = action.slots.new(id_type="OBJECT", name=arm_obj.name)
-        layer = action.layers.new("Layer")
-        strip = layer.strips.new(type="KEYFRAME")
-        bag = strip.channelbag(slot, ensure=True)
-        fcurves, groups = bag.fcurves, bag.groups
-    else:  # Blender 4.2–4.3
-        slot = None
-        fcurves, groups = action.fcurves, action.groups
-    group_of: dict[str, object] = {}
-    co = np.empty((n, 2), dtype=np.float32)
-    co[:, 0] = key_frames
-    interp = np.full(n, _LINEAR, dtype=np.int32)
-    for bone, path, index, values in channels:
-        fc = fcurves.new(path, index=index)
-        if bone not in group_of:
-            group_of[bone] = groups.new(bone)
-        fc.group = group_of[bone]
-        fc.keyframe_points.add(n)
-        co[:, 1] = values
-        fc.keyframe_points.foreach_set("co", co.ravel())
-        fc.keyframe_points.foreach_set("interpolation", interp)
-        fc.update()
-    arm_obj.animation_data.action = action
-    if slot is not None:
-        arm_obj.animation_data.action_slot = slot
+    action, slot, fcurves, groups = new_action(arm_obj, action_name)
+    write_keys(fcurves, groups, channels, key_frames)
+    assign_action(arm_obj, action, slot)
     for pb in arm_obj.pose.bones:
         pb.rotation_mode = "QUATERNION"
     if set_scene_range:

@@ -103,6 +103,14 @@ def busy(context=None) -> str | None:
 POLL_WHY: dict[str, str] = {}
 
 
+NO_SCENE = "There is no scene with Kirin settings."
+
+
+def scene_props(context):
+    """The scene's Kirin settings, or None (no scene, or the add-on's properties not registered)."""
+    return getattr(context.scene, "kirin", None) if context.scene is not None else None
+
+
 def _poll_fail(cls, message: str) -> bool:
     """A failed poll with its reason: the tooltip of the greyed button (Blender 3.0+) and :data:`POLL_WHY`."""
     POLL_WHY[cls.bl_idname] = message
@@ -553,8 +561,8 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if context.scene is None or getattr(context.scene, "kirin", None) is None:
-            return _poll_fail(cls, "There is no scene with Kirin settings.")
+        if scene_props(context) is None:
+            return _poll_fail(cls, NO_SCENE)
         why = busy(context) or (NEED_RIG if kirin_armature(context) is None else None)
         return True if why is None else _poll_fail(cls, why)
 
@@ -927,8 +935,8 @@ def active_take(context):
 
 
 def _no_clip(act) -> str:
-    return (f"The take {act.name!r} has no source clip stored (made before this version of Kirin, or not by Kirin); "
-            "generate it again to re-do or join it.")
+    from .takes import no_clip_reason
+    return no_clip_reason(act)
 
 
 class KIRIN_OT_mark_add(bpy.types.Operator):
@@ -940,8 +948,8 @@ class KIRIN_OT_mark_add(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if context.scene is None or getattr(context.scene, "kirin", None) is None:
-            return _poll_fail(cls, "There is no scene with Kirin settings.")
+        if scene_props(context) is None:
+            return _poll_fail(cls, NO_SCENE)
         return True
 
     def execute(self, context):
@@ -969,8 +977,8 @@ class KIRIN_OT_segment_add(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if context.scene is None or getattr(context.scene, "kirin", None) is None:
-            return _poll_fail(cls, "There is no scene with Kirin settings.")
+        if scene_props(context) is None:
+            return _poll_fail(cls, NO_SCENE)
         return True
 
     def execute(self, context):
@@ -992,9 +1000,9 @@ class KIRIN_OT_segment_remove(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        p = getattr(context.scene, "kirin", None) if context.scene is not None else None
+        p = scene_props(context)
         if p is None:
-            return _poll_fail(cls, "There is no scene with Kirin settings.")
+            return _poll_fail(cls, NO_SCENE)
         return True if len(p.segments) else _poll_fail(cls, "The sequence has no parts to remove.")
 
     def execute(self, context):
@@ -1017,8 +1025,8 @@ class _DirectOperator:
 
     @classmethod
     def _poll_rig(cls, context):
-        if context.scene is None or getattr(context.scene, "kirin", None) is None:
-            return None, _poll_fail(cls, "There is no scene with Kirin settings.")
+        if scene_props(context) is None:
+            return None, _poll_fail(cls, NO_SCENE)
         why = busy(context) or (NEED_RIG if kirin_armature(context) is None else None)
         return (None, _poll_fail(cls, why)) if why else (kirin_armature(context), True)
 
@@ -1215,8 +1223,8 @@ class KIRIN_OT_prompt_edit(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if getattr(context.scene, "kirin", None) is None:
-            return _poll_fail(cls, "There is no scene with Kirin settings.")
+        if scene_props(context) is None:
+            return _poll_fail(cls, NO_SCENE)
         return True
 
     def invoke(self, context, event):
@@ -1336,8 +1344,8 @@ class KIRIN_OT_render_reference(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if getattr(context.scene, "kirin", None) is None:
-            return _poll_fail(cls, "There is no scene with Kirin settings.")
+        if scene_props(context) is None:
+            return _poll_fail(cls, NO_SCENE)
         return True if _animal(context) is not None else _poll_fail(cls, NEED_ANIMAL)
 
     def execute(self, context):
@@ -1353,8 +1361,8 @@ class KIRIN_OT_render_reference(bpy.types.Operator):
 
 
 def _need_rig(cls, context) -> bool:
-    if getattr(context.scene, "kirin", None) is None:
-        return _poll_fail(cls, "There is no scene with Kirin settings.")
+    if scene_props(context) is None:
+        return _poll_fail(cls, NO_SCENE)
     return True if kirin_armature(context) is not None else _poll_fail(cls, NEED_RIG)
 
 
@@ -1550,8 +1558,8 @@ class KIRIN_OT_export(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if getattr(context.scene, "kirin", None) is None:
-            return _poll_fail(cls, "There is no scene with Kirin settings.")
+        if scene_props(context) is None:
+            return _poll_fail(cls, NO_SCENE)
         return True if kirin_armature(context) is not None else _poll_fail(
             cls, "Select a Kirin rig or its mesh to export it.")
 

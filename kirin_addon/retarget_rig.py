@@ -30,6 +30,7 @@ import bpy
 import numpy as np
 
 from ._core import core
+from . import blender_io
 from .blender_io import SLOTTED_ACTIONS
 from .export import export_asset
 
@@ -40,7 +41,6 @@ KirinError = core("errors").KirinError
 
 RIG_SUFFIXES = (".glb", ".gltf", ".fbx", ".blend")
 SOURCE_SUFFIXES = (".npz", ".bvh") + RIG_SUFFIXES
-_LINEAR = 1
 
 
 # ---- files in, armatures out ----------------------------------------------------------------------------------
@@ -189,48 +189,22 @@ def load_source_clips(path: str | Path, takes: list[str] | None = None) -> list:
 
 
 # ---- baking onto the target ---------------------------------------------------------------------------------------
-def _new_action(arm, name: str):
-    action = bpy.data.actions.new(name)
-    if arm.animation_data is None:
-        arm.animation_data_create()
-    if SLOTTED_ACTIONS:
-        slot = action.slots.new(id_type="OBJECT", name=arm.name)
-        strip = action.layers.new("Layer").strips.new(type="KEYFRAME")
-        bag = strip.channelbag(slot, ensure=True)
-        return action, slot, bag.fcurves, bag.groups
-    return action, None, action.fcurves, action.groups
-
-
 def bake_rig_motion(arm, motion, rig, name: str, frame_start: int = 0):
     """Key a RigMotion onto the armature as one new action (rotation quaternions of every bone, locations where a
     bone travels off its parent's frame); returns the action."""
     loc, quat = _rt.rig_pose_basis(motion, rest_matrices(arm), rig.parents, np.array(arm.matrix_world))
-    for t in range(1, len(quat)):                    # one hemisphere along time (short key interpolation)
-        flip = np.sum(quat[t] * quat[t - 1], axis=-1) < 0
-        quat[t][flip] *= -1
-    n = len(quat)
-    action, slot, fcurves, groups = _new_action(arm, name)
-    co = np.empty((n, 2), dtype=np.float32)
-    co[:, 0] = frame_start + np.arange(n)
-    interp = np.full(n, _LINEAR, dtype=np.int32)
+    quat = blender_io.continuous_quaternions(quat)
     scale = max(float(np.linalg.norm(rig.heads.max(0) - rig.heads.min(0))), 1e-9)
+    channels = []
     for b, bone in enumerate(arm.pose.bones):
-        group = groups.new(bone.name)
         bone.rotation_mode = "QUATERNION"
-        channels = [("rotation_quaternion", c, quat[:, b, c]) for c in range(4)]
+        path = f'pose.bones["{bone.name}"]'
+        channels += [(bone.name, f"{path}.rotation_quaternion", c, quat[:, b, c]) for c in range(4)]
         if np.abs(loc[:, b]).max() > 1e-6 * scale:
-            channels += [("location", c, loc[:, b, c]) for c in range(3)]
-        for prop, c, values in channels:
-            fc = fcurves.new(f'pose.bones["{bone.name}"].{prop}', index=c)
-            fc.group = group
-            fc.keyframe_points.add(n)
-            co[:, 1] = values
-            fc.keyframe_points.foreach_set("co", co.ravel())
-            fc.keyframe_points.foreach_set("interpolation", interp)
-            fc.update()
-    arm.animation_data.action = action
-    if slot is not None:
-        arm.animation_data.action_slot = slot
+            channels += [(bone.name, f"{path}.location", c, loc[:, b, c]) for c in range(3)]
+    action, slot, fcurves, groups = blender_io.new_action(arm, name)
+    blender_io.write_keys(fcurves, groups, channels, frame_start + np.arange(len(quat), dtype=np.float64))
+    blender_io.assign_action(arm, action, slot)
     return action
 
 

@@ -130,6 +130,12 @@ def take_clip(action):
                     name=action.name)
 
 
+def no_clip_reason(action) -> str:
+    """Why a take cannot be re-done or joined: it has no stored source clip."""
+    return (f"The take {action.name!r} has no source clip stored (made before this version of Kirin, or not by "
+            "Kirin); generate it again to re-do or join it.")
+
+
 def direct_take(arm, spec: dict, name: str, takes: dict | None = None, say: Callable[[str], None] = print,
                 model: str | None = None, **bake):
     """Run a direct spec (:func:`kirin_core.diffusion.direct.direct`) and bake the clip as a new take; the spec may
@@ -139,8 +145,7 @@ def direct_take(arm, spec: dict, name: str, takes: dict | None = None, say: Call
     for key, action in (takes or {}).items():
         clip = take_clip(action)
         if clip is None:
-            raise KirinError(f"The take {action.name!r} has no source clip stored (made before this version of "
-                             "Kirin, or not by Kirin); generate it again to re-do or join it.")
+            raise KirinError(no_clip_reason(action))
         clips[key] = clip
     clip = core("diffusion.direct").direct(generator(model), spec, say=say, clips=clips)
     return bake_take(arm, clip, name, prompt=spec.get("prompt", ""), source=clip.source, **bake)

@@ -137,3 +137,18 @@ def test_addon_registers_and_adds_template(toy_model, monkeypatch):
     finally:
         kirin_addon.unregister()
     assert not hasattr(bpy.types.Scene, "kirin")
+
+
+def test_continuous_quaternions_keep_neighbours_in_one_hemisphere():
+    rng = np.random.default_rng(0)
+    q = rng.normal(size=(50, 35, 4))
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    q[::3] *= -1                                          # sign flips a loop would undo one key at a time
+    out = blender_io.continuous_quaternions(q)
+    ref = q.copy()
+    for t in range(1, len(ref)):                          # the step-by-step rule
+        flip = np.sum(ref[t] * ref[t - 1], axis=-1) < 0
+        ref[t][flip] *= -1
+    np.testing.assert_allclose(out, ref)
+    assert (np.sum(out[1:] * out[:-1], axis=-1) >= 0).all()
+    np.testing.assert_allclose(np.abs(out), np.abs(q))     # the same rotations
