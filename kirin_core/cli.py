@@ -13,8 +13,8 @@ from .errors import KirinError
 
 # subcommand path → (module, function, help). The function takes the parsed args and returns an exit code.
 COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
-    ("template", "build"): ("kirin_core.data.template", "cli_build", "build models/kirin_quadruped.npz from CC0 data"),
-    ("template", "eval"): ("kirin_core.data.template", "cli_eval", "per-species Chamfer table of the shipped template"),
+    ("template", "build"): ("kirin_core.data.template.cli", "cli_build", "build models/kirin_quadruped.npz from CC0 data"),
+    ("template", "eval"): ("kirin_core.data.template.cli", "cli_eval", "per-species Chamfer table of the shipped template"),
     ("template", "render"): ("kirin_addon.render_presets", "cli_render", "render the template presets picture (bpy)"),
     ("model", "info"): ("kirin_core.body.info", "cli_info", "describe a body-model file or SMAL pickle"),
     ("demo",): ("kirin_addon.demo", "cli_demo", "the main job on the shipped defaults → rigged, animated GLB + PNG"),

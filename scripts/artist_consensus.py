@@ -1,9 +1,10 @@
 """How much do the seven Quaternius artists' skin weights agree with each other? The ceiling of `kirin eval rig`'s
 dominant-joint agreement (issue #3).
 
-Every species is registered onto the procedural template mesh exactly as ``kirin template build`` does it (same
-canonical skeleton, base mesh, procedural weights and ``_register``); each artist's weights, summed into the
-auto-rig evaluation's :data:`~kirin_core.rig.evaluate.SHARED_GROUPS`, are carried to the template vertices by
+Every species is registered onto the procedural template mesh exactly as ``kirin template build`` does it (the same
+canonical skeleton, base mesh, procedural weights and registration: :func:`~kirin_core.data.template.base_template`,
+:func:`~kirin_core.data.template.register_species`); each artist's weights, summed into the auto-rig evaluation's
+:data:`~kirin_core.rig.skin_groups.SHARED_GROUPS`, are carried to the template vertices by
 :func:`~kirin_core.data.template.artist_votes` and combined by :func:`~kirin_core.data.template.vote_consensus` (the
 code the template build uses). On the template's vertices, with dominant group = argmax of a vertex's group weights,
 it measures by surface area:
@@ -11,7 +12,7 @@ it measures by surface area:
 (a) leave-one-out: artist s against the consensus of the other six: their mean votes, where an artist votes on a
     vertex only if its rig has bones for the group the fully-resolved artists among the six give it (as the template
     build does: the cow does not vote on the ears); groups artist s's rig lacks are compared as the group they merge
-    into on its rig (:func:`~kirin_core.rig.evaluate.resolved_group_map`: the cow's ears count as its head);
+    into on its rig (:func:`~kirin_core.rig.skin_groups.resolved_group_map`: the cow's ears count as its head);
 (b) pairwise: artist a against artist b, groups either rig lacks merged as in (a);
 (c) for the ``--detail`` species, the largest disagreements of (a): artist says X, consensus says Y, % of area.
 
@@ -39,8 +40,8 @@ import numpy as np
 
 from kirin_core.body.skeleton import JOINT_INDEX
 from kirin_core.data import quaternius as qz
-from kirin_core.data.template import _base_mesh, _canonical, _register, _weights, artist_votes, vote_consensus
-from kirin_core.rig.evaluate import SHARED_GROUPS, resolved_group_map, vertex_areas
+from kirin_core.data.template import artist_votes, base_template, register_species, vote_consensus
+from kirin_core.rig.skin_groups import SHARED_GROUPS, resolved_group_map, vertex_areas
 
 GROUP_NAMES = ["+".join(g) for g in SHARED_GROUPS]
 
@@ -54,14 +55,9 @@ def register_all(assets: list[qz.QuaterniusAsset], cache: Path | None = None,
         if list(z["species"]) == species:
             log(f"registrations from {cache}")
             return z["in_place"], z["faces"]
-    Jc, off, r = _canonical(assets)
-    X0, F, mirror, label, Tc = _base_mesh(Jc, off, r)
-    W = _weights(X0, F, label, Jc, Tc, mirror)
-    in_place = []
-    for a in assets:
-        log(f"registering {a.species} …")
-        in_place.append(_register(X0, F, W, Jc, Tc, a, off)[0])
-    in_place = np.stack(in_place)
+    base = base_template(assets, log=lambda m: None)
+    in_place = np.stack([X for X, _ in register_species(base, assets, log)])
+    F = base.faces
     if cache is not None:
         np.savez(cache, in_place=in_place, faces=F, species=np.array(species))
     return in_place, F

@@ -24,25 +24,21 @@ LAM = float(sys.argv[1]); SIG = float(sys.argv[2]); MODE = sys.argv[3]   # MODE:
 SPS = sys.argv[4].split(',') if len(sys.argv) > 4 else list(qz.SPECIES)
 
 def build_with_species_weights(species):
-    cap = {}
-    orig_aiw = T._artist_informed_weights
-    def aiw(*a):
-        cap['args'] = a
-        return orig_aiw(*a)
-    T._artist_informed_weights = aiw
-    model, _ = T.build(log=lambda m: None, species=tuple(species))
-    T._artist_informed_weights = orig_aiw
-    a = cap['args']
-    votes, resolved = T.artist_votes(a[5], a[6])
+    """The template built from ``species``, each species' own-artist weights (S, V, 35) and the species' β."""
+    quiet = lambda m: None  # noqa: E731
+    assets = [qz.load_asset(s) for s in species]
+    base = T.base_template(assets, log=quiet)
+    registered = T.register_species(base, assets, log=quiet)
+    model, _ = T.assemble(base, registered, assets, log=quiet)
+    in_place = [X for X, _ in registered]
+    votes, resolved = T.artist_votes(in_place, assets)
     cons = T.vote_consensus(votes, resolved)
-    orig_vc = T.vote_consensus
     Ws = []
     for s in range(len(species)):
         own = resolved[s][np.argmax(cons, 1)]            # this artist resolves the vertex's group
         G = np.where(own[:, None], LAM * votes[s] + (1 - LAM) * cons, cons)
-        T.vote_consensus = lambda v, r, G=G: G
-        Ws.append(orig_aiw(*a))
-    T.vote_consensus = orig_vc
+        Ws.append(T.artist_informed_weights(base.weights, base.faces, base.label, base.mirror, in_place, assets,
+                                            consensus=G))
     betas = np.stack([model.presets[sp][:T.SPECIES_DIRS] for sp in species])
     return model, np.stack(Ws), betas
 

@@ -159,3 +159,14 @@ def test_no_import_circle_inside_diffusion_even_inside_functions():
     graph = {m: _imports(p, top_level_only=False) & set(diffusion) for m, p in diffusion.items()}
     assert not _circles(graph), f"import circles inside kirin_core.diffusion: {_circles(graph)}"
     assert "kirin_core.diffusion.onnx_model" not in _imports(diffusion["kirin_core.diffusion.sampler"], False)
+
+
+def test_template_builder_is_in_no_import_circle_even_inside_functions():
+    """The template builder (kirin_core.data.template) sits above rig/: it takes the skin groups from
+    kirin_core.rig.skin_groups and the mesh primitives from kirin_core.rig.mesh_io, and the rig evaluations that build
+    templates import it — no circle passes through it, not even through imports inside functions."""
+    graph = {m: _imports(p, top_level_only=False) for m, p in _MODULES.items()}
+    circles = [c for c in _circles(graph) if any(m.startswith("kirin_core.data.template") for m in c)]
+    assert not circles, f"import circles through the template builder: {circles}"
+    groups = _imports(_MODULES["kirin_core.rig.skin_groups"], top_level_only=False)
+    assert groups <= {"kirin_core.body.skeleton"}, f"the skin groups import more than the skeleton: {sorted(groups)}"

@@ -159,14 +159,14 @@ def test_regressor_puts_interior_joints_where_the_species_have_them(model):
     surround them, so the zero shape reproduces the species' mean skeleton there (the nearest-vertex regressor put
     the root 8 % of body length behind and below the hips)."""
     from kirin_core.data import quaternius as qz
-    from kirin_core.data.template import _mirror_joints
+    from kirin_core.data.template import mirror_joints
     if not (qz.data_dir() / "Horse.glb").exists():
         pytest.skip("the shared Quaternius data is not available")
     js = []
     for s in SPECIES:
         j = qz.load_asset(s).joints
         js.append(j - np.array([0.0, j[JOINT_INDEX["root"], 1], 0.0]))
-    mean = _mirror_joints(np.mean(js, axis=0))
+    mean = mirror_joints(np.mean(js, axis=0))
     bl = body_length(mean)
     j = model.rest_joints()
     for name in ("root", "pelvis0", "LLegBack1", "RLegBack1", "LLeg1", "RLeg1", "Tail1", "spine3", "Neck", "Head"):

@@ -135,17 +135,24 @@ def surface_thickness(vertices: np.ndarray, faces: np.ndarray) -> float:
     return float(np.sqrt(max(ev[0], 0.0) / max(ev[-1], 1e-300)))
 
 
-def sample_surface_faces(vertices: np.ndarray, faces: np.ndarray, count: int,
-                         seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """Area-weighted random points on the surface and the face each lies on (deterministic for ``seed``)."""
+def sample_surface_faces(vertices: np.ndarray, faces: np.ndarray, count: int, seed: int = 0, *,
+                         square_root: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Area-weighted random points on the surface and the face each lies on (deterministic for ``seed``).
+
+    Each point takes a face by area and two uniform draws (u, w), mapped into the triangle by folding the unit square
+    (default), or with ``square_root`` by the square-root warp a + √u (1 − w)(b − a)… — the same draws, another
+    point: the template builder's registration and its Chamfer table were made with it, so it keeps their figures."""
     rng = np.random.default_rng(seed)
     tri = vertices[faces]
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     pick = rng.choice(len(faces), size=count, p=area / area.sum())
     u, w = rng.random(count), rng.random(count)
+    t = tri[pick]
+    if square_root:
+        s = np.sqrt(u)
+        return (1 - s)[:, None] * t[:, 0] + (s * (1 - w))[:, None] * t[:, 1] + (s * w)[:, None] * t[:, 2], pick
     flip = u + w > 1
     u[flip], w[flip] = 1 - u[flip], 1 - w[flip]
-    t = tri[pick]
     return t[:, 0] + u[:, None] * (t[:, 1] - t[:, 0]) + w[:, None] * (t[:, 2] - t[:, 0]), pick
 
 
@@ -274,10 +281,16 @@ def weld(vertices: np.ndarray, faces: np.ndarray, tol: float = 1e-6) -> tuple[np
     return vertices[first], inverse[faces]
 
 
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted unit vertex normals."""
+def face_normals(vertices: np.ndarray, faces: np.ndarray, unit: bool = True) -> np.ndarray:
+    """(F, 3) face normals (right-hand rule); unit length, or with ``unit=False`` twice the face's area long."""
     tri = vertices[faces]
     fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    return fn / np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-18) if unit else fn
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals."""
+    fn = face_normals(vertices, faces, unit=False)
     n = np.zeros_like(vertices)
     for k in range(3):
         np.add.at(n, faces[:, k], fn)
