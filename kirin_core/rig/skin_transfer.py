@@ -45,19 +45,35 @@ def joint_regions() -> np.ndarray:
     return reg
 
 
+def nearest_template(points: np.ndarray, template_vertices: np.ndarray, k: int = PAPER_K,
+                     workers: int = -1) -> tuple[np.ndarray, np.ndarray]:
+    """Distances and indices (N, k) of each point's k nearest template vertices (one tree, chunked queries)."""
+    points = np.asarray(points, dtype=np.float64)
+    k = int(min(k, len(template_vertices)))
+    tree = cKDTree(np.asarray(template_vertices, dtype=np.float64))
+    d = np.empty((len(points), k))
+    idx = np.empty((len(points), k), dtype=np.int64)
+    for s in range(0, len(points), _CHUNK):
+        ds, ids = tree.query(points[s:s + _CHUNK], k=k, workers=workers)
+        d[s:s + _CHUNK] = ds.reshape(len(ds), k)
+        idx[s:s + _CHUNK] = ids.reshape(len(ids), k)
+    return d, idx
+
+
 def knn_weights(points: np.ndarray, template_vertices: np.ndarray, template_weights, k: int = PAPER_K,
-                eps: float = PAPER_EPS, workers: int = -1) -> np.ndarray:
-    """The paper's kNN inverse-squared-distance transfer. Returns (N, 35) float32 weights, rows summing to 1."""
+                eps: float = PAPER_EPS, workers: int = -1,
+                neighbours: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """The paper's kNN inverse-squared-distance transfer. Returns (N, 35) float32 weights, rows summing to 1.
+    ``neighbours``: :func:`nearest_template`'s answer for these points when the caller has it (its first k
+    columns are used)."""
     points = np.asarray(points, dtype=np.float64)
     tw = template_weights.toarray() if sparse.issparse(template_weights) else np.asarray(template_weights)
     tw = tw.astype(np.float32)
     k = int(min(k, len(template_vertices)))
-    tree = cKDTree(np.asarray(template_vertices, dtype=np.float64))
+    dist, nn = neighbours if neighbours is not None else nearest_template(points, template_vertices, k, workers)
     out = np.zeros((len(points), tw.shape[1]), dtype=np.float32)
     for s in range(0, len(points), _CHUNK):
-        d, idx = tree.query(points[s:s + _CHUNK], k=k, workers=workers)
-        if k == 1:
-            d, idx = d[:, None], idx[:, None]
+        d, idx = dist[s:s + _CHUNK, :k], nn[s:s + _CHUNK, :k]
         alpha = 1.0 / (d * d + eps)
         alpha /= alpha.sum(axis=1, keepdims=True)
         block = out[s:s + _CHUNK]
@@ -87,18 +103,20 @@ def vertex_regions(weights: np.ndarray) -> np.ndarray:
 
 def region_labels(points: np.ndarray, normals: np.ndarray | None, faces: np.ndarray | None,
                   template_vertices: np.ndarray, template_normals: np.ndarray | None, template_regions: np.ndarray,
-                  k: int = 8, smooth_iterations: int = 4) -> np.ndarray:
-    """A region label per asset vertex: a normal-compatible vote among template neighbours, smoothed over edges."""
+                  k: int = 8, smooth_iterations: int = 4,
+                  neighbours: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """A region label per asset vertex: a normal-compatible vote among template neighbours, smoothed over edges.
+    ``neighbours``: :func:`nearest_template`'s answer for these points (its first k columns are used)."""
     n_regions = len(REGION_NAMES)
-    tree = cKDTree(template_vertices)
     k = int(min(k, len(template_vertices)))
-    d, idx = tree.query(points, k=k, workers=-1)
+    d, idx = neighbours if neighbours is not None else nearest_template(points, template_vertices, k)
+    d, idx = d[:, :k], idx[:, :k]
     vote = 1.0 / (d * d + 1e-8)
     if normals is not None and template_normals is not None:
         agree = np.einsum("nc,nkc->nk", normals, template_normals[idx])
         vote *= np.clip(agree, 0.05, None)           # opposite-facing neighbours (the other leg) barely count
-    scores = np.zeros((len(points), n_regions))
-    np.add.at(scores, (np.repeat(np.arange(len(points)), k), template_regions[idx].ravel()), vote.ravel())
+    cell = (np.arange(len(points))[:, None] * n_regions + np.asarray(template_regions)[idx]).ravel()
+    scores = np.bincount(cell, weights=vote.ravel(), minlength=len(points) * n_regions).reshape(-1, n_regions)
     scores /= scores.sum(axis=1, keepdims=True)
     if faces is not None and len(faces) and smooth_iterations:
         f = np.asarray(faces, dtype=np.int64)
@@ -177,10 +195,11 @@ def transfer_weights(points: np.ndarray, template_vertices: np.ndarray, template
     (None to keep all) limits the influences per vertex afterwards."""
     if mode not in ("paper", "clean"):
         raise ValueError(f"unknown skin-transfer mode {mode!r}")
-    w = knn_weights(points, template_vertices, template_weights)
+    near = nearest_template(points, template_vertices, PAPER_K)     # one query serves both (k = 10 ⊇ the vote's 8)
+    w = knn_weights(points, template_vertices, template_weights, neighbours=near)
     if mode == "clean":
         labels = region_labels(points, normals, faces, template_vertices, template_normals,
-                               vertex_regions(np.asarray(template_weights)))
+                               vertex_regions(np.asarray(template_weights)), neighbours=near)
         w = remove_cross_region_bleed(w, labels)
     if max_influences is not None:
         w = limit_influences(w, max_influences)

@@ -1,0 +1,284 @@
+"""The Levenberg–Marquardt solver of the template fit (:mod:`kirin_core.rig.fit`): the template side of the problem,
+the analytic Jacobian, one fit from one start.
+
+Minimises ``λ_ch · D_ch(V_tmpl(β, θ_bind), V) + λ_e · E_edge`` over ``[σ, ω(3), t(3), β, δ_pose]`` (log-scale,
+rotation and translation of the similarity ``x_asset = s·R·x + t``, shape, world-frame rotation increments of the
+free joints), with correspondences re-found every iteration (ICP style):
+
+* β enters the posed vertices linearly when rotations are held fixed, and the rotations do not depend on β, so
+  ``∂x/∂β = M_v · dirs_v + Σ_j w_vj · ∂b_j/∂β`` with ``M_v = Σ_j w_vj G_j`` one blended rotation per vertex (the same
+  for every shape direction) and ``b_j`` joint j's skinning translation.
+* A world-frame rotation δ of joint j about its position moves every vertex by ``δ × (y_j − s_j p_j)`` where
+  ``y_j`` is the part of the vertex contributed by j's subtree and ``s_j`` that subtree's total weight; in the
+  asset frame ``s·R·(δ × d) = s·(R δ) × (R d)``, written as one small matrix product per (vertex, joint).
+* The similarity's Jacobian is the usual one.
+
+Every block is written straight into one preallocated Jacobian; the edge term's Jacobian is a sparse difference
+operator applied to it (no (E, 3, P) gathers). Split out of ``fit.py`` (issue 18 §5: the fit made faster without
+changing what it computes: the same cost, steps and result to rounding).
+"""
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..body.kinematics import forward_kinematics, skinning_transforms
+from ..body.model import BodyModel
+from ..body.rotations import axis_angle_to_matrix
+from ..body.skeleton import JOINT_INDEX, NUM_JOINTS, PARENTS, children
+
+if TYPE_CHECKING:                                 # pragma: no cover
+    from .fit import FitConfig
+
+# Levi-Civita symbol: (ω × d)_a = Σ_bk ε_abk ω_b d_k.
+_EPS3 = np.zeros((3, 3, 3))
+for _a, _b, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+    _EPS3[_a, _b, _k], _EPS3[_a, _k, _b] = 1.0, -1.0
+
+
+def _skew_apply(d: np.ndarray) -> np.ndarray:
+    """For vectors d (..., 3), the (..., 3, 3) matrix M with M @ ω = ω × d  (i.e. −[d]×)."""
+    # M[a, b] = Σ_k ε_abk d_k
+    return (d.reshape(-1, 3) @ _EPS3.reshape(9, 3).T).reshape(d.shape[:-1] + (3, 3))
+
+
+# (ω × x)_a = Σ_c M_ac ω_c with M_ac = Σ_k ε_ack x_k: the ω block of the parameter-major Jacobian, rows (c, a)
+_OMEGA = np.ascontiguousarray(_EPS3.transpose(1, 0, 2).reshape(9, 3))
+
+
+def _subtree_masks() -> np.ndarray:
+    """(35, 35) boolean: mask[j, k] is True when k is j or one of its descendants."""
+    kids = children()
+    mask = np.eye(NUM_JOINTS, dtype=bool)
+    for j in reversed(range(NUM_JOINTS)):
+        for c in kids[j]:
+            mask[j] |= mask[c]
+    return mask
+
+
+_EDGES: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _mesh_edges(faces: np.ndarray) -> np.ndarray:
+    """The unique (sorted) edges of a triangle mesh, cached per faces array (a fit builds three problems on the
+    same template)."""
+    hit = _EDGES.get(id(faces))
+    if hit is not None and hit[0] is faces:
+        return hit[1]
+    f = np.asarray(faces)
+    e = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1), axis=0)
+    if len(_EDGES) > 8:
+        _EDGES.clear()
+    _EDGES[id(faces)] = (faces, e)
+    return e
+
+
+class _Problem:
+    """The template side of the fit: a vertex subset, its weights, edges and shape basis."""
+
+    def __init__(self, model: BodyModel, cfg: "FitConfig"):
+        rng = np.random.default_rng(cfg.seed)
+        n = model.num_vertices
+        self.idx = np.sort(rng.choice(n, size=min(cfg.n_template, n), replace=False))
+        self.w_dense = np.ascontiguousarray(model.weights[self.idx], dtype=np.float64)
+        self.dirs = np.ascontiguousarray(model.shapedirs[self.idx], dtype=np.float64)   # (v, 3, S)
+        self.jdirs = np.einsum("jv,vcs->sjc", model.J_regressor, model.shapedirs)  # (S, 35, 3)
+        self.v0 = model.v_template[self.idx]
+        self.j0 = model.J_regressor @ model.v_template
+        # Edges with both ends in the subset (the subset is random, so use full-mesh edges mapped where possible).
+        pos = -np.ones(n, dtype=np.int64)
+        pos[self.idx] = np.arange(len(self.idx))
+        e = pos[_mesh_edges(model.faces)]
+        self.edges = e[(e >= 0).all(1)]
+        self.subtree = _subtree_masks()
+        self.pose_joints = np.array([JOINT_INDEX[j] for j in cfg.pose_joints], dtype=np.int64)
+        self.S = model.num_shapes
+        self.sub = self.subtree[self.pose_joints].astype(np.float64)               # (p, 35)
+        self.wsub_t = np.ascontiguousarray((self.w_dense @ self.sub.T).T)            # (p, v) subtree weight
+        # parameter-major copies for the Jacobian (:func:`_jacobian`)
+        self.w_t = np.ascontiguousarray(self.w_dense.T)                              # (35, v)
+        self.dirs_t = np.ascontiguousarray(self.dirs.transpose(2, 1, 0))             # (S, 3, v)
+        self.v0_t = np.ascontiguousarray(self.v0.T)                                  # (3, v)
+
+    @staticmethod
+    def is_rest(rot: np.ndarray) -> bool:
+        return bool(np.all(rot == np.eye(3)))
+
+    def pose(self, beta: np.ndarray, rot: np.ndarray):
+        """Template-frame vertices (subset), global rotations, joint positions, and per-joint contributions."""
+        v = self.v0 + self.dirs @ beta
+        j = self.j0 + np.einsum("sjc,s->jc", self.jdirs, beta)
+        g_rot, g_pos = forward_kinematics(rot, j)
+        tr = skinning_transforms(g_rot, g_pos, j)                    # (35, 3, 4)
+        per_joint = (v @ tr[:, :, :3].reshape(-1, 3).T).reshape(len(v), NUM_JOINTS, 3) + tr[None, :, :, 3]
+        x = np.matmul(self.w_dense[:, None, :], per_joint)[:, 0]
+        return x, g_rot, g_pos, j, tr, per_joint
+
+    def rest_edge_lengths(self, beta: np.ndarray) -> np.ndarray:
+        v = self.v0 + self.dirs @ beta
+        return np.linalg.norm(v[self.edges[:, 0]] - v[self.edges[:, 1]], axis=1)
+
+
+def _jacobian(prob: _Problem, beta, rot, s, R, free_pose: bool):
+    """Posed subset vertices in the asset frame (v, 3) and their Jacobian, parameter-major: (P, 3, v) over
+    [σ, ω(3), t(3), β, δ_pose] (every block is then one contiguous write, and H = J Jᵀ one product)."""
+    S, nv = prob.S, len(prob.idx)
+    n_pose = 3 * len(prob.pose_joints) if free_pose else 0
+    J = np.empty((7 + S + n_pose, 3, nv))
+    sr = s * R
+    if not free_pose and prob.is_rest(rot):
+        # Rest pose: the vertices are exactly the shaped vertices and linear in β.
+        x_t = prob.v0_t + np.tensordot(beta, prob.dirs_t, axes=(0, 0))
+        g_rot = rot
+        np.matmul(sr, prob.dirs_t, out=J[7:7 + S])                       # s·R·dirs
+    else:
+        v_t = prob.v0_t + np.tensordot(beta, prob.dirs_t, axes=(0, 0))      # (3, v)
+        jt = prob.j0 + np.einsum("sjc,s->jc", prob.jdirs, beta)
+        g_rot, g_pos = forward_kinematics(rot, jt)
+        tr = skinning_transforms(g_rot, g_pos, jt)                           # (35, 3, 4)
+        # β: s·R·(M_v · dirs_v + Σ_j w_vj ∂b_j/∂β) (module docstring); b_j = p_j − G_j J_j, so
+        # ∂b_j/∂β_s = ∂p_j − G_j jdirs_sj.
+        _, dpos = forward_kinematics(np.broadcast_to(rot, (S,) + rot.shape), prob.jdirs)      # (S, 35, 3)
+        db = (dpos - np.einsum("jab,sjb->sja", g_rot, prob.jdirs)) @ sr.T                     # s·R·∂b, (S, 35, 3)
+        blend = (np.einsum("ab,jbc->jac", sr, g_rot).reshape(NUM_JOINTS, 9).T @ prob.w_t).reshape(3, 3, nv)
+        jb = J[7:7 + S]
+        np.matmul(db.transpose(0, 2, 1).reshape(-1, NUM_JOINTS), prob.w_t, out=jb.reshape(-1, nv))
+        for b in range(3):
+            jb += blend[None, :, b, :] * prob.dirs_t[:, None, b, :]
+        if free_pose:
+            per_joint = np.matmul(tr[:, :, :3], v_t) + tr[:, :, 3:]               # (35, 3, v)
+            wp = prob.w_t[:, None, :] * per_joint
+            x_t = wp.sum(axis=0)
+            # δ × d with d = y_j − s_j p_j (y_j: the subtree's part of the vertex), one (p, 35) @ (35, 3v) product
+            d = (prob.sub @ wp.reshape(NUM_JOINTS, -1)).reshape(-1, 3, nv)
+            d -= prob.wsub_t[:, None, :] * g_pos[prob.pose_joints][:, :, None]
+            # s·R·(δ × d): J[(p, c), a, v] = Σ_m C[(c, a), m] d[p, m, v], C = s Σ_b ε_abk R_bc R_km
+            coef = np.einsum("abk,bc,km->cam", _EPS3, sr, R).reshape(9, 3)
+            np.matmul(coef, d, out=J[7 + S:].reshape(-1, 9, nv))
+        else:
+            x_t = (tr[:, :, :3].reshape(NUM_JOINTS, 9).T @ prob.w_t).reshape(3, 3, nv)
+            x_t = np.einsum("abv,bv->av", x_t, v_t) + tr[:, :, 3].T @ prob.w_t
+    xa_t = sr @ x_t
+    J[0] = xa_t
+    J[1:4] = (_OMEGA @ xa_t).reshape(3, 3, nv)                                  # ω × x
+    J[4:7] = np.eye(3)[:, :, None]
+    return xa_t.T, J, g_rot
+
+
+def _apply_pose_update(rot, g_rot, pose_joints, delta):
+    """Local update R_j ← exp(G_parentᵀ δ_j) R_j for world-frame rotation increments δ_j (all joints at once: the
+    parents' global rotations are those of the linearisation point)."""
+    rot = rot.copy()
+    parents = np.asarray(PARENTS)[pose_joints]
+    gp = np.where((parents >= 0)[:, None, None], g_rot[np.maximum(parents, 0)], np.eye(3))
+    local = np.einsum("iba,ib->ia", gp, delta)                     # G_parentᵀ δ
+    rot[pose_joints] = axis_angle_to_matrix(local) @ rot[pose_joints]
+    return rot
+
+
+def _chamfer(xa: np.ndarray, target: np.ndarray, tree_t: cKDTree):
+    d_tx, nn_t = tree_t.query(xa, workers=1)          # small queries: threads cost more than they save
+    tree_x = cKDTree(xa)
+    d_xt, nn_x = tree_x.query(target, workers=1)
+    return d_tx, nn_t, d_xt, nn_x
+
+
+def _moment_similarity(prob: _Problem, beta: np.ndarray, rot: np.ndarray, R: np.ndarray, target: np.ndarray):
+    """Scale and translation that match the posed template's centroid and RMS radius to the target's (rotation R)."""
+    x, *_ = prob.pose(beta, rot)
+    xr = x @ R.T
+    s = np.sqrt(((target - target.mean(0)) ** 2).sum(1).mean() / ((xr - xr.mean(0)) ** 2).sum(1).mean())
+    return float(s), R.copy(), target.mean(0) - s * xr.mean(0)
+
+
+def _linearise(prob: _Problem, target: np.ndarray, tree_t: cKDTree, cfg: "FitConfig", scale_ref: float,
+               free_pose: bool, beta, rot, s, R, t, pose_vec):
+    """Cost, Gauss–Newton normal matrix H = AᵀA and gradient g = Aᵀr at the given parameters (correspondences
+    re-found here). A is never built: the target → template rows of a template vertex all share its Jacobian, so
+    they enter H as that vertex's rows weighted by how many targets chose it (half the rows, no gather)."""
+    S = prob.S
+    xa, J, g_rot = _jacobian(prob, beta, rot, s, R, free_pose)
+    P = J.shape[0]
+    xa = xa + t
+    d_tx, nn_t, d_xt, nn_x = _chamfer(xa, target, tree_t)
+    unit = 1.0 / (scale_ref * np.sqrt(len(xa) + len(target)))
+    r1 = (xa - target[nn_t]) * unit                                   # (V, 3) template → target
+    r2 = (xa[nn_x] - target) * unit                                   # (N, 3) target → template
+    chosen = np.bincount(nn_x, minlength=len(xa)).astype(np.float64)
+    r2_sum = np.stack([np.bincount(nn_x, weights=r2[:, c], minlength=len(xa)) for c in range(3)])   # (3, V)
+    J2 = J.reshape(P, -1)                                             # columns: (coordinate, vertex)
+    Jw = J2 * np.tile(unit * np.sqrt(1.0 + chosen), 3)
+    H = Jw @ Jw.T
+    g = J2 @ ((r1.T + r2_sum).ravel() * unit)
+    cost = float((r1 ** 2).sum() + (r2 ** 2).sum())
+    # Edge-length preservation: posed edge lengths equal s × rest edge lengths (of the current β).
+    ea, eb = prob.edges[:, 0], prob.edges[:, 1]
+    ev = xa[ea] - xa[eb]
+    el = np.linalg.norm(ev, axis=1)
+    rest = s * prob.rest_edge_lengths(beta)
+    u = ev / np.maximum(el[:, None], 1e-12)
+    we = np.sqrt(cfg.w_edge / len(ea)) / (scale_ref * 0.05)
+    r3 = (el - rest) * we
+    # the edge rows u_e · (J_ea − J_eb), parameter-major (P, E): gathered along the vertex axis
+    J3 = np.einsum("pae,ae->pe", J[:, :, ea] - J[:, :, eb], (u * we).T)
+    J3[0] -= rest * we                      # d(s·rest)/dσ
+    H += J3 @ J3.T
+    g += J3 @ r3
+    cost += float(r3 @ r3)
+    # priors on β and on the pose increments: diagonal rows
+    H[7:7 + S, 7:7 + S] += cfg.w_beta * np.eye(S)
+    g[7:7 + S] += cfg.w_beta * beta
+    cost += float(cfg.w_beta * beta @ beta)
+    if free_pose:
+        n_pose = P - 7 - S
+        H[7 + S:, 7 + S:] += cfg.w_pose * np.eye(n_pose)
+        g[7 + S:] += cfg.w_pose * pose_vec
+        cost += float(cfg.w_pose * pose_vec @ pose_vec)
+    return cost, H, g, g_rot
+
+
+def _fit_one(prob: _Problem, target: np.ndarray, tree_t: cKDTree, R0: np.ndarray, cfg: "FitConfig", scale_ref: float,
+             iterations: int, free_pose: bool, init=None, tick=None):
+    """One Levenberg–Marquardt fit; ``tick()`` (optional) is called after every iteration (progress, cancel)."""
+    S = prob.S
+    if init is None:
+        beta = np.zeros(S)
+        rot = np.broadcast_to(np.eye(3), (NUM_JOINTS, 3, 3)).copy()
+        s, R, t = _moment_similarity(prob, beta, rot, R0, target)
+    else:
+        beta, rot, s, R, t = (np.array(a, dtype=np.float64, copy=True) if not np.isscalar(a) else a for a in init)
+    n_pose = 3 * len(prob.pose_joints) if free_pose else 0
+    lam = cfg.damping
+    pose_vec = np.zeros(n_pose)
+
+    # Levenberg–Marquardt: accept a step only if it lowers the cost, else return to the best point and damp more.
+    params = (beta, rot, s, R, t, pose_vec)
+    best = None                                   # (cost, params, H, g, g_rot)
+    for _ in range(iterations):
+        cost, H, g, g_rot = _linearise(prob, target, tree_t, cfg, scale_ref, free_pose, *params)
+        if best is not None and cost >= best[0]:
+            lam *= 10.0
+            if lam > 1e3:
+                break
+        else:
+            gain = np.inf if best is None else (best[0] - cost) / best[0]
+            best = (cost, params, H, g, g_rot)
+            lam = max(lam / 3.0, cfg.damping)
+            if gain < cfg.tolerance:
+                break
+        cost0, (beta, rot, s, R, t, pose_vec), H, g, g_rot = best
+        step = -np.linalg.solve(H + lam * np.diag(np.diag(H) + 1e-9), g)
+        s = s * np.exp(step[0])
+        R = axis_angle_to_matrix(step[1:4]) @ R  # ω rotates s·R·x about the asset origin; t is separate
+        t = t + step[4:7]
+        beta = beta + step[7:7 + S]
+        if free_pose:
+            rot = _apply_pose_update(rot, g_rot, prob.pose_joints, step[7 + S:].reshape(-1, 3))
+            pose_vec = pose_vec + step[7 + S:]
+        params = (beta, rot, s, R, t, pose_vec)
+        if tick is not None:
+            tick()
+    cost, (beta, rot, s, R, t, _), *_ = best
+    return (beta, rot, s, R, t), cost
