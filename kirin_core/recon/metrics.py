@@ -9,13 +9,21 @@
   benchmark (real videos have none).
 - **MPJVE**: mean error of the projected keypoints' frame-to-frame velocities against the reference's (pairs visible
   in both frames), in crop widths per frame.
-- **MPJPE**: mean 3D error of the 35 root-relative joints against the ground truth, in % of body length (synthetic).
+- **MPJPE**: mean 3D error of the 35 root-relative joints against the ground truth, in % of body length (synthetic),
+  split (:func:`pose_shape_mpjpe`) into **pose-only** (the estimate's rotations on the *true* shape) and
+  **shape-only** (the true rotations on the estimate's shape).
+- **Leg angular speed** (:func:`leg_speed`): how fast the 12 leg bones turn in the body's frame (root rotation
+  removed), estimate over truth — ``speed`` is the ratio of mean angular speeds (white noise *raises* it, so a noisy
+  per-frame estimate can exceed 1), ``gain`` the regression of the estimate's bone angular velocities on the true
+  ones, Σ⟨ω̂, ω⟩ / Σ‖ω‖² (noise uncorrelated with the motion averages out; damped legs give < 1).
+- **IoU worst 10 %**: mean silhouette IoU of the worst decile of frames (at least one frame).
 """
 from __future__ import annotations
 
 import numpy as np
 
 from ..body.rotations import axis_angle_to_matrix
+from ..body.skeleton import JOINT_INDEX
 from .camera import project
 from .raster import rasterize, silhouette_iou
 
@@ -42,6 +50,73 @@ def mpjve(pred: np.ndarray, ref: np.ndarray, vis: np.ndarray, width: float) -> f
     return float(err[both].mean()) if both.any() else float("nan")
 
 
+LEG_BONES = tuple((JOINT_INDEX[f"{s}{k}"], JOINT_INDEX[f"{s}{k + 1}" if k < 3 else s.replace("Leg", "Foot")])
+                  for s in ("LLeg", "RLeg", "LLegBack", "RLegBack") for k in (1, 2, 3))
+
+
+def _as_betas(betas: np.ndarray, T: int, S: int) -> np.ndarray:
+    b = np.asarray(betas, np.float64)
+    return np.broadcast_to(b, (T, S)) if b.ndim == 1 else b
+
+
+def root_relative_joints(model, rotmats: np.ndarray, betas: np.ndarray) -> np.ndarray:
+    """(T, 35, 3) joints less the root, for a shared (S,) or per-frame (T, S) shape."""
+    from ..body.kinematics import forward_kinematics
+    T = rotmats.shape[0]
+    b = _as_betas(betas, T, model.num_shapes)
+    if np.all(b == b[:1]):
+        j = forward_kinematics(rotmats, model.rest_joints(b[0]))[1]
+    else:
+        j = np.stack([forward_kinematics(rotmats[t], model.rest_joints(b[t]))[1] for t in range(T)])
+    return j - j[:, :1]
+
+
+def pose_shape_mpjpe(model, rotmats: np.ndarray, betas: np.ndarray, truth_rotmats: np.ndarray,
+                     truth_beta: np.ndarray) -> dict:
+    """MPJPE (% of the true body length) of the estimate, of its poses on the true shape (``pose``) and of the true
+    poses on its shape (``shape``)."""
+    rest_t = model.rest_joints(truth_beta)
+    bl = float(np.linalg.norm(rest_t[32] - rest_t[25]))
+    jt = root_relative_joints(model, truth_rotmats, truth_beta)
+
+    def err(R, b):
+        return float(100 * np.linalg.norm(root_relative_joints(model, R, b) - jt, axis=-1).mean() / bl)
+    return {"MPJPE%": err(rotmats, betas), "pose%": err(rotmats, truth_beta), "shape%": err(truth_rotmats, betas)}
+
+
+def bone_angular_velocity(model, rotmats: np.ndarray, beta: np.ndarray, bones=LEG_BONES) -> np.ndarray:
+    """(T − 1, B, 3) angular velocities (rad/frame, axis × angle) of the bones' directions in the root's frame."""
+    from ..body.kinematics import forward_kinematics
+    g_rot, g_pos = forward_kinematics(rotmats, model.rest_joints(beta))
+    b = np.asarray(bones)
+    d = np.einsum("tba,tkb->tka", g_rot[:, 0], g_pos[:, b[:, 1]] - g_pos[:, b[:, 0]])   # R_rootᵀ · bone
+    d /= np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12)
+    c = np.cross(d[:-1], d[1:])
+    s = np.linalg.norm(c, axis=-1, keepdims=True)
+    ang = np.arctan2(s, np.einsum("tkc,tkc->tk", d[:-1], d[1:])[..., None])
+    return c / np.maximum(s, 1e-12) * ang
+
+
+def leg_speed(model, rotmats: np.ndarray, beta: np.ndarray, truth_rotmats: np.ndarray, truth_beta: np.ndarray
+              ) -> dict:
+    """Leg bones' angular speed of the estimate relative to the truth: ``speed`` (ratio of means) and ``gain``
+    (regression of the estimate's angular velocities on the true ones); ``true_deg_s``: the truth's mean speed in
+    degrees per frame."""
+    b = np.asarray(beta, np.float64)
+    b = b if b.ndim == 1 else b.mean(0)
+    w = bone_angular_velocity(model, rotmats, b)
+    wt = bone_angular_velocity(model, truth_rotmats, truth_beta)
+    nt = float(np.linalg.norm(wt, axis=-1).mean())
+    return {"speed": float(np.linalg.norm(w, axis=-1).mean() / max(nt, 1e-12)),
+            "gain": float(np.sum(w * wt) / max(float(np.sum(wt * wt)), 1e-24)), "true_deg_frame": float(np.degrees(nt))}
+
+
+def worst_decile(values: np.ndarray) -> float:
+    """Mean of the lowest 10 % of the values (at least one)."""
+    v = np.sort(np.asarray(values, np.float64))
+    return float(v[: max(1, int(np.ceil(0.1 * len(v))))].mean())
+
+
 def evaluate(model, points, rotmats: np.ndarray, betas: np.ndarray, cam_t: np.ndarray, size: tuple[int, int],
              ref_2d: np.ndarray, ref_vis: np.ndarray, masks: np.ndarray | None = None,
              ref_3d: np.ndarray | None = None, truth_rotmats: np.ndarray | None = None,
@@ -66,6 +141,7 @@ def evaluate(model, points, rotmats: np.ndarray, betas: np.ndarray, cam_t: np.nd
             uv = project(v + cam_t[t], size)
             ious.append(silhouette_iou(rasterize(uv, model.faces, size), masks[t]))
         out["IoU"] = float(np.mean(ious))
+        out["IoU_worst10"] = worst_decile(ious)
     if ref_3d is not None:
         rot = axis_angle_to_matrix(np.array([0.0, np.pi / 2, 0.0]))
         piv = ref_3d.mean(1, keepdims=True)
@@ -76,12 +152,7 @@ def evaluate(model, points, rotmats: np.ndarray, betas: np.ndarray, cam_t: np.nd
         out["KT-PCK@0.1"] = pck(nv_pred, nv_ref, allv, nsides, 0.1)
         out["KT-PCK@0.05"] = pck(nv_pred, nv_ref, allv, nsides, 0.05)
     if truth_rotmats is not None and truth_beta is not None:
-        from ..body.kinematics import forward_kinematics
-        rest_t = model.rest_joints(truth_beta)
-        _, jt = forward_kinematics(truth_rotmats, rest_t)
-        je = np.stack([forward_kinematics(rotmats[t], model.rest_joints(betas[t]))[1] for t in range(T)]) \
-            if not shared else forward_kinematics(rotmats, model.rest_joints(betas[0]))[1]
-        bl = float(np.linalg.norm(rest_t[32] - rest_t[25]))
-        err = np.linalg.norm((je - je[:, :1]) - (jt - jt[:, :1]), axis=-1)
-        out["MPJPE%"] = float(100 * err.mean() / bl)
+        out.update(pose_shape_mpjpe(model, rotmats, betas, truth_rotmats, truth_beta))
+        sp = leg_speed(model, rotmats, betas, truth_rotmats, truth_beta)
+        out["leg_speed"], out["leg_gain"] = sp["speed"], sp["gain"]
     return out

@@ -86,7 +86,7 @@ def reconstruct(inp: VideoInputs, model, config: RefineConfig | None = None, pro
         raise KirinError(f"{inp.name or 'The video'} has no keypoint with a positive confidence inside its mask, so "
                          f"there is nothing to refine against.")
     res = refined or refine(points, inp.poses, inp.betas, inp.cam_t, inp.keypoints[..., :2], w, size, config,
-                            progress)
+                            progress, masks=inp.masks)
     rest = points.rest_joints(res.beta)
     report = {"frames": T, "refine_seconds": res.seconds, "iterations": res.iterations, "loss": res.loss,
               "loss_terms": res.loss_terms, "warnings": []}

@@ -135,6 +135,19 @@ class RefineConfig:
     iters_per_epoch: int = ITERS_PER_EPOCH
     focal: float = FOCAL
     threads: int = 1                 # torch intra-op threads (1: fastest for these small ops, even on 2 cores)
+    method: str = "paper"            # "paper" (this module) or "kirin" (:mod:`.prior`: the fields below)
+    steps: int = 300
+    kirin_lr: float = 0.02
+    sigma_px: float = 2.0
+    sigma_leg_init: float = 0.15
+    sigma_leg_acc: float = 0.2
+    sigma_hinge: float = 0.05
+    sigma_beta: float = 0.3
+    sil_weight: float = 1.0
+    sil_samples: int = 160
+    sil_mask_points: int = 64
+    sil_tolerance: float = 3.0
+    sil_sigma: float = 2.0
 
 
 @dataclass
@@ -170,9 +183,10 @@ def projection_torch(pred_2d, kp_2d, weights, eps: float = EPS):
 
 def refine(points: BodyPoints, rotmats0: np.ndarray, betas: np.ndarray, cam_t: np.ndarray, keypoints: np.ndarray,
            weights: np.ndarray, size: tuple[int, int], config: RefineConfig | None = None,
-           progress=None) -> RefineResult:
+           progress=None, masks: np.ndarray | None = None) -> RefineResult:
     """Run the refinement. rotmats0 (T, 35, 3, 3), betas (T, S) per-frame initial shapes, cam_t (T, 3), keypoints
-    (T, K, 2) crop pixels, weights (T, K) confidence × visibility, size = crop (width, height)."""
+    (T, K, 2) crop pixels, weights (T, K) confidence × visibility, size = crop (width, height); masks (T, H, W) are
+    used by ``method="kirin"`` only (its silhouette term)."""
     import torch
     from ..body.torch_ops import matrix_to_6d, sixd_to_matrix
     from .camera import project_torch
@@ -181,11 +195,16 @@ def refine(points: BodyPoints, rotmats0: np.ndarray, betas: np.ndarray, cam_t: n
     if keypoints.shape[:2] != (T, points.num_keypoints) or weights.shape != keypoints.shape[:2]:
         raise KirinError(f"The refinement got keypoints of shape {keypoints.shape} and weights {weights.shape} for "
                          f"{T} frames of {points.num_keypoints} keypoints.")
+    if cfg.method not in ("paper", "kirin"):
+        raise KirinError(f"Unknown refinement method {cfg.method!r}; use 'kirin' or 'paper'.")
     old_threads = torch.get_num_threads()
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     t0 = time.perf_counter()
     try:
+        if cfg.method == "kirin":
+            from .prior import refine_kirin
+            return refine_kirin(points, rotmats0, betas, cam_t, keypoints, weights, size, cfg, masks, progress)
         f64 = torch.float64
         r6 = torch.nn.Parameter(matrix_to_6d(torch.as_tensor(rotmats0, dtype=f64)).clone())
         beta = torch.nn.Parameter(torch.as_tensor(np.asarray(betas, np.float64).mean(0), dtype=f64).clone())
