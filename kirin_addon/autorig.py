@@ -20,11 +20,11 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from . import blender_io
-from ._core import core
+from kirin_core.errors import KirinError
+from kirin_core.rig import verdict as _verdict
 
-KirinError = core("errors").KirinError
-_verdict = core("rig.verdict")
+from . import blender_io
+
 RigRefused = _verdict.RigRefused
 JOINT_NAMES = blender_io.JOINT_NAMES
 ADDON_FORCE_HINT = "press Rig Anyway to rig it as it is"
@@ -56,16 +56,19 @@ def world_mesh_arrays(obj) -> tuple[np.ndarray, np.ndarray]:
 
 def rig_input(obj):
     """The checked core mesh of a Blender object (main thread; reads Blender data, changes nothing)."""
+    from kirin_core.rig.mesh_io import check_mesh
     check_rig_target(obj)
     verts, tris = world_mesh_arrays(obj)
-    return core("rig.mesh_io").check_mesh(verts, tris, repr(obj.name))
+    return check_mesh(verts, tris, repr(obj.name))
 
 
 def compute_rig_from_mesh(mesh, model=None, progress=None, mode: str = "clean"):
     """The core rig of a checked mesh; touches no Blender data, so it may run in a worker thread."""
+    from kirin_core.body.model import load_default_model
+    from kirin_core.rig.autorig import rig_mesh
     if model is None:
-        model = core("body.model").load_default_model()
-    return core("rig.autorig").rig_mesh(mesh, model, mode=mode, progress=progress)
+        model = load_default_model()
+    return rig_mesh(mesh, model, mode=mode, progress=progress)
 
 
 def compute_rig(obj, model=None, progress=None, mode: str = "clean"):

@@ -93,6 +93,8 @@ import traceback  # noqa: E402
 import unicodedata  # noqa: E402  (character categories of ids)
 from pathlib import Path  # noqa: E402
 
+from kirin_core.errors import KirinError
+
 try:
     import fcntl  # noqa: E402
 except ImportError:          # Windows: no lock on the output folder (and no stale clean-up while one might run)
@@ -124,8 +126,8 @@ class JobError(Exception):
 
 
 def _temp_mark() -> str:
-    from ._core import core
-    return core("fileio").TEMP_MARK
+    from kirin_core.fileio import TEMP_MARK
+    return TEMP_MARK
 
 
 # ---- the job schema -----------------------------------------------------------------------------------------------
@@ -195,10 +197,10 @@ def check_job(job: dict) -> None:
         raise JobError("give one of \"prompts\" (generation), \"motions\" (files to retarget) or \"direct\" (a "
                        "directed take: segments, a path, marks, in-between, join or re-do)")
     if direct is not None:
-        from ._core import core as _c
+        from kirin_core.diffusion.direct import check_spec
         try:
-            _c("diffusion.direct").check_spec(direct)
-        except _c("errors").KirinError as exc:
+            check_spec(direct)
+        except KirinError as exc:
             raise JobError(f"\"direct\": {str(exc)[0].lower()}{str(exc)[1:]}") from None
     if prompts:
         job["prompts"] = prompts
@@ -219,8 +221,7 @@ def check_job(job: dict) -> None:
             raise JobError(f"\"{key}\" must be one of {', '.join(allowed)}, got {_show(job[key])}")
     if "mode" in job and job["mode"] not in MODES:
         raise JobError(f"\"mode\" must be \"clean\" or \"paper\", got {_show(job['mode'])}")
-    from ._core import core
-    pl = core("pipeline")
+    from kirin_core import pipeline as pl
     _number(job, "seconds", MIN_SECONDS, MAX_SECONDS)
     _number(job, "seed", 0, pl.MAX_SEED, integer=True)
     _number(job, "guidance", 0, pl.MAX_GUIDANCE, lo_open=True)
@@ -408,12 +409,13 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
             resume: bool = False) -> dict:
     """One job; never raises for the job's own failures (the record says why). A KeyboardInterrupt (cancel) passes
     through after the temporary files are removed."""
+    from kirin_core.body.model import load_default_model
+    from kirin_core.diffusion.direct import direct
+    from kirin_core.fileio import check_input_file
     import bpy
 
     from . import autorig, blender_io, export, takes
-    from ._core import core
     from .import_mesh import import_mesh_file
-    KirinError = core("errors").KirinError
     t0 = time.perf_counter()
     rec = _record(job, FAILED)
     try:
@@ -437,11 +439,11 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
             rec["kept"] = [str(p) for p in complete]
         # cheap checks first (a bad preset, mesh or motion file fails before the expensive rig)
         if job.get("mesh"):
-            core("fileio").check_input_file(_resolve(job["mesh"], base), "mesh")
+            check_input_file(_resolve(job["mesh"], base), "mesh")
         if job.get("image"):
-            core("fileio").check_input_file(_resolve(job["image"], base), "image")
+            check_input_file(_resolve(job["image"], base), "image")
         if job.get("preset"):
-            model = core("body.model").load_default_model()
+            model = load_default_model()
             beta = model.preset(str(job["preset"]))
         clips = []
         if prompts:
@@ -455,8 +457,8 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
                                               model=mdl)
         elif job.get("direct") is not None:
             mdl = job.get("model") and str(_resolve(job["model"], base))
-            clips = [core("diffusion.direct").direct(takes.generator(mdl), job["direct"], base=base,
-                                                    say=lambda m: None)]
+            clips = [direct(takes.generator(mdl), job["direct"], base=base,
+                            say=lambda m: None)]
         else:
             clips = [takes.load_motion(_resolve(m, base)) for m in job["motions"]]
         # the asset

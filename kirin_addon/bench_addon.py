@@ -21,8 +21,9 @@ from pathlib import Path
 import bpy
 import numpy as np
 
+from kirin_core.errors import KirinError
+
 from . import autorig, blender_io, export, takes
-from ._core import core
 from .bench_rig import _bench_mesh
 from .import_mesh import import_mesh_file
 
@@ -51,12 +52,13 @@ def bench_enable(repeats: int = 3) -> float:
 
 
 def bench_bake(repeats: int = 5) -> float:
-    model = core("body.model").load_default_model()
+    from kirin_core.body.model import load_default_model
+    model = load_default_model()
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     scene.render.fps, scene.render.fps_base = 30, 1.0
     arm = blender_io.build_armature("Bench", model.rest_joints(None))
-    rot = core("body.rotations")
+    from kirin_core.body import rotations as rot
     rng = np.random.default_rng(0)
     mats = rot.axis_angle_to_matrix(rng.normal(size=(300, 35, 3)) * 0.2)
     root = rng.normal(size=(300, 3)) * 0.01
@@ -69,12 +71,14 @@ def bench_bake(repeats: int = 5) -> float:
 
 
 def bench_batch(folder: Path, n_jobs: int = 20, mesh_vertices: int = 3000) -> dict:
-    model = core("body.model").load_default_model()
+    from kirin_core.body.model import load_default_model
+    from kirin_core.motion.clip import MotionClip
+    model = load_default_model()
     mesh = _bench_mesh(model, mesh_vertices, folder)
-    walk = core("motion.walk_cycle")
+    from kirin_core.motion import walk_cycle as walk
     j = model.rest_joints(None)
     r, t = walk.walk_cycle(j, 2.0, 20)
-    core("motion.clip").MotionClip.from_matrices(20, r, t, j, name="walk").save(folder / "walk.npz")
+    MotionClip.from_matrices(20, r, t, j, name="walk").save(folder / "walk.npz")
     (folder / "corrupt.glb").write_bytes(b"glTF\x02\x00\x00\x00garbage")
     lines = []
     for i in range(n_jobs):
@@ -106,7 +110,10 @@ def bench_batch(folder: Path, n_jobs: int = 20, mesh_vertices: int = 3000) -> di
 
 
 def bench_demo(folder: Path, vertices: int = 50_000) -> dict:
-    model = core("body.model").load_default_model()
+    from kirin_core.body.model import load_default_model
+    from kirin_core.motion.clip import MotionClip
+    from kirin_core.motion.walk_cycle import walk_cycle
+    model = load_default_model()
     mesh = _bench_mesh(model, vertices, folder)
     t0 = time.perf_counter()
     bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -119,10 +126,10 @@ def bench_demo(folder: Path, vertices: int = 50_000) -> dict:
     try:
         clip = takes.generate_clips("a horse walks forward", seconds=4.0, say=lambda m: None)[0]
         motion = "generated"
-    except core("errors").KirinError as exc:
+    except KirinError as exc:
         j = model.rest_joints(None)
-        r, t = core("motion.walk_cycle").walk_cycle(j, 4.0, 20)
-        clip = core("motion.clip").MotionClip.from_matrices(20, r, t, j, name="walk")
+        r, t = walk_cycle(j, 4.0, 20)
+        clip = MotionClip.from_matrices(20, r, t, j, name="walk")
         motion = f"walk cycle (generation unavailable: {exc})"
     t_motion = time.perf_counter() - t1
     t2 = time.perf_counter()

@@ -25,6 +25,8 @@ import threading
 import time
 from pathlib import Path
 
+from kirin_core.errors import KirinError
+
 ROOT = Path(__file__).resolve().parents[1]
 JOB_LINE = re.compile(r"kirin batch: job (.+?): (ok|FAILED|cancelled|skipped)")
 
@@ -182,8 +184,6 @@ def cli_bench(args) -> int:
     quick = getattr(args, "quick", False)
     n = 20 if quick else int(getattr(args, "jobs", None) or 100)
     rounds = 1 if quick else int(getattr(args, "rounds", None) or 2)
-    from ._core import core
-    KirinError = core("errors").KirinError
     if not 2 <= n <= 10000:
         raise KirinError(f"--jobs must be from 2 to 10000; got {n}.")
     if not 1 <= rounds <= 20:

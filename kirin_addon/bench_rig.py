@@ -28,7 +28,6 @@ import bpy
 import numpy as np
 
 from . import autorig, blender_io
-from ._core import core
 from .import_mesh import import_mesh_file
 
 
@@ -42,9 +41,9 @@ def _bench_mesh(model, target: int, folder: Path) -> Path:
     """The template under the horse preset in a light bind pose, re-triangulated to ~target vertices, as GLB."""
     import trimesh
 
-    evaluate = core("rig.evaluate")
-    rot = core("body.rotations")
-    gltf = core("gltf")
+    from kirin_core.rig import evaluate
+    from kirin_core.body import rotations as rot
+    from kirin_core import gltf
     rng = np.random.default_rng(0)
     pose = np.broadcast_to(np.eye(3), (35, 3, 3)).copy()
     for j in (7, 8, 11, 12, 17, 18, 21, 22):
@@ -79,7 +78,7 @@ def time_rig_command(model, sizes: tuple[int, ...], folder: Path) -> dict:
         path = _bench_mesh(model, n, folder)
         out = folder / f"rigged_{n}.glb"
         t0 = time.perf_counter()
-        res = subprocess.run([sys.executable, "-m", "kirin_core.cli", "rig", str(path), "--out", str(out),
+        res = subprocess.run([sys.executable, "-m", "kirin_addon.cli", "rig", str(path), "--out", str(out),
                               "--overwrite", "--json", "--force"], env=env, capture_output=True, text=True,
                              timeout=1200)
         wall = time.perf_counter() - t0
@@ -96,8 +95,9 @@ def time_rig_command(model, sizes: tuple[int, ...], folder: Path) -> dict:
 
 
 def run(quick: bool = False) -> dict:
-    model = core("body.model").load_default_model()
-    skin = core("rig.skin_transfer")
+    from kirin_core.body.model import load_default_model
+    model = load_default_model()
+    from kirin_core.rig import skin_transfer as skin
     n_mesh = 30_000 if quick else 100_000
     n_knn = 250_000 if quick else 1_000_000
     out: dict = {"mesh_target_vertices": n_mesh, "knn_points": n_knn, "threads": os.cpu_count()}

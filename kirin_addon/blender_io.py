@@ -13,12 +13,11 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from ._core import core
+from kirin_core.body import bone_frames as _bf
+from kirin_core.body import skeleton as _sk
+from kirin_core.errors import KirinError
+from kirin_core.motion import resample as _resample
 
-_bf = core("body.bone_frames")
-_sk = core("body.skeleton")
-_resample = core("motion.resample")
-KirinError = core("errors").KirinError
 
 JOINT_NAMES = _sk.JOINT_NAMES
 PARENTS = _sk.PARENTS

@@ -16,14 +16,14 @@ from pathlib import Path
 import bpy
 import numpy as np
 
+from kirin_core import fileio as _fileio
+from kirin_core.body import model as _model
+from kirin_core.errors import KirinError
+from kirin_core.motion import walk_cycle as _walk
+
 from . import autorig, blender_io, render_utils
 from .export import export_fbx, export_glb, inspect_fbx, inspect_glb
-from ._core import core
 
-_fileio = core("fileio")
-_model = core("body.model")
-_walk = core("motion.walk_cycle")
-KirinError = core("errors").KirinError
 
 DEFAULT_PRESETS = ("horse", "dog", "cow")
 GLB_NAME = "kirin_demo.glb"
@@ -48,6 +48,7 @@ def run_demo(out_dir: str | Path = "out", seconds: float = 4.0, overwrite: bool 
              preset: str | None = None, render: bool = True, resolution=(480, 320), samples: int = 16,
              verbose: bool = True) -> dict:
     """The demo job; returns the paths written and the re-import check."""
+    from kirin_core.rig.autorig import retarget_scale
     t0 = time.perf_counter()
     say = print if verbose else (lambda *a, **k: None)
     if not seconds > 0:
@@ -83,7 +84,7 @@ def run_demo(out_dir: str | Path = "out", seconds: float = 4.0, overwrite: bool 
     arm, rig = autorig.rig_object(mesh, model)
     say(f"  auto-rigged {name}: fit residual {100 * rig.fit.residual:.2f} % of body length, confidence "
         f"{rig.fit.confidence:.2f} ({time.perf_counter() - t_rig:.1f} s)")
-    root = root * core("rig.autorig").retarget_scale(rig.rest_joints, joints)
+    root = root * retarget_scale(rig.rest_joints, joints)
     render_utils.assign_material(mesh, render_utils.material("Kirin_coat", (0.42, 0.27, 0.15), roughness=0.7))
     action = blender_io.bake_motion(arm, rotmats, root, fps=FPS, action_name=f"{name}_walk")
     export_glb(glb, overwrite, objects=[arm, mesh])
@@ -119,6 +120,8 @@ def run_demo(out_dir: str | Path = "out", seconds: float = 4.0, overwrite: bool 
 
 def _motion(joints, seconds: float, say) -> tuple[np.ndarray, np.ndarray, str]:
     """The demo's motion: generated from the default prompt when the denoiser is shipped, else the walk cycle."""
+    from kirin_core.motion.resample import resample
+    from kirin_core.motion.retarget import clip_onto_skeleton
     from .takes import generate_clips
     try:
         clip = generate_clips(DEFAULT_PROMPT, seconds=min(max(seconds, 1.0), 10.0), say=lambda m: None)[0]
@@ -127,8 +130,8 @@ def _motion(joints, seconds: float, say) -> tuple[np.ndarray, np.ndarray, str]:
         rot, root = _walk.walk_cycle(joints, seconds, fps=FPS)
         return rot, root, "walk cycle"
     if clip.fps != FPS:
-        clip = core("motion.resample").resample(clip, FPS)
-    rot, root = core("motion.retarget").clip_onto_skeleton(clip, joints, lock=True)
+        clip = resample(clip, FPS)
+    rot, root = clip_onto_skeleton(clip, joints, lock=True)
     return rot, root, f"generated from {DEFAULT_PROMPT!r}"
 
 

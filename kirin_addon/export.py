@@ -30,13 +30,13 @@ from pathlib import Path
 import bpy
 import numpy as np
 
-from . import blender_io
-from ._core import core
+from kirin_core import fileio as _fileio
+from kirin_core.body import skeleton as _skeleton
+from kirin_core.errors import KirinError
+from kirin_core.motion import ground_bone as _ground
 
-_fileio = core("fileio")
-_skeleton = core("body.skeleton")
-_ground = core("motion.ground_bone")
-KirinError = core("errors").KirinError
+from . import blender_io
+
 
 FORMATS = ("glb", "fbx")
 

@@ -22,9 +22,8 @@ from pathlib import Path
 
 import bpy
 
-from ._core import core
+from kirin_core.errors import KirinError
 
-KirinError = core("errors").KirinError
 
 IMPORTERS = {
     ".glb": lambda p: bpy.ops.import_scene.gltf(filepath=p),
@@ -47,7 +46,8 @@ def import_mesh_file(path: str | Path, strip_rig: bool = False, name: str | None
     object at the identity: `kirin rig` and batch use it so that their files' nodes carry no scale or rotation (the
     OBJ importer, for one, puts a 90° rotation on the object). The add-on's Import leaves it as the importer made it.
     ``rig_hint`` is the refusal's advice for a rigged file, worded for the caller (a CLI flag, an operator option)."""
-    path = core("fileio").check_input_file(path, "mesh")
+    from kirin_core.fileio import check_input_file
+    path = check_input_file(path, "mesh")
     importer = IMPORTERS.get(path.suffix.lower())
     if importer is None:
         raise KirinError(f"{path.name} is not a mesh file Kirin can import ({', '.join(sorted(IMPORTERS))}).")
@@ -117,12 +117,13 @@ def bake_object_transform(obj) -> None:
 
 def check_raw_vertices(path: Path) -> None:
     """Refuse a file whose raw vertex data holds NaN or infinite coordinates (see the module docstring)."""
+    from kirin_core.rig.mesh_io import check_file_finite, nonfinite_sentence
     if path.suffix.lower() == ".fbx":
         bad = _fbx_nonfinite(path)
         if bad:
-            raise KirinError(core("rig.mesh_io").nonfinite_sentence(path.name, bad))
+            raise KirinError(nonfinite_sentence(path.name, bad))
         return
-    core("rig.mesh_io").check_file_finite(path)
+    check_file_finite(path)
 
 
 def _fbx_nonfinite(path: Path) -> int | None:

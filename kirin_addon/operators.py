@@ -14,6 +14,8 @@ import time
 
 import bpy
 
+from kirin_core.errors import KirinError
+
 
 # ---- what Kirin acts on ------------------------------------------------------------------------------------------
 def _selected(context) -> list:
@@ -68,7 +70,6 @@ NEED_MESH = "Select the animal's mesh (or Import… one) to auto-rig it."
 
 def rig_target_problem(context) -> str | None:
     """Why Auto-Rig cannot run on the current target (one sentence), or None."""
-    from ._core import core
     obj = kirin_target(context)
     if obj is None:
         return NEED_MESH
@@ -77,7 +78,7 @@ def rig_target_problem(context) -> str | None:
     from . import autorig
     try:
         autorig.check_rig_target(obj)
-    except core("errors").KirinError as exc:
+    except KirinError as exc:
         return str(exc)
     return None
 
@@ -225,8 +226,7 @@ class _ModalProgress:
 
     def _report_failure(self, context, err, what: str, elapsed: float) -> set:
         """The worker's error as one sentence (a KirinError says it itself); the operator is cancelled."""
-        from ._core import core
-        if isinstance(err, core("errors").KirinError):
+        if isinstance(err, KirinError):
             msg = str(err)
         else:
             msg = f"{what} failed: {type(err).__name__}: {err}"
@@ -261,14 +261,13 @@ class KIRIN_OT_add_template(bpy.types.Operator):
         return True
 
     def execute(self, context):
-        from ._core import core
+        from kirin_core.body.model import load_default_model
         from . import blender_io
 
-        KirinError = core("errors").KirinError
         props = getattr(context.scene, "kirin", None)
         preset = (self.preset or (props.preset if props else "")).strip()
         try:
-            model = core("body.model").load_default_model()
+            model = load_default_model()
             beta = model.preset(preset) if preset else None
             verts = model.shaped_vertices(beta)
             joints = model.rest_joints(vertices=verts)
@@ -393,8 +392,6 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
     # -- synchronous path (background mode, scripts) ----------------------------------------------------------------
     def execute(self, context):
         from . import autorig
-        from ._core import core
-        KirinError = core("errors").KirinError
         wm = context.window_manager
         prog = _Progress()
         try:
@@ -415,13 +412,12 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
 
     # -- interactive path: the fit runs in a worker thread, the UI stays live, Esc cancels ---------------------------
     def invoke(self, context, event):
+        from kirin_core.body.model import load_default_model
         if bpy.app.background:
             return self.execute(context)
         import threading
 
         from . import autorig
-        from ._core import core
-        KirinError = core("errors").KirinError
         self._prog = prog = _Progress()
         try:
             self._obj = self._target(context)
@@ -431,8 +427,8 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
         try:
             # The template and the fit's modules (scipy, the core) load here, in the main thread: their first import
             # holds Python's lock for a moment, and in the worker that delayed the first Esc (0.4–0.75 s measured).
-            model = core("body.model").load_default_model()
-            core("rig.autorig")
+            model = load_default_model()
+            import kirin_core.rig.autorig  # noqa: F401
         except KirinError as exc:
             return self._failed(context, str(exc), prog.elapsed)
         self._result = {"rig": None, "error": None}
@@ -480,12 +476,11 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
             self._show(context, prog.fraction, prog.message)
             return {"RUNNING_MODAL"}
         self._stop(context)
-        from ._core import core
         try:
             out = self._finish(context, self._obj, st["rig"], prog.elapsed)
             prog.report(1.0, "done")
             return out
-        except core("errors").KirinError as exc:
+        except KirinError as exc:
             return self._failed(context, str(exc), prog.elapsed)
 
 
@@ -567,8 +562,8 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
         return True if why is None else _poll_fail(cls, why)
 
     def _settings(self, context):
-        from ._core import core
-        KirinError = core("errors").KirinError
+        from kirin_core.fileio import check_input_file
+        from kirin_core.pipeline import check_generation_inputs
         p = context.scene.kirin
         arm = kirin_armature(context)
         if arm is None:
@@ -579,15 +574,14 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
             image = render_reference(context, arm)
             p.image_path = image
         if image:
-            from ._core import core
-            image = str(core("fileio").check_input_file(image, "image"))
+            image = str(check_input_file(image, "image"))
         if not prompt and not image:
             raise KirinError("The prompt is empty; type what the animal should do.")
         from .takes import model_settings
         s = dict(prompt=prompt, image=image, seconds=self.seconds or p.seconds, seed=p.seed,
                  guidance=p.guidance, flight_guidance=p.jump_guidance, variations=p.variations,
                  model=bpy.path.abspath(self.model) if self.model else model_settings()[0])
-        core("pipeline").check_generation_inputs(prompt, image, s["guidance"], s["variations"], s["flight_guidance"])
+        check_generation_inputs(prompt, image, s["guidance"], s["variations"], s["flight_guidance"])
         spec, notes = directed_spec(context, arm, prompt, s["seconds"], s["seed"], s["guidance"], image)
         if spec is not None:              # a path or marks: one take, decoded to land on the scene's points
             what = "path" if "path" in spec else "marks"
@@ -606,8 +600,8 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
     @classmethod
     def _clips(cls, s: dict, say, prog: _Progress) -> list:
         """The worker's half: the model (cached after the first run), then the core's generation with progress."""
+        from kirin_core.pipeline import generate_clips
         from . import takes
-        from ._core import core
         prog.span(0, 1).report(0.0, "loading the motion model")
         gen = takes.generator(s["model"])
         if s.get("spec") is not None:
@@ -616,7 +610,7 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
                                  progress=prog.span(cls.LOAD, cls.CORE).report)
             return [clip]
         prog.report(cls.LOAD, "encoding the prompt")
-        clips, _ = core("pipeline").generate_clips(
+        clips, _ = generate_clips(
             gen, s["prompt"], s["image"] or None, s["seconds"], seed=int(s["seed"]), guidance=s["guidance"],
             variations=int(s["variations"]), say=say, flight_guidance=s["flight_guidance"],
             progress=prog.span(cls.LOAD, cls.CORE).report)
@@ -643,8 +637,6 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
         return {"FINISHED"}
 
     def execute(self, context):
-        from ._core import core
-        KirinError = core("errors").KirinError
         wm = context.window_manager
         prog = _Progress()
         msgs = []
@@ -676,8 +668,6 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
             return self.execute(context)
         import threading
 
-        from ._core import core
-        KirinError = core("errors").KirinError
         self._prog = prog = _Progress()
         try:
             self._arm, self._s = self._settings(context)
@@ -688,7 +678,7 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
         remember_prompt(context.scene.kirin, self._s["prompt"])
         set_summary(context, "Generate", [], "INFO")
         try:                              # the generation modules import here, not in the worker (see Auto-Rig)
-            core("diffusion.generate")
+            import kirin_core.diffusion.generate  # noqa: F401
         except ImportError:
             pass                          # the worker reports it in one sentence (takes.generator)
         result = self._result = {"clips": None, "error": None, "msgs": []}
@@ -714,8 +704,6 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
         self._baked = []
 
     def modal(self, context, event):
-        from ._core import core
-        KirinError = core("errors").KirinError
         prog = self._prog
         if event.type == "ESC" and event.value == "PRESS":
             LAST_ESC[:] = [time.perf_counter()]
@@ -785,8 +773,6 @@ def curve_points(obj, depsgraph=None) -> "np.ndarray":
     (every :data:`PATH_STEP` m, at least 2)."""
     import numpy as np
     from mathutils.geometry import interpolate_bezier
-    from ._core import core
-    KirinError = core("errors").KirinError
     depsgraph = depsgraph or bpy.context.evaluated_depsgraph_get()
     ev = obj.evaluated_get(depsgraph)
     data = ev.data if getattr(ev, "data", None) is not None else obj.data
@@ -835,8 +821,6 @@ def directed_spec(context, arm, prompt: str, seconds: float, seed: int, guidance
     import math
 
     import numpy as np
-    from ._core import core
-    KirinError = core("errors").KirinError
     p = context.scene.kirin
     curve = p.path_curve
     use_marks = p.use_marks
@@ -864,7 +848,7 @@ def directed_spec(context, arm, prompt: str, seconds: float, seed: int, guidance
                          "cursor and the current frame.")
     scene = context.scene
     fps = scene.render.fps / scene.render.fps_base
-    FPS = core("motion.generated").FPS
+    from kirin_core.motion.generated import FPS
     frames = max(int(round(float(seconds) * FPS)), 2)
     last = (frames - 1) / FPS
     out = []
@@ -902,15 +886,14 @@ def directed_clip(gen, spec: dict, skeleton=None, clips=None, say=print, progres
     positions divided by the leg-length ratio the bake will scale it by (the same seed; skipped within 2 %), and its
     skeleton's size evened out so the baked root lands on them."""
     import numpy as np
-    from ._core import core
-    direct = core("diffusion.direct").direct
+    from kirin_core.diffusion.direct import direct
     report = progress or (lambda f, m: None)
     if skeleton is None or not ("path" in spec or "marks" in spec):
         report(0.0, "generating")
         clip = direct(gen, spec, say=say, clips=clips)
         report(1.0, "generated")
         return clip
-    ratio = core("motion.retarget").leg_length_ratio
+    from kirin_core.motion.retarget import leg_length_ratio as ratio
     joints = np.arange(len(skeleton))
     report(0.0, "sizing the motion to the rig")
     clip = direct(gen, spec, say=say, clips=clips)
@@ -1044,9 +1027,8 @@ class _DirectOperator:
         return act, True
 
     def execute(self, context):
+        from kirin_core.diffusion.direct import check_spec
         from . import takes
-        from ._core import core
-        KirinError = core("errors").KirinError
         wm = context.window_manager
         prog = _Progress()
         msgs = []
@@ -1060,7 +1042,7 @@ class _DirectOperator:
                 clips[key] = takes.take_clip(act)
                 if clips[key] is None:
                     raise KirinError(_no_clip(act))
-            core("diffusion.direct").check_spec(spec)
+            check_spec(spec)
             model = bpy.path.abspath(self.model) if self.model else takes.model_settings()[0]
             wm.progress_begin(0, 1000)
             try:
@@ -1107,8 +1089,6 @@ class KIRIN_OT_generate_sequence(_DirectOperator, bpy.types.Operator):
         return True
 
     def _spec(self, context, arm):
-        from ._core import core
-        KirinError = core("errors").KirinError
         p = context.scene.kirin
         segs = []
         for i, seg in enumerate(p.segments):
@@ -1144,8 +1124,6 @@ class KIRIN_OT_take_join(_DirectOperator, bpy.types.Operator):
 
     def _spec(self, context, arm):
         from . import takes
-        from ._core import core
-        KirinError = core("errors").KirinError
         p = context.scene.kirin
         first = active_take(context)
         if first is None:
@@ -1176,8 +1154,6 @@ class KIRIN_OT_take_redo(_DirectOperator, bpy.types.Operator):
         return bool(ok)
 
     def _spec(self, context, arm):
-        from ._core import core
-        KirinError = core("errors").KirinError
         p = context.scene.kirin
         act = active_take(context)
         if act is None:
@@ -1283,8 +1259,6 @@ def render_reference(context, obj, size: int = 384) -> str:
     import numpy as np
 
     from . import blender_io, render_utils
-    from ._core import core
-    KirinError = core("errors").KirinError
     meshes = [obj] if obj is not None and obj.type == "MESH" else (skinned_meshes(obj) if obj is not None else [])
     if not meshes:
         raise KirinError(NEED_ANIMAL)
@@ -1349,10 +1323,9 @@ class KIRIN_OT_render_reference(bpy.types.Operator):
         return True if _animal(context) is not None else _poll_fail(cls, NEED_ANIMAL)
 
     def execute(self, context):
-        from ._core import core
         try:
             path = render_reference(context, _animal(context))
-        except core("errors").KirinError as exc:
+        except KirinError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         context.scene.kirin.image_path = path
@@ -1384,8 +1357,6 @@ class KIRIN_OT_load_motion(bpy.types.Operator):
         from pathlib import Path
 
         from . import takes
-        from ._core import core
-        KirinError = core("errors").KirinError
         p = context.scene.kirin
         try:
             arm = kirin_armature(context)
@@ -1416,8 +1387,6 @@ class _TakeOperator:
         return _need_rig(cls, context)
 
     def _take(self, context):
-        from ._core import core
-        KirinError = core("errors").KirinError
         arm = kirin_armature(context)
         act = bpy.data.actions.get(self.action)
         if arm is None:
@@ -1427,11 +1396,10 @@ class _TakeOperator:
         return arm, act
 
     def execute(self, context):
-        from ._core import core
         try:
             arm, act = self._take(context)
             return self.run(context, arm, act)
-        except core("errors").KirinError as exc:
+        except KirinError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
 
@@ -1589,8 +1557,6 @@ class KIRIN_OT_export(bpy.types.Operator):
         import os
 
         from . import export
-        from ._core import core
-        KirinError = core("errors").KirinError
         p = context.scene.kirin
         made = []
         try:
@@ -1662,12 +1628,11 @@ class KIRIN_OT_import_mesh(bpy.types.Operator):
     strip_rig: bpy.props.BoolProperty(name="Replace File's Rig", default=True)
 
     def execute(self, context):
-        from ._core import core
         from .import_mesh import import_mesh_file
         try:
             obj = import_mesh_file(bpy.path.abspath(self.filepath), strip_rig=self.strip_rig,
                                    rig_hint="tick \u201cReplace File's Rig\u201d")
-        except core("errors").KirinError as exc:
+        except KirinError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         for o in context.view_layer.objects:
@@ -1735,8 +1700,6 @@ class KIRIN_OT_rodin_mesh(_ModalProgress, bpy.types.Operator):
     # -- synchronous path (background mode, scripts) ----------------------------------------------------------------
     def execute(self, context):
         from . import rodin
-        from ._core import core
-        KirinError = core("errors").KirinError
         wm = context.window_manager
         try:
             s = self._settings(context)
@@ -1755,8 +1718,6 @@ class KIRIN_OT_rodin_mesh(_ModalProgress, bpy.types.Operator):
         if bpy.app.background:
             return self.execute(context)
         from . import rodin
-        from ._core import core
-        KirinError = core("errors").KirinError
         try:
             s = self._settings(context)
         except KirinError as exc:
@@ -1768,8 +1729,6 @@ class KIRIN_OT_rodin_mesh(_ModalProgress, bpy.types.Operator):
         return self._begin_modal(context)
 
     def modal(self, context, event):
-        from ._core import core
-        KirinError = core("errors").KirinError
         job = self._job
         if event.type == "ESC" and event.value == "PRESS":
             job.cancel()                 # the worker stops at its next check; a request in flight is dropped

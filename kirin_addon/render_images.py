@@ -14,17 +14,17 @@ from pathlib import Path
 import bpy
 import numpy as np
 
-from . import blender_io, render_utils
-from ._core import core
+from kirin_core.body import model as _model
+from kirin_core.data import images as _images
+from kirin_core.errors import KirinError
 
-_images = core("data.images")
-_model = core("body.model")
-KirinError = core("errors").KirinError
+from . import blender_io, render_utils
 
 
 def _body(spec, model):
+    from kirin_core.data.quaternius import load_asset
     if spec.body == "mesh":
-        asset = core("data.quaternius").load_asset(spec.species)
+        asset = load_asset(spec.species)
         return asset.vertices, asset.faces
     verts = model.shaped_vertices(spec.species)
     verts = verts - [0.0, 0.0, float(verts[:, 2].min())]

@@ -14,13 +14,13 @@ from pathlib import Path
 import bpy
 import numpy as np
 
-from . import blender_io, render_utils
-from ._core import core
+from kirin_core import fileio as _fileio
+from kirin_core.body import model as _model
+from kirin_core.body import skeleton as _sk
+from kirin_core.errors import KirinError
 
-_fileio = core("fileio")
-_model = core("body.model")
-_sk = core("body.skeleton")
-KirinError = core("errors").KirinError
+from . import blender_io, render_utils
+
 
 PRESETS = ("horse", "cow", "dog", "cat", "elephant", "rabbit", "hippo", "deer")
 SKELETON_PRESET = "horse"

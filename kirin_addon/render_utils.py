@@ -11,9 +11,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 
-from ._core import core
-
-_fileio = core("fileio")
+from kirin_core import fileio as _fileio
 
 
 def setup_cycles(scene=None, width: int = 480, height: int = 320, samples: int = 16, threads: int = 2,

@@ -29,15 +29,15 @@ from pathlib import Path
 import bpy
 import numpy as np
 
-from ._core import core
+from kirin_core import fileio as _fileio
+from kirin_core.errors import KirinError
+from kirin_core.motion import bone_map as _bm
+from kirin_core.motion import retarget as _rt
+
 from . import blender_io
 from .blender_io import SLOTTED_ACTIONS
 from .export import export_asset
 
-_bm = core("motion.bone_map")
-_rt = core("motion.retarget")
-_fileio = core("fileio")
-KirinError = core("errors").KirinError
 
 RIG_SUFFIXES = (".glb", ".gltf", ".fbx", ".blend")
 SOURCE_SUFFIXES = (".npz", ".bvh") + RIG_SUFFIXES
@@ -154,6 +154,8 @@ def sample_actions(arm, names: list[str] | None = None) -> list[tuple[str, float
 # ---- sources -------------------------------------------------------------------------------------------------
 def load_source_clips(path: str | Path, takes: list[str] | None = None) -> list:
     """SOURCE → Kirin clips (one per animation); one sentence for a source without animation."""
+    from kirin_core.motion.bvh import import_bvh
+    from kirin_core.motion.clip import load_clip
     path = Path(path)
     if not path.exists():
         raise KirinError(f"SOURCE {path} does not exist.")
@@ -161,12 +163,12 @@ def load_source_clips(path: str | Path, takes: list[str] | None = None) -> list:
     if suffix not in SOURCE_SUFFIXES:
         raise KirinError(f"SOURCE {path.name} is not a Kirin clip (.npz), a BVH or an animated GLB/glTF/FBX/.blend.")
     if suffix == ".npz":
-        clip = core("motion.clip").load_clip(path)
+        clip = load_clip(path)
         if not clip.name:
             clip.name = path.stem
         clips = [clip]
     elif suffix == ".bvh":
-        clips = [core("motion.bvh").import_bvh(path)]
+        clips = [import_bvh(path)]
     else:
         arm = import_rig_file(path, "SOURCE")
         rig = armature_skeleton(arm, f"SOURCE {path.name}")
@@ -227,7 +229,7 @@ def map_path_for(out: Path) -> Path:
 
 
 def leg_length(rest_joints: np.ndarray) -> float:
-    J = core("body.skeleton").JOINT_INDEX
+    from kirin_core.body.skeleton import JOINT_INDEX as J
     return float(np.mean([np.linalg.norm(rest_joints[J[h]] - rest_joints[J[f]]) for h, f in _rt.LEGS]))
 
 

@@ -15,13 +15,12 @@ from pathlib import Path
 
 import bpy
 
+from kirin_core import fileio as _fileio
+from kirin_core.errors import KirinError
+
 from . import autorig
-from ._core import core
 from .export import export_glb, inspect_glb
 from .import_mesh import import_mesh_file
-
-_fileio = core("fileio")
-KirinError = core("errors").KirinError
 
 
 FORCE_HINT = "rig it anyway with --force"

@@ -18,9 +18,8 @@ from typing import Callable
 
 import bpy
 
-from ._core import core
+from kirin_core.errors import KirinError
 
-KirinError = core("errors").KirinError
 
 # Why Rodin cannot run: (one sentence for reports and the operator's poll message, a short line for the sidebar).
 OFFLINE = ("Online access is off; allow it in Preferences → System → Network to generate meshes with Hyper3D Rodin.",
@@ -84,8 +83,9 @@ def download(image: str, key: str, out_dir: str, base_url: str | None = None, po
              cancelled: Callable[[], bool] | None = None) -> Path:
     """Run the Rodin job and return the downloaded GLB (:func:`kirin_core.rodin.generate_mesh`). Touches no
     Blender data, so it may run in a worker thread."""
-    path = core("rodin").generate_mesh(image, out_dir, key, base_url=base_url, poll_interval=poll_interval,
-                                       timeout=timeout, progress=progress, cancelled=cancelled)
+    from kirin_core.rodin import generate_mesh
+    path = generate_mesh(image, out_dir, key, base_url=base_url, poll_interval=poll_interval,
+                         timeout=timeout, progress=progress, cancelled=cancelled)
     _prune(Path(out_dir), keep=KEEP, current=path)
     return path
 

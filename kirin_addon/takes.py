@@ -16,11 +16,11 @@ from typing import Callable
 import bpy
 import numpy as np
 
-from . import blender_io
-from ._core import core
+from kirin_core.errors import KirinError
+from kirin_core.pipeline import MOTION_SUFFIXES
 
-KirinError = core("errors").KirinError
-MOTION_SUFFIXES = core("pipeline").MOTION_SUFFIXES
+from . import blender_io
+
 
 _generator = None
 _generator_key = None
@@ -29,7 +29,8 @@ _generator_lock = threading.Lock()
 
 def load_motion(path: str | Path):
     """A MotionClip from our clip ``.npz`` or a BVH file (:func:`kirin_core.pipeline.load_motion`)."""
-    return core("pipeline").load_motion(path)
+    from kirin_core.pipeline import load_motion as pipeline_load_motion
+    return pipeline_load_motion(path)
 
 
 def model_settings() -> tuple[str | None, int | None]:
@@ -55,7 +56,7 @@ def generator(model: str | None = None):
         key = (model, threads)
         if _generator is None or key != _generator_key:
             try:
-                gen_mod = core("diffusion.generate")
+                from kirin_core.diffusion import generate as gen_mod
             except ImportError as exc:
                 raise KirinError(f"Generation is not available in this build ({exc}).") from None
             # (in the UI, onnxruntime's threads must not spin between calls: they starved Blender's event loop)
@@ -69,7 +70,7 @@ def generate_clips(prompt: str, image: str | None = None, seconds: float = 4.0, 
                    model: str | None = None, flight_guidance: float | None = None) -> list:
     """Prompt (+ image) → ``variations`` MotionClips through the ONNX path (:func:`kirin_core.pipeline.generate_clips`;
     its input checks run before the models are loaded)."""
-    pipeline = core("pipeline")
+    from kirin_core import pipeline
     pipeline.check_generation_inputs(prompt, image, guidance, variations, flight_guidance)
     clips, _ = pipeline.generate_clips(generator(model), prompt, image or None, seconds, seed=int(seed),
                                        guidance=guidance, variations=int(variations), say=say,
@@ -88,8 +89,9 @@ def bake_take(arm, clip, name: str, in_place: bool = False, loop: bool = False, 
               prompt: str = "", source: str = "", foot_lock: bool = False):
     """Retarget ``clip`` onto ``arm`` (foot-locked on the rig's own skeleton when ``foot_lock``) and bake it as a new
     action (assigned); returns the action."""
-    rot, root = core("motion.retarget").clip_onto_skeleton(clip, armature_skeleton(arm), in_place=in_place,
-                                                           lock=foot_lock)
+    from kirin_core.motion.retarget import clip_onto_skeleton
+    rot, root = clip_onto_skeleton(clip, armature_skeleton(arm), in_place=in_place,
+                                   lock=foot_lock)
     if loop and len(rot) > 2:
         # loopable: the last frame repeats the first pose (root travel kept, so engines can use root motion)
         rot = np.concatenate([rot, rot[:1]], 0)
@@ -121,13 +123,13 @@ def take_clip(action):
     """The source clip a take was baked from (:func:`store_clip`), or None for an action Kirin did not make."""
     if "kirin_clip_rotations" not in action:
         return None
-    from_mat = core("motion.clip").MotionClip
+    from kirin_core.motion.clip import MotionClip
     rot = np.asarray(action["kirin_clip_rotations"], np.float64).reshape(-1, 35, 4)
     root = np.asarray(action["kirin_clip_root"], np.float64).reshape(-1, 3)
     rest = np.asarray(action["kirin_clip_rest"], np.float64).reshape(35, 3)
-    return from_mat(fps=float(action["kirin_clip_fps"]), rotations=rot, root_translation=root, rest_joints=rest,
-                    captions=[str(action.get("kirin_prompt", ""))], source=str(action.get("kirin_source", "")),
-                    name=action.name)
+    return MotionClip(fps=float(action["kirin_clip_fps"]), rotations=rot, root_translation=root, rest_joints=rest,
+                      captions=[str(action.get("kirin_prompt", ""))], source=str(action.get("kirin_source", "")),
+                      name=action.name)
 
 
 def no_clip_reason(action) -> str:
@@ -141,13 +143,14 @@ def direct_take(arm, spec: dict, name: str, takes: dict | None = None, say: Call
     """Run a direct spec (:func:`kirin_core.diffusion.direct.direct`) and bake the clip as a new take; the spec may
     name existing takes (by action name, in ``takes``: {name: action}) as its clips — "join" and "redo" then work
     on the takes' own source clips."""
+    from kirin_core.diffusion.direct import direct
     clips = {}
     for key, action in (takes or {}).items():
         clip = take_clip(action)
         if clip is None:
             raise KirinError(no_clip_reason(action))
         clips[key] = clip
-    clip = core("diffusion.direct").direct(generator(model), spec, say=say, clips=clips)
+    clip = direct(generator(model), spec, say=say, clips=clips)
     return bake_take(arm, clip, name, prompt=spec.get("prompt", ""), source=clip.source, **bake)
 
 

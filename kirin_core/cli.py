@@ -1,7 +1,9 @@
-"""`kirin …` / `python -m kirin_core …`: the command-line entry of Kirin.
+"""`python -m kirin_core …`: the command line of the core — the table of its commands and the one dispatch.
 
 Every subcommand imports its implementation lazily, so `kirin --help` stays instant and importing kirin_core never
-pulls torch or bpy. Bad input ends with one sentence on stderr and exit code 2 (DESIGN.md §11).
+pulls torch or bpy. Bad input ends with one sentence on stderr and exit code 2 (DESIGN.md §11). The ``kirin`` console
+script (the add-on's CLI module, one layer above) passes this table joined with the add-on's Blender commands to
+:func:`main`; the core itself never names the add-on.
 """
 from __future__ import annotations
 
@@ -15,9 +17,7 @@ from .errors import KirinError
 COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
     ("template", "build"): ("kirin_core.data.template.cli", "cli_build", "build models/kirin_quadruped.npz from CC0 data"),
     ("template", "eval"): ("kirin_core.data.template.cli", "cli_eval", "per-species Chamfer table of the shipped template"),
-    ("template", "render"): ("kirin_addon.render_presets", "cli_render", "render the template presets picture (bpy)"),
     ("model", "info"): ("kirin_core.body.info", "cli_info", "describe a body-model file or SMAL pickle"),
-    ("demo",): ("kirin_addon.demo", "cli_demo", "the main job on the shipped defaults → rigged, animated GLB + PNG"),
     ("eval", "rig"): ("kirin_core.rig.evaluate", "cli_eval", "auto-rig accuracy on synthetic and real meshes"),
     ("eval", "motion"): ("kirin_core.eval.motion_eval", "cli_eval_motion",
                          "Table-1 motion evaluation (R-Precision, FID, MM-Dist, …, physical metrics, probes)"),
@@ -25,14 +25,6 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
                           "realism against published biomechanics: gaits, spine, head, tail, turns, postures"),
     ("eval", "prompts"): ("kirin_core.eval.heldout", "cli_eval_prompts",
                           "the held-out prompt set (written apart from the captions): did the motion do what was typed"),
-    ("rig",): ("kirin_addon.rig_cli", "cli_rig", "auto-rig a mesh file into a rigged GLB (through bpy)"),
-    ("retarget",): ("kirin_addon.retarget_rig", "cli_retarget",
-                    "a clip/BVH/animated GLB-FBX onto your own rigged GLB/FBX, its bones kept (through bpy)"),
-    ("bench", "rig"): ("kirin_addon.bench_rig", "cli_bench", "auto-rig speed: end to end, kNN, vertex groups"),
-    ("bench", "addon"): ("kirin_addon.bench_addon", "cli_bench", "add-on speed: enable, bake, batch workers, demo job"),
-    ("bench", "batch"): ("kirin_addon.bench_batch", "cli_bench",
-                         "batch soak: 100 jobs, 10 % corrupt, --workers 2, memory sampled each second"),
-    ("batch",): ("kirin_addon.batch", "cli_batch", "jobs.jsonl (assets × motions) → GLB/FBX files + report.json (bpy)"),
     ("data", "build"): ("kirin_core.data.dataset", "cli_build", "build or resume a motion dataset (clips, captions, splits, stats)"),
     ("data", "supplement"): ("kirin_core.data.supplement", "cli_supplement",
                              "a dataset = another's clips + synthesised run-up-then-jump training clips"),
@@ -41,7 +33,6 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
     ("data", "check-quaternius"): ("kirin_core.data.quaternius_clips", "cli_check",
                                    "retarget check of the Quaternius clips (foot/head path errors per clip)"),
     ("data", "render"): ("kirin_core.motion.picture", "cli_render", "render a clip to an animated GIF or a contact sheet"),
-    ("data", "images"): ("kirin_addon.render_images", "cli_images", "render reference images per category (bpy)"),
     ("export", "encoders"): ("kirin_core.encoders.export", "cli_export",
                              "export the text and image encoders to ONNX (int8 where quality holds; torch)"),
     ("train",): ("kirin_core.diffusion.train", "cli_train", "train the motion denoiser from a config file (torch)"),
@@ -106,42 +97,7 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
     ("template", "build"): [(("--out",), dict(default=None, help="output .npz (default models/kirin_quadruped.npz)")),
                             (("--overwrite",), dict(action="store_true"))],
     ("template", "eval"): [(("--model",), dict(default=None)), (("--json",), dict(action="store_true"))],
-    ("template", "render"): [(("--model",), dict(default=None)), (("--out",), dict(default="docs/template_presets.png")),
-                             (("--overwrite",), dict(action="store_true"))],
     ("model", "info"): [(("path",), dict())],
-    ("bench", "rig"): [(("--quick",), dict(action="store_true")), (("--json",), dict(action="store_true"))],
-    ("bench", "addon"): [(("--quick",), dict(action="store_true")), (("--json",), dict(action="store_true"))],
-    ("bench", "batch"): [(("--jobs",), dict(type=int, default=100)), (("--corrupt",), dict(type=float, default=0.1)),
-                         (("--workers",), dict(type=int, default=2)), (("--rounds",), dict(type=int, default=2)),
-                         (("--quick",), dict(action="store_true")), (("--json",), dict(action="store_true"))],
-    ("batch",): [(("--jobs",), dict(required=True)), (("--out",), dict(required=True)),
-                 (("--workers",), dict(type=int, default=1)), (("--overwrite",), dict(action="store_true")),
-                 (("--resume",), dict(action="store_true",
-                                      help="continue a cancelled run: skip complete jobs, write only missing takes")),
-                 (("--force",), dict(action="store_true",
-                                     help="write every job's rig even when the fit says it is unusable")),
-                 (("--ray",), dict(default=None, metavar="ADDRESS",
-                                   help="run the jobs on a Ray cluster: auto | local | HOST:PORT")),
-                 (("--ray-worker",), dict(default=None, metavar="PROGRAM",
-                                          help="worker program on the Ray nodes (blender, or a Python with bpy)"))],
-    ("rig",): [(("mesh",), dict(help="GLB/glTF/OBJ/FBX/PLY/STL file")), (("--out",), dict(required=True)),
-               (("--overwrite",), dict(action="store_true")),
-               (("--strip-rig",), dict(action="store_true", help="drop a rig the file already has")),
-               (("--mode",), dict(choices=["clean", "paper"], default="clean")), (("--json",), dict(action="store_true")),
-               (("--force",), dict(action="store_true",
-                                   help="write the rig even when the fit says it is unusable (the report says why)")),
-               (("--check",), dict(action="store_true",
-                                   help="read the written GLB back and check its 35 bones and vertex groups")),
-               (("--bone-names",), dict(choices=["smal", "blender", "unreal"], default="smal",
-                                        help="bone names in the file: SMAL's, or side-suffixed (.L/.R, _l/_r) with "
-                                             "<out>.bonemap.json beside it"))],
-    ("retarget",): [(("source",), dict(help="Kirin clip .npz, BVH (any skeleton), or animated GLB/glTF/FBX/.blend")),
-                    (("--onto",), dict(required=True, help="the rigged quadruped GLB/glTF/FBX/.blend to animate")),
-                    (("--out",), dict(required=True, help=".glb or .fbx; the bone map goes beside it")),
-                    (("--map",), dict(default=None, help="bone map JSON (as written beside an earlier output)")),
-                    (("--take",), dict(action="append", default=None, help="only this source animation (repeat)")),
-                    (("--in-place",), dict(action="store_true")), (("--no-foot-lock",), dict(action="store_true")),
-                    (("--overwrite",), dict(action="store_true")), (("--json",), dict(action="store_true"))],
     ("eval", "rig"): [(("--model",), dict(default=None)), (("--quick",), dict(action="store_true")),
                       (("--json",), dict(action="store_true")),
                       (("--held-out",), dict(action="store_true",
@@ -185,9 +141,6 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
                          (("--seconds",), dict(type=_positive(600), default=6.0)),
                          (("--size",), dict(type=_size, default="200x160")), (("--azimuth",), dict(type=float, default=35.0)),
                          (("--elevation",), dict(type=float, default=18.0)), (("--overwrite",), dict(action="store_true"))],
-    ("data", "images"): [(("--out",), dict(required=True)), (("--per-category",), dict(type=int, default=2)),
-                         (("--categories",), dict(nargs="*", default=None)), (("--seed",), dict(type=int, default=0)),
-                         (("--samples",), dict(type=int, default=8)), (("--overwrite",), dict(action="store_true"))],
     ("data", "build"): [(("--out",), dict(required=True)), (("--clips",), dict(type=int, required=True)),
                         (("--seed",), dict(type=int, default=0)), (("--workers",), dict(type=int, default=1)),
                         (("--source",), dict(action="append", help="extra clip source (kirin_core.data.dataset.SOURCES)")),
@@ -205,8 +158,6 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
     ("data", "stats"): [(("dir",), dict()), (("--json",), dict(action="store_true"))],
     ("data", "check"): [(("dir",), dict()), (("--json",), dict(action="store_true")),
                         (("--limit",), dict(type=int, default=None, help="check only the first N clips"))],
-    ("demo",): [(("--out",), dict(default="out")), (("--overwrite",), dict(action="store_true")),
-                (("--seconds",), dict(type=float, default=4.0))],
     ("train",): [(("--config",), dict(required=True, help="training config .json or .toml")),
                  (("--steps",), dict(type=int, default=None, help="override the config's steps")),
                  (("--out",), dict(default=None, help="override the config's checkpoint folder")),
@@ -263,11 +214,18 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: {message.rstrip('.')} (see {self.prog} --help).\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+Commands = dict[tuple[str, ...], tuple[str, str, str]]
+Arguments = dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]]
+
+
+def build_parser(commands: Commands | None = None, arguments: Arguments | None = None) -> argparse.ArgumentParser:
+    """The `kirin` parser for ``commands`` / ``arguments`` (default: the core's :data:`COMMANDS`, :data:`ARGUMENTS`)."""
+    commands = COMMANDS if commands is None else commands
+    arguments = ARGUMENTS if arguments is None else arguments
     parser = _Parser(prog="kirin", description="Kirin: rigged, animated quadrupeds from a prompt.")
     sub = parser.add_subparsers(dest="cmd", metavar="COMMAND")
     groups: dict[str, argparse._SubParsersAction] = {}
-    for path, (_, _, help_text) in COMMANDS.items():
+    for path, (_, _, help_text) in commands.items():
         if len(path) == 1:
             p = sub.add_parser(path[0], help=help_text)
         else:
@@ -275,14 +233,16 @@ def build_parser() -> argparse.ArgumentParser:
                 g = sub.add_parser(path[0], help=f"{path[0]} commands")
                 groups[path[0]] = g.add_subparsers(dest="subcmd", metavar="SUBCOMMAND")
             p = groups[path[0]].add_parser(path[1], help=help_text)
-        for flags, kwargs in ARGUMENTS.get(path, []):
+        for flags, kwargs in arguments.get(path, []):
             p.add_argument(*flags, **kwargs)
         p.set_defaults(_command=path)
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+def main(argv: list[str] | None = None, commands: Commands | None = None, arguments: Arguments | None = None) -> int:
+    """Parse ``argv`` and run its subcommand from ``commands`` (default the core's); the exit code."""
+    commands = COMMANDS if commands is None else commands
+    parser = build_parser(commands, arguments)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:          # --help (0) or a usage error (2, one line already printed)
@@ -290,7 +250,7 @@ def main(argv: list[str] | None = None) -> int:
     if not hasattr(args, "_command"):
         parser.print_help()
         return 0 if not argv and argv is not None else 2
-    module, func, _ = COMMANDS[args._command]
+    module, func, _ = commands[args._command]
     try:
         return int(getattr(importlib.import_module(module), func)(args) or 0)
     except KirinError as exc:

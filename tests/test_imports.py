@@ -170,3 +170,42 @@ def test_template_builder_is_in_no_import_circle_even_inside_functions():
     assert not circles, f"import circles through the template builder: {circles}"
     groups = _imports(_MODULES["kirin_core.rig.skin_groups"], top_level_only=False)
     assert groups <= {"kirin_core.body.skeleton"}, f"the skin groups import more than the skeleton: {sorted(groups)}"
+
+
+def test_kirin_core_never_names_the_addon():
+    """The core does not point at the add-on: no import of kirin_addon and no module path of it in a string (the
+    `kirin` console script, kirin_addon.cli, joins the add-on's commands to the core's table)."""
+    import ast
+    offenders = []
+    for name, path in _MODULES.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        docs = {id(n.body[0].value) for n in ast.walk(tree)
+                if isinstance(n, (ast.Module, ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)) and n.body
+                and isinstance(n.body[0], ast.Expr) and isinstance(n.body[0].value, ast.Constant)}
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import) and any(a.name.split(".")[0] == "kirin_addon" for a in node.names):
+                offenders.append(f"{name}:{node.lineno} import")
+            elif isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] == "kirin_addon":
+                offenders.append(f"{name}:{node.lineno} import")
+            elif isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docs \
+                    and re.search(r"\bkirin_addon\.\w", node.value):
+                offenders.append(f"{name}:{node.lineno} {node.value[:40]!r}")
+    assert not offenders, f"kirin_core names kirin_addon: {offenders}"
+
+
+def test_addon_imports_the_core_statically():
+    """kirin_addon reaches kirin_core by ordinary imports (bundled in the extension, kirin_addon._core makes the copy
+    inside it `kirin_core`), never by a module name in a string, so readers and tools can follow the path."""
+    import ast
+    offenders = []
+    for path in sorted((ROOT / "kirin_addon").glob("*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Call):
+                f = node.func
+                name = f.attr if isinstance(f, ast.Attribute) else f.id if isinstance(f, ast.Name) else ""
+                arg = node.args[0] if node.args else None
+                text = arg.value if isinstance(arg, ast.Constant) and isinstance(arg.value, str) else ""
+                if name == "core" or (name in ("import_module", "__import__") and text.startswith("kirin_core")):
+                    offenders.append(f"{path.name}:{node.lineno}")
+    assert not offenders, f"kirin_addon looks the core up by strings: {offenders}"

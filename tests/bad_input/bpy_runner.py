@@ -1,5 +1,6 @@
 """Runs the bad-input cases that need Blender in ONE process (the PyPI bpy module): ``kirin`` CLI cases through
-``kirin_core.cli.main``, batch argument cases through ``kirin_addon.batch.main``, and one batch of bad jobs.
+``kirin_addon.cli.main`` (the console script), batch argument cases through ``kirin_addon.batch.main``, and one batch
+of bad jobs.
 
     python tests/bad_input/bpy_runner.py CASES.json RESULTS.json
 
@@ -139,7 +140,7 @@ def main() -> int:
     spec = json.loads(Path(sys.argv[1]).read_text(encoding="utf-8"))
     inputs, work = Path(spec["inputs"]), Path(spec["work"])
     from kirin_addon import batch
-    from kirin_core.cli import main as kirin
+    from kirin_addon.cli import main as kirin
     results = {}
     for group, fn in (("cli", kirin), ("batch_args", batch.main)):
         for cid, argv in spec[group]:

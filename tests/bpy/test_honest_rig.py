@@ -28,7 +28,7 @@ import pytest
 import kirin_addon
 from kirin_addon import autorig, blender_io, export, panels
 from kirin_addon.import_mesh import IMPORTERS, import_mesh_file
-from kirin_core import cli
+from kirin_addon import cli
 from kirin_core.body.rotations import axis_angle_to_matrix, geodesic_angle
 from kirin_core.errors import KirinError
 

@@ -124,8 +124,8 @@ def test_bad_input_is_one_sentence(toy_model):
 
 def test_addon_registers_and_adds_template(toy_model, monkeypatch):
     import kirin_addon
-    from kirin_addon._core import core
-    monkeypatch.setattr(core("body.model"), "load_default_model", lambda: toy_model)
+    import kirin_core.body.model
+    monkeypatch.setattr(kirin_core.body.model, "load_default_model", lambda: toy_model)
     kirin_addon.register()
     try:
         assert bpy.context.scene.kirin.preset == "horse"

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from kirin_addon import retarget_rig as RR
-from kirin_core import cli
+from kirin_addon import cli
 from kirin_core.data.quaternius import data_dir
 from kirin_core.motion import bone_map as BM
 from kirin_core.motion.clip import MotionClip

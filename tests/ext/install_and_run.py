@@ -18,11 +18,17 @@ out["install"] = sorted(res)
 out["install_s"] = time.perf_counter() - t
 import addon_utils  # noqa: E402
 out["enabled"] = "bl_ext.user_default.kirin" in bpy.context.preferences.addons
-core_pkg = importlib.import_module("bl_ext.user_default.kirin._core")
-out["core_base"] = core_pkg._base()
-out["core_file"] = core_pkg.core().__file__
-model = core_pkg.core("body.model").load_default_model()
-out["model_file"] = str(core_pkg.core("body.model").default_model_path())
+addon = importlib.import_module("bl_ext.user_default.kirin")
+core = importlib.import_module("kirin_core")
+out["core_file"] = core.__file__
+out["core_bundled"] = str(importlib.import_module("bl_ext.user_default.kirin._core").bundled_dir())
+out["addon_file"] = addon.__file__
+# the add-on's modules and the core share one KirinError (one core per session)
+out["one_error"] = (importlib.import_module("bl_ext.user_default.kirin.operators").KirinError
+                    is importlib.import_module("kirin_core.errors").KirinError)
+body_model = importlib.import_module("kirin_core.body.model")
+model = body_model.load_default_model()
+out["model_file"] = str(body_model.default_model_path())
 site = [p for p in sys.path if p.replace("\\", "/").endswith("extensions/.local/lib/python3.11/site-packages")
         or "/extensions/.local/" in p.replace("\\", "/")]
 out["wheel_site"] = site

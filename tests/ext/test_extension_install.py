@@ -68,8 +68,9 @@ def test_install_enable_and_run(linux_zip, denoiser, tmp_path):
     res = json.loads(line[-1].split(" ", 1)[1])
     assert res["install"] == ["FINISHED"] and res["enabled"]
     # the core and the models come from inside the installed extension, not from this checkout
-    assert res["core_base"] == "bl_ext.user_default.kirin.kirin_core"
-    assert str(tmp_path) in res["core_file"] and str(tmp_path) in res["model_file"]
+    # (`import kirin_core` is the copy bundled inside the extension: kirin_addon._core.install)
+    assert Path(res["core_file"]).parent == Path(res["core_bundled"]) == Path(res["addon_file"]).parent / "kirin_core"
+    assert str(tmp_path) in res["core_file"] and str(tmp_path) in res["model_file"] and res["one_error"]
     site = [Path(p) for p in res["wheel_site"]]
     assert any((p / "scipy").is_dir() and (p / "onnxruntime").is_dir() for p in site), res["wheel_site"]
     assert res["auto_rig"] == ["FINISHED"] and res["bones"] == 35 and res["groups"] >= 35

@@ -12,12 +12,11 @@ import bpy
 out = Path(sys.argv[sys.argv.index("--") + 1])
 res = {"blender": bpy.app.version_string}
 try:
-    core = importlib.import_module("bl_ext.user_default.kirin._core")
     io = importlib.import_module("bl_ext.user_default.kirin.blender_io")
     export = importlib.import_module("bl_ext.user_default.kirin.export")
     import numpy as np
-    model = core.core("body.model").load_default_model()
-    walk_cycle = core.core("motion.walk_cycle").walk_cycle
+    model = importlib.import_module("kirin_core.body.model").load_default_model()
+    walk_cycle = importlib.import_module("kirin_core.motion.walk_cycle").walk_cycle
 
     def scene():
         bpy.ops.wm.read_factory_settings(use_empty=True)

@@ -17,8 +17,9 @@ try:
     res["numpy"], res["scipy"] = numpy.__version__, scipy.__version__
     import importlib
     core = importlib.import_module("bl_ext.user_default.kirin._core")
-    res["core_base"] = core._base()
-    model = core.core("body.model").load_default_model()
+    res["core_file"] = importlib.import_module("kirin_core").__file__
+    res["core_bundled"] = str(core.bundled_dir())
+    model = importlib.import_module("kirin_core.body.model").load_default_model()
     io = importlib.import_module("bl_ext.user_default.kirin.blender_io")
     for o in list(bpy.data.objects):
         bpy.data.objects.remove(o)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+from pathlib import Path
 
 import pytest
 
@@ -56,7 +57,7 @@ def test_extension_installs_enables_and_runs(installed, real_blender, clip, deno
                                    "/project/" + out.relative_to(ROOT).as_posix(), denoiser))
     assert "error" not in res, res.get("error")
     assert res["enabled"] and res["blender"].startswith("4.3") and res["python"].startswith("3.13")
-    assert res["core_base"] == "bl_ext.user_default.kirin.kirin_core"
+    assert Path(res["core_file"]).parent == Path(res["core_bundled"])      # the copy bundled in the extension
     assert res["auto_rig"] == ["FINISHED"] and res["load_motion"] == ["FINISHED"] and res["export"] == ["FINISHED"]
     assert out.stat().st_size > 10_000
     if denoiser:     # a generation in Blender 4.3 / Python 3.13 / numpy 2 through the cp313 onnxruntime wheel

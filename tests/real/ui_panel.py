@@ -46,9 +46,8 @@ def shot(name, crop_ui=False):
 def setup():
     for o in list(bpy.data.objects):
         bpy.data.objects.remove(o)
-    core = importlib.import_module("bl_ext.user_default.kirin._core")
     io = importlib.import_module("bl_ext.user_default.kirin.blender_io")
-    model = core.core("body.model").load_default_model()
+    model = importlib.import_module("kirin_core.body.model").load_default_model()
     v = model.shaped_vertices("husky")
     v = v - [0, 0, v[:, 2].min()]
     obj = io.mesh_object_from_arrays("Husky", v, model.faces)
@@ -162,8 +161,7 @@ def tick():
             if "/project/tests" not in sys.path:
                 sys.path.insert(0, "/project/tests")
             from rodin_stub import RodinStub, make_glb, tiny_png
-            core = importlib.import_module("bl_ext.user_default.kirin._core")
-            model = core.core("body.model").load_default_model()
+            model = importlib.import_module("kirin_core.body.model").load_default_model()
             glb = make_glb(model.shaped_vertices("wolf"), model.faces)
             png = "/tmp/kirin_rodin_wolf.png"
             with open(png, "wb") as fh:
