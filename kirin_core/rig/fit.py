@@ -136,6 +136,25 @@ def _pick_fit(fitted: list[tuple]) -> tuple:
     return best
 
 
+def _rank_orientations(prob: _Problem, x0: np.ndarray, rest_rot: np.ndarray, hyps: np.ndarray, target: np.ndarray,
+                       tree_t: cKDTree) -> np.ndarray:
+    """One Chamfer evaluation (mean squared distance both ways) of the moment-matched rest template per orientation,
+    all orientations at once: the template's spread is the same whatever the rotation, so every hypothesis has the
+    same scale; template → target is one query of all rotated templates, target → template one query of the target
+    mapped into each hypothesis' template frame against a single tree (distances × scale)."""
+    x, *_ = prob.pose(np.zeros(prob.S), rest_rot)
+    xr = np.einsum("hab,vb->hva", hyps, x)                                          # (H, v, 3)
+    spread = ((target - target.mean(0)) ** 2).sum(1).mean()
+    scale = np.sqrt(spread / ((xr - xr.mean(1, keepdims=True)) ** 2).sum(2).mean(1))  # (H,)
+    t = target.mean(0)[None] - scale[:, None] * xr.mean(1)                          # (H, 3)
+    posed = scale[:, None, None] * np.einsum("hab,vb->hva", hyps, x0) + t[:, None]
+    d_tx, _ = tree_t.query(posed.reshape(-1, 3), workers=1)
+    back = np.einsum("hnb,hba->hna", target[None] - t[:, None], hyps) / scale[:, None, None]   # Rᵀ(p − t)/s
+    d_xt, _ = cKDTree(x0).query(back.reshape(-1, 3), workers=1)
+    d_xt = d_xt.reshape(len(hyps), -1) * scale[:, None]
+    return (d_tx.reshape(len(hyps), -1) ** 2).mean(1) + (d_xt ** 2).mean(1)
+
+
 class _Work:
     """Progress of :func:`fit_template` as a fraction of planned work: each Levenberg–Marquardt iteration counts as
     its problem's template vertices × parameters (what one Jacobian and normal matrix cost), so the fraction moves
@@ -214,14 +233,10 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
                  + scan_unit * (3 * n_order + cfg.coarse_iterations * (n_refine + len(starts) + 1))
                  + mid_unit * cfg.fine_iterations * (cfg.keep_hypotheses + 1)
                  + full_unit * max(cfg.polish_iterations, 0))
-    ranked = []
-    for i, R0 in enumerate(hyps):
-        s0, _, t0 = _moment_similarity(scan_prob, np.zeros(scan_prob.S), rest_rot, R0, scan_pts)
-        d_tx, _, d_xt, _ = _chamfer(s0 * x0 @ R0.T + t0, scan_pts, scan_tree)
-        ranked.append((float((d_tx ** 2).mean() + (d_xt ** 2).mean()), i))
-        work.done += rank_unit
-        work.say(f"ranking orientation {i + 1}/{len(hyps)}")
-    order = [i for _, i in sorted(ranked)[:n_order]]
+    work.say(f"ranking orientations ({len(hyps)} at once)")
+    rank_cost = _rank_orientations(scan_prob, x0, rest_rot, hyps, scan_pts, scan_tree)
+    work.done += rank_unit * len(hyps)
+    order = [i for _, i in sorted(zip(rank_cost.tolist(), range(len(hyps))))[:n_order]]
     coarse = []
     for k, i in enumerate(order):
         params, cost = work.fit(scan_prob, False, 3, f"orientation {k + 1}/{len(order)}",

@@ -13,15 +13,16 @@ free joints), with correspondences re-found every iteration (ICP style):
   asset frame ``s·R·(δ × d) = s·(R δ) × (R d)``, written as one small matrix product per (vertex, joint).
 * The similarity's Jacobian is the usual one.
 
-Every block is written straight into one preallocated Jacobian; the edge term's Jacobian is a sparse difference
-operator applied to it (no (E, 3, P) gathers). Split out of ``fit.py`` (issue 18 §5: the fit made faster without
-changing what it computes: the same cost, steps and result to rounding).
+Every block is written straight into one preallocated, parameter-major Jacobian; the edge term's Jacobian is that
+Jacobian times a sparse difference operator (no (E, 3, P) gathers). Split out of ``fit.py`` (issue 18 §5: the fit made
+faster without changing what it computes: the same cost, steps and result to rounding).
 """
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy import sparse
 from scipy.spatial import cKDTree
 
 from ..body.kinematics import forward_kinematics, skinning_transforms
@@ -101,6 +102,29 @@ class _Problem:
         self.w_t = np.ascontiguousarray(self.w_dense.T)                              # (35, v)
         self.dirs_t = np.ascontiguousarray(self.dirs.transpose(2, 1, 0))             # (S, 3, v)
         self.v0_t = np.ascontiguousarray(self.v0.T)                                  # (3, v)
+        # The edge term's difference operator (3v × E, one column per edge: u_e at (a, ea), −u_e at (a, eb)); its
+        # values (the edge directions) change every iteration, its pattern never.
+        ne, nv = len(self.edges), len(self.idx)
+        ea, eb = self.edges[:, 0], self.edges[:, 1]
+        self._d_rows = np.concatenate([ea[:, None] + nv * np.arange(3), eb[:, None] + nv * np.arange(3)],
+                                      axis=1).ravel()
+        self._d_ptr = np.arange(0, 6 * ne + 1, 6)
+        self._d_shape = (3 * nv, ne)
+        self._buffers: dict[str, np.ndarray] = {}
+
+    def buffer(self, name: str, shape: tuple[int, ...]) -> np.ndarray:
+        """A scratch array of this shape kept between iterations (the Jacobian is rewritten whole every iteration;
+        a fresh multi-megabyte array each time cost more in page faults than some of the products that fill it)."""
+        buf = self._buffers.get(name)
+        if buf is None or buf.shape != shape:
+            buf = self._buffers[name] = np.empty(shape)
+        return buf
+
+    def edge_difference(self, u: np.ndarray) -> sparse.csc_matrix:
+        """The (3v, E) sparse operator D with ``(X @ D)[:, e] = Σ_a u_ea (X[:, (a, ea)] − X[:, (a, eb)])`` for
+        coordinate-major vertex columns (a dense × CSC product: no gathered copies of the Jacobian)."""
+        return sparse.csc_matrix((np.concatenate([u, -u], axis=1).ravel(), self._d_rows, self._d_ptr),
+                                 shape=self._d_shape)
 
     @staticmethod
     def is_rest(rot: np.ndarray) -> bool:
@@ -126,7 +150,7 @@ def _jacobian(prob: _Problem, beta, rot, s, R, free_pose: bool):
     [σ, ω(3), t(3), β, δ_pose] (every block is then one contiguous write, and H = J Jᵀ one product)."""
     S, nv = prob.S, len(prob.idx)
     n_pose = 3 * len(prob.pose_joints) if free_pose else 0
-    J = np.empty((7 + S + n_pose, 3, nv))
+    J = prob.buffer("J", (7 + S + n_pose, 3, nv))
     sr = s * R
     if not free_pose and prob.is_rest(rot):
         # Rest pose: the vertices are exactly the shaped vertices and linear in β.
@@ -209,7 +233,7 @@ def _linearise(prob: _Problem, target: np.ndarray, tree_t: cKDTree, cfg: "FitCon
     chosen = np.bincount(nn_x, minlength=len(xa)).astype(np.float64)
     r2_sum = np.stack([np.bincount(nn_x, weights=r2[:, c], minlength=len(xa)) for c in range(3)])   # (3, V)
     J2 = J.reshape(P, -1)                                             # columns: (coordinate, vertex)
-    Jw = J2 * np.tile(unit * np.sqrt(1.0 + chosen), 3)
+    Jw = np.multiply(J2, np.tile(unit * np.sqrt(1.0 + chosen), 3), out=prob.buffer("Jw", J2.shape))
     H = Jw @ Jw.T
     g = J2 @ ((r1.T + r2_sum).ravel() * unit)
     cost = float((r1 ** 2).sum() + (r2 ** 2).sum())
@@ -221,8 +245,8 @@ def _linearise(prob: _Problem, target: np.ndarray, tree_t: cKDTree, cfg: "FitCon
     u = ev / np.maximum(el[:, None], 1e-12)
     we = np.sqrt(cfg.w_edge / len(ea)) / (scale_ref * 0.05)
     r3 = (el - rest) * we
-    # the edge rows u_e · (J_ea − J_eb), parameter-major (P, E): gathered along the vertex axis
-    J3 = np.einsum("pae,ae->pe", J[:, :, ea] - J[:, :, eb], (u * we).T)
+    # the edge rows u_e · (J_ea − J_eb), parameter-major (P, E): J2 times a sparse difference operator
+    J3 = np.asarray(J2 @ prob.edge_difference(u * we))
     J3[0] -= rest * we                      # d(s·rest)/dσ
     H += J3 @ J3.T
     g += J3 @ r3
