@@ -79,9 +79,9 @@ def method_config(method: str, quick: bool = False) -> RefineConfig:
     return RefineConfig(method=method, steps=80) if quick else RefineConfig(method=method)
 
 
-def _score(model, pts, inp, truth, R, b) -> dict:
+def _score(model, pts, inp, truth, R, b, cam_t=None) -> dict:
     vis = np.ones(truth["kp2d"].shape[:2], bool)
-    return evaluate(model, pts, R, b, inp.cam_t, inp.crop_size, truth["kp2d"], vis, truth["masks"], truth["kp3d"],
+    return evaluate(model, pts, R, b, inp.cam_t if cam_t is None else cam_t, inp.crop_size, truth["kp2d"], vis, truth["masks"], truth["kp3d"],
                     truth["rotmats_cam"], truth["beta"])
 
 
@@ -108,7 +108,7 @@ def run_benchmark(quick: bool = False, scenes: tuple[str, ...] | None = None, me
         for m in methods:
             clip, rep = reconstruct(inp, model, cfgs[m])
             res = rep["_refined"]
-            ref = _score(model, pts, inp, truth, res.rotmats, res.beta)
+            ref = _score(model, pts, inp, truth, res.rotmats, res.beta, res.cam_t)
             ref["seconds_per_frame"] = res.seconds / inp.num_frames
             tr = translation_error(clip, truth["clip"])
             if m == "paper":

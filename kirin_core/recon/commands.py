@@ -38,9 +38,10 @@ def cli_recon(args) -> int:
     check_writable(args.out, args.overwrite)
     model = _model(args.model)
     inp = load_video_dir(args.video_dir, model.num_shapes)
-    cfg = RefineConfig(iters_per_epoch=args.iters_per_epoch)
+    cfg = RefineConfig(iters_per_epoch=args.iters_per_epoch, method=_method(args))
     from tqdm import tqdm
-    bar = tqdm(total=cfg.epochs, desc="refine", unit="epoch", dynamic_ncols=True, file=sys.stderr)
+    bar = tqdm(total=cfg.epochs if cfg.method == "paper" else 10, desc="refine", unit="epoch" if cfg.method == "paper"
+               else "tenth", dynamic_ncols=True, file=sys.stderr)
 
     def progress(e, n, loss):
         bar.update(1)
@@ -52,13 +53,21 @@ def cli_recon(args) -> int:
     for w in rep["warnings"]:
         print(f"kirin: warning: {w}.", file=sys.stderr)
     clip.save(args.out, overwrite=args.overwrite)
+    terms = ", ".join(f"{k} {v:.3g}" for k, v in rep["loss_terms"].items())
     print(f"{args.out}: {clip.num_frames} frames at {clip.fps:g} fps, {rep['seconds_per_frame']:.2f} s/frame, "
-          f"final loss {rep['loss'][-1]:.1f} (projection {rep['loss_terms']['proj']:.1f}, smoothness "
-          f"{rep['loss_terms']['smooth']:.3f}), up from the {rep['up']}.")
+          f"final loss {rep['loss'][-1]:.1f} ({terms}), up from the {rep['up']}.")
     return 0
 
 
 MAX_ITERS_PER_EPOCH = 10_000
+
+
+def _method(args) -> str:
+    """The refinement: Kirin's (:mod:`.prior`) unless the command line asks for the paper's (``--method paper``)."""
+    m = getattr(args, "method", None) or "kirin"
+    if m not in ("kirin", "paper"):
+        raise KirinError(f"--method must be 'kirin' or 'paper'; got {m!r}.")
+    return m
 
 
 def _check_iters(n: int) -> None:
@@ -191,7 +200,7 @@ def cli_recon_dataset(args) -> int:
     if not videos:
         raise KirinError(f"The video list {lst} names no video folders.")
     summary = build_dataset(videos, _read_captions(Path(args.captions)), Path(args.out), _model(args.model),
-                            RefineConfig(iters_per_epoch=args.iters_per_epoch))
+                            RefineConfig(iters_per_epoch=args.iters_per_epoch, method=_method(args)))
     print(f"{args.out}: {summary['clips']} clips ({summary['new']} new, {summary['failed']} failed, "
           f"{summary['train']} train)" + ("" if summary["stats"] else "; no training clips yet, so no stats.npz") + ".")
     return 1 if summary["failed"] else 0

@@ -86,7 +86,8 @@ def reconstruct(inp: VideoInputs, model, config: RefineConfig | None = None, pro
         raise KirinError(f"{inp.name or 'The video'} has no keypoint with a positive confidence inside its mask, so "
                          f"there is nothing to refine against.")
     res = refined or refine(points, inp.poses, inp.betas, inp.cam_t, inp.keypoints[..., :2], w, size, config,
-                            progress, masks=inp.masks)
+                            progress, masks=inp.masks,
+                            box_sides=None if inp.crop_boxes is None else np.asarray(inp.crop_boxes)[:, 2])
     rest = points.rest_joints(res.beta)
     report = {"frames": T, "refine_seconds": res.seconds, "iterations": res.iterations, "loss": res.loss,
               "loss_terms": res.loss_terms, "warnings": []}
@@ -112,8 +113,9 @@ def reconstruct(inp: VideoInputs, model, config: RefineConfig | None = None, pro
                                          inp.focal, _principal(inp), inp.fps, inp.tracks_2d, tcfg.smooth_seconds,
                                          tcfg.smoother, frame_size=inp.frame_size)
         if t_tr is not None:
-            trans = root_path(t_tr, info, model, res.rotmats, res.beta, np.asarray(inp.cam_t[0], np.float64), size,
-                              inp.crop_boxes[0], inp.focal, R_aim[0], R_track, inp.fps, tcfg)
+            cam0 = np.asarray((inp.cam_t if res.cam_t is None else res.cam_t)[0], np.float64)
+            trans = root_path(t_tr, info, model, res.rotmats, res.beta, cam0, size, inp.crop_boxes[0], inp.focal,
+                              R_aim[0], R_track, inp.fps, tcfg)
             for key in ("few_body_points", "selection_note", "queries_note", "scale_fallback", "anchor_fallback"):
                 if key in info:
                     report["warnings"].append(info[key])

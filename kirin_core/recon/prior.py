@@ -38,7 +38,8 @@ HINGE_NAMES = tuple(f"{s}{k}" for s in ("LLeg", "RLeg", "LLegBack", "RLegBack") 
 HINGE = tuple(JOINT_NAMES.index(n) for n in HINGE_NAMES)
 
 
-def joint_sigmas(sigma_leg_init: float = 0.15, sigma_leg_acc: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+def joint_sigmas(sigma_leg_init: float = 0.15, sigma_leg_acc: float = 0.5, sigma_tail_acc: float = 0.3
+                 ) -> tuple[np.ndarray, np.ndarray]:
     """Per-joint (35,) σ_init (rad: a feed-forward estimator's per-frame error) and σ_acc (rad/frame²)."""
     s_init = np.full(len(JOINT_NAMES), 0.08)
     s_acc = np.full(len(JOINT_NAMES), 0.03)
@@ -48,7 +49,7 @@ def joint_sigmas(sigma_leg_init: float = 0.15, sigma_leg_acc: float = 0.2) -> tu
         elif "Leg" in n or "Foot" in n:
             s_init[j], s_acc[j] = sigma_leg_init, sigma_leg_acc
         elif n.startswith("Tail"):
-            s_init[j], s_acc[j] = 0.15, 0.06
+            s_init[j], s_acc[j] = 0.15, sigma_tail_acc
         elif n.startswith("spine") or n == "pelvis0":
             s_init[j], s_acc[j] = 0.05, 0.02
         elif n in ("Neck", "Head"):
@@ -109,22 +110,38 @@ def _charb(r):
 
 
 def refine_kirin(points, rotmats0: np.ndarray, betas: np.ndarray, cam_t: np.ndarray, keypoints: np.ndarray,
-                 weights: np.ndarray, size: tuple[int, int], cfg, masks: np.ndarray | None = None, progress=None):
-    """Kirin's refinement (module docstring); same inputs and result type as :func:`.refine.refine`."""
+                 weights: np.ndarray, size: tuple[int, int], cfg, masks: np.ndarray | None = None, progress=None,
+                 box_sides: np.ndarray | None = None):
+    """Kirin's refinement (module docstring); same inputs and result type as :func:`.refine.refine`. ``box_sides``
+    (T,): the crop boxes' sides in video pixels; with them the acceleration prior on the camera applies to the depth
+    in the video camera, E_z / side_t (the crop camera's depth follows the box size, which jitters with the legs)."""
     import torch
     from ..body import torch_ops as TO
     from .camera import project_torch
     from .refine import RefineResult
     T = rotmats0.shape[0]
     model = points.model
+    if masks is not None and np.shape(masks) != (T, int(size[1]), int(size[0])):
+        raise KirinError(f"The refinement got masks of shape {np.shape(masks)} for {T} frames of a "
+                         f"{size[0]}×{size[1]} crop.")
+    if box_sides is not None and np.shape(box_sides) != (T,):
+        raise KirinError(f"The refinement got {np.size(box_sides)} crop box sides for {T} frames.")
     f64 = torch.float64
     t0 = time.perf_counter()
-    s_init, s_acc = joint_sigmas(cfg.sigma_leg_init, cfg.sigma_leg_acc)
+    s_init, s_acc = joint_sigmas(cfg.sigma_leg_init, cfg.sigma_leg_acc, cfg.sigma_tail_acc)
     R0 = torch.as_tensor(rotmats0, dtype=f64)
     delta = torch.nn.Parameter(torch.zeros(T, rotmats0.shape[1], 3, dtype=f64))
     b_mean = torch.as_tensor(np.asarray(betas, np.float64).mean(0), dtype=f64)
     beta = torch.nn.Parameter(b_mean.clone())
-    E = torch.as_tensor(cam_t, dtype=f64)
+    E0 = torch.as_tensor(cam_t, dtype=f64)
+    dE = torch.nn.Parameter(torch.zeros_like(E0))
+    z0 = E0[:, 2:3].abs().clamp_min(1e-6)
+    e_sig = torch.cat([z0 * cfg.cam_sigma_px / cfg.focal] * 2 + [z0 * cfg.cam_sigma_depth], 1)      # (T, 3) metres
+    zs = None
+    if box_sides is not None and np.all(np.asarray(box_sides) > 0):
+        bs = np.asarray(box_sides, np.float64)
+        zs = torch.as_tensor(bs.mean() / bs, dtype=f64)
+    params = [delta, beta] + ([dE] if cfg.refine_camera else [])
     k2 = torch.as_tensor(keypoints, dtype=f64)
     w = torch.as_tensor(weights, dtype=f64)
     wi = torch.as_tensor(0.5 / s_init ** 2, dtype=f64)[None, :, None]
@@ -142,7 +159,7 @@ def refine_kirin(points, rotmats0: np.ndarray, betas: np.ndarray, cam_t: np.ndar
         sw = torch.as_tensor(np.asarray(model.weights[samp], np.float64), dtype=f64)
         scale = torch.as_tensor([2.0 / W, 2.0 / H], dtype=f64)
     ex = torch.as_tensor([1.0, 0.0, 0.0], dtype=f64)
-    opt = torch.optim.Adam([delta, beta], lr=cfg.kirin_lr)
+    opt = torch.optim.Adam(params, lr=cfg.kirin_lr)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, max(1, cfg.steps), eta_min=0.05 * cfg.kirin_lr)
     losses: list[float] = []
     terms: dict = {}
@@ -150,6 +167,7 @@ def refine_kirin(points, rotmats0: np.ndarray, betas: np.ndarray, cam_t: np.ndar
     for step in range(cfg.steps):
         opt.zero_grad(set_to_none=True)
         R = R0 @ so3_exp(delta)
+        E = E0 + dE
         rest = points._tensors()["j_template"] + torch.einsum("jcs,s->jc", points._tensors()["j_dirs"], beta)
         g_rot, g_pos = TO.forward_kinematics(R, rest)
         tr = TO.skinning_transforms(g_rot, g_pos, rest)
@@ -165,8 +183,15 @@ def refine_kirin(points, rotmats0: np.ndarray, betas: np.ndarray, cam_t: np.ndar
         l_hinge = 0.5 * ((R[:, hinge, :, 0] - ex) ** 2).sum() / (cfg.sigma_hinge ** 2 * T)
         l_shape = 0.5 * ((beta - b_mean) ** 2).sum() / (cfg.sigma_beta ** 2 * T)
         loss = l_kp + l_init + l_acc + l_hinge + l_shape
+        if cfg.refine_camera:
+            l_cam = 0.5 * ((dE / e_sig) ** 2).sum() / T
+            if T >= 3 and zs is not None:
+                z = E[:, 2] * zs
+                l_cam = l_cam + 0.25 * ((z[2:] - 2 * z[1:-1] + z[:-2]) ** 2).sum() / (cfg.cam_sigma_acc ** 2 * T)
+            loss = loss + l_cam
         if use_sil:
-            vs = TO.linear_blend_skinning(sv + torch.einsum("vcs,s->vc", sd, beta), sw, tr)
+            b_sil = beta if cfg.sil_shape else beta.detach()
+            vs = TO.linear_blend_skinning(sv + torch.einsum("vcs,s->vc", sd, b_sil), sw, tr)
             uv = project_torch(vs + E[:, None], size, cfg.focal)                     # (T, V, 2)
             grid = (uv * scale - 1)[:, None]                                         # (T, 1, V, 2)
             out = torch.nn.functional.grid_sample(dt_t, grid, align_corners=False, padding_mode="border")[:, 0, 0]
@@ -185,9 +210,10 @@ def refine_kirin(points, rotmats0: np.ndarray, betas: np.ndarray, cam_t: np.ndar
     with torch.no_grad():
         R = (R0 @ so3_exp(delta)).numpy().copy()
         b = beta.detach().numpy().copy()
+        cam = (E0 + dE).numpy().copy()
         terms = {"kp": float(l_kp), "init": float(l_init), "acc": float(l_acc), "hinge": float(l_hinge),
                  "shape": float(l_shape), "sil": float(l_sil) if use_sil else 0.0}
     if not (np.all(np.isfinite(R)) and np.all(np.isfinite(b))):
         raise KirinError("The refinement diverged (NaN rotations or shape); check the keypoints and cameras.")
     return RefineResult(rotmats=R, beta=b, loss=losses, loss_terms=terms, seconds=time.perf_counter() - t0,
-                        iterations=cfg.steps)
+                        iterations=cfg.steps, cam_t=cam if cfg.refine_camera else None)

@@ -136,18 +136,24 @@ class RefineConfig:
     focal: float = FOCAL
     threads: int = 1                 # torch intra-op threads (1: fastest for these small ops, even on 2 cores)
     method: str = "paper"            # "paper" (this module) or "kirin" (:mod:`.prior`: the fields below)
-    steps: int = 300
-    kirin_lr: float = 0.02
+    steps: int = 150
+    kirin_lr: float = 0.05
     sigma_px: float = 2.0
     sigma_leg_init: float = 0.15
-    sigma_leg_acc: float = 0.2
+    sigma_leg_acc: float = 0.5
+    sigma_tail_acc: float = 0.3
     sigma_hinge: float = 0.05
     sigma_beta: float = 0.3
-    sil_weight: float = 1.0
+    sil_weight: float = 5.0
+    sil_shape: bool = False          # kirin: the silhouette term moves the shape too (else the pose only)
     sil_samples: int = 160
     sil_mask_points: int = 64
     sil_tolerance: float = 3.0
     sil_sigma: float = 2.0
+    refine_camera: bool = True       # kirin: E_t refined too (per-frame observation + acceleration prior)
+    cam_sigma_px: float = 1.0
+    cam_sigma_depth: float = 0.005
+    cam_sigma_acc: float = 0.01      # m / frame²
 
 
 @dataclass
@@ -158,6 +164,7 @@ class RefineResult:
     loss_terms: dict = field(default_factory=dict)          # final proj / smooth
     seconds: float = 0.0
     iterations: int = 0
+    cam_t: np.ndarray | None = None  # (T, 3) refined E_t (kirin with refine_camera), else the input's
 
 
 def smoothness_torch(R, alpha: float = ALPHA, eps: float = 1e-12):
@@ -183,10 +190,10 @@ def projection_torch(pred_2d, kp_2d, weights, eps: float = EPS):
 
 def refine(points: BodyPoints, rotmats0: np.ndarray, betas: np.ndarray, cam_t: np.ndarray, keypoints: np.ndarray,
            weights: np.ndarray, size: tuple[int, int], config: RefineConfig | None = None,
-           progress=None, masks: np.ndarray | None = None) -> RefineResult:
+           progress=None, masks: np.ndarray | None = None, box_sides: np.ndarray | None = None) -> RefineResult:
     """Run the refinement. rotmats0 (T, 35, 3, 3), betas (T, S) per-frame initial shapes, cam_t (T, 3), keypoints
     (T, K, 2) crop pixels, weights (T, K) confidence × visibility, size = crop (width, height); masks (T, H, W) are
-    used by ``method="kirin"`` only (its silhouette term)."""
+    used by ``method="kirin"`` only (its silhouette term), as the crop boxes' sides ``box_sides`` (T,)."""
     import torch
     from ..body.torch_ops import matrix_to_6d, sixd_to_matrix
     from .camera import project_torch
@@ -204,7 +211,8 @@ def refine(points: BodyPoints, rotmats0: np.ndarray, betas: np.ndarray, cam_t: n
     try:
         if cfg.method == "kirin":
             from .prior import refine_kirin
-            return refine_kirin(points, rotmats0, betas, cam_t, keypoints, weights, size, cfg, masks, progress)
+            return refine_kirin(points, rotmats0, betas, cam_t, keypoints, weights, size, cfg, masks, progress,
+                                box_sides)
         f64 = torch.float64
         r6 = torch.nn.Parameter(matrix_to_6d(torch.as_tensor(rotmats0, dtype=f64)).clone())
         beta = torch.nn.Parameter(torch.as_tensor(np.asarray(betas, np.float64).mean(0), dtype=f64).clone())
