@@ -103,3 +103,22 @@ def test_bad_refinement_and_benchmark_input_is_one_sentence(model):
         assert word in msg and msg.count(". ") == 0 and msg.endswith(".")
     with pytest.raises(KirinError, match="Unknown benchmark scene"):
         bench_scene("moonwalk", model)
+
+
+def test_leg_label_hypotheses_undo_a_swapped_pair_and_leave_the_rest():
+    import torch
+    from kirin_core.recon.keypoints import leg_pairs
+    from kirin_core.recon.prior import swap_legs
+    pairs = leg_pairs("ap10k")
+    T, K = 5, 17
+    rng = np.random.default_rng(0)
+    pred = torch.as_tensor(rng.uniform(0, 256, (T, K, 2)))
+    k2 = pred + torch.as_tensor(rng.normal(0, 1.0, (T, K, 2)))
+    w = torch.ones(T, K)
+    bad = k2.clone()
+    fore, hind = pairs["fore"], pairs["hind"]
+    bad[1, fore.ravel()] = k2[1, fore[:, ::-1].ravel()]
+    bad[3, hind.ravel()] = k2[3, hind[:, ::-1].ravel()]
+    fixed, w2, made = swap_legs(pred, bad, w, pairs, sigma_px=2.0, margin=1.0)
+    assert made.tolist() == [[False, False], [True, False], [False, False], [False, True], [False, False]]
+    assert torch.equal(fixed, k2) and torch.equal(w2, w)

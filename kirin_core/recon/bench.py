@@ -3,7 +3,8 @@
 
 Scenes (:data:`SCENES`): motion from the procedural synthesiser with real gait timing (:mod:`kirin_core.data.synth`:
 Froude-scaled stride rates, Hildebrand footfalls, per-individual stride rate) rendered by :func:`.synthetic.make_scene`
-(side-on dolly camera, noisy AP-10K detections, per-frame estimator-like errors): a dog's walk with turns, a wolf's
+(side-on dolly camera, noisy AP-10K detections with the left/right labels of a leg pair swapped in
+:data:`SWAPS` of the frames, per-frame estimator-like errors): a dog's walk with turns, a wolf's
 trot, a horse's transverse gallop, a dog's walk → sit → lie down, and the benchmark's original walk + trot program.
 
 Per scene and method, initial → refined: MPJPE (% body length) and its split (:func:`.metrics.pose_shape_mpjpe`):
@@ -38,6 +39,7 @@ SCENES: dict[str, tuple[str, int, tuple | None]] = {
     "walk+trot (old)": ("dog", 0, None),
 }
 QUICK_SCENES = ("trot", "gallop")
+SWAPS = 0.05          # frames whose detections swap the left/right labels of the fore or hind legs
 
 
 def _canonical(path: np.ndarray, root_rot: np.ndarray, fps: float) -> np.ndarray:
@@ -66,11 +68,11 @@ def bench_scene(name: str, model, seconds: float | None = None):
         raise KirinError(f"Unknown benchmark scene {name!r}; known: {', '.join(SCENES)}.")
     category, seed, prog = SCENES[name]
     if prog is None:
-        return make_scene(seed, seconds=seconds or 5.0, category=category, model=model)
+        return make_scene(seed, seconds=seconds or 5.0, category=category, model=model, swaps=SWAPS)
     segs = [Segment(n, d, **kw) for n, d, kw in prog]
     if seconds:
         segs = [Segment(segs[0].name, seconds, **prog[0][2])]
-    return make_scene(seed, category=category, model=model, program=segs)
+    return make_scene(seed, category=category, model=model, program=segs, swaps=SWAPS)
 
 
 def method_config(method: str, quick: bool = False) -> RefineConfig:
@@ -110,6 +112,10 @@ def run_benchmark(quick: bool = False, scenes: tuple[str, ...] | None = None, me
             res = rep["_refined"]
             ref = _score(model, pts, inp, truth, res.rotmats, res.beta, res.cam_t)
             ref["seconds_per_frame"] = res.seconds / inp.num_frames
+            true_sw = truth["swapped"]
+            got = np.zeros_like(true_sw) if res.swapped is None else res.swapped
+            ref["swaps"] = {"true": int(true_sw.sum()), "found": int((got & true_sw).sum()),
+                            "false": int((got & ~true_sw).sum())}
             tr = translation_error(clip, truth["clip"])
             if m == "paper":
                 clip_p, _ = reconstruct(inp, model, cfgs[m], translation=PAPER_TRANSLATION, refined=res)
@@ -139,16 +145,18 @@ def _f(x: float, nd: int = 2) -> str:
 def format_table(rep: dict) -> str:
     """Markdown: one row per scene and method (initial → refined), the means, and the Table-3-shaped summary."""
     head = ["scene", "method", "MPJPE %bl", "pose-only %bl", "shape-only %bl", "leg speed", "leg gain",
-            "IoU worst 10 %", "IoU", "PCK@0.05", "side KT-PCK@0.05", "s/frame", "transl. err %"]
+            "IoU worst 10 %", "IoU", "PCK@0.05", "side KT-PCK@0.05", "s/frame", "transl. err %", "L/R swaps fixed"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
 
     def row(label, m, ini, ref):
         arrow = lambda c, nd=2: f"{_f(ini[c], nd)} → {_f(ref[c], nd)}"   # noqa: E731
         tr = ref.get("translation") or {"mean_pct": ref.get("translation_mean_pct", float("nan"))}
+        s = ref.get("swaps")
+        sw = f"{s['found']}/{s['true']} ({s['false']} wrong)" if s else ""
         return (f"| {label} | {m} | {arrow('MPJPE%', 1)} | {arrow('pose%')} | {arrow('shape%')} | "
                 f"{arrow('leg_speed')} | {arrow('leg_gain')} | {arrow('IoU_worst10')} | {arrow('IoU')} | "
                 f"{arrow('PCK@0.05')} | {arrow('KT-PCK@0.05')} | {_f(ref['seconds_per_frame'])} | "
-                f"{_f(tr['mean_pct'], 1)} |")
+                f"{_f(tr['mean_pct'], 1)} | {sw} |")
     for e in rep["scenes"]:
         for m in rep["methods"]:
             lines.append(row(f"{e['scene']} ({e['category']}, {e['frames']} f)", m, e["initial"], e[m]))

@@ -108,3 +108,20 @@ def mapping_matrix(name: str, model) -> np.ndarray:
                                  f"which this body model does not define; it has {', '.join(kp_names) or 'none'}.")
         rows.append(row / row.sum())
     return np.stack(rows)
+
+
+def leg_pairs(name: str) -> dict[str, np.ndarray]:
+    """Rows of the set's left/right leg keypoints, as (n, 2) [left, right] index pairs for the fore and the hind legs
+    (a detector that confuses the legs seen side-on swaps a whole pair's labels)."""
+    names = set_names(name)
+    out = {"fore": [], "hind": []}
+    for i, n in enumerate(names):
+        if not n.startswith("left_") or "right_" + n[5:] not in names:
+            continue
+        rest = n[5:]
+        kind = "fore" if any(k in rest for k in ("front", "shoulder", "elbow")) else \
+            "hind" if any(k in rest for k in ("back", "hip", "knee")) else None
+        if kind:
+            out[kind].append((i, names.index("right_" + rest)))
+    return {k: np.asarray(v, np.int64).reshape(-1, 2) for k, v in out.items()}
+

@@ -20,9 +20,19 @@ it is, in the units of its noise, summed over frames and divided by T:
   projected into the mask's outside distance transform (pixels outside the mask cost their distance), and sampled mask
   pixels pulled to the nearest projected sample beyond a tolerance (the tail and ears are covered) — both Charbonnier
   in pixels, weighted by ``sil_weight``. It moves the ears and the tail, which the keypoints of AP-10K do not see.
+  The term's gradient reaches the pose only (``sil_shape=False``): letting it move β too made the shape worse
+  (trot scene: shape-only MPJPE 0.61 → 1.01 % bl; 0.34 without the term at all, which the pose pays for).
 - **L_shape** the shared β near the mean of the per-frame β_t: ½ ‖β − β̄‖² / σ_β².
+- **L_cam** (``refine_camera``) E_t is refined too: the estimate's E_t is an observation (σ 1 px across, 0.5 % in
+  depth) and, given the crop boxes, the depth in the *video* camera, E_z · side̅ / side_t, has an acceleration prior
+  (σ 1 cm/frame²). The crop camera's own depth follows the tight box, which jitters with the legs, so the prior is
+  not put on E_z itself (that made the side view worse). The paper keeps E_t fixed; its per-frame depth error is
+  what limits side-view KT-PCK (0.77 on the trot scene with the *true* pose and the estimate's E_t).
+- **Leg labels** (``leg_swaps``): at 40 % and 70 % of the steps, for every frame and leg pair (fore, hind), the
+  detections are scored against the current fit as given and with left and right exchanged (:func:`swap_legs`);
+  the lower wins by a margin — a side-on detector's typical confusion, which the silhouette cannot tell apart.
 
-Optimised jointly (δ, β) with Adam, ``steps`` full-batch steps at ``kirin_lr`` with cosine decay; float64 CPU.
+Optimised jointly (δ, β, ΔE) with Adam, ``steps`` full-batch steps at ``kirin_lr`` with cosine decay; float64 CPU.
 """
 from __future__ import annotations
 
@@ -109,6 +119,33 @@ def _charb(r):
     return torch.sqrt(1 + r * r) - 1
 
 
+def swap_legs(pred, k2, w, pairs: dict, sigma_px: float, margin: float):
+    """Label hypotheses for the legs: per frame and per leg pair (fore, hind), the detections as given or with left
+    and right exchanged, scored by the weighted Charbonnier residual against the current fit ``pred``; the swap is
+    taken where it is lower by ``margin``. Returns the (possibly) relabelled keypoints and weights and the (T, 2)
+    swaps made."""
+    import torch
+    k2, w = k2.clone(), w.clone()
+    made = torch.zeros(k2.shape[0], 2, dtype=torch.bool)
+    for j, kind in enumerate(("fore", "hind")):
+        pr = pairs.get(kind)
+        if pr is None or len(pr) == 0:
+            continue
+        a, b = torch.as_tensor(pr[:, 0]), torch.as_tensor(pr[:, 1])
+        idx, sw = torch.cat([a, b]), torch.cat([b, a])
+
+        def cost(kk, ww):
+            r = torch.linalg.vector_norm(pred[:, idx] - kk, dim=-1) / sigma_px
+            return (ww * _charb(r)).sum(-1)
+        better = cost(k2[:, sw], w[:, sw]) < cost(k2[:, idx], w[:, idx]) - margin
+        t = torch.nonzero(better).flatten()
+        if len(t):
+            k2[t[:, None], idx[None]] = k2[t[:, None], sw[None]].clone()
+            w[t[:, None], idx[None]] = w[t[:, None], sw[None]].clone()
+            made[t, j] = True
+    return k2, w, made
+
+
 def refine_kirin(points, rotmats0: np.ndarray, betas: np.ndarray, cam_t: np.ndarray, keypoints: np.ndarray,
                  weights: np.ndarray, size: tuple[int, int], cfg, masks: np.ndarray | None = None, progress=None,
                  box_sides: np.ndarray | None = None):
@@ -163,6 +200,12 @@ def refine_kirin(points, rotmats0: np.ndarray, betas: np.ndarray, cam_t: np.ndar
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, max(1, cfg.steps), eta_min=0.05 * cfg.kirin_lr)
     losses: list[float] = []
     terms: dict = {}
+    pairs = None
+    if cfg.leg_swaps:
+        from .keypoints import leg_pairs
+        pairs = leg_pairs(points.set)
+    swap_steps = {int(f * cfg.steps) for f in (0.4, 0.7)} if pairs else set()
+    swaps = torch.zeros(T, 2, dtype=torch.bool)
     report_every = max(1, cfg.steps // 10)
     for step in range(cfg.steps):
         opt.zero_grad(set_to_none=True)
@@ -195,11 +238,16 @@ def refine_kirin(points, rotmats0: np.ndarray, betas: np.ndarray, cam_t: np.ndar
             uv = project_torch(vs + E[:, None], size, cfg.focal)                     # (T, V, 2)
             grid = (uv * scale - 1)[:, None]                                         # (T, 1, V, 2)
             out = torch.nn.functional.grid_sample(dt_t, grid, align_corners=False, padding_mode="border")[:, 0, 0]
-            dmin = torch.cdist(mpts_t, uv).min(-1).values                           # (T, P)
+            with torch.no_grad():
+                near = torch.cdist(mpts_t, uv).argmin(-1)                            # (T, P) nearest sample
+            dmin = torch.linalg.vector_norm(mpts_t - torch.gather(uv, 1, near[..., None].expand(-1, -1, 2)), dim=-1)
             cover = torch.relu(dmin - cfg.sil_tolerance)
             l_sil = cfg.sil_weight * (_charb(out / cfg.sil_sigma).mean(-1).sum()
                                       + (mw_t * _charb(cover / cfg.sil_sigma)).mean(-1).sum()) / T
             loss = loss + l_sil
+        if step in swap_steps:
+            k2, w, made = swap_legs(pred.detach(), k2, w, pairs, cfg.sigma_px, cfg.swap_margin)
+            swaps ^= made
         loss.backward()
         opt.step()
         sched.step()
@@ -212,8 +260,10 @@ def refine_kirin(points, rotmats0: np.ndarray, betas: np.ndarray, cam_t: np.ndar
         b = beta.detach().numpy().copy()
         cam = (E0 + dE).numpy().copy()
         terms = {"kp": float(l_kp), "init": float(l_init), "acc": float(l_acc), "hinge": float(l_hinge),
-                 "shape": float(l_shape), "sil": float(l_sil) if use_sil else 0.0}
+                 "shape": float(l_shape), "sil": float(l_sil) if use_sil else 0.0,
+                 "leg_swaps": int(swaps.sum())}
     if not (np.all(np.isfinite(R)) and np.all(np.isfinite(b))):
         raise KirinError("The refinement diverged (NaN rotations or shape); check the keypoints and cameras.")
     return RefineResult(rotmats=R, beta=b, loss=losses, loss_terms=terms, seconds=time.perf_counter() - t0,
-                        iterations=cfg.steps, cam_t=cam if cfg.refine_camera else None)
+                        iterations=cfg.steps, cam_t=cam if cfg.refine_camera else None,
+                        swapped=swaps.numpy().copy())

@@ -154,6 +154,8 @@ class RefineConfig:
     cam_sigma_px: float = 1.0
     cam_sigma_depth: float = 0.005
     cam_sigma_acc: float = 0.01      # m / frame²
+    leg_swaps: bool = True           # kirin: left/right label hypotheses per leg pair and frame (prior.swap_legs)
+    swap_margin: float = 1.0
 
 
 @dataclass
@@ -165,6 +167,7 @@ class RefineResult:
     seconds: float = 0.0
     iterations: int = 0
     cam_t: np.ndarray | None = None  # (T, 3) refined E_t (kirin with refine_camera), else the input's
+    swapped: np.ndarray | None = None  # (T, 2) kirin: frames whose fore / hind leg labels were exchanged
 
 
 def smoothness_torch(R, alpha: float = ALPHA, eps: float = 1e-12):

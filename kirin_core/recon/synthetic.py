@@ -98,11 +98,14 @@ def shape_offset(model, beta0: np.ndarray, noise: np.ndarray) -> np.ndarray:
 
 
 def make_scene(seed: int = 0, seconds: float = 5.0, category: str = "dog", model=None, keypoint_set: str = "ap10k",
-               program=None, queries: str = "kirin", beta: np.ndarray | None = None) -> tuple[VideoInputs, dict]:
+               program=None, queries: str = "kirin", beta: np.ndarray | None = None, swaps: float = 0.0
+               ) -> tuple[VideoInputs, dict]:
     """A synthetic video and its truth (module docstring). ``queries``: ``"kirin"`` (the tracker queried at
     :func:`~.translation.tracker_queries`) or ``"grid"`` (the paper's plain 10 × 10 grid); ``beta``: the animal's
     shape instead of the preset with :func:`shape_offset` (the random draws are the same either way, so the rest of
-    the scene is too)."""
+    the scene is too); ``swaps``: the fraction of frames whose detections have the left and right labels of the fore
+    or of the hind legs exchanged (a side-on detector's typical confusion; own random stream, ``truth["swapped"]``
+    (T, 2) says which)."""
     from ..body.model import load_default_model
     from ..data.synth import Segment, synthesize
     from ..errors import KirinError
@@ -179,6 +182,16 @@ def make_scene(seed: int = 0, seconds: float = 5.0, category: str = "dog", model
     det[out] += rng.normal(0, 25.0, (int(out.sum()), 2))
     conf[out] = rng.uniform(0.2, 0.5, int(out.sum()))
     keypoints = np.concatenate([det, conf[..., None]], -1)
+    swapped = np.zeros((T, 2), bool)
+    if swaps > 0:
+        from .keypoints import leg_pairs
+        rs = np.random.default_rng([seed, 13])
+        pairs = leg_pairs(keypoint_set)
+        for t in np.flatnonzero(rs.random(T) < swaps):
+            k = int(rs.random() < 0.5)
+            pr = pairs[("fore", "hind")[k]]
+            keypoints[t, pr.ravel()] = keypoints[t, pr[:, ::-1].ravel()]
+            swapped[t, k] = True
 
     # ---- initial estimate ----
     sig = _joint_sigma()
@@ -252,5 +265,6 @@ def make_scene(seed: int = 0, seconds: float = 5.0, category: str = "dog", model
     truth = {"clip": clip, "beta": beta, "rotmats_cam": R_cam, "cam_t": E, "kp2d": kp2_gt, "kp3d": kp3_gt,
              "masks": masks, "root": root, "joints_world": joints, "body_length": bl,
              "track_is_body": np.array(is_body), "eye": eye, "R_cw": R_cw, "track_scale": TRACK_SCALE,
-             "track_drift": drift, "track_queries": q_info, "track_query": np.array(query)}
+             "track_drift": drift, "track_queries": q_info, "track_query": np.array(query),
+             "swapped": swapped}
     return inputs, truth
