@@ -34,7 +34,7 @@ from ..body.skinning import linear_blend_skinning
 from .fit_hypotheses import (SAGITTAL_GAIN, SAGITTAL_STEP_DEG, SUPPORT_BAND, SUPPORT_BIN,  # noqa: F401 (re-exported)
                              SUPPORT_DENSITY, SUPPORT_SPREAD, axis_rotations, orientation_hypotheses,
                              sagittal_hypotheses, support_points)
-from .fit_solver import _chamfer, _fit_one, _moment_similarity, _Problem  # noqa: F401 (re-exported)
+from .fit_solver import _chamfer, _fit_one, _moment_similarity, _Problem, point_tree  # noqa: F401 (re-export)
 
 
 @dataclass
@@ -150,7 +150,7 @@ def _rank_orientations(prob: _Problem, x0: np.ndarray, rest_rot: np.ndarray, hyp
     posed = scale[:, None, None] * np.einsum("hab,vb->hva", hyps, x0) + t[:, None]
     d_tx, _ = tree_t.query(posed.reshape(-1, 3), workers=1)
     back = np.einsum("hnb,hba->hna", target[None] - t[:, None], hyps) / scale[:, None, None]   # Rᵀ(p − t)/s
-    d_xt, _ = cKDTree(x0).query(back.reshape(-1, 3), workers=1)
+    d_xt, _ = point_tree(x0, once=True).query(back.reshape(-1, 3), workers=1)
     d_xt = d_xt.reshape(len(hyps), -1) * scale[:, None]
     return (d_tx.reshape(len(hyps), -1) ** 2).mean(1) + (d_xt ** 2).mean(1)
 
@@ -201,7 +201,7 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
     pts = np.asarray(points, dtype=np.float64)
     if len(pts) > cfg.n_samples:
         pts = pts[rng.choice(len(pts), cfg.n_samples, replace=False)]
-    tree_t = cKDTree(pts)
+    tree_t = point_tree(pts, once=True)
     prob = _Problem(model, cfg)
     if hypotheses is None:
         hyps, sagittal = orientation_hypotheses(pts, kinds=True)
@@ -217,7 +217,7 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
     scan_cfg = FitConfig(**{**cfg.__dict__, "n_template": cfg.scan_template})
     scan_prob = _Problem(model, scan_cfg)
     scan_pts = pts[rng.choice(len(pts), min(len(pts), cfg.scan_samples), replace=False)]
-    scan_tree = cKDTree(scan_pts)
+    scan_tree = point_tree(scan_pts, once=True)
     # First rank every orientation by one Chamfer evaluation of the moment-matched template (no iterations), so the
     # iterated scan only looks at the plausible ones.
     rest_rot = np.broadcast_to(np.eye(3), (NUM_JOINTS, 3, 3)).copy()
@@ -288,7 +288,7 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
     # Coarse to fine: the finalists' pose-free fits on a mid-size subset (most of the iterations, at a third of the
     # cost), then the winner alone polished on the full subsets.
     mid_pts = pts[rng.choice(len(pts), min(len(pts), cfg.mid_samples), replace=False)]
-    mid_tree = cKDTree(mid_pts)
+    mid_tree = point_tree(mid_pts, once=True)
     fitted = []
     for rank, (cost, i, params) in enumerate(finalists):
         params, cost = work.fit(mid_prob, True, cfg.fine_iterations, f"fitting the pose {rank + 1}/{len(finalists)}",
