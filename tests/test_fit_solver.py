@@ -1,0 +1,76 @@
+"""The fit's solver (issue 18 §5, kirin_core/rig/fit_solver.py): the parameter-major analytic Jacobian against central
+differences of the posed template, for the rest pose and with the bind pose free; the batched orientation ranking
+against one Chamfer evaluation per hypothesis."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kirin_core.body.rotations import axis_angle_to_matrix
+from kirin_core.body.skeleton import NUM_JOINTS
+from kirin_core.rig import fit, fit_solver
+
+
+@pytest.fixture(scope="module")
+def model():
+    from kirin_core.body.model import default_model_path, load_default_model
+    if not default_model_path().exists():
+        pytest.skip("the shipped template is not built")
+    return load_default_model()
+
+
+def _posed(prob, beta, rot, s, R):
+    x, *_ = prob.pose(beta, rot)
+    return s * x @ R.T
+
+
+@pytest.mark.parametrize("free_pose", [False, True])
+def test_jacobian_matches_central_differences(model, free_pose):
+    prob = fit_solver._Problem(model, fit.FitConfig(n_template=150))
+    rng = np.random.default_rng(4)
+    beta = rng.normal(size=prob.S) * 0.5
+    rot = np.broadcast_to(np.eye(3), (NUM_JOINTS, 3, 3)).copy()
+    if free_pose:                                   # a bent bind pose: every block of the Jacobian is exercised
+        rot[prob.pose_joints] = axis_angle_to_matrix(rng.normal(size=(len(prob.pose_joints), 3)) * 0.3)
+    s, R = 1.7, axis_angle_to_matrix(np.array([0.3, -1.1, 0.5]))
+    xa, J, g_rot = fit_solver._jacobian(prob, beta, rot, s, R, free_pose)
+    np.testing.assert_allclose(xa, _posed(prob, beta, rot, s, R), atol=1e-12)
+    S, eps = prob.S, 1e-6
+    assert J.shape == (7 + S + (3 * len(prob.pose_joints) if free_pose else 0), 3, len(prob.idx))
+
+    def moved(k, h):
+        if k == 0:
+            return _posed(prob, beta, rot, s * np.exp(h), R)
+        if k < 4:
+            return _posed(prob, beta, rot, s, axis_angle_to_matrix(h * np.eye(3)[k - 1]) @ R)
+        if k < 7:
+            return _posed(prob, beta, rot, s, R) + h * np.eye(3)[k - 4]
+        if k < 7 + S:
+            return _posed(prob, beta + h * np.eye(S)[k - 7], rot, s, R)
+        delta = np.zeros(3 * len(prob.pose_joints))
+        delta[k - 7 - S] = h
+        return _posed(prob, beta, fit_solver._apply_pose_update(rot, g_rot, prob.pose_joints, delta.reshape(-1, 3)),
+                      s, R)
+
+    for k in range(J.shape[0]):
+        numeric = (moved(k, eps) - moved(k, -eps)) / (2 * eps)
+        np.testing.assert_allclose(J[k].T, numeric, atol=2e-6 * max(1.0, np.abs(numeric).max()), err_msg=f"column {k}")
+
+
+def test_batched_ranking_equals_one_chamfer_per_orientation(model):
+    cfg = fit.FitConfig(n_template=300)
+    prob = fit_solver._Problem(model, cfg)
+    rng = np.random.default_rng(5)
+    pts = model.shaped_vertices("horse")[rng.choice(model.num_vertices, 500, replace=False)]
+    pts = pts @ axis_angle_to_matrix(np.array([0.4, 0.2, 2.0])).T * 3.0 + np.array([1.0, -2.0, 0.5])
+    tree = fit_solver.point_tree(pts, once=True)
+    hyps = fit.orientation_hypotheses(pts)
+    rest = np.broadcast_to(np.eye(3), (NUM_JOINTS, 3, 3)).copy()
+    one_by_one = []
+    for R0 in hyps:
+        s0, _, t0 = fit_solver._moment_similarity(prob, np.zeros(prob.S), rest, R0, pts)
+        d_tx, _, d_xt, _ = fit_solver._chamfer(s0 * prob.v0 @ R0.T + t0, pts, tree)
+        one_by_one.append((d_tx ** 2).mean() + (d_xt ** 2).mean())
+    batched = fit._rank_orientations(prob, prob.v0, rest, hyps, pts, tree)
+    np.testing.assert_allclose(batched, one_by_one, rtol=1e-9)
+    assert list(np.argsort(batched)) == list(np.argsort(one_by_one))
