@@ -24,7 +24,7 @@ it is, in the units of its noise, summed over frames and divided by T:
   (trot scene: shape-only MPJPE 0.61 → 1.01 % bl; 0.34 without the term at all, which the pose pays for).
 - **L_shape** the shared β near the mean of the per-frame β_t: ½ ‖β − β̄‖² / σ_β².
 - **L_cam** (``refine_camera``) E_t is refined too: the estimate's E_t is an observation (σ 1 px across, 0.5 % in
-  depth) and, given the crop boxes, the depth in the *video* camera, E_z · side̅ / side_t, has an acceleration prior
+  depth) and, given the crop boxes, the depth of the root in the *video* camera, (E_z + J_root,z) · side̅ / side_t, has an acceleration prior
   (σ 1 cm/frame²). The crop camera's own depth follows the tight box, which jitters with the legs, so the prior is
   not put on E_z itself (that made the side view worse). The paper keeps E_t fixed; its per-frame depth error is
   what limits side-view KT-PCK (0.77 on the trot scene with the *true* pose and the estimate's E_t).
@@ -229,7 +229,7 @@ def refine_kirin(points, rotmats0: np.ndarray, betas: np.ndarray, cam_t: np.ndar
         if cfg.refine_camera:
             l_cam = 0.5 * ((dE / e_sig) ** 2).sum() / T
             if T >= 3 and zs is not None:
-                z = E[:, 2] * zs
+                z = (E[:, 2] + rest[0, 2]) * zs                  # the root's depth (FK puts it at rest[0])
                 l_cam = l_cam + 0.25 * ((z[2:] - 2 * z[1:-1] + z[:-2]) ** 2).sum() / (cfg.cam_sigma_acc ** 2 * T)
             loss = loss + l_cam
         if use_sil:

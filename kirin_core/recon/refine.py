@@ -136,7 +136,7 @@ class RefineConfig:
     focal: float = FOCAL
     threads: int = 1                 # torch intra-op threads (1: fastest for these small ops, even on 2 cores)
     method: str = "paper"            # "paper" (this module) or "kirin" (:mod:`.prior`: the fields below)
-    steps: int = 150
+    steps: int = 100
     kirin_lr: float = 0.05
     sigma_px: float = 2.0
     sigma_leg_init: float = 0.15
