@@ -29,7 +29,7 @@ def addon():
 @pytest.fixture
 def interactive(monkeypatch):
     """The rules of a window session: only a selected object counts, Auto-Rig needs a selection."""
-    monkeypatch.setattr(operators, "scripted", lambda: False)
+    monkeypatch.setattr(operators.common, "scripted", lambda: False)
 
 
 @pytest.fixture

@@ -24,7 +24,7 @@ out["core_file"] = core.__file__
 out["core_bundled"] = str(importlib.import_module("bl_ext.user_default.kirin._core").bundled_dir())
 out["addon_file"] = addon.__file__
 # the add-on's modules and the core share one KirinError (one core per session)
-out["one_error"] = (importlib.import_module("bl_ext.user_default.kirin.operators").KirinError
+out["one_error"] = (importlib.import_module("bl_ext.user_default.kirin.blender_io").KirinError
                     is importlib.import_module("kirin_core.errors").KirinError)
 body_model = importlib.import_module("kirin_core.body.model")
 model = body_model.load_default_model()
