@@ -41,3 +41,17 @@ def test_an_animal_on_a_plate_is_rigged_upright(horse):
     assert err < 0.06, err
     assert rig.fit.rotation[:, 2] @ [0.0, 0.0, 1.0] > np.cos(np.radians(15.0))
     assert any("flat base" in w for w in rig.warnings)
+
+
+
+
+def test_a_separate_support_piece_is_no_paw():
+    """A base that is its own piece of the mesh is left out whole, also where it pokes above the cut (the suite's
+    husky on a ground patch floated 37 % of its height because of one such vertex); a base fused with the animal
+    keeps the cut."""
+    from kirin_core.rig.autorig import _off_support
+    faces = np.array([[0, 1, 2], [1, 2, 3], [4, 5, 6], [5, 6, 7], [6, 7, 8]])     # piece 0–3, piece 4–8
+    animal = np.array([True, True, True, False, False, False, False, False, True])  # vertex 8: ground above the cut
+    np.testing.assert_array_equal(_off_support(animal, faces), [True, True, True, False] + [False] * 5)
+    fused = np.array([[0, 1, 2], [1, 2, 3], [3, 4, 5], [4, 5, 6], [5, 6, 7], [6, 7, 8]])
+    np.testing.assert_array_equal(_off_support(animal, fused), animal)              # one piece: the cut only

@@ -179,6 +179,20 @@ def floor_offset(rig_vertices: np.ndarray, weights: np.ndarray, bind_rotmats: np
     return float(v[:, 2].min() - zero[:, 2].min())
 
 
+def _off_support(animal: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """``animal`` (the vertices above a found base's cut) without the pieces of the mesh that lie mostly below it:
+    a ground patch or a plate that is its own piece is left out whole, not only up to the cut. A ground patch is
+    uneven, and one of its vertices poking above the cut took a foot's weight; unposed by that foot's skin from a body
+    length away it dropped the standing pose's floor, and the suite's husky on a ground patch floated 37 % of its
+    height above its floor (one stray vertex of 961). A base fused with the animal into one piece keeps the cut."""
+    from .mesh_io import component_labels
+    labels = component_labels(len(animal), np.asarray(faces, np.int64))
+    above = np.bincount(labels, weights=animal.astype(np.float64))
+    support = above / np.maximum(np.bincount(labels), 1) < 0.5       # pieces mostly below the cut ...
+    support[np.argmax(above)] = False                                 # ... but never the animal's own piece
+    return animal & ~support[labels]
+
+
 def rig_mesh(mesh: Mesh, model: BodyModel, *, mode: str = "clean", max_influences: int | None = 4,
              fit_config: FitConfig | None = None, progress: Progress | None = None) -> RigResult:
     """Rig ``mesh`` with ``model``: fit (β̂, θ̂_bind, similarity), then transfer skin weights."""
@@ -229,7 +243,8 @@ def rig_mesh(mesh: Mesh, model: BodyModel, *, mode: str = "clean", max_influence
     # the bind pose by the opposite amount (the mesh stays where it is)
     placement = level.placement.copy()
     rig_vertices = (mesh.vertices - placement[:3, 3]) @ placement[:3, :3] / fit.scale ** 2
-    offset = floor_offset(rig_vertices[animal], weights[animal], level.bind_rotmats, rest)   # (its base is no paw)
+    paws = animal if up_hint is None else _off_support(animal, mesh.faces)
+    offset = floor_offset(rig_vertices[paws], weights[paws], level.bind_rotmats, rest)   # (its base is no paw)
     placement[:3, 3] += fit.scale * offset * level.up
     report(1.0, "rigged")
     return RigResult(vertices=mesh.vertices, faces=mesh.faces, weights=weights, rest_joints=rest,
