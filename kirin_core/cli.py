@@ -43,6 +43,8 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
     ("direct",): ("kirin_core.diffusion.direct", "cli_direct",
                   "direct the animal from a JSON spec: prompt segments joined, a path, in-between, re-do a range"),
     ("bench", "generate"): ("kirin_core.diffusion.bench", "cli_bench", "speed of a 4-second generation, with ratios"),
+    ("bench", "direct"): ("kirin_core.diffusion.bench_direct", "cli_bench_direct",
+                          "directing against its targets: path, marks, joins, skating, semantics, speed"),
     ("recon",): ("kirin_core.recon.commands", "cli_recon", "video folder (estimates, keypoints, masks, tracks) → motion clip (torch)"),
     ("recon-dataset",): ("kirin_core.recon.commands", "cli_recon_dataset",
                          "many video folders + captions → a training dataset (resumable; torch)"),
@@ -204,6 +206,9 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
                          (("--captions",), dict(required=True)), (("--out",), dict(required=True)),
                          (("--model",), dict(default=None)), (("--iters-per-epoch",), dict(type=int, default=50))],
     ("bench", "recon"): [(("--quick",), dict(action="store_true")), (("--json",), dict(action="store_true"))],
+    ("bench", "direct"): [(("--seeds",), dict(type=_count(1, 20), default=2)),
+                          (("--repeats",), dict(type=_count(1, 20), default=3)),
+                          (("--model",), dict(default=None)), (("--json",), dict(action="store_true"))],
 }
 
 

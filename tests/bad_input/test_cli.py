@@ -142,6 +142,8 @@ CASES = [
      "--seconds must be above 0"),
     ("bench-generate-repeats-0", ["bench", "generate", "--repeats", "0"], "--repeats must be from 1"),
     ("bench-generate-threads-0", ["bench", "generate", "--threads", "0"], "--threads must be from 1"),
+    ("bench-direct-seeds-0", ["bench", "direct", "--seeds", "0"], "--seeds: must be from 1"),
+    ("bench-direct-repeats-x", ["bench", "direct", "--repeats", "x"], "--repeats: must be a whole number"),
     ("export-encoders-out-missing", ["export", "encoders", "--out", "{out}/nothere"], "does not exist"),
     ("export-encoders-max-tokens-0", ["export", "encoders", "--out", "{out}", "--max-tokens", "0"], "at least 3"),
     ("template-build-out-folder", ["template", "build", "--out", "{out}/a_dir"], "is a folder"),
