@@ -165,3 +165,37 @@ def test_join_two_takes_keeps_both_and_transitions(gen):
     np.testing.assert_allclose(feats[-(60 - ov // 2):], fb[-(60 - ov // 2):], atol=1e-9)  # and the second
     with pytest.raises(KirinError, match="at most"):
         D.join_features(gen, "x", a, b, seconds=9.0, say=QUIET)
+
+
+def test_a_path_too_fast_or_tight_is_taken_at_the_pace_the_body_allows_or_refused():
+    from kirin_core.diffusion.paths import path_root_features, path_slowdown
+    from kirin_core.diffusion.prompt_limits import MAX_FROUDE, leg_length_for
+    leg = leg_length_for("A dog trots along.")[0]
+    v_max = np.sqrt(MAX_FROUDE * 9.81 * leg)
+    said = []
+    easy, _ = path_root_features(np.array([[0.0, 0.0], [0.0, -4.0]]), 3.0, leg, said.append)
+    assert len(easy) == 60 and not said                                  # 1.3 m/s: as asked, nothing said
+    fast, _ = path_root_features(np.array([[0.0, 0.0], [0.0, -30.0]]), 3.0, leg, said.append)
+    assert len(said) == 1 and "too fast or too tight" in said[0]
+    assert np.abs(fast[:, 2]).max() <= v_max * 1.02 and len(fast) > 60   # the same 30 m, slower, longer
+    u = np.linspace(0, 1, 60)
+    circle = np.stack([np.cos(2 * np.pi * u) - 1, np.sin(2 * np.pi * u)], 1)   # 1 m radius in 2 s: ~1 g
+    tight, _ = path_root_features(circle, 1.5, leg, said.append)
+    lateral = np.linalg.norm(tight[:, 1:], axis=1) * np.abs(tight[:, 0])
+    assert len(said) == 2 and lateral.max() <= 9.81 * 1.05
+    assert path_slowdown(np.array([[0.0, -1.0], [0.0, -1.0]]), np.zeros(2), leg) == 1.0
+    with pytest.raises(KirinError, match="too fast or too tight.*at most 10 s"):
+        path_root_features(np.array([[0.0, 0.0], [0.0, -80.0]]), 3.0, leg, said.append)
+
+
+def test_marks_that_contradict_or_cannot_be_reached_are_refused():
+    with pytest.raises(KirinError, match="Marks 1 and 2 are both at 2 s"):
+        D.check_marks([{"time": 2.0, "at": [1.0, 0.0]}, {"time": 2.0, "at": [0.0, 1.0]}], D._frames(6.0))
+    with pytest.raises(KirinError, match="Marks 1 and 2 are both at 2 s"):
+        D.check_marks([{"time": 2.0, "facing": 0}, {"time": 2.0, "facing": 90}], D._frames(6.0))
+    same = D.check_marks([{"time": 2.0, "at": [1.0, 0.0]}, {"time": 2.0, "facing": 90}], D._frames(6.0))
+    assert len(same) == 2                                              # a place and a heading at one time agree
+    far = D.check_marks([{"time": 1.0, "at": [0.0, -1.0]}, {"time": 2.0, "at": [0.0, -40.0]}], D._frames(6.0))
+    with pytest.raises(KirinError, match="Mark 2 is 39.0 m from where the animal is 1 s before it"):
+        D.check_marks_reachable(far, (0.0, 0.0, 0.0), 0.35)
+    D.check_marks_reachable(far[:1], (0.0, 0.0, 0.0), 0.35)            # 1 m in 1 s: fine

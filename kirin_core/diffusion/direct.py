@@ -30,6 +30,7 @@ from ..errors import KirinError
 from ..motion.clip import MotionClip
 from ..motion.features import FEATURE_DIM, SLICES, encode, initial_state, rot_z, wrap_angle
 from ..motion.generated import FPS
+from .paths import path_root_features
 from .sampler import MAX_SECONDS
 
 OVERLAP = 1.0           # seconds of the previous window held at the start of the next
@@ -103,64 +104,11 @@ def join_mask(frames: int, overlap: int) -> np.ndarray:
 
 
 # ---- a path on the ground ------------------------------------------------------------------------------------------
-def path_root_features(points: np.ndarray, seconds: float | None = None) -> tuple[np.ndarray, tuple[float, float, float]]:
-    """The root blocks that follow ``points`` ((N, 2) ground points, or (N, 3) with times in seconds as the third
-    column): (T, 3) [yaw velocity, velocity x, velocity y] in the features' heading frame, and the start (x, y, ψ)
-    for decoding. Without times the path is walked at an even pace over ``seconds``."""
-    try:
-        p = np.asarray(points, dtype=np.float64)
-    except (TypeError, ValueError):
-        p = np.zeros(0)
-    if p.ndim != 2 or p.shape[1] not in (2, 3) or len(p) < 2 or not np.all(np.isfinite(p)):
-        raise KirinError("A path is a list of at least two finite ground points [x, y] (or [x, y, seconds]).")
-    xy = p[:, :2]
-    seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
-    if seg.sum() < 1e-6:
-        raise KirinError("The path's points are all in one place; give points that go somewhere.")
-    if p.shape[1] == 3:
-        times = p[:, 2] - p[0, 2]
-        if np.any(np.diff(times) <= 0):
-            raise KirinError("The path's times must increase from point to point.")
-    else:
-        if seconds is None or not float(seconds) > 0:
-            raise KirinError("A path without times needs the motion's length in seconds.")
-        times = np.concatenate([[0.0], np.cumsum(seg)]) / seg.sum() * float(seconds)
-    duration = float(times[-1])
-    if duration > MAX_SECONDS:
-        raise KirinError(f"The path takes {duration:g} s; a path is at most {MAX_SECONDS:g} s (join segments for "
-                         "longer shots).")
-    frames = _frames(duration)
-    t = np.arange(frames) / FPS
-    pos = np.stack([np.interp(t, times, xy[:, 0]), np.interp(t, times, xy[:, 1])], 1)
-    # the corners of a polyline smoothed over ±0.25 s, so the heading turns through them instead of snapping; the
-    # window narrows towards the ends (symmetric), so the path still starts and ends on its first and last point
-    width = max(int(round(0.25 * FPS)), 1)
-    half = np.minimum(np.minimum(np.arange(frames), np.arange(frames)[::-1]), width)
-    csum = np.concatenate([np.zeros((1, 2)), np.cumsum(pos, axis=0)], 0)
-    idx = np.arange(frames)
-    pos = (csum[idx + half + 1] - csum[idx - half]) / (2 * half + 1)[:, None]
-    vel = np.diff(pos, axis=0) * FPS
-    vel = np.concatenate([vel, vel[-1:]], 0)
-    speed = np.linalg.norm(vel, axis=1)
-    yaw = np.arctan2(vel[:, 0], -vel[:, 1])            # ψ = 0 faces −Y, ψ > 0 turned left
-    moving = speed > 1e-3
-    first = int(np.argmax(moving))
-    yaw[:first] = yaw[first]
-    for i in range(first + 1, frames):                # standing still: keep the heading it had
-        if not moving[i]:
-            yaw[i] = yaw[i - 1]
-    yaw = yaw[0] + np.concatenate([[0.0], np.cumsum(wrap_angle(np.diff(yaw)))])
-    yaw_rate = np.concatenate([np.diff(yaw) * FPS, [0.0]])
-    local = np.einsum("tba,tb->ta", rot_z(yaw)[:, :2, :2], vel)     # H_t · v (Rz(−ψ) = Rz(ψ)ᵀ)
-    if len(yaw_rate) > 1:
-        yaw_rate[-1] = yaw_rate[-2]
-    return np.concatenate([yaw_rate[:, None], local], 1), (float(pos[0, 0]), float(pos[0, 1]), float(yaw[0]))
-
-
 def path_features(gen, prompt: str, points: np.ndarray, seconds: float | None = None, seed: int = 0, image=None,
                   guidance=None, say: Say = print) -> tuple[np.ndarray, tuple[float, float, float]]:
     """(T, D) features whose root follows ``points`` (see :func:`path_root_features`), and the decoding start."""
-    root, start = path_root_features(points, seconds)
+    from .prompt_limits import leg_length_for
+    root, start = path_root_features(points, seconds, leg_length_for(prompt)[0], say)
     frames = len(root)
     known = np.zeros((frames, FEATURE_DIM))
     known[:, _ROOT] = root
@@ -236,7 +184,35 @@ def check_marks(marks, frames: int) -> list[dict]:
             raise KirinError(f"Mark {i + 1}'s \"facing\" must be a number of degrees.")
         out.append({"frame": k, "at": at, "facing": None if facing is None else np.radians(float(facing)),
                     "pose": m.get("pose")})
+    for i, a in enumerate(out):                   # two marks on one frame must agree
+        for j in range(i + 1, len(out)):
+            b = out[j]
+            if a["frame"] != b["frame"]:
+                continue
+            if a["at"] is not None and b["at"] is not None and not np.allclose(a["at"], b["at"]) or \
+                    a["facing"] is not None and b["facing"] is not None and not np.isclose(a["facing"], b["facing"]):
+                raise KirinError(f"Marks {i + 1} and {j + 1} are both at {a['frame'] / FPS:g} s but ask for "
+                                 "different places or headings; move one of them to another time.")
     return out
+
+
+def check_marks_reachable(marks: Sequence[dict], start: tuple[float, float, float], leg_length: float) -> None:
+    """Refuse position marks the animal cannot run between in the time given (faster than its fastest gallop,
+    Froude :data:`~kirin_core.diffusion.prompt_limits.MAX_FROUDE`): hitting them would slide the body across."""
+    from .prompt_limits import MAX_FROUDE
+    v_max = float(np.sqrt(MAX_FROUDE * 9.81 * max(float(leg_length), 1e-3)))
+    here, then = np.asarray(start[:2], np.float64), 0
+    for i, m in sorted(enumerate(marks), key=lambda im: im[1]["frame"]):
+        if m["at"] is None:
+            continue
+        at = np.asarray(m["at"], np.float64)
+        dt = (m["frame"] - then) / FPS
+        need = float(np.linalg.norm(at - here)) / dt if dt > 0 else np.inf
+        if need > v_max:
+            raise KirinError(f"Mark {i + 1} is {np.linalg.norm(at - here):.1f} m from where the animal is "
+                             f"{dt:g} s before it ({need:.1f} m/s), faster than its fastest gallop (about "
+                             f"{v_max:.1f} m/s); give it more time or a nearer mark.")
+        here, then = at, m["frame"]
 
 
 def marks_features(gen, prompt: str, seconds: float, marks: Sequence[dict], seed: int = 0, image=None,
@@ -261,6 +237,8 @@ def marks_features(gen, prompt: str, seconds: float, marks: Sequence[dict], seed
                     if 0 <= j < frames and w > mask[j, pose_dims[0]]:
                         known[j, pose_dims] = f[pose_dims]
                         mask[j, pose_dims] = w
+    from .prompt_limits import leg_length_for
+    check_marks_reachable(marks, start, leg_length_for(prompt)[0])
     project = marks_projection(marks, start) if any(m["at"] is not None or m["facing"] is not None
                                                     for m in marks) else None
     cond = gen.conditions(prompt, image, say)
@@ -531,5 +509,5 @@ def cli_direct(args) -> int:
 
 __all__ = ["MAX_TOTAL_SECONDS", "OVERLAP", "REDO_EASE", "SPEC_KINDS", "check_marks", "check_spec", "cli_direct",
            "direct", "inbetween_features", "join_features", "join_mask", "load_spec", "marks_features",
-           "marks_projection", "path_features", "path_root_features", "redo_features", "root_track",
+           "check_marks_reachable", "marks_projection", "path_features", "redo_features", "root_track",
            "sequence_features"]

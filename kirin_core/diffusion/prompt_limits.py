@@ -28,7 +28,9 @@ _DEGREES = re.compile(r"\b(\d+(?:\.\d+)?)\s*(?:degrees|degree|deg|°)", re.I)
 _GAIT_WORDS = ((0.1, "very slowly"), (0.5, "at a walk"), (2.5, "at a trot"), (math.inf, "at a gallop"))
 
 
-def _leg_length(prompt: str) -> tuple[float, str]:
+def leg_length_for(prompt: str) -> tuple[float, str]:
+    """The front leg length (m) of the animal a prompt names (the shipped template's preset; a dog's when it names
+    none), and that animal's name."""
     from ..body.model import load_default_model
     from ..data.synth.morphology import morphology
     model = load_default_model()
@@ -47,7 +49,7 @@ def limited_prompt(prompt: str, say: Callable[[str], None] = print) -> str:
     m = _SPEED.search(out)
     if m:
         v = float(m.group(1)) * _UNITS[m.group(2).lower()]
-        h, animal = _leg_length(prompt)
+        h, animal = leg_length_for(prompt)
         v_max = math.sqrt(MAX_FROUDE * 9.81 * h)
         fr = v * v / (9.81 * h)
         if v > v_max:
@@ -72,4 +74,4 @@ def limited_prompt(prompt: str, say: Callable[[str], None] = print) -> str:
     return out
 
 
-__all__ = ["MAX_FROUDE", "MAX_REVOLUTIONS", "limited_prompt"]
+__all__ = ["MAX_FROUDE", "MAX_REVOLUTIONS", "leg_length_for", "limited_prompt"]
