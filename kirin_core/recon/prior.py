@@ -150,8 +150,9 @@ def refine_kirin(points, rotmats0: np.ndarray, betas: np.ndarray, cam_t: np.ndar
                  weights: np.ndarray, size: tuple[int, int], cfg, masks: np.ndarray | None = None, progress=None,
                  box_sides: np.ndarray | None = None):
     """Kirin's refinement (module docstring); same inputs and result type as :func:`.refine.refine`. ``box_sides``
-    (T,): the crop boxes' sides in video pixels; with them the acceleration prior on the camera applies to the depth
-    in the video camera, E_z / side_t (the crop camera's depth follows the box size, which jitters with the legs)."""
+    (T,): the crop boxes' sides in video pixels; with them the camera's acceleration prior applies to the root's
+    depth in the video camera (the crop camera's depth follows the box size, which jitters with the legs).
+    ``steps=0`` returns the initial estimate (mean shape)."""
     import torch
     from ..body import torch_ops as TO
     from .camera import project_torch
@@ -259,7 +260,7 @@ def refine_kirin(points, rotmats0: np.ndarray, betas: np.ndarray, cam_t: np.ndar
         R = (R0 @ so3_exp(delta)).numpy().copy()
         b = beta.detach().numpy().copy()
         cam = (E0 + dE).numpy().copy()
-        terms = {"kp": float(l_kp), "init": float(l_init), "acc": float(l_acc), "hinge": float(l_hinge),
+        terms = {} if cfg.steps < 1 else {"kp": float(l_kp), "init": float(l_init), "acc": float(l_acc), "hinge": float(l_hinge),
                  "shape": float(l_shape), "sil": float(l_sil) if use_sil else 0.0,
                  "leg_swaps": int(swaps.sum())}
     if not (np.all(np.isfinite(R)) and np.all(np.isfinite(b))):

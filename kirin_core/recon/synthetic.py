@@ -98,14 +98,14 @@ def shape_offset(model, beta0: np.ndarray, noise: np.ndarray) -> np.ndarray:
 
 
 def make_scene(seed: int = 0, seconds: float = 5.0, category: str = "dog", model=None, keypoint_set: str = "ap10k",
-               program=None, queries: str = "kirin", beta: np.ndarray | None = None, swaps: float = 0.0
-               ) -> tuple[VideoInputs, dict]:
+               program=None, queries: str = "kirin", beta: np.ndarray | None = None, swaps: float = 0.0,
+               init_noise: float = 1.0) -> tuple[VideoInputs, dict]:
     """A synthetic video and its truth (module docstring). ``queries``: ``"kirin"`` (the tracker queried at
     :func:`~.translation.tracker_queries`) or ``"grid"`` (the paper's plain 10 × 10 grid); ``beta``: the animal's
     shape instead of the preset with :func:`shape_offset` (the random draws are the same either way, so the rest of
     the scene is too); ``swaps``: the fraction of frames whose detections have the left and right labels of the fore
     or of the hind legs exchanged (a side-on detector's typical confusion; own random stream, ``truth["swapped"]``
-    (T, 2) says which)."""
+    (T, 2) says which); ``init_noise`` scales the initial estimate's joint-rotation errors (the same draws)."""
     from ..body.model import load_default_model
     from ..data.synth import Segment, synthesize
     from ..errors import KirinError
@@ -194,7 +194,7 @@ def make_scene(seed: int = 0, seconds: float = 5.0, category: str = "dog", model
             swapped[t, k] = True
 
     # ---- initial estimate ----
-    sig = _joint_sigma()
+    sig = _joint_sigma() * float(init_noise)
     t_axis = np.arange(T) / clip.fps
     bias = np.zeros((T, len(sig), 3))
     for _ in range(2):
