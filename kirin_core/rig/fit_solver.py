@@ -160,11 +160,13 @@ def _jacobian(prob: _Problem, beta, rot, s, R, free_pose: bool):
     else:
         v_t = prob.v0_t + np.tensordot(beta, prob.dirs_t, axes=(0, 0))      # (3, v)
         jt = prob.j0 + np.einsum("sjc,s->jc", prob.jdirs, beta)
-        g_rot, g_pos = forward_kinematics(rot, jt)
+        # one FK pass for the joints and the S shape directions of their positions (∂p_j/∂β_s: FK of jdirs_s)
+        g_all, p_all = forward_kinematics(np.broadcast_to(rot, (S + 1,) + rot.shape),
+                                          np.concatenate([jt[None], prob.jdirs]))
+        g_rot, g_pos, dpos = g_all[0], p_all[0], p_all[1:]
         tr = skinning_transforms(g_rot, g_pos, jt)                           # (35, 3, 4)
         # β: s·R·(M_v · dirs_v + Σ_j w_vj ∂b_j/∂β) (module docstring); b_j = p_j − G_j J_j, so
         # ∂b_j/∂β_s = ∂p_j − G_j jdirs_sj.
-        _, dpos = forward_kinematics(np.broadcast_to(rot, (S,) + rot.shape), prob.jdirs)      # (S, 35, 3)
         db = (dpos - np.einsum("jab,sjb->sja", g_rot, prob.jdirs)) @ sr.T                     # s·R·∂b, (S, 35, 3)
         blend = (np.einsum("ab,jbc->jac", sr, g_rot).reshape(NUM_JOINTS, 9).T @ prob.w_t).reshape(3, 3, nv)
         jb = J[7:7 + S]
