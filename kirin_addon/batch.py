@@ -412,6 +412,7 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
     from kirin_core.body.model import load_default_model
     from kirin_core.diffusion.direct import direct
     from kirin_core.fileio import check_input_file
+    from kirin_core.request import GenerationRequest
     import bpy
 
     from . import autorig, blender_io, export, takes
@@ -449,12 +450,12 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
         if prompts:
             image = job.get("image") and str(_resolve(job["image"], base))
             mdl = job.get("model") and str(_resolve(job["model"], base))
-            for p in prompts:
-                clips += takes.generate_clips(p, image, seconds=float(job.get("seconds", 4.0)),
-                                              seed=int(job.get("seed", 0)), guidance=job.get("guidance"),
-                                              variations=int(job.get("variations", 1)),
-                                              flight_guidance=job.get("flight_guidance"), say=lambda m: None,
-                                              model=mdl)
+            requests = [GenerationRequest(prompt=p, image=image, seconds=float(job.get("seconds", 4.0)),
+                                          seed=int(job.get("seed", 0)), guidance=job.get("guidance"),
+                                          variations=int(job.get("variations", 1)),
+                                          flight_guidance=job.get("flight_guidance")) for p in prompts]
+            for request in requests:          # (every prompt checked before the first is generated)
+                clips += takes.generate_clips(request, say=lambda m: None, model=mdl)
         elif job.get("direct") is not None:
             mdl = job.get("model") and str(_resolve(job["model"], base))
             clips = [direct(takes.generator(mdl), job["direct"], base=base,

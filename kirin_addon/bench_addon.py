@@ -22,6 +22,7 @@ import bpy
 import numpy as np
 
 from kirin_core.errors import KirinError
+from kirin_core.request import GenerationRequest
 
 from . import autorig, blender_io, export, takes
 from .bench_rig import _bench_mesh
@@ -124,7 +125,8 @@ def bench_demo(folder: Path, vertices: int = 50_000) -> dict:
     t_rig = time.perf_counter() - t0
     t1 = time.perf_counter()
     try:
-        clip = takes.generate_clips("a horse walks forward", seconds=4.0, say=lambda m: None)[0]
+        clip = takes.generate_clips(GenerationRequest(prompt="a horse walks forward", seconds=4.0),
+                                    say=lambda m: None)[0]
         motion = "generated"
     except KirinError as exc:
         j = model.rest_joints(None)

@@ -122,9 +122,12 @@ def _motion(joints, seconds: float, say) -> tuple[np.ndarray, np.ndarray, str]:
     """The demo's motion: generated from the default prompt when the denoiser is shipped, else the walk cycle."""
     from kirin_core.motion.resample import resample
     from kirin_core.motion.retarget import clip_onto_skeleton
+    from kirin_core.pipeline import clamp_seconds
+    from kirin_core.request import GenerationRequest
     from .takes import generate_clips
     try:
-        clip = generate_clips(DEFAULT_PROMPT, seconds=min(max(seconds, 1.0), 10.0), say=lambda m: None)[0]
+        request = GenerationRequest(prompt=DEFAULT_PROMPT, seconds=clamp_seconds(seconds, say=lambda m: None))
+        clip = generate_clips(request, say=lambda m: None)[0]
     except KirinError as exc:
         say(f"kirin demo: generation unavailable ({exc}); using the built-in walk cycle.")
         rot, root = _walk.walk_cycle(joints, seconds, fps=FPS)

@@ -18,6 +18,7 @@ import numpy as np
 
 from kirin_core.errors import KirinError
 from kirin_core.pipeline import MOTION_SUFFIXES
+from kirin_core.request import GenerationRequest
 
 from . import blender_io
 
@@ -65,16 +66,12 @@ def generator(model: str | None = None):
         return _generator
 
 
-def generate_clips(prompt: str, image: str | None = None, seconds: float = 4.0, seed: int = 0,
-                   guidance: float | None = None, variations: int = 1, say: Callable[[str], None] = print,
-                   model: str | None = None, flight_guidance: float | None = None) -> list:
-    """Prompt (+ image) → ``variations`` MotionClips through the ONNX path (:func:`kirin_core.pipeline.generate_clips`;
-    its input checks run before the models are loaded)."""
-    from kirin_core import pipeline
-    pipeline.check_generation_inputs(prompt, image, guidance, variations, flight_guidance)
-    clips, _ = pipeline.generate_clips(generator(model), prompt, image or None, seconds, seed=int(seed),
-                                       guidance=guidance, variations=int(variations), say=say,
-                                       flight_guidance=flight_guidance)
+def generate_clips(request: GenerationRequest, say: Callable[[str], None] = print,
+                   model: str | None = None) -> list:
+    """A checked :class:`kirin_core.request.GenerationRequest` → ``request.variations`` MotionClips through the ONNX
+    path (:func:`kirin_core.pipeline.generate`) with the cached :func:`generator`."""
+    from kirin_core.pipeline import generate
+    clips, _ = generate(request, generator(model), say=say)
     return clips
 
 

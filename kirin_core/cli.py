@@ -38,7 +38,7 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
     ("train",): ("kirin_core.diffusion.train", "cli_train", "train the motion denoiser from a config file (torch)"),
     ("export", "denoiser"): ("kirin_core.diffusion.export_onnx", "cli_export",
                              "export a denoiser checkpoint as a one-step ONNX graph + config json (torch)"),
-    ("generate",): ("kirin_core.diffusion.generate", "cli_generate",
+    ("generate",): ("kirin_core.pipeline", "cli_generate",
                     "prompt (+ image) → motion clip .npz/.bvh through the ONNX run-time path"),
     ("direct",): ("kirin_core.diffusion.direct", "cli_direct",
                   "direct the animal from a JSON spec: prompt segments joined, a path, in-between, re-do a range"),

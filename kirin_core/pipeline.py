@@ -5,18 +5,21 @@ operators all call. The Blender side only adds what needs Blender (import, armat
 bpy-free and torch-free:
 
 * :func:`load_motion` — a MotionClip from our ``.npz`` or a BVH (retargeted onto the 35 joints);
-* :func:`generate_clips` — prompt (+ image) → MotionClips through the ONNX run-time path, with every bad-input
-  rule of ``kirin generate`` in one place (empty prompt and no image, guidance ≤ 0, variations < 1, lengths
-  clamped to 1–10 s with a message, long prompts truncated with a message, a missing image);
-* :func:`rig_mesh` and :func:`clip_onto_rig` — the auto-rig and the retarget of a clip onto a rig's skeleton.
+* :func:`generate` — a :class:`~kirin_core.request.GenerationRequest` (checked once, where the CLI, the batch or the
+  operator made it) → MotionClips through the ONNX run-time path: the prompt's non-quadrupeds and over-the-limit
+  speeds and turns rewritten (said so), the length clamped to :data:`MIN_SECONDS`–:data:`MAX_SECONDS` (said so),
+  then encode → sample → decode; the generator is loaded on demand when none is given;
+* :func:`generate_clips` — the same from loose arguments (it makes the request);
+* :func:`cli_generate` — ``kirin generate``.
 """
 from __future__ import annotations
 
-import math
 import os
 from typing import Callable
 
 from .errors import KirinError
+from .request import (MAX_FLIGHT_GUIDANCE, MAX_GUIDANCE, MAX_SECONDS, MAX_SEED, MAX_STEPS, MAX_VARIATIONS,  # noqa: F401
+                      MIN_SECONDS, GenerationRequest, check_generation_inputs)
 
 MOTION_SUFFIXES = (".npz", ".bvh")
 
@@ -40,80 +43,44 @@ def load_motion(path: str | os.PathLike):
     raise KirinError(f"{p.name} is not a motion file Kirin reads (.npz clip or .bvh).")
 
 
-# Bounds of the numeric settings (issue 20: guidance 1e9 sent the root 45 km in 2 s, 1000 variations ran for minutes
-# and gigabytes). Guidance far above the 1.5 the shipped model is tuned at only exaggerates; 16 variations is a
-# generous batch for one request; seeds are numpy's 32-bit seeds; steps are the 1000 training steps at most.
-MAX_GUIDANCE = 20.0
-MAX_FLIGHT_GUIDANCE = 20.0
-MAX_VARIATIONS = 16
-MAX_SEED = 2 ** 32 - 1
-MAX_STEPS = 1000
+def clamp_seconds(seconds: float, say: Callable[[str], None] = print) -> float:
+    """A finite length clamped to :data:`MIN_SECONDS`–:data:`MAX_SECONDS`, the change said in one sentence."""
+    s = float(seconds)
+    if s > MAX_SECONDS:
+        say(f"kirin: {s:g} s is longer than the model's {MAX_SECONDS:g} s; generating {MAX_SECONDS:g} s.")
+        return MAX_SECONDS
+    if s < MIN_SECONDS:
+        say(f"kirin: {s:g} s is shorter than {MIN_SECONDS:g} s; generating {MIN_SECONDS:g} s.")
+        return MIN_SECONDS
+    return s
 
 
-def _number(value, name: str, integer: bool = False) -> float:
-    """``value`` as a finite number, or one sentence naming the setting."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise KirinError(f"The {name} must be a number; got {value!r}.") from None
-    if not math.isfinite(v) or (integer and v != int(v)):
-        raise KirinError(f"The {name} must be a finite {'whole ' if integer else ''}number; got {value!r}.")
-    return v
-
-
-def check_generation_inputs(prompt: str | None, image: str | os.PathLike | None = None,
-                            guidance: float | None = None, variations: int = 1,
-                            flight_guidance: float | None = None, seed: int | None = None,
-                            steps: int | None = None) -> str:
-    """The bad-input rules of generation, checked before any model is loaded; returns the normalised prompt."""
-    if prompt is not None and not isinstance(prompt, str):
-        raise KirinError(f"The prompt must be text, not {type(prompt).__name__}.")
-    prompt = " ".join((prompt or "").split())
-    if image:
-        from .fileio import check_input_file
-        check_input_file(image, "image")
-    if not prompt and not image:
-        raise KirinError("The prompt is empty and there is no image; give a prompt or an image of the animal.")
-    if guidance is not None and not 0 < _number(guidance, "guidance scale") <= MAX_GUIDANCE:
-        raise KirinError(f"The guidance scale must be above 0 and at most {MAX_GUIDANCE:g}; got {guidance}.")
-    if flight_guidance is not None and not 0 <= _number(flight_guidance, "flight guidance") <= MAX_FLIGHT_GUIDANCE:
-        raise KirinError(f"The flight guidance must be from 0 to {MAX_FLIGHT_GUIDANCE:g}; got {flight_guidance}.")
-    if not 1 <= _number(variations, "number of variations", integer=True) <= MAX_VARIATIONS:
-        raise KirinError(f"The number of variations must be from 1 to {MAX_VARIATIONS}; got {variations}.")
-    if seed is not None and not 0 <= _number(seed, "seed", integer=True) <= MAX_SEED:
-        raise KirinError(f"The seed must be a whole number from 0 to {MAX_SEED}; got {seed}.")
-    if steps is not None and not 1 <= _number(steps, "number of sampling steps", integer=True) <= MAX_STEPS:
-        raise KirinError(f"The number of sampling steps must be from 1 to {MAX_STEPS}; got {steps}.")
-    return prompt
-
-
-def generate_clips(generator, prompt: str | None, image: str | os.PathLike | None = None, seconds: float = 4.0,
-                   seed: int = 0, guidance: float | None = None, variations: int = 1, steps: int | None = None,
-                   skeleton="generated", say: Callable[[str], None] = print, lock: bool = True,
-                   method: str | None = None, flight_guidance: float | None = None,
-                   progress: Callable[[float, str], None] | None = None) -> tuple[list, object]:
-    """Prompt (+ image) → ``variations`` MotionClips with a loaded :class:`kirin_core.diffusion.generate.Generator`,
-    foot-locked unless ``lock`` is False (:mod:`kirin_core.motion.footlock`).
+def generate(request: GenerationRequest, generator=None, *, model: str | os.PathLike | None = None,
+             skeleton="generated", say: Callable[[str], None] = print, lock: bool = True,
+             progress: Callable[[float, str], None] | None = None) -> tuple[list, object]:
+    """A checked request → ``request.variations`` MotionClips with ``generator`` (a loaded
+    :class:`kirin_core.diffusion.generate.Generator`; loaded from ``model`` when None), foot-locked unless ``lock``
+    is False (:mod:`kirin_core.motion.footlock`).
 
     ``progress(fraction, message)`` is called as the work advances: encoding the conditions (to 5 %), every
     denoising step (to 85 %), decoding each clip (to 100 %) — see :data:`GENERATE_STAGES`. It may raise to cancel.
 
     Returns (clips, conditions) — the conditions say which mode ran (text, image or text+image)."""
-    from .diffusion.generate import clamp_seconds
-
     from .diffusion.prompt_animals import quadruped_prompt
     from .diffusion.prompt_limits import limited_prompt
-    prompt = quadruped_prompt(check_generation_inputs(prompt, image, guidance, variations, flight_guidance, seed,
-                                                      steps), say)
-    prompt = limited_prompt(prompt, say)
-    seconds = clamp_seconds(seconds, say)
+    if generator is None:
+        from .diffusion.generate import Generator
+        generator = Generator(model)
+    r = request
+    prompt = limited_prompt(quadruped_prompt(r.prompt, say), say)
+    seconds = clamp_seconds(r.seconds, say)
     report = progress or (lambda f, m: None)
     (c0, c1), (s0, s1), (d0, d1) = GENERATE_STAGES.values()
-    report(c0, "encoding the prompt" + (" and the image" if image else ""))
-    cond = generator.conditions(prompt, image or None, say)
+    report(c0, "encoding the prompt" + (" and the image" if r.image else ""))
+    cond = generator.conditions(prompt, r.image, say)
     report(c1, "sampling motion")
-    feats = generator.features(cond, seconds, seed=int(seed), guidance=guidance, variations=int(variations),
-                               steps=steps, method=method, flight_guidance=flight_guidance,
+    feats = generator.features(cond, seconds, seed=r.seed, guidance=r.guidance, variations=r.variations,
+                               steps=r.steps, method=r.method, flight_guidance=r.flight_guidance,
                                progress=lambda i, n: report(s0 + (s1 - s0) * i / n, f"sampling step {i}/{n}"))
     report(d0, "decoding the motion")
     clips = generator.clips(feats, skeleton, prompt=prompt, lock=lock,
@@ -121,21 +88,44 @@ def generate_clips(generator, prompt: str | None, image: str | os.PathLike | Non
     return clips, cond
 
 
-# The share of :func:`generate_clips`' progress each stage spans. Measured with the shipped model, one thread, 6 s and
+def generate_clips(generator, prompt: str | None, image: str | os.PathLike | None = None, seconds: float = 4.0,
+                   seed: int = 0, guidance: float | None = None, variations: int = 1, steps: int | None = None,
+                   skeleton="generated", say: Callable[[str], None] = print, lock: bool = True,
+                   method: str | None = None, flight_guidance: float | None = None,
+                   progress: Callable[[float, str], None] | None = None) -> tuple[list, object]:
+    """:func:`generate` from loose arguments: makes the :class:`GenerationRequest` (its checks) and runs it."""
+    request = GenerationRequest(prompt=prompt, image=image or None, seconds=seconds, seed=seed, guidance=guidance,
+                                variations=variations, steps=steps, flight_guidance=flight_guidance, method=method)
+    return generate(request, generator, skeleton=skeleton, say=say, lock=lock, progress=progress)
+
+
+# The share of :func:`generate`'s progress each stage spans. Measured with the shipped model, one thread, 6 s and
 # 2 variations: encoding 0.03 s, 50 sampling steps 2.5 s (0.04–0.11 s each), decoding + foot lock 0.46 s.
 GENERATE_STAGES = {"encode": (0.0, 0.05), "sample": (0.05, 0.85), "decode": (0.85, 1.0)}
 
 
-def rig_mesh(mesh, model=None, **kwargs):
-    """Auto-rig a checked mesh (:mod:`kirin_core.rig.autorig`) with the shipped template by default."""
-    from .rig.autorig import rig_mesh as _rig
-    if model is None:
-        from .body.model import load_default_model
-        model = load_default_model()
-    return _rig(mesh, model, **kwargs)
+def cli_generate(args) -> int:
+    """``kirin generate``: the request from the arguments (checked before anything loads), every output path checked,
+    then the model loaded and the clips written."""
+    import sys
 
+    from .diffusion.generate import Generator, output_paths, save_clip
+    from .fileio import check_writable
 
-def clip_onto_rig(clip, rest_joints, in_place: bool = False):
-    """Local rotations and root translation of ``clip`` on a skeleton (leg-length-scaled root motion)."""
-    from .motion.retarget import clip_onto_skeleton
-    return clip_onto_skeleton(clip, rest_joints, in_place=in_place)
+    def say(msg: str) -> None:
+        print(msg, file=sys.stderr)
+    request = GenerationRequest(prompt=args.prompt, image=args.image, seconds=args.seconds, seed=args.seed,
+                                guidance=args.guidance, variations=args.variations, steps=args.steps,
+                                flight_guidance=getattr(args, "flight_guidance", None),
+                                method=getattr(args, "method", None))
+    paths = output_paths(args.out, request.variations)
+    for p in paths:                    # every output checked before the model loads and minutes of sampling
+        check_writable(p, args.overwrite, make_parents=True)
+    clips, cond = generate(request, Generator(args.model), skeleton=args.skeleton, say=say,
+                           lock=not args.no_foot_lock)
+    for c, p in zip(clips, paths):
+        p.parent.mkdir(parents=True, exist_ok=True)
+        save_clip(c, p, args.overwrite)
+    what = ", ".join(str(p) for p in paths)
+    print(f"{what}: {len(clips)} clip(s) of {clips[0].duration:.2f} s ({cond.mode}, seed {request.seed}).")
+    return 0

@@ -41,27 +41,26 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
         return True if why is None else _poll_fail(cls, why)
 
     def _settings(self, context):
-        from kirin_core.fileio import check_input_file
-        from kirin_core.pipeline import check_generation_inputs
+        """The Kirin rig and the run's settings: ``request`` (the :class:`~kirin_core.request.GenerationRequest`,
+        checked as it is made), the model, and for a path or marks the direct spec."""
+        from kirin_core.request import GenerationRequest
         p = context.scene.kirin
         arm = kirin_armature(context)
         if arm is None:
             raise KirinError(NEED_RIG)
-        prompt = " ".join((self.prompt or p.prompt).split())
         image = bpy.path.abspath(p.image_path) if p.use_image and p.image_path.strip() else None
         if p.use_image and not image:           # no picture given: render one of the animal
             image = render_reference(context, arm)
             p.image_path = image
-        if image:
-            image = str(check_input_file(image, "image"))
-        if not prompt and not image:
-            raise KirinError("The prompt is empty; type what the animal should do.")
+        request = GenerationRequest(prompt=self.prompt or p.prompt, image=image, seconds=self.seconds or p.seconds,
+                                    seed=p.seed, guidance=p.guidance, variations=p.variations,
+                                    flight_guidance=p.jump_guidance)
         from ..takes import model_settings
-        s = dict(prompt=prompt, image=image, seconds=self.seconds or p.seconds, seed=p.seed,
-                 guidance=p.guidance, flight_guidance=p.jump_guidance, variations=p.variations,
+        s = dict(request=request, prompt=request.prompt, image=request.image, seconds=request.seconds,
+                 seed=request.seed, guidance=request.guidance, variations=request.variations,
                  model=bpy.path.abspath(self.model) if self.model else model_settings()[0])
-        check_generation_inputs(prompt, image, s["guidance"], s["variations"], s["flight_guidance"])
-        spec, notes = directed_spec(context, arm, prompt, s["seconds"], s["seed"], s["guidance"], image)
+        spec, notes = directed_spec(context, arm, request.prompt, request.seconds, request.seed, request.guidance,
+                                    request.image)
         if spec is not None:              # a path or marks: one take, decoded to land on the scene's points
             what = "path" if "path" in spec else "marks"
             if p.root_motion == "IN_PLACE":
@@ -79,7 +78,7 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
     @classmethod
     def _clips(cls, s: dict, say, prog: _Progress) -> list:
         """The worker's half: the model (cached after the first run), then the core's generation with progress."""
-        from kirin_core.pipeline import generate_clips
+        from kirin_core.pipeline import generate
         from .. import takes
         prog.span(0, 1).report(0.0, "loading the motion model")
         gen = takes.generator(s["model"])
@@ -89,10 +88,7 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
                                  progress=prog.span(cls.LOAD, cls.CORE).report)
             return [clip]
         prog.report(cls.LOAD, "encoding the prompt")
-        clips, _ = generate_clips(
-            gen, s["prompt"], s["image"] or None, s["seconds"], seed=int(s["seed"]), guidance=s["guidance"],
-            variations=int(s["variations"]), say=say, flight_guidance=s["flight_guidance"],
-            progress=prog.span(cls.LOAD, cls.CORE).report)
+        clips, _ = generate(s["request"], gen, say=say, progress=prog.span(cls.LOAD, cls.CORE).report)
         return clips
 
     def _bake_one(self, context, arm, clip, name, s) -> object:

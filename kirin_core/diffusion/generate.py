@@ -1,13 +1,14 @@
-"""``kirin generate``: prompt (+ image) → motion clip(s) through the run-time path (encoders and denoiser in ONNX,
-numpy sampler, feature decoding). No torch.
+"""The run-time generator: prompt (+ image) → features → motion clip(s) through the ONNX path (encoders and
+denoiser in ONNX, numpy sampler, feature decoding). No torch.
 
-Bad input (DESIGN.md §11), one sentence each: no prompt and no image; a prompt longer than the text encoder's 32
-tokens is truncated (said so); a length ≤ 0 or > 10 s (or under 1 s) is clamped to 1…10 s (said so); guidance ≤ 0;
-flight guidance < 0; a missing or mismatched model file; an existing output (``--overwrite``).
+:class:`Generator` holds the loaded models; :func:`kirin_core.pipeline.generate` drives it with a checked
+:class:`kirin_core.request.GenerationRequest` (the request's bad-input rules are not repeated here). Said here: a
+prompt longer than the text encoder's 32 tokens is truncated; an image without a prompt. Refused here: a missing or
+mismatched model file. ``kirin generate`` is :func:`kirin_core.pipeline.cli_generate`; it writes its clips with
+:func:`output_paths` and :func:`save_clip`.
 """
 from __future__ import annotations
 
-import math
 import os
 from pathlib import Path
 from typing import Callable
@@ -19,22 +20,7 @@ from ..motion.clip import MotionClip
 from ..motion.generated import FPS, generated_clip
 from .conditions import encoder_tag, get_encoders, stack_text
 from .onnx_model import OnnxDenoiser, load_model
-from .sampler import MAX_SECONDS, Conditions
-
-MIN_SECONDS = 1.0
-
-
-def clamp_seconds(seconds: float, say: Callable[[str], None] = print) -> float:
-    s = float(seconds)
-    if not math.isfinite(s):
-        raise KirinError(f"The length must be a number of seconds; got {seconds}.")
-    if s > MAX_SECONDS:
-        say(f"kirin: {s:g} s is longer than the model's {MAX_SECONDS:g} s; generating {MAX_SECONDS:g} s.")
-        return MAX_SECONDS
-    if s < MIN_SECONDS:
-        say(f"kirin: {s:g} s is shorter than {MIN_SECONDS:g} s; generating {MIN_SECONDS:g} s.")
-        return MIN_SECONDS
-    return s
+from .sampler import Conditions
 
 
 class Generator:
@@ -51,15 +37,11 @@ class Generator:
             print(f"kirin: warning: the denoiser was trained with other encoder files ({want}) than the ones in "
                   f"models/ ({encoder_tag(kind)}); results may be poor.", file=sys.stderr)
 
-    def conditions(self, prompt: str, image: str | os.PathLike | None,
+    def conditions(self, prompt: str | None, image: str | os.PathLike | None,
                    say: Callable[[str], None] = print) -> Conditions:
-        if prompt is None:
-            prompt = ""
-        if not isinstance(prompt, str):
-            raise KirinError(f"The prompt must be text, not {type(prompt).__name__}.")
-        prompt = " ".join(prompt.split())
-        if not prompt and image is None:
-            raise KirinError("Give a prompt or an image (--prompt TEXT and/or --image PNG); both are empty.")
+        """The encoded conditions of a checked prompt and image (:class:`kirin_core.request.GenerationRequest` or
+        :func:`kirin_core.request.check_generation_inputs` checked them); an over-long prompt is truncated, said."""
+        prompt = prompt or ""
         z_text = mask = None
         if prompt:
             toks, truncated = self.text_enc.encode_with_truncation([prompt])
@@ -71,8 +53,6 @@ class Generator:
             say("kirin: no prompt; generating from the image alone.")
         z_img = None
         if image is not None:
-            from ..fileio import check_input_file
-            check_input_file(image, "image")
             z_img = self.image_enc.encode([image])[0]
         return Conditions(z_text, mask, z_img)
 
@@ -110,6 +90,7 @@ class Generator:
 
 
 def output_paths(out: str | os.PathLike, k: int) -> list[Path]:
+    """The files ``k`` clips are written to: ``out`` itself for one, ``<stem>_NN<suffix>`` for more."""
     out = Path(out)
     if out.suffix.lower() not in (".npz", ".bvh"):
         raise KirinError(f"The output {out} must end in .npz (Kirin clip) or .bvh.")
@@ -119,6 +100,7 @@ def output_paths(out: str | os.PathLike, k: int) -> list[Path]:
 
 
 def save_clip(clip: MotionClip, path: Path, overwrite: bool) -> None:
+    """Write ``clip`` as a Kirin clip ``.npz`` or a BVH, by the path's suffix."""
     if path.suffix.lower() == ".bvh":
         from ..motion.bvh import write_bvh
         write_bvh(clip, path, overwrite=overwrite)
@@ -126,29 +108,4 @@ def save_clip(clip: MotionClip, path: Path, overwrite: bool) -> None:
         clip.save(path, overwrite=overwrite)
 
 
-def cli_generate(args) -> int:
-    import sys
-
-    def say(msg: str) -> None:
-        print(msg, file=sys.stderr)
-    from ..pipeline import check_generation_inputs, generate_clips
-    flight_guidance = getattr(args, "flight_guidance", None)
-    check_generation_inputs(args.prompt, args.image, args.guidance, args.variations, flight_guidance, args.seed,
-                            args.steps)
-    from ..fileio import check_writable
-    paths = output_paths(args.out, args.variations)
-    for p in paths:                    # every output checked before the model loads and minutes of sampling
-        check_writable(p, args.overwrite, make_parents=True)
-    clips, cond = generate_clips(Generator(args.model), args.prompt, args.image, args.seconds, seed=args.seed,
-                                 guidance=args.guidance, variations=args.variations, steps=args.steps,
-                                 skeleton=args.skeleton, say=say, lock=not args.no_foot_lock,
-                                 method=getattr(args, "method", None), flight_guidance=flight_guidance)
-    for c, p in zip(clips, paths):
-        p.parent.mkdir(parents=True, exist_ok=True)
-        save_clip(c, p, args.overwrite)
-    what = ", ".join(str(p) for p in paths)
-    print(f"{what}: {len(clips)} clip(s) of {clips[0].duration:.2f} s ({cond.mode}, seed {args.seed}).")
-    return 0
-
-
-__all__ = ["Generator", "clamp_seconds", "cli_generate", "output_paths"]
+__all__ = ["Generator", "output_paths", "save_clip"]

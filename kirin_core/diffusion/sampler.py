@@ -23,10 +23,10 @@ from ..motion.events import FlightPrior, flight_signal
 from ..motion.features import FEATURE_DIM, SLICES, FeatureStats
 from ..motion.gait_phase import StrideModel, front_leg_length, phase_features, predicted_clock
 from ..motion.generated import FPS
+from ..request import MAX_SECONDS, check_flight_guidance, check_guidance, check_variations
 from .conditions import IMAGE_DIM, TEXT_DIM
 from .gaussian import DEFAULT_SAMPLE_STEPS, guide, make_schedule, sample_loop
 
-MAX_SECONDS = 10.0
 StepFn = Callable[[dict], np.ndarray]
 PHASE_STREAM = 0x9A5E
 FLIGHT_STREAM = 0xF1E7
@@ -146,13 +146,9 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
     are held and the network fills the rest consistently with them; a mask easing from 1 to 0 joins them smoothly.
     ``project`` maps (K, T, D) denormalised features onto a constraint set (a mark's position or heading) and is
     applied to every step's x̂0 after the hold, and to the result."""
-    if not guidance > 0:
-        raise KirinError(f"The guidance scale must be positive; got {guidance}.")
-    if not flight_guidance >= 0:
-        raise KirinError(f"The flight guidance must be zero or positive; got {flight_guidance}.")
-    k = int(variations)
-    if k < 1:
-        raise KirinError(f"The number of variations must be at least 1; got {variations}.")
+    check_guidance(guidance)                  # the request's rules (kirin_core.request), for direct callers too
+    check_flight_guidance(flight_guidance)
+    k = check_variations(variations)
     frames = int(frames)
     base = guided_batch(cond, k)
     sched = make_schedule(train_steps, steps, kind=schedule)

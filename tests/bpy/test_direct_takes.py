@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from kirin_addon import blender_io, takes
+from kirin_core.request import GenerationRequest
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -36,8 +37,10 @@ def _pose_track(arm, action, frames):
 
 def test_redo_a_range_and_join_two_takes(rig, tmp_path):
     arm, mesh = rig
-    walk = takes.generate_clips("A dog walks forward.", seconds=5.0, seed=1, say=lambda m: None)[0]
-    sit = takes.generate_clips("A dog sits down.", seconds=3.0, seed=2, say=lambda m: None)[0]
+    walk = takes.generate_clips(GenerationRequest(prompt="A dog walks forward.", seconds=5.0, seed=1),
+                                say=lambda m: None)[0]
+    sit = takes.generate_clips(GenerationRequest(prompt="A dog sits down.", seconds=3.0, seed=2),
+                               say=lambda m: None)[0]
     a = takes.bake_take(arm, walk, "walk")
     b = takes.bake_take(arm, sit, "sit")
     back = takes.take_clip(a)
