@@ -20,8 +20,9 @@ it is, in the units of its noise, summed over frames and divided by T:
   projected into the mask's outside distance transform (pixels outside the mask cost their distance), and sampled mask
   pixels pulled to the nearest projected sample beyond a tolerance (the tail and ears are covered) — both Charbonnier
   in pixels, weighted by ``sil_weight``. It moves the ears and the tail, which the keypoints of AP-10K do not see.
-  The term's gradient reaches the pose only (``sil_shape=False``): letting it move β too made the shape worse
-  (trot scene: shape-only MPJPE 0.61 → 1.01 % bl; 0.34 without the term at all, which the pose pays for).
+  Its gradient on β is scaled by ``sil_shape`` = 0.3: at full strength it made the trot's joints' shape worse
+  (shape-only MPJPE 0.53 → 0.88 % bl), without it a small animal's girth stays wrong (a cat's gallop: worst-decile
+  IoU 0.69, 0.78 at 0.3, 0.77 at 1; the trot's unchanged at 0.83).
 - **L_shape** the shared β near the mean of the per-frame β_t: ½ ‖β − β̄‖² / σ_β².
 - **L_cam** (``refine_camera``) E_t is refined too: the estimate's E_t is an observation (σ 1 px across, 0.5 % in
   depth) and, given the crop boxes, the depth of the root in the *video* camera, (E_z + J_root,z) · side̅ / side_t, has an acceleration prior
@@ -234,7 +235,7 @@ def refine_kirin(points, rotmats0: np.ndarray, betas: np.ndarray, cam_t: np.ndar
                 l_cam = l_cam + 0.25 * ((z[2:] - 2 * z[1:-1] + z[:-2]) ** 2).sum() / (cfg.cam_sigma_acc ** 2 * T)
             loss = loss + l_cam
         if use_sil:
-            b_sil = beta if cfg.sil_shape else beta.detach()
+            b_sil = beta.detach() + float(cfg.sil_shape) * (beta - beta.detach())    # its gradient on β scaled
             vs = TO.linear_blend_skinning(sv + torch.einsum("vcs,s->vc", sd, b_sil), sw, tr)
             uv = project_torch(vs + E[:, None], size, cfg.focal)                     # (T, V, 2)
             grid = (uv * scale - 1)[:, None]                                         # (T, 1, V, 2)

@@ -145,7 +145,7 @@ class RefineConfig:
     sigma_hinge: float = 0.05
     sigma_beta: float = 0.3
     sil_weight: float = 5.0
-    sil_shape: bool = False          # kirin: the silhouette term moves the shape too (else the pose only)
+    sil_shape: float = 0.3           # kirin: how much the silhouette term's gradient moves the shape (0: pose only)
     sil_samples: int = 160
     sil_mask_points: int = 64
     sil_tolerance: float = 3.0
