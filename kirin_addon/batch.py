@@ -409,9 +409,9 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
             resume: bool = False) -> dict:
     """One job; never raises for the job's own failures (the record says why). A KeyboardInterrupt (cancel) passes
     through after the temporary files are removed."""
-    from kirin_core.body.model import load_default_model
     from kirin_core.diffusion.direct import direct
     from kirin_core.fileio import check_input_file
+    from kirin_core.pipeline import template_asset
     from kirin_core.request import GenerationRequest
     import bpy
 
@@ -444,8 +444,7 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
         if job.get("image"):
             check_input_file(_resolve(job["image"], base), "image")
         if job.get("preset"):
-            model = load_default_model()
-            beta = model.preset(str(job["preset"]))
+            asset = template_asset(str(job["preset"]))       # (an unknown preset fails before any generation)
         clips = []
         if prompts:
             image = job.get("image") and str(_resolve(job["image"], base))
@@ -479,11 +478,7 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
                 rec["forced_reason"] = reason
             rec["warnings"] = autorig.rig_warnings(rig)
         else:
-            verts = model.shaped_vertices(beta)
-            joints = model.rest_joints(vertices=verts)
-            lift = [0.0, 0.0, float(verts[:, 2].min())]
-            arm, obj = blender_io.rigged_mesh(f"Kirin_{job['preset']}", verts - lift, model.faces, model.weights,
-                                              joints - lift)
+            arm, obj = blender_io.template_objects(asset)
         # takes → files
         for name, clip in zip(names, clips):
             todo = [out / job["id"] / f"{job['id']}_{name}.{f}" for f in job["formats"]]

@@ -363,6 +363,12 @@ def rigged_mesh(name: str, verts, faces, weights, rest_joints, collection=None, 
     return arm, mesh
 
 
+def template_objects(asset, collection=None):
+    """The template asset (:func:`kirin_core.pipeline.template_asset`: shaped, standing on the floor) as an armature
+    and a skinned mesh named after it: (armature object, mesh object)."""
+    return rigged_mesh(asset.name, asset.vertices, asset.faces, asset.weights, asset.joints, collection)
+
+
 # ---- animation -------------------------------------------------------------------------------------------------
 def continuous_quaternions(quats: np.ndarray) -> np.ndarray:
     """Flip quaternion signs along time so neighbouring keys lie in one hemisphere (q and −q are the same rotation;

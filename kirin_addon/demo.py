@@ -20,6 +20,7 @@ from kirin_core import fileio as _fileio
 from kirin_core.body import model as _model
 from kirin_core.errors import KirinError
 from kirin_core.motion import walk_cycle as _walk
+from kirin_core.pipeline import template_asset
 
 from . import autorig, blender_io, render_utils
 from .export import export_fbx, export_glb, inspect_fbx, inspect_glb
@@ -63,11 +64,8 @@ def run_demo(out_dir: str | Path = "out", seconds: float = 4.0, overwrite: bool 
 
     model = model if model is not None else _model.load_default_model()
     preset = _pick_preset(model, preset)
-    verts = model.shaped_vertices(preset)
-    joints = model.rest_joints(vertices=verts)
-    ground = float(verts[:, 2].min())           # stand the animal on z = 0
-    verts = verts - [0.0, 0.0, ground]
-    joints = joints - [0.0, 0.0, ground]
+    asset = template_asset(preset, model)       # the shaped template, standing on z = 0
+    verts, joints, name = asset.vertices, asset.joints, asset.name
     length = float(_model.body_length(joints))
     rotmats, root, motion = _motion(joints, seconds, say)
     say(f"kirin demo: {model.name} under preset {preset or '(mean shape)'}: {len(verts)} vertices, "
@@ -76,10 +74,9 @@ def run_demo(out_dir: str | Path = "out", seconds: float = 4.0, overwrite: bool 
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     scene.render.fps, scene.render.fps_base = FPS, 1.0
-    name = f"Kirin_{preset or 'template'}"
     # The bundled asset (the template's mesh under the preset) goes through Auto-Rig like any user mesh: fit, skin
     # transfer, armature at the fitted bind pose. The motion's root travel is scaled to the fitted legs.
-    mesh = blender_io.mesh_object_from_arrays(name, verts, model.faces)
+    mesh = blender_io.mesh_object_from_arrays(name, verts, asset.faces)
     t_rig = time.perf_counter()
     arm, rig = autorig.rig_object(mesh, model)
     say(f"  auto-rigged {name}: fit residual {100 * rig.fit.residual:.2f} % of body length, confidence "

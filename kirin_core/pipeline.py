@@ -4,6 +4,8 @@ DESIGN.md §1: one orchestration of mesh → rig → generate → retarget → c
 operators all call. The Blender side only adds what needs Blender (import, armature, baking); the steps here are
 bpy-free and torch-free:
 
+* :func:`template_asset` — the shipped template under a shape preset as a rigged mesh's arrays, standing on the
+  floor (Add Template, a batch job's ``preset`` and the demo all build it here);
 * :func:`load_motion` — a MotionClip from our ``.npz`` or a BVH (retargeted onto the 35 joints);
 * :func:`generate` — a :class:`~kirin_core.request.GenerationRequest` (checked once, where the CLI, the batch or the
   operator made it) → MotionClips through the ONNX run-time path: the prompt's non-quadrupeds and over-the-limit
@@ -15,13 +17,44 @@ bpy-free and torch-free:
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from typing import Callable
+
+import numpy as np
 
 from .errors import KirinError
 from .request import (MAX_FLIGHT_GUIDANCE, MAX_GUIDANCE, MAX_SECONDS, MAX_SEED, MAX_STEPS, MAX_VARIATIONS,  # noqa: F401
                       MIN_SECONDS, GenerationRequest, check_generation_inputs)
 
 MOTION_SUFFIXES = (".npz", ".bvh")
+
+
+@dataclass(frozen=True)
+class TemplateAsset:
+    """The template as a rigged mesh, in arrays: ``vertices`` (V, 3) and ``joints`` (35, 3) of the shaped template
+    moved up or down so its lowest vertex is at z = 0 (the floor), ``faces`` (F, 3), LBS ``weights`` (V, 35)."""
+
+    name: str
+    preset: str | None
+    vertices: np.ndarray
+    faces: np.ndarray
+    weights: np.ndarray
+    joints: np.ndarray
+
+
+def template_asset(preset: str | None = None, model=None) -> TemplateAsset:
+    """The shipped template (or ``model``) under shape ``preset`` (None or "" = the mean shape) as a rigged mesh's
+    arrays, standing on the floor; named ``Kirin_<preset>`` (``Kirin_template`` for the mean shape). An unknown
+    preset is one sentence naming the known ones."""
+    if model is None:
+        from .body.model import load_default_model
+        model = load_default_model()
+    preset = (preset or "").strip() or None
+    verts = model.shaped_vertices(model.preset(preset) if preset else None)
+    joints = model.rest_joints(vertices=verts)
+    lift = np.array([0.0, 0.0, float(verts[:, 2].min())])
+    return TemplateAsset(name=f"Kirin_{preset or 'template'}", preset=preset, vertices=verts - lift,
+                         faces=np.asarray(model.faces), weights=np.asarray(model.weights), joints=joints - lift)
 
 
 def load_motion(path: str | os.PathLike):

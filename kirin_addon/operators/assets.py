@@ -13,7 +13,8 @@ from .common import (_Cancelled, _ModalProgress, _poll_fail, _Progress, _sync_pr
 
 
 class KIRIN_OT_add_template(bpy.types.Operator):
-    """Add the Kirin quadruped template as a rigged mesh (35-bone armature, vertex groups, Armature modifier)"""
+    """Add the Kirin quadruped template as a rigged mesh (35-bone armature, vertex groups, Armature modifier),
+    standing on the floor at the 3D cursor"""
 
     bl_idname = "kirin.add_template"
     bl_label = "Add Template"
@@ -28,21 +29,16 @@ class KIRIN_OT_add_template(bpy.types.Operator):
         return True
 
     def execute(self, context):
-        from kirin_core.body.model import load_default_model
+        from kirin_core.pipeline import template_asset
         from .. import blender_io
 
         props = getattr(context.scene, "kirin", None)
         preset = (self.preset or (props.preset if props else "")).strip()
         try:
-            model = load_default_model()
-            beta = model.preset(preset) if preset else None
-            verts = model.shaped_vertices(beta)
-            joints = model.rest_joints(vertices=verts)
+            asset = template_asset(preset)
             if context.object is not None and context.object.mode != "OBJECT":
                 bpy.ops.object.mode_set(mode="OBJECT")
-            name = f"Kirin_{preset or 'template'}"
-            arm, mesh = blender_io.rigged_mesh(name, verts, model.faces, model.weights, joints,
-                                               collection=context.collection)
+            arm, mesh = blender_io.template_objects(asset, collection=context.collection)
         except KirinError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -52,7 +48,7 @@ class KIRIN_OT_add_template(bpy.types.Operator):
             o.select_set(False)
         arm.select_set(True)
         context.view_layer.objects.active = arm
-        self.report({"INFO"}, f"Added {name}: {len(model.v_template)} vertices, 35 bones.")
+        self.report({"INFO"}, f"Added {asset.name}: {len(asset.vertices)} vertices, 35 bones.")
         return {"FINISHED"}
 
 
