@@ -44,8 +44,31 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent
 CACHE = ROOT / ".cache" / "wheels"
 
-# Run-time wheels (pins agree with requirements.txt). Never numpy.
-WHEELS = {"scipy": "1.15.3", "onnxruntime": "1.22.1", "tokenizers": "0.21.1", "pillow": "11.2.1"}
+REQUIREMENTS = ROOT / "requirements.txt"      # the one place for exact versions (the wheels below take theirs)
+# The run-time wheels bundled in the extension. Never numpy (Blender ships it).
+RUNTIME_WHEELS = ("scipy", "onnxruntime", "tokenizers", "pillow")
+
+
+def requirement_pins(path: Path = REQUIREMENTS) -> dict[str, str]:
+    """``{distribution: version}`` of every ``name==version`` line of a requirements file (names lower-case, ``_``
+    as ``-``; comments and other lines ignored)."""
+    pins = {}
+    for line in path.read_text(encoding="utf-8").splitlines():
+        m = re.match(r"^\s*([A-Za-z0-9][A-Za-z0-9._-]*)\s*==\s*([^\s#;]+)", line)
+        if m:
+            pins[m.group(1).lower().replace("_", "-")] = m.group(2)
+    return pins
+
+
+def runtime_wheels(path: Path = REQUIREMENTS) -> dict[str, str]:
+    """The bundled wheels at the versions ``requirements.txt`` pins (a wheel it does not pin is a BuildError)."""
+    pins = requirement_pins(path)
+    missing = [d for d in RUNTIME_WHEELS if d not in pins]
+    if missing:
+        raise BuildError(f"{path.name} pins no version of {', '.join(missing)} (a bundled wheel needs name==version).")
+    return {d: pins[d] for d in RUNTIME_WHEELS}
+
+
 PYTHONS = ("3.11", "3.13")
 # Blender platform → pip --platform tags, most specific last (pip accepts any of them).
 PLATFORM_TAGS = {
@@ -65,6 +88,9 @@ SKIP = ("__pycache__", "*.pyc", "*.pyo", ".*")
 
 class BuildError(Exception):
     pass
+
+
+WHEELS = runtime_wheels()
 
 
 def manifest_version() -> str:

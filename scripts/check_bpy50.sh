@@ -6,8 +6,9 @@ cd "$(dirname "$0")/.."
 V=.venv-bpy50
 if [ ! -x "$V/bin/python" ]; then
   python3 -m venv "$V"
-  "$V/bin/pip" install -q "bpy==5.0.1" numpy==1.26.4 scipy==1.15.3 trimesh==4.6.13 onnxruntime==1.22.1 \
-    tokenizers==0.21.1 pillow==11.2.1 tqdm==4.67.1 pytest==8.4.1
+  # (the other packages at requirements.txt's pins; bpy 5.0 instead of its 4.5)
+  "$V/bin/pip" install -q "bpy==5.0.1" -c <(grep -v '^bpy==' requirements.txt) numpy scipy trimesh onnxruntime \
+    tokenizers pillow tqdm pytest
 fi
 PYTHONPATH="$PWD" OMP_NUM_THREADS=1 "$V/bin/python" -m pytest -q -p no:cacheprovider \
   tests/bpy/test_artist_session.py tests/bpy/test_direct_ui.py tests/bpy/test_clean_exports.py tests/bpy/test_parity.py

@@ -37,3 +37,45 @@ def test_packaged_manifest_is_valid_toml_with_wheels_and_one_platform():
     # network only for the optional Hyper3D Rodin mesh source; permission reasons are terse (≤ 64, no end stop)
     assert set(m["permissions"]) == {"files", "network"} and "Rodin" in m["permissions"]["network"]
     assert all(len(v) <= 64 and v[-1].isalnum() for v in m["permissions"].values())
+
+
+def test_pins_are_in_one_place():
+    """requirements.txt holds every exact version: the bundled wheels take theirs from it, pyproject.toml's ranges
+    admit them, and no other build file repeats a version of a pinned package."""
+    from packaging.requirements import Requirement
+    pins = build.requirement_pins()
+    assert build.WHEELS == {d: pins[d] for d in build.RUNTIME_WHEELS} and "numpy" not in build.WHEELS
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    reqs = [*project["dependencies"], *(r for extra in project["optional-dependencies"].values() for r in extra)]
+    for text in reqs:
+        r = Requirement(text)
+        name = r.name.lower().replace("_", "-")
+        assert name in pins, f"{name} has a range in pyproject.toml but no pin in requirements.txt"
+        assert r.specifier.contains(pins[name], prereleases=True), f"{text} does not admit the pin {pins[name]}"
+        assert "==" not in str(r.specifier), f"{text}: the exact version belongs in requirements.txt only"
+    import re
+    build_py = (ROOT / "build.py").read_text()
+    for name, version in pins.items():
+        assert not re.search(rf'"{re.escape(version)}"', build_py), f"build.py repeats {name}'s version"
+    for path in (ROOT / "scripts" / "check_bpy50.sh", ROOT / "blender_manifest.toml"):
+        text = path.read_text()
+        repeated = [n for n, v in pins.items() if n != "bpy" and f"{n}=={v}" in text]
+        assert not repeated, f"{path.name} repeats the pins of {repeated}"
+
+
+def test_one_version_for_the_package_and_the_extension():
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert build.manifest_version() == project["version"]
+
+
+def test_requirement_pins_parse_names_and_comments(tmp_path):
+    f = tmp_path / "r.txt"
+    f.write_text("# c\nNumPy==1.2.3\nfoo_bar==0.1  # note\nbaz>=2\n\nqux == 4.5\n")
+    assert build.requirement_pins(f) == {"numpy": "1.2.3", "foo-bar": "0.1", "qux": "4.5"}
+    f.write_text("scipy==1\n")
+    try:
+        build.runtime_wheels(f)
+    except build.BuildError as exc:
+        assert "onnxruntime" in str(exc)
+    else:
+        raise AssertionError("a bundled wheel without a pin was accepted")
