@@ -23,7 +23,7 @@ from typing import Callable
 import numpy as np
 
 from .errors import KirinError
-from .request import (MAX_FLIGHT_GUIDANCE, MAX_GUIDANCE, MAX_SECONDS, MAX_SEED, MAX_STEPS, MAX_VARIATIONS,  # noqa: F401
+from .request import (MAX_FLIGHT_GUIDANCE, MAX_GUIDANCE, MAX_SECONDS, MAX_SEED, MAX_STEPS, MAX_VARIATIONS,
                       MIN_SECONDS, GenerationRequest, check_generation_inputs)
 
 MOTION_SUFFIXES = (".npz", ".bvh")
@@ -162,3 +162,10 @@ def cli_generate(args) -> int:
     what = ", ".join(str(p) for p in paths)
     print(f"{what}: {len(clips)} clip(s) of {clips[0].duration:.2f} s ({cond.mode}, seed {request.seed}).")
     return 0
+
+
+# (the request's bounds and check are re-exported: the batch schema and kirin_core.diffusion.direct read them here)
+__all__ = ["GENERATE_STAGES", "MAX_FLIGHT_GUIDANCE", "MAX_GUIDANCE", "MAX_SECONDS", "MAX_SEED", "MAX_STEPS",
+           "MAX_VARIATIONS", "MIN_SECONDS", "MOTION_SUFFIXES", "GenerationRequest", "TemplateAsset",
+           "check_generation_inputs", "clamp_seconds", "cli_generate", "generate", "generate_clips", "load_motion",
+           "template_asset"]
