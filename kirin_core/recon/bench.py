@@ -13,7 +13,7 @@ angular-speed ratio and gain against the truth (:func:`.metrics.leg_speed`); sil
 of frames); PCK@0.05; side-view KT-PCK@0.05; refinement seconds per frame; global translation error (mean and end
 point, % of the true path length, after both paths are put in the clip's canonical frame), Kirin's translation for
 Kirin's refinement and the paper's translation (:data:`~.translation.PAPER_TRANSLATION`) for the paper's.
-Full: every scene (4–5 s at 20 fps), Kirin's 300 steps and the paper's 20 × 50; ``--quick``: two 2-s scenes,
+Full: every scene (4–5 s at 20 fps), Kirin's 100 steps and the paper's 20 × 50; ``--quick``: two 2-s scenes,
 Kirin 80 steps, the paper 20 × 10.
 """
 from __future__ import annotations
@@ -83,8 +83,8 @@ def method_config(method: str, quick: bool = False) -> RefineConfig:
 
 def _score(model, pts, inp, truth, R, b, cam_t=None) -> dict:
     vis = np.ones(truth["kp2d"].shape[:2], bool)
-    return evaluate(model, pts, R, b, inp.cam_t if cam_t is None else cam_t, inp.crop_size, truth["kp2d"], vis, truth["masks"], truth["kp3d"],
-                    truth["rotmats_cam"], truth["beta"])
+    return evaluate(model, pts, R, b, inp.cam_t if cam_t is None else cam_t, inp.crop_size, truth["kp2d"], vis,
+                    truth["masks"], truth["kp3d"], truth["rotmats_cam"], truth["beta"])
 
 
 def run_benchmark(quick: bool = False, scenes: tuple[str, ...] | None = None, methods: tuple[str, ...] = METHODS,

@@ -25,8 +25,8 @@ it is, in the units of its noise, summed over frames and divided by T:
   IoU 0.69, 0.78 at 0.3, 0.77 at 1; the trot's unchanged at 0.83).
 - **L_shape** the shared β near the mean of the per-frame β_t: ½ ‖β − β̄‖² / σ_β².
 - **L_cam** (``refine_camera``) E_t is refined too: the estimate's E_t is an observation (σ 1 px across, 0.5 % in
-  depth) and, given the crop boxes, the depth of the root in the *video* camera, (E_z + J_root,z) · side̅ / side_t, has an acceleration prior
-  (σ 1 cm/frame²). The crop camera's own depth follows the tight box, which jitters with the legs, so the prior is
+  depth) and, given the crop boxes, the depth of the root in the *video* camera, (E_z + J_root,z) · side̅ / side_t,
+  has an acceleration prior (σ 1 cm/frame²). The crop camera's own depth follows the tight box, which jitters with the legs, so the prior is
   not put on E_z itself (that made the side view worse). The paper keeps E_t fixed; its per-frame depth error is
   what limits side-view KT-PCK (0.77 on the trot scene with the *true* pose and the estimate's E_t).
 - **Leg labels** (``leg_swaps``): at 40 % and 70 % of the steps, for every frame and leg pair (fore, hind), the
@@ -261,9 +261,9 @@ def refine_kirin(points, rotmats0: np.ndarray, betas: np.ndarray, cam_t: np.ndar
         R = (R0 @ so3_exp(delta)).numpy().copy()
         b = beta.detach().numpy().copy()
         cam = (E0 + dE).numpy().copy()
-        terms = {} if cfg.steps < 1 else {"kp": float(l_kp), "init": float(l_init), "acc": float(l_acc), "hinge": float(l_hinge),
-                 "shape": float(l_shape), "sil": float(l_sil) if use_sil else 0.0,
-                 "leg_swaps": int(swaps.sum())}
+        terms = {} if cfg.steps < 1 else {
+            "kp": float(l_kp), "init": float(l_init), "acc": float(l_acc), "hinge": float(l_hinge),
+            "shape": float(l_shape), "sil": float(l_sil) if use_sil else 0.0, "leg_swaps": int(swaps.sum())}
     if not (np.all(np.isfinite(R)) and np.all(np.isfinite(b))):
         raise KirinError("The refinement diverged (NaN rotations or shape); check the keypoints and cameras.")
     return RefineResult(rotmats=R, beta=b, loss=losses, loss_terms=terms, seconds=time.perf_counter() - t0,
