@@ -64,6 +64,18 @@ def skating(clip: MotionClip, feats: np.ndarray) -> float:
     return float(speed[contact].mean()) if contact.any() else float("nan")
 
 
+def locked_skating(feats: np.ndarray, start=(0.0, 0.0, 0.0)) -> float:
+    """The same figure on the clip as ``kirin direct`` writes it (foot-locked, :func:`generated_clip`), on the frames
+    its foot lock plants: what the artist sees."""
+    from ..body.model import load_default_model
+    from ..motion.generated import generated_clip, generated_contacts
+    clip = generated_clip(feats, rest_from_features(feats, load_default_model().rest_joints(None)), start=start)
+    p = clip.joint_positions()[:, FOOT_INDICES, :2]
+    speed = np.linalg.norm(np.diff(p, axis=0), axis=2) * clip.fps / clip.body_length()
+    planted = generated_contacts(feats, clip)[:-1]
+    return float(speed[planted].mean()) if planted.any() else float("nan")
+
+
 def path_errors(root_xy: np.ndarray, yaw: np.ndarray, points: np.ndarray) -> tuple[float, float]:
     """(largest root distance from the polyline ``points`` in % of its length, largest heading angle from the
     tangent of the nearest path point while the root moves, degrees)."""
@@ -113,6 +125,7 @@ def run(seeds: int = 2, repeats: int = 3, model: str | None = None,
         free = gen.features(gen.conditions(PATH_PROMPT, None, quiet), 5.0, seed=seed)[0]
         fc = _clip(free)
         r["path_skating"], r["path_skating_free"] = skating(pc, pf), skating(fc, free)
+        r["path_skating_locked"], r["path_skating_locked_free"] = locked_skating(pf, start), locked_skating(free)
         r["path_gait"], r["path_gait_free"] = _gait(pc), _gait(fc)
 
         marks = D.check_marks([{"time": 3.0, "at": [1.0, -2.5]},
@@ -202,6 +215,10 @@ def to_markdown(res: dict) -> str:
     lines += ["", "| semantics | constrained | free |", "|---|---|---|"]
     for k, v in res["semantics"].items():
         lines.append(f"| {k} | {v['constrained']}/{v['of']} | {v['free']}/{v['of']} |")
+    rows = res["rows"]
+    lines += ["", "Skating (bl/s, paws planted): the network's paws on the path {:.3f} (free {:.3f}); as written, "
+              "foot-locked, {:.3f} (free {:.3f}).".format(*(float(np.mean([r[k] for r in rows])) for k in (
+                  "path_skating", "path_skating_free", "path_skating_locked", "path_skating_locked_free")))]
     s = res["seconds"]
     lines += ["", f"4-s motion: free {s['free_4s']:.2f} s, on a path {s['path_4s']:.2f} s."]
     return "\n".join(lines)
@@ -214,5 +231,5 @@ def cli_bench_direct(args) -> int:
     return 0
 
 
-__all__ = ["TARGETS", "cli_bench_direct", "data_accel_p99", "frame_accel", "path_errors", "run", "skating",
+__all__ = ["TARGETS", "cli_bench_direct", "data_accel_p99", "frame_accel", "locked_skating", "path_errors", "run", "skating",
            "to_markdown"]

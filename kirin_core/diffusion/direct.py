@@ -48,7 +48,7 @@ def _frames(seconds: float) -> int:
 
 def _sample(gen, prompt: str, image, frames: int, seed: int, known=None, mask=None, guidance=None,
             say: Say = print) -> np.ndarray:
-    from ..pipeline import check_generation_inputs
+    from ..request import check_generation_inputs
     from .prompt_animals import quadruped_prompt
     from .prompt_limits import limited_prompt
     prompt = limited_prompt(quadruped_prompt(check_generation_inputs(prompt, image, guidance, 1, None, seed), say),
