@@ -71,14 +71,14 @@ def test_leg_angular_speed_ratio_and_gain_on_known_motion(model):
 
 
 def test_kirin_refinement_improves_the_pose_of_a_tiny_trot(model):
-    from kirin_core.recon.bench import _score, bench_scene
-    from kirin_core.recon.pipeline import keypoint_weights
-    from kirin_core.recon.refine import BodyPoints, RefineConfig, refine
+    from kirin_core.recon.bench import _score, bench_scene, translation_error
+    from kirin_core.recon.pipeline import reconstruct
+    from kirin_core.recon.refine import BodyPoints, RefineConfig
     inp, truth = bench_scene("trot", model, seconds=1.5)
     pts = BodyPoints(model, inp.keypoint_set)
-    w = keypoint_weights(inp.keypoints, inp.masks, tuple(inp.crop_size))
-    res = refine(pts, inp.poses, inp.betas, inp.cam_t, inp.keypoints[..., :2], w, tuple(inp.crop_size),
-                 RefineConfig(method="kirin", steps=60), masks=inp.masks, box_sides=inp.crop_boxes[:, 2])
+    clip, rep = reconstruct(inp, model, RefineConfig(method="kirin", steps=60))
+    res = rep["_refined"]
+    assert res.cam_t is not None and translation_error(clip, truth["clip"])["mean_pct"] < 5.0
     ini = _score(model, pts, inp, truth, inp.poses, inp.betas)
     ref = _score(model, pts, inp, truth, res.rotmats, res.beta, res.cam_t)
     assert ref["pose%"] < 0.8 * ini["pose%"]
