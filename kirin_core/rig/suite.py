@@ -57,7 +57,7 @@ from ..body.skeleton import JOINT_INDEX as JI
 from ..body.skinning import linear_blend_skinning
 from ..errors import KirinError
 from .autorig import rig_mesh
-from .evaluate import group_weights, resolved_group_map, vertex_areas
+from .skin_groups import group_weights, resolved_group_map, vertex_areas
 from .mesh_io import check_mesh
 from .skin_transfer import bleed_report, joint_regions
 
