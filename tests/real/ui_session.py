@@ -25,9 +25,10 @@ SHOTS = argv[1] if len(argv) > 1 else "/project/build/real/session_shots"
 OUT = argv[2] if len(argv) > 2 else "/project/build/real/session_out"
 EXT = "bl_ext.user_default.kirin"
 ops_mod = importlib.import_module(f"{EXT}.operators")
+common_mod = importlib.import_module(f"{EXT}.operators.common")     # where the modal feedback reads its settings
 if len(argv) > 3:                      # an experiment: another least interval between progress redraws
-    ops_mod.REDRAW_INTERVAL = float(argv[3])
-R_REDRAW = ops_mod.REDRAW_INTERVAL
+    common_mod.REDRAW_INTERVAL = float(argv[3])
+R_REDRAW = common_mod.REDRAW_INTERVAL
 panels_mod = importlib.import_module(f"{EXT}.panels")
 
 R: dict = {"shots": [], "redraw_interval_s": R_REDRAW}
