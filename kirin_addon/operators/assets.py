@@ -8,7 +8,7 @@ import bpy
 from kirin_core.errors import KirinError
 
 from . import common
-from .common import (_Cancelled, _ModalProgress, _poll_fail, _Progress, _sync_progress, busy, kirin_target, LAST_ESC,
+from .common import (_Cancelled, _ModalProgress, _poll_fail, _Progress, _sync_progress, busy, kirin_target,
                      rig_target_problem, set_summary)
 
 
@@ -215,14 +215,7 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
     def modal(self, context, event):
         prog = self._prog
         if event.type == "ESC" and event.value == "PRESS" and not self._applying:
-            LAST_ESC[:] = [time.perf_counter()]
-            prog.cancel = True           # the worker stops at its next fit iteration; nothing waits for it here
-            self._stop(context)
-            self._discard_import()
-            self.report({"INFO"}, "Auto-Rig cancelled; nothing was changed.")
-            set_summary(context, "Auto-Rig", [f"Auto-Rig cancelled after {prog.elapsed:.1f} s; nothing was changed."],
-                        "INFO")
-            return {"CANCELLED"}
+            return self._cancel(context, prog, "Auto-Rig", self._discard_import)
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
         if self._thread.is_alive():

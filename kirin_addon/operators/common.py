@@ -219,6 +219,17 @@ class _ModalProgress:
                                               "(Esc to cancel)")
         _redraw_panels()
 
+    def _cancel(self, context, prog: "_Progress", what: str, discard) -> set:
+        """Esc: the worker is told to stop at its next step (nothing waits for it), the feedback is taken down,
+        ``discard()`` undoes what the run had made so far, and the panel says nothing was changed."""
+        LAST_ESC[:] = [time.perf_counter()]
+        prog.cancel = True
+        self._stop(context)
+        discard()
+        self.report({"INFO"}, f"{what} cancelled; nothing was changed.")
+        set_summary(context, what, [f"{what} cancelled after {prog.elapsed:.1f} s; nothing was changed."], "INFO")
+        return {"CANCELLED"}
+
     def _report_failure(self, context, err, what: str, elapsed: float) -> set:
         """The worker's error as one sentence (a KirinError says it itself); the operator is cancelled."""
         if isinstance(err, KirinError):

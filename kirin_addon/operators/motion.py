@@ -10,7 +10,7 @@ import bpy
 from kirin_core.errors import KirinError
 
 from .common import (_Cancelled, _ModalProgress, _poll_fail, _Progress, armature_of, busy, kirin_armature, kirin_target,
-                     LAST_ESC, NEED_RIG, NO_SCENE, remember_prompt, scene_props, set_summary, skinned_meshes,
+                     NEED_RIG, NO_SCENE, remember_prompt, scene_props, set_summary, skinned_meshes,
                      take_names)
 from .directing import _rig_skeleton, directed_clip, directed_spec, scene_marks
 
@@ -181,14 +181,7 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
     def modal(self, context, event):
         prog = self._prog
         if event.type == "ESC" and event.value == "PRESS":
-            LAST_ESC[:] = [time.perf_counter()]
-            prog.cancel = True           # the worker stops at its next sampling step; its result is dropped
-            self._stop(context)
-            self._drop_baked()
-            self.report({"INFO"}, "Generate cancelled; nothing was changed.")
-            set_summary(context, "Generate", [f"Generate cancelled after {prog.elapsed:.1f} s; nothing was changed."],
-                        "INFO")
-            return {"CANCELLED"}
+            return self._cancel(context, prog, "Generate", self._drop_baked)
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
         if self._thread.is_alive():
