@@ -107,6 +107,25 @@ def test_batches_carry_the_crops_phase(base):
     assert np.all(data.batch(np.random.default_rng(4), 16, 60, 0, 0, p_phase=0.0)["phase_flag"][:, 0] >= 0)
 
 
+def test_feature_weights_leave_the_data_measurements_alone(base):
+    """Feature weights change the units the model is trained in, not the data: the stride model (speeds), the gait
+    clock (contacts) and the jump apexes are measured the same with a root-velocity weight 3 as without. (Decoded
+    with the reweighted statistics, the speeds were squeezed towards their mean and the clock switched off below
+    √Froude 0.32, so a run's walks stood.)"""
+    from kirin_core.diffusion.train import TrainingData
+    d, cfg = base
+    plain = TrainingData(cfg.dataset, "hash", progress=False)
+    heavy = TrainingData(cfg.dataset, "hash", progress=False,
+                         feature_weights={"root_velocity": 3.0, "foot_contacts": 2.0, "root_height": 2.0})
+    assert not np.allclose(heavy.stats.std, plain.stats.std)
+    a, b = plain.stride_model(), heavy.stride_model()
+    np.testing.assert_allclose(b.log_froude, a.log_froude, atol=1e-9)
+    np.testing.assert_allclose(b.log_freq, a.log_freq, atol=1e-9)
+    assert b.min_froude == pytest.approx(a.min_froude)
+    np.testing.assert_array_equal(np.isnan(heavy.clock), np.isnan(plain.clock))
+    assert all(np.array_equal(x, y) for x, y in zip(heavy.flight_apexes(), plain.flight_apexes()))
+
+
 @pytest.fixture(scope="module")
 def phase_model(base):
     from kirin_core.diffusion.train import TrainConfig, train

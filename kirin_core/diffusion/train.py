@@ -208,8 +208,10 @@ class TrainingData:
         self._flight = self._apexes = None
         self._load_text(cache / f"text_{tag}_{split}_{digest}.npz", encoders, progress)
         self._load_images(cache / f"image_{tag}_{split}_{digest}.npz", encoders, folder)
-        # the caches hold the dataset's own normalisation; feature weights rescale each batch on the fly
+        # the caches hold the dataset's own normalisation (``data_stats``, which alone decodes them); feature weights
+        # rescale each batch on the fly, and ``stats`` (what the model is trained and exported with) carries them
         self.weights = block_weights(feature_weights).astype(np.float32)
+        self.data_stats = self.stats
         self.stats = self.stats.reweighted(feature_weights)
 
     def _load_motion(self, path: Path, progress: bool) -> None:
@@ -279,7 +281,7 @@ class TrainingData:
         """(frames,) the gait clock of every training frame (cycles; NaN off-gait), from the LFoot contacts."""
         if self._clock is None:
             c = SLICES["foot_contacts"].start
-            contact = self.features[:, c].astype(np.float32) * self.stats.std[c] + self.stats.mean[c] > 0.5
+            contact = self.features[:, c].astype(np.float32) * self.data_stats.std[c] + self.data_stats.mean[c] > 0.5
             self._clock = np.concatenate([phase_clock(contact[a:b], FPS)
                                           for a, b in zip(self.offsets[:-1], self.offsets[1:])])
         return self._clock
@@ -296,8 +298,7 @@ class TrainingData:
     def flight_apexes(self) -> list[np.ndarray]:
         """Each clip's jump apex frames, read from its features (root height, root-relative paw heights)."""
         if self._apexes is None:
-            self._apexes = [feature_apexes(self.features[a:b].astype(np.float64) * self.stats.std + self.stats.mean)
-                            for a, b in zip(self.offsets[:-1], self.offsets[1:])]
+            self._apexes = [feature_apexes(self.decoded(a, b)) for a, b in zip(self.offsets[:-1], self.offsets[1:])]
         return self._apexes
 
     def flight_prior(self) -> FlightPrior:
@@ -315,11 +316,16 @@ class TrainingData:
             raise KirinError("The flight prior needs captioned training clips.")
         return FlightPrior.fit(np.stack(pooled), np.array(labels))
 
+    def decoded(self, a: int, b: int) -> np.ndarray:
+        """Frames ``a:b`` of the cache in physical units. With the dataset's own statistics, which the cache holds: the
+        reweighted ``stats`` decoded it once, squeezing the speeds towards their mean under a root-velocity weight 3
+        (the stride model of such a run had no clock below √Froude 0.32: its walks stood or shuffled)."""
+        return self.data_stats.denormalise(self.features[a:b].astype(np.float64))
+
     def stride_model(self) -> StrideModel:
         """The sampling-time stride-frequency model fitted on this split's strides."""
         vy = SLICES["root_velocity"].start + 1
-        strides = [clip_strides(self.features[a:b].astype(np.float64) * self.stats.std + self.stats.mean, FPS,
-                                SLICES["foot_contacts"].start, vy, SLICES["joint_positions"])
+        strides = [clip_strides(self.decoded(a, b), FPS, SLICES["foot_contacts"].start, vy, SLICES["joint_positions"])
                    for a, b in zip(self.offsets[:-1], self.offsets[1:])]
         return StrideModel.fit(np.concatenate(strides, axis=0))
 
