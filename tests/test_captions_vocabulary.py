@@ -11,12 +11,13 @@ import pytest
 from kirin_core.body.model import load_default_model
 from kirin_core.data import captions as C
 from kirin_core.data.captions import caption_turns, make_captions, measure, turns_agree
+from kirin_core.data.captions import turn_reading, vocabulary as V
 from kirin_core.data.synth import Segment, sample_program, synthesize
 from kirin_core.motion.mirror import mirror, mirror_caption
 
 NEW_BEHAVIOURS = ("stalk", "pounce", "buck", "paw_ground", "roll_over", "lie_side", "tail_raise", "tail_tuck")
 KEPT_BEHAVIOURS = ("stretch", "scratch", "play_bow", "shake", "sniff", "graze", "look_around")
-SUBJECTS = sorted({w for ws in C.ANIMAL_WORDS.values() for w in ws} | set(C.ANIMAL_WORDS) | {g for g, _ in C._GENERIC},
+SUBJECTS = sorted({w for ws in C.ANIMAL_WORDS.values() for w in ws} | set(C.ANIMAL_WORDS) | {g for g, _ in V._GENERIC},
                   key=len, reverse=True)
 FIRST_VERB = re.compile(r"^The (?:%s) (?:first )?(\w+)" % "|".join(map(re.escape, SUBJECTS)))
 _MODEL = load_default_model()
@@ -84,7 +85,7 @@ def test_speed_words_follow_the_measured_speed():
 
 @pytest.mark.parametrize("name", NEW_BEHAVIOURS + KEPT_BEHAVIOURS)
 def test_every_behaviour_has_entries_and_varied_captions(name):
-    assert len(C._BEH[name]) == 3 and all(isinstance(x, str) and x for x in C._BEH[name])
+    assert len(V._BEH[name]) == 3 and all(isinstance(x, str) and x for x in V._BEH[name])
     cat = {"buck": "horse", "paw_ground": "horse", "graze": "cow"}.get(name, "dog")
     caps = _captions(cat, [Segment(name, 2.6)], 60)
     assert {cs[0] for cs in caps} and len({cs[0] for cs in caps}) >= 15
@@ -95,14 +96,14 @@ def test_every_behaviour_has_entries_and_varied_captions(name):
 def test_behaviour_and_head_phrases_use_no_turning_word():
     """Every behaviour phrase (everyday, detail, after-context) is free of turning words, so caption_turns never
     reads a look, a scratch or a roll as a turn; "turns its head" is the one head phrase with "turn" and is not read."""
-    phrases = [e[0] for t in C._BEH_WORDS.values() for e in t] + [b[k] for b in C._BEH.values() for k in range(3)]
-    phrases += [d for t in C._BEH_DETAIL.values() for d in t]
-    phrases += [p for t in (*C._AFTER_GAIT.values(), *C._AFTER_SIT.values()) for p in t]
+    phrases = [e[0] for t in V._BEH_WORDS.values() for e in t] + [b[k] for b in V._BEH.values() for k in range(3)]
+    phrases += [d for t in V._BEH_DETAIL.values() for d in t]
+    phrases += [p for t in (*V._AFTER_GAIT.values(), *V._AFTER_SIT.values()) for p in t]
     for p in phrases:
         for side in ("left", "right"):
             p2 = p.replace("{side}", side).replace("{foot}", "paw")
             assert not caption_turns(f"The dog {p2} and then left."), p2
-            assert not caption_turns(f"The dog is {C._ing(p2)}, then looking right."), p2
+            assert not caption_turns(f"The dog is {V._ing(p2)}, then looking right."), p2
     assert caption_turns("The dog turns its head to the left, then looks right.") == set()
 
 
@@ -141,7 +142,7 @@ def test_turn_captions_read_back_and_mirror(turn):
         assert set().union(*(caption_turns(c) for c in mc.captions)) == {other}
         assert turns_agree(mc.captions, measure(mc, res.segments))
         for c in cs:
-            verbs.update(m.group(0).split()[0].lower() for m in C._TURN_RE.finditer(c))
+            verbs.update(m.group(0).split()[0].lower() for m in turn_reading._TURN_RE.finditer(c))
     assert len(verbs) >= 6, sorted(verbs)
 
 
@@ -211,7 +212,7 @@ def test_gerunds_are_spelt_right():
                        ("sits and scratches", "sitting and scratching"), ("sniffs the air and the ground",
                                                                              "sniffing the air and the ground"),
                        ("pivots", "pivoting"), ("paws the ground", "pawing the ground"), ("edges back", "edging back")):
-        assert C._ing(third) == ger
+        assert V._ing(third) == ger
 
 
 def test_captions_fit_the_text_encoder_and_stay_clean():
