@@ -11,6 +11,7 @@ import pytest
 
 from kirin_addon import retarget_rig as RR
 from kirin_addon import cli
+from kirin_core.body.skeleton import JOINT_INDEX
 from kirin_core.data.quaternius import data_dir
 from kirin_core.motion import bone_map as BM
 from kirin_core.motion.clip import MotionClip
@@ -146,8 +147,8 @@ def test_rigify_quadruped_metarig(kind, walk_npz):
     for joint, bone in RIGIFY_EXPECTED[kind].items():
         assert bmap.joints[joint] == bone, joint
     motion = clip_onto_rig(MotionClip.from_matrices(FPS, *_clip_arrays(walk_npz)), rig, bmap)
-    leg = np.mean([np.linalg.norm(motion.kirin.rest_joints[BM.JOINT_INDEX[h]] -
-                                  motion.kirin.rest_joints[BM.JOINT_INDEX[f]]) for h, f in LEGS])
+    leg = np.mean([np.linalg.norm(motion.kirin.rest_joints[JOINT_INDEX[h]] -
+                                  motion.kirin.rest_joints[JOINT_INDEX[f]]) for h, f in LEGS])
     assert motion.foot_slip(rig)[0] / leg < 0.01 and motion.pose_errors(rig).max() / leg < 0.01
     bpy.context.scene.render.fps = FPS
     RR.bake_rig_motion(arm, motion, rig, "walk")
