@@ -30,7 +30,7 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
                              "a dataset = another's clips + synthesised run-up-then-jump training clips"),
     ("data", "stats"): ("kirin_core.data.dataset", "cli_stats", "counts per behaviour, gait, category and length"),
     ("data", "check"): ("kirin_core.data.dataset", "cli_check", "footfall, skating, penetration, caption/turn checks"),
-    ("data", "check-quaternius"): ("kirin_core.data.quaternius_clips", "cli_check",
+    ("data", "check-quaternius"): ("kirin_core.data.quaternius_clips.check", "cli_check",
                                    "retarget check of the Quaternius clips (foot/head path errors per clip)"),
     ("data", "render"): ("kirin_core.motion.picture", "cli_render", "render a clip to an animated GIF or a contact sheet"),
     ("export", "encoders"): ("kirin_core.encoders.export", "cli_export",

@@ -4,6 +4,7 @@ import pytest
 
 from kirin_core.body.skeleton import JOINT_INDEX
 from kirin_core.data import quaternius_clips as qc
+from kirin_core.data.quaternius_clips.asset_source import _AssetSource
 from kirin_core.data.quaternius import data_dir
 
 pytestmark = pytest.mark.skipif(not (data_dir() / "Husky.glb").is_file(), reason="shared Quaternius data missing")
@@ -23,7 +24,7 @@ def test_retarget_follows_source_paths(species, clip):
     # 35-joint tree cannot express (shoulder/hip bones, a 3-bone neck) — the table gives 0.1-0.9 % mean for these
     # clips, so 1.5 % mean / 5 % worst frame catches any frame, scale or axis mistake (those give tens of percent).
     # On the template the path shapes (mean removed) must agree within 5 % (table: 1.8 and 2.4 %).
-    row = qc.check_source(qc._AssetSource(species).sample(clip))
+    row = qc.check_source(_AssetSource(species).sample(clip))
     assert row["asset_feet_mean_pct"] < 1.5 and row["asset_feet_max_pct"] < 5.0
     assert row["asset_head_mean_pct"] < 1.0
     assert row["tmpl_feet_path_mean_pct"] < 5.0 and row["tmpl_head_path_mean_pct"] < 5.0
@@ -35,9 +36,9 @@ def test_alpaca_ik_targets_made_consistent():
     # The alpaca's bind pose has its IK targets (fetlock references, parents of the hoof bones) 12-51 % of the leg
     # length off the ends of its leg chains; every animation frame has them on the lower leg bones' tails. Corrected,
     # our FK follows them like on the other species (was 7.7 % mean even in Idle); the other assets need nothing.
-    a = qc._AssetSource("alpaca")
+    a = _AssetSource("alpaca")
     assert len(a.ik_corrections) == 4 and min(a.ik_corrections.values()) > 10
-    assert qc._AssetSource("horse").ik_corrections == {}
+    assert _AssetSource("horse").ik_corrections == {}
     for clip in ("Idle", "Walk"):
         row = qc.check_source(a.sample(clip))
         assert row["asset_feet_mean_pct"] < 1.5 and row["asset_feet_max_pct"] < 5.0, row
@@ -46,7 +47,7 @@ def test_alpaca_ik_targets_made_consistent():
 def test_walk_loops_seamlessly_and_travels_forward():
     clip = next(qc.quaternius_clips("husky", clips=["Walk"]))
     assert clip.fps == 20.0 and clip.name == "quaternius_husky_walk" and clip.category == "dog"
-    src = qc._AssetSource("husky").sample("Walk")
+    src = _AssetSource("husky").sample("Walk")
     assert src.cycles >= 2 and clip.num_frames == int(round(src.cycles * src.period * 20))
     pos = clip.joint_positions()
     # forward is −Y: the root travels that way at the stance feet's speed

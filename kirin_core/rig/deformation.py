@@ -80,7 +80,7 @@ def kirin_deformation(rig: RigResult, source, clip: str) -> np.ndarray:
     skeleton (in the rig frame) and composing with θ̂_bind (:meth:`RigResult.from_bind_relative`) keeps the artist's
     rest pose at our bind pose exactly, so twist that the shortest-arc bone alignment cannot see is not invented."""
     from ..body.skeleton import NUM_JOINTS
-    from ..data.quaternius_clips import LEG_CHAINS
+    from ..data.quaternius_clips.retargeting import LEG_CHAINS
     from ..motion.retarget import retarget_global_motion
 
     src = source.sample(clip, root_motion=False)
@@ -102,7 +102,7 @@ def strain_benchmark(model: BodyModel, species: tuple[str, ...] | None = None,
                      clips: tuple[str, ...] = CLIPS, progress=None) -> list[StrainRow]:
     """Edge strain of our auto-rig vs the artist rig on each species' Walk and Gallop."""
     from ..data import quaternius
-    from ..data.quaternius_clips import _AssetSource
+    from ..data.quaternius_clips.asset_source import _AssetSource
 
     rows = []
     species = species or quaternius.SPECIES

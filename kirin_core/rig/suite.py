@@ -413,7 +413,7 @@ _SOURCES: dict[str, object] = {}
 
 
 def _source(species: str):
-    from ..data.quaternius_clips import _AssetSource
+    from ..data.quaternius_clips.asset_source import _AssetSource
     if species not in _SOURCES:
         _SOURCES[species] = _AssetSource(species)
     return _SOURCES[species]
