@@ -6,6 +6,10 @@ import pytest
 from kirin_core.body.skeleton import JOINT_INDEX as JI
 
 suite = pytest.importorskip("kirin_core.rig.suite")
+from kirin_core.rig.suite.assets import _asset  # noqa: E402
+from kirin_core.rig.suite.posed import case_pose_grazing  # noqa: E402
+from kirin_core.rig.suite.templates import _TEMPLATES  # noqa: E402
+from kirin_core.rig.suite.transformed import case_rotation_scale  # noqa: E402
 
 
 def _data_or_skip():
@@ -24,7 +28,7 @@ def horse_free_template():
 
 def test_added_geometry_is_extra_triangles_at_the_head():
     _data_or_skip()
-    a = suite._asset("horse")
+    a = _asset("horse")
     cases = {c.perturbation: c for c in suite.generate_cases("horse", ("loo", "antlers", "horns", "tusks",
                                                                         "long_ears", "mane", "saddle"))}
     base = cases["loo"]
@@ -52,8 +56,8 @@ def test_added_geometry_is_extra_triangles_at_the_head():
 
 def test_rotation_case_landmarks_move_with_the_mesh():
     _data_or_skip()
-    a = suite._asset("wolf")
-    cases = suite.case_rotation_scale(a)
+    a = _asset("wolf")
+    cases = case_rotation_scale(a)
     assert len(cases) == 3
     lengths = []
     for c in cases:
@@ -71,14 +75,14 @@ def test_rotation_case_landmarks_move_with_the_mesh():
     # One case per band of 1 cm .. 100 m.
     assert 0.01 <= lengths[0] <= 0.1 and 0.1 <= lengths[1] <= 10.0 and 10.0 <= lengths[2] <= 100.0
     # Deterministic.
-    again = suite.case_rotation_scale(a)
+    again = case_rotation_scale(a)
     np.testing.assert_array_equal(again[1].vertices, cases[1].vertices)
 
 
 def test_posed_case_is_the_asset_skinned_by_its_own_clip():
     _data_or_skip()
-    a = suite._asset("horse")
-    (c,) = suite.case_pose_grazing(a)
+    a = _asset("horse")
+    (c,) = case_pose_grazing(a)
     assert c.note.startswith("Eating")
     # Grazing: the muzzle is low, the artist's head vertices went down with it, and the legs stayed put.
     assert c.landmarks[JI["Mouth"], 2] < 0.4 * a.joints[JI["Mouth"], 2]
@@ -107,7 +111,7 @@ def test_non_quadrupeds_are_made_and_the_sphere_is_refused_by_the_rig(horse_free
 def test_quick_suite_rigs_the_horse_with_a_template_without_it(horse_free_template):
     rows = suite.run_suite(quick=True)
     assert {r.template for r in rows} == {"without horse"}
-    assert suite._TEMPLATES[tuple(s for s in ("alpaca", "cow", "deer", "husky", "shiba_inu", "wolf"))] \
+    assert _TEMPLATES[tuple(s for s in ("alpaca", "cow", "deer", "husky", "shiba_inu", "wolf"))] \
         is horse_free_template
     assert "horse" not in horse_free_template.presets
     loo = next(r for r in rows if r.perturbation == "loo")
