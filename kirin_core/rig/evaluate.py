@@ -178,7 +178,7 @@ def _table(rows, columns) -> str:
 
 def cli_eval(args) -> int:
     """`kirin eval rig [--quick] [--json] [--model PATH] [--held-out] [--suite]`."""
-    if getattr(args, "suite", False):          # the robustness suite (rig/suite.py) builds its own templates
+    if getattr(args, "suite", False):          # the robustness suite (rig/suite/) builds its own templates
         from .suite.runner import cli_suite
         return cli_suite(args)
     model = load_body_model(args.model) if getattr(args, "model", None) else load_default_model()
