@@ -82,3 +82,22 @@ def test_captions_six_and_name_species(species):
         assert all(word in c.lower() or alt in c.lower() for c in caps)
         assert sum(word in c.lower() for c in caps) >= 5
     assert "eats grass" in " ".join(qc.captions_for(species, "Eating"))
+
+
+def test_dataset_source_builds_the_quaternius_clips(tmp_path):
+    """`kirin data build --source quaternius` (the source the builder has always advertised had no function behind
+    it): every Quaternius clip enters the dataset on its species' template skeleton, captioned, its training copies
+    mirrored, and the check reads them."""
+    from kirin_core.data.dataset import build, check_dataset, read_index
+    s = build(tmp_path / "q", 1, seed=0, workers=1, progress=False, sources=["quaternius"])
+    entries = [e for e in read_index(tmp_path / "q") if e["id"].startswith("quaternius-")]
+    originals = [e for e in entries if "mirror_of" not in e]
+    assert s["clips"] == 1 + len(originals) and len(originals) >= 7 * 5
+    assert {e["category"] for e in originals} == {"alpaca", "cow", "deer", "horse", "dog", "wolf"}
+    assert all(e["source"].startswith("quaternius:") and e["licence"].startswith("CC0") and len(e["captions"]) == 6
+               for e in originals)
+    assert sum("mirror_of" in e for e in entries) == sum(e["split"] == "train" for e in originals)
+    from kirin_core.motion.clip import load_clip
+    clip = load_clip(tmp_path / "q" / originals[0]["file"])
+    assert clip.beta is not None                                   # the template skeleton of the species preset
+    assert check_dataset(tmp_path / "q")["clips"] == len(read_index(tmp_path / "q"))

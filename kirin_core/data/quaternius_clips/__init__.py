@@ -44,9 +44,9 @@ from .check import check_retarget, check_source, format_table
 from .clip_captions import SPECIES_WORDS, captions_for
 from .gltf_sampling import world_transforms
 from .retargeting import (CATEGORY, LEG_CHAINS, LICENCE, SKELETONS, clip_from_source, clip_id, clip_names,
-                          quaternius_clips, retarget)
+                          dataset_clips, quaternius_clips, retarget)
 
 __all__ = ["CATEGORY", "CHECK_POINTS", "FEET", "FPS", "LEG_CHAINS", "LICENCE", "LOOPED", "LOOP_MAX_S", "LOOP_TARGET_S",
            "SKELETONS", "SPECIES", "SPECIES_WORDS", "SourceMotion", "TRAVELLING", "body_scale", "captions_for",
            "carrier_bones", "check_retarget", "check_source", "clip_from_source", "clip_id", "clip_names",
-           "format_table", "loop_cycles", "quaternius_clips", "retarget", "stance_speed", "world_transforms"]
+           "dataset_clips", "format_table", "loop_cycles", "quaternius_clips", "retarget", "stance_speed", "world_transforms"]

@@ -1,10 +1,10 @@
 """Sampled Quaternius sources retargeted onto Kirin's skeleton as MotionClips: on the asset's own rest joints or
-the species preset's template (:func:`retarget`, :func:`clip_from_source`), and :func:`quaternius_clips`, the entry
-the dataset builder calls."""
+the species preset's template (:func:`retarget`, :func:`clip_from_source`), :func:`quaternius_clips`, and
+:func:`dataset_clips`, the clip source ``kirin data build --source quaternius`` calls."""
 from __future__ import annotations
 
 import os
-from typing import Iterator
+from typing import Iterator, Iterable
 
 import numpy as np
 
@@ -92,3 +92,13 @@ def quaternius_clips(species: str | list[str] | tuple[str, ...] | None = None, s
             if clips is not None and name not in clips:
                 continue
             yield clip_from_source(src_asset.sample(name, cycles=cycles), skeleton)
+
+
+def dataset_clips(seed: int = 0) -> Iterable[tuple[MotionClip, dict]]:
+    """The dataset builder's ``quaternius`` source (:data:`kirin_core.data.dataset.SOURCES`): every clip of the seven
+    species on the template skeleton of its species preset (the shapes the synthesised clips use), each with its
+    index entry's extra fields (the species' behaviours are in the captions; there are no synthesiser segments).
+    The clips are fixed, so ``seed`` changes nothing."""
+    del seed
+    for clip in quaternius_clips(skeleton="template"):
+        yield clip, {"quaternius_clip": clip.name}
