@@ -101,8 +101,28 @@ def test_sampled_turns_fit_the_stance():
     for _ in range(300):
         for s in sample_program(rng, "dog"):
             if s.is_gait and s.turn:
-                peak = np.radians(abs(s.turn)) / (0.8 * s.duration)
+                peak = np.radians(abs(s.turn)) / (0.8 * (s.turn_seconds or s.duration))
                 assert peak * GAITS[s.name].duty / MAX_FREQUENCY <= MAX_STANCE_TURN + 1e-9
+                if abs(s.turn) < 360:                  # a turn short of a circle has its own window in the segment
+                    assert s.turn_seconds is not None and 0 <= s.turn_start
+                    assert s.turn_start + s.turn_seconds <= s.duration + 1e-9
+
+
+def test_a_turn_takes_its_own_time_within_the_segment(dog):
+    """A 90° turn 1.5 s long starting 2 s into a 6 s walk: straight before and after, the whole 90° in between
+    (spread over the segment, a 6 s "turns left" taught a rate, and 5 s of it became 250-450°)."""
+    from kirin_core.eval.realism import analyse
+    res = synthesize([Segment("walk", 6.0, speed=0.5, turn=90, turn_start=2.0, turn_seconds=1.5)], dog, seed=0)
+    clip = res.clip
+    fwd = np.diff(clip.root_positions()[:, :2], axis=0)
+    heading = np.degrees(np.unwrap(np.arctan2(fwd[:, 0], -fwd[:, 1])))
+    t = (np.arange(len(heading)) + 0.5) / clip.fps
+    before, after = heading[(t > 0.5) & (t < 1.7)], heading[(t > 3.9) & (t < 5.5)]
+    assert np.ptp(before) < 12 and np.ptp(after) < 12
+    assert np.median(after) - np.median(before) == pytest.approx(90, abs=12)
+    assert analyse(clip).heading_change == pytest.approx(90, abs=12)
+    with pytest.raises(KirinError, match="must start at or after 0 s"):
+        synthesize([Segment("walk", 2.0, turn=90, turn_seconds=0.0)], dog, seed=0)
 
 
 def test_jump_lands_under_the_body_and_sit_lies_down_directly(dog):

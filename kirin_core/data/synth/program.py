@@ -43,6 +43,12 @@ ONLY = {"stalk": {"dog", "wolf", "fox", "husky", "shiba_inu", "cat", "cougar", "
         "paw_ground": {"horse", "zebra", "cow", "goat", "deer", "alpaca", "boar", "pig", "dog", "moose"},
         "roll_over": {"dog", "wolf", "fox", "husky", "shiba_inu", "cat", "horse", "zebra", "bear", "pig", "goat"}}
 MAX_SECONDS = 60.0
+# Random programs: a turn of a walking or running animal changes the heading at 45-110 degrees a second (a
+# 90-degree turn in about a second; a horse's lateral acceleration at a canter turn, 0.3-0.5 g at 5-7 m/s, gives
+# 0.4-0.8 rad/s = 25-45 deg/s on a wide arc, a dog's cutting turn more: the band spans both) and takes at least
+# MIN_TURN_S seconds.
+TURN_RATE_DEG_S = (45.0, 110.0)
+MIN_TURN_S = 0.8
 
 
 @dataclass
@@ -52,6 +58,8 @@ class Segment:
     speed: float = 0.5             # locomotion: level in the gait's speed range, 0…1
     speed_end: float | None = None # locomotion: level at the end (a speed change), default = speed
     turn: float = 0.0              # locomotion: degrees of heading change over the segment, + = left
+    turn_start: float | None = None   # locomotion: seconds into the segment where the turn begins (None: at 0) …
+    turn_seconds: float | None = None # … and how long it takes (None: the whole segment, as a circle does)
     backward: bool = False         # locomotion: back up (walk only)
     lead: str = "right"            # canter/gallop lead
     extra: dict = field(default_factory=dict)
@@ -101,9 +109,12 @@ def validate(program) -> list[Segment]:
         if not math.isfinite(d) or d <= 0:
             raise KirinError(f"The duration of segment {s.name!r} is {s.duration!r}; it must be a positive number of seconds.")
         s.duration = d
-        for label, v in (("speed", s.speed), ("speed_end", s.speed_end), ("turn", s.turn)):
+        for label, v in (("speed", s.speed), ("speed_end", s.speed_end), ("turn", s.turn),
+                         ("turn_start", s.turn_start), ("turn_seconds", s.turn_seconds)):
             if v is not None and not math.isfinite(float(v)):
                 raise KirinError(f"The {label} of segment {s.name!r} is {v!r}; it must be a finite number.")
+        if (s.turn_seconds is not None and s.turn_seconds <= 0) or (s.turn_start is not None and s.turn_start < 0):
+            raise KirinError(f"The turn of segment {s.name!r} must start at or after 0 s and last a positive time.")
         if s.backward and s.name != "walk":
             raise KirinError(f"Only a walk can back up; segment {s.name!r} asked to go backward.")
         if s.lead not in ("left", "right"):
@@ -190,8 +201,16 @@ def sample_program(rng: np.random.Generator, category: str = "", min_seconds: fl
             # what the legs take (MAX_STANCE_TURN at the capped stride rate; the eased ends peak at 1.25 × mean).
             omega_max = MAX_STANCE_TURN * MAX_FREQUENCY / GAITS[g].duty
             dur = max(dur, math.radians(abs(turn)) / (0.8 * omega_max))
+            # A turn short of a circle takes the time it takes (TURN_RATE_DEG_S), wherever it falls in the segment,
+            # not the whole segment: spread over the segment, the heading changed at a rate a model learns, so 5 s
+            # of "turns left" came out as 250-450 degrees (the held-out turn prompts; MODEL_CARD, fourth round).
+            start = seconds = None
+            if turn and abs(turn) < 360.0:
+                seconds = min(dur, max(MIN_TURN_S, abs(turn) / float(rng.uniform(*TURN_RATE_DEG_S)),
+                                       math.radians(abs(turn)) / (0.8 * omega_max)))
+                start = float(rng.uniform(0.0, dur - seconds))
             segs.append(Segment(g, dur, speed=speed, speed_end=speed_end, turn=turn, backward=backward,
-                                lead=str(rng.choice(["left", "right"]))))
+                                lead=str(rng.choice(["left", "right"])), turn_start=start, turn_seconds=seconds))
             prev_gait = g
         else:
             b = str(rng.choice(behaviours))

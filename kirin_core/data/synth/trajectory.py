@@ -1,8 +1,8 @@
 """Root trajectory planner: speed, heading and gait phase per frame from the program's segments.
 
 Speeds are commanded per locomotion segment (a level in the gait's Froude range, ramped to ``speed_end``), eased in
-and out of standstill next to behaviours, and smoothed; turns spread the segment's heading change over it with
-eased ends (a ±360° turn is a circle). Behaviours may travel (a jump's ``fwd`` channel). The heading ψ (radians,
+and out of standstill next to behaviours, and smoothed; turns spread the segment's heading change over the turn's
+window (``turn_start``, ``turn_seconds``; the whole segment without one) with eased ends (a ±360° turn is a circle). Behaviours may travel (a jump's ``fwd`` channel). The heading ψ (radians,
 + = counterclockwise seen from above = to the animal's left) and the planar root position are integrated; the facing
 direction at heading ψ is ``(sin ψ, −cos ψ)`` (−Y at ψ = 0). Gait phase is the integral of the stride frequency;
 consecutive gaits cross-fade their footfall offsets (on the circle), duty factors and frequencies over 0.5 s.
@@ -22,6 +22,7 @@ from .morphology import Morphology
 
 MAX_STANCE_TURN = 0.35    # radians of heading change while a foot is on the ground
 MAX_LATERAL_G = 0.5       # largest lateral (centripetal) acceleration of a turn, in g
+COMFORT_LATERAL_G = 0.25  # an everyday turn's lateral acceleration, in g: a turn with its own window lasts ≥ Δψ·v/a
 MIN_TURN_RADIUS = 0.4     # body lengths: the tightest path of a moving animal
 SPOT_TURN_RATE = 1.2      # rad/s: the fastest a (nearly) standing animal turns on the spot
 
@@ -88,10 +89,20 @@ def plan(segments, morph: Morphology, fps: float, times: np.ndarray, seg_index: 
         if i + 1 < len(segments) and not segments[i + 1].locomotes:
             v = v * np.clip((s.duration - t_local) / ramp, 0.0, 1.0)
         cmd[m] = v
-        # Heading change spread with eased 20 % ends: rate ∝ trapezoid.
+        # Heading change spread with eased 20 % ends over the turn's window (the segment unless it has its own):
+        # rate ∝ trapezoid, zero outside the window.
         e = 0.2
-        shape = np.clip(np.minimum(u / e, (1.0 - u) / e), 0.0, 1.0)
-        turn_rate[m] = np.deg2rad(s.turn) / (s.duration * (1.0 - e)) * shape
+        t0 = min(float(s.turn_start or 0.0), s.duration)
+        tw = float(s.turn_seconds) if s.turn_seconds else s.duration - t0
+        # An everyday turn keeps its lateral acceleration near COMFORT_LATERAL_G: a fast turn takes longer (its
+        # window widens about its middle, within the segment), so a bounding cat does not pivot in a second.
+        v_mean = float(np.mean(np.abs(v)))
+        tw = min(max(tw, np.deg2rad(abs(s.turn)) * v_mean / (COMFORT_LATERAL_G * 9.81)), s.duration)
+        t0 = float(np.clip(t0 + 0.5 * (float(s.turn_seconds or tw) - tw), 0.0, s.duration - tw))
+        tw = max(tw, 1.0 / fps)
+        uw = (times[m] - seg_start[i] - t0) / tw
+        shape = np.where((uw >= 0) & (uw <= 1), np.clip(np.minimum(uw / e, (1.0 - uw) / e), 0.0, 1.0), 0.0)
+        turn_rate[m] = np.deg2rad(s.turn) / (tw * (1.0 - e)) * shape
         gait_w[m, names.index(s.gait)] = 1.0
         ph = pattern(g, s.lead) * 2 * np.pi
         offs[m] = np.stack([np.cos(ph), np.sin(ph)], axis=-1)
