@@ -6,14 +6,16 @@
 (In a development checkout the script is ``kirin_addon/batch.py``; in the installed extension it sits at the
 extension's root.) ``jobs.jsonl`` holds one JSON object per line (blank lines and ``#`` lines are skipped)::
 
-    {"id": "wolf_walk", "mesh": "meshes/wolf.glb", "strip_rig": true, "motions": ["clips/walk.npz", "trot.bvh"],
-     "formats": ["glb", "fbx"], "engine": "unity"}
+    {"id": "wolf_walk", "mesh": "meshes/wolf.glb", "strip_rig": true, "motions": ["clips/walk.npz", "trot.bvh",
+     "library/Husky.glb#Walk,Gallop"], "formats": ["glb", "fbx"], "engine": "unity"}
     {"id": "horse_gen", "preset": "horse", "prompts": ["a horse canters in a circle"], "seconds": 4, "seed": 1,
      "image": "refs/horse.png", "variations": 2, "in_place": false, "loop": false, "fps": 30}
 
 A job is an asset — ``mesh`` (GLB/glTF/OBJ/FBX/PLY/STL, auto-rigged; relative paths are relative to the jobs
 file) or ``preset`` (the shipped template under a species preset) — plus either ``prompts``/``prompt`` (generation
-through the ONNX run-time path) or ``motions`` (our clip ``.npz`` or BVH files, retargeted onto the asset), plus
+through the ONNX run-time path) or ``motions`` (files retargeted onto the asset: whatever ``kirin retarget`` reads
+as a SOURCE — a clip ``.npz``, a BVH of any skeleton, a GLB/glTF/FBX/.blend with animations, one take per animation
+named ``<file stem>_<animation>``, ``"file.glb#Walk,Gallop"`` picking some; :mod:`kirin_addon.batch_motions`), plus
 ``formats`` (default ``["glb"]``) and an optional engine preset. Instead of prompts or motions, ``direct`` is a
 directed take (:mod:`kirin_core.diffusion.direct`: prompt segments joined, a path, marks, an in-between, a join or a
 re-do; its clip files relative to the jobs file), written as the take ``direct``. ``bone_names`` ("smal", "blender",
@@ -95,6 +97,10 @@ from pathlib import Path  # noqa: E402
 
 from kirin_core.errors import KirinError
 
+from . import batch_motions  # noqa: E402
+from .batch_outputs import MAGIC, existing_outputs, is_complete, take_names  # noqa: E402,F401  (public here too)
+from .batch_outputs import AllExist as _AllExist, kept as _kept, resolve as _resolve  # noqa: E402
+
 try:
     import fcntl  # noqa: E402
 except ImportError:          # Windows: no lock on the output folder (and no stale clean-up while one might run)
@@ -118,7 +124,6 @@ TEMP_DIR_PREFIX = "kirin-batch-"
 TEMP_DIR_MARKER = ".kirin-batch"               # the file inside every kirin-batch-* folder this module makes
 REPORT, PREV_REPORT = "report.json", "report.prev.json"
 STOP_GRACE_S = 1.5                             # SIGTERM → SIGKILL for a worker that has not stopped
-MAGIC = {"glb": b"glTF", "fbx": b"Kaydara FBX Binary"}
 
 
 class JobError(Exception):
@@ -192,6 +197,8 @@ def check_job(job: dict) -> None:
     pkey = "prompts" if "prompts" in job else "prompt" if "prompt" in job else None
     prompts = _texts(job, pkey, "text", MAX_PROMPTS) if pkey and job[pkey] is not None else []
     motions = _texts(job, "motions", "a file name", MAX_MOTIONS) if job.get("motions") is not None else []
+    if motions and batch_motions.check(motions):                  # (kinds and '#' picks; no file is read here)
+        raise JobError(batch_motions.check(motions))
     direct = job.get("direct")
     if sum(map(bool, (prompts, motions, direct is not None))) != 1:
         raise JobError("give one of \"prompts\" (generation), \"motions\" (files to retarget) or \"direct\" (a "
@@ -303,46 +310,6 @@ def read_jobs(path: Path) -> list[dict]:
     return jobs
 
 
-# ---- outputs: plan, existing, complete ----------------------------------------------------------------------------
-def _resolve(p: str, base: Path) -> Path:
-    q = Path(p).expanduser()
-    return q if q.is_absolute() else (base / q)
-
-
-def take_names(job: dict, base: Path) -> list[str]:
-    """The take names of a (checked) job: ``gen<i>``/``gen<i>_v<k>`` for prompts, the motion files' stems."""
-    if job.get("prompts"):
-        v = int(job.get("variations", 1))
-        return [f"gen{i}" if v == 1 else f"gen{i}_v{k}" for i in range(len(job["prompts"])) for k in range(v)]
-    if job.get("direct") is not None:
-        return ["direct"]
-    names = [re.sub(r"[^\w.-]+", "_", _resolve(m, base).stem) for m in job["motions"]]
-    if len(set(names)) != len(names):
-        names = [f"{i}_{n}" for i, n in enumerate(names)]
-    return names
-
-
-def _outputs(job: dict, out: Path, names: list[str]) -> list[Path]:
-    return [out / job["id"] / f"{job['id']}_{n}.{f}" for n in names for f in job["formats"]]
-
-
-def is_complete(p: Path) -> bool:
-    """A finished output: non-empty with its format's header (outputs are written atomically, so this is whole)."""
-    try:
-        with open(p, "rb") as fh:
-            head = fh.read(32)
-    except OSError:
-        return False
-    return head.startswith(MAGIC.get(p.suffix.lower().lstrip("."), b"")) and len(head) > 0
-
-
-def existing_outputs(job: dict, out: Path, base: Path) -> tuple[list[Path], list[Path], list[Path]]:
-    """(all targets, the complete ones that exist, the ones that exist but are not complete Kirin outputs)."""
-    targets = _outputs(job, out, take_names(job, base))
-    exist = [p for p in targets if p.exists()]
-    return targets, [p for p in exist if is_complete(p)], [p for p in exist if not is_complete(p)]
-
-
 # ---- cancel -------------------------------------------------------------------------------------------------------
 class _Cancel:
     """SIGINT/SIGTERM → ``flag``; in a process that runs jobs itself the first signal also raises KeyboardInterrupt
@@ -426,18 +393,8 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
         folder = out / job["id"]
         if folder.exists() and not folder.is_dir():
             raise JobError(f"{folder} is a file, so the job's folder cannot be made; move it or change the id")
-        names = take_names(job, base)
-        targets, complete, partial = existing_outputs(job, out, base)
-        if partial and not overwrite:
-            raise JobError(f"{partial[0]} exists but is not a complete {partial[0].suffix[1:].upper()} file; "
-                           f"pass --overwrite to replace it")
-        skip = set()
-        if complete and not overwrite:
-            if not resume:
-                raise JobError(f"{len(complete)} of its {len(targets)} output files exist ({complete[0].name}); pass "
-                               f"--resume to write only the missing ones or --overwrite to redo the job")
-            skip = set(complete)
-            rec["kept"] = [str(p) for p in complete]
+        names = take_names(job, base)             # (None: an animated motion file's takes are known once read)
+        skip = _kept(job, out, base, names, overwrite, resume, rec) if names is not None else set()
         # cheap checks first (a bad preset, mesh or motion file fails before the expensive rig)
         if job.get("mesh"):
             check_input_file(_resolve(job["mesh"], base), "mesh")
@@ -460,7 +417,11 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
             clips = [direct(takes.generator(mdl), job["direct"], base=base,
                             say=lambda m: None)]
         else:
-            clips = [takes.load_motion(_resolve(m, base)) for m in job["motions"]]
+            named = batch_motions.load(job["motions"], base, int(job.get("fps", 30)))
+            clips = [c for _, c in named]
+            if names is None:
+                names = [n for n, _ in named]
+                skip = _kept(job, out, base, names, overwrite, resume, rec)
         # the asset
         bpy.ops.wm.read_factory_settings(use_empty=True)
         scene = bpy.context.scene
@@ -500,6 +461,8 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
             bpy.data.actions.remove(action)
         rec["takes"] = len(clips)
         rec["status"] = OK
+    except _AllExist as done:
+        rec = _skipped(job, done.args[0], _previous(out))
     except (JobError, KirinError) as exc:
         rec["error"] = _sentence(str(exc))
     except Exception as exc:  # noqa: BLE001 — a batch never dies of one job
@@ -509,7 +472,7 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
     if CANCEL.flag and rec["status"] != OK:            # an operator swallowed the interrupt: still cancelled
         rec.update(status=CANCELLED, error=None)
         rec.pop("traceback", None)
-    state = {OK: "ok", CANCELLED: "cancelled"}.get(rec["status"], "FAILED")
+    state = {OK: "ok", CANCELLED: "cancelled", SKIPPED: "skipped"}.get(rec["status"], "FAILED")
     detail = f"{len(rec['outputs'])} file(s)" if rec["status"] == OK else rec["error"] or ""
     say(f"kirin batch: job {rec['id']}: {state} in {rec['seconds']:.1f} s — {detail}", flush=True)
     return rec
