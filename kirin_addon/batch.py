@@ -419,7 +419,7 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
         else:
             named = batch_motions.load(job["motions"], base, int(job.get("fps", 30)))
             clips = [c for _, c in named]
-            if names is None:
+            if names != [n for n, _ in named]:            # (the takes as read are the ones written)
                 names = [n for n, _ in named]
                 skip = _kept(job, out, base, names, overwrite, resume, rec)
         # the asset

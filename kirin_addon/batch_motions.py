@@ -77,7 +77,7 @@ def planned_names(entries: list[str], base: Path) -> list[str] | None:
         elif picked is None:
             return None
         else:
-            names += [f"{stem}_{t}" for t in picked]
+            names += [f"{stem}_{_take(t)}" for t in picked]
     return _unique([_safe(n) for n in names])
 
 

@@ -44,6 +44,7 @@ def test_take_names_before_reading(tmp_path: Path):
                                                                       "trot me.bvh"]}
     assert batch.take_names(job, tmp_path) == ["walk", "Wolf_Walk", "Wolf_Gallop", "trot_me"]
     assert BM.planned_names(["a/walk.npz", "b/walk.bvh"], tmp_path) == ["0_walk", "1_walk"]
+    assert BM.planned_names(["lib.fbx#Armature|Walk"], tmp_path) == ["lib_Walk"]        # an FBX take by full name
     # an animated file without a pick: its takes are known once it is read (no targets to skip on yet)
     job["motions"] = ["walk.npz", "Wolf.glb"]
     assert batch.take_names(job, tmp_path) is None
