@@ -3,8 +3,8 @@
 * a Kirin clip ``.npz`` or a BVH (:func:`kirin_core.pipeline.load_motion`; a BVH of any skeleton, by the automatic
   map) is one take, named after the file's stem: ``walk.npz`` → ``walk``;
 * a GLB/glTF/FBX/.blend with animations (:func:`kirin_addon.retarget_rig.load_source_clips`: each animation sampled
-  on the file's own skeleton and read into a Kirin clip with the same automatic bone map; the file's objects are
-  removed again, so the job's export holds only its asset) gives one take per animation, named
+  on the file's own skeleton and read into a Kirin clip with the same automatic bone map, in an empty Blender file
+  that is reset again afterwards, so the job's export holds only its asset) gives one take per animation, named
   ``<file stem>_<animation>``: ``Wolf.glb`` → ``Wolf_Walk``, ``Wolf_Gallop`` … (so the files are
   ``<id>_Wolf_Walk.glb``; an FBX's ``Armature|Walk`` is its take ``Walk``). ``"Wolf.glb#Walk,Gallop"`` takes only
   those animations, in that order; each must exist.

@@ -160,7 +160,8 @@ def test_load_names_takes_in_pick_order_and_leaves_an_empty_file(jobs):
     """``load``: the picked animations in the order named, on Kirin's 35 joints at the job's frame rate, named
     <file stem>_<animation>; a file without a pick gives every animation; afterwards nothing of the sources is left in
     Blender (the open file is empty, at the job's fps)."""
-    from kirin_addon import batch_motions as BM
+    from kirin_addon import batch_motions as BM, retarget_rig
+    assert BM.RIG_SUFFIXES == retarget_rig.RIG_SUFFIXES                 # (the bpy-free copy the job check uses)
     bpy.ops.mesh.primitive_cube_add()
     named = BM.load([f"{WOLF}#Walk,Gallop", "walk.npz", "wolf2.glb"], jobs, fps=24)
     assert [n for n, _ in named][:3] == ["Wolf_Walk", "Wolf_Gallop", "walk"]
