@@ -160,6 +160,19 @@ def join(meshes):
     return target
 
 
+def snapshot() -> tuple[set, dict[str, set]]:
+    """What the open file holds now (objects, data-blocks), so a temporary import can be undone by
+    :func:`remove_since`."""
+    return set(bpy.data.objects), _datablocks()
+
+
+def remove_since(snap: tuple[set, dict[str, set]]) -> None:
+    """Remove every object and data-block an import added since :func:`snapshot` (nothing that was there before)."""
+    before, data = snap
+    _remove(set(bpy.data.objects) - before)
+    _remove_new_data(data, keep=())
+
+
 def _remove(objects) -> None:
     for o in list(objects):
         if o.name in bpy.data.objects:

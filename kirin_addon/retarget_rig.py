@@ -101,8 +101,9 @@ def _pose_matrices(arm) -> np.ndarray:
     return buf.reshape(-1, 4, 4).transpose(0, 2, 1).astype(np.float64)
 
 
-def _actions_of(arm) -> list:
-    """The actions a file brought for this armature (the active one, its NLA strips, and any others)."""
+def _actions_of(arm, skip=()) -> list:
+    """The actions a file brought for this armature (the active one, its NLA strips, and any others), less ``skip``
+    (what the open file held before the import: in the add-on a user's own actions are no source)."""
     out = []
     ad = arm.animation_data
     if ad is not None:
@@ -113,15 +114,16 @@ def _actions_of(arm) -> list:
     out.extend(bpy.data.actions)
     seen, keep = set(), []
     for a in out:
-        if a.name not in seen:
+        if a.name not in seen and a not in skip:
             seen.add(a.name)
             keep.append(a)
     return keep
 
 
-def sample_actions(arm, names: list[str] | None = None) -> list[tuple[str, float, np.ndarray, np.ndarray]]:
-    """Every action of the armature sampled at the scene's frames: (name, fps, world rotations (T, B, 3, 3), world
-    heads (T, B, 3)). Pose-bone order equals bone order."""
+def sample_actions(arm, names: list[str] | None = None,
+                   skip=()) -> list[tuple[str, float, np.ndarray, np.ndarray]]:
+    """Every action of the armature (less ``skip``) sampled at the scene's frames: (name, fps, world rotations
+    (T, B, 3, 3), world heads (T, B, 3)). Pose-bone order equals bone order."""
     scene = bpy.context.scene
     fps = scene.render.fps / scene.render.fps_base
     mw = np.array(arm.matrix_world, dtype=np.float64)
@@ -131,7 +133,7 @@ def sample_actions(arm, names: list[str] | None = None) -> list[tuple[str, float
     for track in list(ad.nla_tracks):
         ad.nla_tracks.remove(track)
     out = []
-    for action in _actions_of(arm):
+    for action in _actions_of(arm, skip):
         if names and action.name not in names:
             continue
         start, end = (int(np.floor(action.frame_range[0])), int(np.ceil(action.frame_range[1])))
@@ -170,9 +172,10 @@ def load_source_clips(path: str | Path, takes: list[str] | None = None) -> list:
     elif suffix == ".bvh":
         clips = [import_bvh(path)]
     else:
+        before = set(bpy.data.actions)
         arm = import_rig_file(path, "SOURCE")
         rig = armature_skeleton(arm, f"SOURCE {path.name}")
-        sampled = sample_actions(arm, takes)
+        sampled = sample_actions(arm, takes, skip=before)
         if not sampled:
             raise KirinError(f"SOURCE {path.name} has no animation{' named ' + ', '.join(takes) if takes else ''} "
                              f"to retarget.")

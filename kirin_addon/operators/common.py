@@ -37,13 +37,20 @@ def kirin_target(context):
     return sel[0] if len(sel) == 1 else None
 
 
-def armature_of(obj):
-    """The Kirin armature ``obj`` is or is skinned to (35 bones named as the joints), else None."""
-    from ..blender_io import JOINT_NAMES
+def rig_object(obj):
+    """The armature ``obj`` is or is skinned to (its Armature modifier's, else its parent), Kirin's or not; else
+    None."""
     if obj is not None and obj.type == "MESH":
         mod = next((m for m in obj.modifiers if m.type == "ARMATURE" and m.object is not None), None)
         obj = mod.object if mod is not None else obj.parent
-    if obj is None or obj.type != "ARMATURE" or not all(n in obj.data.bones for n in JOINT_NAMES):
+    return obj if obj is not None and obj.type == "ARMATURE" else None
+
+
+def armature_of(obj):
+    """The Kirin armature ``obj`` is or is skinned to (35 bones named as the joints), else None."""
+    from ..blender_io import JOINT_NAMES
+    obj = rig_object(obj)
+    if obj is None or not all(n in obj.data.bones for n in JOINT_NAMES):
         return None
     return obj
 
