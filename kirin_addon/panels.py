@@ -1,4 +1,5 @@
-"""The "Kirin" tab of the 3D viewport's sidebar (N panel): Asset, Motion, Takes, Export (DESIGN.md §8).
+"""The "Kirin" tab of the 3D viewport's sidebar (N panel): Asset, Motion, Takes, Export (DESIGN.md §8), and Your
+Rig with its Bone Map (Kirin motion on the user's own armature, issue 19 §2).
 
 Each panel says what Kirin will act on (:func:`kirin_addon.operators.kirin_target`), why a greyed button is greyed
 (the operator's poll sentence, repeated as a line), a running job's progress bar, and the last run's summary until
@@ -389,4 +390,83 @@ class KIRIN_PT_export(_KirinPanel, bpy.types.Panel):
         draw_summary(layout, context, ("Export",))
 
 
-CLASSES = [KIRIN_MT_recent_prompts, KIRIN_PT_asset, KIRIN_PT_motion, KIRIN_PT_takes, KIRIN_PT_export]
+class KIRIN_PT_user_rig(_KirinPanel, bpy.types.Panel):
+    """Kirin motion on the user's own armature: Map Bones, then bake a Kirin take or a motion file onto its bones."""
+    bl_idname = "KIRIN_PT_user_rig"
+    bl_label = "Your Rig"
+
+    def draw(self, context):
+        from . import operators, user_rig
+        layout = self.layout
+        arm = operators.user_armature(context)
+        if arm is None:
+            _wrapped(layout, context, operators.user_rig_problem(context) or operators.NEED_USER_RIG, "INFO")
+            return
+        box = layout.box()
+        box.label(text=f"Armature: {arm.name} ({len(arm.data.bones)} bones)", icon="ARMATURE_DATA")
+        if user_rig.has_bone_map(arm):
+            mapped = sum(1 for b in user_rig.stored_joints(arm).values() if b)
+            edited = len(user_rig.edited_joints(arm))
+            box.label(text=f"{mapped}/{len(arm.data.kirin_bone_map.joints)} joints mapped" +
+                      (f", {edited} corrected" if edited else ""), icon="CHECKMARK")
+        layout.operator("kirin.map_bones", text="Map Bones" if not user_rig.has_bone_map(arm) else "Map Bones Again",
+                        icon="BONE_DATA")
+        if user_rig.has_bone_map(arm):
+            settings = arm.data.kirin_bone_map
+            row = layout.row(align=True)
+            row.prop(settings, "bake_source", expand=True)
+            if settings.bake_source == "TAKE":
+                layout.prop_search(settings, "bake_take", bpy.data, "actions", text="Take")
+            else:
+                layout.prop(settings, "bake_file", text="File")
+            row = layout.row()
+            row.scale_y = 1.2
+            row.operator("kirin.bake_onto_rig", text="Bake onto Rig", icon="ACTION")
+            why = poll_reason(operators.KIRIN_OT_bake_onto_rig, context)
+            if why:
+                _wrapped(layout, context, why, "INFO")
+        draw_summary(layout, context, ("Map Bones", "Bake"))
+
+
+def bone_map_groups() -> list[tuple[str, tuple[str, ...]]]:
+    """The 35 joints of the bone map in the order a rigger reads a quadruped: spine, front legs, hind legs, neck and
+    head (every joint not in another group), tail."""
+    from kirin_core.body.skeleton import JOINT_NAMES
+    from kirin_core.motion.bone_map import LEG_JOINTS, SPINE_JOINTS, TAIL_JOINTS
+    front, hind = LEG_JOINTS["LF"] + LEG_JOINTS["RF"], LEG_JOINTS["LB"] + LEG_JOINTS["RB"]
+    grouped = set(SPINE_JOINTS) | set(front) | set(hind) | set(TAIL_JOINTS)
+    return [("Spine", SPINE_JOINTS), ("Front Legs", front), ("Hind Legs", hind),
+            ("Neck and Head", tuple(j for j in JOINT_NAMES if j not in grouped)), ("Tail", TAIL_JOINTS)]
+
+
+class KIRIN_PT_bone_map(_KirinPanel, bpy.types.Panel):
+    """The user rig's bone map: each Kirin joint with the rig's bone that plays it, editable (a bone search field)."""
+    bl_idname = "KIRIN_PT_bone_map"
+    bl_label = "Bone Map"
+    bl_parent_id = "KIRIN_PT_user_rig"
+
+    def draw(self, context):
+        from . import operators, user_rig
+        layout = self.layout
+        arm = operators.user_armature(context)
+        if arm is None or not user_rig.has_bone_map(arm):
+            layout.label(text="Map Bones first" if arm is not None else "Select your own armature", icon="INFO")
+            return
+        rows = {row.joint: row for row in arm.data.kirin_bone_map.joints}
+        layout.operator("kirin.bone_map_reset", text="Reset to Automatic", icon="FILE_REFRESH")
+        for title, joints in bone_map_groups():
+            col = layout.column(align=True)
+            col.label(text=title)
+            for joint in joints:
+                row = rows.get(joint)
+                if row is None:
+                    continue
+                split = col.split(factor=0.4, align=True)
+                edited = row.bone != row.auto
+                split.label(text=joint if row.bone else f"{joint} (unmapped)",
+                            icon="GREASEPENCIL" if edited else "BONE_DATA" if row.bone else "X")
+                split.prop_search(row, "bone", arm.data, "bones", text="")
+
+
+CLASSES = [KIRIN_MT_recent_prompts, KIRIN_PT_asset, KIRIN_PT_motion, KIRIN_PT_takes, KIRIN_PT_export,
+           KIRIN_PT_user_rig, KIRIN_PT_bone_map]

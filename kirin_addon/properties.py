@@ -1,5 +1,6 @@
 """Kirin's properties: stored on the scene (saved with the .blend file); takes are actions tagged by
-:mod:`.takes`, so they live in the file too."""
+:mod:`.takes`, so they live in the file too; a user rig's bone map is stored on its armature data
+(``Armature.kirin_bone_map``, :mod:`.user_rig`)."""
 from __future__ import annotations
 
 import bpy
@@ -145,6 +146,34 @@ class KirinSceneProperties(bpy.types.PropertyGroup):
     last_summary: StringProperty(name="Last Run Summary", default="")
 
 
+def _bone_edited(self, context):
+    """A bone chosen by hand: the map is the user's now (Reset to Automatic brings the automatic one back)."""
+    self.id_data.kirin_bone_map.source = "edited"
+
+
+class KirinJointBone(bpy.types.PropertyGroup):
+    """One row of a user rig's bone map: which of the rig's bones plays this Kirin joint."""
+    joint: StringProperty(name="Joint", default="", description="Kirin's joint (one of the 35)")
+    bone: StringProperty(name="Bone", default="", update=_bone_edited,
+                         description="The rig's bone that plays this joint (empty: the rig has none)")
+    auto: StringProperty(name="Automatic", default="", description="The bone the automatic map chose")
+
+
+class KirinBoneMap(bpy.types.PropertyGroup):
+    """A user rig's bone map and what to bake onto it, stored on the armature's data (saved with the rig)."""
+    joints: CollectionProperty(type=KirinJointBone, name="Joints",
+                               description="Kirin joint → the rig's bone, one row per joint (Map Bones fills it)")
+    source: StringProperty(name="Map Source", default="",
+                           description="'auto' (the automatic map) or 'edited' (a bone was chosen by hand)")
+    bake_source: EnumProperty(name="Bake", default="TAKE", items=[
+        ("TAKE", "Kirin Take", "A take Kirin made (generated or loaded on a Kirin rig)"),
+        ("FILE", "Motion File", "A Kirin clip (.npz), a BVH, or an animated GLB/glTF/FBX/.blend of any quadruped")])
+    bake_take: StringProperty(name="Take", default="", description="The Kirin take to bake onto this rig")
+    bake_file: StringProperty(name="Motion File", subtype="FILE_PATH", default="",
+                              description="The motion file to bake onto this rig (every animation in it, one "
+                                          "action each)")
+
+
 class KirinPreferences(bpy.types.AddonPreferences):
     """Add-on preferences (stored under the add-on's own package name, as the extension platform requires)."""
     bl_idname = __package__
@@ -175,7 +204,7 @@ def preferences():
     return addon.preferences if addon is not None else None
 
 
-CLASSES = [KirinRecentPrompt, KirinSegment, KirinSceneProperties, KirinPreferences]
+CLASSES = [KirinRecentPrompt, KirinSegment, KirinSceneProperties, KirinJointBone, KirinBoneMap, KirinPreferences]
 
 
 def attach() -> None:
@@ -184,6 +213,8 @@ def attach() -> None:
     bpy.types.Object.kirin_rig_refusal = StringProperty(
         name="Auto-Rig Refusal", default="",
         description="Why Auto-Rig did not rig this mesh (the fit said the rig would be unusable)")
+    # A user rig's bone map (Map Bones) and bake settings, on the armature's data: saved with the rig.
+    bpy.types.Armature.kirin_bone_map = PointerProperty(type=KirinBoneMap)
 
 
 def detach() -> None:
@@ -191,3 +222,5 @@ def detach() -> None:
         del bpy.types.Scene.kirin
     if hasattr(bpy.types.Object, "kirin_rig_refusal"):
         del bpy.types.Object.kirin_rig_refusal
+    if hasattr(bpy.types.Armature, "kirin_bone_map"):
+        del bpy.types.Armature.kirin_bone_map
