@@ -57,7 +57,8 @@ def _cube(name="Cube"):
     return blender_io.mesh_object_from_arrays(name, v, f)
 
 
-POLLED = ["generate", "export", "load_motion", "take_use", "take_delete", "take_push_nla", "render_reference"]
+POLLED = ["generate", "export", "load_motion", "take_use", "take_delete", "take_push_nla", "render_reference",
+          "map_bones", "bone_map_reset", "bake_onto_rig"]
 
 
 # ---- greyed buttons say why; the Asset box says what Kirin acts on -----------------------------------------------

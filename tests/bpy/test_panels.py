@@ -71,6 +71,11 @@ class Recorder:
         assert prop in data.bl_rna.properties, f"{type(data).__name__} has no property {prop!r}"
         self.log.append(("prop", type(data).__name__, prop))
 
+    def prop_search(self, data, prop, search_data, search_prop, **k):
+        self.prop(data, prop, **k)
+        assert search_prop in search_data.bl_rna.properties, f"{type(search_data).__name__} has no {search_prop!r}"
+        self.log.append(("prop_search", type(data).__name__, prop, search_prop))
+
     def operator(self, idname, **k):
         self._icon(k)
         mod, name = idname.split(".")
@@ -106,7 +111,8 @@ def test_panels_with_nothing_selected(addon):
     assert ("operator", "kirin.auto_rig") in log and ("operator", "kirin.generate") in log
     assert ("operator", "kirin.export") in log
     assert [c.bl_label for c in panels.CLASSES if issubclass(c, bpy.types.Panel)] == ["Asset", "Motion", "Takes",
-                                                                                  "Export"]
+                                                                                  "Export", "Your Rig", "Bone Map"]
+    assert "Select your own rigged quadruped" in " ".join(e[1] for e in log if e[0] == "label")     # (Your Rig)
     # the optional Rodin source is drawn, with the reason it is unavailable (offline here)
     assert ("operator", "kirin.rodin_mesh") in log
     assert ("label", "Rodin needs online access") in log
@@ -155,3 +161,25 @@ def test_the_preferences_draw_their_fields(addon):
     KirinPreferences.draw(fake, bpy.context)
     assert {e[2] for e in log if e[0] == "prop"} == {"model_folder", "threads", "rodin_key"}
     assert KirinPreferences.bl_rna.properties["rodin_key"].subtype == "PASSWORD"     # never shown in clear
+
+
+def test_your_rig_panels_with_a_mapped_rig(addon):
+    """A user's own rig (the Quaternius horse, its skeleton kept): Map Bones, then the map's 35 rows, each a bone
+    search field over the rig's bones, the unmapped ones said so, Reset to Automatic and the bake settings."""
+    from kirin_addon import retarget_rig
+    from kirin_core.data.quaternius import data_dir
+    if not (data_dir() / "Horse.glb").is_file():
+        pytest.skip("shared Quaternius data missing")
+    arm = retarget_rig.import_rig_file(data_dir() / "Horse.glb")
+    bpy.context.view_layer.objects.active = arm
+    log = _draw_all(bpy.context)
+    assert ("operator", "kirin.map_bones") in log and ("operator", "kirin.bake_onto_rig") not in log
+    assert bpy.ops.kirin.map_bones() == {"FINISHED"}
+    log = _draw_all(bpy.context)
+    searches = [e for e in log if e[0] == "prop_search" and e[1] == "KirinJointBone"]
+    assert len(searches) == 35 and all(e[2:] == ("bone", "bones") for e in searches)
+    assert ("label", "Mouth (unmapped)") in log and ("label", "LLeg1") in log
+    assert ("operator", "kirin.bone_map_reset") in log and ("operator", "kirin.bake_onto_rig") in log
+    assert ("prop_search", "KirinBoneMap", "bake_take", "actions") in log
+    arm.data.kirin_bone_map.bake_source = "FILE"
+    assert ("prop", "KirinBoneMap", "bake_file") in _draw_all(bpy.context)
