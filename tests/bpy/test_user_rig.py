@@ -172,6 +172,46 @@ def test_bake_a_motion_file_leaves_the_scene_as_it_was(addon, walk, tmp_path):
     assert bpy.context.scene.frame_current == frame
 
 
+def _rigify_metarig(kind: str):
+    import addon_utils
+    mod = addon_utils.enable("rigify", default_set=True)
+    op = getattr(bpy.ops.object, f"armature_{kind}_metarig_add", None)
+    if mod is None or op is None:
+        pytest.skip("Rigify is not available in this bpy build")
+    op()
+    return bpy.context.object
+
+
+def test_rigify_metarigs(addon, walk):
+    """Blender's bundled Rigify metarigs: the horse is mapped and baked onto; the human is refused as a biped."""
+    take = _kirin_take(walk)
+    human = _rigify_metarig("human")
+    _select(human)
+    with pytest.raises(RuntimeError, match="biped"):
+        bpy.ops.kirin.map_bones()
+    assert not len(human.data.kirin_bone_map.joints)
+    arm = _rigify_metarig("horse")
+    arm.location.x = 5.0                                       # (not at the origin: world space throughout)
+    bpy.context.view_layer.update()
+    _select(arm)
+    names0, rest0, _ = _rest_state(arm)
+    assert bpy.ops.kirin.map_bones() == {"FINISHED"}
+    assert user_rig.stored_joints(arm)["LLeg1"] == "upper_arm.L"
+    arm.data.kirin_bone_map.bake_take = take.name
+    assert bpy.ops.kirin.bake_onto_rig() == {"FINISHED"}
+    names1, rest1, _ = _rest_state(arm)
+    assert names1 == names0 and np.abs(rest1 - rest0).max() < 1e-6
+    rig = user_rig.rig_skeleton(arm)
+    scene = bpy.context.scene
+    clip = resample(takes.take_clip(take), scene.render.fps / scene.render.fps_base)
+    motion = clip_onto_rig(clip, rig, user_rig.stored_bone_map(arm, rig))
+    leg = RR.leg_length(motion.kirin.rest_joints)
+    slip_mean, slip_max, height = (100 * e / leg for e in _paw_contact_errors(arm, motion, rig, scene.frame_start))
+    print(f"\nRigify horse: {len(user_rig.stored_bone_map(arm).mapped())}/35 mapped; slip {slip_mean:.2f} % "
+          f"(max {slip_max:.2f} %), height {height:.2f} % of leg length")
+    assert slip_mean < 1.0 and slip_max < 3.0 and height < 3.0
+
+
 def _chain_armature():
     """An armature that is no quadruped: one chain of bones."""
     bpy.ops.object.armature_add()
