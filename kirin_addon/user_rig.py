@@ -104,10 +104,18 @@ def file_sources(path: str | Path) -> list:
     """A motion file's clips (.npz, BVH, animated GLB/glTF/FBX/.blend, through
     :func:`kirin_addon.retarget_rig.load_source_clips`). A rigged file is imported only to be sampled: its objects
     and data are removed again and the scene's frames, frame rate, selection and active object put back."""
-    from .import_mesh import remove_since, snapshot
     if not str(path).strip():
         raise KirinError("Choose a motion file (.npz, .bvh, .glb, .gltf, .fbx or .blend) to bake.")
     path = Path(bpy.path.abspath(str(path)))
+    try:
+        return _file_sources(path)
+    except KirinError as exc:             # (load_source_clips speaks of the CLI's SOURCE; here it is the motion file)
+        msg = str(exc)
+        raise KirinError("The motion file " + msg[len("SOURCE "):] if msg.startswith("SOURCE ") else msg) from None
+
+
+def _file_sources(path: Path) -> list:
+    from .import_mesh import remove_since, snapshot
     if path.suffix.lower() in (".npz", ".bvh"):
         return retarget_rig.load_source_clips(path)
     ctx = bpy.context

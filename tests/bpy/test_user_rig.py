@@ -212,6 +212,24 @@ def test_rigify_metarigs(addon, walk):
     assert slip_mean < 1.0 and slip_max < 3.0 and height < 3.0
 
 
+def _still_rig(tmp_path):
+    """A rigged GLB without animation (the Rigify wolf metarig, exported), the open file left as it was."""
+    import addon_utils
+    snap = set(bpy.data.objects)
+    active = bpy.context.view_layer.objects.active
+    addon_utils.enable("rigify", default_set=True)
+    bpy.ops.object.armature_wolf_metarig_add()
+    new = bpy.context.object
+    path = tmp_path / "still.glb"
+    for o in bpy.context.view_layer.objects:
+        o.select_set(o == new)
+    bpy.ops.export_scene.gltf(filepath=str(path), export_format="GLB", export_animations=False, use_selection=True)
+    bpy.data.objects.remove(new)
+    assert set(bpy.data.objects) == snap
+    _select(active)
+    return path
+
+
 def _chain_armature():
     """An armature that is no quadruped: one chain of bones."""
     bpy.ops.object.armature_add()
@@ -252,7 +270,7 @@ def test_bad_input_one_sentence_nothing_changed(addon, walk):
 
 
 @needs_quaternius
-def test_a_map_missing_a_leg_bone_is_refused(addon, walk):
+def test_a_map_missing_a_leg_bone_is_refused(addon, walk, tmp_path):
     take = _kirin_take(walk)
     arm = RR.import_rig_file(data_dir() / "Horse.glb")
     _select(arm)
@@ -274,6 +292,18 @@ def test_a_map_missing_a_leg_bone_is_refused(addon, walk):
         bpy.ops.kirin.bake_onto_rig()
     bpy.ops.kirin.bone_map_reset()
     assert user_rig.edited_joints(arm) == [] and settings.source == "auto"
+    # motion files that are none: missing, of another kind, a rig without animation
+    objects = set(bpy.data.objects)
+    settings.bake_source = "FILE"
+    (tmp_path / "notes.txt").write_text("a horse walks")
+    for path, said in ((tmp_path / "none.bvh", r"The motion file .*none.bvh does not exist"),
+                       (tmp_path / "notes.txt", "The motion file notes.txt is not a Kirin clip"),
+                       (_still_rig(tmp_path), "The motion file still.glb has no animation")):
+        settings.bake_file = str(path)
+        with pytest.raises(RuntimeError, match=said):
+            bpy.ops.kirin.bake_onto_rig()
+    assert set(bpy.data.objects) == objects and {a.name for a in bpy.data.actions} == actions
+    settings.bake_source = "TAKE"
     settings.bake_take = active.name                              # the file's own clip, not a Kirin take
     with pytest.raises(RuntimeError, match="is not a Kirin take"):
         bpy.ops.kirin.bake_onto_rig()
