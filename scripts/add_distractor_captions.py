@@ -26,7 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from kirin_core.diffusion.conditions import MAX_TOKENS, encoder_tag, get_encoders  # noqa: E402
-from kirin_core.diffusion.train import _index_digest  # noqa: E402
+from kirin_core.diffusion.training_data import _index_digest  # noqa: E402
 
 TOKENIZER = Path(__file__).resolve().parents[1] / "models" / "text_tokenizer.json"
 WORD = re.compile(r"[a-z]+")

@@ -9,7 +9,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from kirin_core.diffusion.train import TrainingData, load_checkpoint  # noqa: E402
+from kirin_core.diffusion.train import load_checkpoint  # noqa: E402
+from kirin_core.diffusion.training_data import TrainingData  # noqa: E402
 
 
 def main(ckpt: str, dataset: str, out: str) -> None:

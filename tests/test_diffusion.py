@@ -173,7 +173,8 @@ def test_train_config_errors(tmp_path):
 def test_oversample_draws_the_named_clips_more_often(trained):
     """``oversample``: a clip whose segments match is drawn about that many times as often inside its length
     bucket; the weights follow segment names and "gait>name" (that segment right after a gait); bad factors refused."""
-    from kirin_core.diffusion.train import TrainConfig, TrainingData, clip_weights
+    from kirin_core.diffusion.train import TrainConfig
+    from kirin_core.diffusion.training_data import TrainingData, clip_weights
     d, cfg, _ = trained
     entries = [{"segments": [{"name": "trot"}, {"name": "jump_over"}]}, {"segments": [{"name": "jump_over"}]},
                {"segments": [{"name": "sit"}, {"name": "jump_over"}]}, {"segments": [{"name": "walk"}]}]

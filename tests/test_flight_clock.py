@@ -105,7 +105,7 @@ def flight_model(tmp_path_factory):
 
 
 def test_batches_carry_the_crops_flight_clock(flight_model):
-    from kirin_core.diffusion.train import TrainingData
+    from kirin_core.diffusion.training_data import TrainingData
     d, cfg, _ = flight_model
     data = TrainingData(cfg.dataset, "hash", progress=False)
     b = data.batch(np.random.default_rng(3), 16, 60, 0.2, 0.2, p_phase=0.1, p_flight=0.0)

@@ -75,7 +75,7 @@ def base(tmp_path_factory):
 
 
 def test_batches_carry_the_crops_phase(base):
-    from kirin_core.diffusion.train import TrainingData
+    from kirin_core.diffusion.training_data import TrainingData
     from kirin_core.motion.features import SLICES
     d, cfg = base
     data = TrainingData(cfg.dataset, "hash", progress=False)
@@ -96,7 +96,10 @@ def test_batches_carry_the_crops_phase(base):
         if len(td) < 2:
             continue
         own = phase_clock(contact, 20.0)[td[0]:td[-1]]
-        np.testing.assert_allclose(b["phase"][j, td[0]:td[-1]], phase_features(own), atol=1e-5)
+        whole = ~np.isnan(own)       # frames of whole strides in the crop (a contact flicker is no stride)
+        if whole.sum() < 4:
+            continue
+        np.testing.assert_allclose(b["phase"][j, td[0]:td[-1]][whole], phase_features(own[whole]), atol=1e-5)
         checked += 1
     assert checked >= 4
     assert len(data.stride_model().log_froude) >= 2
@@ -112,7 +115,7 @@ def test_feature_weights_leave_the_data_measurements_alone(base):
     clock (contacts) and the jump apexes are measured the same with a root-velocity weight 3 as without. (Decoded
     with the reweighted statistics, the speeds were squeezed towards their mean and the clock switched off below
     √Froude 0.32, so a run's walks stood.)"""
-    from kirin_core.diffusion.train import TrainingData
+    from kirin_core.diffusion.training_data import TrainingData
     d, cfg = base
     plain = TrainingData(cfg.dataset, "hash", progress=False)
     heavy = TrainingData(cfg.dataset, "hash", progress=False,

@@ -215,7 +215,7 @@ def evaluate(dataset: str = ".cache/ds_main", model: str | None = None, evaluato
              mm_texts: int | None = None, mm_k: int | None = None, steps: int | None = None,
              train_seconds: float | None = None, probe_k: int | None = None, retrain: bool = False,
              threads: int | None = None) -> dict:
-    from ..diffusion.train import TrainingData
+    from ..diffusion.training_data import TrainingData
     from ..diffusion.generate import Generator
     from ..data.dataset import read_index
     from ..motion.clip import load_clip
