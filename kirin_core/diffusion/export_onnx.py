@@ -117,21 +117,28 @@ def export_model(model: Denoiser, stats: FeatureStats, out: str | os.PathLike, o
     return onnx_path, json_path
 
 
-def cli_export(args) -> int:
-    from .train import load_checkpoint_model
-    model, stats, meta = load_checkpoint_model(args.checkpoint, ema=not args.raw)
+def checkpoint_extra(model: Denoiser, meta: dict, where: str, encoder_tag: str | None = None) -> dict:
+    """The json fields an exported checkpoint carries beside the network: provenance, training config, encoders and
+    the latent clocks' settings (a model with a clock input and no settings for it is refused)."""
     extra = {"provenance": {k: v for k, v in meta.items() if k not in ("train_config", "flight_prior")},
              "train_config": meta["train_config"],
              "encoders": meta["encoders"] or "onnx",
-             "encoder_tag": getattr(args, "encoder_tag", None) or meta.get("encoder_tag", "")}
+             "encoder_tag": encoder_tag or meta.get("encoder_tag", "")}
     if model.config.phase:
         if not meta.get("gait_clock"):
-            raise KirinError(f"{args.checkpoint} has the gait-clock input but no stride model to drive it.")
+            raise KirinError(f"{where} has the gait-clock input but no stride model to drive it.")
         extra["gait_clock"] = meta["gait_clock"]
     if model.config.flight:
         if not meta.get("flight_prior"):
-            raise KirinError(f"{args.checkpoint} has the flight-clock input but no prior to draw it.")
+            raise KirinError(f"{where} has the flight-clock input but no prior to draw it.")
         extra["flight_prior"] = meta["flight_prior"]
+    return extra
+
+
+def cli_export(args) -> int:
+    from .train import load_checkpoint_model
+    model, stats, meta = load_checkpoint_model(args.checkpoint, ema=not args.raw)
+    extra = checkpoint_extra(model, meta, str(args.checkpoint), getattr(args, "encoder_tag", None))
     onnx_path, json_path = export_model(model, stats, args.out, overwrite=args.overwrite,
                                         sample_steps=args.steps, guidance=args.guidance,
                                         method=getattr(args, "method", "ddpm"), extra=extra)
@@ -140,5 +147,6 @@ def cli_export(args) -> int:
     return 0
 
 
-__all__ = ["INPUT_NAMES", "MODEL_FORMAT", "MODEL_VERSION", "PHASE_INPUT_NAMES", "export_model", "export_step",
+__all__ = ["INPUT_NAMES", "MODEL_FORMAT", "MODEL_VERSION", "PHASE_INPUT_NAMES", "checkpoint_extra", "export_model",
+           "export_step",
            "input_names", "model_json"]
