@@ -129,4 +129,23 @@ def run_recipe(path: str | os.PathLike, progress: bool = True, say=print) -> Pat
     return onnx_path
 
 
-__all__ = ["is_recipe", "run_recipe"]
+def cli_train(args) -> int:
+    """`kirin train --config FILE`: a recipe runs end to end, any other file is one training config
+    (:func:`kirin_core.diffusion.train.cli_train`)."""
+    path = Path(args.config)
+    raw = None
+    if path.suffix.lower() == ".json" and path.is_file():
+        try:
+            raw = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError):
+            raw = None                                    # TrainConfig.load says what is wrong with it
+    if not is_recipe(raw):
+        from .train import cli_train as train_one
+        return train_one(args)
+    if getattr(args, "steps", None) or getattr(args, "out", None):
+        raise KirinError("--steps and --out apply to one training config, not to a recipe's stages.")
+    run_recipe(path, progress=not getattr(args, "quiet", False))
+    return 0
+
+
+__all__ = ["cli_train", "is_recipe", "run_recipe"]

@@ -420,18 +420,7 @@ class TorchStep:
 
 
 def cli_train(args) -> int:
-    from .recipe import is_recipe, run_recipe
-    path = Path(args.config)
-    if path.suffix.lower() == ".json" and path.is_file():
-        try:
-            raw = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, ValueError):
-            raw = None                                    # TrainConfig.load says what is wrong with it
-        if is_recipe(raw):
-            if getattr(args, "steps", None) or getattr(args, "out", None):
-                raise KirinError("--steps and --out apply to one training config, not to a recipe's stages.")
-            run_recipe(path, progress=not getattr(args, "quiet", False))
-            return 0
+    """`kirin train --config CONFIG` for one training config (a recipe goes through :mod:`.recipe`)."""
     cfg = TrainConfig.load(args.config)
     if getattr(args, "steps", None):
         cfg.steps = int(args.steps)
