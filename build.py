@@ -93,11 +93,23 @@ class BuildError(Exception):
 WHEELS = runtime_wheels()
 
 
+def package_version() -> str:
+    """Kirin's version, defined once: ``kirin_core.__version__`` (pyproject.toml reads it too)."""
+    m = re.search(r'^__version__\s*=\s*"([^"]+)"', (ROOT / "kirin_core" / "__init__.py").read_text(), re.M)
+    if not m:
+        raise BuildError("kirin_core/__init__.py has no __version__.")
+    return m.group(1)
+
+
 def manifest_version() -> str:
+    """The version blender_manifest.toml states (Blender reads it there), which must be Kirin's own."""
     text = (ROOT / "blender_manifest.toml").read_text()
     m = re.search(r'^version\s*=\s*"([^"]+)"', text, re.M)
     if not m:
         raise BuildError("blender_manifest.toml has no version.")
+    if m.group(1) != package_version():
+        raise BuildError(f"blender_manifest.toml says version {m.group(1)}, kirin_core.__version__ says "
+                         f"{package_version()}; set the manifest's to match.")
     return m.group(1)
 
 

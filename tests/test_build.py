@@ -63,11 +63,6 @@ def test_pins_are_in_one_place():
         assert not repeated, f"{path.name} repeats the pins of {repeated}"
 
 
-def test_one_version_for_the_package_and_the_extension():
-    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
-    assert build.manifest_version() == project["version"]
-
-
 def test_requirement_pins_parse_names_and_comments(tmp_path):
     f = tmp_path / "r.txt"
     f.write_text("# c\nNumPy==1.2.3\nfoo_bar==0.1  # note\nbaz>=2\n\nqux == 4.5\n")
@@ -79,3 +74,12 @@ def test_requirement_pins_parse_names_and_comments(tmp_path):
         assert "onnxruntime" in str(exc)
     else:
         raise AssertionError("a bundled wheel without a pin was accepted")
+
+
+def test_one_version():
+    """The version is defined once (kirin_core.__version__); pyproject reads it, Blender's manifest must agree."""
+    import kirin_core
+    assert build.package_version() == kirin_core.__version__ == build.manifest_version()
+    pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    assert "version" not in pyproject["project"] and pyproject["project"]["dynamic"] == ["version"]
+    assert pyproject["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "kirin_core.__version__"}
