@@ -63,3 +63,17 @@ def test_bad_recipes_are_one_sentence(tmp_path, capsys):
     assert "not to a recipe's stages" in capsys.readouterr().err
     assert main(["train", "--config", str(bad)]) == 2
     assert "continues from stage 1, which does not come before it" in capsys.readouterr().err
+
+
+def test_the_shipped_recipe_names_configs_that_load():
+    """configs/shipped.json is the shipped denoiser's chain: a recipe whose stage configs all load, whose first stage
+    starts from the model the recipe takes from git, and whose export records the sampler the model card evaluated."""
+    from kirin_core.diffusion.recipe import _stage_configs, is_recipe
+    path = ROOT / "configs" / "shipped.json"
+    raw = json.loads(path.read_text())
+    assert is_recipe(raw)
+    cfgs = _stage_configs(raw, path)
+    assert len(cfgs) == len(raw["stages"]) >= 1
+    assert Path(cfgs[0].init_from) == (ROOT / raw["start"]["to"]).resolve()
+    shipped = json.loads((ROOT / "models" / "kirin_denoiser.json").read_text())
+    assert shipped["schedule"]["method"] == raw["export"]["method"]
