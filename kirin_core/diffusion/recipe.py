@@ -64,7 +64,8 @@ def _data(steps: list[dict], root: Path, say) -> None:
         cmd = [sys.executable, *args] if d.get("python") else [sys.executable, "-m", "kirin_core.cli", *args]
         say(f"recipe: {' '.join(args)}")
         if subprocess.run(cmd, cwd=root).returncode != 0:
-            raise KirinError(f"The recipe's data step for {d['out']} failed: {' '.join(args)}.")
+            raise KirinError(f"The recipe's data step for {d['out']} failed ({' '.join(args)}); a folder it left "
+                             "half-made is taken as done, so remove it before running the recipe again.")
 
 
 def _stage_configs(raw: dict, recipe: Path):
