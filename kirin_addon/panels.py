@@ -84,6 +84,16 @@ def poll_reason(op_cls, context) -> str | None:
     return None if ok else POLL_WHY.get(op_cls.bl_idname, "Not available here.")
 
 
+def _main_button(layout, context, op_cls, text: str, icon: str) -> None:
+    """A panel's main action: a tall button and, when it is greyed, the reason under it."""
+    row = layout.row()
+    row.scale_y = 1.2
+    row.operator(op_cls.bl_idname, text=text, icon=icon)
+    why = poll_reason(op_cls, context)
+    if why:
+        _wrapped(layout, context, why, "INFO")
+
+
 class _KirinPanel:
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
@@ -381,12 +391,7 @@ class KIRIN_PT_export(_KirinPanel, bpy.types.Panel):
                                                      if os.path.exists(path) else ""), "FILE")
         else:
             _wrapped(layout, context, why, "INFO")
-        row = layout.row()
-        row.scale_y = 1.2
-        row.operator("kirin.export", text="Export", icon="EXPORT")
-        why = poll_reason(operators.KIRIN_OT_export, context)
-        if why:
-            _wrapped(layout, context, why, "INFO")
+        _main_button(layout, context, operators.KIRIN_OT_export, "Export", "EXPORT")
         draw_summary(layout, context, ("Export",))
 
 
@@ -419,12 +424,7 @@ class KIRIN_PT_user_rig(_KirinPanel, bpy.types.Panel):
                 layout.prop_search(settings, "bake_take", bpy.data, "actions", text="Take")
             else:
                 layout.prop(settings, "bake_file", text="File")
-            row = layout.row()
-            row.scale_y = 1.2
-            row.operator("kirin.bake_onto_rig", text="Bake onto Rig", icon="ACTION")
-            why = poll_reason(operators.KIRIN_OT_bake_onto_rig, context)
-            if why:
-                _wrapped(layout, context, why, "INFO")
+            _main_button(layout, context, operators.KIRIN_OT_bake_onto_rig, "Bake onto Rig", "ACTION")
         draw_summary(layout, context, ("Map Bones", "Bake"))
 
 
