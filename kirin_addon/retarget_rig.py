@@ -231,11 +231,6 @@ def map_path_for(out: Path) -> Path:
     return out.with_name(out.stem + ".bonemap.json")
 
 
-def leg_length(rest_joints: np.ndarray) -> float:
-    from kirin_core.body.skeleton import JOINT_INDEX as J
-    return float(np.mean([np.linalg.norm(rest_joints[J[h]] - rest_joints[J[f]]) for h, f in _rt.LEGS]))
-
-
 def retarget_file(source: str | Path, onto: str | Path, out: str | Path, map_file: str | Path | None = None,
                   overwrite: bool = False, takes: list[str] | None = None, in_place: bool = False,
                   lock: bool = True, verbose: bool = True) -> dict:
@@ -283,7 +278,7 @@ def retarget_file(source: str | Path, onto: str | Path, out: str | Path, map_fil
         used.add(label)
         action = bake_rig_motion(arm, motion, rig, label)
         action.use_fake_user = True
-        leg = leg_length(motion.kirin.rest_joints)
+        leg = _rt.hip_to_paw_length(motion.kirin.rest_joints)
         slip_mean, slip_max = motion.foot_slip(rig)
         err = motion.pose_errors(rig)
         takes_report.append({"take": label, "frames": int(motion.rotations.shape[0]), "fps": motion.fps,

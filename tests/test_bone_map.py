@@ -15,7 +15,7 @@ from kirin_core.errors import KirinError
 from kirin_core.motion import bone_map as BM
 from kirin_core.motion import bvh as B
 from kirin_core.motion.clip import MotionClip
-from kirin_core.motion.retarget import LEGS, bvh_rig, clip_onto_rig, rig_motion_to_clip
+from kirin_core.motion.retarget import bvh_rig, clip_onto_rig, rig_motion_to_clip
 from kirin_core.motion.walk_cycle import walk_cycle
 from toy_model import toy_rest_joints
 
@@ -46,7 +46,8 @@ def walk_clip(seconds: float = 4.0) -> MotionClip:
 
 
 def leg_length(rest_joints: np.ndarray) -> float:
-    return float(np.mean([np.linalg.norm(rest_joints[JOINT_INDEX[h]] - rest_joints[JOINT_INDEX[f]]) for h, f in LEGS]))
+    from kirin_core.motion.retarget import hip_to_paw_length
+    return hip_to_paw_length(rest_joints)
 
 
 # ---- the hand-built rig ----------------------------------------------------------------------------------------

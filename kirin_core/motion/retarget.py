@@ -43,6 +43,13 @@ def main_chain_target(j: int, mapped: np.ndarray) -> int | None:
             return c
 
 
+def hip_to_paw_length(rest_joints: np.ndarray) -> float:
+    """The mean hip-to-foot distance of the four legs of a 35-joint rest skeleton: the leg length every retarget
+    measures by (:func:`leg_length_ratio`, foot-contact errors in % of leg length)."""
+    r = np.asarray(rest_joints, np.float64)
+    return float(np.mean([np.linalg.norm(r[JOINT_INDEX[h]] - r[JOINT_INDEX[f]]) for h, f in LEGS]))
+
+
 def leg_length_ratio(rest_joints: np.ndarray, their_rest: np.ndarray, theirs: np.ndarray) -> float:
     """Our mean hip-to-foot distance over theirs, over legs whose hip and foot are both mapped (1 if none is)."""
     ours_l, theirs_l = [], []
@@ -388,5 +395,5 @@ def bvh_rig(bvh, axis_forward: str = "-Z", axis_up: str = "Y") -> tuple[RigSkele
     return rig, g_rot, g_pos
 
 
-__all__ = ["LEGS", "RigMotion", "bvh_rig", "clip_onto_rig", "clip_onto_skeleton", "leg_length_ratio",
+__all__ = ["LEGS", "RigMotion", "bvh_rig", "clip_onto_rig", "clip_onto_skeleton", "hip_to_paw_length", "leg_length_ratio",
            "main_chain_target", "retarget_global_motion", "retarget_tree", "rig_motion_to_clip", "rig_pose_basis"]

@@ -11,11 +11,10 @@ import pytest
 
 from kirin_addon import retarget_rig as RR
 from kirin_addon import cli
-from kirin_core.body.skeleton import JOINT_INDEX
 from kirin_core.data.quaternius import data_dir
 from kirin_core.motion import bone_map as BM
 from kirin_core.motion.clip import MotionClip
-from kirin_core.motion.retarget import LEGS, clip_onto_rig
+from kirin_core.motion.retarget import clip_onto_rig, hip_to_paw_length
 from kirin_core.motion.walk_cycle import walk_cycle
 
 needs_quaternius = pytest.mark.skipif(not (data_dir() / "Horse.glb").is_file(), reason="shared Quaternius data missing")
@@ -147,8 +146,7 @@ def test_rigify_quadruped_metarig(kind, walk_npz):
     for joint, bone in RIGIFY_EXPECTED[kind].items():
         assert bmap.joints[joint] == bone, joint
     motion = clip_onto_rig(MotionClip.from_matrices(FPS, *_clip_arrays(walk_npz)), rig, bmap)
-    leg = np.mean([np.linalg.norm(motion.kirin.rest_joints[JOINT_INDEX[h]] -
-                                  motion.kirin.rest_joints[JOINT_INDEX[f]]) for h, f in LEGS])
+    leg = hip_to_paw_length(motion.kirin.rest_joints)
     assert motion.foot_slip(rig)[0] / leg < 0.01 and motion.pose_errors(rig).max() / leg < 0.01
     bpy.context.scene.render.fps = FPS
     RR.bake_rig_motion(arm, motion, rig, "walk")

@@ -13,7 +13,7 @@ import numpy as np
 from ...body.skeleton import JOINT_INDEX, JOINT_NAMES
 from ...errors import KirinError
 from ...gltf import load_gltf, y_up_to_z_up, Y_UP_TO_Z_UP
-from ...motion.retarget import LEGS
+from ...motion.retarget import hip_to_paw_length
 from ..quaternius import FILES, QuaterniusAsset, data_dir, load_asset, tail_bones
 from .gltf_sampling import _orthonormal, world_transforms
 
@@ -253,7 +253,7 @@ class _AssetSource:
 
 def body_scale(joints: np.ndarray) -> float:
     """Mean hip-to-foot leg length of a 35-joint rest skeleton (the scale of the check's tolerances)."""
-    return float(np.mean([np.linalg.norm(joints[JOINT_INDEX[h]] - joints[JOINT_INDEX[f]]) for h, f in LEGS]))
+    return hip_to_paw_length(joints)
 
 
 def loop_cycles(period: float) -> int:
