@@ -26,7 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from kirin_core.diffusion.conditions import MAX_TOKENS, encoder_tag, get_encoders  # noqa: E402
-from kirin_core.diffusion.training_data import _index_digest  # noqa: E402
+from kirin_core.diffusion.training_data import index_digest  # noqa: E402
 
 TOKENIZER = Path(__file__).resolve().parents[1] / "models" / "text_tokenizer.json"
 WORD = re.compile(r"[a-z]+")
@@ -89,7 +89,7 @@ def main() -> None:
 
 def _carry_caches(src: Path, dst: Path, entries: list[dict], added: list[list[str]], encoders: str) -> None:
     """The training caches under DST's digest: motion and images copied, text = SRC's tokens + the new captions'."""
-    old_d, new_d, tag = _index_digest(src), _index_digest(dst), encoder_tag(encoders)
+    old_d, new_d, tag = index_digest(src), index_digest(dst), encoder_tag(encoders)
     sc, dc = src / "cache", dst / "cache"
     text = sc / f"text_{tag}_train_{old_d}.npz"
     if not text.is_file():

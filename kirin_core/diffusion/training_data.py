@@ -50,7 +50,8 @@ def _clip_images(entry: dict, root: Path, folder: Path) -> list[str]:
     return sorted(str(p) for p in d.glob("*.png")) if entry.get("category") and d.is_dir() else []
 
 
-def _index_digest(root: Path) -> str:
+def index_digest(root: Path) -> str:
+    """The digest a dataset's caches are named by (its index and statistics): a changed dataset gets new caches."""
     h = hashlib.sha1((root / "index.jsonl").read_bytes())
     h.update((root / "stats.npz").read_bytes())
     return h.hexdigest()[:16]
@@ -75,7 +76,7 @@ class TrainingData:
         folder = Path(image_folder) if image_folder else _default_image_folder()
         cache = root / "cache"
         cache.mkdir(exist_ok=True)
-        digest = _index_digest(root)
+        digest = index_digest(root)
         self.encoders = encoders
         self.encoder_tag = tag = encoder_tag(encoders)
         self._load_motion(cache / f"motion_{split}_{digest}.npz", progress)
@@ -284,4 +285,4 @@ def _save(path: Path, **arrays) -> None:
     os.replace(tmp, path)
 
 
-__all__ = ["TrainingData", "clip_weights"]
+__all__ = ["TrainingData", "clip_weights", "index_digest"]
