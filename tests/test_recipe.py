@@ -63,6 +63,16 @@ def test_bad_recipes_are_one_sentence(tmp_path, capsys):
     assert "not to a recipe's stages" in capsys.readouterr().err
     assert main(["train", "--config", str(bad)]) == 2
     assert "continues from stage 1, which does not come before it" in capsys.readouterr().err
+    # carried onto a dataset with other statistics: refused before any stage trains
+    for name, stats in (("ds", b"one"), ("ds2", b"two")):
+        (tmp_path / name).mkdir(exist_ok=True)
+        (tmp_path / name / "stats.npz").write_bytes(stats)
+    cfg = json.loads((tmp_path / "configs" / "b.json").read_text())
+    (tmp_path / "configs" / "b.json").write_text(json.dumps({**cfg, "dataset": "../ds2"}))
+    bad.write_text(json.dumps({"stages": [{"config": "a.json"}, {"config": "b.json", "continue_from": 0}]}))
+    assert main(["train", "--config", str(bad)]) == 2
+    assert "on a dataset with other statistics" in capsys.readouterr().err
+    assert not (tmp_path / "runs").exists()
 
 
 def test_the_shipped_recipe_names_configs_that_load():

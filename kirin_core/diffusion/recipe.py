@@ -11,7 +11,8 @@ script and its arguments) run, in order, only where ``out`` does not exist yet.
 ``stages`` — ``[{"config": FILE, "steps": N?, "continue_from": STAGE_INDEX?, "continue_step": N?}, …]``: training
 configs run in order (each resumes by itself when its ``out`` holds a ``latest.pt``); ``continue_from`` copies that
 earlier stage's checkpoint at ``continue_step`` (model, EMA, optimiser and step: the run goes on where that one was,
-on this stage's data) into a fresh ``out`` — how a run is carried onto new data without a warm restart.
+on this stage's data, which must share that run's statistics: a re-captioned copy) into a fresh ``out`` — how a run
+is carried onto new captions without a warm restart.
 ``export`` — ``{"stage": INDEX, "step": N?, "out": PATH, "method": "ddpm"|"ddim", "steps": 50, "guidance": 1.5}``.
 
 Paths are relative to the recipe file's folder's parent (the repository root for ``configs/``). A recipe reproduces
@@ -84,6 +85,12 @@ def _stage_configs(raw: dict, recipe: Path):
     return cfgs
 
 
+def _same_stats(a: str, b: str) -> bool:
+    """Whether two datasets share their feature statistics (a continued run keeps its checkpoint's normalisation)."""
+    pa, pb = Path(a) / "stats.npz", Path(b) / "stats.npz"
+    return pa.is_file() and pb.is_file() and pa.read_bytes() == pb.read_bytes()
+
+
 def _checkpoint(cfg, step: int | None) -> Path:
     p = Path(cfg.out) / (f"step_{int(step):07d}.pt" if step else "latest.pt")
     if not p.is_file():
@@ -105,6 +112,10 @@ def run_recipe(path: str | os.PathLike, progress: bool = True, say=print) -> Pat
     if raw.get("start"):
         _start(raw["start"], root, say)
     _data(list(raw.get("data", [])), root, say)
+    for i, st in enumerate(raw["stages"]):                # before any training: a continued run keeps its statistics
+        if "continue_from" in st and not _same_stats(cfgs[int(st["continue_from"])].dataset, cfgs[i].dataset):
+            raise KirinError(f"Stage {i} of the recipe continues stage {st['continue_from']}'s run on a dataset with "
+                             "other statistics; carry a run only onto a re-captioned copy, or start it with init_from.")
     from .train import train
     for i, (st, cfg) in enumerate(zip(raw["stages"], cfgs)):
         if "continue_from" in st:
