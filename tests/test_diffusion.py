@@ -54,6 +54,16 @@ def test_q_sample_statistics_and_guidance():
     xt = s.q_sample(x0, t, np.random.default_rng(0).standard_normal(x0.shape))
     assert abs(xt.mean() - s.sqrt_ac[500]) < 0.05 and abs(xt.std() - s.sqrt_1m_ac[500]) < 0.05
     np.testing.assert_allclose(G.guide(np.array([2.0]), np.array([1.0]), 1.5), [3.5])
+    # the rescale pulls the guided rows back to the conditional rows' spread (φ 1: exactly), φ 0 is plain guidance
+    rng = np.random.default_rng(2)
+    c, u = rng.standard_normal((2, 3, 20, 7)) * np.array([1.0, 0.5])[:, None, None, None]
+    plain = G.guide(c, u, 1.5)
+    np.testing.assert_allclose(G.guide(c, u, 1.5, 0.0), plain)
+    full = G.guide(c, u, 1.5, 1.0)
+    np.testing.assert_allclose(full.std(axis=(1, 2)), c.std(axis=(1, 2)), rtol=1e-12)
+    half = G.guide(c, u, 1.5, 0.5)
+    np.testing.assert_allclose(half, 0.5 * full + 0.5 * plain)
+    assert np.all(full.std(axis=(1, 2)) < plain.std(axis=(1, 2)))
 
 
 # ---- denoiser -----------------------------------------------------------------------------------------------
@@ -279,6 +289,17 @@ def test_model_json_records_the_default_sampler(exported, tmp_path):
     om2 = load_model(other, threads=1)
     np.testing.assert_array_equal(om2.sample(c, 30, seed=2, steps=8), ddim)
     np.testing.assert_array_equal(om2.sample(c, 30, seed=2, steps=8, method="ddpm"), ddpm)
+    # the guidance rescale travels in the json too (absent: none)
+    meta["guidance_rescale"] = 0.7
+    other.with_suffix(".json").write_text(json.dumps(meta))
+    om3 = load_model(other, threads=1)
+    rescaled = om3.sample(c, 30, seed=2, steps=8)
+    assert not np.allclose(rescaled, ddim)
+    from kirin_core.diffusion.sampler import sample_features
+    np.testing.assert_array_equal(rescaled, sample_features(om3, om3.stats, c, 30, seed=2, steps=8, method="ddim",
+                                                            guidance_rescale=0.7))
+    with pytest.raises(KirinError, match="guidance rescale must be from 0 to 1"):
+        sample_features(om3, om3.stats, c, 30, seed=2, steps=8, guidance_rescale=1.5)
 
 
 def test_rest_from_features_recovers_bone_lengths():

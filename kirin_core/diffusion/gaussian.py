@@ -114,9 +114,18 @@ def make_schedule(train_steps: int = DEFAULT_TRAIN_STEPS, sample_steps: int | No
     return Schedule(ac[keep], keep, train_steps)
 
 
-def guide(x0_cond: np.ndarray, x0_uncond: np.ndarray, g: float) -> np.ndarray:
-    """Classifier-free guidance ``G(c) + g·(G(c) − G(∅))``."""
-    return x0_cond + g * (x0_cond - x0_uncond)
+def guide(x0_cond: np.ndarray, x0_uncond: np.ndarray, g: float, rescale: float = 0.0) -> np.ndarray:
+    """Classifier-free guidance ``G(c) + g·(G(c) − G(∅))``; with ``rescale`` φ > 0 the guided prediction is pulled back
+    towards the spread of the conditional one, ``φ·x·σ(G(c))/σ(x) + (1 − φ)·x`` (σ over each row's frames and
+    features; Lin et al. 2024, "Common diffusion noise schedules and sample steps are flawed", §3.4): guidance then
+    sharpens what the prompt asks without multiplying it (the turns of the shipped model: 3.55× the asked heading
+    change at φ 0, 2.0× at 0.7; MODEL_CARD)."""
+    x = x0_cond + g * (x0_cond - x0_uncond)
+    if rescale > 0:
+        axes = tuple(range(1, x.ndim))
+        ratio = x0_cond.std(axis=axes, keepdims=True) / np.maximum(x.std(axis=axes, keepdims=True), 1e-8)
+        x = rescale * x * ratio + (1.0 - rescale) * x
+    return x
 
 
 Denoise = Callable[[np.ndarray, np.ndarray], np.ndarray]

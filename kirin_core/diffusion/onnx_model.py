@@ -114,7 +114,8 @@ class OnnxDenoiser:
                known_mask: np.ndarray | None = None, project=None) -> np.ndarray:
         """(K, T, D) denormalised features; guidance, flight guidance, steps and method default to the ones the
         model's json records (its ``guidance``, ``flight_guidance``, ``schedule.sample_steps``,
-        ``schedule.method``; :data:`~kirin_core.diffusion.sampler.FLIGHT_GUIDANCE` where it records none)."""
+        ``schedule.method``; :data:`~kirin_core.diffusion.sampler.FLIGHT_GUIDANCE` where it records none); the
+        guidance rescale is the json's ``guidance_rescale`` (0, none, where it records none)."""
         if flight_guidance is None:
             flight_guidance = float(self.meta.get("flight_guidance", FLIGHT_GUIDANCE))
         sch = self.meta["schedule"]
@@ -124,7 +125,8 @@ class OnnxDenoiser:
                                variations=variations, steps=int(steps or sch.get("sample_steps", 50)),
                                train_steps=int(sch["train_steps"]), method=method, schedule=sch.get("kind", "cosine"),
                                progress=progress, flight_guidance=flight_guidance, known=known,
-                               known_mask=known_mask, project=project)
+                               known_mask=known_mask, project=project,
+                               guidance_rescale=float(self.meta.get("guidance_rescale", 0.0)))
 
 
 def load_model(path: str | os.PathLike | None = None, threads: int | None = None, spin: bool = True) -> OnnxDenoiser:

@@ -135,7 +135,8 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
                     progress: Callable[[int, int], None] | None = None,
                     flight_guidance: float = FLIGHT_GUIDANCE, known: np.ndarray | None = None,
                     known_mask: np.ndarray | None = None,
-                    project: Callable[[np.ndarray], np.ndarray] | None = None) -> np.ndarray:
+                    project: Callable[[np.ndarray], np.ndarray] | None = None,
+                    guidance_rescale: float = 0.0) -> np.ndarray:
     """(K, T, D) denormalised float64 features. ``step(feed) → x̂0`` is the ONNX session or the torch model. Rows of
     each call: K conditional, K unconditional, then (flight clock, ``flight_guidance`` > 0, the noisier steps
     t ≥ FLIGHT_GUIDANCE_FROM·T) one conditional row without the clock for each variation that drew a jump.
@@ -147,6 +148,8 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
     ``project`` maps (K, T, D) denormalised features onto a constraint set (a mark's position or heading) and is
     applied to every step's x̂0 after the hold, and to the result."""
     check_guidance(guidance)                  # the request's rules (kirin_core.request), for direct callers too
+    if not 0.0 <= float(guidance_rescale) <= 1.0:
+        raise KirinError(f"The guidance rescale must be from 0 to 1; got {guidance_rescale}.")
     check_flight_guidance(flight_guidance)
     k = check_variations(variations)
     frames = int(frames)
@@ -192,7 +195,7 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
         if clock is not None:
             feed.update({n: v[rows] for n, v in clock.feed().items()})
         out = np.asarray(step(feed), np.float64)
-        x0 = guide(out[:k], out[k:2 * k], guidance)
+        x0 = guide(out[:k], out[k:2 * k], guidance, guidance_rescale)
         if guided:
             x0[jumpers] += flight_guidance * (out[jumpers] - out[2 * k:])
         if held is not None:

@@ -14,7 +14,7 @@ from kirin_addon import retarget_rig as RR
 from kirin_core.data.quaternius import data_dir
 from kirin_core.motion.features import contact_runs
 from kirin_core.motion.resample import resample
-from kirin_core.motion.retarget import clip_onto_rig
+from kirin_core.motion.retarget import clip_onto_rig, hip_to_paw_length
 
 needs_quaternius = pytest.mark.skipif(not (data_dir() / "Horse.glb").is_file(), reason="shared Quaternius data missing")
 FPS = 20
@@ -143,7 +143,7 @@ def test_map_save_reload_correct_and_bake(species, addon, walk, tmp_path):
     assert np.abs(heads - motion.heads[f]).max() < 1e-4 * size
     assert np.abs(heads - auto.heads[f]).max() > 1e-3 * size
     # the paws stay planted on the ground while in contact
-    leg = RR.leg_length(motion.kirin.rest_joints)
+    leg = hip_to_paw_length(motion.kirin.rest_joints)
     slip_mean, slip_max, height = (100 * e / leg for e in _paw_contact_errors(arm, motion, rig, scene.frame_start))
     print(f"{species}: {motion.contact_runs()} paw contacts; slip {slip_mean:.2f} % (max {slip_max:.2f} %), height "
           f"off the floor at most {height:.2f} % of leg length")
@@ -205,7 +205,7 @@ def test_rigify_metarigs(addon, walk):
     scene = bpy.context.scene
     clip = resample(takes.take_clip(take), scene.render.fps / scene.render.fps_base)
     motion = clip_onto_rig(clip, rig, user_rig.stored_bone_map(arm, rig))
-    leg = RR.leg_length(motion.kirin.rest_joints)
+    leg = hip_to_paw_length(motion.kirin.rest_joints)
     slip_mean, slip_max, height = (100 * e / leg for e in _paw_contact_errors(arm, motion, rig, scene.frame_start))
     print(f"\nRigify horse: {len(user_rig.stored_bone_map(arm).mapped())}/35 mapped; slip {slip_mean:.2f} % "
           f"(max {slip_max:.2f} %), height {height:.2f} % of leg length")
