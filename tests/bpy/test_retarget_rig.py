@@ -16,6 +16,7 @@ from kirin_core.motion import bone_map as BM
 from kirin_core.motion.clip import MotionClip
 from kirin_core.motion.retarget import clip_onto_rig, hip_to_paw_length
 from kirin_core.motion.walk_cycle import walk_cycle
+from bpy_rigs import chain_armature, rigify_metarig  # noqa: E402
 
 needs_quaternius = pytest.mark.skipif(not (data_dir() / "Horse.glb").is_file(), reason="shared Quaternius data missing")
 FPS = 20
@@ -127,20 +128,10 @@ RIGIFY_EXPECTED = {
 }
 
 
-def _rigify_metarig(kind: str):
-    import addon_utils
-    mod = addon_utils.enable("rigify", default_set=True)
-    op = getattr(bpy.ops.object, f"armature_{kind}_metarig_add", None)
-    if mod is None or op is None:
-        pytest.skip("Rigify is not available in this bpy build")
-    op()
-    return bpy.context.object
-
-
 @pytest.mark.parametrize("kind", ["horse", "wolf"])
 def test_rigify_quadruped_metarig(kind, walk_npz):
     """Blender's bundled Rigify animal metarigs (the names mean nothing to the map: the wolf's tail is 'spine')."""
-    arm = _rigify_metarig(kind)
+    arm = rigify_metarig(kind)
     rig = RR.armature_skeleton(arm, f"the Rigify {kind}")
     bmap = BM.auto_bone_map(rig)
     for joint, bone in RIGIFY_EXPECTED[kind].items():
@@ -173,28 +164,20 @@ def test_bad_input_one_sentence_nothing_written(walk_npz, tmp_path, capsys):
     out = tmp_path / "o.glb"
     mp = tmp_path / "o.bonemap.json"
     # a target that is not a quadruped (Rigify's human metarig)
-    _rigify_metarig("human")
+    rigify_metarig("human")
     human = tmp_path / "human.glb"
     _export_armature(human)
     _refused(["retarget", str(walk_npz), "--onto", str(human), "--out", str(out)], capsys, out, mp, match="biped")
     # a target whose legs cannot be found (a chain of bones)
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    bpy.ops.object.armature_add()
-    arm = bpy.context.object
-    bpy.ops.object.mode_set(mode="EDIT")
-    prev = arm.data.edit_bones[0]
-    for k in range(9):
-        b = arm.data.edit_bones.new(f"b{k}")
-        b.head, b.tail, b.parent = prev.tail, prev.tail + type(prev.tail)((0, 0.5, 0)), prev
-        prev = b
-    bpy.ops.object.mode_set(mode="OBJECT")
+    chain_armature(9)
     chain = tmp_path / "chain.glb"
     _export_armature(chain)
     _refused(["retarget", str(walk_npz), "--onto", str(chain), "--out", str(out)], capsys, out, mp,
              match="legs cannot be found")
     # a source without animation (a rigged file with no actions)
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    _rigify_metarig("wolf")
+    rigify_metarig("wolf")
     still = tmp_path / "still.glb"
     _export_armature(still)
     _refused(["retarget", str(still), "--onto", str(horse), "--out", str(out)], capsys, out, mp,

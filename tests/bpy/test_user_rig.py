@@ -15,6 +15,7 @@ from kirin_core.data.quaternius import data_dir
 from kirin_core.motion.features import contact_runs
 from kirin_core.motion.resample import resample
 from kirin_core.motion.retarget import clip_onto_rig, hip_to_paw_length
+from bpy_rigs import chain_armature, rigify_metarig  # noqa: E402
 
 needs_quaternius = pytest.mark.skipif(not (data_dir() / "Horse.glb").is_file(), reason="shared Quaternius data missing")
 FPS = 20
@@ -172,25 +173,15 @@ def test_bake_a_motion_file_leaves_the_scene_as_it_was(addon, walk, tmp_path):
     assert bpy.context.scene.frame_current == frame
 
 
-def _rigify_metarig(kind: str):
-    import addon_utils
-    mod = addon_utils.enable("rigify", default_set=True)
-    op = getattr(bpy.ops.object, f"armature_{kind}_metarig_add", None)
-    if mod is None or op is None:
-        pytest.skip("Rigify is not available in this bpy build")
-    op()
-    return bpy.context.object
-
-
 def test_rigify_metarigs(addon, walk):
     """Blender's bundled Rigify metarigs: the horse is mapped and baked onto; the human is refused as a biped."""
     take = _kirin_take(walk)
-    human = _rigify_metarig("human")
+    human = rigify_metarig("human")
     _select(human)
     with pytest.raises(RuntimeError, match="biped"):
         bpy.ops.kirin.map_bones()
     assert not len(human.data.kirin_bone_map.joints)
-    arm = _rigify_metarig("horse")
+    arm = rigify_metarig("horse")
     arm.location.x = 5.0                                       # (not at the origin: world space throughout)
     bpy.context.view_layer.update()
     _select(arm)
@@ -230,20 +221,6 @@ def _still_rig(tmp_path):
     return path
 
 
-def _chain_armature():
-    """An armature that is no quadruped: one chain of bones."""
-    bpy.ops.object.armature_add()
-    arm = bpy.context.object
-    bpy.ops.object.mode_set(mode="EDIT")
-    prev = arm.data.edit_bones[0]
-    for k in range(6):
-        b = arm.data.edit_bones.new(f"b{k}")
-        b.head, b.tail, b.parent = prev.tail, prev.tail + type(prev.tail)((0, 0.5, 0)), prev
-        prev = b
-    bpy.ops.object.mode_set(mode="OBJECT")
-    return arm
-
-
 def test_bad_input_one_sentence_nothing_changed(addon, walk):
     # a cube: not an armature
     bpy.ops.mesh.primitive_cube_add()
@@ -258,7 +235,7 @@ def test_bad_input_one_sentence_nothing_changed(addon, walk):
     with pytest.raises(RuntimeError, match="is a Kirin rig"):
         bpy.ops.kirin.map_bones()
     # a rig whose legs cannot be found: nothing stored
-    arm = _chain_armature()
+    arm = chain_armature(6)
     _select(arm)
     with pytest.raises(RuntimeError, match=r"legs cannot be found|needs legs") as err:
         bpy.ops.kirin.map_bones()
