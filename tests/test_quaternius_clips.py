@@ -101,3 +101,15 @@ def test_dataset_source_builds_the_quaternius_clips(tmp_path):
     clip = load_clip(tmp_path / "q" / originals[0]["file"])
     assert clip.beta is not None                                   # the template skeleton of the species preset
     assert check_dataset(tmp_path / "q")["clips"] == len(read_index(tmp_path / "q"))
+
+
+def test_template_clips_keep_the_paws_on_the_floor():
+    """On the template skeleton a clip is set so its lowest paw is as far from that paw's rest height as the source's:
+    matching absolute heights sank every paw by the template's paw height (walks 4-6 % of a body length under
+    the floor). Standing clips stay on it; walks and gallops dip at most 2.5 % (the artists' own foot roll)."""
+    from kirin_core.data.motion_checks import clip_contacts, penetration
+    for sp in ("alpaca", "horse", "husky"):
+        for clip in qc.quaternius_clips(sp, skeleton="template", clips=["Walk", "Gallop", "Idle"]):
+            _, pos = clip_contacts(clip)
+            depth = penetration(clip, pos)
+            assert depth <= (0.005 if clip.name.endswith("idle_template") else 0.025), (clip.name, depth)

@@ -38,7 +38,8 @@ def retarget(src: SourceMotion, rest_joints: np.ndarray | None = None) -> tuple[
                                                                                  float]:
     """Local rotations (T, 35, 3, 3), root translation (T, 3), rest joints and scale of a source on a skeleton
     (None: the asset's own rest joints). The root path is the source's relative to its rest root, times the scale;
-    on another skeleton the clip is shifted vertically so its lowest foot reaches as low as the source's (scaled)."""
+    on another skeleton the clip is shifted vertically so its lowest paw, measured from that paw's rest height,
+    reaches as low as the source's (scaled)."""
     theirs = np.arange(NUM_JOINTS)
     local, _, rest, s = retarget_global_motion(src.rotations, src.positions, src.rest_rotations, src.rest_positions,
                                                theirs, rest_joints, where=f"the {src.species} {src.clip} clip",
@@ -48,7 +49,11 @@ def retarget(src: SourceMotion, rest_joints: np.ndarray | None = None) -> tuple[
         from ...body.kinematics import forward_kinematics
         _, pos = forward_kinematics(local, rest, root_t)
         feet = [JOINT_INDEX[f] for f in FEET]
-        dz = s * src.positions[:, feet, 2].min() - pos[:, feet, 2].min()
+        # each paw joint as far below (or above) its own rest height as the source's lowest paw is below its
+        # own: the template's paw joints stand above the sole, so matching absolute heights sank every paw by
+        # that height (the Quaternius clips on the template were 4-10 % of a body length under the floor)
+        dz = (s * (src.positions[:, feet, 2] - src.rest_positions[feet, 2]).min()
+              - (pos[:, feet, 2] - rest[feet, 2]).min())
         root_t = root_t + np.array([0.0, 0.0, dz])
     return local, root_t, rest, s
 
