@@ -134,6 +134,7 @@ def wait_gone(name, t_key, field):
 
 
 ESC_AFTER = (0.6, 1.2, 2.0)          # seconds after the start at which the artist presses Esc (three tries each)
+GEN_ESC_AFTER = (0.3, 0.5, 0.7)      # … for Generate, which can finish in about a second (at 1.0 s it sometimes had)
 
 
 def frame_animal():
@@ -271,12 +272,12 @@ def step():
             s["step"], s["try"] = "gen_try", 0
             return 0.2
         if s["step"] == "gen_try":
-            if s["try"] == len(ESC_AFTER):
+            if s["try"] == len(GEN_ESC_AFTER):
                 s["step"] = "gen"
                 return 0.2
             R.setdefault("gen_cancel_invoke", []).append(invoke(bpy.ops.kirin.generate))
             s["step"] = "gen_cancel"
-            return ESC_AFTER[s["try"]] / 2          # generation is faster: Esc while it samples
+            return GEN_ESC_AFTER[s["try"]]          # generation is faster: Esc while it samples
         if s["step"] == "gen_cancel":
             R.setdefault("gen_modal_before_esc", []).append("KIRIN_OT_generate" in modal_names())
             t_key = key("Escape", 0.0)
