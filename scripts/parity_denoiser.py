@@ -25,7 +25,8 @@ def main() -> None:
     gen = Generator(args.model, threads=1)
     onnx = gen.denoiser
     model, stats, meta = load_checkpoint_model(args.checkpoint)
-    torch_step = TorchStep(model, meta.get("gait_clock"), meta.get("flight_prior"))
+    torch_step = TorchStep(model, meta.get("gait_clock"), meta.get("flight_prior"), meta.get("turn_prior"),
+                           meta.get("stay_prior"))
     cond = gen.conditions("A wolf trots forward and then turns to its left.", None, say=lambda m: None)
     rng = np.random.default_rng(0)
     k, t = 2, args.frames

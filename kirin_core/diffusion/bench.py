@@ -69,7 +69,8 @@ def run(model: str | None = None, repeats: int = 5, seconds: float = 4.0, steps:
     else:
         tmodel = Denoiser(DenoiserConfig.from_dict(gen.denoiser.meta["network"])).eval()
         weights = "random (same architecture)"
-    tstep = TorchStep(tmodel, gen.denoiser.meta.get("gait_clock"), gen.denoiser.meta.get("flight_prior"))
+    tstep = TorchStep(tmodel, gen.denoiser.meta.get("gait_clock"), gen.denoiser.meta.get("flight_prior"),
+                      gen.denoiser.meta.get("turn_prior"), gen.denoiser.meta.get("stay_prior"))
     sch = gen.denoiser.meta["schedule"]
     tt = []
     for _ in range(max(torch_repeats, 1)):

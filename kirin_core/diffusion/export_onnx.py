@@ -24,6 +24,7 @@ from ..fileio import atomic_path
 from ..motion.features import FEATURE_DIM, LAYOUT, FeatureStats
 from .denoiser import Denoiser
 from .onnx_model import BASE_INPUTS, FLIGHT_INPUTS, MODEL_FORMAT, MODEL_VERSION, PHASE_INPUTS
+from .sampler import SAMPLING_PRIORS
 
 INPUT_NAMES = BASE_INPUTS
 PHASE_INPUT_NAMES = PHASE_INPUTS
@@ -120,7 +121,8 @@ def export_model(model: Denoiser, stats: FeatureStats, out: str | os.PathLike, o
 def checkpoint_extra(model: Denoiser, meta: dict, where: str, encoder_tag: str | None = None) -> dict:
     """The json fields an exported checkpoint carries beside the network: provenance, training config, encoders and
     the latent clocks' settings (a model with a clock input and no settings for it is refused)."""
-    extra = {"provenance": {k: v for k, v in meta.items() if k not in ("train_config", "flight_prior")},
+    priors = tuple(SAMPLING_PRIORS)
+    extra = {"provenance": {k: v for k, v in meta.items() if k not in ("train_config", "flight_prior") + priors},
              "train_config": meta["train_config"],
              "encoders": meta["encoders"] or "onnx",
              "encoder_tag": encoder_tag or meta.get("encoder_tag", "")}
@@ -132,6 +134,7 @@ def checkpoint_extra(model: Denoiser, meta: dict, where: str, encoder_tag: str |
         if not meta.get("flight_prior"):
             raise KirinError(f"{where} has the flight-clock input but no prior to draw it.")
         extra["flight_prior"] = meta["flight_prior"]
+    extra.update({k: meta[k] for k in priors if meta.get(k)})    # older checkpoints sample unheld without them
     return extra
 
 

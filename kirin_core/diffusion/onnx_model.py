@@ -17,7 +17,7 @@ from ..errors import KirinError
 from ..motion.events import FlightPrior
 from ..motion.features import FEATURE_DIM, LAYOUT, FeatureStats
 from ..motion.gait_phase import StrideModel
-from .sampler import FLIGHT_GUIDANCE, Conditions, sample_features
+from .sampler import FLIGHT_GUIDANCE, SAMPLING_PRIORS, Conditions, sample_features
 
 MODEL_FORMAT = "kirin-denoiser"
 MODEL_VERSION = 1
@@ -32,11 +32,13 @@ def default_model_path() -> Path:
 
 def _latent_settings(meta: dict, key: str, kind, json_path: Path, what: str, latent: str):
     """``kind.from_dict(meta[key])`` — the settings that drive a latent input (the gait clock's stride model, the
-    flight clock's prior) — or one sentence naming the json that lacks them."""
+    flight clock's prior) or the sampler (the turn prior, ``latent`` None) — or one sentence naming the json that
+    lacks them."""
     try:
         return kind.from_dict(meta.get(key) or {})
     except KirinError:
-        raise KirinError(f"{json_path} lacks valid {what} settings for its denoiser's {latent} input.") from None
+        where = f" for its denoiser's {latent} input" if latent else ""
+        raise KirinError(f"{json_path} lacks valid {what} settings{where}.") from None
 
 
 def read_model_config(json_path: Path, onnx_path: Path) -> dict:
@@ -99,6 +101,10 @@ class OnnxDenoiser:
             if self.takes_flight else None
         self.gait_clock = _latent_settings(meta, "gait_clock", StrideModel, json_path, "gait-clock", "clock") \
             if self.takes_phase else None
+        # optional: a model exported before it had them samples as the network draws (no turn or stay held)
+        for key, kind in SAMPLING_PRIORS.items():
+            setattr(self, key, _latent_settings(meta, key, kind, json_path, key.replace("_", "-"), None)
+                    if meta.get(key) is not None else None)
         self.path = onnx_path
 
     @property

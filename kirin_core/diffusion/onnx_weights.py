@@ -40,6 +40,7 @@ from ..motion.features import FEATURE_DIM
 from ..motion.gait_phase import StrideModel
 from .denoiser import Denoiser, DenoiserConfig
 from .onnx_model import FLIGHT_INPUTS, PHASE_INPUTS, _latent_settings, read_model_config
+from .sampler import SAMPLING_PRIORS
 
 ONNX_CHECKPOINT_FORMAT = "kirin-denoiser-onnx"
 WRAPPER = "model"          # the export's wrapper attribute (export_onnx._ByName.model)
@@ -228,7 +229,7 @@ def onnx_checkpoint(onnx_path: str | os.PathLike) -> dict:
             "model": sd, "ema": {k: v.clone() for k, v in sd.items()}, "model_config": config.to_dict(), "train_config": meta.get("train_config", {}),
             "stats_mean": mean, "stats_std": std, "stats_count": int(stats.get("count", 0)),
             "commit": prov.get("commit", ""), "loss": prov.get("loss"), "encoder_tag": meta.get("encoder_tag", ""),
-            "gait_clock": gait_clock, "flight_prior": flight_prior}
+            "gait_clock": gait_clock, "flight_prior": flight_prior, **{k: meta.get(k) for k in SAMPLING_PRIORS}}
 
 
 __all__ = ["ONNX_CHECKPOINT_FORMAT", "onnx_checkpoint", "read_model_json", "read_onnx_state_dict"]

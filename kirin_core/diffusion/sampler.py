@@ -8,7 +8,9 @@ same motion for the same seed. A denoiser with the gait clock (:mod:`kirin_core.
 drawn from the seed's own stream and advanced at the stride frequency of the speed it is generating, re-derived after
 each step. A denoiser with the flight clock (:mod:`kirin_core.motion.events`) gets jump apexes drawn from its
 text-conditioned prior, and the variations that drew a jump are guided towards their clock (:data:`FLIGHT_GUIDANCE`,
-one more row each in the same call). The features it returns are decoded by :mod:`kirin_core.motion.generated`.
+one more row each in the same call). A denoiser with sampling priors has each variation's net turn
+(:mod:`kirin_core.motion.turns`) and whether it stays in place (:mod:`kirin_core.motion.stays`) drawn from them and
+every step's x̂0 held to what was drawn. The features it returns are decoded by :mod:`kirin_core.motion.generated`.
 Why each setting has its value: ``models/MODEL_CARD.md``, "Sampler and decoding settings: why".
 """
 from __future__ import annotations
@@ -23,6 +25,8 @@ from ..motion.events import FlightPrior, flight_signal
 from ..motion.features import FEATURE_DIM, SLICES, FeatureStats
 from ..motion.gait_phase import StrideModel, front_leg_length, phase_features, predicted_clock
 from ..motion.generated import FPS
+from ..motion.stays import StayPrior, stay_projection
+from ..motion.turns import TurnPrior, turn_projection
 from ..request import MAX_SECONDS, check_flight_guidance, check_guidance, check_variations
 from .conditions import IMAGE_DIM, TEXT_DIM
 from .gaussian import DEFAULT_SAMPLE_STEPS, guide, make_schedule, sample_loop
@@ -30,6 +34,10 @@ from .gaussian import DEFAULT_SAMPLE_STEPS, guide, make_schedule, sample_loop
 StepFn = Callable[[dict], np.ndarray]
 PHASE_STREAM = 0x9A5E
 FLIGHT_STREAM = 0xF1E7
+TURN_STREAM = 0x7043
+STAY_STREAM = 0x57A7
+# The text-conditioned priors a denoiser's json may carry for the sampler (key → kind), each optional.
+SAMPLING_PRIORS = {"turn_prior": TurnPrior, "stay_prior": StayPrior}
 # Guidance towards a drawn jump: x̂0 += w·(G(c, clock) − G(c, no clock)) for the variations whose clock has a jump
 # (the network under-uses the clock after a run-up), only at the noisier steps t ≥ FLIGHT_GUIDANCE_FROM·T, where the
 # motion's shape is decided, so the height stays the network's. Variations without a jump are not guided (their extra
@@ -108,6 +116,29 @@ def flight_feed(prior: FlightPrior, cond: Conditions, frames: int, seed: int, k:
     return {"flight": np.concatenate([sig, sig], 0), "flight_flag": np.concatenate([flag, flag], 0)}
 
 
+def prior_projection(step, cond: Conditions, seed: int, k: int) -> Callable[[np.ndarray], np.ndarray] | None:
+    """The projection the denoiser's sampling priors draw for K variations, each on its own stream of the seed: the
+    turn's angle (``step.turn_prior``, :mod:`kirin_core.motion.turns`), then whether it stays where it is
+    (``step.stay_prior``, :mod:`kirin_core.motion.stays`); None without either."""
+    pooled = pooled_text(cond)
+    parts = []
+    turn_prior, stay_prior = getattr(step, "turn_prior", None), getattr(step, "stay_prior", None)
+    if turn_prior is not None:
+        rng = np.random.default_rng([int(seed), TURN_STREAM])
+        parts.append(turn_projection(np.array([turn_prior.draw(pooled, rng) for _ in range(k)]), FPS))
+    if stay_prior is not None:
+        rng = np.random.default_rng([int(seed), STAY_STREAM])
+        parts.append(stay_projection(np.array([stay_prior.draw(pooled, rng) for _ in range(k)]), FPS))
+    if not parts:
+        return None
+
+    def project(feats: np.ndarray) -> np.ndarray:
+        for part in parts:
+            feats = part(feats)
+        return feats
+    return project
+
+
 class _Clock:
     """The sampling-time gait clock of K variations, re-derived after every step from the speed and leg length of
     the current x̂0 (:func:`kirin_core.motion.gait_phase.predicted_clock`); no clock before the first step."""
@@ -146,7 +177,8 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
     is ``m·known + (1 − m)·x̂0`` — the known frames or feature blocks (a take's frames, a path's root velocities)
     are held and the network fills the rest consistently with them; a mask easing from 1 to 0 joins them smoothly.
     ``project`` maps (K, T, D) denormalised features onto a constraint set (a mark's position or heading) and is
-    applied to every step's x̂0 after the hold, and to the result."""
+    applied to every step's x̂0 after the hold, and to the result. Without either, the denoiser's sampling priors
+    (a turn's angle, staying in place) give the projection (:func:`prior_projection`)."""
     check_guidance(guidance)                  # the request's rules (kirin_core.request), for direct callers too
     if not 0.0 <= float(guidance_rescale) <= 1.0:
         raise KirinError(f"The guidance rescale must be from 0 to 1; got {guidance_rescale}.")
@@ -169,6 +201,8 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
             jumpers = np.flatnonzero(flight["flight"][:k].max(axis=1) > 0)
     if flight is not None:                # the jumpers' extra rows: their conditional rows without the flight clock
         flight = {n: np.concatenate([v, np.zeros_like(v[jumpers])], 0) for n, v in flight.items()}
+    if project is None and known is None:              # a path, marks or held frames set the root themselves
+        project = prior_projection(step, cond, seed, k)
     held = None
     if known is not None:
         if known_mask is None:
@@ -214,4 +248,5 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
 
 
 __all__ = ["Conditions", "FLIGHT_GUIDANCE", "FLIGHT_GUIDANCE_FROM", "FLIGHT_STREAM", "MAX_SECONDS", "PHASE_STREAM",
-           "StepFn", "clock_feed", "draw_phases", "flight_feed", "guided_batch", "pooled_text", "sample_features"]
+           "SAMPLING_PRIORS", "STAY_STREAM", "TURN_STREAM", "StepFn", "clock_feed", "draw_phases", "flight_feed",
+           "guided_batch", "pooled_text", "prior_projection", "sample_features"]

@@ -48,6 +48,7 @@ from ..motion.gait_phase import StrideModel
 from .denoiser import Denoiser, DenoiserConfig
 from .gaussian import make_schedule
 from .onnx_model import BASE_INPUTS, FLIGHT_INPUTS, PHASE_INPUTS
+from .sampler import SAMPLING_PRIORS
 from .training_data import TrainingData, clip_weights
 
 CHECKPOINT_FORMAT = "kirin-denoiser-checkpoint"
@@ -239,7 +240,8 @@ def load_checkpoint_model(path: str | os.PathLike, ema: bool = True) -> tuple[De
     meta = {"checkpoint": str(path), "step": int(state["step"]), "weights": "ema" if ema else "raw",
             "dataset": cfg.get("dataset", ""), "encoders": cfg.get("encoders", ""), "train_config": cfg,
             "commit": state.get("commit", ""), "loss": state.get("loss"), "encoder_tag": state.get("encoder_tag", ""),
-            "gait_clock": state.get("gait_clock"), "flight_prior": state.get("flight_prior")}
+            "gait_clock": state.get("gait_clock"), "flight_prior": state.get("flight_prior"),
+            **{key: state.get(key) for key in SAMPLING_PRIORS}}
     return model, stats, meta
 
 
@@ -322,6 +324,9 @@ def train(cfg: TrainConfig, progress: bool = True, max_steps: int | None = None)
 
     gait_clock = data.stride_model().to_dict() if mcfg.phase else None
     flight_prior = data.flight_prior().to_dict() if mcfg.flight else None
+    # the sampling priors the shipped sampler uses (the stay prior was measured and not adopted, MODEL_CARD fifth
+    # round; scripts/fit_sampling_priors.py adds it to an exported model)
+    sampling_priors = {"turn_prior": data.turn_prior().to_dict()}
     sched = make_schedule(cfg.train_steps, kind=cfg.schedule)
     sqrt_ac = torch.tensor(sched.sqrt_ac, dtype=torch.float32, device=device)
     sqrt_1m = torch.tensor(sched.sqrt_1m_ac, dtype=torch.float32, device=device)
@@ -343,7 +348,7 @@ def train(cfg: TrainConfig, progress: bool = True, max_steps: int | None = None)
                 "opt": opt.state_dict(), "model_config": mcfg.to_dict(), "train_config": cfg.to_dict(),
                 "stats_mean": data.stats.mean, "stats_std": data.stats.std, "stats_count": data.stats.count,
                 "commit": _git_commit(), "loss": loss_val, "world_size": world, "encoder_tag": data.encoder_tag,
-                "gait_clock": gait_clock, "flight_prior": flight_prior}
+                "gait_clock": gait_clock, "flight_prior": flight_prior, **sampling_priors}
 
     while step < total_steps:
         rng = np.random.default_rng([cfg.seed, rank, step])
@@ -405,12 +410,16 @@ def train(cfg: TrainConfig, progress: bool = True, max_steps: int | None = None)
 class TorchStep:
     """One guided-batch denoiser call with the same feed dict as the ONNX graph (float32 numpy in and out)."""
 
-    def __init__(self, model: Denoiser, gait_clock: dict | None = None, flight_prior: dict | None = None):
+    def __init__(self, model: Denoiser, gait_clock: dict | None = None, flight_prior: dict | None = None,
+                 turn_prior: dict | None = None, stay_prior: dict | None = None):
         self.model = model.eval()
         self.takes_phase = bool(model.config.phase)
         self.takes_flight = bool(model.config.flight)
         self.gait_clock = StrideModel.from_dict(gait_clock) if gait_clock else None
         self.flight_prior = FlightPrior.from_dict(flight_prior) if flight_prior else None
+        given = {"turn_prior": turn_prior, "stay_prior": stay_prior}
+        for key, kind in SAMPLING_PRIORS.items():
+            setattr(self, key, kind.from_dict(given[key]) if given[key] else None)
 
     def __call__(self, feed: dict) -> np.ndarray:
         names = BASE_INPUTS + (PHASE_INPUTS if self.takes_phase else []) + (FLIGHT_INPUTS if self.takes_flight else [])

@@ -1,8 +1,8 @@
 """The training split in memory for ``kirin train`` (:mod:`kirin_core.diffusion.train`): normalised features, caption
 token features and image features, cached once per dataset in ``<dataset>/cache/`` so a training step never runs an
-encoder; random crops with their condition dropout, gait clock and flight clock; the sampling-time stride model and
-flight prior fitted on the split; the oversampling weights. Numpy only (no torch), so the caches and measurements can
-be built and inspected without the training stack."""
+encoder; random crops with their condition dropout, gait clock and flight clock; the sampling-time stride model,
+flight, turn and stay priors fitted on the split; the oversampling weights. Numpy only (no torch), so the caches and
+measurements can be built and inspected without the training stack."""
 from __future__ import annotations
 
 import hashlib
@@ -17,6 +17,8 @@ from ..motion.events import FlightPrior, feature_apexes, flight_signal, prior_la
 from ..motion.features import FEATURE_DIM, SLICES, block_weights, encode, load_stats
 from ..motion.gait_phase import StrideModel, clip_strides, phase_clock, phase_features
 from ..motion.generated import FPS
+from ..motion.stays import StayPrior, root_path_legs
+from ..motion.turns import TurnPrior
 from .conditions import IMAGE_DIM, MAX_TOKENS, TEXT_DIM, encoder_tag, get_encoders, stack_text
 
 
@@ -177,20 +179,46 @@ class TrainingData:
             self._apexes = [feature_apexes(self.decoded(a, b)) for a, b in zip(self.offsets[:-1], self.offsets[1:])]
         return self._apexes
 
-    def flight_prior(self) -> FlightPrior:
-        """The sampling-time prior of the flight clock, fitted on this split's captions (each caption's mean token
-        feature → its clip's class: no jump, or the time bin of the first apex)."""
-        pooled, labels = [], []
-        for i, ap in enumerate(self.flight_apexes()):
-            label = prior_label(ap, int(self.offsets[i + 1] - self.offsets[i]))
+    def caption_pooled(self, per_clip: list) -> tuple[np.ndarray, np.ndarray]:
+        """(N, text_dim) mean token feature of every caption of the split and (N,) its clip's value of
+        ``per_clip``: the training pairs of the text-conditioned priors."""
+        pooled, values = [], []
+        for i, value in enumerate(per_clip):
             for ci in range(int(self.cap_offsets[i]), int(self.cap_offsets[i + 1])):
                 tok = self.tokens[self.tok_offsets[ci]:self.tok_offsets[ci + 1]].astype(np.float64)
                 if len(tok):
                     pooled.append(tok.mean(0))
-                    labels.append(label)
-        if not labels:
-            raise KirinError("The flight prior needs captioned training clips.")
-        return FlightPrior.fit(np.stack(pooled), np.array(labels))
+                    values.append(value)
+        if not values:
+            raise KirinError("The text priors need captioned training clips.")
+        return np.stack(pooled), np.array(values)
+
+    def flight_prior(self) -> FlightPrior:
+        """The sampling-time prior of the flight clock, fitted on this split's captions (each caption's mean token
+        feature → its clip's class: no jump, or the time bin of the first apex)."""
+        labels = [prior_label(ap, int(self.offsets[i + 1] - self.offsets[i]))
+                  for i, ap in enumerate(self.flight_apexes())]
+        return FlightPrior.fit(*self.caption_pooled(labels))
+
+    def headings(self) -> np.ndarray:
+        """(clips,) each clip's net heading change in degrees, as the decoder integrates its yaw velocity."""
+        yv = SLICES["root_yaw_velocity"].start
+        return np.array([np.degrees(self.decoded(a, b)[:-1, yv].sum() / FPS)
+                         for a, b in zip(self.offsets[:-1], self.offsets[1:])])
+
+    def root_paths(self) -> np.ndarray:
+        """(clips,) each clip's root ground path in front-leg lengths."""
+        return np.array([root_path_legs(self.decoded(a, b), FPS) for a, b in zip(self.offsets[:-1], self.offsets[1:])])
+
+    def stay_prior(self) -> StayPrior:
+        """The sampling-time prior of staying in place (:mod:`kirin_core.motion.stays`), fitted on this split's
+        captions (each caption's mean token feature → its clip's root path in leg lengths)."""
+        return StayPrior.fit(*self.caption_pooled(list(self.root_paths())))
+
+    def turn_prior(self) -> TurnPrior:
+        """The sampling-time prior of the net turn (:mod:`kirin_core.motion.turns`), fitted on this split's captions
+        (each caption's mean token feature → its clip's net heading change)."""
+        return TurnPrior.fit(*self.caption_pooled(list(self.headings())))
 
     def decoded(self, a: int, b: int) -> np.ndarray:
         """Frames ``a:b`` of the cache in physical units. With the dataset's own statistics, which the cache holds: the

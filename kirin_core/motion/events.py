@@ -22,6 +22,7 @@ import numpy as np
 from ..body.model import body_length
 from ..errors import KirinError
 from .features import FOOT_INDICES, SLICES
+from .text_prior import fit_softmax, softmax
 
 FLIGHT_RISE = 0.1          # body lengths of pelvis above its clip median
 FLIGHT_LIFT = 0.05         # body lengths of every paw above its clip median
@@ -98,31 +99,15 @@ class FlightPrior:
     def fit(cls, pooled: np.ndarray, labels: np.ndarray, l2: float = 1e-3, iters: int = 400) -> "FlightPrior":
         """Fit on (N, text_dim) pooled caption features and (N,) class labels (full-batch Adam on the mean
         cross-entropy + l2·|W|²; deterministic)."""
-        x = np.asarray(pooled, np.float64)
         y = np.asarray(labels, np.int64)
-        k = 1 + PRIOR_BINS
-        if x.ndim != 2 or len(x) != len(y) or len(y) == 0:
-            raise KirinError("The flight prior needs one pooled caption feature per label.")
-        onehot = np.eye(k)[y]
-        w, b = np.zeros((x.shape[1], k)), np.log(onehot.mean(0) + 1e-3)
-        mw, vw, mb, vb = (np.zeros_like(w), np.zeros_like(w), np.zeros_like(b), np.zeros_like(b))
-        lr, b1, b2 = 0.05, 0.9, 0.999
-        for i in range(1, iters + 1):
-            p = _softmax(x @ w + b)
-            gz = (p - onehot) / len(y)
-            gw, gb = x.T @ gz + 2 * l2 * w, gz.sum(0)
-            mw, vw = b1 * mw + (1 - b1) * gw, b2 * vw + (1 - b2) * gw ** 2
-            mb, vb = b1 * mb + (1 - b1) * gb, b2 * vb + (1 - b2) * gb ** 2
-            c1, c2 = 1 - b1 ** i, 1 - b2 ** i
-            w -= lr * (mw / c1) / (np.sqrt(vw / c2) + 1e-8)
-            b -= lr * (mb / c1) / (np.sqrt(vb / c2) + 1e-8)
-        return cls(weight=w, bias=b, marginal=onehot.mean(0))
+        w, b = fit_softmax(pooled, y, 1 + PRIOR_BINS, l2=l2, iters=iters)
+        return cls(weight=w, bias=b, marginal=np.bincount(y, minlength=1 + PRIOR_BINS) / max(len(y), 1))
 
     def probabilities(self, pooled: np.ndarray | None) -> np.ndarray:
         """(1 + PRIOR_BINS,) class probabilities for one prompt's pooled text feature (None: no text)."""
         if pooled is None:
             return np.asarray(self.marginal, np.float64)
-        return _softmax(np.asarray(pooled, np.float64) @ self.weight + self.bias)
+        return softmax(np.asarray(pooled, np.float64) @ self.weight + self.bias)
 
     def draw(self, pooled: np.ndarray | None, frames: int, rng: np.random.Generator) -> np.ndarray:
         """Apex frames of one variation: none, or one apex uniform in a drawn time bin (kept 4 frames from the
@@ -149,12 +134,6 @@ class FlightPrior:
                 or b.shape != (1 + PRIOR_BINS,) or m.shape != (1 + PRIOR_BINS,):
             raise KirinError("The flight prior's settings do not match this Kirin's.")
         return cls(weight=w, bias=b, marginal=m)
-
-
-def _softmax(z: np.ndarray) -> np.ndarray:
-    z = z - z.max(axis=-1, keepdims=True)
-    e = np.exp(z)
-    return e / e.sum(axis=-1, keepdims=True)
 
 
 __all__ = ["APEX_SIGMA", "FLIGHT_LIFT", "FLIGHT_RISE", "FlightPrior", "feature_apexes", "feature_flight",
