@@ -243,8 +243,12 @@ def draw_direct(layout, context) -> None:
     props = context.scene.kirin
     box = layout.box()
     box.prop(props, "path_curve")
+    row = box.row()
+    row.enabled = props.path_curve is not None           # (greyed without a path: its tooltip says what it does)
+    row.prop(props, "path_own_pace")
     if props.path_curve is not None:
-        box.label(text=f"Follows {props.path_curve.name} over {props.seconds:g} s", icon="CURVE_PATH")
+        pace = "at the prompt's pace" if props.path_own_pace else f"over {props.seconds:g} s"
+        box.label(text=f"Follows {props.path_curve.name} {pace}", icon="CURVE_PATH")
     row = box.row(align=True)
     row.prop(props, "use_marks")
     row.operator("kirin.mark_add", text="Add Mark", icon="MARKER_HLT")

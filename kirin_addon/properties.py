@@ -104,6 +104,9 @@ class KirinSceneProperties(bpy.types.PropertyGroup):
     path_curve: PointerProperty(name="Path", type=bpy.types.Object, poll=_is_curve,
                                 description="A curve on the ground for the animal to follow over Seconds (empty: it "
                                             "goes where the motion takes it)")
+    path_own_pace: BoolProperty(name="At the Prompt's Pace", default=False,
+                                description="Walk the path at the speed the prompt moves at (the take's length "
+                                            "follows from the path's), instead of over Seconds")
     use_marks: BoolProperty(name="Use Marks", default=False,
                             description="Generate hits the marks (Add Mark: an Empty and a timeline marker of the "
                                         "same name): there at the marker's frame, facing the Empty's way (−Y)")

@@ -12,7 +12,7 @@ import pytest
 from kirin_core.diffusion import direct as D
 from kirin_core.motion.generated import FPS, decode_features, rest_from_features
 from kirin_core.errors import KirinError
-from kirin_core.motion.features import FEATURE_DIM, SLICES, encode, heading_yaw
+from kirin_core.motion.features import FEATURE_DIM, SLICES, encode, heading_yaw, initial_state
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "models" / "kirin_denoiser.onnx"
@@ -86,6 +86,21 @@ def test_root_follows_the_path_and_faces_along_it(gen):
             D.path_features(gen, "x", bad, seconds=5.0, say=QUIET)
 
 
+def test_a_path_without_times_or_seconds_is_walked_at_the_prompts_pace(gen):
+    said = []
+    pts = np.array([[0.0, 0.0], [0.0, -3.0], [2.0, -5.0]])
+    feats, start = D.path_features(gen, "A dog trots along.", pts, None, seed=1, say=said.append)
+    free = gen.features(gen.conditions("A dog trots along.", None, QUIET), 4.0, seed=1)[0]
+    speed = np.linalg.norm(free[:-1, SLICES["root_velocity"]], axis=1).mean()
+    length = np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()
+    assert abs(len(feats) / FPS - length / speed) < 0.1 and "prompt's pace" in said[-1]
+    with pytest.raises(KirinError, match="does not travel"):
+        D.path_features(gen, "A dog lies on the ground.", pts, None, seed=1, say=QUIET)
+    for bad in (np.array([[0.0, 0.0], [np.nan, 1.0]]), [[0, 0], [1, 2, 3, 4]], "north"):
+        with pytest.raises(KirinError, match="at least two finite"):
+            D.path_features(gen, "A dog trots along.", bad, None, say=QUIET)
+
+
 def test_redo_keeps_the_rest_of_the_take_and_inbetween_hits_its_poses(gen):
     base = gen.features(gen.conditions("A dog walks forward.", None, QUIET), 6.0, seed=4)[0]
     take = _clip(gen, base)
@@ -107,6 +122,13 @@ def test_redo_keeps_the_rest_of_the_take_and_inbetween_hits_its_poses(gen):
     np.testing.assert_allclose(clip.root_positions()[0], a.root_positions()[-1], atol=1e-6)   # where a ends
     sl = SLICES["rotations_6d"]
     np.testing.assert_allclose(encode(clip)[-1, sl], encode(b)[0, sl], atol=1e-6)
+    # no jolt where it leaves a and arrives at b: the peak joint acceleration across each end under the data's p99
+    from kirin_core.diffusion.bench_direct import data_accel_p99
+    b_there = _clip(gen, encode(b), initial_state(clip.copy(rotations=clip.rotations[-1:],
+                                                            root_translation=clip.root_translation[-1:])))
+    whole = np.concatenate([a.joint_positions()[-3:], clip.joint_positions()[1:-1], b_there.joint_positions()[:3]])
+    jolt = np.linalg.norm(np.diff(whole, 2, axis=0), axis=2).max(1) * FPS ** 2 / clip.body_length()
+    assert max(jolt[:4].max(), jolt[-4:].max()) < data_accel_p99()
 
 
 def test_kirin_direct_cli_writes_one_clip_and_refuses_bad_specs(gen, tmp_path, capsys):

@@ -104,6 +104,8 @@ def directed_spec(context, arm, prompt: str, seconds: float, seed: int, guidance
             notes.append(f"The path {curve.name!r} is not flat ({np.ptp(pts[:, 2]):.2f} m up and down); Kirin follows "
                          "its projection on the ground.")
         local = np.c_[pts, np.ones(len(pts))] @ inv.T
+        if p.path_own_pace:                 # kirin_core.diffusion.direct.prompt_pace_seconds times it
+            base.pop("seconds")
         return {**base, "path": local[:, :2].round(5).tolist()}, notes
     marks = scene_marks(context)
     if not marks:

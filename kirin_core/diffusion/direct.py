@@ -7,7 +7,8 @@ the known frames or feature blocks are held in every step's x̂0 and the network
   the first starts with the last :data:`OVERLAP` seconds of the one before, held and then eased free
   (:func:`join_mask`), so the joins have no seam in the features; the whole is decoded once.
 * :func:`path_features` — the root's yaw and planar velocity blocks held to follow ground points (times optional: at
-  an even pace over ``seconds`` otherwise); the body faces along the path, turns as wide as the path.
+  an even pace over ``seconds`` otherwise, or at the prompt's own pace without either); the body faces along the path,
+  turns as wide as the path.
 * :func:`marks_features` — be here, face this way, be in this pose at chosen times: positions and headings by
   projecting every step's x̂0 onto them (:func:`marks_projection`), poses by holding that frame.
 * :func:`inbetween_features` — the first and last frame held to two given poses (two clips' end and start).
@@ -35,6 +36,10 @@ from .sampler import MAX_SECONDS
 
 OVERLAP = 1.0           # seconds of the previous window held at the start of the next
 REDO_EASE = 0.4         # seconds over which a re-done range's hold eases off and back on
+# frames over which an in-between's end poses are eased free into it: with only the two end frames held the network's
+# next frame jumped (peak joint acceleration at the ends 0.8–2.5× the data's 99th percentile, `kirin bench direct`),
+# eased over 4 frames 0.16–0.69× (3 seeds, trot → lying, 3 s)
+INBETWEEN_EASE = 4
 MAX_FRAMES = int(round(MAX_SECONDS * FPS))
 MAX_TOTAL_SECONDS = 120.0
 _ROOT = np.r_[np.arange(SLICES["root_yaw_velocity"].start, SLICES["root_yaw_velocity"].stop),
@@ -106,8 +111,16 @@ def join_mask(frames: int, overlap: int) -> np.ndarray:
 # ---- a path on the ground ------------------------------------------------------------------------------------------
 def path_features(gen, prompt: str, points: np.ndarray, seconds: float | None = None, seed: int = 0, image=None,
                   guidance=None, say: Say = print) -> tuple[np.ndarray, tuple[float, float, float]]:
-    """(T, D) features whose root follows ``points`` (see :func:`path_root_features`), and the decoding start."""
+    """(T, D) features whose root follows ``points`` (see :func:`path_root_features`), and the decoding start. A path
+    without times and without ``seconds`` is walked at the prompt's own pace (:func:`prompt_pace_seconds`)."""
     from .prompt_limits import leg_length_for
+    if seconds is None:                               # (points with times keep theirs: path_root_features)
+        try:
+            untimed = np.asarray(points, dtype=np.float64).ndim == 2 and np.shape(points)[1] == 2
+        except (TypeError, ValueError):               # refused in one sentence by path_root_features below
+            untimed = False
+        if untimed:
+            seconds = prompt_pace_seconds(gen, prompt, points, seed, image, guidance, say)
     root, start = path_root_features(points, seconds, leg_length_for(prompt)[0], say)
     frames = len(root)
     known = np.zeros((frames, FEATURE_DIM))
@@ -115,6 +128,34 @@ def path_features(gen, prompt: str, points: np.ndarray, seconds: float | None = 
     mask = np.zeros((1, FEATURE_DIM))
     mask[0, _ROOT] = 1.0
     return _sample(gen, prompt, image, frames, seed, known, mask, guidance, say), start
+
+
+MIN_PACE = 0.05        # m/s: a prompt slower than this over its free sample does not travel (no pace to take)
+
+
+def prompt_pace_seconds(gen, prompt: str, points: np.ndarray, seed: int = 0, image=None, guidance=None,
+                        say: Say = print) -> float:
+    """How long the path takes at the prompt's own pace — the speed of one unconstrained sample of it (same seed,
+    4 s) — the length clamped to what a clip holds, said in one sentence. Why: a path timed against its gait leaves
+    the legs behind it: on `kirin bench direct`'s S-curve the trot's paws slide 1.14 bl/s at 1.8× the dog's own trot
+    speed, 0.60 at its own (free: 0.40)."""
+    path_root_features(points, 1.0)                   # the path's own refusals first (shape, finite, not one place)
+    xy = np.asarray(points, dtype=np.float64)[:, :2]
+    length = float(np.linalg.norm(np.diff(xy, axis=0), axis=1).sum())
+    free = _sample(gen, prompt, image, _frames(4.0), seed, guidance=guidance, say=lambda m: None)
+    speed = float(np.linalg.norm(free[:-1, SLICES["root_velocity"]], axis=1).mean())
+    if not speed > MIN_PACE:
+        raise KirinError(f"The prompt {prompt!r} does not travel, so it has no pace to walk the path at; give the "
+                         "path's seconds (or times at its points), or a prompt that moves.")
+    seconds = length / speed
+    if seconds > MAX_SECONDS or seconds < 1.0:
+        clamped = float(np.clip(seconds, 1.0, MAX_SECONDS))
+        say(f"kirin: at the prompt's pace ({speed:.2f} m/s) the path would take {seconds:.1f} s; it takes "
+            f"{clamped:g} s instead.")
+        seconds = clamped
+    else:
+        say(f"kirin: the path is walked at the prompt's pace ({speed:.2f} m/s): {seconds:.1f} s.")
+    return seconds
 
 
 # ---- marks ----------------------------------------------------------------------------------------------------------
@@ -250,15 +291,19 @@ def marks_features(gen, prompt: str, seconds: float, marks: Sequence[dict], seed
 def inbetween_features(gen, prompt: str, start: MotionClip, end: MotionClip, seconds: float, seed: int = 0,
                        image=None, guidance=None, say: Say = print) -> tuple[np.ndarray, tuple[float, float, float]]:
     """(T, D) features from ``start``'s last pose to ``end``'s first (their whole frames: pose, height, velocities),
-    and the decoding start that puts it where ``start`` ends."""
+    and the decoding start that puts it where ``start`` ends. The end frames are held exactly and each is eased
+    free over the :data:`INBETWEEN_EASE` frames next to it (held towards the same pose, cosine weights), so the
+    motion leaves one pose and arrives at the other without a jolt."""
     frames = _frames(seconds)
     if frames > MAX_FRAMES:
         raise KirinError(f"An in-between is at most {MAX_SECONDS:g} s; got {float(seconds):g} s.")
     a, b = encode(_at_fps(start))[-1], encode(_at_fps(end))[0]
     known = np.zeros((frames, FEATURE_DIM))
-    known[0], known[-1] = a, b
     mask = np.zeros((frames, 1))
-    mask[0] = mask[-1] = 1.0
+    ease = min(INBETWEEN_EASE, max((frames - 2) // 2, 0))
+    w = 0.5 * (1 + np.cos(np.pi * np.arange(ease + 1) / (ease + 1)))       # 1 at the end frame, easing to 0
+    known[:ease + 1], mask[:ease + 1, 0] = a, w
+    known[frames - 1 - ease:], mask[frames - 1 - ease:, 0] = b, w[::-1]
     last = start.copy(rotations=start.rotations[-1:], root_translation=start.root_translation[-1:])
     return _sample(gen, prompt, image, frames, seed, known, mask, guidance, say), initial_state(last)
 

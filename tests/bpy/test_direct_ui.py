@@ -163,6 +163,15 @@ def test_generate_follows_a_curve(rig):
     xy_b, _ = _root(arm, lo + 53)
     d = xy_b - xy_a
     assert _angle(head, math.degrees(math.atan2(d[0], -d[1]))) < 20
+    # at the prompt's own pace: the take's length follows from the path's and the walk's speed
+    p.path_own_pace = True
+    _generate("a horse walks forward", 5.0)
+    paced = _active(arm)
+    assert _frames(paced) != 100 and "prompt's pace" in p.last_summary
+    lo = int(paced.frame_range[0])
+    xy1, _ = _root(arm, lo + _frames(paced) - 1)
+    assert np.linalg.norm(xy1 - pts[-1, :2]) < 0.15
+    p.path_own_pace = False
     # In Place cannot apply to a path take: said, as a warning
     p.root_motion = "IN_PLACE"
     _generate("a horse walks forward", 5.0)
