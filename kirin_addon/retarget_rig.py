@@ -5,7 +5,7 @@ The bpy side of :mod:`kirin_core.motion.retarget` / :mod:`kirin_core.motion.bone
 * TARGET (a rigged GLB/glTF/FBX, or a .blend with one armature) is imported into an empty scene; its armature
   becomes a :class:`~kirin_core.motion.bone_map.RigSkeleton` (world rest heads/tails, deform flags), which the
   automatic bone map — or the ``--map`` JSON the user edited — maps onto Kirin's 35 joints.
-* SOURCE is a Kirin clip ``.npz``, a BVH of any skeleton (:func:`kirin_core.motion.bvh.import_bvh`, automatic map),
+* SOURCE is a Kirin clip ``.npz``, a BVH of any skeleton (:func:`kirin_core.pipeline.load_motion`, automatic map),
   or a GLB/glTF/FBX/.blend with animations: each action is sampled frame by frame (pose-bone world matrices) and read
   into a Kirin clip on the source's own proportions with the same automatic map
   (:func:`kirin_core.motion.retarget.rig_motion_to_clip`).
@@ -30,6 +30,7 @@ import bpy
 import numpy as np
 
 from kirin_core import fileio as _fileio
+from kirin_core.body import rotations as _rot
 from kirin_core.errors import KirinError
 from kirin_core.motion import bone_map as _bm
 from kirin_core.motion import retarget as _rt
@@ -155,22 +156,21 @@ def sample_actions(arm, names: list[str] | None = None,
 
 # ---- sources -------------------------------------------------------------------------------------------------
 def load_source_clips(path: str | Path, takes: list[str] | None = None) -> list:
-    """SOURCE → Kirin clips (one per animation); one sentence for a source without animation."""
-    from kirin_core.motion.bvh import import_bvh
-    from kirin_core.motion.clip import load_clip
+    """SOURCE → Kirin clips (one per animation); one sentence for a source without animation. A clip ``.npz`` or a BVH
+    is read by the one motion reader every entry point uses (:func:`kirin_core.pipeline.load_motion`: a BVH whose
+    skeleton does not cover ours is put on the template's rest skeleton), named by its file where it has no name."""
+    from kirin_core.pipeline import load_motion
     path = Path(path)
     if not path.exists():
         raise KirinError(f"SOURCE {path} does not exist.")
     suffix = path.suffix.lower()
     if suffix not in SOURCE_SUFFIXES:
         raise KirinError(f"SOURCE {path.name} is not a Kirin clip (.npz), a BVH or an animated GLB/glTF/FBX/.blend.")
-    if suffix == ".npz":
-        clip = load_clip(path)
+    if suffix in (".npz", ".bvh"):
+        clip = load_motion(path)
         if not clip.name:
             clip.name = path.stem
         clips = [clip]
-    elif suffix == ".bvh":
-        clips = [import_bvh(path)]
     else:
         before = set(bpy.data.actions)
         arm = import_rig_file(path, "SOURCE")
@@ -194,17 +194,32 @@ def load_source_clips(path: str | Path, takes: list[str] | None = None) -> list:
 
 
 # ---- baking onto the target ---------------------------------------------------------------------------------------
+def rotation_channels(mode: str, quat: np.ndarray) -> tuple[str, np.ndarray]:
+    """(pose-bone property, (T, n) values) that key the (T, 4) continuous quaternions of one bone in its own rotation
+    mode: quaternions, axis-angle (angle, x, y, z), or Euler angles of that order unwrapped over time — so a studio
+    rig's bones keep the rotation mode its controls and constraints were built for."""
+    if mode == "QUATERNION":
+        return "rotation_quaternion", quat
+    if mode == "AXIS_ANGLE":
+        aa = _rot.quat_to_axis_angle(quat)
+        angle = np.linalg.norm(aa, axis=-1, keepdims=True)
+        axis = np.where(angle > 1e-12, aa / np.maximum(angle, 1e-12), np.array([0.0, 1.0, 0.0]))
+        return "rotation_axis_angle", np.concatenate([angle, axis], -1)
+    return "rotation_euler", np.unwrap(_rot.quat_to_blender_euler(quat, mode), axis=0)
+
+
 def bake_rig_motion(arm, motion, rig, name: str, frame_start: int = 0):
-    """Key a RigMotion onto the armature as one new action (rotation quaternions of every bone, locations where a
-    bone travels off its parent's frame); returns the action."""
+    """Key a RigMotion onto the armature as one new action (the rotation of every bone in the bone's own rotation
+    mode, locations where a bone travels off its parent's frame); returns the action. The rig's bones are left as
+    they were (no rotation mode changed)."""
     loc, quat = _rt.rig_pose_basis(motion, rest_matrices(arm), rig.parents, np.array(arm.matrix_world))
     quat = blender_io.continuous_quaternions(quat)
     scale = max(float(np.linalg.norm(rig.heads.max(0) - rig.heads.min(0))), 1e-9)
     channels = []
     for b, bone in enumerate(arm.pose.bones):
-        bone.rotation_mode = "QUATERNION"
         path = f'pose.bones["{bone.name}"]'
-        channels += [(bone.name, f"{path}.rotation_quaternion", c, quat[:, b, c]) for c in range(4)]
+        prop, values = rotation_channels(bone.rotation_mode, quat[:, b])
+        channels += [(bone.name, f"{path}.{prop}", c, values[:, c]) for c in range(values.shape[1])]
         if np.abs(loc[:, b]).max() > 1e-6 * scale:
             channels += [(bone.name, f"{path}.location", c, loc[:, b, c]) for c in range(3)]
     action, slot, fcurves, groups = blender_io.new_action(arm, name)

@@ -216,6 +216,18 @@ def matrix_to_euler(m: np.ndarray, order: str) -> np.ndarray:
     return np.stack([first, mid, last], axis=-1)
 
 
+def quat_to_blender_euler(q: np.ndarray, order: str) -> np.ndarray:
+    """(..., 4) quaternions (w, x, y, z) → (..., 3) Euler angles as Blender keys them: ``order`` is Blender's rotation
+    mode ("XYZ": X applied first, the matrix Rz·Ry·Rx — :func:`euler_to_matrix`'s order reversed), the values indexed
+    X, Y, Z whatever the order."""
+    ours = order.upper()[::-1]
+    angles = matrix_to_euler(quat_to_matrix(q), ours)
+    out = np.empty_like(angles)
+    for n, axis in enumerate(ours):
+        out[..., _AXIS[axis]] = angles[..., n]
+    return out
+
+
 def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(..., 3, 3) shortest-arc rotations taking the directions of ``a`` onto those of ``b`` (..., 3).
 

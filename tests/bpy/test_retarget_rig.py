@@ -73,6 +73,24 @@ def test_kirin_clip_onto_quaternius_rig(species, walk_npz, tmp_path, capsys):
     assert np.abs(g_rot - motion.rotations @ rest_rot).max() < 1e-3
 
 
+@needs_quaternius
+def test_bvh_source_is_read_by_the_one_motion_reader(walk_npz, tmp_path, capsys):
+    from kirin_core.motion.bvh import write_bvh
+    from kirin_core.motion.clip import load_clip
+    from kirin_core.pipeline import load_motion
+    bvh = tmp_path / "trot_take.bvh"
+    write_bvh(load_clip(walk_npz), bvh)
+    clips = RR.load_source_clips(bvh)
+    ref = load_motion(bvh)
+    assert len(clips) == 1 and clips[0].num_frames == ref.num_frames
+    np.testing.assert_allclose(clips[0].rotations, ref.rotations)
+    out = tmp_path / "horse.glb"
+    assert cli.main(["retarget", str(bvh), "--onto", str(data_dir() / "Horse.glb"), "--out", str(out), "--json"]) == 0
+    assert _report(capsys)["takes"][0]["foot_slip_mean_pct"] < 1.0
+    _reimport(out)
+    assert [a.name for a in bpy.data.actions] == [clips[0].name or "trot_take"]
+
+
 def _report(capsys) -> dict:
     text = capsys.readouterr().out                # (Blender's importers print to stdout too; the JSON comes last)
     return json.loads(text[text.rindex("\n{\n") + 1:] if "\n{\n" in text else text)
@@ -143,6 +161,34 @@ def test_rigify_quadruped_metarig(kind, walk_npz):
     RR.bake_rig_motion(arm, motion, rig, "walk")
     (_, _, g_rot, g_pos), = RR.sample_actions(arm)
     assert np.abs(g_pos - motion.heads).max() < 1e-4 * _scale(rig)
+
+
+def test_bake_keeps_each_bones_rotation_mode(walk_npz):
+    """A studio rig's bones keep their rotation modes (Euler of any order, axis-angle): the keys are written in each
+    bone's own mode and play the same motion as quaternions would."""
+    import mathutils
+    from kirin_addon.blender_io import action_fcurves
+    from kirin_core.body.rotations import quat_to_blender_euler, random_rotations, matrix_to_quat
+    q = matrix_to_quat(random_rotations((20,), np.random.default_rng(0)))
+    for order in ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"):             # the maths against Blender's own
+        e = quat_to_blender_euler(q, order)
+        back = np.array([list(mathutils.Euler(v, order).to_quaternion()) for v in e])
+        assert np.abs(np.abs(np.sum(back * q, -1)) - 1).max() < 1e-6          # (mathutils is float32)
+    arm = rigify_metarig("wolf")
+    modes = ["XYZ", "ZXY", "AXIS_ANGLE", "YZX", "QUATERNION"]
+    for i, pb in enumerate(arm.pose.bones):
+        pb.rotation_mode = modes[i % len(modes)]
+    rig = RR.armature_skeleton(arm, "the Rigify wolf")
+    motion = clip_onto_rig(MotionClip.from_matrices(FPS, *_clip_arrays(walk_npz)), rig, BM.auto_bone_map(rig))
+    bpy.context.scene.render.fps = FPS
+    action = RR.bake_rig_motion(arm, motion, rig, "walk")
+    assert [pb.rotation_mode for pb in arm.pose.bones] == [modes[i % len(modes)] for i in range(len(arm.pose.bones))]
+    paths = {fc.data_path.rsplit(".", 1)[1] for fc in action_fcurves(action, arm)}
+    assert {"rotation_euler", "rotation_axis_angle", "rotation_quaternion"} <= paths
+    (_, _, g_rot, g_pos), = RR.sample_actions(arm)
+    assert np.abs(g_pos - motion.heads).max() < 1e-4 * _scale(rig)
+    rest_rot = np.array(arm.matrix_world)[:3, :3] @ RR.rest_matrices(arm)[:, :3, :3]
+    assert np.abs(g_rot - motion.rotations @ rest_rot).max() < 1e-3
 
 
 def _export_armature(path):
