@@ -79,25 +79,23 @@ if __package__ in (None, ""):
     _os._exit(_code)           # Blender would otherwise go on (and return 0) after -P
 
 import argparse  # noqa: E402
-import difflib  # noqa: E402
 import gc  # noqa: E402
 import json  # noqa: E402
-import math  # noqa: E402
 import os  # noqa: E402
-import re  # noqa: E402
 import shutil  # noqa: E402
 import signal  # noqa: E402
-import subprocess  # noqa: E402
 import tempfile  # noqa: E402
-import threading  # noqa: E402
 import time  # noqa: E402
 import traceback  # noqa: E402
-import unicodedata  # noqa: E402  (character categories of ids)
 from pathlib import Path  # noqa: E402
 
 from kirin_core.errors import KirinError
 
 from . import batch_motions  # noqa: E402
+from .batch_jobs import JobError, _sentence, check_job, read_jobs  # noqa: E402,F401  (public here too)
+from .batch_workers import (CANCEL, CANCELLED, FAILED, OK, PREV_REPORT, REPORT, SKIPPED,  # noqa: E402,F401
+                            STOP_GRACE_S, TEMP_DIR_MARKER, TEMP_DIR_PREFIX, _record, _watch_parent, _worker_command,
+                            run_parallel)
 from .batch_outputs import MAGIC, existing_outputs, is_complete, take_names  # noqa: E402,F401  (public here too)
 from .batch_outputs import AllExist as _AllExist, kept as _kept, resolve as _resolve  # noqa: E402
 
@@ -106,270 +104,13 @@ try:
 except ImportError:          # Windows: no lock on the output folder (and no stale clean-up while one might run)
     fcntl = None
 
-FORMATS = ("glb", "fbx")
-MODES = ("clean", "paper")
-JOB_KEYS = {"id", "mesh", "preset", "strip_rig", "prompt", "prompts", "image", "seconds", "seed", "guidance",
-            "flight_guidance", "variations", "motions", "formats", "engine", "in_place", "loop", "foot_lock", "fps",
-            "mode", "model", "force", "bone_names", "ground", "direct"}
-BOOL_KEYS = ("strip_rig", "in_place", "loop", "foot_lock", "force")
-TEXT_KEYS = ("mesh", "preset", "image", "engine", "model")
-MAX_PROMPTS = 64
-MAX_MOTIONS = 256
-MAX_FPS = 240
-MAX_ID = 100
-MIN_SECONDS, MAX_SECONDS = 0.1, 60.0          # generation clamps to 1–10 s with a message; beyond this is a typo
-
-OK, FAILED, SKIPPED, CANCELLED = "ok", "failed", "skipped (exists)", "cancelled"
-TEMP_DIR_PREFIX = "kirin-batch-"
-TEMP_DIR_MARKER = ".kirin-batch"               # the file inside every kirin-batch-* folder this module makes
-REPORT, PREV_REPORT = "report.json", "report.prev.json"
-STOP_GRACE_S = 1.5                             # SIGTERM → SIGKILL for a worker that has not stopped
-
-
-class JobError(Exception):
-    pass
-
-
 def _temp_mark() -> str:
     from kirin_core.fileio import TEMP_MARK
     return TEMP_MARK
 
 
-# ---- the job schema -----------------------------------------------------------------------------------------------
-def _sentence(msg: str) -> str:
-    """One line ending in a full stop (an exception's text may hold newlines: Blender's operator errors do)."""
-    return " ".join(str(msg).split()).rstrip(".") + "."
-
-
-def _show(v, n: int = 40) -> str:
-    s = json.dumps(v, ensure_ascii=False)
-    return s if len(s) <= n else s[:n - 1] + "…"
-
-
-def _number(job: dict, key: str, lo: float, hi: float, integer: bool = False, lo_open: bool = False) -> None:
-    if key not in job or job[key] is None:
-        job.pop(key, None)
-        return
-    v = job[key]
-    kind = "a whole number" if integer else "a number"
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise JobError(f"\"{key}\" must be {kind}, got {_show(v)}")
-    if integer and v != int(v):
-        raise JobError(f"\"{key}\" must be {kind}, got {_show(v)}")
-    if (v <= lo if lo_open else v < lo) or v > hi:
-        fmt = (lambda x: str(int(x))) if integer else (lambda x: f"{x:g}")
-        low = f"above {fmt(lo)} and at most" if lo_open else f"from {fmt(lo)} to"
-        raise JobError(f"\"{key}\" must be {low} {fmt(hi)}, got {_show(v)}")
-    job[key] = int(v) if integer else float(v)
-
-
-def _texts(job: dict, key: str, what: str, limit: int) -> list[str]:
-    v = job[key]
-    items = [v] if isinstance(v, str) else v
-    if not isinstance(items, list) or not items or not all(isinstance(x, str) for x in items):
-        raise JobError(f"\"{key}\" must be {what} or a list of {'texts' if what == 'text' else 'them'}, "
-                       f"got {_show(v)}")
-    if not all(x.strip() for x in items):
-        raise JobError(f"\"{key}\" holds an empty {'text' if what == 'text' else 'file name'}")
-    if len(items) > limit:
-        raise JobError(f"\"{key}\" holds {len(items)} entries; a job takes at most {limit}")
-    return items
-
-
-def check_job(job: dict) -> None:
-    """The job schema, checked before any work (raises JobError with the reason, normalises ``job`` in place)."""
-    unknown = sorted(k for k in job if k not in JOB_KEYS and not k.startswith("_"))
-    if unknown:
-        k = unknown[0]
-        near = difflib.get_close_matches(k, sorted(JOB_KEYS), n=1, cutoff=0.6)
-        hint = f" (did you mean \"{near[0]}\"?)" if near else f"; the keys are {', '.join(sorted(JOB_KEYS))}"
-        raise JobError(f"unknown key \"{k}\"{hint}")
-    for k in BOOL_KEYS:
-        if k in job and not isinstance(job[k], bool):
-            raise JobError(f"\"{k}\" must be true or false, got {_show(job[k])}")
-    for k in TEXT_KEYS:
-        if k in job and job[k] is not None and (not isinstance(job[k], str) or not job[k].strip()):
-            raise JobError(f"\"{k}\" must be a non-empty text, got {_show(job[k])}")
-    if bool(job.get("mesh")) == bool(job.get("preset")):
-        raise JobError("give exactly one of \"mesh\" (a file) or \"preset\" (a template species)")
-    if "prompt" in job and "prompts" in job:
-        raise JobError("give \"prompt\" or \"prompts\", not both")
-    pkey = "prompts" if "prompts" in job else "prompt" if "prompt" in job else None
-    prompts = _texts(job, pkey, "text", MAX_PROMPTS) if pkey and job[pkey] is not None else []
-    motions = _texts(job, "motions", "a file name", MAX_MOTIONS) if job.get("motions") is not None else []
-    if motions and batch_motions.check(motions):                  # (kinds and '#' picks; no file is read here)
-        raise JobError(batch_motions.check(motions))
-    direct = job.get("direct")
-    if sum(map(bool, (prompts, motions, direct is not None))) != 1:
-        raise JobError("give one of \"prompts\" (generation), \"motions\" (files to retarget) or \"direct\" (a "
-                       "directed take: segments, a path, marks, in-between, join or re-do)")
-    if direct is not None:
-        from kirin_core.diffusion.direct import check_spec
-        try:
-            check_spec(direct)
-        except KirinError as exc:
-            raise JobError(f"\"direct\": {str(exc)[0].lower()}{str(exc)[1:]}") from None
-    if prompts:
-        job["prompts"] = prompts
-        job.pop("prompt", None)
-    elif motions:
-        job["motions"] = motions
-    fmts = job.get("formats", ["glb"])
-    if isinstance(fmts, str):
-        fmts = [fmts]
-    if not isinstance(fmts, list) or not fmts or not all(isinstance(f, str) for f in fmts):
-        raise JobError(f"\"formats\" must be a list such as [\"glb\", \"fbx\"], got {_show(job.get('formats'))}")
-    bad = [f for f in fmts if f.lower() not in FORMATS]
-    if bad:
-        raise JobError(f"unknown format {_show(bad[0])}; Kirin writes glb and fbx")
-    job["formats"] = list(dict.fromkeys(f.lower() for f in fmts))
-    for key, allowed in (("bone_names", ("smal", "blender", "unreal")), ("ground", ("root_motion", "in_place"))):
-        if key in job and job[key] is not None and job[key] not in allowed:
-            raise JobError(f"\"{key}\" must be one of {', '.join(allowed)}, got {_show(job[key])}")
-    if "mode" in job and job["mode"] not in MODES:
-        raise JobError(f"\"mode\" must be \"clean\" or \"paper\", got {_show(job['mode'])}")
-    from kirin_core import pipeline as pl
-    _number(job, "seconds", MIN_SECONDS, MAX_SECONDS)
-    _number(job, "seed", 0, pl.MAX_SEED, integer=True)
-    _number(job, "guidance", 0, pl.MAX_GUIDANCE, lo_open=True)
-    _number(job, "flight_guidance", 0, pl.MAX_FLIGHT_GUIDANCE)
-    _number(job, "variations", 1, pl.MAX_VARIATIONS, integer=True)
-    _number(job, "fps", 1, MAX_FPS, integer=True)
-    if job.get("engine") and job["engine"].lower() != "none":
-        key = job["engine"].lower().replace(".", "").replace(" ", "")
-        engines = ("unity", "unreal", "godot")
-        try:
-            from .export import ENGINE_PRESETS
-            engines = tuple(ENGINE_PRESETS)
-        except Exception:  # noqa: BLE001 - outside Blender: the names as documented
-            pass
-        if key not in engines:
-            raise JobError(f"unknown engine preset {_show(job['engine'])}; choose one of {', '.join(engines)}")
-
-
-def _check_id(raw) -> str:
-    if not isinstance(raw, str):
-        raise JobError(f"\"id\" must be text, got {_show(raw)}")
-    s = raw                                   # kept exactly as written (no normalisation, no rewriting)
-    if not s.strip():
-        raise JobError("\"id\" is empty")
-    if len(s) > MAX_ID:
-        raise JobError(f"the id {_show(s)} is longer than {MAX_ID} characters")
-    bad = sorted({c for c in s if c in '/\\<>:"|?*' or unicodedata.category(c).startswith("C")})
-    if bad or s in (".", "..") or s != s.strip() or s.endswith(".") or s.startswith("."):
-        what = f"the character(s) {' '.join(repr(c) for c in bad)}" if bad else "leading or trailing dots or spaces"
-        raise JobError(f"the id {_show(s)} cannot be a folder name ({what}); use letters, digits, '_', '-' and '.'")
-    return s
-
-
-def _auto_id(d: dict, n: int) -> str:
-    src = d.get("mesh") if isinstance(d.get("mesh"), str) else d.get("preset")
-    stem = Path(src).stem if isinstance(src, str) and src.strip() else "job"
-    safe = re.sub(r"[^\w.-]+", "_", stem).strip("._") or "job"
-    return f"{safe}_{n}"
-
-
-def read_jobs(path: Path) -> list[dict]:
-    """Parsed, checked jobs; a line that is not a valid job becomes ``{"id": …, "_line": N, "_error": sentence}``."""
-    if path.is_dir():
-        raise JobError(f"The jobs file {path} is a folder, not a .jsonl file.")
-    if not path.is_file():
-        raise JobError(f"The jobs file {path} does not exist.")
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise JobError(f"The jobs file {path} is not UTF-8 text (byte {exc.start}).") from None
-    except OSError as exc:
-        raise JobError(f"The jobs file {path} cannot be read ({exc.strerror or exc}).") from None
-    jobs, ids = [], set()
-    for n, line in enumerate(text.splitlines(), 1):
-        s = line.strip().lstrip("\ufeff")
-        if not s or s.startswith("#"):
-            continue
-        job: dict = {"_line": n}
-        checked_id = None
-        try:
-            try:
-                d = json.loads(s)
-            except (json.JSONDecodeError, RecursionError) as exc:
-                raise JobError(getattr(exc, "msg", "the JSON is nested too deeply")) from None
-            if not isinstance(d, dict):
-                raise JobError(f"a job must be a JSON object {{…}}, got {_show(d)}")
-            job.update(d)                   # (keys starting with "_" come from a worker's share of the jobs)
-            job["_line"] = d.get("_line", n)
-            job["id"] = checked_id = _check_id(d["id"]) if "id" in d else _auto_id(d, n)
-            if job["id"] in ids:
-                checked_id = None
-                raise JobError(f"the id {_show(job['id'])} is used twice")
-            check_job(job)
-        except JobError as exc:
-            job = {"id": checked_id or f"line{n}", "_line": n,
-                   "_error": f"line {n} of {path.name}: {_sentence(str(exc))}"}
-        ids.add(job["id"])
-        jobs.append(job)
-    return jobs
-
-
-# ---- cancel -------------------------------------------------------------------------------------------------------
-class _Cancel:
-    """SIGINT/SIGTERM → ``flag``; in a process that runs jobs itself the first signal also raises KeyboardInterrupt
-    (so the job in progress unwinds through its ``finally`` clean-ups); later signals are ignored while the report
-    is written (a bounded moment)."""
-    def __init__(self):
-        self.flag = False
-        self.raise_now = False
-        self.signum = None
-        self.quiet = False          # a worker: once cancelled, its output is noise (Blender prints the interrupt
-                                    # it caught inside an operator as a traceback); the batch reports the cancel
-
-    def handler(self, signum, frame):
-        if self.flag:
-            return
-        self.flag, self.signum = True, signum
-        if self.quiet:
-            try:
-                null = os.open(os.devnull, os.O_WRONLY)
-                os.dup2(null, 1)
-                os.dup2(null, 2)
-            except OSError:
-                pass
-        if self.raise_now:
-            self.raise_now = False
-            raise KeyboardInterrupt
-
-    def install(self) -> dict:
-        saved = {}
-        for s in (signal.SIGINT, signal.SIGTERM):
-            try:
-                saved[s] = signal.signal(s, self.handler)
-            except (ValueError, OSError):      # not the main thread (an embedding caller): leave signals alone
-                pass
-        return saved
-
-
-CANCEL = _Cancel()
-
-
-def _watch_parent(parent: int) -> None:
-    """A worker stops (as if cancelled) when the batch that started it is gone — killed with SIGKILL, say."""
-    def loop():
-        while True:
-            time.sleep(0.25)
-            if os.getppid() != parent:
-                os.kill(os.getpid(), signal.SIGTERM)
-                time.sleep(STOP_GRACE_S)       # still here (an operator swallowed the interrupt): stop for sure;
-                os._exit(130)                  # the next run removes what this leaves
-
-    threading.Thread(target=loop, name="kirin-batch-parent-watch", daemon=True).start()
-
-
 # ---- one job (inside Blender) -------------------------------------------------------------------------------------
 FORCE_HINT = 'rig it anyway with "force": true in the job (or batch --force)'
-
-
-def _record(job: dict, status: str, error: str | None = None, outputs=None) -> dict:
-    return {"id": job["id"], "line": job.get("_line"), "status": status, "outputs": [str(p) for p in outputs or []],
-            "error": error}
 
 
 def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force: bool = False,
@@ -511,117 +252,6 @@ def run_sequential(jobs: list[dict], out: Path, base: Path, overwrite: bool, for
             stream.flush()
         if rec["status"] == CANCELLED:
             break
-    return records
-
-
-# ---- the driver ---------------------------------------------------------------------------------------------------
-def _worker_command(jobs_file: Path, out: Path, report: Path, overwrite: bool, force: bool,
-                    resume: bool) -> list[str]:
-    import bpy
-    args = ["--jobs", str(jobs_file), "--out", str(out), "--workers", "1", "--report", str(report),
-            "--base", str(jobs_file.parent)]
-    args += ["--overwrite"] * overwrite + ["--force"] * force + ["--resume"] * resume
-    if bpy.app.binary_path and Path(bpy.app.binary_path).name.lower().startswith("blender"):
-        return [bpy.app.binary_path, "-b", "--python-exit-code", "1", "-P", str(Path(__file__).resolve()), "--",
-                *args, "--worker"]
-    return [sys.executable, "-m", f"{__package__}.batch", *args, "--worker"]
-
-
-def _read_stream(path: Path) -> list[dict]:
-    recs = []
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except OSError:
-        return recs
-    for line in lines:
-        try:
-            recs.append(json.loads(line))
-        except json.JSONDecodeError:          # the last line of a killed worker
-            pass
-    return recs
-
-
-_KILL = getattr(signal, "SIGKILL", None)       # (Windows has none: Popen.kill there)
-
-
-def _signal_group(proc: subprocess.Popen, sig) -> None:
-    """``sig`` to the worker's process group (POSIX; the worker and anything it started), else to the worker."""
-    try:
-        if os.name == "posix" and sig is not None:
-            os.killpg(proc.pid, sig)
-        elif sig == signal.SIGTERM:
-            proc.terminate()
-        else:
-            proc.kill()
-    except (ProcessLookupError, PermissionError, OSError):
-        pass
-
-
-def run_parallel(jobs: list[dict], out: Path, base: Path, overwrite: bool, workers: int, force: bool = False,
-                 resume: bool = False, lock_fd: int | None = None) -> list[dict]:
-    """Split the jobs round-robin over ``workers`` subprocesses (each in its own process group, each streaming its
-    records to a file as its jobs end); merge in job order. On cancel every worker's group gets SIGTERM, then SIGKILL
-    after :data:`STOP_GRACE_S`; jobs without a record are ``cancelled``."""
-    tmp = Path(tempfile.mkdtemp(prefix=TEMP_DIR_PREFIX, dir=out))
-    procs = []
-    try:
-        (tmp / TEMP_DIR_MARKER).write_text(json.dumps({"pid": os.getpid(), "started": time.time()}))
-        env = dict(os.environ)
-        threads = str(max(1, (os.cpu_count() or 1) // workers))
-        for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "KIRIN_THREADS"):
-            env[k] = threads
-        root = str(Path(__file__).resolve().parents[1])
-        env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-        env["KIRIN_BATCH_PARENT"] = str(os.getpid())
-        popen_kw: dict = {"env": env}
-        if os.name == "posix":
-            popen_kw["start_new_session"] = True       # the terminal's Ctrl-C reaches the parent; it stops them
-            if lock_fd is not None:
-                popen_kw["pass_fds"] = (lock_fd,)      # the lock on DIR lives as long as any worker does
-        else:
-            popen_kw["creationflags"] = getattr(subprocess, "CREATE_NEW_PROCESS_GROUP", 0)
-        for w in range(workers):
-            if CANCEL.flag:
-                break
-            part = [dict(j, _base=str(j.get("_base", base))) for j in jobs[w::workers]]
-            if not part:
-                continue
-            jf = tmp / f"jobs_{w}.jsonl"
-            jf.write_text("".join(json.dumps(j, ensure_ascii=False) + "\n" for j in part), encoding="utf-8")
-            rp = tmp / f"records_{w}.jsonl"
-            procs.append((subprocess.Popen(_worker_command(jf, out, rp, overwrite, force, resume), **popen_kw),
-                          rp, part))
-        while not CANCEL.flag and any(p.poll() is None for p, _, _ in procs):
-            time.sleep(0.05)
-        if CANCEL.flag:
-            for p, _, _ in procs:
-                if p.poll() is None:
-                    _signal_group(p, signal.SIGTERM)
-            deadline = time.monotonic() + STOP_GRACE_S
-            while time.monotonic() < deadline and any(p.poll() is None for p, _, _ in procs):
-                time.sleep(0.05)
-        for p, _, _ in procs:
-            if p.poll() is None:
-                _signal_group(p, _KILL)
-            p.wait()
-        records = []
-        for p, rp, part in procs:
-            got = {r["id"]: r for r in _read_stream(rp)}
-            for j in part:
-                if j["id"] in got:
-                    records.append(got[j["id"]])
-                elif CANCEL.flag:
-                    records.append(_record(j, CANCELLED))
-                else:
-                    records.append(_record(j, FAILED, f"its worker process died (exit code {p.returncode})."))
-        sent = {j["id"] for _, _, part in procs for j in part}
-        records += [_record(j, CANCELLED) for j in jobs if j["id"] not in sent]
-    finally:
-        for p, _, _ in procs:
-            if p.poll() is None:
-                _signal_group(p, _KILL)
-                p.wait()
-        shutil.rmtree(tmp, ignore_errors=True)
     return records
 
 
