@@ -90,10 +90,13 @@ def clamp_seconds(seconds: float, say: Callable[[str], None] = print) -> float:
 
 def generate(request: GenerationRequest, generator=None, *, model: str | os.PathLike | None = None,
              skeleton="generated", say: Callable[[str], None] = print, lock: bool = True,
-             progress: Callable[[float, str], None] | None = None) -> tuple[list, object]:
+             progress: Callable[[float, str], None] | None = None,
+             compose: bool = True) -> tuple[list, object]:
     """A checked request → ``request.variations`` MotionClips with ``generator`` (a loaded
     :class:`kirin_core.diffusion.generate.Generator`; loaded from ``model`` when None), foot-locked unless ``lock``
-    is False (:mod:`kirin_core.motion.footlock`).
+    is False (:mod:`kirin_core.motion.footlock`). A prompt of actions one after another ("trots, then lies down")
+    is sampled as one window per action, joined (:mod:`kirin_core.diffusion.prompt_sequence`), unless ``compose``
+    is False.
 
     ``progress(fraction, message)`` is called as the work advances: encoding the conditions (to 5 %), every
     denoising step (to 85 %), decoding each clip (to 100 %) — see :data:`GENERATE_STAGES`. It may raise to cancel.
@@ -101,6 +104,7 @@ def generate(request: GenerationRequest, generator=None, *, model: str | os.Path
     Returns (clips, conditions) — the conditions say which mode ran (text, image or text+image)."""
     from .diffusion.prompt_animals import quadruped_prompt
     from .diffusion.prompt_limits import limited_prompt
+    from .diffusion.prompt_sequence import sequence_parts
     if generator is None:
         from .diffusion.generate import Generator
         generator = Generator(model)
@@ -112,9 +116,20 @@ def generate(request: GenerationRequest, generator=None, *, model: str | os.Path
     report(c0, "encoding the prompt" + (" and the image" if r.image else ""))
     cond = generator.conditions(prompt, r.image, say)
     report(c1, "sampling motion")
-    feats = generator.features(cond, seconds, seed=r.seed, guidance=r.guidance, variations=r.variations,
-                               steps=r.steps, method=r.method, flight_guidance=r.flight_guidance,
-                               progress=lambda i, n: report(s0 + (s1 - s0) * i / n, f"sampling step {i}/{n}"))
+    parts = sequence_parts(prompt, seconds) if compose else None
+    if parts:                          # one action after another: a window each, joined (diffusion/prompt_sequence)
+        say(f"kirin: {len(parts)} actions one after another, {parts[0][1]:.1f} s each: "
+            + " / ".join(repr(p) for p, _ in parts))
+        from .diffusion.direct import sequence_features
+        feats = sequence_features(generator, parts, seed=r.seed, image=r.image, guidance=r.guidance,
+                                  say=say, variations=r.variations, steps=r.steps, method=r.method,
+                                  flight_guidance=r.flight_guidance,
+                                  progress=lambda d, n: report(s0 + (s1 - s0) * d / n, f"sampling action "
+                                                               f"{min(int(d) + 1, n)}/{n}"))
+    else:
+        feats = generator.features(cond, seconds, seed=r.seed, guidance=r.guidance, variations=r.variations,
+                                   steps=r.steps, method=r.method, flight_guidance=r.flight_guidance,
+                                   progress=lambda i, n: report(s0 + (s1 - s0) * i / n, f"sampling step {i}/{n}"))
     report(d0, "decoding the motion")
     clips = generator.clips(feats, skeleton, prompt=prompt, lock=lock,
                             progress=lambda k, n: report(d0 + (d1 - d0) * k / n, f"decoded take {k}/{n}"))
@@ -125,11 +140,12 @@ def generate_clips(generator, prompt: str | None, image: str | os.PathLike | Non
                    seed: int = 0, guidance: float | None = None, variations: int = 1, steps: int | None = None,
                    skeleton="generated", say: Callable[[str], None] = print, lock: bool = True,
                    method: str | None = None, flight_guidance: float | None = None,
-                   progress: Callable[[float, str], None] | None = None) -> tuple[list, object]:
+                   progress: Callable[[float, str], None] | None = None,
+                   compose: bool = True) -> tuple[list, object]:
     """:func:`generate` from loose arguments: makes the :class:`GenerationRequest` (its checks) and runs it."""
     request = GenerationRequest(prompt=prompt, image=image or None, seconds=seconds, seed=seed, guidance=guidance,
                                 variations=variations, steps=steps, flight_guidance=flight_guidance, method=method)
-    return generate(request, generator, skeleton=skeleton, say=say, lock=lock, progress=progress)
+    return generate(request, generator, skeleton=skeleton, say=say, lock=lock, progress=progress, compose=compose)
 
 
 # The share of :func:`generate`'s progress each stage spans. Measured with the shipped model, one thread, 6 s and

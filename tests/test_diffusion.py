@@ -190,6 +190,8 @@ def test_oversample_draws_the_named_clips_more_often(trained):
                {"segments": [{"name": "sit"}, {"name": "jump_over"}]}, {"segments": [{"name": "walk"}]}]
     w = clip_weights(entries, {"gait>jump_over": 4, "jump_over": 1.5})
     assert w.tolist() == [4.0, 1.5, 1.5, 1.0] and clip_weights(entries, {}) is None
+    back = entries + [{"segments": [{"name": "walk", "backward": True}]}]
+    assert clip_weights(back, {"backward": 3, "sit": 2}).tolist() == [1.0, 1.0, 2.0, 1.0, 3.0]
     data = TrainingData(cfg.dataset, cfg.encoders, progress=False)
     lens = data.lengths()
     target = int(np.argsort(lens, kind="stable")[len(lens) // 2])   # a clip in the middle of the length order

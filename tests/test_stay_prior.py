@@ -52,6 +52,11 @@ def test_projection_holds_a_staying_variation_and_leaves_a_moving_one():
     np.testing.assert_allclose(np.delete(g[0], np.r_[SV], axis=-1), np.delete(f[0], np.r_[SV], axis=-1))
     small = _features(1, 41, 0.001)                           # already within the cap: untouched
     np.testing.assert_allclose(stay_projection(np.array([0.1]), FPS)(small), small)
+    free = np.zeros(f.shape[:2], bool)
+    free[:, 10:] = True                                       # a sequence window: its first frames are held
+    h = stay_projection(np.array([0.1, np.inf]), FPS, free)(f)
+    np.testing.assert_allclose(h[:, :10], f[:, :10])
+    assert abs(root_path_legs(h[0, 10:], FPS) - 0.1) < 1e-9
 
 
 def test_the_sampler_holds_a_staying_variation_with_the_shipped_network():

@@ -82,6 +82,22 @@ def test_projection_scales_the_networks_turn_to_the_drawn_size_in_its_own_direct
     np.testing.assert_allclose(big[0, 20:30, YV], MAX_SCALE * 0.5 + rest, atol=1e-9)
 
 
+def test_projection_on_free_frames_leaves_the_held_ones_and_turns_the_rest_by_the_drawn_size():
+    t = 61
+    f = np.zeros((2, t, FEATURE_DIM))
+    f[:, :20, YV] = 1.5                                      # the held tail of the window before: its own turn
+    f[0, 30:45, YV] = 4.0                                    # this window's over-turn
+    free = np.zeros((2, t), bool)
+    free[:, 20:] = True
+    targets = np.radians([45.0, -30.0])
+    g = turn_projection(targets, FPS, free)(f)
+    np.testing.assert_allclose(g[:, :20], f[:, :20])          # held frames untouched
+    np.testing.assert_allclose(g[:, 20:t - 1, YV].sum(-1) / FPS, targets * [1, 1], atol=1e-9)
+    assert np.allclose(g[0, 20:30, YV], 0) and np.ptp(g[0, 30:45, YV]) < 1e-9   # the turn keeps its timing
+    np.testing.assert_allclose(g[1, 20:t - 1, YV], np.radians(-30.0) / ((t - 21) / FPS))   # no turn of its own: even
+    np.testing.assert_allclose(turn_projection(targets, FPS, np.ones((2, t), bool))(f), turn_projection(targets, FPS)(f))
+
+
 def test_training_checkpoints_and_exports_carry_the_prior(tmp_path):
     pytest.importorskip("torch")
     pytest.importorskip("onnx")

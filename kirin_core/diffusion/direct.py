@@ -52,23 +52,32 @@ def _frames(seconds: float) -> int:
 
 
 def _sample(gen, prompt: str, image, frames: int, seed: int, known=None, mask=None, guidance=None,
-            say: Say = print) -> np.ndarray:
+            say: Say = print, variations: int = 1, **sample_kw) -> np.ndarray:
+    """(K, frames, D) features of ``variations`` samples of one window (the prompt under kirin generate's rules);
+    ``sample_kw`` go to the generator (steps, method, flight guidance, free priors)."""
     from ..request import check_generation_inputs
     from .prompt_animals import quadruped_prompt
     from .prompt_limits import limited_prompt
-    prompt = limited_prompt(quadruped_prompt(check_generation_inputs(prompt, image, guidance, 1, None, seed), say),
-                            say)                       # the same prompt rules as kirin generate
+    prompt = limited_prompt(quadruped_prompt(check_generation_inputs(prompt, image, guidance, variations, None, seed),
+                                             say), say)                       # the same prompt rules as kirin generate
     cond = gen.conditions(prompt, image, say)
-    return gen.features(cond, frames / FPS, seed=int(seed), guidance=guidance, known=known, known_mask=mask)[0]
+    return gen.features(cond, frames / FPS, seed=int(seed), guidance=guidance, known=known, known_mask=mask,
+                        variations=variations, **sample_kw)
 
 
 # ---- long sequences ------------------------------------------------------------------------------------------------
 def sequence_features(gen, segments: Sequence[tuple[str, float]], seed: int = 0, image=None, guidance=None,
                       overlap: float = OVERLAP, say: Say = print,
-                      progress: Callable[[int, int], None] | None = None) -> np.ndarray:
-    """(T, D) features of the segments one after another (each ``(prompt, seconds)``, seconds ≤ 10 − overlap)."""
+                      progress: Callable[[float, int], None] | None = None, variations: int | None = None,
+                      **sample_kw) -> np.ndarray:
+    """(T, D) features of the segments one after another (each ``(prompt, seconds)``, seconds ≤ 10 − overlap); with
+    ``variations`` K, (K, T, D): K sequences sampled together. Each window after the first holds the last
+    ``overlap`` seconds of the one before (:func:`join_mask`) and its own frames keep the sampling priors (the
+    turn its words ask for, :func:`kirin_core.diffusion.sampler.sample_features` ``free_priors``).
+    ``progress(done, segments)`` after every denoising step, ``done`` counting segments in fractions."""
     if not segments:
         raise KirinError("A sequence needs at least one segment (a prompt and its seconds).")
+    k = 1 if variations is None else int(variations)
     ov = _frames(overlap)
     total = sum(float(s) for _, s in segments)
     if total > MAX_TOTAL_SECONDS:
@@ -82,18 +91,18 @@ def sequence_features(gen, segments: Sequence[tuple[str, float]], seed: int = 0,
             limit = MAX_SECONDS - (overlap if i else 0.0)
             raise KirinError(f"Segment {i + 1} ({prompt!r}) is {float(seconds):g} s; a segment is at most "
                              f"{limit:g} s — split it into two segments.")
+        if progress is not None:
+            sample_kw["progress"] = lambda step, steps, i=i: progress(i + step / max(steps, 1), len(segments))
         if out is None:
-            out = _sample(gen, prompt, image, own, seed, guidance=guidance, say=say)
+            out = _sample(gen, prompt, image, own, seed, guidance=guidance, say=say, variations=k, **sample_kw)
         else:
             frames = own + ov
-            known = np.zeros((frames, FEATURE_DIM))
-            known[:ov] = out[-ov:]
+            known = np.zeros((k, frames, FEATURE_DIM))
+            known[:, :ov] = out[:, -ov:]
             f = _sample(gen, prompt, image, frames, (seed + 7919 * i) % 2 ** 32, known, join_mask(frames, ov), guidance,
-                        say)
-            out = np.concatenate([out[:-ov], f], 0)
-        if progress is not None:
-            progress(i + 1, len(segments))
-    return out
+                        say, variations=k, free_priors=True, **sample_kw)
+            out = np.concatenate([out[:, :-ov], f], 1)
+    return out[0] if variations is None else out
 
 
 def join_mask(frames: int, overlap: int) -> np.ndarray:
@@ -127,7 +136,7 @@ def path_features(gen, prompt: str, points: np.ndarray, seconds: float | None = 
     known[:, _ROOT] = root
     mask = np.zeros((1, FEATURE_DIM))
     mask[0, _ROOT] = 1.0
-    return _sample(gen, prompt, image, frames, seed, known, mask, guidance, say), start
+    return _sample(gen, prompt, image, frames, seed, known, mask, guidance, say)[0], start
 
 
 MIN_PACE = 0.05        # m/s: a prompt slower than this over its free sample does not travel (no pace to take)
@@ -142,7 +151,7 @@ def prompt_pace_seconds(gen, prompt: str, points: np.ndarray, seed: int = 0, ima
     path_root_features(points, 1.0)                   # the path's own refusals first (shape, finite, not one place)
     xy = np.asarray(points, dtype=np.float64)[:, :2]
     length = float(np.linalg.norm(np.diff(xy, axis=0), axis=1).sum())
-    free = _sample(gen, prompt, image, _frames(4.0), seed, guidance=guidance, say=lambda m: None)
+    free = _sample(gen, prompt, image, _frames(4.0), seed, guidance=guidance, say=lambda m: None)[0]
     speed = float(np.linalg.norm(free[:-1, SLICES["root_velocity"]], axis=1).mean())
     if not speed > MIN_PACE:
         raise KirinError(f"The prompt {prompt!r} does not travel, so it has no pace to walk the path at; give the "
@@ -305,7 +314,7 @@ def inbetween_features(gen, prompt: str, start: MotionClip, end: MotionClip, sec
     known[:ease + 1], mask[:ease + 1, 0] = a, w
     known[frames - 1 - ease:], mask[frames - 1 - ease:, 0] = b, w[::-1]
     last = start.copy(rotations=start.rotations[-1:], root_translation=start.root_translation[-1:])
-    return _sample(gen, prompt, image, frames, seed, known, mask, guidance, say), initial_state(last)
+    return _sample(gen, prompt, image, frames, seed, known, mask, guidance, say)[0], initial_state(last)
 
 
 def join_features(gen, prompt: str, first: MotionClip, then: MotionClip, seconds: float = 2.0, seed: int = 0,
@@ -327,7 +336,7 @@ def join_features(gen, prompt: str, first: MotionClip, then: MotionClip, seconds
     known[:ov], known[-ov:] = a[-ov:], b[:ov]
     mask = join_mask(frames, ov)
     mask[-ov:] = join_mask(ov, ov)[::-1]
-    window = _sample(gen, prompt, image, frames, seed, known, mask, guidance, say)
+    window = _sample(gen, prompt, image, frames, seed, known, mask, guidance, say)[0]
     return np.concatenate([a[:-ov], window, b[ov:]], 0), initial_state(_at_fps(first))
 
 
@@ -357,7 +366,7 @@ def redo_features(gen, prompt: str, take: MotionClip, a: float, b: float, seed: 
     mask[lo:lo + len(head), 0] = head
     if fb < n:
         mask[hi - len(head):hi, 0] = head[::-1]
-    new = _sample(gen, prompt, image, w1 - w0, seed, known, mask, guidance, say)
+    new = _sample(gen, prompt, image, w1 - w0, seed, known, mask, guidance, say)[0]
     out = feats.copy()
     out[w0:w1] = new
     return out, initial_state(clip)

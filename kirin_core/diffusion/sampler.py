@@ -116,19 +116,21 @@ def flight_feed(prior: FlightPrior, cond: Conditions, frames: int, seed: int, k:
     return {"flight": np.concatenate([sig, sig], 0), "flight_flag": np.concatenate([flag, flag], 0)}
 
 
-def prior_projection(step, cond: Conditions, seed: int, k: int) -> Callable[[np.ndarray], np.ndarray] | None:
+def prior_projection(step, cond: Conditions, seed: int, k: int,
+                     free: np.ndarray | None = None) -> Callable[[np.ndarray], np.ndarray] | None:
     """The projection the denoiser's sampling priors draw for K variations, each on its own stream of the seed: the
     turn's angle (``step.turn_prior``, :mod:`kirin_core.motion.turns`), then whether it stays where it is
-    (``step.stay_prior``, :mod:`kirin_core.motion.stays`); None without either."""
+    (``step.stay_prior``, :mod:`kirin_core.motion.stays`); None without either. ``free`` ((K, T) bool, None: all)
+    limits both to the frames whose root is the sample's own."""
     pooled = pooled_text(cond)
     parts = []
     turn_prior, stay_prior = getattr(step, "turn_prior", None), getattr(step, "stay_prior", None)
     if turn_prior is not None:
         rng = np.random.default_rng([int(seed), TURN_STREAM])
-        parts.append(turn_projection(np.array([turn_prior.draw(pooled, rng) for _ in range(k)]), FPS))
+        parts.append(turn_projection(np.array([turn_prior.draw(pooled, rng) for _ in range(k)]), FPS, free))
     if stay_prior is not None:
         rng = np.random.default_rng([int(seed), STAY_STREAM])
-        parts.append(stay_projection(np.array([stay_prior.draw(pooled, rng) for _ in range(k)]), FPS))
+        parts.append(stay_projection(np.array([stay_prior.draw(pooled, rng) for _ in range(k)]), FPS, free))
     if not parts:
         return None
 
@@ -167,7 +169,7 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
                     flight_guidance: float = FLIGHT_GUIDANCE, known: np.ndarray | None = None,
                     known_mask: np.ndarray | None = None,
                     project: Callable[[np.ndarray], np.ndarray] | None = None,
-                    guidance_rescale: float = 0.0) -> np.ndarray:
+                    guidance_rescale: float = 0.0, free_priors: bool = False) -> np.ndarray:
     """(K, T, D) denormalised float64 features. ``step(feed) → x̂0`` is the ONNX session or the torch model. Rows of
     each call: K conditional, K unconditional, then (flight clock, ``flight_guidance`` > 0, the noisier steps
     t ≥ FLIGHT_GUIDANCE_FROM·T) one conditional row without the clock for each variation that drew a jump.
@@ -178,7 +180,9 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
     are held and the network fills the rest consistently with them; a mask easing from 1 to 0 joins them smoothly.
     ``project`` maps (K, T, D) denormalised features onto a constraint set (a mark's position or heading) and is
     applied to every step's x̂0 after the hold, and to the result. Without either, the denoiser's sampling priors
-    (a turn's angle, staying in place) give the projection (:func:`prior_projection`)."""
+    (a turn's angle, staying in place) give the projection (:func:`prior_projection`); with ``known`` and
+    ``free_priors`` (a sequence window after the first) they give it over the frames whose root yaw is not held
+    (mask < 0.5), so a window's own prompt turns as much as its words say."""
     check_guidance(guidance)                  # the request's rules (kirin_core.request), for direct callers too
     if not 0.0 <= float(guidance_rescale) <= 1.0:
         raise KirinError(f"The guidance rescale must be from 0 to 1; got {guidance_rescale}.")
@@ -212,6 +216,8 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
         if not (np.all(np.isfinite(known_n[m > 0])) and np.all(np.isfinite(m))):
             raise KirinError("The known features for inpainting contain NaN or infinite values.")
         held = (np.where(m > 0, known_n, 0.0), m)
+        if project is None and free_priors:
+            project = prior_projection(step, cond, seed, k, free=m[..., SLICES["root_yaw_velocity"].start] < 0.5)
     both = np.arange(2 * k)
     guided_rows = np.r_[both, jumpers]
     fixed = {}                                        # the constant part of the feed, with and without the extra rows

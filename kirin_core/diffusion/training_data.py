@@ -24,7 +24,8 @@ from .conditions import IMAGE_DIM, MAX_TOKENS, TEXT_DIM, encoder_tag, get_encode
 
 def clip_weights(entries: list[dict], oversample: dict) -> np.ndarray | None:
     """(N,) sampling weight per clip: the largest factor of ``oversample`` that matches one of its segments (a
-    segment name, or "gait>name": that segment right after a gait), 1 where none does; None without ``oversample``.
+    segment name, "gait>name": that segment right after a gait, or "backward": a gait walked backwards), 1 where
+    none does; None without ``oversample``.
     Why: the composition "runs, then jumps" is 129 of 2852 training clips, and the shipped model does not jump after a
     run-up."""
     from ..data.synth.gaits import GAITS
@@ -34,6 +35,8 @@ def clip_weights(entries: list[dict], oversample: dict) -> np.ndarray | None:
     for i, e in enumerate(entries):
         names = [s.get("name", "") for s in e.get("segments", [])]
         keys = set(names) | {f"gait>{b}" for a, b in zip(names[:-1], names[1:]) if a in GAITS}
+        if any(s.get("backward") for s in e.get("segments", [])):
+            keys.add("backward")
         out[i] = max([1.0] + [float(f) for k, f in oversample.items() if k in keys])
     return out
 

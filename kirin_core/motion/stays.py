@@ -54,18 +54,24 @@ class StayPrior(BandPrior):
         return max(value, MIN_STAY_PATH)
 
 
-def stay_projection(max_path_legs: np.ndarray, fps: float) -> Callable[[np.ndarray], np.ndarray]:
+def stay_projection(max_path_legs: np.ndarray, fps: float,
+                    free: np.ndarray | None = None) -> Callable[[np.ndarray], np.ndarray]:
     """A projection of (K, T, D) denormalised features: each variation's root ground velocity scaled down so its
-    path is at most ``max_path_legs[k]`` of its own front-leg length (infinity: untouched)."""
+    path is at most ``max_path_legs[k]`` of its own front-leg length (infinity: untouched); with ``free`` ((K, T) or
+    (T,) bool) the path and the scaling are over those frames only (the held ones are left as they are)."""
     cap = np.asarray(max_path_legs, np.float64).reshape(-1)
     sv = SLICES["root_velocity"]
 
     def project(feats: np.ndarray) -> np.ndarray:
         f = np.array(feats, dtype=np.float64, copy=True)
+        fm = np.ones(f.shape[:-1], bool) if free is None else np.broadcast_to(np.asarray(free, bool), f.shape[:-1])
         for k in np.flatnonzero(np.isfinite(cap)):
-            path = root_path_legs(f[k], fps)
+            rows = np.flatnonzero(fm[k])
+            if len(rows) < 2:
+                continue
+            path = root_path_legs(f[k, rows], fps)
             if path > cap[k]:
-                f[k, :, sv] *= cap[k] / path
+                f[k, rows, sv] *= cap[k] / path
         return f
     return project
 

@@ -48,14 +48,18 @@ class TurnPrior(BandPrior):
         return float(np.radians(self.draw_band(pooled, rng)[1]))
 
 
-def turn_projection(targets: np.ndarray, fps: float) -> Callable[[np.ndarray], np.ndarray]:
+def turn_projection(targets: np.ndarray, fps: float, free: np.ndarray | None = None) -> Callable[[np.ndarray], np.ndarray]:
     """A projection of (K, T, D) denormalised features onto K net heading changes (radians, over the frames the
     decoder integrates, 0…T−2). The size is the drawn one; the direction is the network's own where it turns by at
     least :data:`MIN_OWN_TURN` (it reads left and right from the prompt's words far better than the prior's linear
     fit: the previous shipped model's held-out turns went the asked way in 54 of 57 samples, while turning far too
     much), the drawn one otherwise. The network's turning is then scaled (by at most :data:`MAX_SCALE`) to that
     angle, keeping when and how sharply it turns; a smaller sway is kept with its net turn replaced. What scaling
-    leaves is one constant yaw rate over the clip (an even arc)."""
+    leaves is one constant yaw rate over the clip (an even arc).
+
+    ``free`` ((K, T) or (T,) bool; None: every frame) limits all of this to the frames whose yaw is the sample's
+    own — a sequence window's frames after the held tail of the window before it: the net turn, the scaling and the
+    even arc are over those frames, and the held ones are left as they are."""
     a = np.abs(np.asarray(targets, np.float64).reshape(-1))
     drawn_sign = np.where(np.asarray(targets, np.float64).reshape(-1) < 0, -1.0, 1.0)
     yv = SLICES["root_yaw_velocity"].start
@@ -66,14 +70,18 @@ def turn_projection(targets: np.ndarray, fps: float) -> Callable[[np.ndarray], n
         n = f.shape[-2] - 1
         if n < 1:
             return f
+        fm = (np.ones(f.shape[:-2] + (n,)) if free is None else
+              np.broadcast_to(np.asarray(free, bool)[..., :n], f.shape[:-2] + (n,)).astype(np.float64))
+        count = fm.sum(-1)
         w = f[..., :n, yv]                                   # (K, n) rad/s
-        own = w.sum(-1) * dt
+        own = (w * fm).sum(-1) * dt
         turns = np.abs(own) >= MIN_OWN_TURN
         target = np.where(turns, np.sign(own), drawn_sign) * a
         scale = np.clip(target / np.where(turns, own, 1.0), 0.0, MAX_SCALE)
-        w = np.where(turns[:, None], w * scale[:, None], w - w.mean(-1, keepdims=True))
-        w = w + ((target - w.sum(-1) * dt) / (n * dt))[:, None]
-        f[..., :n, yv] = w
+        mean = (w * fm).sum(-1) / np.maximum(count, 1.0)
+        projected = np.where(turns[:, None], w * scale[:, None], w - mean[:, None])
+        projected = projected + ((target - (projected * fm).sum(-1) * dt) / (np.maximum(count, 1.0) * dt))[:, None]
+        f[..., :n, yv] = np.where(fm > 0, projected, w)
         return f
     return project
 
