@@ -20,9 +20,10 @@ from kirin_core import fileio as _fileio
 from kirin_core.body import model as _model
 from kirin_core.errors import KirinError
 from kirin_core.motion import walk_cycle as _walk
+from kirin_core.motion.clip import MotionClip
 from kirin_core.pipeline import template_asset
 
-from . import autorig, blender_io, render_utils
+from . import autorig, blender_io, render_utils, takes
 from .export import export_fbx, export_glb, inspect_fbx, inspect_glb
 
 
@@ -49,7 +50,6 @@ def run_demo(out_dir: str | Path = "out", seconds: float = 4.0, overwrite: bool 
              preset: str | None = None, render: bool = True, resolution=(480, 320), samples: int = 16,
              verbose: bool = True) -> dict:
     """The demo job; returns the paths written and the re-import check."""
-    from kirin_core.rig.autorig import retarget_scale
     t0 = time.perf_counter()
     say = print if verbose else (lambda *a, **k: None)
     if not seconds > 0:
@@ -67,23 +67,23 @@ def run_demo(out_dir: str | Path = "out", seconds: float = 4.0, overwrite: bool 
     asset = template_asset(preset, model)       # the shaped template, standing on z = 0
     verts, joints, name = asset.vertices, asset.joints, asset.name
     length = float(_model.body_length(joints))
-    rotmats, root, motion = _motion(joints, seconds, say)
+    clip, motion = _motion(joints, seconds, say)
     say(f"kirin demo: {model.name} under preset {preset or '(mean shape)'}: {len(verts)} vertices, "
-        f"body length {length:.2f} m; {motion}, {len(rotmats)} frames at {FPS} fps.")
+        f"body length {length:.2f} m; {motion}, {clip.num_frames} frames at {FPS} fps.")
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     scene.render.fps, scene.render.fps_base = FPS, 1.0
     # The bundled asset (the template's mesh under the preset) goes through Auto-Rig like any user mesh: fit, skin
-    # transfer, armature at the fitted bind pose. The motion's root travel is scaled to the fitted legs.
+    # transfer, armature at the fitted bind pose. The take goes on as every take does (takes.bake_take: retargeted
+    # onto the armature's own skeleton, the root travel scaled to its legs, foot-locked there).
     mesh = blender_io.mesh_object_from_arrays(name, verts, asset.faces)
     t_rig = time.perf_counter()
     arm, rig = autorig.rig_object(mesh, model)
     say(f"  auto-rigged {name}: fit residual {100 * rig.fit.residual:.2f} % of body length, confidence "
         f"{rig.fit.confidence:.2f} ({time.perf_counter() - t_rig:.1f} s)")
-    root = root * retarget_scale(rig.rest_joints, joints)
     render_utils.assign_material(mesh, render_utils.material("Kirin_coat", (0.42, 0.27, 0.15), roughness=0.7))
-    action = blender_io.bake_motion(arm, rotmats, root, fps=FPS, action_name=f"{name}_walk")
+    action = takes.bake_take(arm, clip, f"{name}_walk", foot_lock=True)
     export_glb(glb, overwrite, objects=[arm, mesh])
     say(f"  wrote {glb} ({glb.stat().st_size / 1e6:.2f} MB; action {action.name!r}, frames "
         f"{scene.frame_start}–{scene.frame_end})")
@@ -115,24 +115,20 @@ def run_demo(out_dir: str | Path = "out", seconds: float = 4.0, overwrite: bool 
             "preset": preset, "motion": motion}
 
 
-def _motion(joints, seconds: float, say) -> tuple[np.ndarray, np.ndarray, str]:
-    """The demo's motion: generated from the default prompt when the denoiser is shipped, else the walk cycle."""
+def _motion(joints, seconds: float, say) -> tuple[MotionClip, str]:
+    """The demo's motion at :data:`FPS`: generated from the default prompt when the denoiser is shipped, else the
+    walk cycle on ``joints``."""
     from kirin_core.motion.resample import resample
-    from kirin_core.motion.retarget import clip_onto_skeleton
     from kirin_core.pipeline import clamp_seconds
     from kirin_core.request import GenerationRequest
-    from .takes import generate_clips
     try:
         request = GenerationRequest(prompt=DEFAULT_PROMPT, seconds=clamp_seconds(seconds, say=lambda m: None))
-        clip = generate_clips(request, say=lambda m: None)[0]
+        clip = takes.generate_clips(request, say=lambda m: None)[0]
     except KirinError as exc:
         say(f"kirin demo: generation unavailable ({exc}); using the built-in walk cycle.")
         rot, root = _walk.walk_cycle(joints, seconds, fps=FPS)
-        return rot, root, "walk cycle"
-    if clip.fps != FPS:
-        clip = resample(clip, FPS)
-    rot, root = clip_onto_skeleton(clip, joints, lock=True)
-    return rot, root, f"generated from {DEFAULT_PROMPT!r}"
+        return MotionClip.from_matrices(FPS, rot, root, joints, name="walk cycle"), "walk cycle"
+    return (clip if clip.fps == FPS else resample(clip, FPS)), f"generated from {DEFAULT_PROMPT!r}"
 
 
 def cli_demo(args) -> int:
