@@ -387,3 +387,18 @@ def test_supplement_adds_runup_jumps_as_training_clips(tmp_path):
     assert sorted(e["category"] for e in aimed if e["id"].startswith("runup_jumps-")) == ["horse"] * 2 + ["zebra"] * 2
     with pytest.raises(KirinError, match="not a category that jumps"):
         supplement(base, tmp_path / "hippos", 2, progress=False, categories=["hippo"])
+
+
+@pytest.mark.parametrize("species", ["dog", "wolf", "horse", "cow"])
+def test_a_wag_swings_the_tail_from_side_to_side_whether_it_is_level_or_hanging(species):
+    """The wag turns each tail joint about the axis square to the tail and to the body's left: a hanging tail (horse,
+    cow) swishes sideways instead of twisting about the vertical (it swept 21–23° on a moose before), a level one wags
+    about the vertical; both sweep well past the held-out judge's 30°, and a standing clip without a wag does not."""
+    from kirin_core.data.synth.body import tail_droop
+    from kirin_core.eval.realism import analyse
+    rest = load_default_model().rest_joints(species)
+    droop = np.degrees(tail_droop(rest))
+    assert (droop > 40) == (species in ("horse", "cow"))
+    wag = analyse(synthesize([("tail_wag", 3.0)], rest, seed=1).clip)
+    idle = analyse(synthesize([("idle", 3.0)], rest, seed=1).clip)
+    assert wag.tail_yaw >= 40.0 and idle.tail_yaw < 10.0

@@ -195,8 +195,8 @@ def synthesize(program, rest_joints: np.ndarray, category: str = "", seed: int =
     root_t[:, 2] = ch[:, CH["dz"]] * morph.hip_height + bob
     vert_acc = np.gradient(np.gradient(root_t[:, 2], 1 / fps), 1 / fps)
     rot = beh_rot = None
-    from .body import compose
-    rot = compose(ch, traj.yaw, times, fps, traj.yaw_rate, vert_acc, rhythm)
+    from .body import compose, tail_droop
+    rot = compose(ch, traj.yaw, times, fps, traj.yaw_rate, vert_acc, rhythm, tail_droop(rest))
 
     # 4. feet
     stance = gait_stance(traj.phase, traj.offsets, traj.duty)
