@@ -156,7 +156,7 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
         elif job.get("direct") is not None:
             mdl = job.get("model") and str(_resolve(job["model"], base))
             clips = [direct(takes.generator(mdl), job["direct"], base=base,
-                            say=lambda m: None)]
+                            say=lambda m: None, lock=False)]          # locked once, by the bake
         else:
             named = batch_motions.load(job["motions"], base, int(job.get("fps", 30)))
             clips = [c for _, c in named]

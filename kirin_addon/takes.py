@@ -71,7 +71,7 @@ def generate_clips(request: GenerationRequest, say: Callable[[str], None] = prin
     """A checked :class:`kirin_core.request.GenerationRequest` → ``request.variations`` MotionClips through the ONNX
     path (:func:`kirin_core.pipeline.generate`) with the cached :func:`generator`."""
     from kirin_core.pipeline import generate
-    clips, _ = generate(request, generator(model), say=say)
+    clips, _ = generate(request, generator(model), say=say, lock=False)      # locked once, on the rig (bake_take)
     return clips
 
 
@@ -114,6 +114,13 @@ def store_clip(action, clip) -> None:
     action["kirin_clip_rotations"] = np.asarray(clip.rotations, np.float32).ravel().tolist()
     action["kirin_clip_root"] = np.asarray(clip.root_translation, np.float32).ravel().tolist()
     action["kirin_clip_rest"] = np.asarray(clip.rest_joints, np.float32).ravel().tolist()
+    for key in ("kirin_clip_contacts", "kirin_clip_paws"):
+        if key in action:
+            del action[key]
+    if clip.contacts is not None:                 # the network's plants: a later bake locks with them again
+        action["kirin_clip_contacts"] = np.asarray(clip.contacts, np.int32).ravel().tolist()
+        if clip.paw_targets is not None:
+            action["kirin_clip_paws"] = np.asarray(clip.paw_targets, np.float32).ravel().tolist()
 
 
 def take_clip(action):
@@ -124,9 +131,14 @@ def take_clip(action):
     rot = np.asarray(action["kirin_clip_rotations"], np.float64).reshape(-1, 35, 4)
     root = np.asarray(action["kirin_clip_root"], np.float64).reshape(-1, 3)
     rest = np.asarray(action["kirin_clip_rest"], np.float64).reshape(35, 3)
+    contacts = paws = None
+    if "kirin_clip_contacts" in action:
+        contacts = np.asarray(action["kirin_clip_contacts"], np.int32).reshape(-1, 4) > 0
+        if "kirin_clip_paws" in action:
+            paws = np.asarray(action["kirin_clip_paws"], np.float64).reshape(-1, 4, 3)
     return MotionClip(fps=float(action["kirin_clip_fps"]), rotations=rot, root_translation=root, rest_joints=rest,
                       captions=[str(action.get("kirin_prompt", ""))], source=str(action.get("kirin_source", "")),
-                      name=action.name)
+                      name=action.name, contacts=contacts, paw_targets=paws)
 
 
 def no_clip_reason(action) -> str:
@@ -147,7 +159,7 @@ def direct_take(arm, spec: dict, name: str, takes: dict | None = None, say: Call
         if clip is None:
             raise KirinError(no_clip_reason(action))
         clips[key] = clip
-    clip = direct(generator(model), spec, say=say, clips=clips)
+    clip = direct(generator(model), spec, say=say, clips=clips, lock=False)    # locked once, by the bake
     return bake_take(arm, clip, name, prompt=spec.get("prompt", ""), source=clip.source, **bake)
 
 

@@ -301,3 +301,34 @@ def test_leg_ik_never_ends_farther_from_an_unreachable_goal_than_it_began(walk):
     end = np.linalg.norm(fixed.joint_positions()[:, list(FOOT_IDS)] - targets, axis=-1)
     assert np.all(end <= start + 1e-9)
     assert (fixed.joint_positions()[:, list(FOOT_IDS), 2] >= walk.rest_joints[list(FOOT_IDS), 2] - 1e-4).all()
+
+
+def test_one_foot_lock_with_the_contacts_the_clip_carries(walk):
+    """A generated clip carries the network's contacts and paw targets and is locked once, wherever it goes: kirin
+    generate's lock on its own skeleton equals the unlocked clip locked by the retarget on that skeleton; on the
+    horse's skeleton the lock uses those contacts (not re-measured ones) and the planted paws hold and stay up."""
+    from kirin_core.motion.features import SLICES, encode
+    from kirin_core.motion.footlock import FOOT_IDS
+    from kirin_core.motion.generated import generated_clip
+    from kirin_core.motion.retarget import clip_onto_skeleton, lock_contacts
+    feats = encode(_spoiled(walk))
+    feats[:, SLICES["foot_contacts"]] = encode(walk)[:, SLICES["foot_contacts"]]     # the network's plants
+    locked = generated_clip(feats, walk.rest_joints, lock=True)
+    free = generated_clip(feats, walk.rest_joints, lock=False)
+    assert free.contacts.shape == (walk.num_frames, 4) and free.paw_targets.shape == (walk.num_frames, 4, 3)
+    assert np.array_equal(locked.contacts, free.contacts)
+    rot, root = clip_onto_skeleton(free, walk.rest_joints, lock=True)
+    np.testing.assert_allclose(rot, locked.rotation_matrices(), atol=1e-8)
+    np.testing.assert_allclose(root, locked.root_translation, atol=1e-8)
+    m = load_default_model()
+    horse = m.rest_joints(m.preset("horse"))
+    out = {}
+    for lock in (False, True):
+        r, t = clip_onto_skeleton(free, horse, lock=lock)
+        clip = MotionClip.from_matrices(walk.fps, r, t, horse)
+        out[lock] = (skating(clip, free.contacts.astype(float), clip.joint_positions()).mean(),
+                     penetration(clip, clip.joint_positions()))
+    assert np.array_equal(lock_contacts(free, clip), free.contacts)
+    assert out[True][0] < 0.5 * out[False][0] + 1e-3 and out[True][1] < 2e-3
+    paws = clip.joint_positions()[:, list(FOOT_IDS)]
+    assert (paws[..., 2] >= horse[list(FOOT_IDS), 2] - 1e-3).all()       # no paw under its floor

@@ -31,6 +31,36 @@ def test_save_load_round_trip(tmp_path):
     assert back.beta is None and back.captions == []
 
 
+def test_contacts_and_paw_targets_travel_with_the_clip(tmp_path):
+    """A generated clip's contacts and paw targets are saved (format version 2; without them version 1, which an
+    older Kirin reads), kept by copies of the same motion, dropped by copies that move it, and checked."""
+    from kirin_core.motion.footlock import FOOT_IDS
+    clip = smooth_clip(1, num_frames=30)
+    p1 = clip.save(tmp_path / "v1.npz")
+    assert int(np.load(p1)["version"]) == 1 and load_clip(p1).contacts is None
+    contacts = np.zeros((30, 4), bool)
+    contacts[5:15, 0] = contacts[10:25, 3] = True
+    paws = clip.joint_positions()[:, list(FOOT_IDS)]
+    carried = clip.copy(contacts=contacts, paw_targets=paws)
+    p2 = carried.save(tmp_path / "v2.npz")
+    assert int(np.load(p2)["version"]) == 2
+    back = load_clip(p2)
+    assert back.contacts.dtype == bool
+    np.testing.assert_array_equal(back.contacts, contacts)
+    np.testing.assert_array_equal(back.paw_targets, paws)
+    assert carried.copy(captions=["x"]).contacts is not None
+    moved = carried.copy(root_translation=carried.root_translation + 1.0)
+    assert moved.contacts is None and moved.paw_targets is None
+    kept = carried.copy(rotations=carried.rotations, contacts=contacts)
+    assert kept.contacts is not None and kept.paw_targets is None
+    with pytest.raises(KirinError, match="foot contacts of shape"):
+        clip.copy(contacts=np.zeros((29, 4)))
+    with pytest.raises(KirinError, match="no foot contacts"):
+        clip.copy(paw_targets=paws)
+    with pytest.raises(KirinError, match="paw targets"):
+        clip.copy(contacts=contacts, paw_targets=np.full_like(paws, np.nan))
+
+
 def test_save_is_atomic_and_never_overwrites(tmp_path):
     clip = smooth_clip(2, num_frames=5)
     p = clip.save(tmp_path / "c.npz")

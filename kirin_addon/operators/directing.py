@@ -155,21 +155,22 @@ def directed_clip(gen, spec: dict, skeleton=None, clips=None, say=print, progres
     report = progress or (lambda f, m: None)
     if skeleton is None or not ("path" in spec or "marks" in spec):
         report(0.0, "generating")
-        clip = direct(gen, spec, say=say, clips=clips)
+        clip = direct(gen, spec, say=say, clips=clips, lock=False)
         report(1.0, "generated")
         return clip
     from kirin_core.motion.retarget import leg_length_ratio as ratio
     joints = np.arange(len(skeleton))
     report(0.0, "sizing the motion to the rig")
-    clip = direct(gen, spec, say=say, clips=clips)
+    clip = direct(gen, spec, say=say, clips=clips, lock=False)
     s1 = ratio(skeleton, clip.rest_joints, joints)
     if abs(s1 - 1.0) > 0.02:
         report(0.5, "directing the motion")
-        clip = direct(gen, _scaled_spec(spec, 1.0 / s1), say=say, clips=clips)
+        clip = direct(gen, _scaled_spec(spec, 1.0 / s1), say=say, clips=clips, lock=False)
     else:
         s1 = 1.0
     s2 = ratio(skeleton, clip.rest_joints, joints)
     clip.rest_joints = clip.rest_joints * (s2 / s1)          # the bake then scales its root by exactly s1
+    clip.paw_targets = None               # (positions on the skeleton before that; the contacts still hold)
     report(1.0, "directed")
     return clip
 

@@ -88,7 +88,8 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
                                  progress=prog.span(cls.LOAD, cls.CORE).report)
             return [clip]
         prog.report(cls.LOAD, "encoding the prompt")
-        clips, _ = generate(s["request"], gen, say=say, progress=prog.span(cls.LOAD, cls.CORE).report)
+        clips, _ = generate(s["request"], gen, say=say, progress=prog.span(cls.LOAD, cls.CORE).report,
+                            lock=False)                  # the take is foot-locked once, on the rig (bake_take)
         return clips
 
     def _bake_one(self, context, arm, clip, name, s) -> object:

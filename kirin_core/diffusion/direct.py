@@ -394,7 +394,8 @@ def splice_held(new: MotionClip, source: MotionClip, new_at: int, source_at: int
     rot[new_at:new_at + count, 0] = quat_multiply(np.broadcast_to(q_turn, (count, 4)),
                                                   source.rotations[source_at:source_at + count, 0])
     root[new_at:new_at + count] = moved - new.rest_joints[0]
-    return new.copy(rotations=rot, root_translation=root)
+    # (the contacts decoded over the held frames are kept; the paw targets are not: those frames were moved)
+    return new.copy(rotations=rot, root_translation=root, contacts=new.contacts)
 
 
 def _at_fps(clip: MotionClip) -> MotionClip:
@@ -443,10 +444,11 @@ def check_spec(spec) -> str:
 
 
 def direct(gen, spec: dict, base: str | os.PathLike = ".", say: Say = print,
-           clips: dict[str, MotionClip] | None = None) -> MotionClip:
-    """Run a direct spec with a loaded :class:`kirin_core.diffusion.generate.Generator`; one foot-locked clip.
-    A clip the spec names is read from its file (relative to ``base``) unless ``clips`` has it by that name (the
-    add-on passes its takes' own clips)."""
+           clips: dict[str, MotionClip] | None = None, lock: bool = True) -> MotionClip:
+    """Run a direct spec with a loaded :class:`kirin_core.diffusion.generate.Generator`; one clip, foot-locked on its
+    own skeleton unless ``lock`` is False (it then carries its contacts, and the bake locks it on the rig). A clip
+    the spec names is read from its file (relative to ``base``) unless ``clips`` has it by that name (the add-on
+    passes its takes' own clips)."""
     from ..pipeline import load_motion
     from ..motion.generated import generated_clip, rest_from_features
     kind = check_spec(spec)
@@ -526,7 +528,7 @@ def direct(gen, spec: dict, base: str | os.PathLike = ".", say: Say = print,
     if rest is None:
         from ..body.model import load_default_model
         rest = rest_from_features(feats, load_default_model().rest_joints(None))
-    out = generated_clip(feats, rest, start=start, captions=[caption] if caption else [],
+    out = generated_clip(feats, rest, lock=lock, start=start, captions=[caption] if caption else [],
                          source=f"kirin direct ({kind})", name=f"kirin_{kind}")
     for src, new_at, src_at, count in kept:           # the source takes' held frames, exactly as they were
         out = splice_held(out, src, new_at, src_at, count)

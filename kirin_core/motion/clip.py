@@ -9,9 +9,16 @@ from BVH has rest joints but no β); FK uses ``rest_joints`` only, so reading a 
 Root translation convention: the root joint's world position at frame t is ``rest_joints[0] + root_translation[t]``
 (so a clip that stands still in the rest pose has zero translation). Ground is the plane z = 0.
 
-File format (``.npz``, written atomically): ``format = "kirin-motion-clip"``, ``version = 1``, ``fps`` (scalar),
-``rotations (T, 35, 4)``, ``root_translation (T, 3)``, ``rest_joints (35, 3)``, ``joint_names (35,)``, optional
-``beta (S,)``, ``captions (C,)`` strings, ``category``, ``source``, ``licence``, ``name`` (scalar strings).
+A generated clip also carries where its paws are planted (``contacts`` (T, 4) bool, the denoiser's contact block as
+:func:`kirin_core.motion.generated.generated_contacts` reads it) and where its paws should be (``paw_targets``
+(T, 4, 3), the joint-position block's paws), both in FOOT_JOINTS order: the one foot lock, run on whatever skeleton
+the clip is put on (:func:`kirin_core.motion.retarget.lock_on`), uses what the network said instead of guessing
+from the retargeted motion.
+
+File format (``.npz``, written atomically): ``format = "kirin-motion-clip"``, ``version`` 1 (or 2 when the clip
+carries contacts), ``fps`` (scalar), ``rotations (T, 35, 4)``, ``root_translation (T, 3)``, ``rest_joints (35, 3)``,
+``joint_names (35,)``, optional ``beta (S,)``, ``captions (C,)`` strings, ``category``, ``source``, ``licence``,
+``name`` (scalar strings); version 2 adds ``contacts (T, 4)`` and optional ``paw_targets (T, 4, 3)``.
 """
 from __future__ import annotations
 
@@ -30,7 +37,8 @@ from ..errors import KirinError
 from ..fileio import load_npz, save_npz
 
 FORMAT_NAME = "kirin-motion-clip"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2                 # written when the clip carries contacts; 1 otherwise (older Kirin reads it)
+READ_VERSIONS = (1, 2)
 _REQUIRED = ("format", "version", "fps", "rotations", "root_translation", "rest_joints")
 
 
@@ -48,6 +56,8 @@ class MotionClip:
     source: str = ""
     licence: str = ""
     name: str = ""
+    contacts: np.ndarray | None = None          # (T, 4) bool: paws planted (a generated clip's; FOOT_JOINTS order)
+    paw_targets: np.ndarray | None = None       # (T, 4, 3) where its paws should be (world, the clip's skeleton)
 
     def __post_init__(self) -> None:
         self.fps = float(self.fps)
@@ -56,6 +66,10 @@ class MotionClip:
         self.rest_joints = np.asarray(self.rest_joints, dtype=np.float64)
         self.beta = None if self.beta is None else np.asarray(self.beta, dtype=np.float64).reshape(-1)
         self.captions = [str(c) for c in self.captions]
+        if self.contacts is not None:
+            self.contacts = np.asarray(self.contacts) > 0.5
+        if self.paw_targets is not None:
+            self.paw_targets = np.asarray(self.paw_targets, dtype=np.float64)
         validate(self)
         norm = np.linalg.norm(self.rotations, axis=-1, keepdims=True)
         if np.any(np.abs(norm - 1.0) > 1e-12) or np.any(self.rotations[..., 0] < 0):   # keep exact values exact
@@ -78,10 +92,17 @@ class MotionClip:
         return cls(fps=fps, rotations=q, root_translation=np.zeros((num_frames, 3)), rest_joints=rest_joints, **meta)
 
     def copy(self, **changes) -> "MotionClip":
-        """A deep copy with some fields replaced."""
+        """A deep copy with some fields replaced. Contacts and paw targets belong to the motion: a copy with other
+        rotations, root motion or rest joints drops them unless it is given its own."""
         base = dict(rotations=self.rotations.copy(), root_translation=self.root_translation.copy(),
                     rest_joints=self.rest_joints.copy(), beta=None if self.beta is None else self.beta.copy(),
-                    captions=list(self.captions))
+                    captions=list(self.captions),
+                    contacts=None if self.contacts is None else self.contacts.copy(),
+                    paw_targets=None if self.paw_targets is None else self.paw_targets.copy())
+        if any(k in changes for k in ("rotations", "root_translation", "rest_joints")):
+            for k in ("contacts", "paw_targets"):
+                if k not in changes:
+                    base[k] = None
         base.update(changes)
         return replace(self, **base)
 
@@ -117,7 +138,7 @@ class MotionClip:
 
     # ---- files ----------------------------------------------------------------------------------------------
     def to_arrays(self) -> dict[str, np.ndarray]:
-        """The arrays of the clip ``.npz`` format, version :data:`FORMAT_VERSION`."""
+        """The arrays of the clip ``.npz`` format: version 2 with contacts, 1 without."""
         arrays = {
             "format": np.array(FORMAT_NAME), "version": np.array(FORMAT_VERSION, dtype=np.int64),
             "fps": np.array(self.fps), "rotations": self.rotations, "root_translation": self.root_translation,
@@ -128,6 +149,13 @@ class MotionClip:
         }
         if self.beta is not None:
             arrays["beta"] = self.beta
+        if self.contacts is not None:
+            arrays["version"] = np.array(2, dtype=np.int64)
+            arrays["contacts"] = self.contacts.astype(np.uint8)
+            if self.paw_targets is not None:
+                arrays["paw_targets"] = self.paw_targets
+        else:
+            arrays["version"] = np.array(1, dtype=np.int64)
         return arrays
 
     def save(self, path: str | os.PathLike, overwrite: bool = False) -> Path:
@@ -158,6 +186,15 @@ def validate(clip: MotionClip, where: str = "motion clip") -> None:
         raise KirinError(f"The {where} has NaN or infinite values in its shape β.")
     if np.any(np.linalg.norm(r, axis=-1) < 1e-6):
         raise KirinError(f"The {where} has zero-length quaternions, which are not rotations.")
+    if clip.contacts is not None and clip.contacts.shape != (r.shape[0], 4):
+        raise KirinError(f"The {where} has foot contacts of shape {clip.contacts.shape}; they must be "
+                         f"({r.shape[0]}, 4).")
+    if clip.paw_targets is not None:
+        if clip.contacts is None:
+            raise KirinError(f"The {where} has paw targets but no foot contacts.")
+        if clip.paw_targets.shape != (r.shape[0], 4, 3) or not np.all(np.isfinite(clip.paw_targets)):
+            raise KirinError(f"The {where} has paw targets of shape {clip.paw_targets.shape} or with NaN; they "
+                             f"must be finite, ({r.shape[0]}, 4, 3).")
 
 
 def _str(a: np.ndarray) -> str:
@@ -178,8 +215,9 @@ def load_clip(path: str | os.PathLike) -> MotionClip:
         version = int(d["version"]) if "version" in d else -1
     except (TypeError, ValueError):
         version = -1
-    if version != FORMAT_VERSION:
-        raise KirinError(f"{path} is motion-clip format version {version}; this Kirin reads version {FORMAT_VERSION}.")
+    if version not in READ_VERSIONS:
+        raise KirinError(f"{path} is motion-clip format version {version}; this Kirin reads versions "
+                         f"{', '.join(map(str, READ_VERSIONS))}.")
     missing = [k for k in _REQUIRED if k not in d]
     if missing:
         raise KirinError(f"{path} lacks the field(s) {', '.join(missing)} of a motion-clip file.")
@@ -205,5 +243,7 @@ def _build(d: dict[str, np.ndarray], fps: float) -> MotionClip:
         captions=[str(c) for c in d.get("captions", [])],
         category=_str(d.get("category", np.array(""))), source=_str(d.get("source", np.array(""))),
         licence=_str(d.get("licence", np.array(""))), name=_str(d.get("name", np.array(""))),
+        contacts=d["contacts"] if "contacts" in d else None,
+        paw_targets=d["paw_targets"] if "paw_targets" in d else None,
     )
 

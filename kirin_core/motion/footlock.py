@@ -260,6 +260,20 @@ def _solve_legs(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray, goal: np.n
     return rot
 
 
+# How a clip that carries its plants (a generated motion: the network's contacts and paw targets) is locked, on
+# whatever skeleton it is put on (MODEL_CARD, "Sampler and decoding settings: why"):
+SWING_CLEARANCE = 0.05    # least swing height of a paw, fraction of the swing's travel (the data's 10th percentile)
+SLIDE_LOW = 0.01          # body lengths: a paw this near its ground, unplanted 5+ frames, is stepped, not dragged
+
+
+def lock_carried(clip: MotionClip, contacts: np.ndarray, paw_targets: np.ndarray | None = None) -> MotionClip:
+    """:func:`lock_feet` of a motion whose contacts were said, not measured (a generated one): one-frame plants
+    count (a fast gallop's stance lasts a frame or two at 20 fps), plants ease on and off, swings clear the floor,
+    and a paw dragged along the floor unplanted is stepped."""
+    return lock_feet(clip, contacts, paw_targets=paw_targets, clearance=SWING_CLEARANCE, ease=True, min_run=1,
+                     slide_low=SLIDE_LOW)
+
+
 def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int = 3, iters: int = 6,
               root_smoothing: float = 2.0, reach: float = 0.3, paw_targets: np.ndarray | None = None,
               target_smoothing: float = 1.0, clearance: float = 0.0, ease: bool = False,
@@ -344,5 +358,6 @@ def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int =
                                     name=clip.name)
 
 
-__all__ = ["BODY_IDS", "LEG_CHAINS", "TAIL_IDS", "body_floor_lift", "lock_feet", "lock_offsets", "slide_plants",
+__all__ = ["BODY_IDS", "LEG_CHAINS", "SLIDE_LOW", "SWING_CLEARANCE", "TAIL_IDS", "body_floor_lift", "lock_carried",
+           "lock_feet", "lock_offsets", "slide_plants",
            "swing_floor"]

@@ -1,7 +1,7 @@
 """Decoding generated features into a skeleton motion: the skeleton the features imply (:func:`rest_from_features`),
 the clip (:func:`decode_features`), and the run-time decoding ``kirin generate`` writes (:func:`generated_clip`:
-decoded, then foot-locked where :func:`generated_contacts` says a paw is planted, the paws following
-:func:`generated_paws` elsewhere).
+decoded, carrying where :func:`generated_contacts` says a paw is planted and where :func:`generated_paws` puts the
+paws, foot-locked with them unless asked not to be).
 
 Generated features are the denoiser's output (:mod:`kirin_core.diffusion.sampler`), laid out as
 :mod:`kirin_core.motion.features` describes, at :data:`FPS`. Nothing here depends on how they were sampled, so this
@@ -18,12 +18,10 @@ from ..body.rotations import sixd_to_matrix
 from ..body.skeleton import FOOT_JOINTS, JOINT_INDEX, NUM_JOINTS, PARENTS
 from .clip import MotionClip
 from .features import DEFAULT_CONTACT_HEIGHT, SLICES, decode, foot_contacts, heading_yaw, rot_z
-from .footlock import lock_feet
+from .footlock import SLIDE_LOW, SWING_CLEARANCE, lock_carried
 
 FPS = 20.0                # the frame rate of generated features (the denoiser's training data)
 UP_FRACTION = 0.5         # frames that size the skeleton: root at least this fraction of its highest (not lying)
-SWING_CLEARANCE = 0.05    # least swing height of a generated paw, fraction of the swing's travel (data's 10th pct)
-SLIDE_LOW = 0.01          # body lengths: a paw this near its ground, unplanted 5+ frames, is stepped, not dragged
 # Contacts of generated paws: the soft contact block above CONTACT_SURE, or above CONTACT_MAYBE while the paw moves
 # over the ground at under CONTACT_STILL × the body's speed (at least 0.3 body lengths/s).
 CONTACT_SURE, CONTACT_MAYBE, CONTACT_STILL = 0.5, 0.2, 0.8
@@ -110,18 +108,20 @@ def decode_features(features: np.ndarray, rest_joints: np.ndarray, **meta) -> Mo
 def generated_clip(features: np.ndarray, rest_joints: np.ndarray | None = None, lock: bool = True,
                    **meta) -> MotionClip:
     """The run-time decoding of one generated (T, D) feature array: on ``rest_joints`` (default the skeleton the
-    features imply, :func:`rest_from_features`), then foot-locked (:func:`kirin_core.motion.footlock.lock_feet`)
-    where :func:`generated_contacts` says a paw is planted, the paws following the joint-position block elsewhere
-    (:func:`generated_paws`), easing off and onto their plants and clearing the floor in their swings."""
+    features imply, :func:`rest_from_features`), carrying where :func:`generated_contacts` says each paw is planted
+    and where the joint-position block puts the paws (:func:`generated_paws`) — what the one foot lock needs on
+    whatever skeleton the clip goes (:func:`kirin_core.motion.retarget.lock_on`). With ``lock`` it is foot-locked
+    here, on its own skeleton (``kirin generate``'s file): planted paws held, the paws following the block
+    elsewhere, easing off and onto their plants and clearing the floor in their swings
+    (:func:`kirin_core.motion.footlock.lock_carried`)."""
     if rest_joints is None:
         rest_joints = rest_from_features(features, load_default_model().rest_joints(None))
     clip = decode_features(features, rest_joints, **meta)
+    paws = generated_paws(features, clip)
+    clip = clip.copy(contacts=generated_contacts(features, clip, paws), paw_targets=paws)
     if not lock:
         return clip
-    paws = generated_paws(features, clip)
-    # one-frame plants count: a fast gallop's stance lasts a frame or two at 20 fps
-    return lock_feet(clip, generated_contacts(features, clip, paws), paw_targets=paws, clearance=SWING_CLEARANCE,
-                     ease=True, min_run=1, slide_low=SLIDE_LOW)
+    return lock_carried(clip, clip.contacts, paws).copy(contacts=clip.contacts, paw_targets=paws)
 
 
 def generated_contacts(features: np.ndarray, clip: MotionClip, paws: np.ndarray | None = None) -> np.ndarray:

@@ -145,12 +145,31 @@ def retarget_global_motion(g_rot: np.ndarray, g_pos: np.ndarray, r_rot: np.ndarr
 
 
 def lock_contacts(clip, target) -> np.ndarray:
-    """(T, 4) bool: where a clip put on another skeleton (``target``, same frames) keeps each paw planted — where it
-    is planted in the source (where the motion was made) or low and slow on the target."""
+    """(T, 4) bool: where a clip put on another skeleton (``target``, same frames) keeps each paw planted — the
+    contacts the clip carries (a generated motion's, :attr:`~kirin_core.motion.clip.MotionClip.contacts`), else
+    where it is planted in the source (where the motion was made) or low and slow on the target."""
+    if clip.contacts is not None:
+        return np.asarray(clip.contacts, bool)
     from .features import foot_contacts
     said = foot_contacts(clip.joint_positions(), clip.rest_joints, clip.fps) > 0.5
     seen = foot_contacts(target.joint_positions(), target.rest_joints, clip.fps) > 0.5
     return said | seen
+
+
+def lock_on(clip, target, scale: float = 1.0):
+    """The one foot lock of ``clip`` put on another skeleton (``target``: the same frames, the root travel scaled
+    by ``scale``): with the contacts and paw targets the clip carries (a generated motion), by
+    :func:`~kirin_core.motion.footlock.lock_carried` — the paw targets moved onto the target as its own paws plus the
+    scaled offsets the network put between its paws and its decoded ones, so the target keeps its own stance
+    width; otherwise with :func:`lock_contacts` measured from both."""
+    from .footlock import FOOT_IDS, lock_carried, lock_feet
+    if clip.contacts is None:
+        return lock_feet(target, lock_contacts(clip, target))
+    paws = None
+    if clip.paw_targets is not None:
+        own = clip.joint_positions()[:, list(FOOT_IDS)]
+        paws = target.joint_positions()[:, list(FOOT_IDS)] + float(scale) * (clip.paw_targets - own)
+    return lock_carried(target, clip.contacts, paws)
 
 
 def clip_onto_skeleton(clip, rest_joints: np.ndarray, in_place: bool = False,
@@ -158,8 +177,8 @@ def clip_onto_skeleton(clip, rest_joints: np.ndarray, in_place: bool = False,
     """A clip on the 35 joints → (local rotations (T, 35, 3, 3), root translation (T, 3)) for another 35-joint
     skeleton (an auto-rigged asset, a template preset): the same local rotations, the root motion scaled by the
     leg-length ratio (DESIGN.md §7.5). ``lock`` foot-locks the result on the target skeleton itself
-    (:func:`kirin_core.motion.footlock.lock_feet`: other proportions put the paws elsewhere, so a clip locked on its
-    own skeleton can slide or sink on the target's). ``in_place`` then removes the planar (x, y) root travel,
+    (:func:`lock_on`: other proportions put the paws elsewhere, so a clip locked on its own skeleton can slide or
+    sink on the target's — a generated clip is decoded unlocked and locked once, here). ``in_place`` then removes the planar (x, y) root travel,
     keeping the height."""
     rest = np.asarray(rest_joints, dtype=np.float64)
     if rest.shape != (NUM_JOINTS, 3):
@@ -169,9 +188,7 @@ def clip_onto_skeleton(clip, rest_joints: np.ndarray, in_place: bool = False,
     rot = clip.rotation_matrices()
     if lock and clip.num_frames > 1:
         from .clip import MotionClip
-        from .footlock import lock_feet
-        target = MotionClip.from_matrices(clip.fps, rot, root, rest)
-        locked = lock_feet(target, lock_contacts(clip, target))
+        locked = lock_on(clip, MotionClip.from_matrices(clip.fps, rot, root, rest), s)
         rot, root = locked.rotation_matrices(), locked.root_translation
     if in_place:
         root = root.copy()
@@ -396,4 +413,5 @@ def bvh_rig(bvh, axis_forward: str = "-Z", axis_up: str = "Y") -> tuple[RigSkele
 
 
 __all__ = ["LEGS", "RigMotion", "bvh_rig", "clip_onto_rig", "clip_onto_skeleton", "hip_to_paw_length", "leg_length_ratio",
+           "lock_contacts", "lock_on",
            "main_chain_target", "retarget_global_motion", "retarget_tree", "rig_motion_to_clip", "rig_pose_basis"]
