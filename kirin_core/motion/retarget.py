@@ -269,17 +269,23 @@ def clip_onto_rig(clip, rig: RigSkeleton, bmap: BoneMap | None = None, lock: boo
     glob, pos = retarget_tree(v_rot, v_pos, eye, rig.heads, np.arange(n_b), rig.heads, rig.parents, aims, 1.0,
                               range(n_b))
     if lock and not in_place and clip.num_frames > 1:
-        glob, pos = _plant_toes(glob, pos, rig, bmap, contacts)
+        # the toes planted like the paws: a carried lock's one-frame plants, easing and re-planting after 0.3 bl
+        settings = {} if clip.contacts is None else dict(min_run=1, ease=True, reach=0.3 * kirin.body_length())
+        glob, pos = _plant_toes(glob, pos, rig, bmap, contacts, **settings)
+    if clip.contacts is not None:         # reported (foot_slip) where the result's paws are down, not where the
+        from .features import foot_contacts           # network said so (a lock re-plants a paw it carried too far)
+        contacts = foot_contacts(kirin.joint_positions(), rest_k, clip.fps) > 0.5
     return RigMotion(fps=clip.fps, names=list(rig.names), rotations=glob, heads=pos, kirin=kirin, bone_map=bmap,
                      contacts=contacts)
 
 
 def _plant_toes(glob: np.ndarray, pos: np.ndarray, rig: RigSkeleton, bmap: BoneMap,
-                contacts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                contacts: np.ndarray, **settings) -> tuple[np.ndarray, np.ndarray]:
     """Foot locking of the rig's own paws: Kirin's lock plants its paw joints; a rig's last leg bone (a hoof, a toe)
     reaches beyond them and would sweep the floor as the leg turns over a planted paw. Its tip is planted too, with
-    the same contacts and fades (:func:`kirin_core.motion.footlock.lock_offsets`, at its rest height), by turning
-    the bone at Kirin's paw joint (and what hangs from it) about its head, which Kirin's lock has planted."""
+    the same contacts and fades (:func:`kirin_core.motion.footlock.lock_offsets` with ``settings``, at its rest
+    height), by turning the bone at Kirin's paw joint (and what hangs from it) about its head, which Kirin's lock
+    has planted."""
     from .footlock import lock_offsets
     idx = rig.index
     kids: list[list[int]] = [[] for _ in rig.names]
@@ -289,7 +295,7 @@ def _plant_toes(glob: np.ndarray, pos: np.ndarray, rig: RigSkeleton, bmap: BoneM
     glob, pos = glob.copy(), pos.copy()
     last = [idx[bmap.chains[k][-1]] for k in LEG_JOINTS]
     tips = pos[:, last] + np.einsum("tkab,kb->tka", glob[:, last], rig.tails[last] - rig.heads[last])
-    offset, planted = lock_offsets(tips, contacts, rig.tails[last, 2])
+    offset, planted = lock_offsets(tips, contacts, rig.tails[last, 2], **settings)
     for f, (key, b) in enumerate(zip(LEG_JOINTS, last)):
         if not planted[:, f].any():
             continue
