@@ -44,6 +44,8 @@ def main() -> None:
         fo = onnx.sample(cond, t, seed=3, variations=k)
         ft = sample_features(torch_step, stats, cond, t, seed=3, variations=k,
                              steps=int(onnx.meta["schedule"]["sample_steps"]),
+                             method=str(onnx.meta["schedule"].get("method", "ddpm")),
+                             guidance_rescale=float(onnx.meta.get("guidance_rescale", 0.0)),
                              guidance=float(onnx.meta.get("guidance", 1.5)),
                              flight_guidance=float(onnx.meta.get("flight_guidance", FLIGHT_GUIDANCE)))
         worst = 0.0
