@@ -95,7 +95,8 @@ def test_projection_on_free_frames_leaves_the_held_ones_and_turns_the_rest_by_th
     np.testing.assert_allclose(g[:, 20:t - 1, YV].sum(-1) / FPS, targets * [1, 1], atol=1e-9)
     assert np.allclose(g[0, 20:30, YV], 0) and np.ptp(g[0, 30:45, YV]) < 1e-9   # the turn keeps its timing
     np.testing.assert_allclose(g[1, 20:t - 1, YV], np.radians(-30.0) / ((t - 21) / FPS))   # no turn of its own: even
-    np.testing.assert_allclose(turn_projection(targets, FPS, np.ones((2, t), bool))(f), turn_projection(targets, FPS)(f))
+    everywhere = turn_projection(targets, FPS, np.ones((2, t), bool))(f)
+    np.testing.assert_allclose(everywhere, turn_projection(targets, FPS)(f))
 
 
 def test_training_checkpoints_and_exports_carry_the_prior(tmp_path):

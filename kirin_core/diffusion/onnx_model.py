@@ -118,7 +118,8 @@ class OnnxDenoiser:
                variations: int = 1, steps: int | None = None, method: str | None = None,
                progress=None, flight_guidance: float | None = None, known: np.ndarray | None = None,
                known_mask: np.ndarray | None = None, project=None, free_priors: bool = False) -> np.ndarray:
-        """(K, T, D) denormalised features (``free_priors``: :func:`~kirin_core.diffusion.sampler.sample_features`); guidance, flight guidance, steps and method default to the ones the
+        """(K, T, D) denormalised features (``free_priors``: :func:`~kirin_core.diffusion.sampler.sample_features`);
+        guidance, flight guidance, steps and method default to the ones the
         model's json records (its ``guidance``, ``flight_guidance``, ``schedule.sample_steps``,
         ``schedule.method``; :data:`~kirin_core.diffusion.sampler.FLIGHT_GUIDANCE` where it records none); the
         guidance rescale is the json's ``guidance_rescale`` (0, none, where it records none)."""

@@ -178,8 +178,8 @@ def clip_onto_skeleton(clip, rest_joints: np.ndarray, in_place: bool = False,
     skeleton (an auto-rigged asset, a template preset): the same local rotations, the root motion scaled by the
     leg-length ratio (DESIGN.md §7.5). ``lock`` foot-locks the result on the target skeleton itself
     (:func:`lock_on`: other proportions put the paws elsewhere, so a clip locked on its own skeleton can slide or
-    sink on the target's — a generated clip is decoded unlocked and locked once, here). ``in_place`` then removes the planar (x, y) root travel,
-    keeping the height."""
+    sink on the target's — a generated clip is decoded unlocked and locked once, here). ``in_place`` then removes
+    the planar (x, y) root travel, keeping the height."""
     rest = np.asarray(rest_joints, dtype=np.float64)
     if rest.shape != (NUM_JOINTS, 3):
         raise KirinError(f"The target skeleton must have {NUM_JOINTS} joints; got shape {rest.shape}.")
@@ -418,6 +418,5 @@ def bvh_rig(bvh, axis_forward: str = "-Z", axis_up: str = "Y") -> tuple[RigSkele
     return rig, g_rot, g_pos
 
 
-__all__ = ["LEGS", "RigMotion", "bvh_rig", "clip_onto_rig", "clip_onto_skeleton", "hip_to_paw_length", "leg_length_ratio",
-           "lock_contacts", "lock_on",
-           "main_chain_target", "retarget_global_motion", "retarget_tree", "rig_motion_to_clip", "rig_pose_basis"]
+__all__ = ["LEGS", "RigMotion", "bvh_rig", "clip_onto_rig", "clip_onto_skeleton", "hip_to_paw_length",
+           "leg_length_ratio", "lock_contacts", "lock_on", "main_chain_target", "retarget_global_motion", "retarget_tree", "rig_motion_to_clip", "rig_pose_basis"]

@@ -48,7 +48,8 @@ class TurnPrior(BandPrior):
         return float(np.radians(self.draw_band(pooled, rng)[1]))
 
 
-def turn_projection(targets: np.ndarray, fps: float, free: np.ndarray | None = None) -> Callable[[np.ndarray], np.ndarray]:
+def turn_projection(targets: np.ndarray, fps: float,
+                    free: np.ndarray | None = None) -> Callable[[np.ndarray], np.ndarray]:
     """A projection of (K, T, D) denormalised features onto K net heading changes (radians, over the frames the
     decoder integrates, 0…T−2). The size is the drawn one; the direction is the network's own where it turns by at
     least :data:`MIN_OWN_TURN` (it reads left and right from the prompt's words far better than the prior's linear
