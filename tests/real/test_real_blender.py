@@ -147,7 +147,8 @@ def test_ui_artist_session(installed, real_blender):
     assert all(res["rig_modal_before_esc"]) and _median(res["esc_latency_auto_rig_s"]) < 0.5
     assert max(res["esc_latency_auto_rig_s"]) < 1.0                       # (a loaded 2-core machine, software GL)
     assert res["objects_after_esc"] == res["objects_before_esc"]
-    assert res["bones"] == 35 and res["rig_panel_gap_s"] < 2.0 and res["rig_panel_values"] > 20
+    # (at least 20 distinct values, or 5 a second on a run shorter than 4 s: the 4k-vertex deer rigs in 1.6 s idle)
+    assert res["bones"] == 35 and res["rig_panel_gap_s"] < 2.0 and res["rig_panel_values"] > min(20, 5 * res["rig_s"])
     assert res["rig_summary"][0] == "Auto-Rig" and "confidence" in res["rig_summary"][2]
     assert "GEOMETRY_OT_attribute_convert" not in res["info_log_ops"]
     assert res["info_log"]["attribute_convert"] == 0, res["info_log"]        # no log spam from Kirin's own work

@@ -133,8 +133,9 @@ def wait_gone(name, t_key, field):
     bpy.app.timers.register(poll, first_interval=0.0)
 
 
-ESC_AFTER = (0.6, 1.2, 2.0)          # seconds after the start at which the artist presses Esc (three tries each)
-GEN_ESC_AFTER = (0.3, 0.5, 0.7)      # … for Generate, which can finish in about a second (at 1.0 s it sometimes had)
+ESC_AFTER = (0.3, 0.6, 0.9)          # seconds after the start at which the artist presses Esc (three tries each;
+#                                       at 2.0 s an idle machine had sometimes finished rigging the 4k-vertex deer)
+GEN_ESC_AFTER = (0.3, 0.5, 0.7)      # … for Generate (its Esc tries ask for a longer take, see "rigged")
 
 
 def frame_animal():
@@ -268,11 +269,15 @@ def step():
             shot("session_4_rigged.png", crop_ui=True)
             p = bpy.context.scene.kirin
             p.prompt = "a deer trots forward, then stops and looks around, its tail swishing"
-            p.variations, p.seconds, p.seed = 2, 4.0, 0
+            # the tries Esc cancels ask for more (4 variations of 10 s): an idle machine generated the session's own
+            # 2 × 4 s in 0.8 s, before the last Esc
+            p.variations, p.seconds, p.seed = 4, 10.0, 0
             s["step"], s["try"] = "gen_try", 0
             return 0.2
         if s["step"] == "gen_try":
             if s["try"] == len(GEN_ESC_AFTER):
+                p = bpy.context.scene.kirin
+                p.variations, p.seconds = 2, 4.0
                 s["step"] = "gen"
                 return 0.2
             R.setdefault("gen_cancel_invoke", []).append(invoke(bpy.ops.kirin.generate))
