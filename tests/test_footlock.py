@@ -332,3 +332,23 @@ def test_one_foot_lock_with_the_contacts_the_clip_carries(walk):
     assert out[True][0] < 0.5 * out[False][0] + 1e-3 and out[True][1] < 2e-3
     paws = clip.joint_positions()[:, list(FOOT_IDS)]
     assert (paws[..., 2] >= horse[list(FOOT_IDS), 2] - 1e-3).all()       # no paw under its floor
+
+
+def test_a_sitting_dogs_folded_hind_legs_stay_above_the_floor():
+    """The shipped model's "A dog sits down.": reaching the planted hind paws alone left the folded legs' hocks
+    2–3 % of a body length under the floor; the leg solve now lifts a knee or hock that is under it, and the hips
+    stay as low as the sit put them."""
+    from pathlib import Path
+    from kirin_core.eval.realism import analyse
+    from kirin_core.motion.footlock import LEG_CHAINS as CHAINS
+    if not (Path(__file__).resolve().parents[1] / "models" / "kirin_denoiser.onnx").exists():
+        pytest.skip("the shipped denoiser is not in models/")
+    from kirin_core.diffusion.generate import Generator
+    from kirin_core.motion.generated import generated_clip
+    gen = Generator(threads=1)
+    feats = gen.features(gen.conditions("A dog sits down.", None, lambda m: None), 4.0, seed=0, variations=3)
+    for f in feats:
+        clip = generated_clip(f, lock=True)
+        legs = clip.joint_positions()[:, [j for chain in CHAINS for j in chain[1:]]]
+        assert legs[..., 2].min() > -0.002 * clip.body_length()
+        assert analyse(clip).hip_low < 0.35

@@ -122,7 +122,7 @@ def lock_offsets(feet: np.ndarray, contacts: np.ndarray, ground: np.ndarray, ble
     onto the ground (a generated paw path slides through its stance: shifting it made the paw jump on lift-off — on
     24 generated locomotion samples the first frame after a plant moved 0.87 body lengths/s against 0.001 in the data).
     A run shorter than ``min_run`` frames is ignored; a run over which the paw travels more than ``reach`` is locked
-    piecewise."""
+    piecewise, the paw moving from one piece's target to the next over ``blend`` frames either side of the split."""
     t_len = feet.shape[0]
     offset = np.zeros_like(feet)
     strength = np.zeros((t_len, 4))
@@ -130,6 +130,7 @@ def lock_offsets(feet: np.ndarray, contacts: np.ndarray, ground: np.ndarray, ble
     for f in range(4):
         runs = contact_runs(contacts[:, f] > 0.5)
         pieces = [p for a, b in runs for p in _split_by_travel(feet[:, f, :2], a, b, reach)]
+        held_end: dict[int, np.ndarray] = {}             # where a kept piece ends → its ground target
         for a, b in pieces:
             if b - a < min_run:
                 continue
@@ -137,6 +138,15 @@ def lock_offsets(feet: np.ndarray, contacts: np.ndarray, ground: np.ndarray, ble
             offset[a:b, f] = goal - feet[a:b, f]
             strength[a:b, f] = 1.0
             planted[a:b, f] = True
+            # a run split by travel: the paw goes from the piece before's target to this one over `blend` frames
+            # either side of the split, not in one frame (a sitting dog's hind paws jumped 0.2 bl between frames)
+            if a in held_end:
+                prev = held_end.pop(a)
+                lo, hi = max(a - blend, 0), min(a + blend, b)
+                w = (np.arange(lo, hi) - lo + 0.5) / max(hi - lo, 1)
+                w = w * w * (3.0 - 2.0 * w)
+                offset[lo:hi, f] = prev + w[:, None] * (goal - prev) - feet[lo:hi, f]
+            held_end[b] = goal
             for i in range(max(a - blend, 0), min(b + blend, t_len)):
                 if a <= i < b:
                     continue
@@ -217,7 +227,8 @@ def swing_floor(feet: np.ndarray, planted: np.ndarray, ratio: float, cap: float,
 
 def _solve_legs(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray, goal: np.ndarray, iters: int,
                 damping: float) -> np.ndarray:
-    """Damped least-squares IK of the four legs toward per-frame paw goals (T, 4, 3); returns new local rotations.
+    """Damped least-squares IK of the four legs toward per-frame paw goals (T, 4, 3), each step also lifting a knee
+    or hock that is under the floor (a second task in the same solve); returns new local rotations.
 
     Each leg keeps, per frame, the iterate whose paw came closest to its goal (the start included), counting as
     distance too UNDER_FLOOR_COST × how far its joints went under the floor: where a goal is out of reach the full DLS steps oscillate
@@ -240,16 +251,25 @@ def _solve_legs(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray, goal: np.n
             break
         for f, chain in enumerate(LEG_CHAINS):
             paw = g_pos[:, FOOT_IDS[f]]
-            err = goal[:, f] - paw                                                    # (T, 3)
-            # d paw / d (world axis-angle at joint k) = −[paw − p_k]×  →  J = [−[r_1]×, −[r_2]×, −[r_3]×]
-            jac = np.zeros((len(err), 3, 9))
+            # task rows: the paw to its goal (3), and the knee and hock up onto the floor where they are under it
+            # (a sitting dog's folded hind leg: reaching the paw alone left its hock 2–4 % of a body length under)
+            err = np.zeros((len(paw), 5))
+            err[:, :3] = goal[:, f] - paw
+            err[:, 3:] = np.maximum(-g_pos[:, list(chain[1:]), 2], 0.0)
+            # d p / d (world axis-angle at joint k) = −[p − p_k]×  →  J = [−[r_1]×, −[r_2]×, −[r_3]×]
+            jac = np.zeros((len(paw), 5, 9))
             for c, k in enumerate(chain):
                 r = paw - g_pos[:, k]
-                jac[:, :, 3 * c:3 * c + 3] = np.stack([
-                    np.stack([np.zeros_like(r[:, 0]), r[:, 2], -r[:, 1]], -1),
-                    np.stack([-r[:, 2], np.zeros_like(r[:, 0]), r[:, 0]], -1),
-                    np.stack([r[:, 1], -r[:, 0], np.zeros_like(r[:, 0])], -1)], 1)
-            jjt = jac @ np.swapaxes(jac, 1, 2) + damping ** 2 * np.eye(3)
+                z = np.zeros_like(r[:, 0])
+                jac[:, :3, 3 * c:3 * c + 3] = np.stack([np.stack([z, r[:, 2], -r[:, 1]], -1),
+                                                         np.stack([-r[:, 2], z, r[:, 0]], -1),
+                                                         np.stack([r[:, 1], -r[:, 0], z], -1)], 1)
+                for row, j in enumerate(chain[1:]):
+                    if c <= row:                                  # joint k lies above joint j in the chain
+                        rj = g_pos[:, j] - g_pos[:, k]
+                        jac[:, 3 + row, 3 * c:3 * c + 3] = np.stack([rj[:, 1], -rj[:, 0], z], -1) * \
+                            (err[:, 3 + row] > 0)[:, None]
+            jjt = jac @ np.swapaxes(jac, 1, 2) + damping ** 2 * np.eye(5)
             delta = np.einsum("tak,ta->tk", jac, np.linalg.solve(jjt, err[..., None])[..., 0])   # (T, 9)
             for c, k in enumerate(chain):
                 g_parent = g_rot[:, PARENTS[k]]
