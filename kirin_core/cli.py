@@ -193,6 +193,9 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
                                            help="'generated' (bone lengths from the motion) or a template preset")),
                     (("--no-foot-lock",), dict(action="store_true",
                                                help="keep the network's raw output (no foot locking)")),
+                    (("--whole-prompt",), dict(action="store_true",
+                                               help="sample a prompt of actions one after another ('trots, then "
+                                                    "lies down') in one window, not a window per action")),
                     (("--model",), dict(default=None, help="denoiser .onnx (default models/kirin_denoiser.onnx)")),
                     (("--out",), dict(required=True, help="clip .npz or .bvh")),
                     (("--overwrite",), dict(action="store_true"))],

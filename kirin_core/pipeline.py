@@ -171,7 +171,7 @@ def cli_generate(args) -> int:
     for p in paths:                    # every output checked before the model loads and minutes of sampling
         check_writable(p, args.overwrite, make_parents=True)
     clips, cond = generate(request, Generator(args.model), skeleton=args.skeleton, say=say,
-                           lock=not args.no_foot_lock)
+                           lock=not args.no_foot_lock, compose=not getattr(args, "whole_prompt", False))
     for c, p in zip(clips, paths):
         p.parent.mkdir(parents=True, exist_ok=True)
         save_clip(c, p, args.overwrite)

@@ -78,3 +78,18 @@ def test_a_sequence_prompt_is_generated_as_joined_windows(gen):
         assert state_ok(analyse(_part(c, 0.0, 0.4)), "moves") and state_ok(analyse(_part(c, 0.7, 1.0)), "lie")
         assert np.abs(c.root_translation - w.root_translation).max() > 1e-3    # not the one-window sample
     assert feats.shape[:2] == (2, 100)
+
+
+def test_kirin_generate_says_how_it_read_the_prompt_and_can_keep_it_whole(gen, tmp_path, capsys):
+    import argparse
+    from kirin_core.motion.clip import load_clip
+    from kirin_core.pipeline import cli_generate
+    for whole in (False, True):
+        out = tmp_path / f"c{int(whole)}.npz"
+        args = argparse.Namespace(prompt="A dog trots forward, then lies down.", image=None, seconds=4.0, seed=0,
+                                  guidance=None, variations=1, steps=None, flight_guidance=None, method=None,
+                                  skeleton="generated", no_foot_lock=False, whole_prompt=whole, model=None,
+                                  out=str(out), overwrite=False)
+        assert cli_generate(args) == 0 and load_clip(out).num_frames == 80
+        said = capsys.readouterr().err
+        assert ("2 actions one after another" in said) == (not whole)
