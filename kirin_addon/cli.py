@@ -20,7 +20,7 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
     ("bench", "rig"): ("kirin_addon.bench_rig", "cli_bench", "auto-rig speed: end to end, kNN, vertex groups"),
     ("bench", "addon"): ("kirin_addon.bench_addon", "cli_bench", "add-on speed: enable, bake, batch workers, demo job"),
     ("bench", "batch"): ("kirin_addon.bench_batch", "cli_bench",
-                         "batch soak: 100 jobs, 10 % corrupt, --workers 2, memory sampled each second"),
+                         "batch soak: 100 jobs, a tenth corrupt, --workers 2, memory sampled each second"),
     ("batch",): ("kirin_addon.batch", "cli_batch", "jobs.jsonl (assets × motions) → GLB/FBX files + report.json (bpy)"),
     ("data", "images"): ("kirin_addon.render_images", "cli_images", "render reference images per category (bpy)"),
 }
