@@ -140,7 +140,8 @@ class MotionClip:
     def to_arrays(self) -> dict[str, np.ndarray]:
         """The arrays of the clip ``.npz`` format: version 2 with contacts, 1 without."""
         arrays = {
-            "format": np.array(FORMAT_NAME), "version": np.array(FORMAT_VERSION, dtype=np.int64),
+            "format": np.array(FORMAT_NAME),
+            "version": np.array(FORMAT_VERSION if self.contacts is not None else 1, dtype=np.int64),
             "fps": np.array(self.fps), "rotations": self.rotations, "root_translation": self.root_translation,
             "rest_joints": self.rest_joints, "joint_names": np.array(JOINT_NAMES),
             "captions": np.array(self.captions, dtype=str) if self.captions else np.zeros(0, dtype="<U1"),
@@ -150,12 +151,9 @@ class MotionClip:
         if self.beta is not None:
             arrays["beta"] = self.beta
         if self.contacts is not None:
-            arrays["version"] = np.array(2, dtype=np.int64)
             arrays["contacts"] = self.contacts.astype(np.uint8)
             if self.paw_targets is not None:
                 arrays["paw_targets"] = self.paw_targets
-        else:
-            arrays["version"] = np.array(1, dtype=np.int64)
         return arrays
 
     def save(self, path: str | os.PathLike, overwrite: bool = False) -> Path:

@@ -284,18 +284,21 @@ def _solve_legs(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray, goal: np.n
 # whatever skeleton it is put on (MODEL_CARD, "Sampler and decoding settings: why"):
 SWING_CLEARANCE = 0.05    # least swing height of a paw, fraction of the swing's travel (the data's 10th percentile)
 SLIDE_LOW = 0.01          # body lengths: a paw this near its ground, unplanted 5+ frames, is stepped, not dragged
+REACH = 0.3               # body lengths a planted paw may be carried before it is put down afresh
+# lock_offsets' settings for said contacts: one-frame plants count (a fast gallop's stance lasts a frame or two at
+# 20 fps) and plants ease on and off (also the settings a user rig's toes are planted with, retarget.clip_onto_rig)
+CARRIED_OFFSETS = {"min_run": 1, "ease": True}
 
 
 def lock_carried(clip: MotionClip, contacts: np.ndarray, paw_targets: np.ndarray | None = None) -> MotionClip:
-    """:func:`lock_feet` of a motion whose contacts were said, not measured (a generated one): one-frame plants
-    count (a fast gallop's stance lasts a frame or two at 20 fps), plants ease on and off, swings clear the floor,
-    and a paw dragged along the floor unplanted is stepped."""
-    return lock_feet(clip, contacts, paw_targets=paw_targets, clearance=SWING_CLEARANCE, ease=True, min_run=1,
-                     slide_low=SLIDE_LOW)
+    """:func:`lock_feet` of a motion whose contacts were said, not measured (a generated one): with
+    :data:`CARRIED_OFFSETS`, swings clearing the floor, and a paw dragged along the floor unplanted stepped."""
+    return lock_feet(clip, contacts, paw_targets=paw_targets, clearance=SWING_CLEARANCE, slide_low=SLIDE_LOW,
+                     **CARRIED_OFFSETS)
 
 
 def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int = 3, iters: int = 6,
-              root_smoothing: float = 2.0, reach: float = 0.3, paw_targets: np.ndarray | None = None,
+              root_smoothing: float = 2.0, reach: float = REACH, paw_targets: np.ndarray | None = None,
               target_smoothing: float = 1.0, clearance: float = 0.0, ease: bool = False,
               min_run: int = 2, slide_low: float = 0.0) -> MotionClip:
     """A copy of ``clip`` whose planted paws do not slide and whose paws stay above their rest height (the rest pose
@@ -378,6 +381,7 @@ def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int =
                                     name=clip.name)
 
 
-__all__ = ["BODY_IDS", "LEG_CHAINS", "SLIDE_LOW", "SWING_CLEARANCE", "TAIL_IDS", "body_floor_lift", "lock_carried",
+__all__ = ["BODY_IDS", "CARRIED_OFFSETS", "LEG_CHAINS", "REACH", "SLIDE_LOW", "SWING_CLEARANCE", "TAIL_IDS",
+           "body_floor_lift", "lock_carried",
            "lock_feet", "lock_offsets", "slide_plants",
            "swing_floor"]

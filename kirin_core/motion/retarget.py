@@ -269,8 +269,9 @@ def clip_onto_rig(clip, rig: RigSkeleton, bmap: BoneMap | None = None, lock: boo
     glob, pos = retarget_tree(v_rot, v_pos, eye, rig.heads, np.arange(n_b), rig.heads, rig.parents, aims, 1.0,
                               range(n_b))
     if lock and not in_place and clip.num_frames > 1:
-        # the toes planted like the paws: a carried lock's one-frame plants, easing and re-planting after 0.3 bl
-        settings = {} if clip.contacts is None else dict(min_run=1, ease=True, reach=0.3 * kirin.body_length())
+        # the toes planted like the paws: with a carried lock's settings and re-planting distance
+        from .footlock import CARRIED_OFFSETS, REACH
+        settings = {} if clip.contacts is None else dict(CARRIED_OFFSETS, reach=REACH * kirin.body_length())
         glob, pos = _plant_toes(glob, pos, rig, bmap, contacts, **settings)
     if clip.contacts is not None:         # reported (foot_slip) where the result's paws are down, not where the
         from .features import foot_contacts           # network said so (a lock re-plants a paw it carried too far)
