@@ -3,6 +3,8 @@
 * End to end on a ~100k-vertex mesh (the template under a preset, Loop-subdivided, posed, written as GLB): Blender
   import → arrays → sample → fit → weights → armature → vertex groups → modifier, with a breakdown. Target < 10 s.
 * kNN skin transfer for 1M points (the paper's formula, and the clean mode). Target < 3 s.
+* The GLB export of that mesh, the skin written by :mod:`kirin_core.gltf_skin` against Blender's exporter writing
+  it, as a ratio measured in the same run.
 * Vertex-group writing on the same mesh: the fast path against the naive per-vertex ``VertexGroup.add`` loop, as a
   ratio measured in the same run.
 
@@ -94,6 +96,30 @@ def time_rig_command(model, sizes: tuple[int, ...], folder: Path) -> dict:
     return rows
 
 
+def time_export(obj, arm, folder: Path, repeats: int = 3) -> dict:
+    """The GLB export of the rigged bench mesh with the skin written by :mod:`kirin_core.gltf_skin` against the
+    same export with Blender's exporter writing it (the baseline, same run, alternating; medians)."""
+    from contextlib import contextmanager
+
+    from . import export
+
+    @contextmanager
+    def blenders_skin(objects):
+        yield []
+    ours, theirs = [], []
+    real = export._skins_written_after
+    try:
+        for k in range(repeats):
+            export._skins_written_after = real
+            ours.append(_timed(export.export_glb, folder / "ours.glb", True, [arm, obj])[1])
+            export._skins_written_after = blenders_skin
+            theirs.append(_timed(export.export_glb, folder / "theirs.glb", True, [arm, obj])[1])
+    finally:
+        export._skins_written_after = real
+    o, t = float(np.median(ours)), float(np.median(theirs))
+    return {"numpy_skin_s": o, "blender_skin_s": t, "ratio": o / t}
+
+
 def run(quick: bool = False) -> dict:
     from kirin_core.body.model import load_default_model
     model = load_default_model()
@@ -130,6 +156,7 @@ def run(quick: bool = False) -> dict:
         out["vertex_groups_naive_s"] = t_naive
         out["vertex_groups_speedup"] = t_naive / t_fast
 
+        out["export"] = time_export(obj, arm, Path(tmp))
         out["command"] = time_rig_command(model, (5_000, 50_000) if quick else (5_000, 50_000, 300_000), Path(tmp))
 
     rng = np.random.default_rng(1)
@@ -161,6 +188,9 @@ def cli_bench(args) -> int:
         tgt = f" (target {m['target_s']:.0f} s, ratio {m['ratio_to_target']:.2f})" if m["target_s"] else ""
         print(f"    {m['vertices']:>8,} vertices: {m['command_s']:6.2f} s{tgt}; fit {m['fit_s']:.2f} s "
               f"(target {FIT_TARGET_S} s, ratio {m['fit_ratio_to_target']:.2f})")
+    ex = res["export"]
+    print(f"  GLB export of that mesh: {ex['numpy_skin_s']:.2f} s with the skin written by kirin_core.gltf_skin, "
+          f"{ex['blender_skin_s']:.2f} s with Blender's exporter writing it (ratio {ex['ratio']:.2f})")
     print(f"  kNN transfer, {res['knn_points']:,} points: {res['knn_paper_s']:.2f} s (target 3 s, ratio "
           f"{res['knn_ratio_to_target']:.2f}); 4-influence limit {res['limit_4_influences_s']:.2f} s")
     print(f"  vertex groups: fast {res['vertex_groups_fast_s']:.3f} s vs naive loop {res['vertex_groups_naive_s']:.3f} s "

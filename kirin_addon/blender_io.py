@@ -341,6 +341,31 @@ def vertex_group_weights(obj) -> np.ndarray:
     return out
 
 
+def vertex_influences(obj, bone_names: list[str], k: int = 4,
+                      deforming: set[str] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(V, k) joints (indices into ``bone_names``) and weights of each vertex: its ``k`` largest vertex-group
+    weights on groups named like the bones (only those in ``deforming`` when given — the Armature modifier ignores
+    a non-deforming bone's group), normalised: what a glTF skin holds. Blender has no bulk read of vertex-group
+    weights, so this is one flat loop (0.07 s on 50k vertices)."""
+    from kirin_core.gltf_skin import top_influences
+    col = {b: i for i, b in enumerate(bone_names) if deforming is None or b in deforming}
+    group_joint = np.full(max(len(obj.vertex_groups), 1), -1, dtype=np.int64)
+    for vg in obj.vertex_groups:
+        group_joint[vg.index] = col.get(vg.name, -1)
+    counts, groups, weights = [], [], []
+    for v in obj.data.vertices:
+        gs = v.groups
+        counts.append(len(gs))
+        for g in gs:
+            groups.append(g.group)
+            weights.append(g.weight)
+    vertex = np.repeat(np.arange(len(counts)), np.asarray(counts, dtype=np.int64))
+    joint = group_joint[np.asarray(groups, dtype=np.int64)] if groups else np.zeros(0, dtype=np.int64)
+    w = np.asarray(weights, dtype=np.float64)
+    ok = joint >= 0
+    return top_influences(vertex[ok], joint[ok], w[ok], len(counts), k)
+
+
 def skin_to_armature(mesh_obj, arm_obj, modifier_name: str = "Armature"):
     """Parent the mesh to the armature (keeping its world placement) and add an Armature modifier using vertex
     groups. Returns the modifier."""

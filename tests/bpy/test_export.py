@@ -6,9 +6,11 @@ import sys
 from pathlib import Path
 
 import bpy
+import numpy as np
 import pytest
 
 from kirin_addon import blender_io, export
+from kirin_core.body import rotations as rot
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tools"))
@@ -92,3 +94,60 @@ def test_glb_plays_in_threejs_headless_chromium(glb, tmp_path):
     assert abs(res["duration"] - (glb[1] - 1) / FPS) <= 1 / FPS + 1e-3 and res["tracks"] >= 35   # ±1 frame: the glTF exporter's sampled end
     assert res["moved"] > 1e-3 and res["maxInfluences"] == 4                  # the clip really plays
     assert res["screenshot"] and Path(res["screenshot"]).stat().st_size > 5_000
+
+
+def _skinned_positions(path, pose_seed=0):
+    """Every vertex of the GLB's skinned mesh placed by its own skin under one random pose of five joints."""
+    from kirin_core import gltf
+    g = gltf.load_gltf(path)
+    mesh, skin = g.mesh(0), g.skins[0]
+    rng = np.random.default_rng(pose_seed)
+    local = [n.local_matrix for n in g.nodes]
+    for n in g.nodes:
+        if n.name in ("LLeg1", "RLeg2", "Neck", "Tail3", "Spine2"):
+            a = rng.normal(size=3) * 0.4
+            local[n.index][:3, :3] = local[n.index][:3, :3] @ rot.axis_angle_to_matrix(a)
+    m = g.world_matrices(local)[skin.joints] @ skin.inverse_bind_matrices
+    p = np.c_[mesh.positions, np.ones(len(mesh.positions))]
+    out = sum(mesh.weights[:, k, None] * np.einsum("vij,vj->vi", m[mesh.joints[:, k]], p) for k in range(4))
+    return g, mesh, out[:, :3]
+
+
+def test_numpy_skin_matches_blenders_own_and_leaves_the_scene_as_it_was(shipped_template, tmp_path, monkeypatch):
+    """The skin kirin_core.gltf_skin writes after the export deforms every vertex as the skin Blender's exporter
+    writes (same file otherwise), and the temporary attribute and unset modifier are put back."""
+    from contextlib import contextmanager
+    arm, mesh, _, _ = _animal(shipped_template, seconds=0.5)
+    ours = export.export_glb(tmp_path / "ours.glb", objects=[arm, mesh])
+    assert [m.object for m in mesh.modifiers if m.type == "ARMATURE"] == [arm]
+    assert "_KIRIN_VERTEX" not in mesh.data.attributes
+
+    @contextmanager
+    def blenders_own(objects):
+        yield []
+    monkeypatch.setattr(export, "_skins_written_after", blenders_own)
+    theirs = export.export_glb(tmp_path / "theirs.glb", objects=[arm, mesh])
+    g1, m1, p1 = _skinned_positions(ours)
+    g2, m2, p2 = _skinned_positions(theirs)
+    assert "_KIRIN_VERTEX" not in g1.doc["meshes"][0]["primitives"][0]["attributes"]
+    assert len(g1.skins[0].joints) == len(g2.skins[0].joints) == 35
+    size = np.ptp(p2, 0).max()
+    assert np.abs(m1.positions - m2.positions).max() < 1e-6
+    assert np.abs(p1 - p2).max() < 1e-5 * size
+    assert np.abs(p1 - m1.positions).max() > 0.01 * size           # the pose did move the animal
+    assert g1.nodes[g1.skinned_mesh_node()].parent == -1
+    assert abs(ours.stat().st_size - theirs.stat().st_size) < 0.01 * theirs.stat().st_size
+
+
+def test_a_vertex_without_weights_rides_a_neutral_bone(shipped_template, tmp_path):
+    from kirin_core.gltf_skin import NEUTRAL_BONE
+    arm, mesh, _, _ = _animal(shipped_template, seconds=0.5)
+    for vg in mesh.vertex_groups:
+        vg.remove([0])
+    path = export.export_glb(tmp_path / "n.glb", objects=[arm, mesh])
+    g, m, posed = _skinned_positions(path)
+    names = [g.nodes[j].name for j in g.skins[0].joints]
+    assert names[-1] == NEUTRAL_BONE and len(names) == 36
+    lone = np.flatnonzero(m.joints[:, 0] == 35)
+    assert len(lone) >= 1 and np.allclose(m.weights[lone, 0], 1.0)
+    assert np.abs(posed[lone] - m.positions[lone]).max() < 1e-6      # it stays where it was, as in Blender
