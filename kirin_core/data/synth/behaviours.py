@@ -122,9 +122,11 @@ def behaviour_keys(name: str, duration: float, rng: np.random.Generator, morph) 
         side = "LH" if rng.random() < 0.5 else "RH"
         leg = {"w": 1.0, **SCRATCH_LEG, "abd": SCRATCH_LEG["abd"] * (1 if side == "LH" else -1)}
         yaw = 0.45 if side == "LH" else -0.45
-        k = [(0.3, SIT), (0.42, _merge({f"{side}_{c}": v for c, v in leg.items()},
-                                       {"scratch": 1.0, "neck_yaw": yaw, "neck_roll": 0.3 * np.sign(yaw)})),
-             (0.88, {"scratch": 1.0}),
+        raised = _merge({f"{side}_{c}": v for c, v in leg.items()},
+                        {"scratch": 1.0, "neck_yaw": yaw, "neck_roll": 0.3 * np.sign(yaw)})
+        # the paw stays up for the whole bout (keyed again at its end: an unkeyed channel would ease back down
+        # from the raise onwards, and the paw was on the floor again by 0.6 of the segment)
+        k = [(0.3, SIT), (0.42, raised), (0.88, raised),
              (1.0, _merge({f"{side}_w": 0.0, f"{side}_a0": 0.0, f"{side}_a1": 0.0, f"{side}_a2": 0.0,
                            f"{side}_abd": 0.0}, {"scratch": 0.0, "neck_yaw": 0.0, "neck_roll": 0.0}))]
         facts["side"] = "left" if side == "LH" else "right"
