@@ -104,18 +104,18 @@ def time_export(obj, arm, folder: Path, repeats: int = 3) -> dict:
     from . import export
 
     @contextmanager
-    def blenders_skin(objects):
+    def blenders_skin(objects, skinned):
         yield []
     ours, theirs = [], []
-    real = export._skins_written_after
+    real = export.export_skin.skins_written_after
     try:
         for k in range(repeats):
-            export._skins_written_after = real
+            export.export_skin.skins_written_after = real
             ours.append(_timed(export.export_glb, folder / "ours.glb", True, [arm, obj])[1])
-            export._skins_written_after = blenders_skin
+            export.export_skin.skins_written_after = blenders_skin
             theirs.append(_timed(export.export_glb, folder / "theirs.glb", True, [arm, obj])[1])
     finally:
-        export._skins_written_after = real
+        export.export_skin.skins_written_after = real
     o, t = float(np.median(ours)), float(np.median(theirs))
     return {"numpy_skin_s": o, "blender_skin_s": t, "ratio": o / t}
 

@@ -35,7 +35,7 @@ from kirin_core.body import skeleton as _skeleton
 from kirin_core.errors import KirinError
 from kirin_core.motion import ground_bone as _ground
 
-from . import blender_io
+from . import blender_io, export_skin
 
 
 FORMATS = ("glb", "fbx")
@@ -137,53 +137,6 @@ def _skinned_meshes_at_root(objects):
             m.parent, m.parent_type, m.parent_bone = parent, ptype, pbone
             m.matrix_parent_inverse = pinv
             m.matrix_basis = basis
-
-
-def _numpy_skinnable(mesh, pool) -> bool:
-    """Whether a mesh's skin can be written by :mod:`kirin_core.gltf_skin`: one Armature modifier, on vertex
-    groups alone (no envelopes, no mask group), whose armature is exported too. Anything else keeps Blender's own
-    skin export."""
-    mods = [m for m in mesh.modifiers if m.type == "ARMATURE"]
-    if len(mods) != 1:
-        return False
-    m = mods[0]
-    return (m.object is not None and m.object in pool and m.use_vertex_groups and not m.use_bone_envelopes
-            and not m.vertex_group and mesh.parent_type == "OBJECT")
-
-
-@contextmanager
-def _skins_written_after(objects):
-    """glTF: for each skinned mesh it can, exports the mesh unskinned (its Armature modifier's object unset, each
-    exported vertex's Blender index in a temporary ``_KIRIN_VERTEX`` attribute) and yields the
-    :class:`kirin_core.gltf_skin.SkinSpec` list that :func:`kirin_core.gltf_skin.add_skins` turns into the skins
-    afterwards — Blender's exporter builds skin data in a Python loop per exported vertex (7 of 8.6 s at 300k
-    vertices, issue 18 §5). Everything is put back afterwards."""
-    from kirin_core.gltf_skin import VERTEX_ATTRIBUTE, SkinSpec
-    pool = set(objects) if objects is not None else set(bpy.context.view_layer.objects)
-    specs, undo = [], []
-    try:
-        for mesh in _skinned(objects):
-            if not _numpy_skinnable(mesh, pool):
-                continue
-            mod = next(m for m in mesh.modifiers if m.type == "ARMATURE")
-            arm = mod.object
-            names = [b.name for b in arm.data.bones]          # every bone a joint, as Blender's exporter does
-            joints, weights = blender_io.vertex_influences(
-                mesh, names, deforming={b.name for b in arm.data.bones if b.use_deform})
-            if VERTEX_ATTRIBUTE in mesh.data.attributes:
-                mesh.data.attributes.remove(mesh.data.attributes[VERTEX_ATTRIBUTE])
-            attr = mesh.data.attributes.new(VERTEX_ATTRIBUTE, "INT", "POINT")
-            attr.data.foreach_set("value", np.arange(len(mesh.data.vertices), dtype=np.int32))
-            undo.append((mesh, mod, arm))
-            mod.object = None
-            specs.append(SkinSpec(mesh.name, arm.name, names, joints, weights))
-        yield specs
-    finally:
-        for mesh, mod, arm in reversed(undo):
-            mod.object = arm
-            a = mesh.data.attributes.get(VERTEX_ATTRIBUTE)
-            if a is not None:
-                mesh.data.attributes.remove(a)
 
 
 def _takes_by_armature(objects) -> dict:
@@ -522,7 +475,7 @@ def export_glb(path: Path, overwrite: bool = False, objects=None, engine: str | 
     takes = _takes_by_armature(objects)
     with _fileio.atomic_path(path, overwrite=overwrite) as tmp, _selection(objects), _engine_names(preset, objects), \
             _skinned_meshes_at_root(objects), _ground_bone(ground, takes), _bone_names(bone_names, takes) as renamed, \
-            _skins_written_after(objects) as skins:
+            export_skin.skins_written_after(objects, _skinned(objects)) as skins:
         settings = dict(
             filepath=str(tmp), export_format="GLB", use_selection=objects is not None,
             export_yup=True, export_apply=False, export_skins=True, export_influence_nb=4,

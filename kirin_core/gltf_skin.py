@@ -1,7 +1,7 @@
 """Adding skins to a GLB after the fact: JOINTS_0/WEIGHTS_0, inverse bind matrices and the skin, written with numpy.
 
 Why: Blender's glTF exporter builds each exported vertex's joints and weights in a Python loop over the vertices
-(``primitive_extract``), which was 7 of the 8.6 s `kirin rig` spent exporting a 300k-vertex animal (issue 18 §5).
+(``primitive_extract``): `kirin rig` exported a 300k-vertex animal in 4.6 s with it and 2.8 s without (issue 18 §5).
 The add-on's export (:func:`kirin_addon.export.export_glb`) therefore exports the armature and the mesh *without*
 the skin, the mesh carrying each exported vertex's Blender vertex index as a temporary attribute, and this module
 adds the skin from the Blender vertices' (V, 4) joints and weights — the same four largest influences, normalised,

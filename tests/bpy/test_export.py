@@ -123,9 +123,9 @@ def test_numpy_skin_matches_blenders_own_and_leaves_the_scene_as_it_was(shipped_
     assert "_KIRIN_VERTEX" not in mesh.data.attributes
 
     @contextmanager
-    def blenders_own(objects):
+    def blenders_own(objects, skinned):
         yield []
-    monkeypatch.setattr(export, "_skins_written_after", blenders_own)
+    monkeypatch.setattr(export.export_skin, "skins_written_after", blenders_own)
     theirs = export.export_glb(tmp_path / "theirs.glb", objects=[arm, mesh])
     g1, m1, p1 = _skinned_positions(ours)
     g2, m2, p2 = _skinned_positions(theirs)
