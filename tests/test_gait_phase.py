@@ -59,6 +59,19 @@ def test_stride_model_fits_and_drives_the_clock():
     assert ph[0] == pytest.approx(0.3) and np.all(fl[:19] == 0) and np.all(fl[21:] == 1)
     step = np.mod(np.diff(ph[30:]), 1.0)
     np.testing.assert_allclose(step, m.frequency(np.array([v]), 0.5)[0] / 20.0, rtol=1e-9)
+    # an individual's stride rate scales the advance; each variation of a seed draws its own, as the data's
+    # animals do (the synthesiser's Individual draws from the same law)
+    ph2, _ = predicted_clock(sp, 0.5, 0.3, m, 20.0, smooth_s=0.05, rate=1.1)
+    np.testing.assert_allclose(np.mod(np.diff(ph2[30:]), 1.0), 1.1 * step, rtol=1e-9)
+    from kirin_core.data.synth.individual import Individual
+    from kirin_core.diffusion.sampler import draw_stride_rates
+    from kirin_core.motion.gait_phase import STRIDE_RATE_RANGE, STRIDE_RATE_SD
+    rates = draw_stride_rates(3, 400)
+    assert np.array_equal(rates, draw_stride_rates(3, 400)) and not np.array_equal(rates, draw_stride_rates(4, 400))
+    assert STRIDE_RATE_RANGE[0] <= rates.min() and rates.max() <= STRIDE_RATE_RANGE[1]
+    assert abs(rates.std() - STRIDE_RATE_SD) < 0.01
+    synth = np.array([Individual.draw(s).stride_rate for s in range(400)])
+    assert abs(synth.std() - rates.std()) < 0.01
     from kirin_core.errors import KirinError
     with pytest.raises(KirinError):
         StrideModel.from_dict({"log_froude": [0.0]})

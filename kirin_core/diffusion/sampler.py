@@ -23,7 +23,7 @@ import numpy as np
 from ..errors import KirinError
 from ..motion.events import FlightPrior, flight_signal
 from ..motion.features import FEATURE_DIM, SLICES, FeatureStats
-from ..motion.gait_phase import StrideModel, front_leg_length, phase_features, predicted_clock
+from ..motion.gait_phase import StrideModel, draw_stride_rate, front_leg_length, phase_features, predicted_clock
 from ..motion.generated import FPS
 from ..motion.stays import StayPrior, stay_projection
 from ..motion.turns import TurnPrior, turn_projection
@@ -36,6 +36,7 @@ PHASE_STREAM = 0x9A5E
 FLIGHT_STREAM = 0xF1E7
 TURN_STREAM = 0x7043
 STAY_STREAM = 0x57A7
+RATE_STREAM = 0x5721
 # The text-conditioned priors a denoiser's json may carry for the sampler (key → kind), each optional.
 SAMPLING_PRIORS = {"turn_prior": TurnPrior, "stay_prior": StayPrior}
 # Guidance towards a drawn jump: x̂0 += w·(G(c, clock) − G(c, no clock)) for the variations whose clock has a jump
@@ -96,6 +97,15 @@ def draw_phases(seed: int, k: int) -> np.ndarray:
     return np.random.default_rng([int(seed), PHASE_STREAM]).random(int(k))
 
 
+def draw_stride_rates(seed: int, k: int) -> np.ndarray:
+    """Each of K variations' stride rate (× the data's stride frequency at its speed), drawn as the synthesiser
+    draws an individual's (:func:`kirin_core.motion.gait_phase.draw_stride_rate`) on its own stream of the seed:
+    without it every seed of a prompt strode at one frequency (realism: CV 0.005–0.02 across seeds; real
+    individuals of one species differ, Heglund & Taylor 1988)."""
+    rng = np.random.default_rng([int(seed), RATE_STREAM])
+    return np.array([draw_stride_rate(rng) for _ in range(int(k))])
+
+
 def pooled_text(cond: Conditions) -> np.ndarray | None:
     """The mean of the prompt's real token features (the flight prior's input), None without text."""
     if cond.z_text is None or cond.text_mask is None or float(np.max(cond.text_mask)) <= 0:
@@ -145,8 +155,10 @@ class _Clock:
     """The sampling-time gait clock of K variations, re-derived after every step from the speed and leg length of
     the current x̂0 (:func:`kirin_core.motion.gait_phase.predicted_clock`); no clock before the first step."""
 
-    def __init__(self, model: StrideModel, stats: FeatureStats, phase0: np.ndarray, frames: int):
+    def __init__(self, model: StrideModel, stats: FeatureStats, phase0: np.ndarray, frames: int,
+                 rates: np.ndarray | None = None):
         self.model, self.stats, self.phase0 = model, stats, phase0
+        self.rates = np.ones(len(phase0)) if rates is None else np.asarray(rates, np.float64)
         self.phases = np.zeros((len(phase0), frames))
         self.flags = np.zeros((len(phase0), frames))
 
@@ -159,7 +171,8 @@ class _Clock:
         pos = f[:, :, SLICES["joint_positions"]]
         for i in range(len(f)):
             leg = front_leg_length(pos[i].reshape(len(pos[i]), -1, 3))
-            self.phases[i], self.flags[i] = predicted_clock(speed[i], leg, float(self.phase0[i]), self.model, FPS)
+            self.phases[i], self.flags[i] = predicted_clock(speed[i], leg, float(self.phase0[i]), self.model, FPS,
+                                                            rate=float(self.rates[i]))
 
 
 def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames: int, seed: int = 0,
@@ -195,7 +208,7 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
     if getattr(step, "takes_phase", False):
         if getattr(step, "gait_clock", None) is None:
             raise KirinError("The denoiser takes a gait clock but comes without the stride model that drives it.")
-        clock = _Clock(step.gait_clock, stats, draw_phases(seed, k), frames)
+        clock = _Clock(step.gait_clock, stats, draw_phases(seed, k), frames, draw_stride_rates(seed, k))
     flight, jumpers = None, np.zeros(0, np.int64)
     if getattr(step, "takes_flight", False):
         if getattr(step, "flight_prior", None) is None:
@@ -254,5 +267,6 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
 
 
 __all__ = ["Conditions", "FLIGHT_GUIDANCE", "FLIGHT_GUIDANCE_FROM", "FLIGHT_STREAM", "MAX_SECONDS", "PHASE_STREAM",
-           "SAMPLING_PRIORS", "STAY_STREAM", "TURN_STREAM", "StepFn", "clock_feed", "draw_phases", "flight_feed",
+           "RATE_STREAM", "SAMPLING_PRIORS", "STAY_STREAM", "TURN_STREAM", "StepFn", "clock_feed", "draw_phases",
+           "draw_stride_rates", "flight_feed",
            "guided_batch", "pooled_text", "prior_projection", "sample_features"]

@@ -151,19 +151,33 @@ def clip_strides(features: np.ndarray, fps: float, contact_index: int, velocity_
     return np.asarray(out, np.float64).reshape(-1, 3)
 
 
+# Individuals of one species differ in stride frequency at the same speed (Heglund & Taylor 1988): the synthesiser
+# draws each animal's rate from this (kirin_core.data.synth.individual), and sampling draws each variation's.
+STRIDE_RATE_SD = 0.05
+STRIDE_RATE_RANGE = (0.88, 1.12)
+
+
+def draw_stride_rate(rng: np.random.Generator) -> float:
+    """One individual's stride rate (× the species' frequency at a speed): normal, SD :data:`STRIDE_RATE_SD`,
+    clipped to :data:`STRIDE_RATE_RANGE`."""
+    return float(np.clip(rng.normal(1.0, STRIDE_RATE_SD), *STRIDE_RATE_RANGE))
+
+
 def predicted_clock(speed: np.ndarray, leg: float, phase0: float, model: StrideModel, fps: float,
-                    smooth_s: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+                    smooth_s: float = 0.5, rate: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """The sampling-time clock: (T,) phases (cycles) starting at ``phase0`` and advanced by the stride frequency of the
-    (smoothed) forward speed, and (T,) flags (1 where the animal moves fast enough to be in a gait)."""
+    (smoothed) forward speed times the individual's ``rate``, and (T,) flags (1 where the animal moves fast enough to
+    be in a gait)."""
     v = np.asarray(speed, np.float64)
     k = max(int(round(smooth_s * fps)), 1)
     if len(v) > k:
         pad = np.pad(v, (k // 2, k - 1 - k // 2), mode="edge")
         v = np.convolve(pad, np.ones(k) / k, mode="valid")
-    freq = model.frequency(v, leg)
+    freq = model.frequency(v, leg) * float(rate)
     phase = phase0 + np.concatenate([[0.0], np.cumsum(freq[:-1]) / fps])
     return np.mod(phase, 1.0), model.moving(v, leg).astype(np.float64)
 
 
-__all__ = ["FRONT_LEG", "MAX_STRIDE_S", "MIN_STRIDE_S", "StrideModel", "clip_strides", "front_leg_length",
-           "phase_clock", "phase_features", "predicted_clock", "touchdowns"]
+__all__ = ["FRONT_LEG", "MAX_STRIDE_S", "MIN_STRIDE_S", "STRIDE_RATE_RANGE", "STRIDE_RATE_SD", "StrideModel",
+           "clip_strides", "draw_stride_rate", "front_leg_length", "phase_clock", "phase_features", "predicted_clock",
+           "touchdowns"]

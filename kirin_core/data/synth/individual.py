@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...motion.gait_phase import draw_stride_rate
+
 FLEXIBLE = frozenset({"dog", "wolf", "fox", "husky", "shiba_inu", "cat", "cougar", "leopard", "panther", "tiger",
                       "racoon", "rabbit", "bear"})
 STIFF = frozenset({"horse", "zebra", "deer", "moose", "cow", "goat", "sheep", "pig", "boar", "alpaca", "elephant",
@@ -47,7 +49,7 @@ class Individual:
     @classmethod
     def draw(cls, seed: int) -> "Individual":
         rng = np.random.default_rng([int(seed) & 0x7FFFFFFF, 0x1D1])
-        return cls(stride_rate=float(np.clip(rng.normal(1.0, 0.05), 0.88, 1.12)),
+        return cls(stride_rate=draw_stride_rate(rng),
                    spine=float(rng.uniform(0.85, 1.15)), nod=float(rng.uniform(0.8, 1.2)),
                    tail=float(rng.uniform(0.8, 1.25)), tail_phase=float(rng.uniform(-0.4, 0.4)))
 
