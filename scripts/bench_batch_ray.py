@@ -1,9 +1,12 @@
 """Batch on Ray against the local --workers 2, same machine, same 20 jobs (issue 19 §3 target: within 10 %).
 
-    python scripts/bench_batch_ray.py [--jobs 20]
+    python scripts/bench_batch_ray.py [--jobs 20] [--workload retarget|generate]
 
-Starts a local Ray cluster (``ray start --head``, 2 CPUs), runs the jobs (template dog + a 1 s walk → GLB) both ways
-into fresh folders, alternating which goes first, and prints the wall times and their ratio."""
+Starts a local Ray cluster (``ray start --head``, 2 CPUs), runs the jobs both ways into fresh folders, alternating
+which goes first, and prints the wall times and their ratio. Workloads: ``retarget`` (the default: template dog + a
+1 s walk clip → GLB, about 0.15 s of work a job, so Ray's fixed cost of about a second shows whole) and ``generate``
+(template dog + a prompt, 4 s generated with the shipped denoiser, baked and exported → GLB: what a TD's batch
+runs)."""
 from __future__ import annotations
 
 import argparse
@@ -23,6 +26,7 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--jobs", type=int, default=20)
     ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--workload", choices=("retarget", "generate"), default="retarget")
     a = ap.parse_args()
     from kirin_addon import batch_ray
     from kirin_core.body.model import load_default_model
@@ -33,8 +37,12 @@ def main() -> int:
     j = m.rest_joints(m.preset("dog"))
     r, t = walk_cycle(j, 1.0, 20)
     MotionClip.from_matrices(20, r, t, j, name="walk").save(tmp / "walk.npz")
-    (tmp / "jobs.jsonl").write_text("".join(json.dumps({"id": f"dog{i}", "preset": "dog", "motions": ["walk.npz"]})
-                                            + "\n" for i in range(a.jobs)))
+    prompts = ("A dog trots forward.", "A dog walks, then sits down.", "A dog gallops and turns left.",
+               "A dog wags its tail.")
+    job = ((lambda i: {"id": f"dog{i}", "preset": "dog", "motions": ["walk.npz"]}) if a.workload == "retarget" else
+           (lambda i: {"id": f"dog{i}", "preset": "dog", "prompts": [prompts[i % len(prompts)]], "seconds": 4,
+                       "seed": i}))
+    (tmp / "jobs.jsonl").write_text("".join(json.dumps(job(i)) + "\n" for i in range(a.jobs)))
     env = dict(os.environ, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1", RAY_AUTH_MODE="disabled")
     os.environ["RAY_AUTH_MODE"] = "disabled"
     address = batch_ray.start_local_cluster(cpus=2, port=6393)
@@ -55,7 +63,7 @@ def main() -> int:
     loc, ray = min(times["local --workers 2"]), min(times["ray (2 CPUs)"])
     for name, ts in times.items():
         print(f"{name:20s} {', '.join(f'{x:.1f}' for x in ts)} s (best {min(ts):.1f} s)")
-    print(f"ray / local = {ray / loc:.2f} (target ≤ 1.10), {a.jobs} jobs")
+    print(f"ray / local = {ray / loc:.2f} (target ≤ 1.10), {a.jobs} {a.workload} jobs")
     return 0
 
 
