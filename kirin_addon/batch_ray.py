@@ -77,11 +77,13 @@ def connect(address: str, JobError=RuntimeError):
             from None
     if ray.is_initialized():
         return ray
-    # the nodes' task workers import this module: they get this checkout / extension on their path
-    here = str(Path(__file__).resolve().parents[1])
-    kwargs = dict(include_dashboard=False, log_to_driver=False, ignore_reinit_error=True, configure_logging=False,
-                  runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(
-                      p for p in (here, os.environ.get("PYTHONPATH", "")) if p)}})
+    # The task (run_share, stdlib only) travels by value, so the nodes' Ray workers need neither Kirin on their
+    # path nor a runtime environment of their own: a task runs on the workers the cluster keeps started (with a
+    # runtime_env carrying PYTHONPATH every batch waited for fresh ones; the worker process it starts gets its
+    # PYTHONPATH from run_share's env).
+    import ray.cloudpickle
+    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    kwargs = dict(include_dashboard=False, log_to_driver=False, ignore_reinit_error=True, configure_logging=False)
     if address not in ("auto", "local"):
         host, _, port = address.rpartition(":")
         if not host or not port.isdigit():
