@@ -16,6 +16,7 @@ import numpy as np
 from kirin_core.body import bone_frames as _bf
 from kirin_core.body import skeleton as _sk
 from kirin_core.errors import KirinError
+from kirin_core.gltf_skin import top_influences
 from kirin_core.motion import resample as _resample
 
 
@@ -347,7 +348,6 @@ def vertex_influences(obj, bone_names: list[str], k: int = 4,
     weights on groups named like the bones (only those in ``deforming`` when given — the Armature modifier ignores
     a non-deforming bone's group), normalised: what a glTF skin holds. Blender has no bulk read of vertex-group
     weights, so this is one flat loop (0.07 s on 50k vertices)."""
-    from kirin_core.gltf_skin import top_influences
     col = {b: i for i, b in enumerate(bone_names) if deforming is None or b in deforming}
     group_joint = np.full(max(len(obj.vertex_groups), 1), -1, dtype=np.int64)
     for vg in obj.vertex_groups:

@@ -32,6 +32,7 @@ import numpy as np
 
 from kirin_core import fileio as _fileio
 from kirin_core.body import skeleton as _skeleton
+from kirin_core import gltf_skin as _gltf_skin
 from kirin_core.errors import KirinError
 from kirin_core.motion import ground_bone as _ground
 
@@ -487,8 +488,7 @@ def export_glb(path: Path, overwrite: bool = False, objects=None, engine: str | 
         if not tmp.exists() or tmp.stat().st_size == 0:
             raise KirinError(f"The glTF exporter wrote nothing for {path}.")
         if skins:
-            from kirin_core.gltf_skin import add_skins
-            add_skins(tmp, skins)
+            _gltf_skin.add_skins(tmp, skins)
     write_bone_map(path, renamed, overwrite=True)
     return path
 

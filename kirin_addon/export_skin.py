@@ -12,6 +12,8 @@ from contextlib import contextmanager
 import bpy
 import numpy as np
 
+from kirin_core.gltf_skin import VERTEX_ATTRIBUTE, SkinSpec
+
 from . import blender_io
 
 
@@ -34,7 +36,6 @@ def skins_written_after(objects, skinned: list):
     :class:`kirin_core.gltf_skin.SkinSpec` list that :func:`kirin_core.gltf_skin.add_skins` turns into the skins
     afterwards — Blender's exporter builds skin data in a Python loop per exported vertex (issue 18 §5: `kirin rig`
     on a 300k-vertex mesh exported in 4.6 s with it, 2.8 s without). Everything is put back afterwards."""
-    from kirin_core.gltf_skin import VERTEX_ATTRIBUTE, SkinSpec
     pool = set(objects) if objects is not None else set(bpy.context.view_layer.objects)
     specs, undo = [], []
     try:

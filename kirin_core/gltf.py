@@ -1,4 +1,5 @@
-"""A small bpy-free glTF 2.0 / GLB reader (numpy only): the one glTF reader of Kirin.
+"""A small bpy-free glTF 2.0 / GLB reader (numpy only): the one glTF reader of Kirin, and the GLB container's writer
+(:func:`write_glb`, for :mod:`kirin_core.gltf_skin`'s rewrite of an exported file).
 
 It reads what Kirin needs from rigged, animated assets — the node hierarchy (TRS or matrix) with world matrices,
 meshes (positions, normals, indices, ``JOINTS_0``/``WEIGHTS_0``; primitives merged, optionally welded at seams),
@@ -408,6 +409,32 @@ def _parse_json(raw: bytes, where: str) -> dict:
     if required:
         raise KirinError(f"{where} requires the glTF extension(s) {', '.join(sorted(required))}, which Kirin cannot read.")
     return doc
+
+
+def read_glb(path: str | os.PathLike) -> tuple[dict, bytes]:
+    """A GLB's JSON document and its binary chunk (one sentence if it is not a usable GLB)."""
+    doc, buffers = _parse_glb(read_bytes(path, "glTF"), str(path))
+    return doc, buffers[0]
+
+
+def write_glb(path: str | os.PathLike, doc: dict, parts: list[bytes]) -> None:
+    """Write a GLB from a JSON document and its binary buffer given as consecutive pieces (written one after the
+    other, not joined: at 300k vertices the buffer is ~90 MB); both chunks padded to 4 bytes."""
+    raw = json.dumps(doc, separators=(",", ":")).encode("utf-8")
+    raw += b" " * (-len(raw) % 4)
+    size = sum(len(p) for p in parts)
+    pad = b"\0" * (-size % 4)
+    size += len(pad)
+    total = 12 + 8 + len(raw) + (8 + size if size else 0)
+    with open(path, "wb") as f:
+        f.write(struct.pack("<4sII", b"glTF", 2, total))
+        f.write(struct.pack("<I4s", len(raw), b"JSON"))
+        f.write(raw)
+        if size:
+            f.write(struct.pack("<I4s", size, b"BIN\x00"))
+            for p in parts:
+                f.write(p)
+            f.write(pad)
 
 
 def load_gltf(path: str | os.PathLike) -> GLTF:

@@ -24,8 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import KirinError
-from .gltf import GLTF, _parse_glb
-from .fileio import read_bytes
+from .gltf import GLTF, read_glb, write_glb
 
 VERTEX_ATTRIBUTE = "_KIRIN_VERTEX"
 NEUTRAL_BONE = "neutral_bone"
@@ -65,32 +64,6 @@ def top_influences(vertex: np.ndarray, joint: np.ndarray, weight: np.ndarray, n_
     total = weights.sum(1, keepdims=True)
     np.divide(weights, total, out=weights, where=total > 0)
     return joints, weights
-
-
-def read_glb(path: str | Path) -> tuple[dict, bytes]:
-    """A GLB's JSON document and its binary chunk."""
-    doc, buffers = _parse_glb(read_bytes(path, "glTF"), str(path))
-    return doc, buffers[0]
-
-
-def write_glb(path: str | Path, doc: dict, parts: list[bytes]) -> None:
-    """Write a GLB from a JSON document and its binary buffer given as consecutive pieces (written one after the
-    other, not joined: at 300k vertices the buffer is ~90 MB); both chunks padded to 4 bytes."""
-    raw = json.dumps(doc, separators=(",", ":")).encode("utf-8")
-    raw += b" " * (-len(raw) % 4)
-    size = sum(len(p) for p in parts)
-    pad = b"\0" * (-size % 4)
-    size += len(pad)
-    total = 12 + 8 + len(raw) + (8 + size if size else 0)
-    with open(path, "wb") as f:
-        f.write(struct.pack("<4sII", b"glTF", 2, total))
-        f.write(struct.pack("<I4s", len(raw), b"JSON"))
-        f.write(raw)
-        if size:
-            f.write(struct.pack("<I4s", size, b"BIN\x00"))
-            for p in parts:
-                f.write(p)
-            f.write(pad)
 
 
 class _Builder:
@@ -291,4 +264,4 @@ def add_skins(path: str | Path, skins: list[SkinSpec], drop_prefix: str = "_") -
     write_glb(path, doc, b.finish())
 
 
-__all__ = ["NEUTRAL_BONE", "VERTEX_ATTRIBUTE", "SkinSpec", "add_skins", "read_glb", "top_influences", "write_glb"]
+__all__ = ["NEUTRAL_BONE", "VERTEX_ATTRIBUTE", "SkinSpec", "add_skins", "top_influences"]
