@@ -62,6 +62,29 @@ def test_segments_join_into_one_motion_longer_than_a_window(gen):
         D.sequence_features(gen, [("A dog walks.", 4.0), ("A dog trots.", 9.5)], say=QUIET)
 
 
+def test_a_sequences_windows_keep_each_animals_stride_rate(gen):
+    """Each window after the first draws new noise (its own seed) but the first window's stride rates, so an animal
+    trotting across a join keeps its rate; the rate does change the motion."""
+    class Spy:
+        def __init__(self, g):
+            self.g, self.seen = g, []
+
+        def conditions(self, *a, **k):
+            return self.g.conditions(*a, **k)
+
+        def features(self, *a, **k):
+            self.seen.append((k["seed"], k.get("rate_seed")))
+            return self.g.features(*a, **k)
+    spy = Spy(gen)
+    D.sequence_features(spy, [("A dog trots forward.", 2.0)] * 3, seed=5, say=QUIET, steps=4)
+    seeds, rates = zip(*spy.seen)
+    assert len(set(seeds)) == 3 and rates == (None, 5, 5)
+    cond = gen.conditions("A dog trots forward.", None, QUIET)
+    a = gen.features(cond, 2.0, seed=1, steps=4)
+    assert np.array_equal(a, gen.features(cond, 2.0, seed=1, steps=4, rate_seed=1))
+    assert not np.allclose(a, gen.features(cond, 2.0, seed=1, steps=4, rate_seed=2))
+
+
 def test_root_follows_the_path_and_faces_along_it(gen):
     u = np.linspace(0, 1, 30)
     pts = np.stack([2.0 * np.sin(np.pi * u), 6.0 * u], 1)          # a wide arc to the side, 6 m ahead

@@ -99,8 +99,9 @@ def sequence_features(gen, segments: Sequence[tuple[str, float]], seed: int = 0,
             frames = own + ov
             known = np.zeros((k, frames, FEATURE_DIM))
             known[:, :ov] = out[:, -ov:]
+            # a new seed per window, the first window's stride rates (each animal keeps its own across the joins)
             f = _sample(gen, prompt, image, frames, (seed + 7919 * i) % 2 ** 32, known, join_mask(frames, ov), guidance,
-                        say, variations=k, free_priors=True, **sample_kw)
+                        say, variations=k, free_priors=True, rate_seed=int(seed), **sample_kw)
             out = np.concatenate([out[:, :-ov], f], 1)
     return out[0] if variations is None else out
 

@@ -60,14 +60,16 @@ class Generator:
                  variations: int = 1, steps: int | None = None, method: str | None = None,
                  flight_guidance: float | None = None,
                  progress: Callable[[int, int], None] | None = None, known: np.ndarray | None = None,
-                 known_mask: np.ndarray | None = None, project=None, free_priors: bool = False) -> np.ndarray:
+                 known_mask: np.ndarray | None = None, project=None, free_priors: bool = False,
+                 rate_seed: int | None = None) -> np.ndarray:
         """(K, T, D) sampled features; ``progress(step, steps)`` after every denoising step; ``known`` /
-        ``known_mask`` inpaint, ``project`` constrains and ``free_priors`` keeps the sampling priors on the frames
-        not held (see :func:`kirin_core.diffusion.sampler.sample_features`)."""
+        ``known_mask`` inpaint, ``project`` constrains, ``free_priors`` keeps the sampling priors on the frames
+        not held and ``rate_seed`` draws the stride rates (see :func:`kirin_core.diffusion.sampler.sample_features`)."""
         frames = max(int(round(seconds * FPS)), 2)
         return self.denoiser.sample(cond, frames, seed=seed, guidance=guidance, variations=variations, steps=steps,
                                     method=method, flight_guidance=flight_guidance, progress=progress, known=known,
-                                    known_mask=known_mask, project=project, free_priors=free_priors)
+                                    known_mask=known_mask, project=project, free_priors=free_priors,
+                                    rate_seed=rate_seed)
 
     def clips(self, features: np.ndarray, skeleton: str | np.ndarray | None = "generated",
               prompt: str = "", lock: bool = True,

@@ -117,8 +117,10 @@ class OnnxDenoiser:
     def sample(self, cond: Conditions, frames: int, seed: int = 0, guidance: float | None = None,
                variations: int = 1, steps: int | None = None, method: str | None = None,
                progress=None, flight_guidance: float | None = None, known: np.ndarray | None = None,
-               known_mask: np.ndarray | None = None, project=None, free_priors: bool = False) -> np.ndarray:
-        """(K, T, D) denormalised features (``free_priors``: :func:`~kirin_core.diffusion.sampler.sample_features`);
+               known_mask: np.ndarray | None = None, project=None, free_priors: bool = False,
+               rate_seed: int | None = None) -> np.ndarray:
+        """(K, T, D) denormalised features (``free_priors``, ``rate_seed``:
+        :func:`~kirin_core.diffusion.sampler.sample_features`);
         guidance, flight guidance, steps and method default to the ones the
         model's json records (its ``guidance``, ``flight_guidance``, ``schedule.sample_steps``,
         ``schedule.method``; :data:`~kirin_core.diffusion.sampler.FLIGHT_GUIDANCE` where it records none); the
@@ -133,7 +135,7 @@ class OnnxDenoiser:
                                train_steps=int(sch["train_steps"]), method=method, schedule=sch.get("kind", "cosine"),
                                progress=progress, flight_guidance=flight_guidance, known=known,
                                known_mask=known_mask, project=project, free_priors=free_priors,
-                               guidance_rescale=float(self.meta.get("guidance_rescale", 0.0)))
+                               guidance_rescale=float(self.meta.get("guidance_rescale", 0.0)), rate_seed=rate_seed)
 
 
 def load_model(path: str | os.PathLike | None = None, threads: int | None = None, spin: bool = True) -> OnnxDenoiser:

@@ -182,7 +182,8 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
                     flight_guidance: float = FLIGHT_GUIDANCE, known: np.ndarray | None = None,
                     known_mask: np.ndarray | None = None,
                     project: Callable[[np.ndarray], np.ndarray] | None = None,
-                    guidance_rescale: float = 0.0, free_priors: bool = False) -> np.ndarray:
+                    guidance_rescale: float = 0.0, free_priors: bool = False,
+                    rate_seed: int | None = None) -> np.ndarray:
     """(K, T, D) denormalised float64 features. ``step(feed) → x̂0`` is the ONNX session or the torch model. Rows of
     each call: K conditional, K unconditional, then (flight clock, ``flight_guidance`` > 0, the noisier steps
     t ≥ FLIGHT_GUIDANCE_FROM·T) one conditional row without the clock for each variation that drew a jump.
@@ -195,7 +196,9 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
     applied to every step's x̂0 after the hold, and to the result. Without either, the denoiser's sampling priors
     (a turn's angle, staying in place) give the projection (:func:`prior_projection`); with ``known`` and
     ``free_priors`` (a sequence window after the first) they give it over the frames whose root yaw is not held
-    (mask < 0.5), so a window's own prompt turns as much as its words say."""
+    (mask < 0.5), so a window's own prompt turns as much as its words say. ``rate_seed`` (default ``seed``) draws
+    the variations' stride rates (:func:`draw_stride_rates`): a sequence's windows pass their first window's seed so
+    that each animal keeps its rate across the joins."""
     check_guidance(guidance)                  # the request's rules (kirin_core.request), for direct callers too
     if not 0.0 <= float(guidance_rescale) <= 1.0:
         raise KirinError(f"The guidance rescale must be from 0 to 1; got {guidance_rescale}.")
@@ -208,7 +211,8 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
     if getattr(step, "takes_phase", False):
         if getattr(step, "gait_clock", None) is None:
             raise KirinError("The denoiser takes a gait clock but comes without the stride model that drives it.")
-        clock = _Clock(step.gait_clock, stats, draw_phases(seed, k), frames, draw_stride_rates(seed, k))
+        clock = _Clock(step.gait_clock, stats, draw_phases(seed, k), frames,
+                       draw_stride_rates(seed if rate_seed is None else rate_seed, k))
     flight, jumpers = None, np.zeros(0, np.int64)
     if getattr(step, "takes_flight", False):
         if getattr(step, "flight_prior", None) is None:
