@@ -17,7 +17,6 @@ binary chunk is rebuilt without the bytes nothing refers to any more.
 from __future__ import annotations
 
 import json
-import struct
 from dataclasses import dataclass
 from pathlib import Path
 
