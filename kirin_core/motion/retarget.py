@@ -24,6 +24,8 @@ from ..body.skeleton import JOINT_INDEX, JOINT_NAMES, MAIN_CHILD, NUM_JOINTS, PA
 from ..errors import KirinError
 from .bone_map import (LEG_JOINTS, BoneMap, RigSkeleton, auto_bone_map, bone_aims, bone_drivers, check_covers_legs,
                        rest_joints_from_rig, topological_order)
+from .features import contact_runs, foot_contacts
+from .footlock import CARRIED_OFFSETS, FOOT_IDS, REACH, lock_carried, lock_feet, lock_offsets
 
 # The legs used for the leg-length scale: (hip, foot) of our skeleton.
 LEGS = (("LLeg1", "LFoot"), ("RLeg1", "RFoot"), ("LLegBack1", "LFootBack"), ("RLegBack1", "RFootBack"))
@@ -150,7 +152,6 @@ def lock_contacts(clip, target) -> np.ndarray:
     where it is planted in the source (where the motion was made) or low and slow on the target."""
     if clip.contacts is not None:
         return np.asarray(clip.contacts, bool)
-    from .features import foot_contacts
     said = foot_contacts(clip.joint_positions(), clip.rest_joints, clip.fps) > 0.5
     seen = foot_contacts(target.joint_positions(), target.rest_joints, clip.fps) > 0.5
     return said | seen
@@ -162,7 +163,6 @@ def lock_on(clip, target, scale: float = 1.0):
     :func:`~kirin_core.motion.footlock.lock_carried` — the paw targets moved onto the target as its own paws plus the
     scaled offsets the network put between its paws and its decoded ones, so the target keeps its own stance
     width; otherwise with :func:`lock_contacts` measured from both."""
-    from .footlock import FOOT_IDS, lock_carried, lock_feet
     if clip.contacts is None:
         return lock_feet(target, lock_contacts(clip, target))
     paws = None
@@ -220,13 +220,11 @@ class RigMotion:
 
     def contact_runs(self) -> int:
         """How many paw contacts (runs of at least 2 frames) the take carries."""
-        from .features import contact_runs
         return sum(1 for f in range(4) for a, e in contact_runs(self.contacts[:, f]) if e - a >= 2)
 
     def foot_slip(self, rig: RigSkeleton) -> tuple[float, float]:
         """(mean, max) over contact runs of the paw tips' slip (farthest from the run's mean place), in metres — or
         the rig's units."""
-        from .features import contact_runs
         tips = self.paw_tips(rig)
         slips = [float(np.linalg.norm(tips[a:e, f] - tips[a:e, f].mean(0), axis=1).max())
                  for f in range(4) for a, e in contact_runs(self.contacts[:, f]) if e - a >= 2]
@@ -270,11 +268,10 @@ def clip_onto_rig(clip, rig: RigSkeleton, bmap: BoneMap | None = None, lock: boo
                               range(n_b))
     if lock and not in_place and clip.num_frames > 1:
         # the toes planted like the paws: with a carried lock's settings and re-planting distance
-        from .footlock import CARRIED_OFFSETS, REACH
         settings = {} if clip.contacts is None else dict(CARRIED_OFFSETS, reach=REACH * kirin.body_length())
         glob, pos = _plant_toes(glob, pos, rig, bmap, contacts, **settings)
     if clip.contacts is not None:         # reported (foot_slip) where the result's paws are down, not where the
-        from .features import foot_contacts           # network said so (a lock re-plants a paw it carried too far)
+        # network said so (a lock re-plants a paw it carried too far)
         contacts = foot_contacts(kirin.joint_positions(), rest_k, clip.fps) > 0.5
     return RigMotion(fps=clip.fps, names=list(rig.names), rotations=glob, heads=pos, kirin=kirin, bone_map=bmap,
                      contacts=contacts)
@@ -287,7 +284,6 @@ def _plant_toes(glob: np.ndarray, pos: np.ndarray, rig: RigSkeleton, bmap: BoneM
     the same contacts and fades (:func:`kirin_core.motion.footlock.lock_offsets` with ``settings``, at its rest
     height), by turning the bone at Kirin's paw joint (and what hangs from it) about its head, which Kirin's lock
     has planted."""
-    from .footlock import lock_offsets
     idx = rig.index
     kids: list[list[int]] = [[] for _ in rig.names]
     for i, p in enumerate(rig.parents):
@@ -420,4 +416,5 @@ def bvh_rig(bvh, axis_forward: str = "-Z", axis_up: str = "Y") -> tuple[RigSkele
 
 
 __all__ = ["LEGS", "RigMotion", "bvh_rig", "clip_onto_rig", "clip_onto_skeleton", "hip_to_paw_length",
-           "leg_length_ratio", "lock_contacts", "lock_on", "main_chain_target", "retarget_global_motion", "retarget_tree", "rig_motion_to_clip", "rig_pose_basis"]
+           "leg_length_ratio", "lock_contacts", "lock_on", "main_chain_target", "retarget_global_motion",
+           "retarget_tree", "rig_motion_to_clip", "rig_pose_basis"]
