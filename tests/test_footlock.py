@@ -337,8 +337,7 @@ def test_one_foot_lock_with_the_contacts_the_clip_carries(walk):
 def test_a_sitting_dogs_folded_hind_legs_stay_above_the_floor():
     """The shipped model's "A dog sits down.": reaching the planted hind paws alone left the folded legs' hocks
     2–3 % of a body length under the floor; the leg solve now lifts a knee or hock that is under it, and the hips
-    stay as low as the sit put them. (Under half a percent of a body length is left: 0.22 % on one of these seeds
-    since each variation strides at its own rate; the realism band for anything under the floor is 1 %.)"""
+    stay as low as the sit put them (a hock the damped solve still leaves under the floor gets a second solve)."""
     from pathlib import Path
     from kirin_core.eval.realism import analyse
     from kirin_core.motion.footlock import LEG_CHAINS as CHAINS
@@ -351,5 +350,5 @@ def test_a_sitting_dogs_folded_hind_legs_stay_above_the_floor():
     for f in feats:
         clip = generated_clip(f, lock=True)
         legs = clip.joint_positions()[:, [j for chain in CHAINS for j in chain[1:]]]
-        assert legs[..., 2].min() > -0.005 * clip.body_length()
+        assert legs[..., 2].min() > -0.002 * clip.body_length()
         assert analyse(clip).hip_low < 0.35

@@ -369,9 +369,13 @@ def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int =
     goal[..., 2] = np.maximum(goal[..., 2], lowest)
     rot = _solve_legs(rot, rest, trans, goal, iters=iters, damping=0.05 * bl)
     # 2b. a paw still under the floor (its target out of the leg's reach, e.g. a generated crouch whose paw targets
-    #     lie 0.3 m from paws on legs half that long) is lifted straight up onto it: a near, reachable goal
-    paws = forward_kinematics(rot, rest, trans)[1][:, list(FOOT_IDS)]
-    if (paws[..., 2] < ground - 1e-4).any():
+    #     lie 0.3 m from paws on legs half that long) is lifted straight up onto it: a near, reachable goal; and
+    #     a knee or hock the damped solve left under the floor (a sitting dog's folded hock, 0.2 % bl) gets the
+    #     same second solve, its paw held where it is
+    pos_now = forward_kinematics(rot, rest, trans)[1]
+    paws = pos_now[:, list(FOOT_IDS)]
+    upper = pos_now[:, [j for chain in LEG_CHAINS for j in chain[1:]], 2]
+    if (paws[..., 2] < ground - 1e-4).any() or (upper < -1e-4 * bl).any():
         paws[..., 2] = np.maximum(paws[..., 2], ground)
         rot = _solve_legs(rot, rest, trans, paws, iters=iters, damping=0.05 * bl)
     # 3. the tail above the floor
