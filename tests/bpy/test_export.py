@@ -151,3 +151,32 @@ def test_a_vertex_without_weights_rides_a_neutral_bone(shipped_template, tmp_pat
     lone = np.flatnonzero(m.joints[:, 0] == 35)
     assert len(lone) >= 1 and np.allclose(m.weights[lone, 0], 1.0)
     assert np.abs(posed[lone] - m.positions[lone]).max() < 1e-6      # it stays where it was, as in Blender
+
+
+def test_numpy_skin_on_an_artists_mesh_with_several_materials(tmp_path, monkeypatch):
+    """A mesh the template was not built on in the way users bring them: the Quaternius deer, auto-rigged, seven
+    materials (seven primitives) and vertex colours — the skin written after the export deforms every primitive as
+    Blender's own skin does."""
+    from contextlib import contextmanager
+
+    from kirin_addon import autorig
+    from kirin_addon.import_mesh import import_mesh_file
+    from kirin_core.data.quaternius import data_dir
+    deer = data_dir() / "Deer.glb"
+    if not deer.exists():
+        pytest.skip("the shared Quaternius meshes are not here")
+    obj = import_mesh_file(deer, strip_rig=True, apply_transform=True)
+    arm = autorig.apply_rig(obj, autorig.compute_rig(obj, None, None, "clean"), force=True)
+    ours = export.export_glb(tmp_path / "ours.glb", objects=[arm, obj])
+
+    @contextmanager
+    def blenders_own(objects, skinned):
+        yield []
+    monkeypatch.setattr(export.export_skin, "skins_written_after", blenders_own)
+    theirs = export.export_glb(tmp_path / "theirs.glb", objects=[arm, obj])
+    g1, m1, p1 = _skinned_positions(ours)
+    _, _, p2 = _skinned_positions(theirs)
+    prims = g1.doc["meshes"][0]["primitives"]
+    assert len(prims) >= 2 and all({"JOINTS_0", "WEIGHTS_0"} <= set(p["attributes"]) for p in prims)
+    assert not any(k.startswith("_") for p in prims for k in p["attributes"])
+    assert np.abs(p1 - p2).max() < 1e-5 * np.ptp(p2, 0).max()
