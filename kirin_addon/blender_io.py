@@ -329,29 +329,9 @@ def _groups_by_attribute(obj, w: np.ndarray, keep: np.ndarray) -> int:
     return count
 
 
-def vertex_group_weights(obj) -> np.ndarray:
-    """(V, 35) weights read back from the vertex groups named like the joints (missing groups give zeros)."""
-    n = len(obj.data.vertices)
-    out = np.zeros((n, NUM_JOINTS))
-    col = {vg.index: JOINT_NAMES.index(vg.name) for vg in obj.vertex_groups if vg.name in JOINT_NAMES}
-    for v in obj.data.vertices:
-        for g in v.groups:
-            j = col.get(g.group)
-            if j is not None:
-                out[v.index, j] = g.weight
-    return out
-
-
-def vertex_influences(obj, bone_names: list[str], k: int = 4,
-                      deforming: set[str] | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(V, k) joints (indices into ``bone_names``) and weights of each vertex: its ``k`` largest vertex-group
-    weights on groups named like the bones (only those in ``deforming`` when given — the Armature modifier ignores
-    a non-deforming bone's group), normalised: what a glTF skin holds. Blender has no bulk read of vertex-group
-    weights, so this is one flat loop (0.07 s on 50k vertices)."""
-    col = {b: i for i, b in enumerate(bone_names) if deforming is None or b in deforming}
-    group_joint = np.full(max(len(obj.vertex_groups), 1), -1, dtype=np.int64)
-    for vg in obj.vertex_groups:
-        group_joint[vg.index] = col.get(vg.name, -1)
+def _group_entries(obj) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every (vertex, vertex-group index, weight) entry of a mesh object, as three flat arrays. Blender has no bulk
+    read of vertex-group weights, so this is the one loop over them (0.07 s on 50k vertices)."""
     counts, groups, weights = [], [], []
     for v in obj.data.vertices:
         gs = v.groups
@@ -360,10 +340,36 @@ def vertex_influences(obj, bone_names: list[str], k: int = 4,
             groups.append(g.group)
             weights.append(g.weight)
     vertex = np.repeat(np.arange(len(counts)), np.asarray(counts, dtype=np.int64))
-    joint = group_joint[np.asarray(groups, dtype=np.int64)] if groups else np.zeros(0, dtype=np.int64)
-    w = np.asarray(weights, dtype=np.float64)
+    return vertex, np.asarray(groups, dtype=np.int64), np.asarray(weights, dtype=np.float64)
+
+
+def vertex_group_weights(obj) -> np.ndarray:
+    """(V, 35) weights read back from the vertex groups named like the joints (missing groups give zeros)."""
+    out = np.zeros((len(obj.data.vertices), NUM_JOINTS))
+    col = np.full(max(len(obj.vertex_groups), 1), -1, dtype=np.int64)
+    for vg in obj.vertex_groups:
+        if vg.name in JOINT_NAMES:
+            col[vg.index] = JOINT_NAMES.index(vg.name)
+    vertex, group, weight = _group_entries(obj)
+    joint = col[group] if group.size else group
     ok = joint >= 0
-    return top_influences(vertex[ok], joint[ok], w[ok], len(counts), k)
+    out[vertex[ok], joint[ok]] = weight[ok]
+    return out
+
+
+def vertex_influences(obj, bone_names: list[str], k: int = 4,
+                      deforming: set[str] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(V, k) joints (indices into ``bone_names``) and weights of each vertex: its ``k`` largest vertex-group
+    weights on groups named like the bones (only those in ``deforming`` when given — the Armature modifier ignores
+    a non-deforming bone's group), normalised: what a glTF skin holds."""
+    col = {b: i for i, b in enumerate(bone_names) if deforming is None or b in deforming}
+    group_joint = np.full(max(len(obj.vertex_groups), 1), -1, dtype=np.int64)
+    for vg in obj.vertex_groups:
+        group_joint[vg.index] = col.get(vg.name, -1)
+    vertex, group, weight = _group_entries(obj)
+    joint = group_joint[group] if group.size else group
+    ok = joint >= 0
+    return top_influences(vertex[ok], joint[ok], weight[ok], len(obj.data.vertices), k)
 
 
 def skin_to_armature(mesh_obj, arm_obj, modifier_name: str = "Armature"):
