@@ -16,17 +16,15 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
 from kirin_core.body.model import load_default_model  # noqa: E402
-from kirin_core.body.skeleton import JOINT_INDEX  # noqa: E402
 from kirin_core.data.quaternius import data_dir  # noqa: E402
 from kirin_core.motion import bone_map as BM  # noqa: E402
 from kirin_core.motion.clip import MotionClip  # noqa: E402
-from kirin_core.motion.retarget import LEGS, clip_onto_rig  # noqa: E402
+from kirin_core.motion.retarget import clip_onto_rig, hip_to_paw_length  # noqa: E402
 from kirin_core.motion.walk_cycle import walk_cycle  # noqa: E402
 
 
@@ -64,10 +62,6 @@ def rigs() -> dict[str, BM.RigSkeleton]:
     return out
 
 
-def leg_length(rest: np.ndarray) -> float:
-    return float(np.mean([np.linalg.norm(rest[JOINT_INDEX[h]] - rest[JOINT_INDEX[f]]) for h, f in LEGS]))
-
-
 def main() -> int:
     rows = []
     clips = takes()
@@ -77,7 +71,7 @@ def main() -> int:
         bmap = BM.auto_bone_map(rig)
         for take, clip in clips.items():
             motion = clip_onto_rig(clip, rig, bmap)
-            leg = leg_length(motion.kirin.rest_joints)
+            leg = hip_to_paw_length(motion.kirin.rest_joints)
             s_mean, s_max = motion.foot_slip(rig)
             err = motion.pose_errors(rig)
             rows.append({"rig": label, "bones": len(rig.names), "mapped": len(bmap.mapped()),

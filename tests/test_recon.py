@@ -381,7 +381,8 @@ def test_scene_shapes_stand_and_keep_large_animals_as_before(model):
     """make_scene(2, category="cat") failed in the synthesiser ("no legs standing below…"): its absolute shape
     offset put the cat's shoulders below its paws. shape_offset scales the offset by body length for small animals
     (dogs and larger: unchanged, bit for bit) and the scene builds."""
-    from kirin_core.data.synth.morphology import LEG_CHAIN_INDEX, morphology
+    from kirin_core.body.legs import LEG_CHAIN_INDEX
+    from kirin_core.data.synth.morphology import morphology
     from kirin_core.recon.synthetic import SHAPE_NOISE, make_scene, shape_offset
     old = model.preset("cat") + SHAPE_NOISE * np.random.default_rng([2, 11]).normal(0, 1.0, model.num_shapes)
     with pytest.raises(KirinError, match="does not stand"):

@@ -20,14 +20,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..body.legs import LEG_TOPS, PAWS, leg_height
 from ..body.skeleton import JOINT_INDEX
 from ..motion.clip import MotionClip
 from . import reference as ref
 
 ANALYSIS_FPS = 100.0
 LIMBS = ("LF", "RF", "LH", "RH")
-_PAWS = np.array([JOINT_INDEX[n] for n in ("LFoot", "RFoot", "LFootBack", "RFootBack")])
-_TOPS = np.array([JOINT_INDEX[n] for n in ("LLeg1", "RLeg1", "LLegBack1", "RLegBack1")])
 _J = JOINT_INDEX
 CONTACT_HEIGHT = 0.02        # body lengths above the paw's own ground level
 # body lengths/s, plus half the body's speed: excludes only swinging paws. A stance paw that slides still bears the
@@ -111,12 +110,6 @@ class ClipRealism:
 
 
 # ---- geometry -------------------------------------------------------------------------------------------------
-def leg_length(rest_joints: np.ndarray) -> float:
-    """Mean height of the shoulders and hips above their paws at rest (Alexander's h)."""
-    r = np.asarray(rest_joints, dtype=np.float64)
-    return float(np.mean(r[_TOPS, 2] - r[_PAWS, 2]))
-
-
 def _body_axes(pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per frame the horizontal forward unit vector (hips → withers) and left unit vector."""
     f = pos[:, _J["spine3"]] - pos[:, _J["root"]]
@@ -185,9 +178,9 @@ def nearest_pattern(phases: np.ndarray, duty: float) -> tuple[str, float]:
 
 def contacts(pos: np.ndarray, fps: float, body_length: float, body_speed: np.ndarray) -> np.ndarray:
     """(4, T) paw contacts: within :data:`CONTACT_HEIGHT` of the paw's own ground level and nearly still."""
-    z = pos[:, _PAWS, 2]
+    z = pos[:, PAWS, 2]
     ground = np.percentile(z, 5, axis=0)
-    vel = np.gradient(pos[:, _PAWS, :2], 1.0 / fps, axis=0)
+    vel = np.gradient(pos[:, PAWS, :2], 1.0 / fps, axis=0)
     speed = np.linalg.norm(vel, axis=-1)
     low = z - ground < CONTACT_HEIGHT * body_length
     still = speed < CONTACT_SPEED * body_length + 0.5 * body_speed[:, None]
@@ -228,7 +221,7 @@ def analyse(clip: MotionClip, name: str = "") -> ClipRealism:
     fps = c.fps
     pos = c.joint_positions()
     bl = clip.body_length()
-    h = max(leg_length(clip.rest_joints), 1e-3)
+    h = max(leg_height(clip.rest_joints), 1e-3)
     n = len(pos)
     out = ClipRealism(name=name or clip.name, duration=clip.duration, leg_length=h, body_length=bl)
     fwd, left = _body_axes(pos)
@@ -293,9 +286,9 @@ def analyse(clip: MotionClip, name: str = "") -> ClipRealism:
 
     # postures
     rest = clip.rest_joints
-    hip_rest = rest[_TOPS[2:], 2].mean()
+    hip_rest = rest[LEG_TOPS[2:], 2].mean()
     withers_rest = rest[_J["spine3"], 2]
-    hip = pos[:, _TOPS[2:], 2].mean(axis=1) / max(hip_rest, 1e-6)
+    hip = pos[:, LEG_TOPS[2:], 2].mean(axis=1) / max(hip_rest, 1e-6)
     withers = pos[:, _J["spine3"], 2] / max(withers_rest, 1e-6)
     out.hip_low = float(np.percentile(hip, 5))
     out.withers_low = float(np.percentile(withers, 5))
@@ -308,8 +301,8 @@ def analyse(clip: MotionClip, name: str = "") -> ClipRealism:
 
     # artefacts
     out.under_floor = float(max(-pos[..., 2].min(), 0.0) / bl)
-    paw_speed = np.linalg.norm(np.gradient(pos[:, _PAWS], 1.0 / fps, axis=0), axis=-1)
-    lift = (pos[:, _PAWS, 2] - np.maximum(rest[_PAWS, 2], 0.0)) / bl
+    paw_speed = np.linalg.norm(np.gradient(pos[:, PAWS], 1.0 / fps, axis=0), axis=-1)
+    lift = (pos[:, PAWS, 2] - np.maximum(rest[PAWS, 2], 0.0)) / bl
     standing = (hip > 0.8) & (withers > 0.8)               # a lying or sitting animal may hold its paws up
     still = (standing & (speed < 0.05 * np.sqrt(ref.GRAVITY * h)))[:, None] & (paw_speed < 0.1 * bl)
     out.hover = float(np.mean((lift > 0.03) & (lift < 0.15) & still) / max(np.mean(still), 1e-9)) if still.any() else 0.0
@@ -331,7 +324,7 @@ def _behaviour_measures(out: ClipRealism, pos, fps, rest, bl, h, speed, fwd, lef
     """Postural and action measures for named behaviours (held-out prompt judging)."""
     out.speed = float(speed.mean()) if speed.size else 0.0
     out.froude_mean = out.speed ** 2 / (ref.GRAVITY * h)
-    paw_lift = (pos[:, _PAWS, 2] - np.percentile(pos[:, _PAWS, 2], 5, axis=0)) / bl
+    paw_lift = (pos[:, PAWS, 2] - np.percentile(pos[:, PAWS, 2], 5, axis=0)) / bl
     root_z = pos[:, _J["root"], 2]
     raised = root_z > np.median(root_z) + 0.05 * bl
     out.airborne = _longest(np.all(paw_lift > 0.05, axis=1) & raised, fps)
@@ -341,12 +334,12 @@ def _behaviour_measures(out: ClipRealism, pos, fps, rest, bl, h, speed, fwd, lef
     head_yaw = np.degrees(np.arctan2(np.einsum("ti,ti->t", hd, left), np.einsum("ti,ti->t", hd, fwd)))
     out.head_yaw = _range(head_yaw)
     out.withers_high = float(np.percentile(withers, 95))
-    ground_lift = (pos[:, _PAWS, 2] - np.maximum(rest[_PAWS, 2], 0.0)) / bl
+    ground_lift = (pos[:, PAWS, 2] - np.maximum(rest[PAWS, 2], 0.0)) / bl
     fore_up = np.all(ground_lift[:, :2] > 0.1, axis=1) & np.all(ground_lift[:, 2:] < 0.05, axis=1)
     out.front_lift = _longest(fore_up, fps)
     out.hind_lift = _longest((ground_lift[:, 2] > 0.12) ^ (ground_lift[:, 3] > 0.12), fps)
     out.bow = _longest((withers < 0.75) & (hip > 0.8), fps)
-    shoulders = pos[:, _TOPS[0]] - pos[:, _TOPS[1]]
+    shoulders = pos[:, LEG_TOPS[0]] - pos[:, LEG_TOPS[1]]
     roll = _smooth(np.degrees(np.arctan2(shoulders[:, 2], np.maximum(np.linalg.norm(shoulders[:, :2], axis=-1),
                                                                        1e-9))), 5)
     win = max(int(fps), 2)
@@ -421,5 +414,5 @@ def seed_spread(clips: list[ClipRealism]) -> float:
     return float(np.std(f) / np.mean(f)) if f.size >= 2 else float("nan")
 
 
-__all__ = ["ANALYSIS_FPS", "ClipRealism", "Stride", "analyse", "contacts", "gait_family", "judge", "leg_length",
+__all__ = ["ANALYSIS_FPS", "ClipRealism", "Stride", "analyse", "contacts", "gait_family", "judge",
            "mirror_phases", "nearest_pattern", "pattern_error", "seed_spread"]

@@ -17,22 +17,18 @@ from __future__ import annotations
 import numpy as np
 
 from ..body.kinematics import forward_kinematics
+from ..body.legs import LEG_CHAIN_INDEX, PAWS
 from ..body.rotations import axis_angle_to_matrix, rotation_between
-from ..body.skeleton import FOOT_JOINTS, JOINT_INDEX, JOINT_NAMES, PARENTS
+from ..body.skeleton import JOINT_NAMES, PARENTS
 from ..errors import KirinError
 from .clip import MotionClip
 from .features import contact_runs, foot_contacts
 
-FOOT_IDS: tuple[int, ...] = tuple(JOINT_INDEX[f] for f in FOOT_JOINTS)
-
-
-def _leg_chain(paw: int) -> tuple[int, int, int]:
-    upper = PARENTS[PARENTS[PARENTS[paw]]]
-    return upper, PARENTS[PARENTS[paw]], PARENTS[paw]
+FOOT_IDS: tuple[int, ...] = tuple(int(j) for j in PAWS)
 
 
 # The three joints above each paw whose rotations move it (shoulder/hip … fetlock), in FOOT_JOINTS order.
-LEG_CHAINS: tuple[tuple[int, int, int], ...] = tuple(_leg_chain(j) for j in FOOT_IDS)
+LEG_CHAINS: tuple[tuple[int, int, int], ...] = tuple(tuple(int(j) for j in chain[:3]) for chain in LEG_CHAIN_INDEX)
 # The tail's joints, root to tip; and the joints the root is raised for when they are under the floor: all but the
 # paws (their targets keep them on it) and the tail beyond its first joint (bent up instead).
 TAIL_IDS: tuple[int, ...] = tuple(i for i, n in enumerate(JOINT_NAMES) if n.startswith("Tail"))

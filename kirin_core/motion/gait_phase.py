@@ -26,13 +26,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..body.skeleton import JOINT_INDEX
+from ..body.legs import LEG_CHAINS, chain_lengths
 from ..errors import KirinError
 
 MIN_STRIDE_S = 0.15
 MAX_STRIDE_S = 3.0
 GRAVITY = 9.81
-FRONT_LEG = ("LLeg1", "LLeg2", "LLeg3", "LFoot")
+FRONT_LEG = LEG_CHAINS[0]                       # the front-left leg, shoulder → paw
 
 
 def touchdowns(contact: np.ndarray) -> np.ndarray:
@@ -78,9 +78,8 @@ def front_leg_length(joint_positions: np.ndarray) -> float:
     """Median over frames of the front-left leg's chain length (shoulder → paw) from (T, 34, 3) root-relative joint
     positions (joints 1…34, the feature block's order)."""
     p = np.asarray(joint_positions, dtype=np.float64)
-    idx = [JOINT_INDEX[n] - 1 for n in FRONT_LEG]
-    seg = np.linalg.norm(np.diff(p[:, idx], axis=1), axis=-1).sum(1)
-    return float(np.median(seg))
+    full = np.concatenate([np.zeros_like(p[:, :1]), p], axis=1)          # the root back in front: (T, 35, 3)
+    return float(np.median(chain_lengths(full, [LEG_CHAINS.index(FRONT_LEG)])[:, 0]))
 
 
 @dataclass

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..body.legs import LEG_CHAINS, LEG_TOPS, PAWS, leg_reaches
 from ..body.rotations import rotation_between
 from ..body.skeleton import JOINT_INDEX, JOINT_NAMES, MAIN_CHILD, NUM_JOINTS, PARENTS, children
 from ..errors import KirinError
@@ -27,8 +28,8 @@ from .bone_map import (LEG_JOINTS, BoneMap, RigSkeleton, auto_bone_map, bone_aim
 from .features import contact_runs, foot_contacts
 from .footlock import CARRIED_OFFSETS, FOOT_IDS, REACH, lock_carried, lock_feet, lock_offsets
 
-# The legs used for the leg-length scale: (hip, foot) of our skeleton.
-LEGS = (("LLeg1", "LFoot"), ("RLeg1", "RFoot"), ("LLegBack1", "LFootBack"), ("RLegBack1", "RFootBack"))
+# The legs used for the leg-length scale: (hip, foot) of our skeleton (:mod:`kirin_core.body.legs`).
+LEGS = tuple((chain[0], chain[-1]) for chain in LEG_CHAINS)
 
 
 def main_chain_target(j: int, mapped: np.ndarray) -> int | None:
@@ -48,21 +49,20 @@ def main_chain_target(j: int, mapped: np.ndarray) -> int | None:
 def hip_to_paw_length(rest_joints: np.ndarray) -> float:
     """The mean hip-to-foot distance of the four legs of a 35-joint rest skeleton: the leg length every retarget
     measures by (:func:`leg_length_ratio`, foot-contact errors in % of leg length)."""
-    r = np.asarray(rest_joints, np.float64)
-    return float(np.mean([np.linalg.norm(r[JOINT_INDEX[h]] - r[JOINT_INDEX[f]]) for h, f in LEGS]))
+    return float(np.mean(leg_reaches(rest_joints)))
 
 
 def leg_length_ratio(rest_joints: np.ndarray, their_rest: np.ndarray, theirs: np.ndarray) -> float:
     """Our mean hip-to-foot distance over theirs, over legs whose hip and foot are both mapped (1 if none is)."""
-    ours_l, theirs_l = [], []
-    for hip, foot in LEGS:
-        h, f = JOINT_INDEX[hip], JOINT_INDEX[foot]
-        if theirs[h] >= 0 and theirs[f] >= 0:
-            ours_l.append(np.linalg.norm(rest_joints[h] - rest_joints[f]))
-            theirs_l.append(np.linalg.norm(their_rest[theirs[h]] - their_rest[theirs[f]]))
-    if not ours_l or sum(theirs_l) < 1e-12:
+    theirs = np.asarray(theirs)
+    both = (theirs[LEG_TOPS] >= 0) & (theirs[PAWS] >= 0)
+    if not both.any():
         return 1.0
-    return float(sum(ours_l) / sum(theirs_l))
+    r = np.asarray(their_rest, np.float64)
+    theirs_l = np.linalg.norm(r[theirs[LEG_TOPS[both]]] - r[theirs[PAWS[both]]], axis=-1).sum()
+    if theirs_l < 1e-12:
+        return 1.0
+    return float(leg_reaches(rest_joints)[both].sum() / theirs_l)
 
 
 def retarget_tree(g_rot: np.ndarray, g_pos: np.ndarray, r_rot: np.ndarray, r_pos: np.ndarray, theirs: np.ndarray,

@@ -12,24 +12,18 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..body.legs import FORE, LEG_CHAINS, LEG_NAMES, leg_reaches
 from ..body.rotations import axis_angle_to_matrix
 from ..body.skeleton import JOINT_INDEX, NUM_JOINTS
 
 # Touch-down phase of each leg (fraction of the cycle): the lateral-sequence walk LH, LF, RH, RF.
+_PHASE = {"LH": 0.00, "LF": 0.25, "RH": 0.50, "RF": 0.75}
 _LEGS = {  # name: (chain of joints from the shoulder/hip down, phase, is_fore)
-    "LH": (("LLegBack1", "LLegBack2", "LLegBack3", "LFootBack"), 0.00, False),
-    "LF": (("LLeg1", "LLeg2", "LLeg3", "LFoot"), 0.25, True),
-    "RH": (("RLegBack1", "RLegBack2", "RLegBack3", "RFootBack"), 0.50, False),
-    "RF": (("RLeg1", "RLeg2", "RLeg3", "RFoot"), 0.75, True),
-}
+    name: (LEG_CHAINS[LEG_NAMES.index(name)], phase, bool(FORE[LEG_NAMES.index(name)])) for name, phase in _PHASE.items()}
 # Swing-phase flexion (radians at mid-swing, about +X) of the joints below the shoulder/hip: + bends the lower part
 # backwards (the fore carpus folding the hoof back, the stifle), − forwards (the hock).
 _FORE_FLEX = (0.35, 1.1, 0.5)
 _HIND_FLEX = (0.55, -0.85, 0.45)
-
-
-def _leg_length(rest: np.ndarray, chain: tuple[str, ...]) -> float:
-    return float(np.linalg.norm(rest[JOINT_INDEX[chain[0]]] - rest[JOINT_INDEX[chain[-1]]]))
 
 
 def walk_cycle(rest_joints: np.ndarray, seconds: float, fps: float = 20.0, swing_amplitude: float = 0.32,
@@ -47,7 +41,8 @@ def walk_cycle(rest_joints: np.ndarray, seconds: float, fps: float = 20.0, swing
     n = max(2, int(round(seconds * fps)))
     t = np.arange(n) / fps
 
-    lengths = {k: _leg_length(rest, chain) for k, (chain, _, _) in _LEGS.items()}
+    reach = dict(zip(LEG_NAMES, leg_reaches(rest)))
+    lengths = {k: float(reach[k]) for k in _LEGS}
     l_mean = float(np.mean(list(lengths.values())))
     period = 1.15 * np.sqrt(l_mean / 0.9)                       # seconds per full cycle
     stride = 2.0 * l_mean * np.sin(swing_amplitude)              # ground covered by one stance

@@ -84,8 +84,8 @@ def shape_offset(model, beta0: np.ndarray, noise: np.ndarray) -> np.ndarray:
     as a dog does (cat, rabbit, racoon: 17–19 % median, none of the 200 fallen); animals of at least
     ``SHAPE_NOISE_LENGTH`` (dogs, foxes and larger) get exactly the offset as before. Should an offset still leave a
     leg not standing (a top joint not above its paw), it is halved until the legs stand."""
+    from ..body.legs import LEG_CHAIN_INDEX
     from ..body.model import body_length
-    from ..data.synth.morphology import LEG_CHAIN_INDEX
     beta0 = np.asarray(beta0, np.float64)
     f = min(1.0, float(body_length(model.rest_joints(beta0))) / SHAPE_NOISE_LENGTH)
     off = f * SHAPE_NOISE * np.asarray(noise, np.float64)

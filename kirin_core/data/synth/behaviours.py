@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...body.legs import LEG_NAMES
 from ...errors import KirinError
 from .channels import LEG_CHANNELS, smoothstep  # noqa: F401  (smoothstep re-exported for callers)
-from .morphology import LEG_NAMES
 
 _FRONT_TUCK = {"w": 1.0, "a0": -0.7, "a1": 0.9, "a2": 1.3}
 _HIND_TUCK = {"w": 1.0, "a0": -0.8, "a1": 1.2, "a2": -1.1}

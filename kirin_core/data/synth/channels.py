@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .morphology import LEG_NAMES
+from ...body.legs import LEG_NAMES
 
 BODY_CHANNELS = ("dz", "pitch", "roll", "fwd", "spine_pitch", "spine_yaw", "spine_roll", "neck_pitch", "neck_yaw",
                  "neck_roll", "head_pitch", "head_yaw", "tail_pitch", "tail_yaw", "ground",

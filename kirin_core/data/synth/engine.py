@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...body.kinematics import forward_kinematics
+from ...body.legs import FORE, LEG_CHAIN_INDEX
 from ...body.rotations import matrix_to_quat, quat_slerp, quat_to_matrix
 from ...body.skeleton import JOINT_INDEX, NUM_JOINTS
 from ..synth import behaviours as beh
@@ -24,7 +25,7 @@ from .footsteps import _runs, gait_stance, plan_feet
 from .gaits import GAITS
 from .ik import _rx, _ry, parent_pitch, solve_leg
 from .individual import ASYMMETRICAL, BACK_FLEX, NOD, Individual, back_kind
-from .morphology import FORE, LEG_CHAIN_INDEX, Morphology, morphology
+from .morphology import Morphology, morphology
 from .program import Segment, normalise
 from .trajectory import _smooth, plan
 from ...motion.clip import MotionClip

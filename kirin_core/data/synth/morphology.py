@@ -12,19 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...body.model import body_length
-from ...body.skeleton import JOINT_INDEX, NUM_JOINTS
+from ...body.legs import FORE, LEG_CHAIN_INDEX, LEG_CHAINS, LEG_NAMES, chain_lengths, leg_height  # noqa: F401
+from ...body.skeleton import NUM_JOINTS
 from ...errors import KirinError
-
-# Per leg, in FOOT_JOINTS order (LFoot, RFoot, LFootBack, RFootBack): the chain of four joints top → paw.
-LEG_CHAINS: tuple[tuple[str, str, str, str], ...] = (
-    ("LLeg1", "LLeg2", "LLeg3", "LFoot"),
-    ("RLeg1", "RLeg2", "RLeg3", "RFoot"),
-    ("LLegBack1", "LLegBack2", "LLegBack3", "LFootBack"),
-    ("RLegBack1", "RLegBack2", "RLegBack3", "RFootBack"),
-)
-LEG_NAMES: tuple[str, ...] = ("LF", "RF", "LH", "RH")
-LEG_CHAIN_INDEX = np.array([[JOINT_INDEX[n] for n in chain] for chain in LEG_CHAINS])   # (4, 4)
-FORE = np.array([True, True, False, False])
 
 
 @dataclass(frozen=True)
@@ -41,8 +31,9 @@ class Morphology:
 
     @property
     def leg_length(self) -> float:
-        """Characteristic leg length (mean shoulder/hip height above the paws) for dynamic similarity."""
-        return float(0.5 * (self.shoulder_height + self.hip_height) - np.mean(np.maximum(self.foot_rest[:, 2], 0.0)))
+        """Characteristic leg length (mean shoulder/hip height above the paws) for dynamic similarity
+        (:func:`kirin_core.body.legs.leg_height`, the one rule the realism judge uses too)."""
+        return leg_height(self.rest_joints)
 
     @property
     def max_stance(self) -> float:
@@ -69,18 +60,13 @@ class Morphology:
         return np.array([self.fore_leg_length] * 2 + [self.hind_leg_length] * 2)
 
 
-def _chain_length(rest: np.ndarray, chain: np.ndarray) -> float:
-    return float(np.sum(np.linalg.norm(np.diff(rest[chain], axis=0), axis=1)))
-
-
 def morphology(rest_joints: np.ndarray) -> Morphology:
     """The morphology of a (35, 3) rest skeleton standing on z = 0 and facing −Y."""
     rest = np.asarray(rest_joints, dtype=np.float64)
     if rest.shape != (NUM_JOINTS, 3) or not np.all(np.isfinite(rest)):
         raise KirinError(f"The synthesiser needs ({NUM_JOINTS}, 3) finite rest joints; got shape {rest.shape}.")
     bl = float(body_length(rest))
-    fore = 0.5 * (_chain_length(rest, LEG_CHAIN_INDEX[0]) + _chain_length(rest, LEG_CHAIN_INDEX[1]))
-    hind = 0.5 * (_chain_length(rest, LEG_CHAIN_INDEX[2]) + _chain_length(rest, LEG_CHAIN_INDEX[3]))
+    fore, hind = (float(x) for x in chain_lengths(rest).reshape(2, 2).mean(axis=1))
     tops = rest[LEG_CHAIN_INDEX[:, 0]]
     feet = rest[LEG_CHAIN_INDEX[:, 3]]
     if bl <= 0 or fore <= 0 or hind <= 0:
