@@ -39,8 +39,9 @@ def _object_mode():
         bpy.ops.object.mode_set(mode="OBJECT")
 
 
-def _make_active(obj) -> None:
-    view_layer = bpy.context.view_layer
+def make_active(obj, view_layer=None) -> None:
+    """``obj`` the only selected object and the active one (of ``view_layer``, default the context's)."""
+    view_layer = view_layer or bpy.context.view_layer
     for o in view_layer.objects:
         if o.select_get():
             o.select_set(False)
@@ -133,7 +134,7 @@ def build_armature(name: str, rest_joints: np.ndarray, collection=None, toleranc
         obj.matrix_world = Matrix(np.asarray(matrix_world, dtype=np.float64).tolist())
     _collection(collection).objects.link(obj)
     _object_mode()
-    _make_active(obj)
+    make_active(obj)
     bpy.ops.object.mode_set(mode="EDIT")
     try:
         ebones = []

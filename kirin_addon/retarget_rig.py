@@ -45,14 +45,20 @@ SOURCE_SUFFIXES = (".npz", ".bvh") + RIG_SUFFIXES
 
 
 # ---- files in, armatures out ----------------------------------------------------------------------------------
-def import_rig_file(path: str | Path, what: str = "TARGET"):
-    """Import a rigged file into the (empty) scene; returns its one armature object (one sentence otherwise)."""
+def _input_file(path: str | Path, what: str, suffixes, kinds: str) -> tuple[Path, str]:
+    """(path, lower-case suffix) of an input that exists and is one of ``suffixes`` (one sentence otherwise)."""
     path = Path(path)
     if not path.exists():
         raise KirinError(f"{what} {path} does not exist.")
     suffix = path.suffix.lower()
-    if suffix not in RIG_SUFFIXES:
-        raise KirinError(f"{what} {path.name} is not a rigged GLB, glTF, FBX or .blend file.")
+    if suffix not in suffixes:
+        raise KirinError(f"{what} {path.name} is not {kinds}.")
+    return path, suffix
+
+
+def import_rig_file(path: str | Path, what: str = "TARGET"):
+    """Import a rigged file into the (empty) scene; returns its one armature object (one sentence otherwise)."""
+    path, suffix = _input_file(path, what, RIG_SUFFIXES, "a rigged GLB, glTF, FBX or .blend file")
     before = set(bpy.data.objects)
     try:
         if suffix in (".glb", ".gltf"):
@@ -160,12 +166,8 @@ def load_source_clips(path: str | Path, takes: list[str] | None = None) -> list:
     is read by the one motion reader every entry point uses (:func:`kirin_core.pipeline.load_motion`: a BVH whose
     skeleton does not cover ours is put on the template's rest skeleton), named by its file where it has no name."""
     from kirin_core.pipeline import load_motion
-    path = Path(path)
-    if not path.exists():
-        raise KirinError(f"SOURCE {path} does not exist.")
-    suffix = path.suffix.lower()
-    if suffix not in SOURCE_SUFFIXES:
-        raise KirinError(f"SOURCE {path.name} is not a Kirin clip (.npz), a BVH or an animated GLB/glTF/FBX/.blend.")
+    path, suffix = _input_file(path, "SOURCE", SOURCE_SUFFIXES,
+                               "a Kirin clip (.npz), a BVH or an animated GLB/glTF/FBX/.blend")
     if suffix in (".npz", ".bvh"):
         clip = load_motion(path)
         if not clip.name:

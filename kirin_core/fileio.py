@@ -7,6 +7,7 @@ overwritten unless the caller says so (DESIGN.md §11).
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import tempfile
 import zipfile
@@ -105,6 +106,24 @@ def read_bytes(path: str | os.PathLike, what: str) -> bytes:
         return path.read_bytes()
     except OSError as exc:
         raise KirinError(f"The {what} file {path} cannot be read ({exc.strerror or exc}).") from None
+
+
+def read_kirin_json(path: str | os.PathLike, what: str, fmt: str, version: int, missing: str | None = None) -> dict:
+    """A Kirin JSON file (a denoiser config, an encoder manifest): present, readable JSON, an object with Kirin's
+    ``format`` and this Kirin's ``version`` for it — or one KirinError sentence (``missing`` replaces the default
+    sentence for a file that is not there)."""
+    path = Path(path)
+    if not path.is_file():
+        raise KirinError(missing or f"The {what} {path} does not exist.")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise KirinError(f"The {what} {path} is not readable JSON ({exc.__class__.__name__}).") from None
+    if not isinstance(data, dict) or data.get("format") != fmt:
+        raise KirinError(f"{path} is not a Kirin {what}.")
+    if data.get("version") != version:
+        raise KirinError(f"{path} is {what} version {data.get('version')!r}; this Kirin reads version {version}.")
+    return data
 
 
 def load_npz(path: str | os.PathLike, what: str) -> dict[str, np.ndarray]:

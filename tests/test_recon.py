@@ -492,3 +492,15 @@ def test_recon_dataset_resumes_and_skips_failures(model, tmp_path):
     from kirin_core.data.dataset import read_index
     e = read_index(tmp_path / "ds")[0]
     assert e["captions"] == caps["good"] and e["file"].startswith("clips/")
+    # A folder holding another dataset, or anything else, is refused before a video is read (nothing written).
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "dataset.json").write_text(json.dumps({"format": "kirin-dataset", "seed": 3, "clips": 10}))
+    with pytest.raises(KirinError, match="already holds a different dataset"):
+        build_dataset([good], caps, other, model, cfg, progress=False)
+    (tmp_path / "junk").mkdir()
+    (tmp_path / "junk" / "notes.txt").write_text("mine")
+    with pytest.raises(KirinError, match="not empty and holds no Kirin dataset"):
+        build_dataset([good], caps, tmp_path / "junk", model, cfg, progress=False)
+    assert sorted(p.name for p in other.iterdir()) == ["dataset.json"]
+    assert sorted(p.name for p in (tmp_path / "junk").iterdir()) == ["notes.txt"]

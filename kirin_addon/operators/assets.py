@@ -7,8 +7,9 @@ import bpy
 
 from kirin_core.errors import KirinError
 
+from .. import blender_io
 from . import common
-from .common import (_Cancelled, _ModalProgress, _poll_fail, _Progress, _sync_progress, busy, kirin_target,
+from .common import (_ModalProgress, _poll_fail, _Progress, _sync_progress, busy, kirin_target,
                      rig_target_problem, set_summary)
 
 
@@ -30,7 +31,6 @@ class KIRIN_OT_add_template(bpy.types.Operator):
 
     def execute(self, context):
         from kirin_core.pipeline import template_asset
-        from .. import blender_io
 
         props = getattr(context.scene, "kirin", None)
         preset = (self.preset or (props.preset if props else "")).strip()
@@ -44,10 +44,7 @@ class KIRIN_OT_add_template(bpy.types.Operator):
             return {"CANCELLED"}
         cursor = context.scene.cursor.location
         arm.location = cursor
-        for o in context.view_layer.objects:
-            o.select_set(False)
-        arm.select_set(True)
-        context.view_layer.objects.active = arm
+        blender_io.make_active(arm, context.view_layer)
         self.report({"INFO"}, f"Added {asset.name}: {len(asset.vertices)} vertices, 35 bones.")
         return {"FINISHED"}
 
@@ -121,10 +118,7 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
         warnings += list(autorig.rig_warnings(rig, context.scene))
         for w in warnings:
             self.report({"WARNING"}, w)
-        for o in context.view_layer.objects:
-            o.select_set(False)
-        arm.select_set(True)
-        context.view_layer.objects.active = arm
+        blender_io.make_active(arm, context.view_layer)
         line = (f"Rigged {obj.name!r} in {elapsed:.1f} s: confidence {rig.fit.confidence:.2f}, fit residual "
                 f"{100 * rig.fit.residual:.1f} % of body length.")
         self.report({"INFO"}, line)
@@ -137,10 +131,7 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
             obj.kirin_rig_refusal = reason
         imported = getattr(self, "_imported", None) is not None
         if imported:                      # keep the imported mesh, selected, so that Rig Anyway can rig it
-            for o in context.view_layer.objects:
-                o.select_set(False)
-            obj.select_set(True)
-            context.view_layer.objects.active = obj
+            blender_io.make_active(obj, context.view_layer)
             self._imported = None
         self.report({"ERROR"}, f"Not rigged: {reason}")
         set_summary(context, "Auto-Rig", [f"Not rigged ({elapsed:.1f} s): {reason}"], "ERROR")
@@ -178,8 +169,6 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
         from kirin_core.body.model import load_default_model
         if bpy.app.background:
             return self.execute(context)
-        import threading
-
         from .. import autorig
         self._prog = prog = _Progress()
         try:
@@ -198,29 +187,15 @@ class KIRIN_OT_auto_rig(_ModalProgress, bpy.types.Operator):
         result, mode, core_share = self._result, self.mode, self.CORE_SHARE
         set_summary(context, "Auto-Rig", [], "INFO")          # the last summary goes when the next run starts
 
-        def work():
-            try:
-                result["rig"] = autorig.compute_rig_from_mesh(mesh, model=model, mode=mode,
-                                                              progress=prog.span(0, core_share).report)
-            except _Cancelled:
-                pass
-            except Exception as exc:  # reported in the main thread
-                result["error"] = exc
-
-        self._thread = threading.Thread(target=work, daemon=True)
-        self._thread.start()
         self._applying = False
-        return self._begin_modal(context)
+        return self._start_worker(context, result, "rig", lambda: autorig.compute_rig_from_mesh(
+            mesh, model=model, mode=mode, progress=prog.span(0, core_share).report))
 
     def modal(self, context, event):
+        running = self._tick(context, event, "Auto-Rig", self._discard_import, esc=not self._applying)
+        if running is not None:
+            return running
         prog = self._prog
-        if event.type == "ESC" and event.value == "PRESS" and not self._applying:
-            return self._cancel(context, prog, "Auto-Rig", self._discard_import)
-        if event.type != "TIMER":
-            return {"PASS_THROUGH"}
-        if self._thread.is_alive():
-            self._show(context, prog.fraction, prog.message)
-            return {"RUNNING_MODAL"}
         st = self._result
         if st["error"] is not None or st["rig"] is None:
             self._stop(context)
@@ -259,10 +234,7 @@ class KIRIN_OT_import_mesh(bpy.types.Operator):
         except KirinError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        for o in context.view_layer.objects:
-            o.select_set(False)
-        obj.select_set(True)
-        context.view_layer.objects.active = obj
+        blender_io.make_active(obj, context.view_layer)
         self.report({"INFO"}, f"Imported {obj.name!r}: {len(obj.data.vertices):,} vertices.")
         return {"FINISHED"}
 
@@ -313,10 +285,7 @@ class KIRIN_OT_rodin_mesh(_ModalProgress, bpy.types.Operator):
     def _finish(self, context, path, image):
         from .. import rodin
         obj = rodin.import_result(path, image)
-        for o in context.view_layer.objects:
-            o.select_set(False)
-        obj.select_set(True)
-        context.view_layer.objects.active = obj
+        blender_io.make_active(obj, context.view_layer)
         self.report({"INFO"}, f"Imported the Rodin mesh {obj.name!r} ({len(obj.data.vertices):,} vertices); "
                               "Auto-Rig it next.")
         return {"FINISHED"}

@@ -4,6 +4,7 @@ worker-thread operator base) and take names and recent prompts — shared by eve
 from __future__ import annotations
 
 import re
+import threading
 import time
 
 import bpy
@@ -114,6 +115,16 @@ def scene_props(context):
     return getattr(context.scene, "kirin", None) if context.scene is not None else None
 
 
+class _NeedsScene:
+    """An operator that needs only Kirin's scene settings: greyed, with the reason, where the scene has none."""
+
+    @classmethod
+    def poll(cls, context):
+        if scene_props(context) is None:
+            return _poll_fail(cls, NO_SCENE)
+        return True
+
+
 def _poll_fail(cls, message: str) -> bool:
     """A failed poll with its reason: the tooltip of the greyed button (Blender 3.0+) and :data:`POLL_WHY`."""
     POLL_WHY[cls.bl_idname] = message
@@ -190,6 +201,34 @@ class _ModalProgress:
     (handled first, before anything else in the tick) cancels; ``_stop`` takes all of it down again."""
 
     _kind = "Kirin"
+
+    def _start_worker(self, context, result: dict, key: str, job) -> set:
+        """Run ``job()`` in a worker thread, its value stored as ``result[key]`` (an error as ``result["error"]``,
+        reported by the main thread; a cancel leaves both unset), and go modal."""
+        def work():
+            try:
+                result[key] = job()
+            except _Cancelled:
+                pass
+            except Exception as exc:  # reported in the main thread
+                result["error"] = exc
+
+        self._thread = threading.Thread(target=work, daemon=True)
+        self._thread.start()
+        return self._begin_modal(context)
+
+    def _tick(self, context, event, kind: str, on_cancel, esc: bool = True) -> set | None:
+        """The modal tick's shared half: Esc cancels (where ``esc``), other events pass through, a running worker
+        shows its progress. None once the worker is done: the caller then finishes the job."""
+        prog = self._prog
+        if esc and event.type == "ESC" and event.value == "PRESS":
+            return self._cancel(context, prog, kind, on_cancel)
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        if self._thread.is_alive():
+            self._show(context, prog.fraction, prog.message)
+            return {"RUNNING_MODAL"}
+        return None
 
     def _begin_modal(self, context) -> set:
         wm = context.window_manager

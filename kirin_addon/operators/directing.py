@@ -7,8 +7,8 @@ import bpy
 
 from kirin_core.errors import KirinError
 
-from .common import (_poll_fail, _Progress, _sync_progress, busy, kirin_armature, NEED_RIG, NO_SCENE, remember_prompt,
-                     scene_props, set_summary, take_base, unique_name)
+from .common import (_NeedsScene, _poll_fail, _Progress, _sync_progress, busy, kirin_armature, NEED_RIG, NO_SCENE,
+                     remember_prompt, scene_props, set_summary, take_base, unique_name)
 
 
 # ---- directing the animal (issue 23): a path, marks, a long sequence, joining and re-doing takes -----------------
@@ -188,18 +188,12 @@ def _no_clip(act) -> str:
     return no_clip_reason(act)
 
 
-class KIRIN_OT_mark_add(bpy.types.Operator):
+class KIRIN_OT_mark_add(_NeedsScene, bpy.types.Operator):
     """Add a mark: an Empty at the 3D cursor and a timeline marker of the same name at the current frame. With Use
     Marks, Generate has the animal there at that frame, facing the Empty's −Y (rotate it about Z to turn it)"""
     bl_idname = "kirin.mark_add"
     bl_label = "Add Mark"
     bl_options = {"REGISTER", "UNDO"}
-
-    @classmethod
-    def poll(cls, context):
-        if scene_props(context) is None:
-            return _poll_fail(cls, NO_SCENE)
-        return True
 
     def execute(self, context):
         scene = context.scene
@@ -218,17 +212,11 @@ class KIRIN_OT_mark_add(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class KIRIN_OT_segment_add(bpy.types.Operator):
+class KIRIN_OT_segment_add(_NeedsScene, bpy.types.Operator):
     """Add a part to the sequence (a prompt and its seconds; Generate Sequence joins the parts into one take)"""
     bl_idname = "kirin.segment_add"
     bl_label = "Add Part"
     bl_options = {"REGISTER", "UNDO"}
-
-    @classmethod
-    def poll(cls, context):
-        if scene_props(context) is None:
-            return _poll_fail(cls, NO_SCENE)
-        return True
 
     def execute(self, context):
         p = context.scene.kirin

@@ -9,8 +9,8 @@ import bpy
 
 from kirin_core.errors import KirinError
 
-from .common import (_Cancelled, _ModalProgress, _poll_fail, _Progress, armature_of, busy, kirin_armature, kirin_target,
-                     NEED_RIG, NO_SCENE, remember_prompt, scene_props, set_summary, skinned_meshes,
+from .common import (_ModalProgress, _NeedsScene, _poll_fail, _Progress, armature_of, busy, kirin_armature,
+                     kirin_target, NEED_RIG, NO_SCENE, remember_prompt, scene_props, set_summary, skinned_meshes,
                      take_names)
 from .directing import _rig_skeleton, directed_clip, directed_spec, scene_marks
 
@@ -142,8 +142,6 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
     def invoke(self, context, event):
         if bpy.app.background:
             return self.execute(context)
-        import threading
-
         self._prog = prog = _Progress()
         try:
             self._arm, self._s = self._settings(context)
@@ -160,18 +158,8 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
         result = self._result = {"clips": None, "error": None, "msgs": []}
         s, clips_of = self._s, self._clips
 
-        def work():
-            try:
-                result["clips"] = clips_of(s, result["msgs"].append, prog)
-            except _Cancelled:
-                pass
-            except Exception as exc:  # reported in the main thread
-                result["error"] = exc
-
-        self._thread = threading.Thread(target=work, daemon=True)
-        self._thread.start()
         self._baked, self._names = [], None
-        return self._begin_modal(context)
+        return self._start_worker(context, result, "clips", lambda: clips_of(s, result["msgs"].append, prog))
 
     def _drop_baked(self):
         for act in self._baked:
@@ -180,14 +168,10 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
         self._baked = []
 
     def modal(self, context, event):
+        running = self._tick(context, event, "Generate", self._drop_baked)
+        if running is not None:
+            return running
         prog = self._prog
-        if event.type == "ESC" and event.value == "PRESS":
-            return self._cancel(context, prog, "Generate", self._drop_baked)
-        if event.type != "TIMER":
-            return {"PASS_THROUGH"}
-        if self._thread.is_alive():
-            self._show(context, prog.fraction, prog.message)
-            return {"RUNNING_MODAL"}
         st = self._result
         if st["error"] is not None or not st["clips"]:
             self._stop(context)
@@ -217,7 +201,7 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
             return {"CANCELLED"}
 
 
-class KIRIN_OT_prompt_edit(bpy.types.Operator):
+class KIRIN_OT_prompt_edit(_NeedsScene, bpy.types.Operator):
     """Edit the whole prompt in a wide box (the sidebar's field cuts long prompts short)"""
 
     bl_idname = "kirin.prompt_edit"
@@ -226,12 +210,6 @@ class KIRIN_OT_prompt_edit(bpy.types.Operator):
 
     prompt: bpy.props.StringProperty(name="Prompt", default="", options={"SKIP_SAVE"},
                                      description="What the animal should do, in plain words")
-
-    @classmethod
-    def poll(cls, context):
-        if scene_props(context) is None:
-            return _poll_fail(cls, NO_SCENE)
-        return True
 
     def invoke(self, context, event):
         self.prompt = context.scene.kirin.prompt

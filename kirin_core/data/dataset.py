@@ -68,13 +68,15 @@ def clip_plan(seed: int, i: int, n: int, test_fraction: float) -> dict:
     return {"id": f"synth-{i:06d}", "index": i, "category": cat, "split": "test" if rank < k_test else "train"}
 
 
-def _moments(features: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+def feature_moments(features: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    """(frames, mean, sum of squared deviations) of a (T, D) feature block, for :func:`combine_moments`."""
     m = features.mean(0)
     d = features - m
     return features.shape[0], m, (d * d).sum(0)
 
 
-def _combine(acc, part):
+def combine_moments(acc, part):
+    """Two blocks' :func:`feature_moments` merged (Chan et al.'s parallel update); ``acc`` None starts a sum."""
     if acc is None:
         return part
     n1, m1, s1 = acc
@@ -84,20 +86,21 @@ def _combine(acc, part):
     return n, m1 + delta * (n2 / n), s1 + s2 + delta * delta * (n1 * n2 / n)
 
 
-def _write_json(path: Path, obj) -> None:
+def write_json(path: Path, obj) -> None:
+    """``obj`` as UTF-8 JSON at ``path``, written atomically."""
     with atomic_path(path, overwrite=True) as tmp:
         tmp.write_text(json.dumps(obj, ensure_ascii=False), encoding="utf-8")
 
 
-def _finish(clip: MotionClip, meta: dict, clips_dir: Path) -> tuple[dict, tuple | None]:
+def save_clip_entry(clip: MotionClip, meta: dict, clips_dir: Path) -> tuple[dict, tuple | None]:
     """Save a clip and its side file; return the index entry and (for train clips) feature moments."""
     clip.save(clips_dir / f"{meta['id']}.npz", overwrite=True)
     meta = dict(meta, file=f"clips/{meta['id']}.npz", frames=clip.num_frames, fps=clip.fps,
                 seconds=round(clip.duration, 3), captions=list(clip.captions), category=clip.category,
                 source=clip.source, licence=clip.licence)
     meta.setdefault("images", [])
-    _write_json(clips_dir / f"{meta['id']}.json", meta)
-    return meta, (_moments(encode(clip)) if meta["split"] == "train" else None)
+    write_json(clips_dir / f"{meta['id']}.json", meta)
+    return meta, (feature_moments(encode(clip)) if meta["split"] == "train" else None)
 
 
 def make_clip(seed: int, i: int, n: int, test_fraction: float = 0.05) -> tuple[MotionClip, dict]:
@@ -163,9 +166,9 @@ def _job(args) -> list[tuple[dict, tuple | None]]:
     clips_dir = Path(clips_dir)
     have = lambda cid: (clips_dir / f"{cid}.npz").is_file() and (clips_dir / f"{cid}.json").is_file()  # noqa: E731
     clip, meta = make_clip(seed, i, n, tf)
-    out = [] if have(meta["id"]) else [_finish(clip, meta, clips_dir)]
+    out = [] if have(meta["id"]) else [save_clip_entry(clip, meta, clips_dir)]
     if mirrored and meta["split"] == "train" and not have(f"{meta['id']}-m"):
-        out.append(_finish(*mirror_entry(clip, meta), clips_dir))
+        out.append(save_clip_entry(*mirror_entry(clip, meta), clips_dir))
     return out
 
 
@@ -186,7 +189,38 @@ def _load_source(name: str) -> ClipSource:
         raise KirinError(f"The clip source {name!r} ({SOURCES[name]}) is not available in this Kirin.") from None
 
 
-def _split_for(clip_id: str, test_fraction: float) -> str:
+def open_dataset_folder(out: Path, config: dict, match: tuple[str, ...] | None = None) -> Path:
+    """The clips folder of a dataset being written to ``out``, made with ``dataset.json`` = ``config`` when new.
+
+    A folder that already holds this dataset (the same config, or the same ``match`` keys of it) is resumed; one that
+    holds another dataset, anything else, or a file in its place is refused with one sentence."""
+    cfg_path = out / "dataset.json"
+    if out.exists() and not out.is_dir():
+        raise KirinError(f"{out} exists and is not a folder.")
+    if cfg_path.is_file():
+        try:
+            old = json.loads(cfg_path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            old = None
+        same = isinstance(old, dict) and (old == config if match is None
+                                          else all(old.get(k) == config.get(k) for k in match))
+        if not same:
+            desc = ("unreadable settings" if not isinstance(old, dict) else
+                    f"seed {old.get('seed')}, {old.get('clips')} clips" if "seed" in old else
+                    f"made by {old.get('generator')}")
+            raise KirinError(f"{out} already holds a different dataset ({desc}); choose another folder or the same "
+                             f"settings to resume it.")
+    elif out.is_dir() and any(out.iterdir()):
+        raise KirinError(f"{out} is not empty and holds no Kirin dataset; choose an empty or new folder.")
+    clips_dir = out / "clips"
+    clips_dir.mkdir(parents=True, exist_ok=True)
+    if not cfg_path.is_file():
+        write_json(cfg_path, config)
+    return clips_dir
+
+
+def split_for(clip_id: str, test_fraction: float) -> str:
+    """"train" or "test" for a clip id, by its hash: stable across runs, machines and resumed builds."""
     h = int(hashlib.sha1(clip_id.encode()).hexdigest()[:8], 16) / 0xFFFFFFFF
     return "test" if h < test_fraction else "train"
 
@@ -208,24 +242,7 @@ def build(out: str | os.PathLike, clips: int, seed: int = 0, workers: int = 1, t
     extra = {name: _load_source(name) for name in sources}
     extra.update(extra_sources or {})
     config = _config(seed, clips, test_fraction, list(extra), mirror)
-    cfg_path = out / "dataset.json"
-    if out.exists() and not out.is_dir():
-        raise KirinError(f"{out} exists and is not a folder.")
-    if cfg_path.is_file():
-        try:
-            old = json.loads(cfg_path.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            old = None
-        if old != config:
-            desc = (f"seed {old.get('seed')}, {old.get('clips')} clips" if isinstance(old, dict) else "unreadable settings")
-            raise KirinError(f"{out} already holds a different dataset ({desc}); choose another folder or the same "
-                             f"settings to resume it.")
-    elif out.is_dir() and any(out.iterdir()):
-        raise KirinError(f"{out} is not empty and holds no Kirin dataset; choose an empty or new folder.")
-    clips_dir = out / "clips"
-    clips_dir.mkdir(parents=True, exist_ok=True)
-    if not cfg_path.is_file():
-        _write_json(cfg_path, config)
+    clips_dir = open_dataset_folder(out, config)
 
     def done(cid: str) -> bool:
         return (clips_dir / f"{cid}.npz").is_file() and (clips_dir / f"{cid}.json").is_file()
@@ -253,14 +270,14 @@ def build(out: str | os.PathLike, clips: int, seed: int = 0, workers: int = 1, t
             for made in pool.imap_unordered(_job, jobs, chunksize=4):
                 for meta, mom in made:
                     fresh.add(meta["id"])
-                    acc = _combine(acc, mom) if mom is not None else acc
+                    acc = combine_moments(acc, mom) if mom is not None else acc
                 if bar:
                     bar.update(1)
     else:
         for j in jobs:
             for meta, mom in _job(j):
                 fresh.add(meta["id"])
-                acc = _combine(acc, mom) if mom is not None else acc
+                acc = combine_moments(acc, mom) if mom is not None else acc
             if bar:
                 bar.update(1)
     if bar:
@@ -270,16 +287,16 @@ def build(out: str | os.PathLike, clips: int, seed: int = 0, workers: int = 1, t
             cid = f"{name}-{k:06d}"
             if done(cid):
                 continue
-            meta = {"id": cid, "category": clip.category, "split": _split_for(cid, test_fraction),
+            meta = {"id": cid, "category": clip.category, "split": split_for(cid, test_fraction),
                     "behaviours": [], "gaits": [], "segments": []}
             meta.update(extra_meta or {})
             made = [(clip, meta)]
             if mirror and meta["split"] == "train" and not done(f"{cid}-m"):
                 made.append(mirror_entry(clip, meta))
             for c, mt in made:
-                mt, mom = _finish(c, mt, clips_dir)
+                mt, mom = save_clip_entry(c, mt, clips_dir)
                 fresh.add(mt["id"])
-                acc = _combine(acc, mom) if mom is not None else acc
+                acc = combine_moments(acc, mom) if mom is not None else acc
 
     entries = [json.loads(f.read_text(encoding="utf-8")) for f in sorted(clips_dir.glob("*.json"))]
     n = write_index_and_stats(out, entries, acc, counted=fresh)
@@ -295,7 +312,7 @@ def write_index_and_stats(out: Path, entries: list[dict], acc, counted: set[str]
     Returns the number of training frames."""
     for e in entries:
         if e["split"] == "train" and e["id"] not in counted:
-            acc = _combine(acc, _moments(encode(load_clip(out / e["file"]))))
+            acc = combine_moments(acc, feature_moments(encode(load_clip(out / e["file"]))))
     with atomic_path(out / "index.jsonl", overwrite=True) as tmp:
         with open(tmp, "w", encoding="utf-8") as fh:
             for e in entries:

@@ -20,7 +20,8 @@ import numpy as np
 
 from ..errors import KirinError
 from ..motion.clip import load_clip
-from .dataset import CATEGORIES, _combine, _finish, _write_json, clip_from_program, read_index, write_index_and_stats
+from .dataset import (CATEGORIES, clip_from_program, combine_moments, read_index, save_clip_entry, write_index_and_stats,
+                      write_json)
 
 KIND = "runup_jumps"
 
@@ -65,8 +66,8 @@ def supplement(base: str | os.PathLike, out: str | os.PathLike, clips: int, seed
             clip.captions = make_captions(clip, e["segments"], np.random.default_rng([seed, n_e, 13]),
                                           species=e["category"])
             keep = {k: v for k, v in e.items() if k not in ("file", "frames", "fps", "seconds", "captions")}
-            entries[n_e], mom = _finish(clip, keep, clips_dir)
-            acc = _combine(acc, mom)
+            entries[n_e], mom = save_clip_entry(clip, keep, clips_dir)
+            acc = combine_moments(acc, mom)
             counted.add(e["id"])
             continue
         for suffix in (".npz", ".json"):
@@ -81,9 +82,9 @@ def supplement(base: str | os.PathLike, out: str | os.PathLike, clips: int, seed
     for k in range(int(clips)):
         rng = np.random.default_rng([seed, k, 11])
         plan = {"id": f"{KIND}-{k:06d}", "index": k, "category": cats[k % len(cats)], "split": "train"}
-        meta, mom = _finish(*clip_from_program(runup_jump_program(rng, plan["category"]), plan, rng), clips_dir)
+        meta, mom = save_clip_entry(*clip_from_program(runup_jump_program(rng, plan["category"]), plan, rng), clips_dir)
         new.append(meta)
-        acc = _combine(acc, mom)
+        acc = combine_moments(acc, mom)
         if bar:
             bar.update(1)
     if bar:
@@ -93,7 +94,7 @@ def supplement(base: str | os.PathLike, out: str | os.PathLike, clips: int, seed
     base_cfg = {}
     if (base / "dataset.json").is_file():
         base_cfg = json.loads((base / "dataset.json").read_text(encoding="utf-8"))
-    _write_json(out / "dataset.json", {**base_cfg, "supplement": {"base": str(base), "kind": KIND,
+    write_json(out / "dataset.json", {**base_cfg, "supplement": {"base": str(base), "kind": KIND,
                                                                    "clips": int(clips), "seed": int(seed),
                                                                    "categories": cats,
                                                                    "recaptioned": bool(recaption)}})

@@ -7,13 +7,13 @@ everyone who reads an exported denoiser (:func:`read_model_config`: the export, 
 """
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import KirinError
+from ..fileio import read_kirin_json
 from ..motion.events import FlightPrior
 from ..motion.features import FEATURE_DIM, LAYOUT, FeatureStats
 from ..motion.gait_phase import StrideModel
@@ -44,17 +44,8 @@ def _latent_settings(meta: dict, key: str, kind, json_path: Path, what: str, lat
 def read_model_config(json_path: Path, onnx_path: Path) -> dict:
     """The json config beside an exported denoiser, checked once for everyone who reads it (the sampler, warm starts):
     present, JSON, Kirin's format and version, this Kirin's feature layout."""
-    if not json_path.is_file():
-        raise KirinError(f"The denoiser config {json_path} is missing next to {onnx_path.name}.")
-    try:
-        meta = json.loads(json_path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        raise KirinError(f"The denoiser config {json_path} is not readable JSON.") from None
-    if not isinstance(meta, dict) or meta.get("format") != MODEL_FORMAT:
-        raise KirinError(f"{json_path} is not a Kirin denoiser config.")
-    if meta.get("version") != MODEL_VERSION:
-        raise KirinError(f"{json_path} is denoiser version {meta.get('version')}; this Kirin reads version "
-                         f"{MODEL_VERSION}.")
+    meta = read_kirin_json(json_path, "denoiser config", MODEL_FORMAT, MODEL_VERSION,
+                           missing=f"The denoiser config {json_path} is missing next to {onnx_path.name}.")
     if meta.get("feature_dim") != FEATURE_DIM or meta.get("layout") != [f"{n}:{k}" for n, k in LAYOUT]:
         raise KirinError(f"{json_path} belongs to another motion feature layout than this Kirin's "
                          f"{FEATURE_DIM} dimensions.")

@@ -6,12 +6,12 @@ a ``tokenizers`` JSON. Run time needs numpy + onnxruntime (+ tokenizers / Pillow
 """
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 from typing import Any
 
 from ..errors import KirinError
+from ..fileio import read_kirin_json
 
 MANIFEST_FORMAT = "kirin-encoder"
 MANIFEST_VERSION = 1
@@ -29,17 +29,8 @@ def read_manifest(models_dir: str | os.PathLike | None, name: str, kind: str) ->
     """(folder, manifest) of encoder ``name`` in ``models_dir``; KirinError if it is missing or not understood."""
     folder = Path(models_dir) if models_dir else DEFAULT_DIR
     path = folder / f"{name}.json"
-    if not path.is_file():
-        raise KirinError(f"The {kind} encoder is missing: {path} not found (run `kirin export encoders`).")
-    try:
-        manifest = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise KirinError(f"{path} is not a readable encoder manifest ({exc.__class__.__name__}).") from exc
-    if not isinstance(manifest, dict) or manifest.get("format") != MANIFEST_FORMAT:
-        raise KirinError(f"{path} is not a Kirin encoder manifest.")
-    if manifest.get("version") != MANIFEST_VERSION:
-        raise KirinError(f"{path} has encoder-manifest version {manifest.get('version')!r}; this Kirin reads "
-                         f"version {MANIFEST_VERSION}.")
+    manifest = read_kirin_json(path, "encoder manifest", MANIFEST_FORMAT, MANIFEST_VERSION,
+                               missing=f"The {kind} encoder is missing: {path} not found (run `kirin export encoders`).")
     if manifest.get("kind") != kind:
         raise KirinError(f"{path} describes a {manifest.get('kind')!r} encoder, not a {kind} encoder.")
     return folder, manifest

@@ -105,7 +105,8 @@ def _read_captions(path: Path) -> dict[str, list[str]]:
 def build_dataset(videos: list[Path], captions: dict[str, list[str]], out: Path, model, config=None,
                   progress: bool = True, test_fraction: float = 0.05) -> dict:
     import numpy as np
-    from ..data.dataset import FORMAT_NAME, FORMAT_VERSION, _combine, _finish, _moments, _split_for, _write_json
+    from ..data.dataset import (FORMAT_NAME, FORMAT_VERSION, combine_moments, feature_moments, open_dataset_folder,
+                                save_clip_entry, split_for, write_json)
     from ..motion.clip import load_clip
     from ..motion.features import FeatureStats, encode
     from ..fileio import atomic_path
@@ -113,22 +114,7 @@ def build_dataset(videos: list[Path], captions: dict[str, list[str]], out: Path,
     from .pipeline import reconstruct
     cfg_obj = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "generator": GENERATOR,
                "test_fraction": test_fraction, "fps": None}
-    if out.exists() and not out.is_dir():
-        raise KirinError(f"{out} exists and is not a folder.")
-    cfg_path = out / "dataset.json"
-    if cfg_path.is_file():
-        try:
-            old = json.loads(cfg_path.read_text(encoding="utf-8"))
-        except ValueError:
-            old = {}
-        if old.get("generator") != GENERATOR:
-            raise KirinError(f"{out} already holds a different dataset; choose another folder.")
-    elif out.is_dir() and any(out.iterdir()):
-        raise KirinError(f"{out} is not empty and holds no Kirin dataset; choose an empty or new folder.")
-    clips_dir = out / "clips"
-    clips_dir.mkdir(parents=True, exist_ok=True)
-    if not cfg_path.is_file():
-        _write_json(cfg_path, cfg_obj)
+    clips_dir = open_dataset_folder(out, cfg_obj, match=("generator",))
     failures, new = [], 0
     bar = None
     if progress:
@@ -154,9 +140,9 @@ def build_dataset(videos: list[Path], captions: dict[str, list[str]], out: Path,
             inp.captions = caps
             clip, rep = reconstruct(inp, model, config)
             clip.licence = clip.licence or "as the source video"
-            meta_e = {"id": cid, "category": clip.category, "split": _split_for(cid, test_fraction), "behaviours": [],
+            meta_e = {"id": cid, "category": clip.category, "split": split_for(cid, test_fraction), "behaviours": [],
                       "gaits": [], "segments": [], "video": str(vdir), "warnings": rep["warnings"]}
-            _finish(clip, meta_e, clips_dir)
+            save_clip_entry(clip, meta_e, clips_dir)
             new += 1
         except KirinError as exc:
             failures.append({"video": str(vdir), "error": str(exc)})
@@ -169,12 +155,12 @@ def build_dataset(videos: list[Path], captions: dict[str, list[str]], out: Path,
     acc = None
     for e in entries:
         if e["split"] == "train":
-            acc = _combine(acc, _moments(encode(load_clip(out / e["file"]))))
+            acc = combine_moments(acc, feature_moments(encode(load_clip(out / e["file"]))))
     with atomic_path(out / "index.jsonl", overwrite=True) as tmp:
         with open(tmp, "w", encoding="utf-8") as fh:
             for e in entries:
                 fh.write(json.dumps(e, ensure_ascii=False) + "\n")
-    _write_json(out / "failures.json", failures)
+    write_json(out / "failures.json", failures)
     if acc is not None:
         n, mean, m2 = acc
         FeatureStats(mean=mean, std=np.maximum(np.sqrt(m2 / n), 1e-2), count=int(n)).save(out / "stats.npz",
