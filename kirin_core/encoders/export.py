@@ -159,6 +159,15 @@ def _session(path: Path, threads: int = 2):
     return make_session(path, threads)
 
 
+def _int8_report(probe: str, cosines: np.ndarray, int8: Path, s32, s8, output: str, one: dict, **extra) -> dict:
+    """The manifest's int8-vs-fp32 record: the probe, cosine mean/min, the int8 file's size and one input's time in
+    each precision (``extra``: more figures, inserted after the cosines)."""
+    return {"probe": probe, "mean": round(float(cosines.mean()), 5), "min": round(float(cosines.min()), 5), **extra,
+            "int8_size_bytes": int8.stat().st_size,
+            "fp32_ms_one": round(1e3 * _time_runs(lambda: s32.run([output], one)), 2),
+            "int8_ms_one": round(1e3 * _time_runs(lambda: s8.run([output], one)), 2)}
+
+
 def _time_runs(fn, repeats: int = 5) -> float:
     fn()
     ts = []
@@ -306,13 +315,9 @@ def export_text(out: str | os.PathLike = DEFAULT_DIR, model_dir: str | os.PathLi
             pooled = lambda f: (f * m).sum(1) / m.sum(1)  # noqa: E731
             c_sent = cosine_rows(pooled(f32), pooled(f8))
             one = {k: v[:1] for k, v in feeds.items()}
-            cos = {"probe": f"{len(batch)} generated captions (kirin_core.encoders.export.probe_captions), "
-                            f"padded to {max_tokens}, int8 run row by row",
-                   "mean": round(float(c_tok.mean()), 5), "min": round(float(c_tok.min()), 5),
-                   "sentence_mean": round(float(c_sent.mean()), 5), "sentence_min": round(float(c_sent.min()), 5),
-                   "int8_size_bytes": int8.stat().st_size,
-                   "fp32_ms_one": round(1e3 * _time_runs(lambda: s32.run(["tokens"], one)), 2),
-                   "int8_ms_one": round(1e3 * _time_runs(lambda: s8.run(["tokens"], one)), 2)}
+            cos = _int8_report(f"{len(batch)} generated captions (kirin_core.encoders.export.probe_captions), "
+                               f"padded to {max_tokens}, int8 run row by row", c_tok, int8, s32, s8, "tokens", one,
+                               sentence_mean=round(float(c_sent.mean()), 5), sentence_min=round(float(c_sent.min()), 5))
             log(f"text: int8 vs fp32 token cosine mean {cos['mean']:.4f} (min {cos['min']:.4f}), sentence "
                 f"{cos['sentence_mean']:.4f}; {int8.stat().st_size / 1e6:.1f} MB; one prompt "
                 f"{cos['fp32_ms_one']} ms fp32 / {cos['int8_ms_one']} ms int8")
@@ -407,11 +412,8 @@ def export_image(out: str | os.PathLike = DEFAULT_DIR, model_dir: str | os.PathL
             f8 = np.concatenate([s8.run(["feature"], {"pixels": pixels[i:i + 16]})[0] for i in range(0, len(pixels), 16)])
             c = cosine_rows(f32, f8)
             one = {"pixels": pixels[:1]}
-            cos = {"probe": f"{len(pixels)} images (kirin_core.encoders.export.probe_images)",
-                   "mean": round(float(c.mean()), 5), "min": round(float(c.min()), 5),
-                   "int8_size_bytes": int8.stat().st_size,
-                   "fp32_ms_one": round(1e3 * _time_runs(lambda: s32.run(["feature"], one)), 2),
-                   "int8_ms_one": round(1e3 * _time_runs(lambda: s8.run(["feature"], one)), 2)}
+            cos = _int8_report(f"{len(pixels)} images (kirin_core.encoders.export.probe_images)", c, int8, s32, s8,
+                               "feature", one)
             log(f"image: int8 vs fp32 cosine mean {cos['mean']:.4f} (min {cos['min']:.4f}); "
                 f"{int8.stat().st_size / 1e6:.1f} MB; one image {cos['fp32_ms_one']} ms fp32 / "
                 f"{cos['int8_ms_one']} ms int8")
