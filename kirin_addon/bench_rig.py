@@ -43,7 +43,7 @@ def _bench_mesh(model, target: int, folder: Path) -> Path:
     """The template under the horse preset in a light bind pose, re-triangulated to ~target vertices, as GLB."""
     import trimesh
 
-    from kirin_core.rig import evaluate
+    from kirin_core.eval import rig_benchmarks as evaluate
     from kirin_core.body import rotations as rot
     from kirin_core import gltf
     rng = np.random.default_rng(0)

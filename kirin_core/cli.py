@@ -18,7 +18,7 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
     ("template", "build"): ("kirin_core.data.template.cli", "cli_build", "build models/kirin_quadruped.npz from CC0 data"),
     ("template", "eval"): ("kirin_core.data.template.cli", "cli_eval", "per-species Chamfer table of the shipped template"),
     ("model", "info"): ("kirin_core.body.info", "cli_info", "describe a body-model file or SMAL pickle"),
-    ("eval", "rig"): ("kirin_core.rig.evaluate", "cli_eval", "auto-rig accuracy on synthetic and real meshes"),
+    ("eval", "rig"): ("kirin_core.eval.rig_benchmarks", "cli_eval", "auto-rig accuracy on synthetic and real meshes"),
     ("eval", "motion"): ("kirin_core.eval.motion_eval", "cli_eval_motion",
                          "Table-1 motion evaluation (R-Precision, FID, MM-Dist, …, physical metrics, probes)"),
     ("eval", "realism"): ("kirin_core.eval.realism_eval", "cli_eval_realism",

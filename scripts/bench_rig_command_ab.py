@@ -35,7 +35,7 @@ def bench_mesh(n: int, folder: Path) -> Path:
     from kirin_core import gltf
     from kirin_core.body.model import load_default_model
     from kirin_core.body.rotations import axis_angle_to_matrix
-    from kirin_core.rig import evaluate
+    from kirin_core.eval import rig_benchmarks as evaluate
     model = load_default_model()
     rng = np.random.default_rng(0)
     pose = np.broadcast_to(np.eye(3), (35, 3, 3)).copy()

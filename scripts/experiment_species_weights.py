@@ -17,7 +17,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import kirin_core.data.template as T
 import kirin_core.rig.autorig as AR
-from kirin_core.rig import evaluate as E
+from kirin_core.eval import rig_benchmarks as E
 from kirin_core.data import quaternius as qz
 
 LAM = float(sys.argv[1]); SIG = float(sys.argv[2]); MODE = sys.argv[3]   # MODE: insample | heldout

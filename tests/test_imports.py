@@ -152,6 +152,16 @@ def test_motion_never_imports_diffusion():
     assert not offenders, f"kirin_core.motion imports kirin_core.diffusion: {offenders}"
 
 
+def test_rig_never_imports_data_or_eval():
+    """The auto-rig is what users run; its benchmarks (kirin_core.eval.rig_*) reach into the data folders, the rig
+    never does: nothing in kirin_core.rig imports kirin_core.data or kirin_core.eval, not even inside a function."""
+    offenders = {m: sorted(d for d in _imports(p, top_level_only=False)
+                           if d.startswith(("kirin_core.data", "kirin_core.eval")))
+                 for m, p in _MODULES.items() if m.startswith("kirin_core.rig")}
+    offenders = {m: d for m, d in offenders.items() if d}
+    assert not offenders, f"kirin_core.rig imports the data or the evaluations: {offenders}"
+
+
 def test_no_import_circle_inside_diffusion_even_inside_functions():
     """The run-time path is one way: onnx_model (loading, checks) → sampler (guided sampling) → motion.generated
     (decoding); generate and direct above them."""

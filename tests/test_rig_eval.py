@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from kirin_core.body.rotations import axis_angle_to_matrix
-from kirin_core.rig.deformation import edge_strain_p95, edges_of
-from kirin_core.rig.evaluate import SHARED_GROUPS, group_weights, real_benchmark, resolved_group_map, retriangulate
+from kirin_core.eval.rig_deformation import edge_strain_p95, edges_of
+from kirin_core.eval.rig_benchmarks import SHARED_GROUPS, group_weights, real_benchmark, resolved_group_map, retriangulate
 
 
 def test_edge_strain_is_zero_for_rigid_motion_and_measures_scale(toy_model):
@@ -58,7 +58,7 @@ def test_real_horse_mesh_against_artist_rig():
 def test_held_out_horse_is_rigged_by_a_template_built_without_it(monkeypatch):
     """The held-out evaluation really leaves the animal out (no horse preset in the template it rigs with) and still
     rigs the horse within the issue's joint and bleed bounds (measured 3.1 % and 0.18 %)."""
-    import kirin_core.rig.evaluate as ev
+    import kirin_core.eval.rig_benchmarks as ev
     from kirin_core.data.quaternius import data_dir
     if not (data_dir() / "Horse.glb").exists():
         pytest.skip("shared data missing")

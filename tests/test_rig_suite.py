@@ -5,11 +5,11 @@ import pytest
 
 from kirin_core.body.skeleton import JOINT_INDEX as JI
 
-suite = pytest.importorskip("kirin_core.rig.suite")
-from kirin_core.rig.suite.assets import _asset  # noqa: E402
-from kirin_core.rig.suite.posed import case_pose_grazing  # noqa: E402
-from kirin_core.rig.suite.templates import _TEMPLATES  # noqa: E402
-from kirin_core.rig.suite.transformed import case_rotation_scale  # noqa: E402
+suite = pytest.importorskip("kirin_core.eval.rig_suite")
+from kirin_core.eval.rig_suite.assets import _asset  # noqa: E402
+from kirin_core.eval.rig_suite.posed import case_pose_grazing  # noqa: E402
+from kirin_core.eval.rig_suite.templates import _TEMPLATES  # noqa: E402
+from kirin_core.eval.rig_suite.transformed import case_rotation_scale  # noqa: E402
 
 
 def _data_or_skip():
@@ -119,7 +119,7 @@ def test_quick_suite_rigs_the_horse_with_a_template_without_it(horse_free_templa
     assert 0.0 <= loo.agreement_pct <= 100.0 and np.isfinite(loo.bleed_pct)
     assert loo.orientation_ok is not None
     # The plain leave-one-out row measures what `kirin eval rig --held-out` measures on the same template.
-    from kirin_core.rig.evaluate import real_benchmark
+    from kirin_core.eval.rig_benchmarks import real_benchmark
     (ref,) = real_benchmark(horse_free_template, species=("horse",))
     assert loo.joint_error_pct == pytest.approx(ref.joint_error_pct, rel=1e-9)
     assert loo.agreement_pct == pytest.approx(ref.dominant_agreement_resolved_pct, rel=1e-9)

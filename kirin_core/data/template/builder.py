@@ -103,7 +103,7 @@ def assemble(base: BaseTemplate, registered: list[tuple[np.ndarray, np.ndarray]]
 
 def build(log: Log = print, species: tuple[str, ...] | None = None) -> tuple[BodyModel, dict]:
     """Build the template from the shared Quaternius assets (deterministic); ``species`` (default all) picks which,
-    e.g. all but one for the auto-rig's held-out evaluation (:func:`kirin_core.rig.evaluate.held_out_benchmark`).
+    e.g. all but one for the auto-rig's held-out evaluation (:func:`kirin_core.eval.rig_benchmarks.held_out_benchmark`).
     A preset composed from a species left out uses the mean shape in its place."""
     assets = [qz.load_asset(s) for s in (species or qz.SPECIES)]
     if len(assets) < 3:

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..body.model import BodyModel
-from .autorig import RigResult, rig_mesh
-from .mesh_io import check_mesh
+from ..rig.autorig import RigResult, rig_mesh
+from ..rig.mesh_io import check_mesh
 
 CLIPS = ("Walk", "Gallop")
 RATIO_TARGET = 1.5

@@ -31,7 +31,7 @@ Measured per case (:class:`SuiteRow`): orientation right (the fitted skeleton's 
 artist skeleton's, :func:`body_frame` — the synthetic benchmark's 30° rule on the body's own axes, so a posed body
 counts by its own trunk), joint error % of body length, dominant-joint agreement with the artist's skin (cases whose
 vertices map 1:1 or by nearest vertex to the asset's; over the animal's own vertices, area-weighted, groups as in
-:func:`~kirin_core.rig.evaluate.resolved_group_map`), cross-leg bleed (% of the animal's vertices), time, confidence,
+:func:`~kirin_core.eval.rig_benchmarks.resolved_group_map`), cross-leg bleed (% of the animal's vertices), time, confidence,
 and refused: what the entry points refuse (:func:`refusal_reason`: the fit's confidence below
 :data:`REFUSE_CONFIDENCE` or its "does not look like a quadruped"), or an error raised.
 
@@ -43,7 +43,7 @@ and :mod:`.cases` (their registry, :func:`generate_cases`); :mod:`.templates` (t
 """
 from __future__ import annotations
 
-from ..verdict import REFUSE_CONFIDENCE
+from ...rig.verdict import REFUSE_CONFIDENCE
 from .assets import Case
 from .cases import CASES, NON_QUADRUPEDS, generate_cases, non_quadruped_cases
 from .posed import posed_asset

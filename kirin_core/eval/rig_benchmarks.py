@@ -23,11 +23,11 @@ import numpy as np
 from ..body.model import BodyModel, body_length, load_body_model, load_default_model
 from ..body.rotations import axis_angle_to_matrix, geodesic_angle
 from ..body.skeleton import JOINT_INDEX, JOINT_NAMES, NUM_JOINTS
-from .autorig import rig_mesh
-from .fit import FitConfig, axis_rotations
-from .mesh_io import check_mesh
-from .skin_groups import SHARED_GROUPS, group_weights, resolved_group_map, resolved_groups, vertex_areas
-from .skin_transfer import REGION_NAMES, bleed_report, cross_leg_bleed, joint_regions
+from ..rig.autorig import rig_mesh
+from ..rig.fit import FitConfig, axis_rotations
+from ..rig.mesh_io import check_mesh
+from ..rig.skin_groups import SHARED_GROUPS, group_weights, resolved_group_map, resolved_groups, vertex_areas
+from ..rig.skin_transfer import REGION_NAMES, bleed_report, cross_leg_bleed, joint_regions
 
 _BLEED_POSE_JOINTS = ("LLeg1", "LLeg2", "LLeg3", "RLeg1", "RLeg2", "RLeg3", "LLegBack1", "LLegBack2", "LLegBack3",
                       "RLegBack1", "RLegBack2", "RLegBack3", "Neck", "Head", "Tail1", "Tail3")
@@ -162,7 +162,7 @@ def held_out_benchmark(species: tuple[str, ...] | None = None, progress=None) ->
 
 def rig_mesh_weights_paper(rig, model: BodyModel) -> np.ndarray:
     """The paper's plain kNN weights for an already fitted rig (for the bleed comparison)."""
-    from .skin_transfer import knn_weights
+    from ..rig.skin_transfer import knn_weights
     return knn_weights(rig.vertices, rig.fit.vertices, model.weights)
 
 
@@ -178,15 +178,15 @@ def _table(rows, columns) -> str:
 
 def cli_eval(args) -> int:
     """`kirin eval rig [--quick] [--json] [--model PATH] [--held-out] [--suite]`."""
-    if getattr(args, "suite", False):          # the robustness suite (rig/suite/) builds its own templates
-        from .suite.runner import cli_suite
+    if getattr(args, "suite", False):          # the robustness suite (eval/rig_suite/) builds its own templates
+        from .rig_suite.runner import cli_suite
         return cli_suite(args)
     model = load_body_model(args.model) if getattr(args, "model", None) else load_default_model()
     quick = bool(getattr(args, "quick", False))
     synth = synthetic_benchmark(model, cases=4 if quick else 24,
                                 vertex_counts=(5_000, 20_000) if quick else (5_000, 20_000, 50_000, 200_000))
     real = real_benchmark(model, species=("horse", "wolf") if quick else None)
-    from .deformation import strain_benchmark
+    from .rig_deformation import strain_benchmark
     strain = strain_benchmark(model, species=("horse",) if quick else None)
     held = held_out_benchmark(("horse",) if quick else None) if getattr(args, "held_out", False) else []
     summary = {

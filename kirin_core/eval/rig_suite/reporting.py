@@ -7,7 +7,7 @@ from dataclasses import asdict
 
 import numpy as np
 
-from ..verdict import REFUSE_CONFIDENCE
+from ...rig.verdict import REFUSE_CONFIDENCE
 from .cases import FAMILY
 from .scoring import SuiteRow
 

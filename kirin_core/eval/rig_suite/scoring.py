@@ -12,11 +12,11 @@ import numpy as np
 from ...body.model import BodyModel
 from ...body.skeleton import JOINT_INDEX as JI
 from ...errors import KirinError
-from ..autorig import rig_mesh
-from ..mesh_io import check_mesh
-from ..skin_groups import group_weights, resolved_group_map, vertex_areas
-from ..skin_transfer import bleed_report, joint_regions
-from ..verdict import unusable_reason   # the one refusal rule (issue 18 §3, DESIGN.md §12)
+from ...rig.autorig import rig_mesh
+from ...rig.mesh_io import check_mesh
+from ...rig.skin_groups import group_weights, resolved_group_map, vertex_areas
+from ...rig.skin_transfer import bleed_report, joint_regions
+from ...rig.verdict import unusable_reason   # the one refusal rule (issue 18 §3, DESIGN.md §12)
 from .assets import Case, _asset
 
 
