@@ -120,8 +120,8 @@ def _median(xs):
 
 
 def test_ui_artist_session(installed, real_blender):
-    """Issue 22's session on a mesh that is not the template (Quaternius Deer, its rig replaced): greyed buttons say
-    why, real progress in Auto-Rig and Generate (the shipped denoiser), Esc within 0.5 s, the summary stays, Export
+    """Issue 22's session on a mesh that is not the template (Quaternius Deer, its rig replaced), its buttons pressed
+    by real clicks and keys: greyed buttons say why, real progress in Auto-Rig and Generate (the shipped denoiser), Esc within 0.5 s, the summary stays, Export
     asks where (unsaved .blend), creates the folder, follows the format, and asks before replacing."""
     import shutil
     src = ROOT.parent / "shared" / "data" / "quaternius" / "Deer.glb"
@@ -143,6 +143,11 @@ def test_ui_artist_session(installed, real_blender):
     assert res["polls_nothing"] == {"auto_rig": False, "generate": False, "export": False}
     assert all(res["poll_why"].get(f"kirin.{n}") for n in ("auto_rig", "generate", "export"))
     assert res["import"] == ["FINISHED"] and res["asset_mesh"][0].startswith("Mesh: ")
+    # every Kirin button below was pressed by a real click where the screen shows it (found by right-click probes)
+    assert not res.get("click_failed"), res.get("click_failed")
+    pressed = [c[0] for c in res["clicks"]]
+    assert pressed.count("KIRIN_OT_auto_rig") == 4 and pressed.count("KIRIN_OT_generate") == 4
+    assert pressed.count("KIRIN_OT_export") == 3 and res["hovers"][0][0] == "KIRIN_OT_auto_rig"
     # Auto-Rig: Esc cancels within 0.5 s and changes nothing; the full run's bar moves at least every 2 s
     assert all(res["rig_modal_before_esc"]) and _median(res["esc_latency_auto_rig_s"]) < 0.5
     assert max(res["esc_latency_auto_rig_s"]) < 1.0                       # (a loaded 2-core machine, software GL)
@@ -160,7 +165,7 @@ def test_ui_artist_session(installed, real_blender):
     assert all(n.startswith("deer_trots_forward_then_stops_s0_v") for n in res["takes"])
     assert res["recent"][0].startswith("a deer trots forward")
     # Export: a browser for an unsaved .blend; a missing folder made; FBX preset → .fbx; overwrite asked
-    assert res["blend_saved"] is False and res["export_browser_invoke"] == ["RUNNING_MODAL"]
+    assert res["blend_saved"] is False
     assert res["file_browser_open"] and res["file_browser_closed"]
     assert res["export_settings"][:2] == ["FBX", "unity"] and res["export_settings"][2].endswith("deer.fbx")
     assert res["export_file"] and "Created the folder" in res["export_summary"]
@@ -172,6 +177,6 @@ def test_ui_artist_session(installed, real_blender):
             shutil.copy(shots / name, ROOT / "docs" / name)
 
 
-DOC_SHOTS = ("session_1_nothing_selected.png", "session_3_auto_rig_progress.png", "session_4_rigged.png",
+DOC_SHOTS = ("session_0_greyed_tooltip.png", "session_1_nothing_selected.png", "session_3_auto_rig_progress.png", "session_4_rigged.png",
              "session_5_generate_progress.png", "session_6_generated.png", "session_8_exported.png",
              "session_posed.png", "session_animated.png")

@@ -8,7 +8,9 @@ Export from an unsaved .blend (a file browser opens instead of writing to '//'),
 (created), and Export again over the file (the confirmation answered with a real Return key). Every 0.05 s a timer
 samples what the panel shows (the running job's fraction), and the worker's own progress trace is kept, so the
 longest stretch without movement is measured per stage; Esc latency is the time from the key to the modal operator
-being gone. Screenshots of the panel at each step and of a posed and an animated frame go to SHOTS_DIR. Prints one
+being gone. Kirin's buttons are pressed by real clicks: each is found on screen by right-clicking down the sidebar
+(Blender's button context menu names the operator of the button under the pointer), then left-clicked there.
+Screenshots of the panel at each step and of a posed and an animated frame go to SHOTS_DIR. Prints one
 JSON line (KIRIN_RESULT …) and quits."""
 import importlib
 import json
@@ -44,12 +46,16 @@ def view3d():
     return win, area, region, ui
 
 
-def shot(name, crop_ui=False):
+def shot(name, crop_ui=False, left=0, right=0, height=None):
+    """A screenshot; ``crop_ui``: only the sidebar, widened ``left`` / ``right`` px and cut to ``height`` px."""
     os.makedirs(SHOTS, exist_ok=True)
     cmd = ["import", "-window", "root"]
     if crop_ui:
         win, area, region, ui = view3d()
-        cmd += ["-crop", f"{ui.width}x{ui.height}+{ui.x}+{win.height - ui.y - ui.height}", "+repage"]
+        h = min(height or ui.height, ui.height)
+        x0 = max(ui.x - left, 0)
+        w = min(ui.x + ui.width + right, win.width) - x0
+        cmd += ["-crop", f"{w}x{h}+{x0}+{win.height - ui.y - ui.height}", "+repage"]
     subprocess.run(cmd + [f"{SHOTS}/{name}"], check=True)
     R["shots"].append(name)
 
@@ -81,10 +87,77 @@ def modal_names():
     return [op.bl_idname for op in getattr(win, "modal_operators", [])]
 
 
-def invoke(op, **kw):
+# ---- real clicks on Kirin's buttons ----------------------------------------------------------------------------
+HIT: dict = {}
+FIND: dict = {"busy": False}
+POS: dict = {}              # operator id → sidebar height (region coordinates) where its button was last found
+SCAN_STEP = 14              # px between right-click probes (a button row is about 20 px high)
+
+
+def _context_menu_hook(self, context):
+    """Drawn with Blender's button context menu: which operator's button the right-click landed on."""
+    op = getattr(context, "button_operator", None)
+    HIT["op"] = op.bl_rna.identifier if op is not None else None
+
+
+bpy.types.UI_MT_button_context_menu.append(_context_menu_hook)
+
+
+def _scan_heights():
     win, area, region, ui = view3d()
-    with bpy.context.temp_override(window=win, area=area, region=region):
-        return sorted(op("INVOKE_DEFAULT", **kw))
+    return list(range(ui.height - 10, 5, -SCAN_STEP))
+
+
+def _screen_xy(y):
+    win, area, region, ui = view3d()
+    return ui.x + ui.width // 2, win.height - (ui.y + y)
+
+
+def _finder():
+    f = FIND
+    if f["phase"] == "read":                       # a right-click landed at f["y"]: what was there?
+        hit = HIT.pop("op", None)
+        subprocess.run(["xdotool", "key", "Escape"], check=False)        # close the context menu
+        f["phase"] = "click" if hit == f["want"] else "probe"
+        return 0.15
+    if f["phase"] == "click":
+        x, y = _screen_xy(f["y"])
+        POS[f["want"]] = f["y"]
+        subprocess.run(["xdotool", "mousemove", str(x), str(y), "sleep", "0.05"]
+                       + ([] if f["hover"] else ["click", "1"]), check=False)
+        f["t_click"] = time.time()
+        R.setdefault("hovers" if f["hover"] else "clicks", []).append([f["want"], x, y, f["probes"]])
+        f["busy"] = False
+        return None
+    if not f["ys"] and f["scrolls"] < 3:           # not in view: scroll down as the artist would, look again
+        scroll_sidebar(8)
+        f["scrolls"] += 1
+        f["ys"] = _scan_heights()
+        return 0.5
+    if not f["ys"]:                                # not on screen
+        R.setdefault("click_failed", []).append(f["want"])
+        f["busy"], f["t_click"] = False, None
+        return None
+    f["y"] = f["ys"].pop(0)
+    f["probes"] += 1
+    HIT.pop("op", None)
+    x, y = _screen_xy(f["y"])
+    subprocess.run(["xdotool", "mousemove", str(x), str(y), "sleep", "0.05", "click", "3"], check=False)
+    f["phase"] = "read"
+    return 0.3
+
+
+def press(idname, hover=False):
+    """Click the sidebar button of operator ``idname`` (e.g. KIRIN_OT_auto_rig) as the artist would: found by
+    right-click probes (where it was last, then down the whole sidebar, scrolling it down up to three times), then a
+    real left click. step() waits while
+    FIND["busy"]; FIND["t_click"] is when the click went out (None: the button was not found). ``hover``: only
+    rest the pointer on it (its tooltip shows)."""
+    ys = _scan_heights()
+    if idname in POS:
+        ys.insert(0, POS[idname])
+    FIND.update(busy=True, want=idname, phase="probe", ys=ys, probes=0, scrolls=0, t_click=None, hover=hover)
+    bpy.app.timers.register(_finder, first_interval=0.05)
 
 
 def sampler():
@@ -182,6 +255,11 @@ def step():
     s = S
     try:
         now = time.time()
+        if FIND["busy"]:                               # a button is being found and clicked
+            return 0.1
+        if s.get("need_click") and FIND["t_click"] is None:
+            raise RuntimeError(f"the {FIND['want']} button was not found in the sidebar")
+        s["need_click"] = False
         if s["step"] == "start":
             s["_online"] = bpy.context.preferences.system.use_online_access
             bpy.context.preferences.system.use_online_access = False
@@ -208,6 +286,16 @@ def step():
             R["polls_nothing"] = {n: getattr(bpy.ops.kirin, n).poll() for n in ("auto_rig", "generate", "export")}
             R["poll_why"] = dict(ops_mod.POLL_WHY)
             shot("session_1_nothing_selected.png", crop_ui=True)
+            press("KIRIN_OT_auto_rig", hover=True)           # the greyed button, found on screen; its tooltip
+            s["step"], s["need_click"] = "tooltip", True
+            return 0.1
+        if s["step"] == "tooltip":
+            if not s.get("nudged"):                           # the pointer moves a pixel on the button, then rests
+                subprocess.run(["xdotool", "mousemove_relative", "--", "1", "0"], check=False)
+                s["nudged"] = True
+                return 2.5
+            shot("session_0_greyed_tooltip.png", crop_ui=True, left=300, right=300, height=300)
+            subprocess.run(["xdotool", "mousemove", "700", "500"], check=False)
             r = bpy.ops.kirin.import_mesh(filepath=MESH, strip_rig=True)
             R["import"] = sorted(r)
             obj = bpy.context.view_layer.objects.active
@@ -233,10 +321,13 @@ def step():
             if s["try"] == len(ESC_AFTER):
                 s["step"] = "rig"
                 return 0.2
-            R.setdefault("rig_cancel_invoke", []).append(invoke(bpy.ops.kirin.auto_rig))
-            s["step"] = "rig_cancel"
-            return ESC_AFTER[s["try"]]
+            press("KIRIN_OT_auto_rig")
+            s["step"], s["need_click"] = "rig_cancel", True
+            return 0.1
         if s["step"] == "rig_cancel":
+            wait = ESC_AFTER[s["try"]] - (time.time() - FIND["t_click"])
+            if wait > 0:
+                return wait
             R.setdefault("rig_modal_before_esc", []).append("KIRIN_OT_auto_rig" in modal_names())
             t_key = key("Escape", 0.0)
             wait_gone("KIRIN_OT_auto_rig", t_key, "esc_latency_auto_rig_s")
@@ -245,11 +336,13 @@ def step():
         if s["step"] == "rig":
             R["objects_after_esc"] = sorted(o.name for o in bpy.data.objects)
             SAMPLES.clear()
-            R["rig_invoke"] = invoke(bpy.ops.kirin.auto_rig)
-            s["step"], s["t"], s["shot"] = "rig_wait", now, False
-            return 0.5
+            press("KIRIN_OT_auto_rig")
+            s["step"], s["shot"], s["need_click"] = "rig_wait", False, True
+            return 0.1
         if s["step"] == "rig_wait":
-            if "KIRIN_OT_auto_rig" in modal_names() and now - s["t"] < 600:
+            s["t"] = FIND["t_click"]
+            started = "KIRIN_OT_auto_rig" in modal_names() or any(o.type == "ARMATURE" for o in bpy.data.objects)
+            if (not started and now - s["t"] < 5) or ("KIRIN_OT_auto_rig" in modal_names() and now - s["t"] < 600):
                 if not s["shot"] and now - s["t"] > 1.0:
                     shot("session_3_auto_rig_progress.png", crop_ui=True)
                     s["shot"] = True
@@ -280,10 +373,13 @@ def step():
                 p.variations, p.seconds = 2, 4.0
                 s["step"] = "gen"
                 return 0.2
-            R.setdefault("gen_cancel_invoke", []).append(invoke(bpy.ops.kirin.generate))
-            s["step"] = "gen_cancel"
-            return GEN_ESC_AFTER[s["try"]]          # generation is faster: Esc while it samples
+            press("KIRIN_OT_generate")
+            s["step"], s["need_click"] = "gen_cancel", True
+            return 0.1
         if s["step"] == "gen_cancel":
+            wait = GEN_ESC_AFTER[s["try"]] - (time.time() - FIND["t_click"])   # generation is faster: Esc while
+            if wait > 0:                                                     # it samples
+                return wait
             R.setdefault("gen_modal_before_esc", []).append("KIRIN_OT_generate" in modal_names())
             t_key = key("Escape", 0.0)
             wait_gone("KIRIN_OT_generate", t_key, "esc_latency_generate_s")
@@ -292,11 +388,13 @@ def step():
         if s["step"] == "gen":
             R["takes_after_cancel"] = sum(1 for a in bpy.data.actions if a.get("kirin_take"))
             SAMPLES.clear()
-            R["gen_invoke"] = invoke(bpy.ops.kirin.generate)
-            s["step"], s["t"], s["shot"] = "gen_wait", now, False
-            return 0.3
+            press("KIRIN_OT_generate")
+            s["step"], s["shot"], s["need_click"] = "gen_wait", False, True
+            return 0.1
         if s["step"] == "gen_wait":
-            if "KIRIN_OT_generate" in modal_names() and now - s["t"] < 300:
+            s["t"] = FIND["t_click"]
+            started = "KIRIN_OT_generate" in modal_names() or any(a.get("kirin_take") for a in bpy.data.actions)
+            if (not started and now - s["t"] < 5) or ("KIRIN_OT_generate" in modal_names() and now - s["t"] < 300):
                 if not s["shot"] and any(k == "Generate" and f > 0.2 for _, k, f, _ in SAMPLES):
                     shot("session_5_generate_progress.png", crop_ui=True)
                     s["shot"] = True
@@ -331,10 +429,16 @@ def step():
             shot("session_animated.png")
             # Export from an unsaved .blend with no file chosen: a file browser, never a silent '//'
             R["blend_saved"] = bool(bpy.data.filepath)
-            R["export_browser_invoke"] = invoke(bpy.ops.kirin.export)
-            s["step"] = "browser"
-            return 1.5
+            scroll_sidebar(30)                               # the Export panel is below the others
+            s["step"] = "export_browser"
+            return 0.8
+        if s["step"] == "export_browser":
+            press("KIRIN_OT_export")
+            s["step"], s["need_click"] = "browser", True
+            return 0.1
         if s["step"] == "browser":
+            if now - FIND["t_click"] < 1.5:
+                return 1.5 - (now - FIND["t_click"])
             wm = bpy.context.window_manager
             R["file_browser_open"] = any(a.type == "FILE_BROWSER" for w in wm.windows for a in w.screen.areas)
             shot("session_7_export_browser.png")
@@ -349,24 +453,26 @@ def step():
             p.export_path = f"{OUT}/new_folder/deer.glb"     # a missing folder, the other format's extension
             p.export_engine = "unity"                        # an FBX preset: the format and extension follow
             R["export_settings"] = [p.export_format, p.export_engine, p.export_path]
-            R["export_invoke"] = invoke(bpy.ops.kirin.export)
+            press("KIRIN_OT_export")
+            s["step"], s["need_click"] = "exported", True
+            return 0.1
+        if s["step"] == "exported":
+            if now - FIND["t_click"] < 1.5:
+                return 1.5 - (now - FIND["t_click"])
+            p = bpy.context.scene.kirin
             R["export_summary"] = p.last_summary
             R["export_file"] = os.path.exists(f"{OUT}/new_folder/deer.fbx")
             s["mtime"] = os.stat(f"{OUT}/new_folder/deer.fbx").st_mtime_ns if R["export_file"] else 0
             s["step"] = "export_panel"
             return 1.0
         if s["step"] == "export_panel":
-            scroll_sidebar(30)
-            s["step"] = "export_shot"
-            return 0.8
-        if s["step"] == "export_shot":
             shot("session_8_exported.png", crop_ui=True)
-            scroll_sidebar(-30)
-            time.sleep(0.05)
-            R["overwrite_invoke"] = invoke(bpy.ops.kirin.export)    # the file exists: Blender asks
-            s["step"] = "confirm"
-            return 1.0
+            press("KIRIN_OT_export")                                 # the file exists: Blender asks
+            s["step"], s["need_click"] = "confirm", True
+            return 0.1
         if s["step"] == "confirm":
+            if now - FIND["t_click"] < 1.0:
+                return 1.0 - (now - FIND["t_click"])
             shot("session_9_overwrite_confirm.png")
             key("Return", 0.0)
             s["step"] = "confirmed"
