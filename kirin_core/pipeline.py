@@ -22,7 +22,7 @@ from typing import Callable
 
 import numpy as np
 
-from .errors import KirinError
+from .errors import KirinError, Note
 from .request import (MAX_FLIGHT_GUIDANCE, MAX_GUIDANCE, MAX_SECONDS, MAX_SEED, MAX_STEPS, MAX_VARIATIONS,
                       MIN_SECONDS, GenerationRequest, check_generation_inputs)
 
@@ -118,8 +118,8 @@ def generate(request: GenerationRequest, generator=None, *, model: str | os.Path
     report(c1, "sampling motion")
     parts = sequence_parts(prompt, seconds) if compose else None
     if parts:                          # one action after another: a window each, joined (diffusion/prompt_sequence)
-        say(f"kirin: {len(parts)} actions one after another, {parts[0][1]:.1f} s each: "
-            + " / ".join(repr(p) for p, _ in parts))
+        say(Note(f"kirin: {len(parts)} actions one after another, {parts[0][1]:.1f} s each: "
+                 + " / ".join(repr(p) for p, _ in parts)))
         from .diffusion.direct import sequence_features
         feats = sequence_features(generator, parts, seed=r.seed, image=r.image, guidance=r.guidance,
                                   say=say, variations=r.variations, steps=r.steps, method=r.method,

@@ -7,7 +7,7 @@ import time
 
 import bpy
 
-from kirin_core.errors import KirinError
+from kirin_core.errors import KirinError, Note
 
 from .common import (_ModalProgress, _NeedsScene, _poll_fail, _Progress, armature_of, busy, kirin_armature,
                      kirin_target, NEED_RIG, NO_SCENE, remember_prompt, scene_props, set_summary, skinned_meshes,
@@ -108,8 +108,9 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
         line = f"Generated {len(clips)} take(s) of {clips[0].duration:.1f} s on {arm.name!r} in {elapsed:.1f} s."
         self.report({"INFO"}, line)
         notes = [*s.get("notes", []), *(m.removeprefix("kirin: ") for m in msgs)]
+        warned = bool(s.get("notes")) or any(not isinstance(m, Note) for m in msgs)   # a Note only tells the reading
         set_summary(context, "Generate", [line, f"Takes: {names}", s.get("said", ""), *notes],
-                    "WARNING" if notes else "INFO")
+                    "WARNING" if warned else "INFO")
         return {"FINISHED"}
 
     def execute(self, context):
@@ -132,7 +133,7 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
             finally:
                 wm.progress_end()
             for m in msgs:
-                self.report({"INFO"}, m)
+                self.report({"INFO"} if isinstance(m, Note) else {"WARNING"}, m)
             return self._done(context, arm, clips, actions, s, msgs, prog.elapsed)
         except KirinError as exc:
             self.report({"ERROR"}, str(exc))
@@ -191,7 +192,7 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
             prog.report(1.0, "done")
             self._stop(context)
             for m in st["msgs"]:
-                self.report({"INFO"}, m)
+                self.report({"INFO"} if isinstance(m, Note) else {"WARNING"}, m)
             return self._done(context, self._arm, clips, self._baked, self._s, st["msgs"], prog.elapsed)
         except KirinError as exc:
             self._stop(context)

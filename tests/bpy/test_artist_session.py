@@ -170,6 +170,18 @@ def test_generate_progress_names_and_recent_prompts(rig):
     assert "then stops & looks" in shown and "around!" in shown
 
 
+def test_how_the_prompt_was_read_is_information_not_a_warning(rig):
+    """A prompt of two actions is sampled as two windows; the summary says so as information (INFO), while a real
+    warning (a prompt longer than the text encoder reads) still marks the summary WARNING."""
+    p = bpy.context.scene.kirin
+    p.prompt, p.seconds, p.variations, p.seed = "The stag trots forward, then lies down.", 4.0, 1, 0
+    assert bpy.ops.kirin.generate() == {"FINISHED"}
+    assert "2 actions one after another" in p.last_summary and p.last_level == "INFO", (p.last_level, p.last_summary)
+    p.prompt, p.seconds = "The stag trots forward " + "and onward " * 40 + "across the field.", 1.0
+    assert bpy.ops.kirin.generate() == {"FINISHED"}
+    assert p.last_level == "WARNING" and "tokens" in p.last_summary, (p.last_level, p.last_summary)
+
+
 def test_take_names_read_well():
     assert operators.take_base("The stag trots forward, then turns left.") == "stag_trots_forward_then_turns"
     assert operators.take_base("") == "image" and operators.take_base("a") == "a"

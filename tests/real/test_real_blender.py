@@ -132,11 +132,17 @@ def test_ui_artist_session(installed, real_blender):
     shutil.rmtree(shots, ignore_errors=True)
     out = WORK / "session_out"
     shutil.rmtree(out, ignore_errors=True)
-    res = _result(real_blender.run("-P", "tests/real/ui_session.py", "--", "/project/build/real/Deer.glb",
-                                   "/project/" + shots.relative_to(ROOT).as_posix(),
-                                   "/project/" + out.relative_to(ROOT).as_posix(), ui=True, timeout=900))
+    run = real_blender.run("-P", "tests/real/ui_session.py", "--", "/project/build/real/Deer.glb",
+                           "/project/" + shots.relative_to(ROOT).as_posix(),
+                           "/project/" + out.relative_to(ROOT).as_posix(), ui=True, timeout=900)
+    res = _result(run)
     (WORK / "session_result.json").write_text(json.dumps(res, indent=1))       # the measurements, for the record
+    (WORK / "session_console.txt").write_text(run.stdout + run.stderr)
     assert "error" not in res, res.get("error")
+    # no console spam from Kirin's own work (the studio issue saw thousands of "Animation target ... not found")
+    console = [ln for ln in (run.stdout + run.stderr).splitlines() if not ln.startswith("KIRIN_RESULT ")
+               and ("not found" in ln.lower() or "warning" in ln.lower())]
+    assert len(console) <= 5, console[:20]
     assert res["ui_category"] == "Kirin"
     # nothing selected (the startup Cube active but unselected): the box says so, the buttons are greyed with reasons
     assert res["asset_nothing"][0] == "Nothing selected"
@@ -148,6 +154,7 @@ def test_ui_artist_session(installed, real_blender):
     pressed = [c[0] for c in res["clicks"]]
     assert pressed.count("KIRIN_OT_auto_rig") == 4 and pressed.count("KIRIN_OT_generate") == 4
     assert pressed.count("KIRIN_OT_export") == 3 and res["hovers"][0][0] == "KIRIN_OT_auto_rig"
+    assert res["typed_prompt"] == "a deer trots forward, then stops and looks around, its tail swishing"
     # Auto-Rig: Esc cancels within 0.5 s and changes nothing; the full run's bar moves at least every 2 s
     assert all(res["rig_modal_before_esc"]) and _median(res["esc_latency_auto_rig_s"]) < 0.5
     assert max(res["esc_latency_auto_rig_s"]) < 1.0                       # (a loaded 2-core machine, software GL)

@@ -9,7 +9,8 @@ Export from an unsaved .blend (a file browser opens instead of writing to '//'),
 samples what the panel shows (the running job's fraction), and the worker's own progress trace is kept, so the
 longest stretch without movement is measured per stage; Esc latency is the time from the key to the modal operator
 being gone. Kirin's buttons are pressed by real clicks: each is found on screen by right-clicking down the sidebar
-(Blender's button context menu names the operator of the button under the pointer), then left-clicked there.
+(Blender's button context menu names the operator of the button under the pointer), then left-clicked there; the
+prompt is typed into its field (found the same way) with real keys.
 Screenshots of the panel at each step and of a posed and an animated frame go to SHOTS_DIR. Prints one
 JSON line (KIRIN_RESULT …) and quits."""
 import importlib
@@ -97,7 +98,9 @@ SCAN_STEP = 14              # px between right-click probes (a button row is abo
 def _context_menu_hook(self, context):
     """Drawn with Blender's button context menu: which operator's button the right-click landed on."""
     op = getattr(context, "button_operator", None)
-    HIT["op"] = op.bl_rna.identifier if op is not None else None
+    prop = getattr(context, "button_prop", None)
+    HIT["op"] = (op.bl_rna.identifier if op is not None else
+                 f"prop:{prop.identifier}" if prop is not None else None)
 
 
 bpy.types.UI_MT_button_context_menu.append(_context_menu_hook)
@@ -148,6 +151,7 @@ def _finder():
 
 
 def press(idname, hover=False):
+    # (a property's field: ``prop:<identifier>``, e.g. prop:prompt; the click starts editing it)
     """Click the sidebar button of operator ``idname`` (e.g. KIRIN_OT_auto_rig) as the artist would: found by
     right-click probes (where it was last, then down the whole sidebar, scrolling it down up to three times), then a
     real left click. step() waits while
@@ -208,6 +212,7 @@ def wait_gone(name, t_key, field):
 
 ESC_AFTER = (0.3, 0.6, 0.9)          # seconds after the start at which the artist presses Esc (three tries each;
 #                                       at 2.0 s an idle machine had sometimes finished rigging the 4k-vertex deer)
+PROMPT = "a deer trots forward, then stops and looks around, its tail swishing"
 GEN_ESC_AFTER = (0.3, 0.5, 0.7)      # … for Generate (its Esc tries ask for a longer take, see "rigged")
 
 
@@ -360,8 +365,18 @@ def step():
             return 1.0
         if s["step"] == "rigged":
             shot("session_4_rigged.png", crop_ui=True)
+            press("prop:prompt")                              # the artist clicks into the prompt field and types
+            s["step"], s["need_click"] = "typing", True
+            return 0.1
+        if s["step"] == "typing":
+            subprocess.run(["xdotool", "key", "ctrl+a"], check=False)
+            subprocess.run(["xdotool", "type", "--delay", "8", PROMPT], check=False)
+            subprocess.run(["xdotool", "key", "Return"], check=False)
+            s["step"] = "typed"
+            return 0.5
+        if s["step"] == "typed":
             p = bpy.context.scene.kirin
-            p.prompt = "a deer trots forward, then stops and looks around, its tail swishing"
+            R["typed_prompt"] = p.prompt
             # the tries Esc cancels ask for more (4 variations of 10 s): an idle machine generated the session's own
             # 2 × 4 s in 0.8 s, before the last Esc
             p.variations, p.seconds, p.seed = 4, 10.0, 0
