@@ -412,3 +412,29 @@ def test_a_wag_swings_the_tail_from_side_to_side_whether_it_is_level_or_hanging(
     wag = analyse(synthesize([("tail_wag", 3.0)], rest, seed=1).clip)
     idle = analyse(synthesize([("idle", 3.0)], rest, seed=1).clip)
     assert wag.tail_yaw >= 40.0 and idle.tail_yaw < 10.0
+
+
+def test_heel_lift_eases_out_after_lift_off_instead_of_snapping():
+    """The pushed-off heel (the distal bone turning with the leg line in stance) keeps its lift-off value at the first
+    swing frame's edge and eases to none over the first 40 % of the swing; and in a synthesised horse trot the hock
+    no longer jumps at lift-off (99th percentile of its per-frame rotation, before the easing: 68°)."""
+    from kirin_core.data.synth.engine import HEEL_RELEASE, heel_follow
+    planted = np.array([True] * 6 + [False] * 10 + [True] * 4)
+    follow = np.linspace(0.2, 0.8, 20)
+    f = heel_follow(planted, follow)
+    assert np.array_equal(f[planted], follow[planted])
+    swing = f[6:16]
+    assert 0.0 < swing[0] < follow[5] and np.all(np.diff(swing) <= 1e-12)       # eases down from the lift-off value
+    assert np.all(swing[int(np.ceil(HEEL_RELEASE * 11)):] == 0.0)
+    from kirin_core.body.model import load_default_model
+    from kirin_core.body.skeleton import JOINT_INDEX
+    model = load_default_model()
+    rest = model.rest_joints(model.preset("horse"))
+    R = synthesize([Segment("trot", 4.0)], rest, category="horse", seed=1).clip.rotation_matrices()
+    worst = 0.0
+    for name in ("LLegBack2", "RLegBack2"):
+        Rj = R[:, JOINT_INDEX[name]]
+        rel = np.einsum("tba,tbc->tac", Rj[:-1], Rj[1:])
+        ang = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1)))
+        worst = max(worst, float(np.percentile(ang, 99)))
+    assert worst < 55.0, worst

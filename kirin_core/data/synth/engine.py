@@ -20,7 +20,7 @@ from ...body.legs import FORE, LEG_CHAIN_INDEX
 from ...body.rotations import matrix_to_quat, quat_slerp, quat_to_matrix
 from ...body.skeleton import JOINT_INDEX, NUM_JOINTS
 from ..synth import behaviours as beh
-from .channels import CH, NUM_CHANNELS, interpolate_keys, leg_channel, neutral
+from .channels import CH, NUM_CHANNELS, interpolate_keys, leg_channel, neutral, smoothstep
 from .footsteps import _runs, gait_stance, plan_feet
 from .gaits import GAITS
 from .ik import _rx, _ry, parent_pitch, solve_leg
@@ -58,6 +58,23 @@ def _leg_posed(ch: np.ndarray, leg: int, times: np.ndarray) -> np.ndarray:
     return rot
 
 
+HEEL_RELEASE = 0.4                                   # of a swing: the heel lift eases out over its first 40 %
+
+
+def heel_follow(planted: np.ndarray, follow: np.ndarray) -> np.ndarray:
+    """(T,) fraction by which a leg's distal bone turns with the leg line (:func:`.ik.solve_leg`'s ``follow``):
+    ``follow`` in stance; in a swing it eases from the lift-off frame's value to 0 over the swing's first
+    :data:`HEEL_RELEASE`, so the pushed-off heel folds forward smoothly instead of snapping back at lift-off (a
+    snap of φ made the two-link solve above it swing the upper arm up to 64° in one 20-fps frame)."""
+    out = np.where(planted, follow, 0.0).astype(np.float64)
+    for a, b in _runs(~np.asarray(planted, bool)):
+        if a == 0:
+            continue
+        u = (np.arange(a, b) - a + 1) / (b - a + 1)
+        out[a:b] = follow[a - 1] * (1.0 - smoothstep(np.clip(u / HEEL_RELEASE, 0.0, 1.0)))
+    return out
+
+
 def _solve_legs(rot: np.ndarray, rest: np.ndarray, root_t: np.ndarray, targets: np.ndarray, planted: np.ndarray,
                 phi_world: np.ndarray, posed: list[np.ndarray], wpose: np.ndarray,
                 follow: np.ndarray | None = None) -> np.ndarray:
@@ -68,8 +85,9 @@ def _solve_legs(rot: np.ndarray, rest: np.ndarray, root_t: np.ndarray, targets: 
         chain = LEG_CHAIN_INDEX[leg]
         gp = g_rot[:, _PARENT[leg]]
         phi = phi_world[leg] - parent_pitch(gp)
+        f = np.full(len(phi), HEEL_FOLLOW) if follow is None else follow[leg]
         ik_rot, res[leg] = solve_leg(rest[chain], gp, g_pos[:, chain[0]], targets[leg], phi,
-                                     follow=np.where(planted[leg], HEEL_FOLLOW if follow is None else follow[leg], 0.0))
+                                     follow=heel_follow(planted[leg], f))
         w = wpose[leg]
         if np.any(w > 0):
             q = quat_slerp(matrix_to_quat(ik_rot), matrix_to_quat(posed[leg]), w[:, None])
