@@ -154,6 +154,8 @@ def test_ui_artist_session(installed, real_blender):
     pressed = [c[0] for c in res["clicks"]]
     assert pressed.count("KIRIN_OT_auto_rig") == 4 and pressed.count("KIRIN_OT_generate") == 4
     assert pressed.count("KIRIN_OT_export") == 3 and res["hovers"][0][0] == "KIRIN_OT_auto_rig"
+    # Import… opens the file browser; the folder and the file's name are typed into its bars
+    assert res["import_browser"] and pressed[:3] == ["KIRIN_OT_import_mesh", "prop:directory", "prop:filename"]
     assert res["typed_prompt"] == "a deer trots forward, then stops and looks around, its tail swishing"
     # Auto-Rig: Esc cancels within 0.5 s and changes nothing; the full run's bar moves at least every 2 s
     assert all(res["rig_modal_before_esc"]) and _median(res["esc_latency_auto_rig_s"]) < 0.5

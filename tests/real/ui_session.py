@@ -2,7 +2,7 @@
 ``real-blender run --ui -- -P tests/real/ui_session.py -- MESH SHOTS_DIR OUT_DIR``.
 
 On a mesh that is not the template (a Quaternius GLB, imported with its rig replaced): the Asset box with nothing
-selected, Import, Auto-Rig the interactive way (worker thread, modal, timer) once cancelled with a real Esc key and
+selected, Import (its file browser: the folder and the name typed in), Auto-Rig the interactive way (worker thread, modal, timer) once cancelled with a real Esc key and
 once to the end, Generate (2 variations, the shipped denoiser) once cancelled with Esc and once to the end, then
 Export from an unsaved .blend (a file browser opens instead of writing to '//'), Export into a missing folder
 (created), and Export again over the file (the confirmation answered with a real Return key). Every 0.05 s a timer
@@ -106,61 +106,76 @@ def _context_menu_hook(self, context):
 bpy.types.UI_MT_button_context_menu.append(_context_menu_hook)
 
 
-def _scan_heights():
+def _sidebar_points(x=0.5):
+    """Screen points down the sidebar's column at fraction ``x`` of its width, top to bottom."""
     win, area, region, ui = view3d()
-    return list(range(ui.height - 10, 5, -SCAN_STEP))
+    px = ui.x + int(x * ui.width)
+    return [(px, win.height - (ui.y + y)) for y in range(ui.height - 10, 5, -SCAN_STEP)]
 
 
-def _screen_xy(y):
-    win, area, region, ui = view3d()
-    return ui.x + ui.width // 2, win.height - (ui.y + y)
+def _file_browser_points(fractions=(0.25, 0.4, 0.55, 0.7), regions=("UI", "EXECUTE")):
+    """Screen points along the open file browser's path bar and file-name bar (the window's place on the screen
+    from xdotool: Blender's own Window.x/y are not where Xvfb shows it)."""
+    wm = bpy.context.window_manager
+    win = next(w for w in wm.windows if any(a.type == "FILE_BROWSER" for a in w.screen.areas))
+    area = next(a for a in win.screen.areas if a.type == "FILE_BROWSER")
+    ids = subprocess.run(["xdotool", "search", "--name", "File View"], capture_output=True, text=True).stdout.split()
+    geo = subprocess.run(["xdotool", "getwindowgeometry", ids[-1]], capture_output=True, text=True).stdout
+    gx, gy = (int(v) for v in geo.split("Position:")[1].split()[0].split(","))
+    pts = []
+    for r in area.regions:
+        if r.type in regions:
+            pts += [(gx + int(r.x + fx * r.width), gy + int(win.height - (r.y + r.height / 2))) for fx in fractions]
+    return pts
 
 
 def _finder():
     f = FIND
-    if f["phase"] == "read":                       # a right-click landed at f["y"]: what was there?
+    if f["phase"] == "read":                       # a right-click landed at f["pt"]: what was there?
         hit = HIT.pop("op", None)
         subprocess.run(["xdotool", "key", "Escape"], check=False)        # close the context menu
         f["phase"] = "click" if hit == f["want"] else "probe"
         return 0.15
     if f["phase"] == "click":
-        x, y = _screen_xy(f["y"])
-        POS[f["want"]] = f["y"]
+        x, y = f["pt"]
+        POS[f["want"]] = f["pt"]
         subprocess.run(["xdotool", "mousemove", str(x), str(y), "sleep", "0.05"]
                        + ([] if f["hover"] else ["click", "1"]), check=False)
         f["t_click"] = time.time()
         R.setdefault("hovers" if f["hover"] else "clicks", []).append([f["want"], x, y, f["probes"]])
         f["busy"] = False
         return None
-    if not f["ys"] and f["scrolls"] < 3:           # not in view: scroll down as the artist would, look again
+    if not f["pts"] and f["scrolls"] < f["max_scrolls"]:   # not in view: scroll down as the artist would, look again
         scroll_sidebar(8)
         f["scrolls"] += 1
-        f["ys"] = _scan_heights()
+        f["pts"] = f["points"]()
         return 0.5
-    if not f["ys"]:                                # not on screen
+    if not f["pts"]:                               # not on screen
         R.setdefault("click_failed", []).append(f["want"])
         f["busy"], f["t_click"] = False, None
         return None
-    f["y"] = f["ys"].pop(0)
+    f["pt"] = f["pts"].pop(0)
     f["probes"] += 1
     HIT.pop("op", None)
-    x, y = _screen_xy(f["y"])
+    x, y = f["pt"]
     subprocess.run(["xdotool", "mousemove", str(x), str(y), "sleep", "0.05", "click", "3"], check=False)
     f["phase"] = "read"
     return 0.3
 
 
-def press(idname, hover=False):
-    # (a property's field: ``prop:<identifier>``, e.g. prop:prompt; the click starts editing it)
-    """Click the sidebar button of operator ``idname`` (e.g. KIRIN_OT_auto_rig) as the artist would: found by
-    right-click probes (where it was last, then down the whole sidebar, scrolling it down up to three times), then a
-    real left click. step() waits while
-    FIND["busy"]; FIND["t_click"] is when the click went out (None: the button was not found). ``hover``: only
-    rest the pointer on it (its tooltip shows)."""
-    ys = _scan_heights()
+def press(idname, hover=False, x=0.5, points=None):
+    """Click the button of operator ``idname`` (e.g. KIRIN_OT_auto_rig; a property's field: ``prop:<identifier>``,
+    e.g. prop:prompt, whose click starts editing it) as the artist would: found by right-click probes (where it was
+    last, then down the sidebar's column at ``x`` of its width, scrolling it down up to three times; or over
+    ``points()``, e.g. the file browser's bars), then a real left click. step() waits while FIND["busy"];
+    FIND["t_click"] is when the click went out (None: the button was not found). ``hover``: only rest the pointer
+    on it (its tooltip shows)."""
+    where = points or (lambda: _sidebar_points(x))
+    pts = where()
     if idname in POS:
-        ys.insert(0, POS[idname])
-    FIND.update(busy=True, want=idname, phase="probe", ys=ys, probes=0, scrolls=0, t_click=None, hover=hover)
+        pts.insert(0, POS[idname])
+    FIND.update(busy=True, want=idname, phase="probe", pts=pts, points=where, probes=0, scrolls=0,
+                max_scrolls=0 if points else 3, t_click=None, hover=hover)
     bpy.app.timers.register(_finder, first_interval=0.05)
 
 
@@ -301,8 +316,49 @@ def step():
                 return 2.5
             shot("session_0_greyed_tooltip.png", crop_ui=True, left=300, right=300, height=300)
             subprocess.run(["xdotool", "mousemove", "700", "500"], check=False)
-            r = bpy.ops.kirin.import_mesh(filepath=MESH, strip_rig=True)
-            R["import"] = sorted(r)
+            press("KIRIN_OT_import_mesh", x=0.25)             # Import… (the left of its row)
+            s["step"], s["need_click"] = "import_dir", True
+            return 0.1
+        if s["step"] == "import_dir":                        # the file browser: its folder typed into the path bar
+            if now - FIND["t_click"] < 1.5:
+                return 1.5 - (now - FIND["t_click"])
+            R["import_browser"] = any(a.type == "FILE_BROWSER" for w in bpy.context.window_manager.windows
+                                      for a in w.screen.areas)
+            press("prop:directory", points=_file_browser_points)
+            s["step"], s["need_click"] = "import_dir_typed", True
+            return 0.1
+        if s["step"] == "import_dir_typed":
+            subprocess.run(["xdotool", "key", "ctrl+a"], check=False)
+            subprocess.run(["xdotool", "type", "--delay", "8", os.path.dirname(MESH) + "/"], check=False)
+            subprocess.run(["xdotool", "key", "Return"], check=False)
+            s["step"] = "import_name"
+            return 0.8
+        if s["step"] == "import_name":                       # … and the file's name into the name bar, Return
+            press("prop:filename", points=_file_browser_points)
+            s["step"], s["need_click"] = "import_name_typed", True
+            return 0.1
+        if s["step"] == "import_name_typed":
+            subprocess.run(["xdotool", "key", "ctrl+a"], check=False)
+            subprocess.run(["xdotool", "type", "--delay", "8", os.path.basename(MESH)], check=False)
+            subprocess.run(["xdotool", "key", "Return"], check=False)
+            s["step"] = "import_button"
+            return 0.5
+        if s["step"] == "import_button":
+            R["import_name_field"] = [w.screen.areas[0].spaces.active.params.filename
+                                      for w in bpy.context.window_manager.windows
+                                      if w.screen.areas[0].type == "FILE_BROWSER"]
+            shot("session_import_browser.png")               # the folder and the name typed in
+            # Return over the file list runs the browser (Import Mesh) on the file the name bar selected
+            x, y = _file_browser_points(fractions=(0.5,), regions=("WINDOW",))[0]
+            subprocess.run(["xdotool", "mousemove", str(x), str(y), "sleep", "0.2", "key", "Return"], check=False)
+            R.setdefault("keys", []).append(["Return over the file list", x, y])
+            s["step"], s["t"] = "import_wait", now
+            return 1.0
+        if s["step"] == "import_wait":
+            meshes = [o for o in bpy.data.objects if o.type == "MESH" and o.name != "Cube"]
+            if not meshes and now - s["t"] < 60:
+                return 0.25
+            R["import"] = ["FINISHED"] if meshes else ["NOT IMPORTED"]
             obj = bpy.context.view_layer.objects.active
             R["mesh"] = [obj.name, len(obj.data.vertices)]
             for o in list(bpy.data.objects):               # the startup Cube, Camera, Light go (a clean view)
