@@ -6,7 +6,8 @@ import pytest
 
 from kirin_core.body.rotations import axis_angle_to_matrix
 from kirin_core.eval.rig_deformation import edge_strain_p95, edges_of
-from kirin_core.eval.rig_benchmarks import SHARED_GROUPS, group_weights, real_benchmark, resolved_group_map, retriangulate
+from kirin_core.eval.rig_benchmarks import (SHARED_GROUPS, group_weights, real_benchmark, resolved_group_map,
+                                            retriangulate)
 
 
 def test_edge_strain_is_zero_for_rigid_motion_and_measures_scale(toy_model):

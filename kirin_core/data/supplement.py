@@ -20,8 +20,8 @@ import numpy as np
 
 from ..errors import KirinError
 from ..motion.clip import load_clip
-from .dataset import (CATEGORIES, clip_from_program, combine_moments, read_index, save_clip_entry, write_index_and_stats,
-                      write_json)
+from .dataset import (CATEGORIES, clip_from_program, combine_moments, read_index, save_clip_entry,
+                      write_index_and_stats, write_json)
 
 KIND = "runup_jumps"
 

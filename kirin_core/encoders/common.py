@@ -29,8 +29,8 @@ def read_manifest(models_dir: str | os.PathLike | None, name: str, kind: str) ->
     """(folder, manifest) of encoder ``name`` in ``models_dir``; KirinError if it is missing or not understood."""
     folder = Path(models_dir) if models_dir else DEFAULT_DIR
     path = folder / f"{name}.json"
-    manifest = read_kirin_json(path, "encoder manifest", MANIFEST_FORMAT, MANIFEST_VERSION,
-                               missing=f"The {kind} encoder is missing: {path} not found (run `kirin export encoders`).")
+    missing = f"The {kind} encoder is missing: {path} not found (run `kirin export encoders`)."
+    manifest = read_kirin_json(path, "encoder manifest", MANIFEST_FORMAT, MANIFEST_VERSION, missing=missing)
     if manifest.get("kind") != kind:
         raise KirinError(f"{path} describes a {manifest.get('kind')!r} encoder, not a {kind} encoder.")
     return folder, manifest

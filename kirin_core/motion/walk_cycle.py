@@ -19,7 +19,8 @@ from ..body.skeleton import JOINT_INDEX, NUM_JOINTS
 # Touch-down phase of each leg (fraction of the cycle): the lateral-sequence walk LH, LF, RH, RF.
 _PHASE = {"LH": 0.00, "LF": 0.25, "RH": 0.50, "RF": 0.75}
 _LEGS = {  # name: (chain of joints from the shoulder/hip down, phase, is_fore)
-    name: (LEG_CHAINS[LEG_NAMES.index(name)], phase, bool(FORE[LEG_NAMES.index(name)])) for name, phase in _PHASE.items()}
+    name: (LEG_CHAINS[LEG_NAMES.index(name)], phase, bool(FORE[LEG_NAMES.index(name)]))
+    for name, phase in _PHASE.items()}
 # Swing-phase flexion (radians at mid-swing, about +X) of the joints below the shoulder/hip: + bends the lower part
 # backwards (the fore carpus folding the hoof back, the stifle), − forwards (the hock).
 _FORE_FLEX = (0.35, 1.1, 0.5)

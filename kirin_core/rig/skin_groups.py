@@ -1,8 +1,8 @@
 """The joint groups that Kirin's rig and the artists' rigs both resolve, and which of them an artist rig resolves.
 
 The template builder (:mod:`kirin_core.data.template.weights`) follows the artists' segmentation on these groups and
-the auto-rig evaluations (:mod:`kirin_core.eval.rig_benchmarks`, :mod:`kirin_core.eval.rig_suite`) measure dominant-joint
-agreement on them; both import them from here.
+the auto-rig evaluations (:mod:`kirin_core.eval.rig_benchmarks`, :mod:`kirin_core.eval.rig_suite`) measure
+dominant-joint agreement on them; both import them from here.
 """
 from __future__ import annotations
 

@@ -121,8 +121,9 @@ def _median(xs):
 
 def test_ui_artist_session(installed, real_blender):
     """Issue 22's session on a mesh that is not the template (Quaternius Deer, its rig replaced), its buttons pressed
-    by real clicks and keys: greyed buttons say why, real progress in Auto-Rig and Generate (the shipped denoiser), Esc within 0.5 s, the summary stays, Export
-    asks where (unsaved .blend), creates the folder, follows the format, and asks before replacing."""
+    by real clicks and keys: greyed buttons say why, real progress in Auto-Rig and Generate (the shipped denoiser),
+    Esc within 0.5 s, the summary stays, Export asks where (unsaved .blend), creates the folder, follows the format,
+    and asks before replacing."""
     import shutil
     src = ROOT.parent / "shared" / "data" / "quaternius" / "Deer.glb"
     if not src.exists():
@@ -186,6 +187,7 @@ def test_ui_artist_session(installed, real_blender):
             shutil.copy(shots / name, ROOT / "docs" / name)
 
 
-DOC_SHOTS = ("session_0_greyed_tooltip.png", "session_1_nothing_selected.png", "session_3_auto_rig_progress.png", "session_4_rigged.png",
+DOC_SHOTS = ("session_0_greyed_tooltip.png",
+             "session_1_nothing_selected.png", "session_3_auto_rig_progress.png", "session_4_rigged.png",
              "session_5_generate_progress.png", "session_6_generated.png", "session_8_exported.png",
              "session_posed.png", "session_animated.png")

@@ -2,16 +2,18 @@
 ``real-blender run --ui -- -P tests/real/ui_session.py -- MESH SHOTS_DIR OUT_DIR``.
 
 On a mesh that is not the template (a Quaternius GLB, imported with its rig replaced): the Asset box with nothing
-selected, Import (its file browser: the folder and the name typed in), Auto-Rig the interactive way (worker thread, modal, timer) once cancelled with a real Esc key and
-once to the end, Generate (2 variations, the shipped denoiser) once cancelled with Esc and once to the end, then
-Export from an unsaved .blend (a file browser opens instead of writing to '//'), Export into a missing folder
-(created), and Export again over the file (the confirmation answered with a real Return key). Every 0.05 s a timer
-samples what the panel shows (the running job's fraction), and the worker's own progress trace is kept, so the
-longest stretch without movement is measured per stage; Esc latency is the time from the key to the modal operator
-being gone. Kirin's buttons are pressed by real clicks: each is found on screen by right-clicking down the sidebar
-(Blender's button context menu names the operator of the button under the pointer), then left-clicked there; the
-prompt is typed into its field (found the same way) with real keys.
-Screenshots of the panel at each step and of a posed and an animated frame go to SHOTS_DIR. Prints one
+selected (the greyed Auto-Rig's tooltip), Import (its file browser: the folder and the name typed in), Auto-Rig the
+interactive way (worker thread, modal, timer) once cancelled with a real Esc key and once to the end, the prompt
+typed, Generate (2 variations, the shipped denoiser) once cancelled with Esc and once to the end, then Export from an
+unsaved .blend (a file browser opens instead of writing to '//'), Export into a missing folder (created), and Export
+again over the file (the confirmation answered with a real Return key). Every 0.05 s a timer samples what the panel
+shows (the running job's fraction), and the worker's own progress trace is kept, so the longest stretch without
+movement is measured per stage; Esc latency is the time from the key to the modal operator being gone.
+
+Kirin's buttons and fields are pressed by real clicks: each is found on screen by right-clicking down the sidebar
+(Blender's button context menu names the operator or property under the pointer), then left-clicked there; text is
+typed with real keys. A few numeric settings (variations, seconds, seed, the export path/format/engine) are set by
+the script. Screenshots of the panel at each step and of a posed and an animated frame go to SHOTS_DIR. Prints one
 JSON line (KIRIN_RESULT …) and quits."""
 import importlib
 import json
@@ -161,6 +163,11 @@ def _finder():
     subprocess.run(["xdotool", "mousemove", str(x), str(y), "sleep", "0.05", "click", "3"], check=False)
     f["phase"] = "read"
     return 0.3
+
+
+def left(now, seconds):
+    """How much of ``seconds`` after the last click is still to wait (0 once it has passed)."""
+    return max(seconds - (now - FIND["t_click"]), 0.0)
 
 
 def press(idname, hover=False, x=0.5, points=None):
@@ -320,8 +327,8 @@ def step():
             s["step"], s["need_click"] = "import_dir", True
             return 0.1
         if s["step"] == "import_dir":                        # the file browser: its folder typed into the path bar
-            if now - FIND["t_click"] < 1.5:
-                return 1.5 - (now - FIND["t_click"])
+            if left(now, 1.5):
+                return left(now, 1.5)
             R["import_browser"] = any(a.type == "FILE_BROWSER" for w in bpy.context.window_manager.windows
                                       for a in w.screen.areas)
             press("prop:directory", points=_file_browser_points)
@@ -386,9 +393,8 @@ def step():
             s["step"], s["need_click"] = "rig_cancel", True
             return 0.1
         if s["step"] == "rig_cancel":
-            wait = ESC_AFTER[s["try"]] - (time.time() - FIND["t_click"])
-            if wait > 0:
-                return wait
+            if left(now, ESC_AFTER[s["try"]]):
+                return left(now, ESC_AFTER[s["try"]])
             R.setdefault("rig_modal_before_esc", []).append("KIRIN_OT_auto_rig" in modal_names())
             t_key = key("Escape", 0.0)
             wait_gone("KIRIN_OT_auto_rig", t_key, "esc_latency_auto_rig_s")
@@ -448,9 +454,8 @@ def step():
             s["step"], s["need_click"] = "gen_cancel", True
             return 0.1
         if s["step"] == "gen_cancel":
-            wait = GEN_ESC_AFTER[s["try"]] - (time.time() - FIND["t_click"])   # generation is faster: Esc while
-            if wait > 0:                                                     # it samples
-                return wait
+            if left(now, GEN_ESC_AFTER[s["try"]]):             # generation is faster: Esc while it samples
+                return left(now, GEN_ESC_AFTER[s["try"]])
             R.setdefault("gen_modal_before_esc", []).append("KIRIN_OT_generate" in modal_names())
             t_key = key("Escape", 0.0)
             wait_gone("KIRIN_OT_generate", t_key, "esc_latency_generate_s")
@@ -508,8 +513,8 @@ def step():
             s["step"], s["need_click"] = "browser", True
             return 0.1
         if s["step"] == "browser":
-            if now - FIND["t_click"] < 1.5:
-                return 1.5 - (now - FIND["t_click"])
+            if left(now, 1.5):
+                return left(now, 1.5)
             wm = bpy.context.window_manager
             R["file_browser_open"] = any(a.type == "FILE_BROWSER" for w in wm.windows for a in w.screen.areas)
             shot("session_7_export_browser.png")
@@ -528,8 +533,8 @@ def step():
             s["step"], s["need_click"] = "exported", True
             return 0.1
         if s["step"] == "exported":
-            if now - FIND["t_click"] < 1.5:
-                return 1.5 - (now - FIND["t_click"])
+            if left(now, 1.5):
+                return left(now, 1.5)
             p = bpy.context.scene.kirin
             R["export_summary"] = p.last_summary
             R["export_file"] = os.path.exists(f"{OUT}/new_folder/deer.fbx")
@@ -542,8 +547,8 @@ def step():
             s["step"], s["need_click"] = "confirm", True
             return 0.1
         if s["step"] == "confirm":
-            if now - FIND["t_click"] < 1.0:
-                return 1.0 - (now - FIND["t_click"])
+            if left(now, 1.0):
+                return left(now, 1.0)
             shot("session_9_overwrite_confirm.png")
             key("Return", 0.0)
             s["step"] = "confirmed"

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...body.model import body_length
-from ...body.legs import FORE, LEG_CHAIN_INDEX, LEG_CHAINS, LEG_NAMES, chain_lengths, leg_height  # noqa: F401
+from ...body.legs import FORE, LEG_CHAIN_INDEX, LEG_NAMES, chain_lengths, leg_height
 from ...body.skeleton import NUM_JOINTS
 from ...errors import KirinError
 

@@ -31,8 +31,8 @@ Measured per case (:class:`SuiteRow`): orientation right (the fitted skeleton's 
 artist skeleton's, :func:`body_frame` — the synthetic benchmark's 30° rule on the body's own axes, so a posed body
 counts by its own trunk), joint error % of body length, dominant-joint agreement with the artist's skin (cases whose
 vertices map 1:1 or by nearest vertex to the asset's; over the animal's own vertices, area-weighted, groups as in
-:func:`~kirin_core.eval.rig_benchmarks.resolved_group_map`), cross-leg bleed (% of the animal's vertices), time, confidence,
-and refused: what the entry points refuse (:func:`refusal_reason`: the fit's confidence below
+:func:`~kirin_core.eval.rig_benchmarks.resolved_group_map`), cross-leg bleed (% of the animal's vertices), time,
+confidence, and refused: what the entry points refuse (:func:`refusal_reason`: the fit's confidence below
 :data:`REFUSE_CONFIDENCE` or its "does not look like a quadruped"), or an error raised.
 
 The package, by job: building the cases — :mod:`.assets` (the case type, the loaded species), :mod:`.shapes`
