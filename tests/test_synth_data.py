@@ -438,3 +438,21 @@ def test_heel_lift_eases_out_after_lift_off_instead_of_snapping():
         ang = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1)))
         worst = max(worst, float(np.percentile(ang, 99)))
     assert worst < 55.0, worst
+
+
+def test_a_walk_lowers_the_body_only_where_a_leg_needs_it():
+    """The root is lowered where a planted leg cannot reach its paw, following that need (a ±1-frame maximum, 0.1 s
+    smoothing) rather than a wide maximum that kept every gait at 83–86 % of standing height; the paws still reach
+    (the leg solve's residual in stance stays nil)."""
+    from kirin_core.body.legs import LEG_CHAIN_INDEX, leg_height
+    from kirin_core.body.model import load_default_model
+    model = load_default_model()
+    rest = model.rest_joints(model.preset("dog"))
+    heights, residual = [], 0.0
+    for seed in range(3):
+        r = synthesize([Segment("walk", 4.0)], rest, category="dog", seed=seed)
+        pos = r.clip.joint_positions()
+        heights.append(np.median(pos[:, LEG_CHAIN_INDEX[:, 0], 2].mean(1) / rest[LEG_CHAIN_INDEX[:, 0], 2].mean()))
+        residual = max(residual, float(np.max(r.info["ik_residual"][r.planted])) / leg_height(rest))
+    assert np.mean(heights) > 0.9, heights                  # (0.873 with the wide maximum)
+    assert residual < 1e-3, residual

@@ -245,8 +245,11 @@ def synthesize(program, rest_joints: np.ndarray, category: str = "", seed: int =
         allowed = np.sqrt(np.maximum(allowed_z ** 2 + g.x_rest ** 2 - g.lat ** 2, 0.0))
         need = -g.z - allowed
         drop = np.maximum(drop, np.where(planted[leg], need, 0.0))
-    drop = np.minimum(_max_filter(np.maximum(drop, 0.0), 2), 0.5 * morph.hip_height)
-    drop = np.maximum(_smooth(drop, fps, 0.15), drop)
+    # The lowering follows the need closely (±1 frame, 0.1 s): the four legs' stance extremes come one after another,
+    # so a wider maximum (±2 frames, 0.15 s) kept every gait at 83–86 % of standing height; a real animal's withers
+    # barely drop (its scapula slides; SMAL's fore leg pivots at a fixed shoulder, so some lowering stays).
+    drop = np.minimum(_max_filter(np.maximum(drop, 0.0), 1), 0.5 * morph.hip_height)
+    drop = np.maximum(_smooth(drop, fps, 0.1), drop)
     root_t[:, 2] -= drop
     # A swing paw folded back so far that its wrist/hock would come closer to the shoulder/hip than the folded
     # a + b can reach would be left short of its arc, below the ground: fold it less there.
