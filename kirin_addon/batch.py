@@ -314,6 +314,23 @@ def clean_stale(out: Path, job_ids, dirs: bool = True, locked: bool = True) -> i
     return n
 
 
+def _finished_anyway(job: dict, rec: dict, out: Path, base: Path, since: float) -> dict:
+    """A cancelled job's record, mended where its worker was stopped after its files were in place but before it
+    could say so: the complete outputs this run wrote (modified since ``since``) are listed, and when they are all
+    of the job's it is ``ok`` — so the report and the folder say the same (``--resume`` skips those files)."""
+    if rec["status"] != CANCELLED:
+        return rec
+    try:
+        targets, complete, _ = existing_outputs(job, out, base)
+        mine = [p for p in complete if p.stat().st_mtime >= since]
+    except Exception:  # noqa: BLE001 - the record stands as it is
+        return rec
+    if targets and len(mine) == len(targets):
+        return dict(_record(job, OK, outputs=mine), seconds=rec.get("seconds"), note="finished as the batch was "
+                    "cancelled")
+    return dict(rec, outputs=[str(p) for p in mine]) if mine else rec
+
+
 def _drop_empty(out: Path, records: list[dict], existed: set[str]) -> None:
     """Remove the empty job folders this run made for jobs that wrote nothing."""
     for r in records:
@@ -460,6 +477,7 @@ def _main(a, t0: float) -> int:
                     print(f"kirin batch: job {j['id']}: skipped — its {len(complete)} file(s) exist", flush=True)
                     continue
             todo.append(j)
+        started = time.time()
         if a.ray and todo:
             from .batch_ray import run_ray
             recs = run_ray(sys.modules[__name__], todo, out, base, a.overwrite, a.force, a.resume, a.ray,
@@ -472,7 +490,7 @@ def _main(a, t0: float) -> int:
             recs += [_record(j, CANCELLED) for j in todo if j["id"] not in done]
         by_id.update({r["id"]: r for r in recs})
         CANCEL.flag = CANCEL.flag or any(r["status"] == CANCELLED for r in recs)
-        records = [by_id[j["id"]] for j in jobs]
+        records = [_finished_anyway(j, by_id[j["id"]], out, base, started) for j in jobs]
         clean_stale(out, [j["id"] for j in jobs], dirs=False)   # what this run's killed workers left
         _drop_empty(out, records, existed)
         count = {s: sum(r["status"] == s for r in records) for s in (OK, FAILED, SKIPPED, CANCELLED)}

@@ -207,3 +207,27 @@ def test_second_batch_on_the_same_folder_is_refused(clips, tmp_path):
     proc.send_signal(signal.SIGINT)
     proc.communicate(timeout=30)
     assert r.returncode == 2 and "Another kirin batch is writing" in r.stderr, r.stderr
+
+
+def test_a_job_whose_file_landed_as_the_batch_was_cancelled_is_reported_ok(clips, tmp_path):
+    """The race a loaded machine showed: a worker stopped after its job's file was in place but before its record
+    was written. The report then said "cancelled" while the folder held the finished file. The parent now mends such
+    a record from what this run wrote (complete files modified since it started); older files do not count."""
+    from kirin_addon import batch
+    from kirin_addon.batch_workers import CANCELLED, OK, _record
+    jobs_file, out = _jobs(tmp_path, clips, 2), tmp_path / "out"
+    jobs = batch.read_jobs(jobs_file)
+    started = time.time()
+    landed = out / "j00" / "j00_walk.glb"
+    landed.parent.mkdir(parents=True)
+    landed.write_bytes(b"glTF" + bytes(60))                   # a whole file's header (written by rename)
+    rec = batch._finished_anyway(jobs[0], _record(jobs[0], CANCELLED), out, tmp_path, started)
+    assert rec["status"] == OK and rec["outputs"] == [str(landed)] and "cancelled" in rec["note"]
+    # a file from before this run (an --overwrite run cancelled before reaching it) is not this job's doing
+    old = out / "j01" / "j01_walk.glb"
+    old.parent.mkdir(parents=True)
+    old.write_bytes(b"glTF" + bytes(60))
+    os.utime(old, (started - 60, started - 60))
+    assert batch._finished_anyway(jobs[1], _record(jobs[1], CANCELLED), out, tmp_path, started)["status"] == CANCELLED
+    # a record that is not cancelled is left alone
+    assert batch._finished_anyway(jobs[0], _record(jobs[0], OK, outputs=[landed]), out, tmp_path, 0.0)["status"] == OK
