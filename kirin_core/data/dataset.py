@@ -36,7 +36,7 @@ from ..motion.features import FEATURE_DIM, FeatureStats, encode, load_stats
 
 FORMAT_NAME = "kirin-dataset"
 FORMAT_VERSION = 1
-GENERATOR = "kirin-synth-9"   # 9: the scratching hind paw stays up for the whole bout (it eased back to the floor from the raise on); 8: the wag swings a hanging tail sideways (about the axis square to it) and 1.2x wider; 7: a turn takes its own time within the segment (turn_start, turn_seconds); 6: the scratch brings the hind paw up to the neck; 3: captions also say "runs"/"jogs" (captions._PLAIN); 4: "leaps", run-ups
+GENERATOR = "kirin-synth-10"  # 10: the pushed-off heel eases out after lift-off, the body lowered only where a leg needs it (not held low through a gait); 9: the scratching hind paw stays up for the whole bout (it eased back to the floor from the raise on); 8: the wag swings a hanging tail sideways (about the axis square to it) and 1.2x wider; 7: a turn takes its own time within the segment (turn_start, turn_seconds); 6: the scratch brings the hind paw up to the neck; 3: captions also say "runs"/"jogs" (captions._PLAIN); 4: "leaps", run-ups
 CATEGORIES = ("deer", "fox", "horse", "boar", "moose", "bear", "cow", "wolf", "rabbit", "panther", "leopard",
               "elephant", "tiger", "racoon", "cougar", "goat", "pig", "sheep", "hippo", "rhino", "zebra", "cat", "dog")
 ClipSource = Callable[[int], Iterable[tuple[MotionClip, dict]]]
