@@ -93,12 +93,13 @@ def modal_names():
 # ---- real clicks on Kirin's buttons ----------------------------------------------------------------------------
 HIT: dict = {}
 FIND: dict = {"busy": False}
-POS: dict = {}              # operator id → sidebar height (region coordinates) where its button was last found
+POS: dict = {}              # operator id → the screen point where its button was last found
 SCAN_STEP = 14              # px between right-click probes (a button row is about 20 px high)
 
 
 def _context_menu_hook(self, context):
-    """Drawn with Blender's button context menu: which operator's button the right-click landed on."""
+    """Drawn with Blender's button context menu: which operator's button (or property's field) the right-click
+    landed on."""
     op = getattr(context, "button_operator", None)
     prop = getattr(context, "button_prop", None)
     HIT["op"] = (op.bl_rna.identifier if op is not None else
