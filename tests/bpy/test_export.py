@@ -113,20 +113,26 @@ def _skinned_positions(path, pose_seed=0):
     return g, mesh, out[:, :3]
 
 
-def test_numpy_skin_matches_blenders_own_and_leaves_the_scene_as_it_was(shipped_template, tmp_path, monkeypatch):
-    """The skin kirin_core.gltf_skin writes after the export deforms every vertex as the skin Blender's exporter
-    writes (same file otherwise), and the temporary attribute and unset modifier are put back."""
+def _ours_and_blenders(tmp_path, monkeypatch, arm, mesh):
+    """The same objects exported twice: with Kirin's numpy skin (the add-on's way; it puts the scene back, checked by
+    the caller) and with Blender's own exporter skin (the numpy step switched off)."""
     from contextlib import contextmanager
-    arm, mesh, _, _ = _animal(shipped_template, seconds=0.5)
     ours = export.export_glb(tmp_path / "ours.glb", objects=[arm, mesh])
-    assert [m.object for m in mesh.modifiers if m.type == "ARMATURE"] == [arm]
-    assert "_KIRIN_VERTEX" not in mesh.data.attributes
 
     @contextmanager
     def blenders_own(objects, skinned):
         yield []
     monkeypatch.setattr(export.export_skin, "skins_written_after", blenders_own)
-    theirs = export.export_glb(tmp_path / "theirs.glb", objects=[arm, mesh])
+    return ours, export.export_glb(tmp_path / "theirs.glb", objects=[arm, mesh])
+
+
+def test_numpy_skin_matches_blenders_own_and_leaves_the_scene_as_it_was(shipped_template, tmp_path, monkeypatch):
+    """The skin kirin_core.gltf_skin writes after the export deforms every vertex as the skin Blender's exporter
+    writes (same file otherwise), and the temporary attribute and unset modifier are put back."""
+    arm, mesh, _, _ = _animal(shipped_template, seconds=0.5)
+    ours, theirs = _ours_and_blenders(tmp_path, monkeypatch, arm, mesh)
+    assert [m.object for m in mesh.modifiers if m.type == "ARMATURE"] == [arm]
+    assert "_KIRIN_VERTEX" not in mesh.data.attributes
     g1, m1, p1 = _skinned_positions(ours)
     g2, m2, p2 = _skinned_positions(theirs)
     assert "_KIRIN_VERTEX" not in g1.doc["meshes"][0]["primitives"][0]["attributes"]
@@ -157,8 +163,6 @@ def test_numpy_skin_on_an_artists_mesh_with_several_materials(tmp_path, monkeypa
     """A mesh the template was not built on in the way users bring them: the Quaternius deer, auto-rigged, seven
     materials (seven primitives) and vertex colours — the skin written after the export deforms every primitive as
     Blender's own skin does."""
-    from contextlib import contextmanager
-
     from kirin_addon import autorig
     from kirin_addon.import_mesh import import_mesh_file
     from kirin_core.data.quaternius import data_dir
@@ -167,13 +171,7 @@ def test_numpy_skin_on_an_artists_mesh_with_several_materials(tmp_path, monkeypa
         pytest.skip("the shared Quaternius meshes are not here")
     obj = import_mesh_file(deer, strip_rig=True, apply_transform=True)
     arm = autorig.apply_rig(obj, autorig.compute_rig(obj, None, None, "clean"), force=True)
-    ours = export.export_glb(tmp_path / "ours.glb", objects=[arm, obj])
-
-    @contextmanager
-    def blenders_own(objects, skinned):
-        yield []
-    monkeypatch.setattr(export.export_skin, "skins_written_after", blenders_own)
-    theirs = export.export_glb(tmp_path / "theirs.glb", objects=[arm, obj])
+    ours, theirs = _ours_and_blenders(tmp_path, monkeypatch, arm, obj)
     g1, m1, p1 = _skinned_positions(ours)
     _, _, p2 = _skinned_positions(theirs)
     prims = g1.doc["meshes"][0]["primitives"]

@@ -171,6 +171,17 @@ def left(now, seconds):
     return max(seconds - (now - FIND["t_click"]), 0.0)
 
 
+def click_then(step, *args, **kw):
+    """Press a button (:func:`press`) and go on to ``step`` once the click is out (the step fails if it was not)."""
+    press(*args, **kw)
+    S["step"], S["need_click"] = step, True
+    return 0.1
+
+
+def file_browser_open():
+    return any(a.type == "FILE_BROWSER" for w in bpy.context.window_manager.windows for a in w.screen.areas)
+
+
 def press(idname, hover=False, x=0.5, points=None):
     """Click the button of operator ``idname`` (e.g. KIRIN_OT_auto_rig; a property's field: ``prop:<identifier>``,
     e.g. prop:prompt, whose click starts editing it) as the artist would: found by right-click probes (where it was
@@ -314,9 +325,8 @@ def step():
             R["polls_nothing"] = {n: getattr(bpy.ops.kirin, n).poll() for n in ("auto_rig", "generate", "export")}
             R["poll_why"] = dict(ops_mod.POLL_WHY)
             shot("session_1_nothing_selected.png", crop_ui=True)
-            press("KIRIN_OT_auto_rig", hover=True)           # the greyed button, found on screen; its tooltip
-            s["step"], s["need_click"] = "tooltip", True
-            return 0.1
+            # the greyed button, found on screen; its tooltip
+            return click_then("tooltip", "KIRIN_OT_auto_rig", hover=True)
         if s["step"] == "tooltip":
             if not s.get("nudged"):                           # the pointer moves a pixel on the button, then rests
                 subprocess.run(["xdotool", "mousemove_relative", "--", "1", "0"], check=False)
@@ -324,17 +334,13 @@ def step():
                 return 2.5
             shot("session_0_greyed_tooltip.png", crop_ui=True, left=300, right=300, height=300)
             subprocess.run(["xdotool", "mousemove", "700", "500"], check=False)
-            press("KIRIN_OT_import_mesh", x=0.25)             # Import… (the left of its row)
-            s["step"], s["need_click"] = "import_dir", True
-            return 0.1
+            # Import… (the left of its row)
+            return click_then("import_dir", "KIRIN_OT_import_mesh", x=0.25)
         if s["step"] == "import_dir":                        # the file browser: its folder typed into the path bar
             if left(now, 1.5):
                 return left(now, 1.5)
-            R["import_browser"] = any(a.type == "FILE_BROWSER" for w in bpy.context.window_manager.windows
-                                      for a in w.screen.areas)
-            press("prop:directory", points=_file_browser_points)
-            s["step"], s["need_click"] = "import_dir_typed", True
-            return 0.1
+            R["import_browser"] = file_browser_open()
+            return click_then("import_dir_typed", "prop:directory", points=_file_browser_points)
         if s["step"] == "import_dir_typed":
             subprocess.run(["xdotool", "key", "ctrl+a"], check=False)
             subprocess.run(["xdotool", "type", "--delay", "8", os.path.dirname(MESH) + "/"], check=False)
@@ -342,9 +348,7 @@ def step():
             s["step"] = "import_name"
             return 0.8
         if s["step"] == "import_name":                       # … and the file's name into the name bar, Return
-            press("prop:filename", points=_file_browser_points)
-            s["step"], s["need_click"] = "import_name_typed", True
-            return 0.1
+            return click_then("import_name_typed", "prop:filename", points=_file_browser_points)
         if s["step"] == "import_name_typed":
             subprocess.run(["xdotool", "key", "ctrl+a"], check=False)
             subprocess.run(["xdotool", "type", "--delay", "8", os.path.basename(MESH)], check=False)
@@ -390,9 +394,7 @@ def step():
             if s["try"] == len(ESC_AFTER):
                 s["step"] = "rig"
                 return 0.2
-            press("KIRIN_OT_auto_rig")
-            s["step"], s["need_click"] = "rig_cancel", True
-            return 0.1
+            return click_then("rig_cancel", "KIRIN_OT_auto_rig")
         if s["step"] == "rig_cancel":
             if left(now, ESC_AFTER[s["try"]]):
                 return left(now, ESC_AFTER[s["try"]])
@@ -428,9 +430,8 @@ def step():
             return 1.0
         if s["step"] == "rigged":
             shot("session_4_rigged.png", crop_ui=True)
-            press("prop:prompt")                              # the artist clicks into the prompt field and types
-            s["step"], s["need_click"] = "typing", True
-            return 0.1
+            # the artist clicks into the prompt field and types
+            return click_then("typing", "prop:prompt")
         if s["step"] == "typing":
             subprocess.run(["xdotool", "key", "ctrl+a"], check=False)
             subprocess.run(["xdotool", "type", "--delay", "8", PROMPT], check=False)
@@ -451,9 +452,7 @@ def step():
                 p.variations, p.seconds = 2, 4.0
                 s["step"] = "gen"
                 return 0.2
-            press("KIRIN_OT_generate")
-            s["step"], s["need_click"] = "gen_cancel", True
-            return 0.1
+            return click_then("gen_cancel", "KIRIN_OT_generate")
         if s["step"] == "gen_cancel":
             if left(now, GEN_ESC_AFTER[s["try"]]):             # generation is faster: Esc while it samples
                 return left(now, GEN_ESC_AFTER[s["try"]])
@@ -510,29 +509,23 @@ def step():
             s["step"] = "export_browser"
             return 0.8
         if s["step"] == "export_browser":
-            press("KIRIN_OT_export")
-            s["step"], s["need_click"] = "browser", True
-            return 0.1
+            return click_then("browser", "KIRIN_OT_export")
         if s["step"] == "browser":
             if left(now, 1.5):
                 return left(now, 1.5)
-            wm = bpy.context.window_manager
-            R["file_browser_open"] = any(a.type == "FILE_BROWSER" for w in wm.windows for a in w.screen.areas)
+            R["file_browser_open"] = file_browser_open()
             shot("session_7_export_browser.png")
             key("Escape", 0.0)                           # the artist closes it: nothing written
             s["step"] = "export"
             return 1.5
         if s["step"] == "export":
-            wm = bpy.context.window_manager
-            R["file_browser_closed"] = not any(a.type == "FILE_BROWSER" for w in wm.windows for a in w.screen.areas)
+            R["file_browser_closed"] = not file_browser_open()
             p = bpy.context.scene.kirin
             p.export_format = "FBX"
             p.export_path = f"{OUT}/new_folder/deer.glb"     # a missing folder, the other format's extension
             p.export_engine = "unity"                        # an FBX preset: the format and extension follow
             R["export_settings"] = [p.export_format, p.export_engine, p.export_path]
-            press("KIRIN_OT_export")
-            s["step"], s["need_click"] = "exported", True
-            return 0.1
+            return click_then("exported", "KIRIN_OT_export")
         if s["step"] == "exported":
             if left(now, 1.5):
                 return left(now, 1.5)
@@ -544,9 +537,8 @@ def step():
             return 1.0
         if s["step"] == "export_panel":
             shot("session_8_exported.png", crop_ui=True)
-            press("KIRIN_OT_export")                                 # the file exists: Blender asks
-            s["step"], s["need_click"] = "confirm", True
-            return 0.1
+            # the file exists: Blender asks
+            return click_then("confirm", "KIRIN_OT_export")
         if s["step"] == "confirm":
             if left(now, 1.0):
                 return left(now, 1.0)
