@@ -164,9 +164,7 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
                 names = [n for n, _ in named]
                 skip = _kept(job, out, base, names, overwrite, resume, rec)
         # the asset
-        bpy.ops.wm.read_factory_settings(use_empty=True)
-        scene = bpy.context.scene
-        scene.render.fps, scene.render.fps_base = int(job.get("fps", 30)), 1.0
+        blender_io.empty_scene(fps=int(job.get("fps", 30)))
         if job.get("mesh"):
             obj = import_mesh_file(_resolve(job["mesh"], base), strip_rig=bool(job.get("strip_rig", False)),
                                    apply_transform=True)

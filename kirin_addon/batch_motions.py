@@ -84,28 +84,24 @@ def planned_names(entries: list[str], base: Path) -> list[str] | None:
 def load(entries: list[str], base: Path, fps: int = 30) -> list[tuple[str, object]]:
     """Every take of the job's motion files: ``[(take name, MotionClip), …]`` (see the module docstring).
 
-    An animated file is read into an empty Blender file (factory settings, ``fps``: the animation is sampled at the
+    An animated file is read into an empty Blender file (the factory startup file, ``fps``: the animation is sampled at the
     job's frame rate), so nothing of the job before can clash with its actions' names, and once its animations are
     sampled Blender is reset again: after an animated file the open file is empty (at ``fps``), so nothing of the
     source reaches the job's export. A batch worker's scene is the job's own (:func:`kirin_addon.batch.run_job`
     resets it before each job), so this is no loss there; do not call it on a scene you want to keep."""
+    from . import blender_io
     try:
         named = _read(entries, base, fps)
     finally:
         if any(Path(split(e)[0]).suffix.lower() in RIG_SUFFIXES for e in entries):
-            _empty_file(fps)
+            blender_io.empty_scene(fps=fps)
     names = _unique([_safe(n) for n, _ in named])
     return [(n, c) for n, (_, c) in zip(names, named)]
 
 
-def _empty_file(fps: int) -> None:
-    import bpy
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    bpy.context.scene.render.fps, bpy.context.scene.render.fps_base = int(fps), 1.0
-
-
 def _read(entries: list[str], base: Path, fps: int) -> list[tuple[str, object]]:
     from kirin_core.errors import KirinError
+    from . import blender_io
     from kirin_core.fileio import check_input_file
     from kirin_core.pipeline import load_motion
     named = []
@@ -117,7 +113,7 @@ def _read(entries: list[str], base: Path, fps: int) -> list[tuple[str, object]]:
             continue
         from .retarget_rig import load_source_clips
         check_input_file(path, "motion")
-        _empty_file(fps)
+        blender_io.empty_scene(fps=fps)
         try:       # (an FBX's actions are named "<object>|<take>": every one is read, then picked by its take)
             clips = load_source_clips(path, None if path.suffix.lower() == ".fbx" else picked)
         except KirinError as exc:

@@ -55,9 +55,8 @@ def bench_enable(repeats: int = 3) -> float:
 def bench_bake(repeats: int = 5) -> float:
     from kirin_core.body.model import load_default_model
     model = load_default_model()
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    blender_io.empty_scene(fps=30)
     scene = bpy.context.scene
-    scene.render.fps, scene.render.fps_base = 30, 1.0
     arm = blender_io.build_armature("Bench", model.rest_joints(None))
     from kirin_core.body import rotations as rot
     rng = np.random.default_rng(0)
@@ -117,9 +116,8 @@ def bench_demo(folder: Path, vertices: int = 50_000) -> dict:
     model = load_default_model()
     mesh = _bench_mesh(model, vertices, folder)
     t0 = time.perf_counter()
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    blender_io.empty_scene(fps=30)
     scene = bpy.context.scene
-    scene.render.fps, scene.render.fps_base = 30, 1.0
     obj = import_mesh_file(mesh)
     arm, rig = autorig.rig_object(obj, model)
     t_rig = time.perf_counter() - t0

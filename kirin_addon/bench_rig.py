@@ -129,7 +129,7 @@ def run(quick: bool = False) -> dict:
     out: dict = {"mesh_target_vertices": n_mesh, "knn_points": n_knn, "threads": os.cpu_count()}
     with tempfile.TemporaryDirectory() as tmp:
         path = _bench_mesh(model, n_mesh, Path(tmp))
-        bpy.ops.wm.read_factory_settings(use_empty=True)
+        blender_io.empty_scene()
         t_all = time.perf_counter()
         obj, t_import = _timed(import_mesh_file, path)
         mesh, t_arrays = _timed(autorig.rig_input, obj)

@@ -49,6 +49,17 @@ def make_active(obj, view_layer=None) -> None:
     obj.select_set(True)
 
 
+def empty_scene(fps: int | None = None) -> None:
+    """Start again from Blender's factory startup file with no objects (and ``fps`` frames per second when given),
+    keeping the preferences. ``read_factory_settings`` would reset them too: every enabled add-on and extension is
+    disabled and Blender then removes the extensions' wheels from its shared site-packages, under any other Blender
+    process importing them (a real Blender 4.3 batch emptied it; the next process found an ``onnxruntime`` without
+    ``SessionOptions``)."""
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    if fps is not None:
+        bpy.context.scene.render.fps, bpy.context.scene.render.fps_base = int(fps), 1.0
+
+
 # ---- meshes ----------------------------------------------------------------------------------------------------
 def mesh_object_from_arrays(name: str, verts: np.ndarray, faces: np.ndarray, collection=None, smooth: bool = True):
     """A new mesh object from (V, 3) vertices and (F, 3) triangles, linked to ``collection`` (the scene's default)."""

@@ -71,9 +71,8 @@ def run_demo(out_dir: str | Path = "out", seconds: float = 4.0, overwrite: bool 
     say(f"kirin demo: {model.name} under preset {preset or '(mean shape)'}: {len(verts)} vertices, "
         f"body length {length:.2f} m; {motion}, {clip.num_frames} frames at {FPS} fps.")
 
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    blender_io.empty_scene(fps=FPS)
     scene = bpy.context.scene
-    scene.render.fps, scene.render.fps_base = FPS, 1.0
     # The bundled asset (the template's mesh under the preset) goes through Auto-Rig like any user mesh: fit, skin
     # transfer, armature at the fitted bind pose. The take goes on as every take does (takes.bake_take: retargeted
     # onto the armature's own skeleton, the root travel scaled to its legs, foot-locked there).

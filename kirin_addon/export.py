@@ -564,14 +564,14 @@ def _count(info: dict) -> dict:
 
 def inspect_glb(path: Path) -> dict:
     """Import a GLB into an empty scene; count its armature bones, animation frames, meshes and vertex groups."""
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    blender_io.empty_scene()
     bpy.ops.import_scene.gltf(filepath=str(path))
     return _count({"format": "glb"})
 
 
 def inspect_fbx(path: Path) -> dict:
     """Import an FBX into an empty scene (Blender's importer); the same counts as :func:`inspect_glb`."""
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    blender_io.empty_scene()
     bpy.ops.import_scene.fbx(filepath=str(path), use_anim=True, ignore_leaf_bones=False,
                              automatic_bone_orientation=False)
     return _count({"format": "fbx"})

@@ -34,7 +34,7 @@ def _body(spec, model):
 def render_image(spec, path: Path, model=None, samples: int = 8, overwrite: bool = False) -> Path:
     """Render one spec to ``path`` (PNG, ``spec.size`` square)."""
     model = model or _model.load_default_model()
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    blender_io.empty_scene()
     scene = bpy.context.scene
     render_utils.setup_cycles(scene, spec.size, spec.size, samples=samples)
     bg = scene.world.node_tree.nodes.get("Background")

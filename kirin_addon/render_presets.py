@@ -34,7 +34,7 @@ VIEW = (1.0, -0.5, 0.28)            # from the animal's front left, a little abo
 
 def _render_tile(model, preset: str | None, path: Path, size, samples: int, skeleton: bool = False) -> float:
     """Render one preset to ``path``; returns its body length in metres."""
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    blender_io.empty_scene()
     scene = bpy.context.scene
     render_utils.setup_cycles(scene, *size, samples=samples)
     verts = model.shaped_vertices(preset)
@@ -120,7 +120,7 @@ def render_presets(model, out: str | Path, overwrite: bool = False, presets=PRES
         draw.text((8, rows * (h + bar) + 5), caption, fill=(40, 40, 40), font=small)
         with _fileio.atomic_path(out, overwrite=overwrite) as tmp_out:
             sheet.save(tmp_out, format="PNG")
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    blender_io.empty_scene()
     say(f"kirin template render: wrote {out} ({len(tiles)} tiles, {time.perf_counter() - t0:.0f} s)")
     return out
 

@@ -261,9 +261,9 @@ def retarget_file(source: str | Path, onto: str | Path, out: str | Path, map_fil
     _fileio.check_writable(out, overwrite)
     _fileio.check_writable(mpath, overwrite)
     t0 = time.perf_counter()
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    blender_io.empty_scene()
     clips = load_source_clips(source, takes)
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    blender_io.empty_scene()
     arm = import_rig_file(onto, "TARGET")
     rig = armature_skeleton(arm, f"TARGET {Path(onto).name}")
     if map_file:

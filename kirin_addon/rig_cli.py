@@ -18,7 +18,7 @@ import bpy
 from kirin_core import fileio as _fileio
 from kirin_core.errors import KirinError
 
-from . import autorig
+from . import autorig, blender_io
 from .export import export_glb, inspect_glb
 from .import_mesh import import_mesh_file
 
@@ -41,7 +41,7 @@ def rig_file(mesh_path: str | Path, out: str | Path, overwrite: bool = False, st
         raise KirinError(f"--out must name a .glb file, got {out.name}.")
     _fileio.check_writable(out, overwrite)
     t0 = time.perf_counter()
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    blender_io.empty_scene()
     obj = import_mesh_file(mesh_path, strip_rig=strip_rig, apply_transform=True)
     t_import = time.perf_counter() - t0
     say(f"kirin rig: {obj.name}: {len(obj.data.vertices):,} vertices, {len(obj.data.polygons):,} faces")

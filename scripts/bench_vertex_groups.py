@@ -33,7 +33,7 @@ def smooth_weights(n: int, rng) -> np.ndarray:
 def run(method: str, verts, faces, weights, repeat: int) -> float:
     best = np.inf
     for _ in range(repeat):
-        bpy.ops.wm.read_factory_settings(use_empty=True)
+        blender_io.empty_scene()
         obj = blender_io.mesh_object_from_arrays("bench", verts, faces)
         t0 = time.perf_counter()
         blender_io.write_vertex_groups(obj, weights, method=method)
@@ -53,7 +53,7 @@ def main() -> int:
     entries = int((weights > 1e-6).sum())
     results = {m: run(m, verts, faces, weights, args.repeat) for m in ("naive", "batched", "attribute")}
     # Check the fast path writes the same weights as the naive loop.
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    blender_io.empty_scene()
     obj = blender_io.mesh_object_from_arrays("check", verts, faces)
     blender_io.write_vertex_groups(obj, weights, method="attribute")
     err = float(np.abs(blender_io.vertex_group_weights(obj) - weights).max())

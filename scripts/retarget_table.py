@@ -49,9 +49,10 @@ def rigs() -> dict[str, BM.RigSkeleton]:
     try:
         import bpy
         import addon_utils
+        from kirin_addon.blender_io import empty_scene
         from kirin_addon.retarget_rig import armature_skeleton
         for kind in ("horse", "wolf"):
-            bpy.ops.wm.read_factory_settings(use_empty=True)
+            empty_scene()
             addon_utils.enable("rigify", default_set=True)
             getattr(bpy.ops.object, f"armature_{kind}_metarig_add")()
             out[f"Rigify {kind} metarig"] = armature_skeleton(bpy.context.object, f"the Rigify {kind} metarig")

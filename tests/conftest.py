@@ -24,3 +24,23 @@ def toy_model(_toy_model_cached):
     """A small procedural 35-joint BodyModel (4 shape directions); a fresh copy per test."""
     import copy
     return copy.deepcopy(_toy_model_cached)
+
+
+_EXIT = {}
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _EXIT["status"] = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    """Leave at once when the PyPI ``bpy`` module was imported: its C++ static destructors can deadlock at process
+    exit (bpy 4.5: ``GlobalState::~GlobalState`` waits on a condition variable its own ``delayed_close_thread`` still
+    waits on; ``pytest tests/bpy`` printed "140 passed" and then hung until killed). Everything pytest writes is
+    written by now; the exit status is the session's."""
+    if "bpy" in sys.modules and "status" in _EXIT:
+        import os
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_EXIT["status"])

@@ -219,3 +219,16 @@ def test_addon_imports_the_core_statically():
                 if name == "core" or (name in ("import_module", "__import__") and text.startswith("kirin_core")):
                     offenders.append(f"{path.name}:{node.lineno}")
     assert not offenders, f"kirin_addon looks the core up by strings: {offenders}"
+
+
+def test_addon_never_resets_the_preferences():
+    """No add-on code calls ``wm.read_factory_settings``: it resets the preferences, so every enabled extension is
+    disabled and Blender removes the extensions' wheels (a real Blender 4.3 batch did, under another process importing
+    onnxruntime). An empty scene is ``blender_io.empty_scene`` (the factory startup file, preferences kept)."""
+    import ast
+    offenders = []
+    for path in sorted((ROOT / "kirin_addon").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Attribute) and node.attr == "read_factory_settings":
+                offenders.append(f"{path.name}:{node.lineno}")
+    assert not offenders, f"kirin_addon resets Blender's preferences: {offenders}"

@@ -14,6 +14,14 @@ ROOT = Path(__file__).resolve().parents[2]
 TOOL = Path(os.environ.get("REAL_BLENDER_TOOL", ROOT.parent / "shared" / "tools" / "real-blender"))
 RB_ROOT = Path(os.environ.get("REAL_BLENDER_ROOT", ROOT / ".real-blender"))
 WORK = ROOT / "build" / "real"
+# Where Blender 4.3 installs the enabled extensions' wheels (one folder shared by every extension and process).
+EXT_SITE = RB_ROOT / "root" / ".config" / "blender" / "4.3" / "extensions" / ".local" / "lib" / "python3.13" / \
+    "site-packages"
+
+
+def wheels_in_place() -> list[str]:
+    """The extension's run-time packages that are missing from Blender's extension site-packages (empty: all there)."""
+    return [m for m in ("onnxruntime", "scipy", "tokenizers", "PIL") if not (EXT_SITE / m / "__init__.py").is_file()]
 
 
 def pytest_collection_modifyitems(config, items):

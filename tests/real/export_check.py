@@ -19,8 +19,7 @@ try:
     walk_cycle = importlib.import_module("kirin_core.motion.walk_cycle").walk_cycle
 
     def scene():
-        bpy.ops.wm.read_factory_settings(use_empty=True)
-        bpy.context.scene.render.fps = 30
+        io.empty_scene(fps=30)                # (keeps the preferences: the extension stays enabled)
         verts = model.shaped_vertices("horse")
         joints = model.rest_joints(vertices=verts)
         verts, joints = verts - [0, 0, verts[:, 2].min()], joints - [0, 0, verts[:, 2].min()]

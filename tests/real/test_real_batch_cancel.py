@@ -10,7 +10,7 @@ import subprocess
 
 import pytest
 
-from conftest import ROOT, TOOL, WORK
+from conftest import ROOT, TOOL, WORK, wheels_in_place
 
 
 @pytest.fixture(scope="module")
@@ -54,3 +54,6 @@ def test_real_blender_batch_cancel(installed, real_blender, clip, kill):
     left = [p for p in (WORK / ("cancel_kill" if kill else "cancel_int") / "out").rglob("*")
             if p.name.startswith("kirin-batch-") or (p.is_file() and p.name.startswith("."))]
     assert left == [], left
+    # The batch empties the scene before each job without resetting the preferences (read_factory_settings did: the
+    # extension was disabled and Blender removed its wheels, under the next process importing onnxruntime).
+    assert wheels_in_place() == [], wheels_in_place()
