@@ -352,3 +352,27 @@ def test_a_sitting_dogs_folded_hind_legs_stay_above_the_floor():
         legs = clip.joint_positions()[:, [j for chain in CHAINS for j in chain[1:]]]
         assert legs[..., 2].min() > -0.002 * clip.body_length()
         assert analyse(clip).hip_low < 0.35
+
+
+def test_goals_out_of_reach_give_a_smooth_leg_not_a_flicker(walk):
+    """Paw goals that drift smoothly but lie beyond the legs' reach (a generated lying dog's front paw targets lay
+    0.2 m ahead of paws on straight legs): the solve goes for the nearest reachable point, so each leg turns from frame
+    to frame about as much as the goals move, instead of flicking between the iterates of an oscillating solve (the
+    dog's wrist snapped 60° in one frame and back)."""
+    from kirin_core.body.kinematics import forward_kinematics
+    from kirin_core.motion.footlock import FOOT_IDS, _solve_legs
+    rot, rest, trans = walk.rotation_matrices(), walk.rest_joints, walk.root_translation
+    pos = forward_kinematics(rot, rest, trans)[1]
+    bl = walk.body_length()
+    goal = pos[:, list(FOOT_IDS)].copy()
+    goal[..., 1] -= 0.45 * bl                                # well ahead of every paw, all the time
+    goal[..., 2] = rest[list(FOOT_IDS), 2]
+    out = _solve_legs(rot, rest, trans, goal, iters=6, damping=0.05 * bl)
+
+    def turn(r):                                             # degrees each leg joint turns from frame to frame
+        d = np.swapaxes(r[:-1], -1, -2) @ r[1:]
+        return np.degrees(np.arccos(np.clip((np.trace(d, axis1=-2, axis2=-1) - 1) / 2, -1, 1)))
+    legs = [k for chain in LEG_CHAINS for k in chain]
+    assert turn(out[:, legs]).max() <= turn(rot[:, legs]).max() + 15.0
+    reached = forward_kinematics(out, rest, trans)[1][:, list(FOOT_IDS)]
+    assert (np.linalg.norm(reached - goal, axis=-1) < np.linalg.norm(pos[:, list(FOOT_IDS)] - goal, axis=-1)).mean() > 0.9

@@ -221,6 +221,25 @@ def swing_floor(feet: np.ndarray, planted: np.ndarray, ratio: float, cap: float,
     return floor
 
 
+def _within_reach(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """Paw goals (T, 4, 3) no farther from the top of their leg (shoulder or hip) than the leg's length, drawn in
+    along the line to it. Out of reach, the damped steps oscillate and the iterate kept changes from frame to frame:
+    on a generated lying dog, whose front paw goals lay 0.2 m ahead of paws on straight legs, the wrist snapped 60° in
+    one frame and back. The full length, not less: the spoiled walk of tests/test_footlock.py skates 0.087 bl/s
+    unclamped, 0.090 drawn in to the length and 0.100 to 0.97 of it (straight stance legs fall short of their plants)."""
+    _, pos = forward_kinematics(rot, rest, trans)
+    goal = goal.copy()
+    for f, chain in enumerate(LEG_CHAINS):
+        top = pos[:, chain[0]]
+        bones = [chain[1], chain[2], FOOT_IDS[f]]
+        length = sum(np.linalg.norm(rest[b] - rest[PARENTS[b]]) for b in bones)
+        d = goal[:, f] - top
+        n = np.linalg.norm(d, axis=-1, keepdims=True)
+        scale = np.minimum(1.0, length / np.maximum(n, 1e-9))
+        goal[:, f] = top + d * scale
+    return goal
+
+
 def _solve_legs(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray, goal: np.ndarray, iters: int,
                 damping: float) -> np.ndarray:
     """Damped least-squares IK of the four legs toward per-frame paw goals (T, 4, 3), each step also lifting a knee
@@ -232,6 +251,7 @@ def _solve_legs(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray, goal: np.n
     on legs 0.3 m long, the last iterate was 0.9 m off and 0.4 m below the floor), and a lying animal's forearm,
     flat on the floor, was pushed under it to reach a paw target a centimetre off."""
     rot = rot.copy()
+    aim = _within_reach(rot, rest, trans, goal)            # what the steps go for; the iterate kept is judged on goal
     best_err = np.full((rot.shape[0], len(LEG_CHAINS)), np.inf)
     best = np.stack([rot[:, list(chain)] for chain in LEG_CHAINS], axis=1)            # (T, 4, 3, 3, 3)
     joints = [list(chain[1:]) for chain in LEG_CHAINS]                                # the joints that move
@@ -250,7 +270,7 @@ def _solve_legs(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray, goal: np.n
             # task rows: the paw to its goal (3), and the knee and hock up onto the floor where they are under it
             # (a sitting dog's folded hind leg: reaching the paw alone left its hock 2–4 % of a body length under)
             err = np.zeros((len(paw), 5))
-            err[:, :3] = goal[:, f] - paw
+            err[:, :3] = aim[:, f] - paw
             err[:, 3:] = np.maximum(-g_pos[:, list(chain[1:]), 2], 0.0)
             # d p / d (world axis-angle at joint k) = −[p − p_k]×  →  J = [−[r_1]×, −[r_2]×, −[r_3]×]
             jac = np.zeros((len(paw), 5, 9))
