@@ -84,8 +84,8 @@ def planned_names(entries: list[str], base: Path) -> list[str] | None:
 def load(entries: list[str], base: Path, fps: int = 30) -> list[tuple[str, object]]:
     """Every take of the job's motion files: ``[(take name, MotionClip), …]`` (see the module docstring).
 
-    An animated file is read into an empty Blender file (the factory startup file, ``fps``: the animation is sampled at the
-    job's frame rate), so nothing of the job before can clash with its actions' names, and once its animations are
+    An animated file is read into an empty Blender file (the factory startup file, ``fps``: the animation is sampled at
+    the job's frame rate), so nothing of the job before can clash with its actions' names, and once its animations are
     sampled Blender is reset again: after an animated file the open file is empty (at ``fps``), so nothing of the
     source reaches the job's export. A batch worker's scene is the job's own (:func:`kirin_addon.batch.run_job`
     resets it before each job), so this is no loss there; do not call it on a scene you want to keep."""
@@ -101,9 +101,10 @@ def load(entries: list[str], base: Path, fps: int = 30) -> list[tuple[str, objec
 
 def _read(entries: list[str], base: Path, fps: int) -> list[tuple[str, object]]:
     from kirin_core.errors import KirinError
-    from . import blender_io
     from kirin_core.fileio import check_input_file
     from kirin_core.pipeline import load_motion
+
+    from . import blender_io
     named = []
     for entry in entries:
         file, picked = split(entry)

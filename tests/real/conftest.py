@@ -19,7 +19,7 @@ EXT_SITE = RB_ROOT / "root" / ".config" / "blender" / "4.3" / "extensions" / ".l
     "site-packages"
 
 
-def wheels_in_place() -> list[str]:
+def missing_wheels() -> list[str]:
     """The extension's run-time packages that are missing from Blender's extension site-packages (empty: all there)."""
     return [m for m in ("onnxruntime", "scipy", "tokenizers", "PIL") if not (EXT_SITE / m / "__init__.py").is_file()]
 

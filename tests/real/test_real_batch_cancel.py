@@ -10,7 +10,7 @@ import subprocess
 
 import pytest
 
-from conftest import ROOT, TOOL, WORK, wheels_in_place
+from conftest import ROOT, TOOL, WORK, missing_wheels
 
 
 @pytest.fixture(scope="module")
@@ -56,4 +56,4 @@ def test_real_blender_batch_cancel(installed, real_blender, clip, kill):
     assert left == [], left
     # The batch empties the scene before each job without resetting the preferences (read_factory_settings did: the
     # extension was disabled and Blender removed its wheels, under the next process importing onnxruntime).
-    assert wheels_in_place() == [], wheels_in_place()
+    assert missing_wheels() == [], missing_wheels()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from conftest import ROOT, WORK, wheels_in_place
+from conftest import ROOT, WORK, missing_wheels
 
 
 def test_exports_reimport_in_the_real_blender(installed, real_blender):
@@ -17,7 +17,7 @@ def test_exports_reimport_in_the_real_blender(installed, real_blender):
     res = json.loads(lines[-1].split(" ", 1)[1])
     assert "error" not in res, res["error"]
     assert res["blender"].startswith("4.3") and res["scene_kept"]
-    assert wheels_in_place() == [], wheels_in_place()     # its empty scenes left the preferences alone
+    assert missing_wheels() == [], missing_wheels()     # its empty scenes left the preferences alone
     for fmt, side_names in (("glb", True), ("fbx", False)):
         got = res[fmt]
         assert got["bones"] == 36 and got["root_parent"] == "ground", (fmt, got)
