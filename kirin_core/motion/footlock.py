@@ -7,8 +7,8 @@ z = 0); the root is first moved up or down (smoothly) so that the planted paws t
 ground is left as generated — then each leg's three joints are turned by damped least squares so the paw reaches its
 target. Targets fade in and out over a few frames around each run, so swings stay as generated. Nothing goes through
 the floor: the root is raised where any joint but the paws and the tail beyond its root would be below it, the leg IK
-keeps each leg's best iterate (a joint under the floor counting against it) and lifts a paw still under onto it, and
-a tail that would reach under it is bent up onto it. Only the legs'
+goes for the nearest point in the leg's reach, keeps each leg's best iterate (a joint under the floor counting against
+it) and lifts a paw still under onto it, and a tail that would reach under it is bent up onto it. Only the legs'
 and the tail's local rotations and the root translation change; bone lengths are untouched (FK is the one in
 :mod:`kirin_core.body.kinematics`).
 """
@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..body.kinematics import forward_kinematics
-from ..body.legs import LEG_CHAIN_INDEX, PAWS
+from ..body.legs import LEG_CHAIN_INDEX, PAWS, chain_lengths
 from ..body.rotations import axis_angle_to_matrix, rotation_between
 from ..body.skeleton import JOINT_NAMES, PARENTS
 from ..errors import KirinError
@@ -227,17 +227,10 @@ def _within_reach(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray, goal: np
     on a generated lying dog, whose front paw goals lay 0.2 m ahead of paws on straight legs, the wrist snapped 60° in
     one frame and back. The full length, not less: the spoiled walk of tests/test_footlock.py skates 0.087 bl/s
     unclamped, 0.090 drawn in to the length and 0.100 to 0.97 of it (straight stance legs fall short of their plants)."""
-    _, pos = forward_kinematics(rot, rest, trans)
-    goal = goal.copy()
-    for f, chain in enumerate(LEG_CHAINS):
-        top = pos[:, chain[0]]
-        bones = [chain[1], chain[2], FOOT_IDS[f]]
-        length = sum(np.linalg.norm(rest[b] - rest[PARENTS[b]]) for b in bones)
-        d = goal[:, f] - top
-        n = np.linalg.norm(d, axis=-1, keepdims=True)
-        scale = np.minimum(1.0, length / np.maximum(n, 1e-9))
-        goal[:, f] = top + d * scale
-    return goal
+    top = forward_kinematics(rot, rest, trans)[1][:, [chain[0] for chain in LEG_CHAINS]]     # (T, 4, 3)
+    d = goal - top
+    n = np.linalg.norm(d, axis=-1, keepdims=True)
+    return top + d * np.minimum(1.0, chain_lengths(rest)[:, None] / np.maximum(n, 1e-9))
 
 
 def _solve_legs(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray, goal: np.ndarray, iters: int,
