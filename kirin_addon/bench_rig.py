@@ -26,7 +26,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import bpy
 import numpy as np
 
 from . import autorig, blender_io

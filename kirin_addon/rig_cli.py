@@ -13,8 +13,6 @@ import json
 import time
 from pathlib import Path
 
-import bpy
-
 from kirin_core import fileio as _fileio
 from kirin_core.errors import KirinError
 
