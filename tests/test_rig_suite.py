@@ -107,6 +107,16 @@ def test_non_quadrupeds_are_made_and_the_sphere_is_refused_by_the_rig(horse_free
     assert row.refused and row.confidence < suite.REFUSE_CONFIDENCE
 
 
+def test_lying_horse_legs_do_not_bleed_into_each_other(horse_free_template):
+    # The horse lying on its side, its legs stacked: the fitted lower legs cross the mesh's, and before the limb
+    # pieces were reattached to the leg they hang from, 14 % of its vertices carried another leg's weight.
+    (case,) = suite.generate_cases("horse", ("pose_lying",))
+    row = suite.evaluate_case(case, horse_free_template, "without horse")
+    assert row.orientation_ok and not row.refused
+    assert row.bleed_pct < 1.0
+    assert row.agreement_pct > 75.0
+
+
 @pytest.mark.slow
 def test_quick_suite_rigs_the_horse_with_a_template_without_it(horse_free_template):
     rows = suite.run_suite(quick=True)

@@ -55,3 +55,64 @@ def test_region_constraint_removes_bleed_between_close_legs():
     assert st.cross_leg_bleed(paper, labels) > 0.5          # the paper's formula bleeds here
     assert st.cross_leg_bleed(clean, labels) == 0.0         # the region constraint does not
     np.testing.assert_allclose(clean[:, JOINT_INDEX["LLeg2"]], 1.0, atol=1e-6)
+
+
+def _two_legs_under_a_trunk():
+    """A grid 5 columns × 10 rows: rows 7–9 are the trunk, columns 0–1 and 3–4 below it two legs (column 2 has no
+    faces below the trunk, so the legs meet only through it)."""
+    cols, rows = 5, 10
+    vid = np.arange(cols * rows).reshape(rows, cols)
+    faces = []
+    for j in range(rows - 1):
+        for i in range(cols - 1):
+            if j < 7 and i not in (0, 3):
+                continue
+            a, b, c, d = vid[j, i], vid[j, i + 1], vid[j + 1, i + 1], vid[j + 1, i]
+            faces += [(a, b, c), (a, c, d)]
+    ii, jj = np.meshgrid(np.arange(cols), np.arange(rows))
+    points = np.c_[ii.ravel() * 0.1, np.zeros(cols * rows), jj.ravel() * 0.1]
+    left = (ii < 2) & (jj < 7)
+    right = (ii > 2) & (jj < 7)
+    return points, np.array(faces), left.ravel(), right.ravel(), jj.ravel()
+
+
+def test_crossed_lower_legs_go_back_to_the_leg_they_hang_from():
+    # The vote gave each leg's lower half (rows 0–3) to the other leg, as where a fitted template's legs cross a
+    # lying animal's: each leg's surface is joined to the other only through the trunk, and the pieces go back.
+    pts, faces, left, right, row = _two_legs_under_a_trunk()
+    fl, fr = st.REGION_NAMES.index("front_left"), st.REGION_NAMES.index("front_right")
+    voted = np.zeros(len(pts), np.int64)
+    voted[left] = np.where(row[left] >= 4, fl, fr)
+    voted[right] = np.where(row[right] >= 4, fr, fl)
+    fixed = st.reattach_limb_pieces(voted, faces)
+    assert (fixed[left] == fl).all() and (fixed[right] == fr).all()
+    assert (fixed[~(left | right)] == 0).all()
+    # labels that already make one piece per limb are left as they are
+    np.testing.assert_array_equal(st.reattach_limb_pieces(fixed, faces), fixed)
+
+
+def test_transfer_takes_a_reattached_piece_weights_from_its_own_limb():
+    # Template: the same two legs, but each template leg's lower half sits in the other mesh leg (crossed).
+    pts, faces, left, right, row = _two_legs_under_a_trunk()
+    tv = pts.copy()
+    tw = np.zeros((len(pts), 35))
+    tw[:, JOINT_INDEX["spine1"]] = 1
+    low = row < 4
+    tw[left & ~low] = 0
+    tw[left & ~low, JOINT_INDEX["LLeg2"]] = 1
+    tw[right & ~low] = 0
+    tw[right & ~low, JOINT_INDEX["RLeg2"]] = 1
+    tw[left & low] = 0
+    tw[left & low, JOINT_INDEX["RLeg3"]] = 1                   # the right leg's lower bone, in the left mesh leg
+    tw[right & low] = 0
+    tw[right & low, JOINT_INDEX["LLeg3"]] = 1
+    normals = np.tile([[0.0, -1.0, 0.0]], (len(pts), 1))
+    w = st.transfer_weights(pts, tv, tw, faces=faces, normals=normals, template_normals=normals,
+                            max_influences=None)
+    labels = np.zeros(len(pts), np.int64)
+    labels[left], labels[right] = st.REGION_NAMES.index("front_left"), st.REGION_NAMES.index("front_right")
+    assert st.cross_leg_bleed(w, labels) == 0.0
+    # the left mesh leg's lower half now moves with the left leg's joints only (the nearest left-leg template part)
+    lower_left = left & low
+    assert w[lower_left][:, [JOINT_INDEX["LLeg1"], JOINT_INDEX["LLeg2"], JOINT_INDEX["LLeg3"],
+                             JOINT_INDEX["LFoot"]]].sum(1).min() > 0.99

@@ -10,6 +10,9 @@ Beyond the paper, two optional clean-ups (each measured by ``kirin eval rig``):
   belly, tail and hind legs). Every template vertex carries a region label (the limb or part its dominant joint
   belongs to). Each asset vertex takes the label voted by its neighbours whose normals face the same way, the labels
   are smoothed over the asset's edge graph, and weights of joints that belong to *another limb* are removed.
+  A limb is one piece of surface joined to the trunk (:func:`reattach_limb_pieces`): where the fitted template's legs
+  cross the mesh's (a lying animal's stacked legs), the lower half of one mesh leg is voted to the other leg; such a
+  piece takes the label of the surface it hangs from and its weights come from that part of the template alone.
 """
 from __future__ import annotations
 
@@ -137,6 +140,66 @@ def region_labels(points: np.ndarray, normals: np.ndarray | None, faces: np.ndar
     return np.argmax(scores, axis=1)
 
 
+def _edges(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    f = np.asarray(faces, dtype=np.int64)
+    return np.concatenate([f[:, 0], f[:, 1], f[:, 2]]), np.concatenate([f[:, 1], f[:, 2], f[:, 0]])
+
+
+def reattach_limb_pieces(labels: np.ndarray, faces: np.ndarray, rounds: int = 4) -> np.ndarray:
+    """Labels in which every limb (leg, tail) is one piece of surface: a piece labelled with a limb that is not
+    that limb's main piece takes the label it shares the most edges with. The main piece is the one with the most
+    edges to the trunk (the largest when none touches it).
+
+    Why: the vote in :func:`region_labels` is by distance in space. On the rig suite's lying animals the fitted
+    lower legs cross the mesh's (left hock in the right one), and the vote gave the lower half of each mesh leg to
+    the other leg: 14–16 % of the vertices bled. On the mesh the two halves of one leg are joined only through their
+    own upper leg, which is what this follows."""
+    from scipy.sparse.csgraph import connected_components
+    lab = np.asarray(labels, dtype=np.int64).copy()
+    if faces is None or not len(faces):
+        return lab
+    a, b = _edges(faces)
+    n, n_regions = len(lab), len(REGION_NAMES)
+    for _ in range(rounds):
+        same = lab[a] == lab[b]
+        graph = sparse.coo_matrix((np.ones(int(same.sum())), (a[same], b[same])), shape=(n, n))
+        n_pieces, piece = connected_components(graph, directed=False)
+        piece_label = np.zeros(n_pieces, dtype=np.int64)
+        piece_label[piece] = lab
+        size = np.bincount(piece, minlength=n_pieces)
+        cross = ~same
+        # edges from each piece to each region (both directions of every boundary edge)
+        src = np.concatenate([piece[a[cross]], piece[b[cross]]])
+        dst = np.concatenate([lab[b[cross]], lab[a[cross]]])
+        border = np.bincount(src * n_regions + dst, minlength=n_pieces * n_regions).reshape(n_pieces, n_regions)
+        changed = False
+        for r in range(1, n_regions):
+            mine = np.flatnonzero((piece_label == r) & (size > 0))
+            if len(mine) < 2:
+                continue
+            main = mine[np.lexsort((-size[mine], -border[mine, 0]))[0]]
+            for p in mine[mine != main]:
+                if border[p].sum() == 0:
+                    continue                               # a separate part of the mesh: nothing to hang from
+                lab[piece == p] = int(np.argmax(border[p]))
+                changed = True
+        if not changed:
+            break
+    return lab
+
+
+def region_restricted_weights(points: np.ndarray, new_labels: np.ndarray, template_vertices: np.ndarray,
+                              template_weights: np.ndarray, template_regions: np.ndarray) -> np.ndarray:
+    """:func:`knn_weights` of each point from the template vertices of its own region only ((N, 35))."""
+    out = np.zeros((len(points), template_weights.shape[1]), dtype=np.float32)
+    for r in np.unique(new_labels):
+        rows, cols = np.flatnonzero(new_labels == r), np.flatnonzero(template_regions == r)
+        if not len(cols):
+            continue
+        out[rows] = knn_weights(points[rows], template_vertices[cols], template_weights[cols])
+    return out
+
+
 def remove_cross_region_bleed(weights: np.ndarray, labels: np.ndarray) -> np.ndarray:
     """Zero the weights of joints of a limb other than the vertex's own, then renormalise.
 
@@ -204,8 +267,15 @@ def transfer_weights(points: np.ndarray, template_vertices: np.ndarray, template
     near = nearest_template(points, template_vertices, PAPER_K)     # one query serves both (k = 10 ⊇ the vote's 8)
     w = knn_weights(points, template_vertices, template_weights, neighbours=near)
     if mode == "clean":
-        labels = region_labels(points, normals, faces, template_vertices, template_normals,
-                               vertex_regions(np.asarray(template_weights)), neighbours=near)
+        tw = template_weights.toarray() if sparse.issparse(template_weights) else np.asarray(template_weights)
+        template_regions = vertex_regions(tw)
+        voted = region_labels(points, normals, faces, template_vertices, template_normals, template_regions,
+                              neighbours=near)
+        labels = reattach_limb_pieces(voted, faces) if faces is not None else voted
+        moved = np.flatnonzero(labels != voted)
+        if len(moved):
+            w[moved] = region_restricted_weights(np.asarray(points)[moved], labels[moved], template_vertices, tw,
+                                                 template_regions)
         w = remove_cross_region_bleed(w, labels)
     if max_influences is not None:
         w = limit_influences(w, max_influences)
