@@ -116,3 +116,38 @@ def test_transfer_takes_a_reattached_piece_weights_from_its_own_limb():
     lower_left = left & low
     assert w[lower_left][:, [JOINT_INDEX["LLeg1"], JOINT_INDEX["LLeg2"], JOINT_INDEX["LLeg3"],
                              JOINT_INDEX["LFoot"]]].sum(1).min() > 0.99
+
+
+def test_a_base_under_the_animal_takes_no_part_in_reattaching():
+    # A ground strip under the two legs, its own piece: the vote labels its middle with the left foreleg (the foot
+    # is nearest) and the rest trunk, so that piece borders the trunk more than the leg does. Given the body mask,
+    # the leg keeps its label and the strip keeps its vote.
+    pts, faces, left, right, row = _two_legs_under_a_trunk()
+    n = len(pts)
+    m = 101
+    strip = np.c_[np.linspace(-5.0, 5.0, m), np.full(m, 0.05), np.full(m, -0.05)]
+    strip = np.r_[strip, strip + [0, 0.1, 0]]
+    s = np.arange(m - 1)
+    strip_faces = n + np.r_[np.c_[s, s + 1, s + m + 1], np.c_[s, s + m + 1, s + m]]
+    pts2, faces2 = np.r_[pts, strip], np.r_[faces, strip_faces]
+    fl, fr = st.REGION_NAMES.index("front_left"), st.REGION_NAMES.index("front_right")
+    voted = np.zeros(len(pts2), np.int64)
+    voted[:n][left], voted[:n][right] = fl, fr
+    near_foot = np.r_[np.zeros(n, bool), np.tile(np.abs(strip[:m, 0] - 0.05) < 3.0, 2)]
+    voted[near_foot] = fl
+    body = np.r_[np.ones(n, bool), np.zeros(len(strip), bool)]
+    fixed = st.reattach_limb_pieces(voted, faces2, keep=body)
+    np.testing.assert_array_equal(fixed, voted)
+
+
+def test_a_large_limb_piece_is_not_given_to_the_trunk():
+    # A second piece voted to the left foreleg lies on the trunk and borders it more than the leg does, so it reads
+    # as the leg's main piece. The leg itself, as large, is as likely the real one and keeps its label (giving it
+    # to the trunk sank a misfitted cow's planted forefoot under the floor).
+    pts, faces, left, right, row = _two_legs_under_a_trunk()
+    fl, fr = st.REGION_NAMES.index("front_left"), st.REGION_NAMES.index("front_right")
+    voted = np.zeros(len(pts), np.int64)
+    voted[left], voted[right] = fl, fr
+    voted[row >= 8] = fl
+    fixed = st.reattach_limb_pieces(voted, faces)
+    assert (fixed[left] == fl).all()

@@ -232,18 +232,18 @@ def rig_mesh(mesh: Mesh, model: BodyModel, *, mode: str = "clean", max_influence
     report(0.85, "transferring skin weights")
     level = level_placement(fit, model)
     need_normals = mode == "clean"
+    paws = animal if up_hint is None else _off_support(animal, mesh.faces)      # the animal, without its base
     weights = transfer_weights(
         mesh.vertices, fit.vertices, model.weights, faces=mesh.faces,
         normals=vertex_normals(mesh.vertices, mesh.faces) if need_normals else None,
         template_normals=vertex_normals(fit.vertices, model.faces) if need_normals else None,
-        mode=mode, max_influences=max_influences)
+        mode=mode, max_influences=max_influences, body=None if up_hint is None else paws)
     timings["weights"] = time.perf_counter() - t0
     rest = model.rest_joints(fit.beta)
     # the floor stays the floor: the rig frame shifted along up so that the zero pose's paws meet the mesh's floor,
     # the bind pose by the opposite amount (the mesh stays where it is)
     placement = level.placement.copy()
     rig_vertices = (mesh.vertices - placement[:3, 3]) @ placement[:3, :3] / fit.scale ** 2
-    paws = animal if up_hint is None else _off_support(animal, mesh.faces)
     offset = floor_offset(rig_vertices[paws], weights[paws], level.bind_rotmats, rest)   # (its base is no paw)
     placement[:3, 3] += fit.scale * offset * level.up
     report(1.0, "rigged")

@@ -145,10 +145,21 @@ def _edges(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate([f[:, 0], f[:, 1], f[:, 2]]), np.concatenate([f[:, 1], f[:, 2], f[:, 0]])
 
 
-def reattach_limb_pieces(labels: np.ndarray, faces: np.ndarray, rounds: int = 4) -> np.ndarray:
+# A limb-labelled piece that borders mostly the trunk goes to the trunk only when it is this small beside the limb's
+# main piece (a stray island on the belly). A larger one is as likely the limb itself, the main piece being the
+# stray: on the rig suite's misfitted cow (its forelegs fitted into its lowered head) giving 107 foreleg vertices to
+# the trunk sank a planted forefoot 8.6 % of the height under the floor.
+TRUNK_PIECE_FRACTION = 0.25
+
+
+def reattach_limb_pieces(labels: np.ndarray, faces: np.ndarray, rounds: int = 4,
+                         keep: np.ndarray | None = None) -> np.ndarray:
     """Labels in which every limb (leg, tail) is one piece of surface: a piece labelled with a limb that is not
-    that limb's main piece takes the label it shares the most edges with. The main piece is the one with the most
-    edges to the trunk (the largest when none touches it).
+    that limb's main piece takes the label it shares the most edges with (the trunk's only when it is small,
+    :data:`TRUNK_PIECE_FRACTION`). The main piece is the one with the most edges to the trunk (the largest when none
+    touches it). ``keep`` (a vertex mask): only the faces among those
+    vertices count, and the others keep their labels — a base or ground patch under the animal is no part of its
+    body (one labelled with a foreleg bordered more trunk than the leg did, and took the leg's place).
 
     Why: the vote in :func:`region_labels` is by distance in space. On the rig suite's lying animals the fitted
     lower legs cross the mesh's (left hock in the right one), and the vote gave the lower half of each mesh leg to
@@ -158,6 +169,11 @@ def reattach_limb_pieces(labels: np.ndarray, faces: np.ndarray, rounds: int = 4)
     lab = np.asarray(labels, dtype=np.int64).copy()
     if faces is None or not len(faces):
         return lab
+    faces = np.asarray(faces, dtype=np.int64)
+    if keep is not None:
+        faces = faces[np.asarray(keep, bool)[faces].all(axis=1)]
+        if not len(faces):
+            return lab
     a, b = _edges(faces)
     n, n_regions = len(lab), len(REGION_NAMES)
     for _ in range(rounds):
@@ -179,9 +195,12 @@ def reattach_limb_pieces(labels: np.ndarray, faces: np.ndarray, rounds: int = 4)
                 continue
             main = mine[np.lexsort((-size[mine], -border[mine, 0]))[0]]
             for p in mine[mine != main]:
-                if border[p].sum() == 0:
+                if border[p].sum() == 0 or (keep is not None and not keep[piece == p].any()):
                     continue                               # a separate part of the mesh: nothing to hang from
-                lab[piece == p] = int(np.argmax(border[p]))
+                to = int(np.argmax(border[p]))
+                if to == 0 and size[p] > TRUNK_PIECE_FRACTION * size[main]:
+                    continue                               # as likely the limb itself: which is main is unsure
+                lab[piece == p] = to
                 changed = True
         if not changed:
             break
@@ -257,11 +276,12 @@ def cross_leg_bleed(weights: np.ndarray, labels: np.ndarray, threshold: float = 
 def transfer_weights(points: np.ndarray, template_vertices: np.ndarray, template_weights: np.ndarray, *,
                      faces: np.ndarray | None = None, normals: np.ndarray | None = None,
                      template_normals: np.ndarray | None = None, mode: str = "clean",
-                     max_influences: int | None = 4) -> np.ndarray:
+                     max_influences: int | None = 4, body: np.ndarray | None = None) -> np.ndarray:
     """Skin weights for an asset from its fitted template.
 
     ``mode="paper"`` is the exact kNN formula; ``mode="clean"`` adds the region constraint. ``max_influences``
-    (None to keep all) limits the influences per vertex afterwards."""
+    (None to keep all) limits the influences per vertex afterwards. ``body``: a mask of the vertices that are the
+    animal (not a base it stands on), for :func:`reattach_limb_pieces`."""
     if mode not in ("paper", "clean"):
         raise ValueError(f"unknown skin-transfer mode {mode!r}")
     near = nearest_template(points, template_vertices, PAPER_K)     # one query serves both (k = 10 ⊇ the vote's 8)
@@ -271,7 +291,7 @@ def transfer_weights(points: np.ndarray, template_vertices: np.ndarray, template
         template_regions = vertex_regions(tw)
         voted = region_labels(points, normals, faces, template_vertices, template_normals, template_regions,
                               neighbours=near)
-        labels = reattach_limb_pieces(voted, faces) if faces is not None else voted
+        labels = reattach_limb_pieces(voted, faces, keep=body) if faces is not None else voted
         moved = np.flatnonzero(labels != voted)
         if len(moved):
             w[moved] = region_restricted_weights(np.asarray(points)[moved], labels[moved], template_vertices, tw,
