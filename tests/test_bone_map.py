@@ -332,3 +332,52 @@ def test_rig_motion_back_to_a_kirin_clip():
     assert err.mean() / leg < 0.01 and err.max() / leg < 0.03
     with pytest.raises(KirinError, match="animation"):
         rig_motion_to_clip(rig, motion.rotations[:, :3], motion.heads, 20.0)
+
+
+def _planted_tip_heights(motion, rig) -> np.ndarray:
+    """Median height of each leg's tip over the frames its paw is planted (4,)."""
+    tips = motion.paw_tips(rig)
+    return np.array([np.median(tips[motion.contacts[:, f], f, 2]) for f in range(4)])
+
+
+def test_rig_bound_mid_stride_stands_its_paws_on_one_floor():
+    """A rig bound in a stride (one foreleg swung forward, a hind hoof lifted) takes a walk on its legs stood up:
+    before, each paw's floor was where the bind pose held it, so the lifted hoof walked in the air."""
+    from kirin_core.body.kinematics import forward_kinematics
+    from kirin_core.body.model import load_default_model
+    from kirin_core.motion.retarget import bind_stance
+    model = load_default_model()
+    rest = model.rest_joints(model.preset("horse"))
+    pose = np.broadcast_to(np.eye(3), (35, 3, 3)).copy()
+    pose[JOINT_INDEX["LLeg1"]] = axis_angle_to_matrix(np.radians([-30.0, 0.0, 0.0]))      # swung forward
+    pose[JOINT_INDEX["LLegBack2"]] = axis_angle_to_matrix(np.radians([-50.0, 0.0, 0.0]))  # hock folded, hoof up
+    bound = forward_kinematics(pose, rest)[1]
+    assert bind_stance(rest, rest) is None and bind_stance(bound, rest) is not None
+    standing, striding = BM.kirin_rig(rest), BM.kirin_rig(bound)
+    clip = walk_clip()
+    ref = clip_onto_rig(clip, standing)
+    got = clip_onto_rig(clip, striding)
+    leg = leg_length(ref.kirin.rest_joints)
+    floor = _planted_tip_heights(ref, standing)
+    heights = _planted_tip_heights(got, striding)
+    assert np.abs(heights - floor).max() / leg < 0.01                  # each planted tip where the standing rig's is
+    slip_mean, _ = got.foot_slip(striding)
+    assert slip_mean / leg < 0.01
+
+
+@needs_quaternius
+def test_alpaca_bound_mid_stride_trots_without_slipping():
+    """The Quaternius alpaca is bound mid-stride (a forefoot 0.84 leg lengths ahead of its shoulder, a hind hoof
+    lifted): its trot slipped 1.0 % of leg length on average and 4.9 % at worst, the lifted hoof planted in the air."""
+    from kirin_core.body.model import load_default_model
+    from kirin_core.data.synth.engine import synthesize
+    model = load_default_model()
+    rest = model.rest_joints(model.preset("horse"))
+    trot = synthesize([("trot", 4.0)], rest, category="horse", seed=0).clip
+    rig = BM.rig_from_gltf(data_dir() / "Alpaca.glb")
+    motion = clip_onto_rig(trot, rig)
+    leg = leg_length(motion.kirin.rest_joints)
+    slip_mean, slip_max = motion.foot_slip(rig)
+    assert slip_mean / leg < 0.01 and slip_max / leg < 0.02
+    heights = _planted_tip_heights(motion, rig)
+    assert np.abs(heights - heights.min()).max() / leg < 0.01          # its hooves' tips on one floor

@@ -239,6 +239,67 @@ class RigMotion:
         return np.linalg.norm(self.heads[:, [b for _, b in pairs]] - pos[:, [j for j, _ in pairs]], axis=-1)
 
 
+# A bind pose counts as standing when each paw is within this fraction of its leg's reach of its mirror partner's
+# height and each leg bone's direction within STANDING_MIRROR_DEG of its partner's. The Quaternius alpaca is bound
+# mid-stride (a forefoot 0.84 leg lengths ahead of its shoulder, the other forefoot and a hind hoof lifted): Kirin's
+# take on that bind pose planted each lifted hoof where it hung and the forward forefoot out of reach (paw slip 1.0 %
+# of leg length on average, 4.9 % at worst).
+STANDING_LIFT = 0.05
+STANDING_MIRROR_DEG = 20.0
+_MIRROR = np.array([-1.0, 1.0, 1.0])
+
+
+def bind_stance(rest_bind: np.ndarray, reference: np.ndarray, tips: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray] | None:
+    """How to stand a 35-joint skeleton bound in another pose (mid-stride, a hoof lifted): (stance (35, 3, 3)
+    global rotations from the bind pose, stood (35, 3) joints), or None when the bind pose already stands
+    (:data:`STANDING_LIFT`, :data:`STANDING_MIRROR_DEG`; a rig's own standing legs are kept as they are).
+
+    Each leg bone turns onto the ``reference`` skeleton's standing direction of that bone (the take's own rest), and
+    the top bone is then pitched (its heading kept, the bones below moved with it unturned) so that the paw stands at
+    the height of the planted paw of its pair — the one whose tip is lower; fore and hind paw joints stand at
+    different heights. ``tips`` (4, 3): where each leg's last bone ends (a hoof's tip); the lifted paw is then
+    turned so that its tip hangs as the planted one's does, mirrored. A leg too short to reach stands straight down
+    from its top joint. A rig's chain need not be rigid between poses (the alpaca's mapped wrist is an IK bone, 0.59
+    or 0.82 from the elbow by side), which is why the paws are stood by height and not by directions alone."""
+    rest = np.asarray(rest_bind, np.float64)
+    ref = np.asarray(reference, np.float64)
+    chains = np.array([[JOINT_INDEX[n] for n in chain] for chain in LEG_CHAINS])       # (4, 4) LF RF LH RH
+    reach = np.maximum(leg_reaches(rest), 1e-9)
+    paw_z = rest[chains[:, 3], 2]
+    lift = np.abs(paw_z[[0, 2]] - paw_z[[1, 3]]) / np.minimum(reach[[0, 2]], reach[[1, 3]])
+    bones = rest[chains[:, 1:]] - rest[chains[:, :-1]]                                # (4, 3, 3)
+    unit = bones / np.maximum(np.linalg.norm(bones, axis=-1, keepdims=True), 1e-12)
+    cos = np.clip(np.sum(unit[[0, 2]] * (unit[[1, 3]] * _MIRROR), axis=-1), -1.0, 1.0)
+    if lift.max() <= STANDING_LIFT and np.degrees(np.arccos(cos)).max() <= STANDING_MIRROR_DEG:
+        return None
+    stance = np.broadcast_to(np.eye(3), (NUM_JOINTS, 3, 3)).copy()
+    stance[chains[:, :-1]] = rotation_between(bones, ref[chains[:, 1:]] - ref[chains[:, :-1]])
+    tip_z = paw_z if tips is None else np.asarray(tips, np.float64)[:, 2]
+    planted = np.where(tip_z[[0, 0, 2, 2]] <= tip_z[[1, 1, 3, 3]], [0, 0, 2, 2], [1, 1, 3, 3])
+    if tips is not None:
+        foot = np.asarray(tips, np.float64) - rest[chains[:, 3]]
+        for f in range(4):
+            if planted[f] != f:
+                stance[chains[f, 3]] = rotation_between(foot[f], foot[planted[f]] * _MIRROR)
+    out = rest.copy()
+    for f, ids in enumerate(chains):
+        for a, b in zip(ids[:-1], ids[1:]):
+            out[b] = out[a] + stance[a] @ (rest[b] - rest[a])
+        top, knee, paw = ids[0], ids[1], ids[3]
+        length = float(np.linalg.norm(rest[knee] - rest[top]))
+        if length < 1e-12:
+            continue
+        d = (out[knee] - out[top]) / length
+        lower = out[paw] - out[knee]
+        dz = float(np.clip((paw_z[planted[f]] - out[top, 2] - lower[2]) / length, -1.0, 1.0))
+        flat = d[:2] / np.linalg.norm(d[:2]) if np.linalg.norm(d[:2]) > 1e-9 else np.zeros(2)
+        d_new = np.r_[flat * np.sqrt(max(1.0 - dz * dz, 0.0)), dz]
+        stance[top] = rotation_between(d, d_new) @ stance[top]
+        out[ids[1:]] += out[top] + length * d_new - out[knee]
+    return stance, out
+
+
 def clip_onto_rig(clip, rig: RigSkeleton, bmap: BoneMap | None = None, lock: bool = True,
                   in_place: bool = False) -> RigMotion:
     """Bake a Kirin clip onto any rig (its bones, names and rest pose kept): Kirin's skeleton is placed on the rig
@@ -251,17 +312,24 @@ def clip_onto_rig(clip, rig: RigSkeleton, bmap: BoneMap | None = None, lock: boo
     from ..body.kinematics import forward_kinematics
     bmap = auto_bone_map(rig) if bmap is None else bmap
     check_covers_legs(bmap, f"The bone map of {rig.where}")
-    rest_k = rest_joints_from_rig(rig, bmap)
+    rest_b = rest_joints_from_rig(rig, bmap)
+    # a rig bound in another pose than standing: the take goes on the skeleton stood up, and every bone is turned
+    # from its bind pose by the stance rotation as well as the take's
+    last = [rig.index[bmap.chains[k][-1]] for k in LEG_JOINTS]
+    stood = bind_stance(rest_b, clip.rest_joints, rig.tails[last])
+    stance, rest_k = (None, rest_b) if stood is None else stood
     rot0, root0 = clip_onto_skeleton(clip, rest_k)
     contacts = lock_contacts(clip, MotionClip.from_matrices(clip.fps, rot0, root0, rest_k))
     rot, root = clip_onto_skeleton(clip, rest_k, in_place=in_place, lock=lock)
     kirin = MotionClip.from_matrices(clip.fps, rot, root, rest_k, captions=clip.captions, category=clip.category,
                                      source=clip.source, licence=clip.licence, name=clip.name)
     k_rot, k_pos = forward_kinematics(rot, rest_k, root)
+    if stance is not None:
+        k_rot = k_rot @ stance
     drivers = bone_drivers(rig, bmap)
     aims = bone_aims(rig, bmap, drivers)
     v_rot = k_rot[:, drivers]
-    v_pos = k_pos[:, drivers] + np.einsum("tbxy,by->tbx", v_rot, rig.heads - rest_k[drivers])
+    v_pos = k_pos[:, drivers] + np.einsum("tbxy,by->tbx", v_rot, rig.heads - rest_b[drivers])
     n_b = len(rig.names)
     eye = np.broadcast_to(np.eye(3), (n_b, 3, 3))
     glob, pos = retarget_tree(v_rot, v_pos, eye, rig.heads, np.arange(n_b), rig.heads, rig.parents, aims, 1.0,
@@ -269,7 +337,11 @@ def clip_onto_rig(clip, rig: RigSkeleton, bmap: BoneMap | None = None, lock: boo
     if lock and not in_place and clip.num_frames > 1:
         # the toes planted like the paws: with a carried lock's settings and re-planting distance
         settings = {} if clip.contacts is None else dict(CARRIED_OFFSETS, reach=REACH * kirin.body_length())
-        glob, pos = _plant_toes(glob, pos, rig, bmap, contacts, **settings)
+        ground = None
+        if stance is not None:            # a tip stands where the stood paw holds it
+            foot = np.einsum("kab,kb->ka", stance[list(PAWS)], rig.tails[last] - rest_b[list(PAWS)])
+            ground = rest_k[list(PAWS), 2] + foot[:, 2]
+        glob, pos = _plant_toes(glob, pos, rig, bmap, contacts, ground=ground, **settings)
     if clip.contacts is not None:         # reported (foot_slip) where the result's paws are down, not where the
         # network said so (a lock re-plants a paw it carried too far)
         contacts = foot_contacts(kirin.joint_positions(), rest_k, clip.fps) > 0.5
@@ -278,11 +350,11 @@ def clip_onto_rig(clip, rig: RigSkeleton, bmap: BoneMap | None = None, lock: boo
 
 
 def _plant_toes(glob: np.ndarray, pos: np.ndarray, rig: RigSkeleton, bmap: BoneMap,
-                contacts: np.ndarray, **settings) -> tuple[np.ndarray, np.ndarray]:
+                contacts: np.ndarray, ground: np.ndarray | None = None, **settings) -> tuple[np.ndarray, np.ndarray]:
     """Foot locking of the rig's own paws: Kirin's lock plants its paw joints; a rig's last leg bone (a hoof, a toe)
     reaches beyond them and would sweep the floor as the leg turns over a planted paw. Its tip is planted too, with
     the same contacts and fades (:func:`kirin_core.motion.footlock.lock_offsets` with ``settings``, at its rest
-    height), by turning the bone at Kirin's paw joint (and what hangs from it) about its head, which Kirin's lock
+    height or ``ground`` (4,)), by turning the bone at Kirin's paw joint (and what hangs from it) about its head, which Kirin's lock
     has planted."""
     idx = rig.index
     kids: list[list[int]] = [[] for _ in rig.names]
@@ -292,7 +364,7 @@ def _plant_toes(glob: np.ndarray, pos: np.ndarray, rig: RigSkeleton, bmap: BoneM
     glob, pos = glob.copy(), pos.copy()
     last = [idx[bmap.chains[k][-1]] for k in LEG_JOINTS]
     tips = pos[:, last] + np.einsum("tkab,kb->tka", glob[:, last], rig.tails[last] - rig.heads[last])
-    offset, planted = lock_offsets(tips, contacts, rig.tails[last, 2], **settings)
+    offset, planted = lock_offsets(tips, contacts, rig.tails[last, 2] if ground is None else ground, **settings)
     for f, (key, b) in enumerate(zip(LEG_JOINTS, last)):
         if not planted[:, f].any():
             continue
