@@ -36,7 +36,7 @@ from kirin_core import gltf_skin as _gltf_skin
 from kirin_core.errors import KirinError
 from kirin_core.motion import ground_bone as _ground
 
-from . import blender_io, export_skin
+from . import blender_io, export_skin, rigify_rig
 
 
 FORMATS = ("glb", "fbx")
@@ -474,15 +474,18 @@ def export_glb(path: Path, overwrite: bool = False, objects=None, engine: str | 
     preset = _preset(engine)
     _check_dir(path)
     takes = _takes_by_armature(objects)
+    # a generated Rigify rig: its deform bones only, as the FBX preset does (hundreds of controls and mechanism bones
+    # mean nothing to an engine)
+    deform_only = any(rigify_rig.is_generated_rigify(o) for o in takes)
     with _fileio.atomic_path(path, overwrite=overwrite) as tmp, _selection(objects), _engine_names(preset, objects), \
             _skinned_meshes_at_root(objects), _ground_bone(ground, takes), _bone_names(bone_names, takes) as renamed, \
-            export_skin.skins_written_after(objects, _skinned(objects)) as skins:
+            export_skin.skins_written_after(objects, _skinned(objects), deform_only) as skins:
         settings = dict(
             filepath=str(tmp), export_format="GLB", use_selection=objects is not None,
             export_yup=True, export_apply=False, export_skins=True, export_influence_nb=4,
             export_all_influences=False, export_animations=True, export_animation_mode="ACTIONS",
             export_force_sampling=True, export_anim_slide_to_zero=True, export_materials="EXPORT",
-            export_cameras=False, export_lights=False, export_attributes=bool(skins))
+            export_cameras=False, export_lights=False, export_attributes=bool(skins), export_def_bones=deform_only)
         settings.update(preset.get("gltf", {}))
         bpy.ops.export_scene.gltf(**settings)
         if not tmp.exists() or tmp.stat().st_size == 0:

@@ -30,12 +30,13 @@ def numpy_skinnable(mesh, pool) -> bool:
 
 
 @contextmanager
-def skins_written_after(objects, skinned: list):
+def skins_written_after(objects, skinned: list, deform_only: bool = False):
     """glTF: for each skinned mesh it can, exports the mesh unskinned (its Armature modifier's object unset, each
     exported vertex's Blender index in a temporary ``_KIRIN_VERTEX`` attribute) and yields the
     :class:`kirin_core.gltf_skin.SkinSpec` list that :func:`kirin_core.gltf_skin.add_skins` turns into the skins
     afterwards — Blender's exporter builds skin data in a Python loop per exported vertex (issue 18 §5: `kirin rig`
-    on a 300k-vertex mesh exported in 4.6 s with it, 2.8 s without). Everything is put back afterwards."""
+    on a 300k-vertex mesh exported in 4.6 s with it, 2.8 s without). Everything is put back afterwards.
+    ``deform_only``: the export writes the deform bones only (``export_def_bones``), so only they are joints."""
     pool = set(objects) if objects is not None else set(bpy.context.view_layer.objects)
     specs, undo = [], []
     try:
@@ -44,7 +45,8 @@ def skins_written_after(objects, skinned: list):
                 continue
             mod = next(m for m in mesh.modifiers if m.type == "ARMATURE")
             arm = mod.object
-            names = [b.name for b in arm.data.bones]          # every bone a joint, as Blender's exporter does
+            names = [b.name for b in arm.data.bones           # every bone a joint, as Blender's exporter does
+                     if b.use_deform or not deform_only]
             joints, weights = blender_io.vertex_influences(
                 mesh, names, deforming={b.name for b in arm.data.bones if b.use_deform})
             if VERTEX_ATTRIBUTE in mesh.data.attributes:

@@ -35,7 +35,7 @@ from kirin_core.errors import KirinError
 from kirin_core.motion import bone_map as _bm
 from kirin_core.motion import retarget as _rt
 
-from . import blender_io
+from . import blender_io, rigify_rig
 from .blender_io import SLOTTED_ACTIONS
 from .export import export_asset
 
@@ -84,7 +84,10 @@ def import_rig_file(path: str | Path, what: str = "TARGET"):
 
 
 def armature_skeleton(arm, where: str) -> "_bm.RigSkeleton":
-    """The armature's bones as a RigSkeleton in world space (Kirin's frame is Blender's: Z up)."""
+    """The armature's bones as a RigSkeleton in world space (Kirin's frame is Blender's: Z up); a generated Rigify
+    rig's ``ORG-`` bones (:func:`kirin_addon.rigify_rig.org_skeleton`)."""
+    if rigify_rig.is_generated_rigify(arm):
+        return rigify_rig.org_skeleton(arm, where)
     bones = list(arm.data.bones)
     names = [b.name for b in bones]
     index = {n: i for i, n in enumerate(names)}
@@ -182,12 +185,14 @@ def load_source_clips(path: str | Path, takes: list[str] | None = None) -> list:
             raise KirinError(f"SOURCE {path.name} has no animation{' named ' + ', '.join(takes) if takes else ''} "
                              f"to retarget.")
         bmap = _bm.auto_bone_map(rig)
-        rest_rot = rest_matrices(arm)[:, :3, :3]
+        sel = np.array([arm.data.bones.find(n) for n in rig.names])       # the skeleton's bones (a Rigify rig's ORG-)
+        rest_rot = rest_matrices(arm)[sel, :3, :3]
         mw = np.array(arm.matrix_world, dtype=np.float64)
         r_rot = mw[:3, :3] @ rest_rot
         u, _, vt = np.linalg.svd(r_rot)
-        clips = [_rt.rig_motion_to_clip(rig, g_rot, g_pos, fps, bmap, u @ vt, where=f"SOURCE {path.name}",
-                                        name=name) for name, fps, g_rot, g_pos in sampled]
+        clips = [_rt.rig_motion_to_clip(rig, g_rot[:, sel], g_pos[:, sel], fps, bmap, u @ vt,
+                                        where=f"SOURCE {path.name}", name=name)
+                 for name, fps, g_rot, g_pos in sampled]
     if takes and suffix in (".npz", ".bvh"):
         clips = [c for c in clips if c.name in takes] or clips
     if any(c.num_frames < 2 for c in clips):
@@ -213,7 +218,10 @@ def rotation_channels(mode: str, quat: np.ndarray) -> tuple[str, np.ndarray]:
 def bake_rig_motion(arm, motion, rig, name: str, frame_start: int = 0):
     """Key a RigMotion onto the armature as one new action (the rotation of every bone in the bone's own rotation
     mode, locations where a bone travels off its parent's frame); returns the action. The rig's bones are left as
-    they were (no rotation mode changed)."""
+    they were (no rotation mode changed). A generated Rigify rig is keyed on its controls
+    (:func:`kirin_addon.rigify_rig.bake_onto_controls`)."""
+    if rigify_rig.is_generated_rigify(arm):
+        return rigify_rig.bake_onto_controls(arm, motion, rig, name, frame_start)
     loc, quat = _rt.rig_pose_basis(motion, rest_matrices(arm), rig.parents, np.array(arm.matrix_world))
     quat = blender_io.continuous_quaternions(quat)
     scale = max(float(np.linalg.norm(rig.heads.max(0) - rig.heads.min(0))), 1e-9)

@@ -1,6 +1,8 @@
 """The per-rig table of `kirin retarget` (issue 19 §2): mapped bones, paw slip during contact and pose error against
 Kirin's own rig for the same take, on the seven Quaternius rigs (their own skeletons), Rigify's horse and wolf
-metarigs and the hand-built rig of tests/test_bone_map.py (other bone counts per chain).
+metarigs and the rigs Rigify generates from them (read on their ORG- bones, which `kirin retarget` keys through
+the controls: tests/bpy/test_rigify_rig.py measures the deform bones) and the hand-built rig of
+tests/test_bone_map.py (other bone counts per chain).
 
     OMP_NUM_THREADS=1 .venv/bin/python scripts/retarget_table.py [--json]
 
@@ -55,7 +57,12 @@ def rigs() -> dict[str, BM.RigSkeleton]:
             empty_scene()
             addon_utils.enable("rigify", default_set=True)
             getattr(bpy.ops.object, f"armature_{kind}_metarig_add")()
-            out[f"Rigify {kind} metarig"] = armature_skeleton(bpy.context.object, f"the Rigify {kind} metarig")
+            meta = bpy.context.object
+            out[f"Rigify {kind} metarig"] = armature_skeleton(meta, f"the Rigify {kind} metarig")
+            bpy.ops.pose.rigify_generate()          # the generated control rig: read on its ORG- bones
+            gen = next(o for o in bpy.data.objects if o.type == "ARMATURE" and o is not meta)
+            out[f"Rigify {kind}, generated (ORG- bones; keyed on its controls)"] = armature_skeleton(
+                gen, f"the generated Rigify {kind}")
     except (ImportError, AttributeError) as exc:
         print(f"(no Rigify rigs: {exc})", file=sys.stderr)
     from test_bone_map import hand_rig
@@ -95,4 +102,9 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    status = main()
+    sys.stdout.flush()
+    if "bpy" in sys.modules:           # bpy's static destructors can hang the exit (see tests/conftest.py)
+        import os
+        os._exit(status)
+    raise SystemExit(status)

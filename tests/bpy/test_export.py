@@ -120,7 +120,7 @@ def _ours_and_blenders(tmp_path, monkeypatch, arm, mesh):
     ours = export.export_glb(tmp_path / "ours.glb", objects=[arm, mesh])
 
     @contextmanager
-    def blenders_own(objects, skinned):
+    def blenders_own(objects, skinned, deform_only=False):
         yield []
     monkeypatch.setattr(export.export_skin, "skins_written_after", blenders_own)
     return ours, export.export_glb(tmp_path / "theirs.glb", objects=[arm, mesh])
