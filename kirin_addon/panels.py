@@ -377,8 +377,12 @@ class KIRIN_PT_export(_KirinPanel, bpy.types.Panel):
         for key in operators.engines_for(props.export_format):
             label = "Plain" if key == "none" else ENGINE_PRESETS[key]["label"]
             row.prop_enum(props, "export_engine", key, text=label)
+        arm, own = operators.export_armature(context)
+        if arm is not None and not own:
+            _wrapped(layout, context, f"{arm.name} is your own rig: its bone names are kept, with no ground bone "
+                     "(the two settings below are for Kirin rigs)", "INFO")
         layout.prop(props, "export_bone_names")
-        target, _ = operators.export_target(context, "", _arm(context))
+        target, _ = operators.export_target(context, "", arm)
         bonemap = os.path.splitext(os.path.basename(target))[0] + ".bonemap.json" if target else "<file>.bonemap.json"
         _wrapped(layout, context, "Keeps the joints' SMAL names (LLeg1…)" if props.export_bone_names == "smal" else
                  f"Writes {bonemap} beside it (SMAL joint → bone name)", "BLANK1")
@@ -388,7 +392,6 @@ class KIRIN_PT_export(_KirinPanel, bpy.types.Panel):
                                    "in_place": "A 'ground' bone on the floor under the pelvis; travel removed"}
                  [props.export_ground], "BLANK1")
         layout.prop(props, "export_path")
-        arm = _arm(context)
         path, why = operators.export_target(context, "", arm)
         if path is not None:
             _wrapped(layout, context, f"→ {path}" + (" (exists: Export asks before replacing it)"

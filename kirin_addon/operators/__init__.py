@@ -26,8 +26,8 @@ from .common import (_Progress, _selected, armature_of, busy, JOB, kirin_armatur
 from .directing import (active_take, curve_points, directed_clip, directed_spec, KIRIN_OT_generate_sequence,
                         KIRIN_OT_mark_add, KIRIN_OT_segment_add, KIRIN_OT_segment_remove, KIRIN_OT_take_join,
                         KIRIN_OT_take_redo, NEED_TAKE, redo_frames, scene_marks)
-from .exporting import (engine_format, engines_for, export_target, format_of_path, FORMAT_SUFFIX, KIRIN_OT_export,
-                        with_format_suffix)
+from .exporting import (engine_format, engines_for, export_armature, export_target, format_of_path, FORMAT_SUFFIX,
+                        KIRIN_OT_export, with_format_suffix)
 from .motion import (KIRIN_OT_generate, KIRIN_OT_prompt_edit, KIRIN_OT_prompt_recent, KIRIN_OT_render_reference,
                      render_reference)
 from .take_actions import (KIRIN_OT_load_motion, KIRIN_OT_take_delete, KIRIN_OT_take_push_nla, KIRIN_OT_take_use)
@@ -45,7 +45,8 @@ __all__ = ["CLASSES", "FORMAT_SUFFIX", "JOB", "KIRIN_OT_add_template", "KIRIN_OT
            "KIRIN_OT_take_join", "KIRIN_OT_take_push_nla", "KIRIN_OT_take_redo", "KIRIN_OT_take_use", "LAST_ESC",
            "LAST_TRACE", "NEED_MESH", "NEED_RIG", "NEED_TAKE", "NO_SCENE", "POLL_WHY", "RECENT_PROMPTS", "_Progress",
            "_selected", "active_take", "armature_of", "busy", "curve_points", "directed_clip", "directed_spec",
-           "engine_format", "engines_for", "export_target", "format_of_path", "kirin_armature", "kirin_target",
+           "engine_format", "engines_for", "export_armature", "export_target", "format_of_path", "kirin_armature",
+           "kirin_target",
            "progress_bar_text", "redo_frames", "remember_prompt", "render_reference", "rig_object", "rig_target_problem",
            "scene_marks", "scene_props", "scripted", "set_summary", "skinned_meshes", "take_base", "take_names",
            "unique_name", "user_armature", "user_rig_problem", "with_format_suffix"]

@@ -5,7 +5,8 @@ import bpy
 
 from kirin_core.errors import KirinError
 
-from .common import _poll_fail, kirin_armature, NO_SCENE, scene_props, set_summary, skinned_meshes, take_base
+from .common import (_poll_fail, kirin_armature, kirin_target, NO_SCENE, rig_object, scene_props, set_summary,
+                     skinned_meshes, take_base)
 
 
 # ---- export ------------------------------------------------------------------------------------------------------
@@ -66,6 +67,22 @@ def export_target(context, filepath: str = "", arm=None) -> tuple[str | None, st
     return os.path.normpath(with_format_suffix(path, p.export_format)), None
 
 
+NEED_EXPORTABLE = "Select a Kirin rig, a rig with Kirin takes baked onto it, or its mesh to export it."
+
+
+def export_armature(context):
+    """(the armature Export writes, whether it is Kirin's own): a Kirin rig, else the user's own rig once Kirin takes
+    can be baked onto it (its bone map stored by Map Bones); (None, False) otherwise."""
+    from ..user_rig import has_bone_map
+    arm = kirin_armature(context)
+    if arm is not None:
+        return arm, True
+    rig = rig_object(kirin_target(context))
+    if rig is not None and has_bone_map(rig):
+        return rig, False
+    return None, False
+
+
 def _blocking_file(path: str) -> str | None:
     """The first ancestor of ``path`` that exists and is not a folder, else None."""
     import os
@@ -98,12 +115,11 @@ class KIRIN_OT_export(bpy.types.Operator):
     def poll(cls, context):
         if scene_props(context) is None:
             return _poll_fail(cls, NO_SCENE)
-        return True if kirin_armature(context) is not None else _poll_fail(
-            cls, "Select a Kirin rig or its mesh to export it.")
+        return True if export_armature(context)[0] is not None else _poll_fail(cls, NEED_EXPORTABLE)
 
     def invoke(self, context, event):
         import os
-        arm = kirin_armature(context)
+        arm, _ = export_armature(context)
         path, _ = export_target(context, self.filepath, arm)
         if path is None:                       # no folder the artist chose: ask, next to the .blend or at home
             folder = os.path.dirname(bpy.data.filepath) if bpy.data.filepath else os.path.expanduser("~")
@@ -130,9 +146,14 @@ class KIRIN_OT_export(bpy.types.Operator):
         p = context.scene.kirin
         made = []
         try:
-            arm = kirin_armature(context)
+            arm, own = export_armature(context)
             if arm is None:
-                raise KirinError("Select a Kirin rig or its mesh to export it.")
+                raise KirinError(NEED_EXPORTABLE)
+            ground = None if p.export_ground == "none" else p.export_ground
+            if not own and ground:
+                raise KirinError(f"The ground bone goes above a Kirin rig's root; {arm.name!r} is your own rig, so "
+                                 "export it with Ground Bone set to None.")
+            bone_names = p.export_bone_names if own else "smal"    # a user's rig keeps its own bone names
             if self.from_browser and format_of_path(self.filepath) and format_of_path(self.filepath) != p.export_format:
                 p.export_format = format_of_path(self.filepath)      # a .fbx chosen in the browser means FBX
             path, why = export_target(context, self.filepath, arm)
@@ -162,8 +183,7 @@ class KIRIN_OT_export(bpy.types.Operator):
                     raise KirinError(f"Cannot create the folder {folder}: {exc.strerror or exc}.") from None
             out = export.export_asset(path, fmt=p.export_format.lower(), engine=p.export_engine,
                                       overwrite=overwrite, objects=[arm, *skinned_meshes(arm)],
-                                      bone_names=p.export_bone_names,
-                                      ground=None if p.export_ground == "none" else p.export_ground)
+                                      bone_names=bone_names, ground=ground)
         except KirinError as exc:
             for d in made:                      # a folder made for a file that was not written goes again
                 try:
@@ -176,7 +196,9 @@ class KIRIN_OT_export(bpy.types.Operator):
         raw = (self.filepath or p.export_path).strip()
         p.export_path = bpy.path.relpath(str(out)) if raw.startswith("//") and bpy.data.filepath else str(out)
         lines = [f"Wrote {out}."]
-        if p.export_bone_names != "smal":
+        if not own and p.export_bone_names != "smal":
+            lines.append(f"{arm.name} is your own rig: its bone names are kept.")
+        elif p.export_bone_names != "smal":
             lines.append(f"Bone map: {out.with_suffix('.bonemap.json').name}.")
         if made:
             lines.append(f"Created the folder {folder}.")

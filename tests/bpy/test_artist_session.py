@@ -82,7 +82,8 @@ def test_every_greyed_operator_says_why(addon, interactive):
     log = _draw_all(bpy.context)
     labels = " ".join(e[1] for e in log if e[0] == "label")
     assert "Nothing selected" in labels and "Cube" not in labels
-    assert "Select a Kirin rig or its mesh" in labels and "Select a Kirin rig or its mesh to export it." in labels
+    assert "Select a Kirin rig or its mesh" in labels
+    assert "Select a Kirin rig, a rig with Kirin takes baked onto it, or its mesh to export it." in labels
 
 
 def test_asset_box_follows_the_selection(addon, interactive, shipped_template):

@@ -152,6 +152,38 @@ def test_map_save_reload_correct_and_bake(species, addon, walk, tmp_path):
 
 
 @needs_quaternius
+def test_export_the_users_rig_with_its_kirin_take(addon, walk, tmp_path):
+    """The Export panel writes the user's own rig once a Kirin take is baked onto it (before, it asked for a Kirin
+    rig): its own bone names and the take, read back from the GLB; a ground bone, which goes above a Kirin rig's
+    root, is refused in one sentence with nothing written."""
+    take = _kirin_take(walk)
+    arm = RR.import_rig_file(data_dir() / "Horse.glb")
+    names0 = sorted(b.name for b in arm.data.bones)
+    _select(arm)
+    assert not bpy.ops.kirin.export.poll()                 # no bone map yet: not a rig Kirin has touched
+    assert bpy.ops.kirin.map_bones() == {"FINISHED"}
+    arm.data.kirin_bone_map.bake_source, arm.data.kirin_bone_map.bake_take = "TAKE", take.name
+    assert bpy.ops.kirin.bake_onto_rig() == {"FINISHED"}
+    mesh = RR.skinned_meshes(arm)[0]
+    _select(mesh)                                          # its mesh selected means the rig, as elsewhere
+    props = bpy.context.scene.kirin
+    out = tmp_path / "horse_walk.glb"
+    props.export_format, props.export_path, props.export_ground = "GLB", str(out), "root_motion"
+    assert bpy.ops.kirin.export.poll()
+    with pytest.raises(RuntimeError, match="your own rig"):
+        bpy.ops.kirin.export()
+    assert not out.exists()
+    props.export_ground, props.export_bone_names = "none", "blender"
+    assert bpy.ops.kirin.export() == {"FINISHED"}
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.import_scene.gltf(filepath=str(out))
+    back = next(o for o in bpy.data.objects if o.type == "ARMATURE")
+    assert sorted(b.name for b in back.data.bones) == names0      # the rig's own names (not SMAL's, not renamed)
+    assert any(a.name.startswith(f"walk_s0_") for a in bpy.data.actions)
+    assert [o for o in bpy.data.objects if o.type == "MESH" and len(o.vertex_groups)]
+
+
+@needs_quaternius
 def test_bake_a_motion_file_leaves_the_scene_as_it_was(addon, walk, tmp_path):
     """A motion file as the source: an animated GLB (the husky's own Walk) is imported only to be read."""
     arm = RR.import_rig_file(data_dir() / "Horse.glb")
