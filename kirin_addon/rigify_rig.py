@@ -60,6 +60,7 @@ def org_skeleton(arm, where: str) -> "_bm.RigSkeleton":
     links: list[set[int]] = [set() for _ in range(n)]
     family = np.zeros(n, dtype=np.int64)                  # ORG descendants through real parents
     top = np.zeros(n, bool)                               # no ORG- ancestor
+
     def org_of(bone):                  # a bone as the ORG- bone it stands for (a DEF- bone's ORG- twin)
         if bone.name in index:
             return bone.name
@@ -86,6 +87,7 @@ def org_skeleton(arm, where: str) -> "_bm.RigSkeleton":
         for j in np.flatnonzero(touch):
             links[i].add(int(j))
             links[int(j)].add(i)
+
     def hung_from(first: int) -> np.ndarray:
         parents = np.full(n, -1, dtype=np.int64)
         seen = np.zeros(n, bool)

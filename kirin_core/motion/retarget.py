@@ -354,8 +354,8 @@ def _plant_toes(glob: np.ndarray, pos: np.ndarray, rig: RigSkeleton, bmap: BoneM
     """Foot locking of the rig's own paws: Kirin's lock plants its paw joints; a rig's last leg bone (a hoof, a toe)
     reaches beyond them and would sweep the floor as the leg turns over a planted paw. Its tip is planted too, with
     the same contacts and fades (:func:`kirin_core.motion.footlock.lock_offsets` with ``settings``, at its rest
-    height or ``ground`` (4,)), by turning the bone at Kirin's paw joint (and what hangs from it) about its head, which Kirin's lock
-    has planted."""
+    height or ``ground`` (4,)), by turning the bone at Kirin's paw joint (and what hangs from it) about its head,
+    which Kirin's lock has planted."""
     idx = rig.index
     kids: list[list[int]] = [[] for _ in rig.names]
     for i, p in enumerate(rig.parents):
