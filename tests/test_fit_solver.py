@@ -74,3 +74,25 @@ def test_batched_ranking_equals_one_chamfer_per_orientation(model):
     batched = fit._rank_orientations(prob, prob.v0, rest, hyps, pts, tree)
     np.testing.assert_allclose(batched, one_by_one, rtol=1e-9)
     assert list(np.argsort(batched)) == list(np.argsort(one_by_one))
+
+
+def test_part_chamfer_matches_each_part_within_itself():
+    """Two parts that touch: nearest neighbours by part never cross to the other part; a part one side lacks is
+    matched to everything."""
+    from kirin_core.rig.fit_solver import _chamfer, point_tree
+    rng = np.random.default_rng(4)
+    a = rng.normal(size=(200, 3)) * 0.1
+    b = a + [0.02, 0.0, 0.0]                              # part 2 lies 2 cm from part 1, nearer than its own points
+    target = np.r_[a + [0.021, 0, 0], b - [0.021, 0, 0]]  # the target's parts swapped in space
+    t_regions = np.r_[np.full(200, 1), np.full(200, 2)]
+    xa = np.r_[a, b, rng.normal(size=(20, 3))]
+    x_regions = np.r_[np.full(200, 1), np.full(200, 2), np.full(20, 5)]
+    d_tx, nn_t, d_xt, nn_x = _chamfer(xa, target, None, (x_regions, t_regions))
+    assert (t_regions[nn_t[:400]] == x_regions[:400]).all()
+    assert (x_regions[nn_x] == t_regions).all()
+    # part 5 has no counterpart: matched to the whole target, as without parts
+    d_plain, nn_plain = point_tree(target).query(xa[400:])
+    np.testing.assert_array_equal(nn_t[400:], nn_plain)
+    # without parts the swapped target is matched across
+    _, nn_t0, _, _ = _chamfer(xa, target, point_tree(target, once=True))
+    assert (t_regions[nn_t0[:400]] != x_regions[:400]).mean() > 0.5

@@ -108,13 +108,14 @@ def test_non_quadrupeds_are_made_and_the_sphere_is_refused_by_the_rig(horse_free
 
 
 def test_lying_horse_legs_do_not_bleed_into_each_other(horse_free_template):
-    # The horse lying on its side, its legs stacked: the fitted lower legs cross the mesh's, and before the limb
-    # pieces were reattached to the leg they hang from, 14 % of its vertices carried another leg's weight.
+    # The horse lying on its side, its legs stacked: the fitted lower legs crossed the mesh's. Before the limb
+    # pieces were reattached to the leg they hang from, 14 % of its vertices carried another leg's weight; before
+    # the fit was polished part by part on those labels, its joints were 3.9 % of its length off (agreement 80 %).
     (case,) = suite.generate_cases("horse", ("pose_lying",))
     row = suite.evaluate_case(case, horse_free_template, "without horse")
     assert row.orientation_ok and not row.refused
     assert row.bleed_pct < 1.0
-    assert row.agreement_pct > 75.0
+    assert row.joint_error_pct < 3.3 and row.agreement_pct > 83.0
 
 
 @pytest.mark.slow

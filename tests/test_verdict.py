@@ -29,7 +29,7 @@ def test_threshold_matches_the_fit():
     import inspect
 
     from kirin_core.rig import fit
-    src = inspect.getsource(fit.fit_template)
+    src = inspect.getsource(fit._fit_result)         # (what fit_template and refit_by_parts both return)
     assert "fit_confidence(residual, plausibility)" in src
     assert "residual > 0.06 or plausibility > MAX_PLAUSIBILITY" in src
     # where the fit starts warning (a residual of 6 % of body length, a shape past MAX_PLAUSIBILITY), confidence

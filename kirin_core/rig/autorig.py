@@ -25,9 +25,9 @@ from ..body.kinematics import forward_kinematics, skinning_transforms
 from ..body.model import BodyModel, body_length
 from ..body.skeleton import JOINT_INDEX
 from ..body.skinning import linear_blend_skinning
-from .fit import FitConfig, FitResult, fit_template, support_points
+from .fit import FitConfig, FitResult, fit_template, refit_by_parts, support_points
 from .mesh_io import Mesh, sample_surface, vertex_normals
-from .skin_transfer import transfer_weights
+from .skin_transfer import legs_swapped, transfer_weights, vertex_regions
 
 Progress = Callable[[float, str], None]
 
@@ -195,7 +195,9 @@ def _off_support(animal: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 def rig_mesh(mesh: Mesh, model: BodyModel, *, mode: str = "clean", max_influences: int | None = 4,
              fit_config: FitConfig | None = None, progress: Progress | None = None) -> RigResult:
-    """Rig ``mesh`` with ``model``: fit (β̂, θ̂_bind, similarity), then transfer skin weights."""
+    """Rig ``mesh`` with ``model``: fit (β̂, θ̂_bind, similarity), then transfer skin weights; where the fitted legs
+    cross the mesh's (the skin's limb pieces moved from one leg to another), the fit is polished part by part on
+    those labels (:func:`kirin_core.rig.fit.refit_by_parts`) and the weights transferred again."""
     timings: dict[str, float] = {}
     report = progress or (lambda f, m: None)
     cfg = fit_config or FitConfig()
@@ -233,11 +235,23 @@ def rig_mesh(mesh: Mesh, model: BodyModel, *, mode: str = "clean", max_influence
     level = level_placement(fit, model)
     need_normals = mode == "clean"
     paws = animal if up_hint is None else _off_support(animal, mesh.faces)      # the animal, without its base
-    weights = transfer_weights(
-        mesh.vertices, fit.vertices, model.weights, faces=mesh.faces,
-        normals=vertex_normals(mesh.vertices, mesh.faces) if need_normals else None,
-        template_normals=vertex_normals(fit.vertices, model.faces) if need_normals else None,
-        mode=mode, max_influences=max_influences, body=None if up_hint is None else paws)
+    normals = vertex_normals(mesh.vertices, mesh.faces) if need_normals else None
+
+    def transfer(f: FitResult, labels: dict | None = None) -> np.ndarray:
+        return transfer_weights(mesh.vertices, f.vertices, model.weights, faces=mesh.faces, normals=normals,
+                                template_normals=vertex_normals(f.vertices, model.faces) if need_normals else None,
+                                mode=mode, max_influences=max_influences, body=None if up_hint is None else paws,
+                                labels_out=labels)
+    labels: dict = {}
+    weights = transfer(fit, labels)
+    if labels and legs_swapped(labels["voted"], labels["labels"]):
+        # the fitted legs cross the mesh's (a lying animal's stacked legs): each part refitted to its own part of
+        # the mesh, as the skin labels found it, then the weights transferred again
+        report(0.9, "refitting crossed legs")
+        fit = refit_by_parts(model, fit, mesh.vertices[paws], labels["labels"][paws], vertex_regions(model.weights),
+                             pts, cfg)
+        level = level_placement(fit, model)
+        weights = transfer(fit)
     timings["weights"] = time.perf_counter() - t0
     rest = model.rest_joints(fit.beta)
     # the floor stays the floor: the rig frame shifted along up so that the zero pose's paws meet the mesh's floor,

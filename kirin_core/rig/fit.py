@@ -14,6 +14,8 @@ analytic Jacobians, numpy/scipy only (it runs inside Blender, where torch is not
 * The similarity's Jacobian is the usual one.
 
 A coarse stage fits only similarity and β from every orientation hypothesis; the best few go on to the full fit.
+:func:`refit_by_parts` polishes a finished fit with each body part matched only to the same part of the asset (the
+skin transfer's limb labels), for legs that touch.
 
 Modules: the solver (the template side of the problem, the Jacobian, one Levenberg–Marquardt fit) is
 :mod:`kirin_core.rig.fit_solver`; the orientation hypotheses and the base-plate finder are
@@ -192,6 +194,41 @@ class _Work:
         self.done += self.unit(prob, free_pose) * iterations
 
 
+def _fit_result(model: BodyModel, pts: np.ndarray, beta, rot, s, R, t, hyp: int) -> FitResult:
+    """The fitted template evaluated on its full mesh, with its residual against ``pts``, its shape's plausibility,
+    its confidence and warnings."""
+    v_shaped = model.shaped_vertices(beta)
+    rest = model.rest_joints(vertices=v_shaped)
+    g_rot, g_pos = forward_kinematics(rot, rest)
+    verts = linear_blend_skinning(v_shaped, model.weights, skinning_transforms(g_rot, g_pos, rest))
+    verts_a = s * verts @ R.T + t
+    joints_a = s * g_pos @ R.T + t
+    d1, _ = cKDTree(pts).query(verts_a, workers=-1)
+    d2, _ = cKDTree(verts_a).query(pts, workers=-1)
+    bl = float(body_length(joints_a))
+    residual = float(np.sqrt(0.5 * (np.mean(d1 ** 2) + np.mean(d2 ** 2)))) / max(bl, 1e-12)
+    # A non-quadruped (a ball, a box, a car, a biped) can often be matched closely by an absurdly deformed template,
+    # so the residual alone does not reveal it; how implausible β̂ is does (shape_plausibility).
+    presets = np.array([np.asarray(b) for b in model.presets.values()]) if model.presets else np.zeros((1, len(beta)))
+    # Overall size trades off against the similarity's scale, so it is left out of the comparison.
+    keep = np.array([n != "size" for n in model.shape_names]) if len(model.shape_names) == len(beta) \
+        else np.ones(len(beta), bool)
+    shape_distance = float(np.min(np.linalg.norm((presets - beta)[:, keep], axis=1)))
+    shape_norm = float(np.linalg.norm(beta[keep]))
+    plausibility = shape_plausibility(shape_norm, shape_distance)
+    confidence = fit_confidence(residual, plausibility)
+    warnings = []
+    if residual > 0.06 or plausibility > MAX_PLAUSIBILITY:
+        why = (f"fit residual {100 * residual:.1f} % of body length" if residual > 0.06
+               else f"its fitted shape is {shape_norm:.1f} units from the mean animal and {shape_distance:.1f} from "
+                    f"every known one")
+        warnings.append(f"The mesh does not look like a quadruped ({why}); the rig may be unusable.")
+    return FitResult(beta=beta, bind_rotmats=rot, scale=float(s), rotation=R, translation=t, joints=joints_a,
+                     vertices=verts_a, residual=residual, confidence=confidence, shape_distance=shape_distance,
+                     shape_norm=shape_norm,
+                     hypothesis=int(hyp), warnings=warnings)
+
+
 def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = None,
                  hypotheses: np.ndarray | None = None, progress=None, up_hint: np.ndarray | None = None) -> FitResult:
     """Fit ``model`` to asset surface ``points`` (N, 3). ``progress(fraction, message)`` is called as work advances;
@@ -303,34 +340,25 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
                                            pts, tree_t, hyps[hyp], cfg, scale_ref, init=(beta, rot, s, R, t))
     work.done = work.total
     work.say("fit done")
-    # Evaluate on the full template.
-    v_shaped = model.shaped_vertices(beta)
-    rest = model.rest_joints(vertices=v_shaped)
-    g_rot, g_pos = forward_kinematics(rot, rest)
-    verts = linear_blend_skinning(v_shaped, model.weights, skinning_transforms(g_rot, g_pos, rest))
-    verts_a = s * verts @ R.T + t
-    joints_a = s * g_pos @ R.T + t
-    d1, _ = cKDTree(pts).query(verts_a, workers=-1)
-    d2, _ = cKDTree(verts_a).query(pts, workers=-1)
-    bl = float(body_length(joints_a))
-    residual = float(np.sqrt(0.5 * (np.mean(d1 ** 2) + np.mean(d2 ** 2)))) / max(bl, 1e-12)
-    # A non-quadruped (a ball, a box, a car, a biped) can often be matched closely by an absurdly deformed template,
-    # so the residual alone does not reveal it; how implausible β̂ is does (shape_plausibility).
-    presets = np.array([np.asarray(b) for b in model.presets.values()]) if model.presets else np.zeros((1, len(beta)))
-    # Overall size trades off against the similarity's scale, so it is left out of the comparison.
-    keep = np.array([n != "size" for n in model.shape_names]) if len(model.shape_names) == len(beta) \
-        else np.ones(len(beta), bool)
-    shape_distance = float(np.min(np.linalg.norm((presets - beta)[:, keep], axis=1)))
-    shape_norm = float(np.linalg.norm(beta[keep]))
-    plausibility = shape_plausibility(shape_norm, shape_distance)
-    confidence = fit_confidence(residual, plausibility)
-    warnings = []
-    if residual > 0.06 or plausibility > MAX_PLAUSIBILITY:
-        why = (f"fit residual {100 * residual:.1f} % of body length" if residual > 0.06
-               else f"its fitted shape is {shape_norm:.1f} units from the mean animal and {shape_distance:.1f} from "
-                    f"every known one")
-        warnings.append(f"The mesh does not look like a quadruped ({why}); the rig may be unusable.")
-    return FitResult(beta=beta, bind_rotmats=rot, scale=float(s), rotation=R, translation=t, joints=joints_a,
-                     vertices=verts_a, residual=residual, confidence=confidence, shape_distance=shape_distance,
-                     shape_norm=shape_norm,
-                     hypothesis=int(hyp), warnings=warnings)
+    return _fit_result(model, pts, beta, rot, s, R, t, hyp)
+
+
+def refit_by_parts(model: BodyModel, fit: FitResult, points: np.ndarray, point_regions: np.ndarray,
+                   template_regions: np.ndarray, samples: np.ndarray, cfg: FitConfig | None = None,
+                   iterations: int = 15) -> FitResult:
+    """The fit polished once more with each body part matched to the same part of the asset: ``points`` (N, 3)
+    labelled by ``point_regions`` (the skin transfer's limb labels), the template's vertices by
+    ``template_regions`` (V,); the residual and confidence measured against the fit's surface ``samples`` as
+    before. Why: Chamfer distance cannot tell two legs that touch apart, and on the rig suite's
+    lying animals the fitted lower legs crossed the mesh's (the left hock in the right leg); the skin labels, which
+    follow the surface, can."""
+    cfg = cfg or FitConfig()
+    pts = np.asarray(points, dtype=np.float64)
+    prob = _Problem(model, cfg)
+    prob.parts = (np.asarray(template_regions)[prob.idx], np.asarray(point_regions))
+    scale_ref = float(np.sqrt(((pts - pts.mean(0)) ** 2).sum(1).mean())) * 2.0
+    (beta, rot, s, R, t), _ = _fit_one(prob, pts, None, fit.rotation, cfg, scale_ref, iterations, True,
+                                       init=(fit.beta, fit.bind_rotmats, fit.scale, fit.rotation, fit.translation))
+    out = _fit_result(model, np.asarray(samples, dtype=np.float64), beta, rot, s, R, t, fit.hypothesis)
+    out.warnings[:0] = [w for w in fit.warnings if w not in out.warnings]
+    return out

@@ -111,6 +111,7 @@ class _Problem:
         self._d_ptr = np.arange(0, 6 * ne + 1, 6)
         self._d_shape = (3 * nv, ne)
         self._buffers: dict[str, np.ndarray] = {}
+        self.parts: tuple[np.ndarray, np.ndarray] | None = None    # (template subset regions, target regions)
 
     def buffer(self, name: str, shape: tuple[int, ...]) -> np.ndarray:
         """A scratch array of this shape kept between iterations (the Jacobian is rewritten whole every iteration;
@@ -216,10 +217,34 @@ def point_tree(points: np.ndarray, once: bool = False) -> cKDTree:
     return cKDTree(points, leafsize=LEAF, balanced_tree=False, compact_nodes=False)
 
 
-def _chamfer(xa: np.ndarray, target: np.ndarray, tree_t: cKDTree):
+def _chamfer(xa: np.ndarray, target: np.ndarray, tree_t: cKDTree, parts: tuple[np.ndarray, np.ndarray] | None = None):
+    """Nearest neighbours both ways. ``parts`` = (region of each template vertex, region of each target point):
+    each region's vertices are matched within that region only (a part the other side lacks is matched whole)."""
+    if parts is not None:
+        return _part_chamfer(xa, target, *parts)
     d_tx, nn_t = tree_t.query(xa, workers=1)          # small queries: threads cost more than they save
     tree_x = point_tree(xa)
     d_xt, nn_x = tree_x.query(target, workers=1)
+    return d_tx, nn_t, d_xt, nn_x
+
+
+def _part_chamfer(xa: np.ndarray, target: np.ndarray, x_regions: np.ndarray, t_regions: np.ndarray):
+    d_tx, nn_t = np.empty(len(xa)), np.empty(len(xa), dtype=np.int64)
+    d_xt, nn_x = np.empty(len(target)), np.empty(len(target), dtype=np.int64)
+    x_left, t_left = np.ones(len(xa), bool), np.ones(len(target), bool)
+    for r in np.intersect1d(x_regions, t_regions):
+        xi, ti = np.flatnonzero(x_regions == r), np.flatnonzero(t_regions == r)
+        d, k = point_tree(target[ti]).query(xa[xi], workers=1)
+        d_tx[xi], nn_t[xi] = d, ti[k]
+        d, k = point_tree(xa[xi]).query(target[ti], workers=1)
+        d_xt[ti], nn_x[ti] = d, xi[k]
+        x_left[xi], t_left[ti] = False, False
+    if x_left.any():
+        d, k = point_tree(target).query(xa[x_left], workers=1)
+        d_tx[x_left], nn_t[x_left] = d, k
+    if t_left.any():
+        d, k = point_tree(xa).query(target[t_left], workers=1)
+        d_xt[t_left], nn_x[t_left] = d, k
     return d_tx, nn_t, d_xt, nn_x
 
 
@@ -240,7 +265,7 @@ def _linearise(prob: _Problem, target: np.ndarray, tree_t: cKDTree, cfg: "FitCon
     xa, J, g_rot = _jacobian(prob, beta, rot, s, R, free_pose)
     P = J.shape[0]
     xa = xa + t
-    d_tx, nn_t, d_xt, nn_x = _chamfer(xa, target, tree_t)
+    d_tx, nn_t, d_xt, nn_x = _chamfer(xa, target, tree_t, prob.parts)
     unit = 1.0 / (scale_ref * np.sqrt(len(xa) + len(target)))
     r1 = (xa - target[nn_t]) * unit                                   # (V, 3) template → target
     r2 = (xa[nn_x] - target) * unit                                   # (N, 3) target → template

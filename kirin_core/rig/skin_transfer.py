@@ -268,6 +268,12 @@ def bleed_report(weights: np.ndarray, labels: np.ndarray, threshold: float = 0.0
             "tail_hind": float(tail_hind.sum() / n)}
 
 
+def legs_swapped(voted: np.ndarray, labels: np.ndarray) -> bool:
+    """Whether reattaching the limb pieces moved surface from one leg to another (the fitted legs cross the mesh's)."""
+    legs = [REGION_NAMES.index(n) for n in _LEGS]
+    return bool(np.any(np.isin(voted, legs) & np.isin(labels, legs) & (voted != labels)))
+
+
 def cross_leg_bleed(weights: np.ndarray, labels: np.ndarray, threshold: float = 0.01) -> float:
     """Fraction of vertices of a leg that carry more than ``threshold`` weight from another leg."""
     return bleed_report(weights, labels, threshold)["leg_leg"]
@@ -276,12 +282,14 @@ def cross_leg_bleed(weights: np.ndarray, labels: np.ndarray, threshold: float = 
 def transfer_weights(points: np.ndarray, template_vertices: np.ndarray, template_weights: np.ndarray, *,
                      faces: np.ndarray | None = None, normals: np.ndarray | None = None,
                      template_normals: np.ndarray | None = None, mode: str = "clean",
-                     max_influences: int | None = 4, body: np.ndarray | None = None) -> np.ndarray:
+                     max_influences: int | None = 4, body: np.ndarray | None = None,
+                     labels_out: dict | None = None) -> np.ndarray:
     """Skin weights for an asset from its fitted template.
 
     ``mode="paper"`` is the exact kNN formula; ``mode="clean"`` adds the region constraint. ``max_influences``
     (None to keep all) limits the influences per vertex afterwards. ``body``: a mask of the vertices that are the
-    animal (not a base it stands on), for :func:`reattach_limb_pieces`."""
+    animal (not a base it stands on), for :func:`reattach_limb_pieces`. ``labels_out`` (a dict, clean mode) gets
+    ``"voted"`` and ``"labels"``: each vertex's region before and after the limb pieces were reattached."""
     if mode not in ("paper", "clean"):
         raise ValueError(f"unknown skin-transfer mode {mode!r}")
     near = nearest_template(points, template_vertices, PAPER_K)     # one query serves both (k = 10 ⊇ the vote's 8)
@@ -297,6 +305,8 @@ def transfer_weights(points: np.ndarray, template_vertices: np.ndarray, template
             w[moved] = region_restricted_weights(np.asarray(points)[moved], labels[moved], template_vertices, tw,
                                                  template_regions)
         w = remove_cross_region_bleed(w, labels)
+        if labels_out is not None:
+            labels_out.update(voted=voted, labels=labels)
     if max_influences is not None:
         w = limit_influences(w, max_influences)
     return w
