@@ -248,11 +248,13 @@ def rig_mesh(mesh: Mesh, model: BodyModel, *, mode: str = "clean", max_influence
         # the fitted legs cross the mesh's (a lying animal's stacked legs): each part refitted to its own part of
         # the mesh, as the skin labels found it, then the weights transferred again
         report(0.9, "refitting crossed legs")
+        t1 = time.perf_counter()
         fit = refit_by_parts(model, fit, mesh.vertices[paws], labels["labels"][paws], vertex_regions(model.weights),
                              pts, cfg)
+        timings["refit"] = time.perf_counter() - t1
         level = level_placement(fit, model)
         weights = transfer(fit)
-    timings["weights"] = time.perf_counter() - t0
+    timings["weights"] = time.perf_counter() - t0 - timings.get("refit", 0.0)
     rest = model.rest_joints(fit.beta)
     # the floor stays the floor: the rig frame shifted along up so that the zero pose's paws meet the mesh's floor,
     # the bind pose by the opposite amount (the mesh stays where it is)

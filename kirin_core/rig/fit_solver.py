@@ -217,7 +217,8 @@ def point_tree(points: np.ndarray, once: bool = False) -> cKDTree:
     return cKDTree(points, leafsize=LEAF, balanced_tree=False, compact_nodes=False)
 
 
-def _chamfer(xa: np.ndarray, target: np.ndarray, tree_t: cKDTree, parts: tuple[np.ndarray, np.ndarray] | None = None):
+def _chamfer(xa: np.ndarray, target: np.ndarray, tree_t: cKDTree,
+             parts: tuple[np.ndarray, np.ndarray] | None = None):
     """Nearest neighbours both ways. ``parts`` = (region of each template vertex, region of each target point):
     each region's vertices are matched within that region only (a part the other side lacks is matched whole)."""
     if parts is not None:
@@ -229,6 +230,7 @@ def _chamfer(xa: np.ndarray, target: np.ndarray, tree_t: cKDTree, parts: tuple[n
 
 
 def _part_chamfer(xa: np.ndarray, target: np.ndarray, x_regions: np.ndarray, t_regions: np.ndarray):
+    """:func:`_chamfer` with each region matched within itself (one small tree per region and side)."""
     d_tx, nn_t = np.empty(len(xa)), np.empty(len(xa), dtype=np.int64)
     d_xt, nn_x = np.empty(len(target)), np.empty(len(target), dtype=np.int64)
     x_left, t_left = np.ones(len(xa), bool), np.ones(len(target), bool)
