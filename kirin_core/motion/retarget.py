@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..body.legs import LEG_CHAINS, LEG_TOPS, PAWS, leg_reaches
+from ..body.legs import LEG_CHAIN_INDEX, LEG_CHAINS, LEG_TOPS, PAWS, leg_reaches
 from ..body.rotations import rotation_between
 from ..body.skeleton import JOINT_INDEX, JOINT_NAMES, MAIN_CHILD, NUM_JOINTS, PARENTS, children
 from ..errors import KirinError
@@ -262,9 +262,10 @@ def bind_stance(rest_bind: np.ndarray, reference: np.ndarray, tips: np.ndarray |
     turned so that its tip hangs as the planted one's does, mirrored. A leg too short to reach stands straight down
     from its top joint. A rig's chain need not be rigid between poses (the alpaca's mapped wrist is an IK bone, 0.59
     or 0.82 from the elbow by side), which is why the paws are stood by height and not by directions alone."""
+    from ..body.kinematics import forward_kinematics
     rest = np.asarray(rest_bind, np.float64)
     ref = np.asarray(reference, np.float64)
-    chains = np.array([[JOINT_INDEX[n] for n in chain] for chain in LEG_CHAINS])       # (4, 4) LF RF LH RH
+    chains = LEG_CHAIN_INDEX                                                          # (4, 4) LF RF LH RH
     reach = np.maximum(leg_reaches(rest), 1e-9)
     paw_z = rest[chains[:, 3], 2]
     lift = np.abs(paw_z[[0, 2]] - paw_z[[1, 3]]) / np.minimum(reach[[0, 2]], reach[[1, 3]])
@@ -279,25 +280,28 @@ def bind_stance(rest_bind: np.ndarray, reference: np.ndarray, tips: np.ndarray |
     planted = np.where(tip_z[[0, 0, 2, 2]] <= tip_z[[1, 1, 3, 3]], [0, 0, 2, 2], [1, 1, 3, 3])
     if tips is not None:
         foot = np.asarray(tips, np.float64) - rest[chains[:, 3]]
-        for f in range(4):
-            if planted[f] != f:
-                stance[chains[f, 3]] = rotation_between(foot[f], foot[planted[f]] * _MIRROR)
-    out = rest.copy()
-    for f, ids in enumerate(chains):
-        for a, b in zip(ids[:-1], ids[1:]):
-            out[b] = out[a] + stance[a] @ (rest[b] - rest[a])
-        top, knee, paw = ids[0], ids[1], ids[3]
-        length = float(np.linalg.norm(rest[knee] - rest[top]))
-        if length < 1e-12:
-            continue
-        d = (out[knee] - out[top]) / length
-        lower = out[paw] - out[knee]
-        dz = float(np.clip((paw_z[planted[f]] - out[top, 2] - lower[2]) / length, -1.0, 1.0))
-        flat = d[:2] / np.linalg.norm(d[:2]) if np.linalg.norm(d[:2]) > 1e-9 else np.zeros(2)
-        d_new = np.r_[flat * np.sqrt(max(1.0 - dz * dz, 0.0)), dz]
-        stance[top] = rotation_between(d, d_new) @ stance[top]
-        out[ids[1:]] += out[top] + length * d_new - out[knee]
-    return stance, out
+        lifted = planted != np.arange(4)
+        stance[chains[lifted, 3]] = rotation_between(foot[lifted], foot[planted[lifted]] * _MIRROR)
+
+    parents = np.asarray(PARENTS)
+    child = parents >= 0
+
+    def stood(glob: np.ndarray) -> np.ndarray:       # the joints under global turns from the bind pose (the one FK)
+        local = glob.copy()
+        local[child] = np.swapaxes(glob[parents[child]], -1, -2) @ glob[child]
+        return forward_kinematics(local, rest)[1]
+
+    out = stood(stance)
+    top, knee, paw = chains[:, 0], chains[:, 1], chains[:, 3]
+    length = np.linalg.norm(rest[knee] - rest[top], axis=-1)                          # (4,)
+    d = (out[knee] - out[top]) / np.maximum(length, 1e-12)[:, None]
+    dz = np.clip((paw_z[planted] - out[top, 2] - (out[paw, 2] - out[knee, 2])) / np.maximum(length, 1e-12), -1, 1)
+    flat = np.linalg.norm(d[:, :2], axis=-1, keepdims=True)
+    heading = np.where(flat > 1e-9, d[:, :2] / np.maximum(flat, 1e-12), 0.0)
+    d_new = np.concatenate([heading * np.sqrt(np.maximum(1.0 - dz ** 2, 0.0))[:, None], dz[:, None]], axis=-1)
+    ok = length > 1e-12
+    stance[top[ok]] = rotation_between(d[ok], d_new[ok]) @ stance[top[ok]]
+    return stance, stood(stance)
 
 
 def clip_onto_rig(clip, rig: RigSkeleton, bmap: BoneMap | None = None, lock: bool = True,

@@ -188,22 +188,22 @@ def reattach_limb_pieces(labels: np.ndarray, faces: np.ndarray, rounds: int = 4,
         src = np.concatenate([piece[a[cross]], piece[b[cross]]])
         dst = np.concatenate([lab[b[cross]], lab[a[cross]]])
         border = np.bincount(src * n_regions + dst, minlength=n_pieces * n_regions).reshape(n_pieces, n_regions)
-        changed = False
+        kept = np.bincount(piece, weights=keep.astype(np.float64), minlength=n_pieces) > 0 if keep is not None \
+            else np.ones(n_pieces, bool)
+        new_label = piece_label.copy()
         for r in range(1, n_regions):
             mine = np.flatnonzero((piece_label == r) & (size > 0))
             if len(mine) < 2:
                 continue
             main = mine[np.lexsort((-size[mine], -border[mine, 0]))[0]]
-            for p in mine[mine != main]:
-                if border[p].sum() == 0 or (keep is not None and not keep[piece == p].any()):
-                    continue                               # a separate part of the mesh: nothing to hang from
-                to = int(np.argmax(border[p]))
-                if to == 0 and size[p] > TRUNK_PIECE_FRACTION * size[main]:
-                    continue                               # as likely the limb itself: which is main is unsure
-                lab[piece == p] = to
-                changed = True
-        if not changed:
+            others = mine[mine != main]
+            to = np.argmax(border[others], axis=1)
+            move = (border[others].sum(1) > 0) & kept[others]     # else a separate part: nothing to hang from
+            move &= (to != 0) | (size[others] <= TRUNK_PIECE_FRACTION * size[main])   # a large one may be the limb
+            new_label[others[move]] = to[move]
+        if np.array_equal(new_label, piece_label):
             break
+        lab = new_label[piece]
     return lab
 
 
