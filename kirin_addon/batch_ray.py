@@ -113,7 +113,9 @@ def run_ray(batch, jobs: list[dict], out: Path, base: Path, overwrite: bool, for
     CANCEL, CANCELLED, FAILED, _record = batch.CANCEL, batch.CANCELLED, batch.FAILED, batch._record
     ray = connect(address, batch.JobError)
     try:
-        env = {"OMP_NUM_THREADS": "1", "PYTHONPATH": os.pathsep.join(
+        # one thread per task as it holds one CPU (the local --workers N gives each worker its share the same way)
+        env = {**{k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "KIRIN_THREADS")},
+               "PYTHONPATH": os.pathsep.join(
             p for p in (str(Path(__file__).resolve().parents[1]), os.environ.get("PYTHONPATH", "")) if p)}
         command = worker_command(batch, out, base, overwrite, force, resume, program)
         task = ray.remote(num_cpus=1, max_retries=0)(run_share)

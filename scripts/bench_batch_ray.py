@@ -4,7 +4,7 @@
 
 Starts a local Ray cluster (``ray start --head``, 2 CPUs), runs the jobs both ways into fresh folders, alternating
 which goes first, and prints the wall times and their ratio. Workloads: ``retarget`` (the default: template dog + a
-1 s walk clip → GLB, about 0.15 s of work a job, so Ray's fixed cost of about a second shows whole) and ``generate``
+1 s walk clip → GLB, about 0.15 s of work a job, so Ray's fixed cost of about 1.5 s shows whole) and ``generate``
 (template dog + a prompt, 4 s generated with the shipped denoiser, baked and exported → GLB: what a TD's batch
 runs)."""
 from __future__ import annotations

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -280,3 +281,17 @@ def test_export_from_local_hf_image_folder(tmp_path):
         ref = model(pixel_values=torch.from_numpy(pixels)).pooler_output.numpy()
     assert np.abs(enc.run(pixels) - ref).max() < 1e-4
     assert enc.encode(IMAGES[0]).shape == (1, 32)
+
+
+def test_sessions_take_their_thread_share_from_the_batch(monkeypatch):
+    """A batch's N workers each get cores/N threads through KIRIN_THREADS (it was set and read by nothing: each
+    worker spun all the cores' threads); a value that is not a positive count is ignored."""
+    from kirin_core.diffusion.onnx_model import OnnxDenoiser
+    from kirin_core.encoders.common import default_threads
+    monkeypatch.setenv("KIRIN_THREADS", "1")
+    assert default_threads() == 1
+    den = OnnxDenoiser()
+    assert den.session.get_session_options().intra_op_num_threads == 1
+    for bad in ("0", "-2", "two", ""):
+        monkeypatch.setenv("KIRIN_THREADS", bad)
+        assert default_threads() == max(1, min(4, os.cpu_count() or 1))

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..encoders.common import default_threads
 from ..errors import KirinError
 from ..fileio import read_kirin_json
 from ..motion.events import FlightPrior
@@ -71,7 +72,7 @@ class OnnxDenoiser:
                                   count=int(meta["stats"].get("count", 0)))
         import onnxruntime as ort
         so = ort.SessionOptions()
-        so.intra_op_num_threads = threads or min(os.cpu_count() or 1, 4)
+        so.intra_op_num_threads = threads or default_threads()
         so.inter_op_num_threads = 1
         so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
         # ``spin=False`` (the add-on's UI): no busy-waiting pool between calls — on 2 cores a spinning pool starved

@@ -20,8 +20,16 @@ TEXT_NAME = "text_encoder"
 IMAGE_NAME = "image_encoder"
 
 
+THREADS_ENV = "KIRIN_THREADS"
+
+
 def default_threads() -> int:
-    """Threads for one onnxruntime session: all cores up to 4 (more rarely helps models this small)."""
+    """Threads for one onnxruntime session: ``$KIRIN_THREADS`` where set (a batch gives each of its N worker
+    processes its share of the cores, so N workers do not run N × cores spinning threads), else all cores up to 4
+    (more rarely helps models this small)."""
+    raw = os.environ.get(THREADS_ENV, "").strip()
+    if raw.isdigit() and int(raw) > 0:
+        return int(raw)
     return max(1, min(4, os.cpu_count() or 1))
 
 
