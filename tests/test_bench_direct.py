@@ -36,3 +36,11 @@ def test_frame_accel_sees_a_jolt_and_not_a_still_pose():
 def test_data_p99_is_a_real_figure_of_our_data():
     p99 = B.data_accel_p99(clips=4)
     assert np.isfinite(p99) and 5.0 < p99 < 2000.0
+
+
+def test_ground_speed_of_a_known_travel():
+    c = _still_clip()
+    assert B.ground_speed(c) == 0.0
+    tr = c.root_translation.copy()
+    tr[:, 1] -= np.arange(20) * 0.05                             # 1 m/s at 20 fps along −Y
+    assert B.ground_speed(c.copy(root_translation=tr)) == pytest.approx(1.0 / c.body_length(), rel=1e-9)

@@ -64,6 +64,13 @@ def skating(clip: MotionClip, feats: np.ndarray) -> float:
     return float(speed[contact].mean()) if contact.any() else float("nan")
 
 
+def ground_speed(clip: MotionClip) -> float:
+    """The root's mean ground speed in body lengths per second."""
+    xy = clip.root_positions()[:, :2]
+    return float(np.linalg.norm(np.diff(xy, axis=0), axis=1).mean()) * clip.fps / clip.body_length() \
+        if clip.num_frames > 1 else 0.0
+
+
 def locked_skating(feats: np.ndarray, start=(0.0, 0.0, 0.0)) -> float:
     """The same figure on the clip as ``kirin direct`` writes it (foot-locked, :func:`generated_clip`), on the frames
     its foot lock plants: what the artist sees."""
@@ -126,6 +133,7 @@ def run(seeds: int = 2, repeats: int = 3, model: str | None = None,
         fc = _clip(free)
         r["path_skating"], r["path_skating_free"] = skating(pc, pf), skating(fc, free)
         r["path_skating_locked"], r["path_skating_locked_free"] = locked_skating(pf, start), locked_skating(free)
+        r["path_speed"], r["path_speed_free"] = ground_speed(pc), ground_speed(fc)
         r["path_gait"], r["path_gait_free"] = _gait(pc), _gait(fc)
 
         marks = D.check_marks([{"time": 3.0, "at": [1.0, -2.5]},
@@ -141,6 +149,7 @@ def run(seeds: int = 2, repeats: int = 3, model: str | None = None,
         mfree = gen.features(gen.conditions(MARKS_PROMPT, None, quiet), 6.0, seed=seed)[0]
         mfc = _clip(mfree)
         r["mark_skating"], r["mark_skating_free"] = skating(mc, mf), skating(mfc, mfree)
+        r["mark_speed"], r["mark_speed_free"] = ground_speed(mc), ground_speed(mfc)
         r["mark_gait"], r["mark_gait_free"] = _gait(mc), _gait(mfc)
 
         sf = D.sequence_features(gen, SEQUENCE, seed, say=quiet)
@@ -188,6 +197,11 @@ def run(seeds: int = 2, repeats: int = 3, model: str | None = None,
                                      r["mark_skating"] / r["mark_skating_free"]) for r in rows),
         "time_ratio": float(np.median(times_path) / np.median(times_free)),
     }
+    # the same skating per distance travelled: a path timed faster than the prompt's own pace makes the paws slide
+    # more per second as free generation does at that speed (not a target; it says how much is the speed)
+    per_travel = max(max(r["path_skating"] / r["path_speed"] / (r["path_skating_free"] / r["path_speed_free"]),
+                         r["mark_skating"] / r["mark_speed"] / (r["mark_skating_free"] / r["mark_speed_free"]))
+                     for r in rows)
     semantics = {
         "trot on the path": (sum(r["path_gait"] == "trot" for r in rows), sum(r["path_gait_free"] == "trot"
                                                                              for r in rows)),
@@ -197,6 +211,7 @@ def run(seeds: int = 2, repeats: int = 3, model: str | None = None,
     }
     return {"seeds": int(seeds), "data_accel_p99_bl_s2": p99, "rows": rows, "summary": summary,
             "targets": TARGETS, "met": {k: bool(summary[k] <= TARGETS[k]) for k in TARGETS},
+            "skating_per_travel_over_free": float(per_travel),
             "semantics": {k: {"constrained": a, "free": b, "of": int(seeds)} for k, (a, b) in semantics.items()},
             "seconds": {"free_4s": float(np.median(times_free)), "path_4s": float(np.median(times_path))}}
 
@@ -218,7 +233,12 @@ def to_markdown(res: dict) -> str:
     rows = res["rows"]
     lines += ["", "Skating (bl/s, paws planted): the network's paws on the path {:.3f} (free {:.3f}); as written, "
               "foot-locked, {:.3f} (free {:.3f}).".format(*(float(np.mean([r[k] for r in rows])) for k in (
-                  "path_skating", "path_skating_free", "path_skating_locked", "path_skating_locked_free")))]
+                  "path_skating", "path_skating_free", "path_skating_locked", "path_skating_locked_free"))),
+              "", "Ground speed (bl/s): on the path {:.2f} (free {:.2f}), with marks {:.2f} (free {:.2f}); skating per "
+              "distance travelled, constrained ÷ free (worst): {:.2f}.".format(*(float(np.mean([r[k] for r in rows]))
+                                                                              for k in ("path_speed", "path_speed_free",
+                                                                                        "mark_speed", "mark_speed_free")),
+                                                                            res["skating_per_travel_over_free"])]
     s = res["seconds"]
     lines += ["", f"4-s motion: free {s['free_4s']:.2f} s, on a path {s['path_4s']:.2f} s."]
     return "\n".join(lines)
@@ -231,5 +251,5 @@ def cli_bench_direct(args) -> int:
     return 0
 
 
-__all__ = ["TARGETS", "cli_bench_direct", "data_accel_p99", "frame_accel", "locked_skating", "path_errors", "run", "skating",
-           "to_markdown"]
+__all__ = ["TARGETS", "cli_bench_direct", "data_accel_p99", "frame_accel", "ground_speed", "locked_skating",
+           "path_errors", "run", "skating", "to_markdown"]
