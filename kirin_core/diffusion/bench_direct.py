@@ -234,11 +234,12 @@ def to_markdown(res: dict) -> str:
     lines += ["", "Skating (bl/s, paws planted): the network's paws on the path {:.3f} (free {:.3f}); as written, "
               "foot-locked, {:.3f} (free {:.3f}).".format(*(float(np.mean([r[k] for r in rows])) for k in (
                   "path_skating", "path_skating_free", "path_skating_locked", "path_skating_locked_free"))),
-              "", "Ground speed (bl/s): on the path {:.2f} (free {:.2f}), with marks {:.2f} (free {:.2f}); skating per "
-              "distance travelled, constrained ÷ free (worst): {:.2f}.".format(*(float(np.mean([r[k] for r in rows]))
-                                                                              for k in ("path_speed", "path_speed_free",
-                                                                                        "mark_speed", "mark_speed_free")),
-                                                                            res["skating_per_travel_over_free"])]
+              ""]
+    speeds = [float(np.mean([r[k] for r in rows])) for k in ("path_speed", "path_speed_free", "mark_speed",
+                                                                 "mark_speed_free")]
+    lines += ["Ground speed (bl/s): on the path {:.2f} (free {:.2f}), with marks {:.2f} (free {:.2f}); ".format(*speeds)
+              + "skating per distance travelled, constrained ÷ free (worst): "
+              f"{res['skating_per_travel_over_free']:.2f}."]
     s = res["seconds"]
     lines += ["", f"4-s motion: free {s['free_4s']:.2f} s, on a path {s['path_4s']:.2f} s."]
     return "\n".join(lines)
