@@ -150,3 +150,23 @@ def test_feature_stats_loader_rejects(tmp_path):
         F.load_stats(tmp_path / "t.npz")
     with pytest.raises(KirinError, match="empty"):
         F.FeatureStats.from_features([])
+
+
+def test_feature_weights_per_joint():
+    """``block:Joint`` keys weigh one joint's share of a per-joint block, over its block's weight; the rest stay."""
+    from kirin_core.body.skeleton import JOINT_INDEX
+    from kirin_core.errors import KirinError
+    from kirin_core.motion.features import FEATURE_DIM, SLICES, block_weights
+    w = block_weights({"rotations_6d:spine1": 2.0, "rotations_6d": 1.5, "joint_positions:Head": 3.0,
+                       "joint_velocities:Tail7": 0.5})
+    rot = w[SLICES["rotations_6d"]].reshape(-1, 6)
+    assert np.all(rot[JOINT_INDEX["spine1"]] == 2.0) and np.all(np.delete(rot, JOINT_INDEX["spine1"], 0) == 1.5)
+    pos = w[SLICES["joint_positions"]].reshape(-1, 3)                 # joints 1…34: the root has no row
+    assert np.all(pos[JOINT_INDEX["Head"] - 1] == 3.0) and (pos == 3.0).sum() == 3
+    vel = w[SLICES["joint_velocities"]].reshape(-1, 3)
+    assert np.all(vel[JOINT_INDEX["Tail7"]] == 0.5) and (vel == 0.5).sum() == 3
+    assert (w != 1.0).sum() == 6 * 35 + 3 + 3 and w.shape == (FEATURE_DIM,)
+    for bad in ({"rotations_6d:Wing": 2.0}, {"root_height:Head": 2.0}, {"joint_positions:root": 2.0},
+                {"rotations_6d:Head": 0.0}, {"rotations_6d:Head": True}):
+        with pytest.raises(KirinError):
+            block_weights(bad)

@@ -223,16 +223,32 @@ def feature_block(features: np.ndarray, name: str) -> np.ndarray:
 
 
 # ---- dataset statistics -------------------------------------------------------------------------------------
+PER_JOINT_BLOCKS = {"joint_positions": (3, 1), "rotations_6d": (6, 0), "joint_velocities": (3, 0)}  # (size, skip)
+
+
 def block_weights(weights: dict[str, float] | None) -> np.ndarray:
-    """(D,) per-dimension weights from {block name: weight} (blocks not named weigh 1)."""
+    """(D,) per-dimension weights from {block name: weight} (blocks not named weigh 1). A key ``"block:Joint"``
+    (``rotations_6d:spine1``, ``joint_velocities:Head``; the per-joint blocks of :data:`PER_JOINT_BLOCKS`) weighs
+    that joint's part of the block alone, and wins over its block's weight whatever the order."""
     w = np.ones(FEATURE_DIM)
+    joint_keys = []
     for name, value in (weights or {}).items():
-        if name not in SLICES:
+        block, _, joint = str(name).partition(":")
+        if block not in SLICES or (joint and (block not in PER_JOINT_BLOCKS or joint not in JOINT_INDEX)) or \
+                (joint and block == "joint_positions" and JOINT_INDEX[joint] == 0):
             raise KirinError(f"Unknown feature block {name!r} in the feature weights; the blocks are "
-                             f"{', '.join(SLICES)}.")
-        if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+                             f"{', '.join(SLICES)}, and BLOCK:JOINT for {', '.join(PER_JOINT_BLOCKS)} (joints other "
+                             "than the root for joint_positions).")
+        if not (isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value) and value > 0):
             raise KirinError(f"The feature weight of {name!r} must be a positive number; got {value!r}.")
-        w[SLICES[name]] = float(value)
+        if joint:
+            joint_keys.append((block, joint, float(value)))
+        else:
+            w[SLICES[block]] = float(value)
+    for block, joint, value in joint_keys:
+        size, skip = PER_JOINT_BLOCKS[block]
+        start = SLICES[block].start + (JOINT_INDEX[joint] - skip) * size
+        w[start:start + size] = value
     return w
 
 
