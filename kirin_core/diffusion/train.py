@@ -8,8 +8,9 @@ Config (json or toml; every key optional except ``dataset``; paths relative to t
 ``p_drop_image`` (per-modality condition dropout, independent), ``loss`` weights (``vel``, ``foot``),
 ``checkpoint_every``, ``log_every``, ``encoders`` ("onnx" shipped encoders, "hash" test stand-ins),
 ``image_folder`` (reference images per category for clips whose index lists none; default the repository's
-``data/images``), ``schedule`` ("cosine"), ``train_steps`` (1000), ``feature_weights`` ({block: w}: the block's std
-is divided by w, :meth:`~kirin_core.motion.features.FeatureStats.reweighted`), ``init_from`` (a checkpoint whose
+``data/images``), ``schedule`` ("cosine"), ``train_steps`` (1000), ``feature_weights`` ({block: w} or {"block:Joint":
+w}: the std of the block, or of that joint's part of it, is divided by w,
+:meth:`~kirin_core.motion.features.FeatureStats.reweighted`), ``init_from`` (a checkpoint whose
 weights start a fresh run, refitted to this run's statistics by :func:`warm_start`; a ``.pt`` checkpoint or an exported
 ``.onnx`` denoiser with its ``.json`` beside it, e.g. the shipped ``models/kirin_denoiser.onnx``, read back by
 :mod:`kirin_core.diffusion.onnx_weights`), ``p_drop_phase`` (dropout of the
