@@ -60,9 +60,10 @@ def run(model: str | None = None, repeats: int = 5, seconds: float = 4.0, steps:
 
     # torch sampler: the same loop, the torch denoiser
     import torch
+    from ..encoders.common import default_threads
     from .denoiser import Denoiser, DenoiserConfig
     from .train import TorchStep, load_checkpoint_model
-    torch.set_num_threads(threads or min(os.cpu_count() or 1, 4))
+    torch.set_num_threads(threads or default_threads())
     if checkpoint:
         tmodel, _, _ = load_checkpoint_model(checkpoint)
         weights = "checkpoint"
@@ -89,7 +90,7 @@ def run(model: str | None = None, repeats: int = 5, seconds: float = 4.0, steps:
         "ratio_torch_to_onnx_sampling": torch_s / onnx_sampling,
         "jump_prompt": JUMP_PROMPT, "jump_median_s": jump_med,
         "target_s": 1.0, "meets_target": max(med, jump_med) < 1.0, "cpu_count": os.cpu_count(),
-        "threads": threads or min(os.cpu_count() or 1, 4), "model": str(gen.denoiser.path),
+        "threads": threads or default_threads(), "model": str(gen.denoiser.path),
     }
     if full_ddpm:
         t0 = time.perf_counter()
