@@ -199,9 +199,11 @@ def run(seeds: int = 2, repeats: int = 3, model: str | None = None,
     }
     # the same skating per distance travelled: a path timed faster than the prompt's own pace makes the paws slide
     # more per second as free generation does at that speed (not a target; it says how much is the speed)
-    per_travel = max(max(r["path_skating"] / r["path_speed"] / (r["path_skating_free"] / r["path_speed_free"]),
-                         r["mark_skating"] / r["mark_speed"] / (r["mark_skating_free"] / r["mark_speed_free"]))
-                     for r in rows)
+    def per_distance(sk: float, v: float) -> float:            # a sample that stands still has no distance
+        return np.float64(sk) / v if v > 0 else np.float64("nan")
+    per_travel = np.nanmax([[per_distance(r[f"{k}_skating"], r[f"{k}_speed"])
+                             / per_distance(r[f"{k}_skating_free"], r[f"{k}_speed_free"]) for k in ("path", "mark")]
+                            for r in rows])
     semantics = {
         "trot on the path": (sum(r["path_gait"] == "trot" for r in rows), sum(r["path_gait_free"] == "trot"
                                                                              for r in rows)),
