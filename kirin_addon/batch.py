@@ -150,7 +150,8 @@ def run_job(job: dict, out: Path, base: Path, overwrite: bool, say=print, force:
             requests = [GenerationRequest(prompt=p, image=image, seconds=float(job.get("seconds", 4.0)),
                                           seed=int(job.get("seed", 0)), guidance=job.get("guidance"),
                                           variations=int(job.get("variations", 1)),
-                                          flight_guidance=job.get("flight_guidance")) for p in prompts]
+                                          flight_guidance=job.get("flight_guidance"),
+                                          candidates=job.get("candidates")) for p in prompts]
             for request in requests:          # (every prompt checked before the first is generated)
                 clips += takes.generate_clips(request, say=lambda m: None, model=mdl)
         elif job.get("direct") is not None:

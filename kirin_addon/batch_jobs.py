@@ -17,7 +17,7 @@ from . import batch_motions
 FORMATS = ("glb", "fbx")
 MODES = ("clean", "paper")
 JOB_KEYS = {"id", "mesh", "preset", "strip_rig", "prompt", "prompts", "image", "seconds", "seed", "guidance",
-            "flight_guidance", "variations", "motions", "formats", "engine", "in_place", "loop", "foot_lock", "fps",
+            "flight_guidance", "variations", "candidates", "motions", "formats", "engine", "in_place", "loop", "foot_lock", "fps",
             "mode", "model", "force", "bone_names", "ground", "direct"}
 BOOL_KEYS = ("strip_rig", "in_place", "loop", "foot_lock", "force")
 TEXT_KEYS = ("mesh", "preset", "image", "engine", "model")
@@ -129,6 +129,7 @@ def check_job(job: dict) -> None:
     _number(job, "guidance", 0, pl.MAX_GUIDANCE, lo_open=True)
     _number(job, "flight_guidance", 0, pl.MAX_FLIGHT_GUIDANCE)
     _number(job, "variations", 1, pl.MAX_VARIATIONS, integer=True)
+    _number(job, "candidates", 1, pl.MAX_CANDIDATES, integer=True)
     _number(job, "fps", 1, MAX_FPS, integer=True)
     if job.get("engine") and job["engine"].lower() != "none":
         key = job["engine"].lower().replace(".", "").replace(" ", "")

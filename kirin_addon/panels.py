@@ -217,6 +217,7 @@ class KIRIN_PT_motion(_KirinPanel, bpy.types.Panel):
         col.prop(props, "jump_guidance")
         col.prop(props, "seed")
         col.prop(props, "variations")
+        col.prop(props, "candidates")
         row = layout.row(align=True)
         row.use_property_split = False
         row.prop(props, "root_motion", expand=True)

@@ -94,6 +94,9 @@ class KirinSceneProperties(bpy.types.PropertyGroup):
                                              "that does not ask for a jump rarely draws one)")
     seed: IntProperty(name="Seed", default=0, min=0, description="Same seed, same motion")
     variations: IntProperty(name="Variations", default=1, min=1, max=8, description="Takes per generation")
+    candidates: IntProperty(name="Candidates", default=4, min=1, max=8,    # request.MAX_CANDIDATES; rerank default
+                            description="Draw each take this many times and keep the one that matches the prompt "
+                                        "best (1: the first draw, fastest)")
     root_motion: EnumProperty(name="Root", default="ROOT", items=[
         ("ROOT", "Root Motion", "The animal travels through the scene"),
         ("IN_PLACE", "In Place", "Keep the animal over its start point (height kept)")])

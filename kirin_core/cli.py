@@ -39,6 +39,8 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
                  "train the motion denoiser from a config file, or run a whole recipe file (torch)"),
     ("export", "denoiser"): ("kirin_core.diffusion.export_onnx", "cli_export",
                              "export a denoiser checkpoint as a one-step ONNX graph + config json (torch)"),
+    ("export", "scorer"): ("kirin_core.diffusion.export_scorer", "cli_export",
+                           "train the prompt scorer that picks the best of N candidates, write ONNX + json (torch)"),
     ("generate",): ("kirin_core.pipeline", "cli_generate",
                     "prompt (+ image) → motion clip .npz/.bvh through the ONNX run-time path"),
     ("direct",): ("kirin_core.diffusion.direct", "cli_direct",
@@ -174,6 +176,12 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
                              (("--raw",), dict(action="store_true", help="export the raw weights, not the EMA")),
                              (("--encoder-tag",), dict(default=None, help="override the recorded encoder tag")),
                              (("--overwrite",), dict(action="store_true"))],
+    ("export", "scorer"): [(("--dataset",), dict(required=True, help="a `kirin data build` folder (its train split)")),
+                           (("--steps",), dict(type=int, default=1500, help="contrastive training steps")),
+                           (("--seed",), dict(type=int, default=11)),
+                           (("--evaluator",), dict(default=None, help="export this trained evaluator .pt instead")),
+                           (("--out",), dict(default="models/kirin_scorer.onnx")),
+                           (("--overwrite",), dict(action="store_true"))],
     ("direct",): [(("spec",), dict(help='JSON: {"segments": [{"prompt", "seconds"}…]} | {"path": [[x, y(, t)]…], '
                                         '"prompt", "seconds"} | {"inbetween": {"from", "to"}, …} | '
                                         '{"redo": {"clip", "from", "to"}, "prompt"}')),
@@ -187,6 +195,9 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
                                                   help="guidance towards a drawn jump (≥ 0; 0 = none; default: the "
                                                        "model json's flight_guidance, else 4)")),
                     (("--variations",), dict(type=int, default=1)), (("--steps",), dict(type=int, default=None)),
+                    (("--candidates",), dict(type=int, default=None,
+                                             help="draw each variation N times and keep the one that matches the "
+                                                  "prompt best (1-8; default 4 with the shipped scorer; 1 = off)")),
                     (("--method",), dict(choices=("ddpm", "ddim"), default=None,
                                          help="sampler (default: the one the model's config records)")),
                     (("--skeleton",), dict(default="generated",

@@ -23,8 +23,8 @@ from typing import Callable
 import numpy as np
 
 from .errors import KirinError, Note
-from .request import (MAX_FLIGHT_GUIDANCE, MAX_GUIDANCE, MAX_SECONDS, MAX_SEED, MAX_STEPS, MAX_VARIATIONS,
-                      MIN_SECONDS, GenerationRequest, check_generation_inputs)
+from .request import (MAX_CANDIDATES, MAX_FLIGHT_GUIDANCE, MAX_GUIDANCE, MAX_SECONDS, MAX_SEED, MAX_STEPS,
+                      MAX_VARIATIONS, MIN_SECONDS, GenerationRequest, check_generation_inputs)
 
 MOTION_SUFFIXES = (".npz", ".bvh")
 
@@ -123,12 +123,13 @@ def generate(request: GenerationRequest, generator=None, *, model: str | os.Path
         from .diffusion.direct import sequence_features
         feats = sequence_features(generator, parts, seed=r.seed, image=r.image, guidance=r.guidance,
                                   say=say, variations=r.variations, steps=r.steps, method=r.method,
-                                  flight_guidance=r.flight_guidance,
+                                  flight_guidance=r.flight_guidance, candidates=r.candidates,
                                   progress=lambda d, n: report(s0 + (s1 - s0) * d / n, f"sampling action "
                                                                f"{min(int(d) + 1, n)}/{n}"))
     else:
         feats = generator.features(cond, seconds, seed=r.seed, guidance=r.guidance, variations=r.variations,
                                    steps=r.steps, method=r.method, flight_guidance=r.flight_guidance,
+                                   candidates=r.candidates, say=say,
                                    progress=lambda i, n: report(s0 + (s1 - s0) * i / n, f"sampling step {i}/{n}"))
     report(d0, "decoding the motion")
     clips = generator.clips(feats, skeleton, prompt=prompt, lock=lock,
@@ -141,10 +142,11 @@ def generate_clips(generator, prompt: str | None, image: str | os.PathLike | Non
                    skeleton="generated", say: Callable[[str], None] = print, lock: bool = True,
                    method: str | None = None, flight_guidance: float | None = None,
                    progress: Callable[[float, str], None] | None = None,
-                   compose: bool = True) -> tuple[list, object]:
+                   compose: bool = True, candidates: int | None = None) -> tuple[list, object]:
     """:func:`generate` from loose arguments: makes the :class:`GenerationRequest` (its checks) and runs it."""
     request = GenerationRequest(prompt=prompt, image=image or None, seconds=seconds, seed=seed, guidance=guidance,
-                                variations=variations, steps=steps, flight_guidance=flight_guidance, method=method)
+                                variations=variations, steps=steps, flight_guidance=flight_guidance, method=method,
+                                candidates=candidates)
     return generate(request, generator, skeleton=skeleton, say=say, lock=lock, progress=progress, compose=compose)
 
 
@@ -166,7 +168,7 @@ def cli_generate(args) -> int:
     request = GenerationRequest(prompt=args.prompt, image=args.image, seconds=args.seconds, seed=args.seed,
                                 guidance=args.guidance, variations=args.variations, steps=args.steps,
                                 flight_guidance=getattr(args, "flight_guidance", None),
-                                method=getattr(args, "method", None))
+                                method=getattr(args, "method", None), candidates=getattr(args, "candidates", None))
     paths = output_paths(args.out, request.variations)
     for p in paths:                    # every output checked before the model loads and minutes of sampling
         check_writable(p, args.overwrite, make_parents=True)
@@ -181,7 +183,7 @@ def cli_generate(args) -> int:
 
 
 # (the request's bounds and check are re-exported: the batch schema and kirin_core.diffusion.direct read them here)
-__all__ = ["GENERATE_STAGES", "MAX_FLIGHT_GUIDANCE", "MAX_GUIDANCE", "MAX_SECONDS", "MAX_SEED", "MAX_STEPS",
+__all__ = ["GENERATE_STAGES", "MAX_CANDIDATES", "MAX_FLIGHT_GUIDANCE", "MAX_GUIDANCE", "MAX_SECONDS", "MAX_SEED", "MAX_STEPS",
            "MAX_VARIATIONS", "MIN_SECONDS", "MOTION_SUFFIXES", "GenerationRequest", "TemplateAsset",
            "check_generation_inputs", "clamp_seconds", "cli_generate", "generate", "generate_clips", "load_motion",
            "template_asset"]

@@ -26,6 +26,8 @@ from .errors import KirinError
 MAX_GUIDANCE = 20.0
 MAX_FLIGHT_GUIDANCE = 20.0
 MAX_VARIATIONS = 16
+# Candidates per variation (kirin_core.diffusion.rerank): best-of-4 took most of best-of-8's gain on the held-out set.
+MAX_CANDIDATES = 8
 MAX_SEED = 2 ** 32 - 1
 MAX_STEPS = 1000
 # The length of one generated clip: the model is trained on clips of at most 10 s; under 1 s is no motion.
@@ -65,6 +67,15 @@ def check_variations(variations) -> int:
     return int(variations)
 
 
+def check_candidates(candidates) -> int:
+    """The number of candidates drawn per variation: a whole number from 1 to :data:`MAX_CANDIDATES`."""
+    if isinstance(candidates, bool) or \
+            not 1 <= _number(candidates, "number of candidates", integer=True) <= MAX_CANDIDATES:
+        raise KirinError(f"The number of candidates must be a whole number from 1 to {MAX_CANDIDATES}; "
+                         f"got {candidates!r}.")
+    return int(candidates)
+
+
 def check_seconds(seconds) -> float:
     """A finite length in seconds (clamped to the pipeline's limits when the request runs, not here)."""
     try:
@@ -79,7 +90,7 @@ def check_seconds(seconds) -> float:
 def check_generation_inputs(prompt: str | None, image: str | os.PathLike | None = None,
                             guidance: float | None = None, variations: int = 1,
                             flight_guidance: float | None = None, seed: int | None = None,
-                            steps: int | None = None) -> str:
+                            steps: int | None = None, candidates: int | None = None) -> str:
     """The bad-input rules of generation, checked before any model is loaded; returns the normalised prompt
     (whitespace runs made one space). :class:`GenerationRequest` runs it once when it is made."""
     if prompt is not None and not isinstance(prompt, str):
@@ -95,6 +106,8 @@ def check_generation_inputs(prompt: str | None, image: str | os.PathLike | None 
     if flight_guidance is not None:
         check_flight_guidance(flight_guidance)
     check_variations(variations)
+    if candidates is not None:
+        check_candidates(candidates)
     if seed is not None and not 0 <= _number(seed, "seed", integer=True) <= MAX_SEED:
         raise KirinError(f"The seed must be a whole number from 0 to {MAX_SEED}; got {seed}.")
     if steps is not None and not 1 <= _number(steps, "number of sampling steps", integer=True) <= MAX_STEPS:
@@ -108,7 +121,8 @@ class GenerationRequest:
 
     Made valid or not at all: construction runs :func:`check_generation_inputs` and the length check, and stores the
     normalised values (prompt with single spaces, ``image`` the checked file's path or None, whole numbers as int).
-    ``None`` for guidance, flight guidance, steps or method means the model's own (its json). ``seconds`` is the
+    ``None`` for guidance, flight guidance, steps or method means the model's own (its json); for ``candidates``
+    (each variation the best of N draws, :mod:`kirin_core.diffusion.rerank`) the default, 4 with the shipped scorer. ``seconds`` is the
     asked length; the pipeline clamps it to :data:`MIN_SECONDS`–:data:`MAX_SECONDS` when it runs, said so."""
 
     prompt: str = ""
@@ -120,10 +134,11 @@ class GenerationRequest:
     steps: int | None = None
     flight_guidance: float | None = None
     method: str | None = None
+    candidates: int | None = None
 
     def __post_init__(self) -> None:
         prompt = check_generation_inputs(self.prompt, self.image, self.guidance, self.variations,
-                                         self.flight_guidance, self.seed, self.steps)
+                                         self.flight_guidance, self.seed, self.steps, self.candidates)
         image = None
         if self.image:
             from .fileio import check_input_file
@@ -132,7 +147,8 @@ class GenerationRequest:
                       guidance=None if self.guidance is None else float(self.guidance),
                       variations=int(self.variations), steps=None if self.steps is None else int(self.steps),
                       flight_guidance=None if self.flight_guidance is None else float(self.flight_guidance),
-                      method=self.method or None)
+                      method=self.method or None,
+                      candidates=None if self.candidates is None else int(self.candidates))
         for name, value in fields.items():
             object.__setattr__(self, name, value)
 
@@ -142,6 +158,6 @@ class GenerationRequest:
         return "text+image" if self.prompt and self.image else "text" if self.prompt else "image"
 
 
-__all__ = ["GenerationRequest", "MAX_FLIGHT_GUIDANCE", "MAX_GUIDANCE", "MAX_SECONDS", "MAX_SEED", "MAX_STEPS",
-           "MAX_VARIATIONS", "MIN_SECONDS", "check_flight_guidance", "check_generation_inputs", "check_guidance",
-           "check_seconds", "check_variations"]
+__all__ = ["GenerationRequest", "MAX_CANDIDATES", "MAX_FLIGHT_GUIDANCE", "MAX_GUIDANCE", "MAX_SECONDS", "MAX_SEED",
+           "MAX_STEPS", "MAX_VARIATIONS", "MIN_SECONDS", "check_candidates", "check_flight_guidance",
+           "check_generation_inputs", "check_guidance", "check_seconds", "check_variations"]

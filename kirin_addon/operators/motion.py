@@ -54,7 +54,7 @@ class KIRIN_OT_generate(_ModalProgress, bpy.types.Operator):
             p.image_path = image
         request = GenerationRequest(prompt=self.prompt or p.prompt, image=image, seconds=self.seconds or p.seconds,
                                     seed=p.seed, guidance=p.guidance, variations=p.variations,
-                                    flight_guidance=p.jump_guidance)
+                                    flight_guidance=p.jump_guidance, candidates=p.candidates)
         from ..takes import model_settings
         s = dict(request=request, prompt=request.prompt, image=request.image, seconds=request.seconds,
                  seed=request.seed, guidance=request.guidance, variations=request.variations,

@@ -20,22 +20,31 @@ from ..motion.clip import MotionClip
 from ..motion.generated import FPS, generated_clip
 from .conditions import encoder_tag, get_encoders, stack_text
 from .onnx_model import OnnxDenoiser, load_model
-from .sampler import Conditions
+from .rerank import candidate_count, choose, load_scorer
+from .sampler import Conditions, pooled_text
 
 
 class Generator:
     """The loaded run-time models (denoiser + the encoders it was trained with); reuse it for many prompts."""
 
-    def __init__(self, model: str | os.PathLike | None = None, threads: int | None = None, spin: bool = True):
+    def __init__(self, model: str | os.PathLike | None = None, threads: int | None = None, spin: bool = True,
+                 scorer: str | os.PathLike | None = None):
         self.denoiser: OnnxDenoiser = load_model(model, threads, spin)
         kind = self.denoiser.encoders
         self.text_enc, self.image_enc = get_encoders(kind)
         self.kind = kind
+        tag = encoder_tag(kind)
         want = self.denoiser.meta.get("encoder_tag", "")
-        if want and want != encoder_tag(kind):
+        if want and want != tag:
             import sys
             print(f"kirin: warning: the denoiser was trained with other encoder files ({want}) than the ones in "
-                  f"models/ ({encoder_tag(kind)}); results may be poor.", file=sys.stderr)
+                  f"models/ ({tag}); results may be poor.", file=sys.stderr)
+        # The prompt scorer that picks each variation's best candidate (kirin_core.diffusion.rerank): the shipped
+        # one, or ``scorer``; the shipped one only where it reads the same text features as this denoiser's
+        # encoders (a test model on stand-in encoders gets none, and each variation is its first candidate).
+        self.scorer = load_scorer(scorer, threads)
+        if self.scorer is not None and scorer is None and self.scorer.meta.get("encoder_tag") != tag:
+            self.scorer = None
 
     def conditions(self, prompt: str | None, image: str | os.PathLike | None,
                    say: Callable[[str], None] = print) -> Conditions:
@@ -61,15 +70,22 @@ class Generator:
                  flight_guidance: float | None = None,
                  progress: Callable[[int, int], None] | None = None, known: np.ndarray | None = None,
                  known_mask: np.ndarray | None = None, project=None, free_priors: bool = False,
-                 rate_seed: int | None = None) -> np.ndarray:
+                 rate_seed: int | None = None, candidates: int | None = None,
+                 say: Callable[[str], None] | None = None) -> np.ndarray:
         """(K, T, D) sampled features; ``progress(step, steps)`` after every denoising step; ``known`` /
         ``known_mask`` inpaint, ``project`` constrains, ``free_priors`` keeps the sampling priors on the frames
-        not held and ``rate_seed`` draws the stride rates (see :func:`kirin_core.diffusion.sampler.sample_features`)."""
+        not held and ``rate_seed`` draws the stride rates (see :func:`kirin_core.diffusion.sampler.sample_features`).
+        Each variation is the best of ``candidates`` draws by the prompt scorer (None: the default, 4 where a scorer
+        and a prompt are there; :func:`kirin_core.diffusion.rerank.candidate_count`)."""
         frames = max(int(round(seconds * FPS)), 2)
-        return self.denoiser.sample(cond, frames, seed=seed, guidance=guidance, variations=variations, steps=steps,
-                                    method=method, flight_guidance=flight_guidance, progress=progress, known=known,
-                                    known_mask=known_mask, project=project, free_priors=free_priors,
-                                    rate_seed=rate_seed)
+        n = candidate_count(candidates, variations, self.scorer, cond, say)
+        f = self.denoiser.sample(cond, frames, seed=seed, guidance=guidance, variations=variations, steps=steps,
+                                 method=method, flight_guidance=flight_guidance, progress=progress, known=known,
+                                 known_mask=known_mask, project=project, free_priors=free_priors,
+                                 rate_seed=rate_seed, candidates=n)
+        if n == 1:
+            return f
+        return f[choose(self.scorer.score(f, pooled_text(cond)), variations, n)]
 
     def clips(self, features: np.ndarray, skeleton: str | np.ndarray | None = "generated",
               prompt: str = "", lock: bool = True,

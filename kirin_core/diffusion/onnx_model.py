@@ -110,8 +110,8 @@ class OnnxDenoiser:
                variations: int = 1, steps: int | None = None, method: str | None = None,
                progress=None, flight_guidance: float | None = None, known: np.ndarray | None = None,
                known_mask: np.ndarray | None = None, project=None, free_priors: bool = False,
-               rate_seed: int | None = None) -> np.ndarray:
-        """(K, T, D) denormalised features (``free_priors``, ``rate_seed``:
+               rate_seed: int | None = None, candidates: int = 1) -> np.ndarray:
+        """(K·candidates, T, D) denormalised features (``free_priors``, ``rate_seed``, ``candidates``:
         :func:`~kirin_core.diffusion.sampler.sample_features`);
         guidance, flight guidance, steps and method default to the ones the
         model's json records (its ``guidance``, ``flight_guidance``, ``schedule.sample_steps``,
@@ -127,7 +127,8 @@ class OnnxDenoiser:
                                train_steps=int(sch["train_steps"]), method=method, schedule=sch.get("kind", "cosine"),
                                progress=progress, flight_guidance=flight_guidance, known=known,
                                known_mask=known_mask, project=project, free_priors=free_priors,
-                               guidance_rescale=float(self.meta.get("guidance_rescale", 0.0)), rate_seed=rate_seed)
+                               guidance_rescale=float(self.meta.get("guidance_rescale", 0.0)), rate_seed=rate_seed,
+                               candidates=candidates)
 
 
 def load_model(path: str | os.PathLike | None = None, threads: int | None = None, spin: bool = True) -> OnnxDenoiser:

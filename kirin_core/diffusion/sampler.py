@@ -27,7 +27,7 @@ from ..motion.gait_phase import StrideModel, draw_stride_rate, front_leg_length,
 from ..motion.generated import FPS
 from ..motion.stays import StayPrior, stay_projection
 from ..motion.turns import TurnPrior, turn_projection
-from ..request import MAX_SECONDS, check_flight_guidance, check_guidance, check_variations
+from ..request import MAX_SECONDS, check_candidates, check_flight_guidance, check_guidance, check_variations
 from .conditions import IMAGE_DIM, TEXT_DIM
 from .gaussian import DEFAULT_SAMPLE_STEPS, guide, make_schedule, sample_loop
 
@@ -175,6 +175,12 @@ class _Clock:
                                                             rate=float(self.rates[i]))
 
 
+def _per_row(a, n_var: int, n_cand: int) -> np.ndarray:
+    """A per-variation (K, …) array repeated for each variation's candidates; anything else as it is."""
+    a = np.asarray(a, np.float64)
+    return np.repeat(a, n_cand, 0) if n_cand > 1 and a.ndim == 3 and a.shape[0] == n_var else a
+
+
 def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames: int, seed: int = 0,
                     guidance: float = 1.5, variations: int = 1, steps: int = DEFAULT_SAMPLE_STEPS,
                     train_steps: int = 1000, method: str = "ddpm", schedule: str = "cosine",
@@ -183,7 +189,7 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
                     known_mask: np.ndarray | None = None,
                     project: Callable[[np.ndarray], np.ndarray] | None = None,
                     guidance_rescale: float = 0.0, free_priors: bool = False,
-                    rate_seed: int | None = None) -> np.ndarray:
+                    rate_seed: int | None = None, candidates: int = 1) -> np.ndarray:
     """(K, T, D) denormalised float64 features. ``step(feed) → x̂0`` is the ONNX session or the torch model. Rows of
     each call: K conditional, K unconditional, then (flight clock, ``flight_guidance`` > 0, the noisier steps
     t ≥ FLIGHT_GUIDANCE_FROM·T) one conditional row without the clock for each variation that drew a jump.
@@ -198,12 +204,17 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
     ``free_priors`` (a sequence window after the first) they give it over the frames whose root yaw is not held
     (mask < 0.5), so a window's own prompt turns as much as its words say. ``rate_seed`` (default ``seed``) draws
     the variations' stride rates (:func:`draw_stride_rates`): a sequence's windows pass their first window's seed so
-    that each animal keeps its rate across the joins."""
+    that each animal keeps its rate across the joins. ``candidates`` N > 1 draws each variation N times (rows
+    k·N … k·N + N − 1 of the (K·N, T, D) result, each with its own noise, clock phase and priors, all with variation
+    k's stride rate and held features) for :mod:`kirin_core.diffusion.rerank` to choose from; N = 1 is the plain
+    sampler, row for row."""
     check_guidance(guidance)                  # the request's rules (kirin_core.request), for direct callers too
     if not 0.0 <= float(guidance_rescale) <= 1.0:
         raise KirinError(f"The guidance rescale must be from 0 to 1; got {guidance_rescale}.")
     check_flight_guidance(flight_guidance)
-    k = check_variations(variations)
+    n_var = check_variations(variations)
+    n_cand = check_candidates(candidates)
+    k = n_var * n_cand                        # rows: each variation's candidates side by side
     frames = int(frames)
     base = guided_batch(cond, k)
     sched = make_schedule(train_steps, steps, kind=schedule)
@@ -212,7 +223,7 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
         if getattr(step, "gait_clock", None) is None:
             raise KirinError("The denoiser takes a gait clock but comes without the stride model that drives it.")
         clock = _Clock(step.gait_clock, stats, draw_phases(seed, k), frames,
-                       draw_stride_rates(seed if rate_seed is None else rate_seed, k))
+                       np.repeat(draw_stride_rates(seed if rate_seed is None else rate_seed, n_var), n_cand))
     flight, jumpers = None, np.zeros(0, np.int64)
     if getattr(step, "takes_flight", False):
         if getattr(step, "flight_prior", None) is None:
@@ -228,8 +239,8 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
     if known is not None:
         if known_mask is None:
             raise KirinError("Inpainting needs a mask saying which features are known.")
-        known_n = stats.normalise(np.broadcast_to(np.asarray(known, np.float64), (k, frames, FEATURE_DIM)))
-        m = np.broadcast_to(np.clip(np.asarray(known_mask, np.float64), 0.0, 1.0), (k, frames, FEATURE_DIM))
+        known_n = stats.normalise(np.broadcast_to(_per_row(known, n_var, n_cand), (k, frames, FEATURE_DIM)))
+        m = np.broadcast_to(np.clip(_per_row(known_mask, n_var, n_cand), 0.0, 1.0), (k, frames, FEATURE_DIM))
         if not (np.all(np.isfinite(known_n[m > 0])) and np.all(np.isfinite(m))):
             raise KirinError("The known features for inpainting contain NaN or infinite values.")
         held = (np.where(m > 0, known_n, 0.0), m)
@@ -272,5 +283,4 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
 
 __all__ = ["Conditions", "FLIGHT_GUIDANCE", "FLIGHT_GUIDANCE_FROM", "FLIGHT_STREAM", "MAX_SECONDS", "PHASE_STREAM",
            "RATE_STREAM", "SAMPLING_PRIORS", "STAY_STREAM", "TURN_STREAM", "StepFn", "clock_feed", "draw_phases",
-           "draw_stride_rates", "flight_feed",
-           "guided_batch", "pooled_text", "prior_projection", "sample_features"]
+           "draw_stride_rates", "flight_feed", "guided_batch", "pooled_text", "prior_projection", "sample_features"]

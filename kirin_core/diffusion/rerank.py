@@ -1,0 +1,134 @@
+"""Best of N: each variation is drawn N times and the candidate whose motion matches the prompt's words best is kept.
+
+The denoiser follows its prompt on some seeds and not on others (on the held-out prompt set, a prompt's samples
+pass 1 time in 3 as often as 3 in 3): the words are there, the sample just went elsewhere. A small text–motion
+scorer — the contrastive network of :mod:`kirin_core.eval.evaluator` (a 1-D conv motion encoder and an MLP over the
+prompt's mean MiniLM token feature, symmetric InfoNCE on the training captions), trained with its own seed and
+shipped as ``models/kirin_scorer.onnx`` + ``.json`` — ranks the N candidates by the cosine of their embeddings and
+the best is kept (the reranking of DALL·E's CLIP, here on motion). Measured in MODEL_CARD ("Best of N").
+
+Run time is numpy + onnxruntime; the graph takes motions padded to :data:`SCORER_FRAMES` frames (B, 200, 425, normalised
+with the scorer's own statistics, kept in its json), their frame mask and the pooled prompt feature, and gives one
+cosine per motion. A motion longer than 200 frames is scored on its first 200 (10 s at 20 fps, the longest window).
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..encoders.common import default_threads
+from ..errors import KirinError
+from ..fileio import read_kirin_json
+from ..motion.features import FEATURE_DIM, LAYOUT, FeatureStats
+from ..request import check_candidates
+from .sampler import Conditions, pooled_text
+
+SCORER_FORMAT = "kirin-scorer"
+SCORER_VERSION = 1
+SCORER_INPUTS = ["motion", "frame_mask", "text_pooled"]
+SCORER_OUTPUT = "similarity"
+SCORER_FRAMES = 200
+# Candidates per variation when a scorer is shipped and the prompt has words: on the held-out set best-of-4 took
+# most of best-of-8's gain at half its sampling time (MODEL_CARD "Best of N").
+DEFAULT_CANDIDATES = 4
+# At most this many rows sampled at once (variations × candidates): 16 variations already took 16 rows.
+MAX_ROWS = 16
+
+
+def default_scorer_path() -> Path:
+    return Path(__file__).resolve().parents[2] / "models" / "kirin_scorer.onnx"
+
+
+class PromptScorer:
+    """The shipped text–motion scorer: an onnxruntime session and its json (format, feature layout, statistics)."""
+
+    def __init__(self, path: str | os.PathLike | None = None, threads: int | None = None):
+        path = Path(path) if path else default_scorer_path()
+        onnx_path, json_path = path.with_suffix(".onnx"), path.with_suffix(".json")
+        if not onnx_path.is_file():
+            raise KirinError(f"The prompt scorer {onnx_path} is missing; make one with `kirin export scorer`.")
+        meta = self.meta = read_kirin_json(json_path, "prompt scorer", SCORER_FORMAT, SCORER_VERSION,
+                                           missing=f"The scorer config {json_path} is missing next to "
+                                                   f"{onnx_path.name}.")
+        if meta.get("feature_dim") != FEATURE_DIM or meta.get("layout") != [f"{n}:{k}" for n, k in LAYOUT]:
+            raise KirinError(f"{json_path} belongs to another motion feature layout than this Kirin's "
+                             f"{FEATURE_DIM} dimensions.")
+        try:
+            self.stats = FeatureStats(mean=meta["stats"]["mean"], std=meta["stats"]["std"])
+        except (KeyError, TypeError, ValueError):
+            raise KirinError(f"{json_path} lacks valid feature statistics.") from None
+        import onnxruntime as ort
+        so = ort.SessionOptions()
+        so.intra_op_num_threads = threads or default_threads()
+        so.inter_op_num_threads = 1
+        so.log_severity_level = 3
+        so.add_session_config_entry("session.intra_op.allow_spinning", "0")
+        try:
+            self.session = ort.InferenceSession(str(onnx_path), so, providers=["CPUExecutionProvider"])
+        except Exception as exc:  # noqa: BLE001 - onnxruntime raises several types for a bad file
+            raise KirinError(f"The prompt scorer {onnx_path} cannot be loaded ({type(exc).__name__}).") from None
+        if [i.name for i in self.session.get_inputs()] != SCORER_INPUTS or \
+                [o.name for o in self.session.get_outputs()] != [SCORER_OUTPUT]:
+            raise KirinError(f"The prompt scorer {onnx_path} has other inputs or outputs than this Kirin expects.")
+        self.path = onnx_path
+
+    def score(self, features: np.ndarray, text_pooled: np.ndarray) -> np.ndarray:
+        """(K,) cosine between each of (K, T, D) denormalised motions and a prompt's pooled (384,) token feature."""
+        f = np.asarray(features, np.float64)
+        if f.ndim != 3 or f.shape[-1] != FEATURE_DIM:
+            raise KirinError(f"The scorer takes (K, T, {FEATURE_DIM}) features; got shape {f.shape}.")
+        t = min(f.shape[1], SCORER_FRAMES)
+        x = np.zeros((len(f), SCORER_FRAMES, FEATURE_DIM), np.float32)
+        x[:, :t] = self.stats.normalise(f[:, :t])
+        mask = np.zeros((len(f), SCORER_FRAMES), np.float32)
+        mask[:, :t] = 1.0
+        text = np.asarray(text_pooled, np.float32).reshape(1, -1)
+        return np.asarray(self.session.run([SCORER_OUTPUT], {"motion": x, "frame_mask": mask,
+                                                              "text_pooled": text})[0], np.float64).reshape(-1)
+
+
+def load_scorer(path: str | os.PathLike | None = None, threads: int | None = None) -> PromptScorer | None:
+    """The scorer at ``path``; with no path the shipped one, or None where none is shipped (then every variation is
+    its first candidate)."""
+    if path is None and not default_scorer_path().is_file():
+        return None
+    return PromptScorer(path, threads)
+
+
+def candidate_count(requested: int | None, variations: int, scorer: PromptScorer | None, cond: Conditions,
+                    say=None) -> int:
+    """How many candidates each variation gets: the request's number (None: :data:`DEFAULT_CANDIDATES` where a
+    scorer and words are there to rank by, else 1), at most :data:`MAX_ROWS` rows in all. Asking for more than one
+    without a scorer is one KirinError; asking without words, or for too many rows, is said and reduced."""
+    words = pooled_text(cond) is not None
+    if requested is None:
+        n = DEFAULT_CANDIDATES if scorer is not None and words else 1
+    else:
+        n = check_candidates(requested)
+        if n > 1 and scorer is None:
+            raise KirinError("Choosing among candidates needs the prompt scorer (models/kirin_scorer.onnx), "
+                             "which is missing; ask for 1 candidate or restore the file.")
+        if n > 1 and not words:
+            if say is not None:
+                say("kirin: no prompt to rank candidates by; each variation is its first candidate.")
+            n = 1
+    fit = max(1, MAX_ROWS // max(int(variations), 1))
+    if n > fit:
+        if requested is not None and say is not None:
+            say(f"kirin: {variations} variations × {n} candidates is more than {MAX_ROWS} samples at once; "
+                f"{fit} candidate{'s' if fit > 1 else ''} each.")
+        n = fit
+    return n
+
+
+def choose(scores: np.ndarray, variations: int, candidates: int) -> np.ndarray:
+    """(K,) row index of each variation's best candidate among rows k·N … k·N + N − 1 of (K·N,) scores."""
+    s = np.asarray(scores, np.float64).reshape(int(variations), int(candidates))
+    s = np.where(np.isfinite(s), s, -np.inf)
+    return np.arange(int(variations)) * int(candidates) + np.argmax(s, axis=1)
+
+
+__all__ = ["DEFAULT_CANDIDATES", "MAX_ROWS", "PromptScorer", "SCORER_FORMAT", "SCORER_FRAMES", "SCORER_INPUTS",
+           "SCORER_OUTPUT", "SCORER_VERSION", "candidate_count", "choose", "default_scorer_path", "load_scorer"]

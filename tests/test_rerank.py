@@ -1,0 +1,135 @@
+"""Best of N (issue 17): each variation drawn N times, the candidate that matches the prompt best kept by the shipped
+text–motion scorer. The scorer tells real motions apart by the words; the sampler's candidates share their
+variation's held frames and stride rate; the generator keeps each variation's best-scoring candidate; the ONNX
+export gives the torch network's scores; bad settings are one sentence."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from kirin_core.errors import KirinError
+from kirin_core.request import GenerationRequest
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = ROOT / "models" / "kirin_denoiser.onnx"
+SCORER = ROOT / "models" / "kirin_scorer.onnx"
+QUIET = lambda m: None  # noqa: E731
+
+
+@pytest.fixture(scope="module")
+def gen():
+    if not (SHIPPED.exists() and SCORER.exists()):
+        pytest.skip("the shipped denoiser and scorer are not in models/")
+    from kirin_core.diffusion.generate import Generator
+    return Generator(threads=1)
+
+
+def _synth(segments):
+    """Features of a synthesised clip on the default skeleton (what the scorer never saw: made here, now)."""
+    from kirin_core.body.model import load_default_model
+    from kirin_core.data.synth import Segment, synthesize
+    from kirin_core.motion.features import encode
+    rest = load_default_model().rest_joints("dog")
+    return encode(synthesize([Segment(*s) for s in segments], rest, seed=5).clip)
+
+
+def test_the_scorer_tells_motions_apart_by_the_words(gen):
+    """A trot, lying down and a sit, each scored against three prompts in words of our own (not caption templates):
+    each prompt's best motion is its own."""
+    motions = [_synth([("trot", 4.0)]), _synth([("lie_down", 4.0)]), _synth([("sit", 4.0)])]
+    t = min(len(m) for m in motions)
+    feats = np.stack([m[:t] for m in motions])
+    prompts = ["the dog jogs along briskly", "the dog flops down and rests on the ground",
+               "the dog plants its rear end on the floor and sits"]
+    from kirin_core.diffusion.sampler import pooled_text
+    scores = np.stack([gen.scorer.score(feats, pooled_text(gen.conditions(p, None, QUIET))) for p in prompts])
+    assert scores.shape == (3, 3) and np.all(np.abs(scores) <= 1.0 + 1e-6)
+    assert list(np.argmax(scores, axis=1)) == [0, 1, 2], np.round(scores, 3)
+
+
+def test_the_generator_keeps_each_variations_best_candidate(gen):
+    from kirin_core.diffusion.rerank import DEFAULT_CANDIDATES
+    from kirin_core.diffusion.sampler import pooled_text
+    cond = gen.conditions("A dog wags its tail.", None, QUIET)
+    frames = 40
+    raw = gen.denoiser.sample(cond, frames, seed=4, variations=2, candidates=DEFAULT_CANDIDATES)
+    assert raw.shape == (2 * DEFAULT_CANDIDATES, frames, 425)
+    scores = gen.scorer.score(raw, pooled_text(cond)).reshape(2, DEFAULT_CANDIDATES)
+    best = raw[np.arange(2) * DEFAULT_CANDIDATES + np.argmax(scores, axis=1)]
+    picked = gen.features(cond, frames / 20.0, seed=4, variations=2)            # the default: best of 4
+    np.testing.assert_allclose(picked, best, atol=1e-9)
+    one = gen.features(cond, frames / 20.0, seed=4, variations=2, candidates=1)
+    np.testing.assert_allclose(one, gen.denoiser.sample(cond, frames, seed=4, variations=2), atol=1e-9)
+    assert len({round(float(s), 6) for s in scores.ravel()}) == scores.size      # the candidates really differ
+    # no words to rank by (the image-only mode): each variation is its first draw, said when asked for more
+    said = []
+    from kirin_core.diffusion.rerank import candidate_count
+    from kirin_core.diffusion.sampler import Conditions
+    assert candidate_count(None, 1, gen.scorer, Conditions(None, None, np.zeros(1280))) == 1
+    assert candidate_count(3, 1, gen.scorer, Conditions(None, None, np.zeros(1280)), said.append) == 1
+    assert candidate_count(8, 4, gen.scorer, cond, said.append) == 4 and len(said) == 2
+
+
+def test_candidates_share_their_variations_held_frames_and_stride_rate(gen):
+    cond = gen.conditions("A dog trots.", None, QUIET)
+    other = np.stack([gen.features(gen.conditions(p, None, QUIET), 2.0, seed=s, candidates=1)[0]
+                      for p, s in (("A dog gallops.", 1), ("A dog lies down.", 2))])      # (2, 40, D)
+    mask = np.zeros((40, 1))
+    mask[:10] = 1.0
+    raw = gen.denoiser.sample(cond, 40, seed=3, variations=2, known=other, known_mask=mask, candidates=3)
+    for row in range(6):
+        np.testing.assert_allclose(raw[row, :10], other[row // 3, :10], atol=1e-9)
+    assert np.abs(raw[0, 10:] - raw[1, 10:]).mean() > 1e-3           # the candidates are different draws
+    from kirin_core.diffusion.sampler import draw_stride_rates
+    assert len(set(np.round(draw_stride_rates(3, 2), 9))) == 2        # (two animals, two rates to keep apart)
+
+
+def test_the_onnx_export_scores_like_the_torch_network(tmp_path):
+    torch = pytest.importorskip("torch")
+    from kirin_core.diffusion.export_scorer import export_scorer
+    from kirin_core.diffusion.rerank import PromptScorer
+    from kirin_core.eval.evaluator import Evaluator
+    from kirin_core.motion.features import FEATURE_DIM, FeatureStats
+    torch.manual_seed(0)
+    ev = Evaluator(meta={"steps": 0})
+    rng = np.random.default_rng(0)
+    stats = FeatureStats(mean=rng.normal(size=FEATURE_DIM), std=rng.uniform(0.5, 2.0, FEATURE_DIM))
+    onnx_path, json_path = export_scorer(ev, stats, tmp_path / "sc", extra={"encoder_tag": "test"})
+    sc = PromptScorer(onnx_path, threads=1)
+    feats = rng.normal(size=(3, 57, FEATURE_DIM))
+    text = rng.normal(size=384)
+    zm = ev.motion([stats.normalise(f).astype(np.float32) for f in feats])
+    zt = ev.text([np.stack([text, text]).astype(np.float32)])
+    np.testing.assert_allclose(sc.score(feats, text), (zm @ zt.T)[:, 0], atol=1e-4)
+    assert json.loads(json_path.read_text())["encoder_tag"] == "test"
+    with pytest.raises(KirinError, match="already exists"):
+        export_scorer(ev, stats, tmp_path / "sc")
+    bad = tmp_path / "bad.onnx"
+    bad.write_bytes(b"not onnx")
+    (tmp_path / "bad.json").write_text(json_path.read_text())
+    with pytest.raises(KirinError, match="cannot be loaded"):
+        PromptScorer(bad)
+    with pytest.raises(KirinError, match="missing"):
+        PromptScorer(tmp_path / "none.onnx")
+
+
+@pytest.mark.parametrize("bad", [0, 9, 2.5, True, "four", float("nan")])
+def test_bad_candidate_counts_are_one_sentence(bad):
+    with pytest.raises(KirinError, match="candidates") as e:
+        GenerationRequest(prompt="a dog trots", candidates=bad)
+    assert str(e.value).count("\n") == 0 and str(e.value).endswith(".")
+
+
+def test_candidates_without_a_scorer_are_refused_and_the_batch_checks_them():
+    from kirin_core.diffusion.rerank import candidate_count
+    from kirin_core.diffusion.sampler import Conditions
+    cond = Conditions(np.zeros((1, 2, 384)), np.ones((1, 2)), None)
+    assert candidate_count(None, 2, None, cond) == 1
+    with pytest.raises(KirinError, match="scorer"):
+        candidate_count(4, 1, None, cond)
+    from kirin_addon.batch_jobs import JobError, check_job
+    with pytest.raises(JobError, match="candidates"):
+        check_job({"prompt": "a dog trots", "preset": "dog", "candidates": 0})
