@@ -1,7 +1,8 @@
 """``kirin bench generate [--json]``: the speed of the run-time path, with its ratios, measured in one run.
 
 One "generation" = a 4-second motion: tokenise and encode the prompt, encode the image, 50 guided denoiser steps
-(conditional and unconditional rows in one ONNX call per step), decode to a clip. Reported: its median over
+(conditional and unconditional rows of every candidate in one ONNX call per step; the default best of 4,
+:mod:`kirin_core.diffusion.rerank`, against one draw as a ratio), score the candidates, decode to a clip. Reported: its median over
 ``--repeats`` runs, and the same sampling with the torch denoiser (the weights of ``--checkpoint`` when given, else
 a torch model of the same architecture with random weights: speed depends on the architecture only) and with
 1000-step DDPM through ONNX, as ratios. torch is imported only for that comparison. A jump prompt is timed too: its
@@ -41,11 +42,11 @@ def run(model: str | None = None, repeats: int = 5, seconds: float = 4.0, steps:
     img = str(image or _default_image())
     frames = int(round(seconds * FPS))
 
-    def once(prompt=PROMPT):
+    def once(prompt=PROMPT, candidates=None):
         t0 = time.perf_counter()
         cond = gen.conditions(prompt, img, say=lambda m: None)
         t1 = time.perf_counter()
-        feats = gen.features(cond, seconds, seed=0, steps=steps)
+        feats = gen.features(cond, seconds, seed=0, steps=steps, candidates=candidates)
         t2 = time.perf_counter()
         gen.clips(feats, "generated", prompt=prompt)
         t3 = time.perf_counter()
@@ -57,6 +58,10 @@ def run(model: str | None = None, repeats: int = 5, seconds: float = 4.0, steps:
     cond = runs[-1][4]
     med = statistics.median(total)
     jump_med = statistics.median(once(JUMP_PROMPT)[0] for _ in range(repeats))
+    from .rerank import candidate_count
+    n_cand = candidate_count(None, 1, gen.scorer, cond)
+    first = [once(candidates=1) for _ in range(repeats)] if n_cand > 1 else runs
+    first_med = statistics.median(r[0] for r in first)
 
     # torch sampler: the same loop, the torch denoiser
     import torch
@@ -89,6 +94,8 @@ def run(model: str | None = None, repeats: int = 5, seconds: float = 4.0, steps:
         "torch_sampling_s": torch_s, "torch_weights": weights,
         "ratio_torch_to_onnx_sampling": torch_s / onnx_sampling,
         "jump_prompt": JUMP_PROMPT, "jump_median_s": jump_med,
+        "candidates": n_cand, "one_candidate_median_s": first_med,
+        "ratio_candidates_to_one": med / first_med,
         "target_s": 1.0, "meets_target": max(med, jump_med) < 1.0, "cpu_count": os.cpu_count(),
         "threads": threads or default_threads(), "model": str(gen.denoiser.path),
     }
@@ -116,6 +123,8 @@ def cli_bench(args) -> int:
           f"median of {res['repeats']}: {res['median_s']:.3f} s (encode {res['median_encode_s']:.3f}, sampling "
           f"{res['median_sampling_s']:.3f}, decode {res['median_decode_s']:.3f}); target < 1.0 s: "
           f"{'met' if res['meets_target'] else 'NOT met'}")
+    print(f"each variation the best of {res['candidates']} draws (the default): {res['ratio_candidates_to_one']:.2f}× "
+          f"one draw ({res['one_candidate_median_s']:.3f} s; --candidates 1 in kirin generate)")
     print(f"a jump prompt (\"{res['jump_prompt']}\", flight-guidance rows where a jump is drawn): "
           f"{res['jump_median_s']:.3f} s")
     print(f"torch sampler, same {res['steps']} steps ({res['torch_weights']} weights): {res['torch_sampling_s']:.3f} s "

@@ -145,8 +145,10 @@ def score(items: list[dict], clips_by_id: dict[str, list[MotionClip]]) -> dict:
 
 
 def evaluate(model: str | None = None, samples: int = 3, seconds: float = 5.0, path: str | None = None,
-             kinds: list[str] | None = None, say=lambda m: print(m, file=sys.stderr)) -> dict:
-    """Generate every held-out prompt ``samples`` times through the run-time path and score it."""
+             kinds: list[str] | None = None, say=lambda m: print(m, file=sys.stderr),
+             candidates: int | None = None) -> dict:
+    """Generate every held-out prompt ``samples`` times through the run-time path (each sample the best of
+    ``candidates`` draws, None: ``kirin generate``'s default) and score it."""
     from ..diffusion.generate import Generator
     from ..pipeline import generate_clips
     items = load_set(path)
@@ -158,7 +160,7 @@ def evaluate(model: str | None = None, samples: int = 3, seconds: float = 5.0, p
         if i % 20 == 0:
             say(f"held-out prompts: {i}/{len(items)}")
         clips[it["id"]] = generate_clips(gen, it["prompt"], None, seconds, seed=0, variations=samples,
-                                         say=lambda m: None)[0]
+                                         say=lambda m: None, candidates=candidates)[0]
     return score(items, clips)
 
 
@@ -174,7 +176,11 @@ def to_markdown(res: dict) -> str:
 def cli_eval_prompts(args) -> int:
     if args.samples < 1:
         raise KirinError("Give at least one sample per prompt (--samples).")
-    res = evaluate(args.model, args.samples, args.seconds, args.set, args.kinds)
+    if getattr(args, "candidates", None) is not None:
+        from ..request import check_candidates
+        check_candidates(args.candidates)
+    res = evaluate(args.model, args.samples, args.seconds, args.set, args.kinds,
+                   candidates=getattr(args, "candidates", None))
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)

@@ -66,11 +66,11 @@ def synthesised_clips(case: Case, seeds: list[int], seconds: float) -> list:
     return [synthesize(_synth_program(case, seconds), rest, category=case.species, seed=s).clip for s in seeds]
 
 
-def generated_clips(gen, case: Case, seeds: list[int], seconds: float) -> list:
+def generated_clips(gen, case: Case, seeds: list[int], seconds: float, candidates: int | None = None) -> list:
     from ..pipeline import generate_clips
     out = []
     for s in seeds:
-        clips, _ = generate_clips(gen, case.prompt, None, seconds, seed=s, say=lambda m: None)
+        clips, _ = generate_clips(gen, case.prompt, None, seconds, seed=s, say=lambda m: None, candidates=candidates)
         out += clips
     return out
 
@@ -148,8 +148,9 @@ def to_markdown(results: dict[str, list[dict]]) -> str:
 
 def evaluate(sources: list[str], cases: list[Case] | None = None, seeds: int = 4, seconds: float = 5.0,
              model: str | None = None, out: str | os.PathLike | None = None, pictures: bool = True,
-             say=lambda m: print(m, file=sys.stderr)) -> dict:
-    """Measure each source ('model', 'synth') on the cases; returns {source: [row, …]} and writes files to ``out``."""
+             say=lambda m: print(m, file=sys.stderr), candidates: int | None = None) -> dict:
+    """Measure each source ('model', 'synth') on the cases; returns {source: [row, …]} and writes files to ``out``.
+    The model's clips are what ``kirin generate`` gives (``candidates`` per variation, None: its default)."""
     cases = cases or default_cases()
     seed_list = list(range(seeds))
     results: dict[str, list[dict]] = {}
@@ -165,7 +166,7 @@ def evaluate(sources: list[str], cases: list[Case] | None = None, seeds: int = 4
                 if gen is None:
                     from ..diffusion.generate import Generator
                     gen = Generator(model)
-                clips = generated_clips(gen, case, seed_list, seconds)
+                clips = generated_clips(gen, case, seed_list, seconds, candidates)
             else:
                 raise KirinError(f"Unknown realism source {source!r}; use model or synth.")
             by[case] = clips
@@ -234,8 +235,12 @@ def cli_eval_realism(args) -> int:
     cases = default_cases()
     if args.quick:
         cases = [c for c in cases if c.species == "dog"]
+    candidates = getattr(args, "candidates", None)
+    if candidates is not None:
+        from ..request import check_candidates
+        check_candidates(candidates)
     res = evaluate(sources, cases, seeds=args.seeds, seconds=args.seconds, model=args.model, out=args.out,
-                   pictures=not args.no_pictures)
+                   pictures=not args.no_pictures, candidates=candidates)
     print(json.dumps(res, indent=1, default=float) if args.json else to_markdown(res))
     if args.out:
         print(f"written: {Path(args.out) / 'realism.md'}, realism.json and pictures", file=sys.stderr)
