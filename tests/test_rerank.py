@@ -123,13 +123,13 @@ def test_bad_candidate_counts_are_one_sentence(bad):
     assert str(e.value).count("\n") == 0 and str(e.value).endswith(".")
 
 
-def test_candidates_without_a_scorer_are_refused_and_the_batch_checks_them():
+def test_candidates_without_a_scorer_are_first_draws_said_and_the_batch_checks_them():
     from kirin_core.diffusion.rerank import candidate_count
     from kirin_core.diffusion.sampler import Conditions
     cond = Conditions(np.zeros((1, 2, 384)), np.ones((1, 2)), None)
-    assert candidate_count(None, 2, None, cond) == 1
-    with pytest.raises(KirinError, match="scorer"):
-        candidate_count(4, 1, None, cond)
+    said = []
+    assert candidate_count(None, 2, None, cond, said.append) == 1 and said == []
+    assert candidate_count(4, 1, None, cond, said.append) == 1 and "no prompt scorer" in said[0]
     from kirin_addon.batch_jobs import JobError, check_job
     with pytest.raises(JobError, match="candidates"):
         check_job({"prompt": "a dog trots", "preset": "dog", "candidates": 0})

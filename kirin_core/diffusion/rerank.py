@@ -1,7 +1,7 @@
 """Best of N: each variation is drawn N times and the candidate whose motion matches the prompt's words best is kept.
 
-The denoiser follows its prompt on some seeds and not on others (on the held-out prompt set, a prompt's samples
-pass 1 time in 3 as often as 3 in 3): the words are there, the sample just went elsewhere. A small text–motion
+The denoiser follows its prompt on some seeds and not on others: on the held-out prompt set (speed pairs aside) a
+first draw does what was asked 60 % of the time, yet for 79 % of the prompts one of 4 draws does. A small text–motion
 scorer — the contrastive network of :mod:`kirin_core.eval.evaluator` (a 1-D conv motion encoder and an MLP over the
 prompt's mean MiniLM token feature, symmetric InfoNCE on the training captions), trained with its own seed and
 shipped as ``models/kirin_scorer.onnx`` + ``.json`` — ranks the N candidates by the cosine of their embeddings and
@@ -101,15 +101,18 @@ def candidate_count(requested: int | None, variations: int, scorer: PromptScorer
                     say=None) -> int:
     """How many candidates each variation gets: the request's number (None: :data:`DEFAULT_CANDIDATES` where a
     scorer and words are there to rank by, else 1), at most :data:`MAX_ROWS` rows in all. Asking for more than one
-    without a scorer is one KirinError; asking without words, or for too many rows, is said and reduced."""
+    without a scorer for this denoiser's text features (none shipped, or a model on other encoders), without words,
+    or for too many rows is said and reduced: the takes are still good first draws, so nothing is refused."""
     words = pooled_text(cond) is not None
     if requested is None:
         n = DEFAULT_CANDIDATES if scorer is not None and words else 1
     else:
         n = check_candidates(requested)
         if n > 1 and scorer is None:
-            raise KirinError("Choosing among candidates needs the prompt scorer (models/kirin_scorer.onnx), "
-                             "which is missing; ask for 1 candidate or restore the file.")
+            if say is not None:
+                say("kirin: no prompt scorer for this model (models/kirin_scorer.onnx, made for the shipped "
+                    "encoders); each variation is its first candidate.")
+            n = 1
         if n > 1 and not words:
             if say is not None:
                 say("kirin: no prompt to rank candidates by; each variation is its first candidate.")

@@ -334,9 +334,12 @@ def test_generate_worker_directs_a_path_off_the_main_thread(rig):
     p = bpy.context.scene.kirin
     p.path_curve = _curve("Path", [(0.0, 0.0, 0.0), (2.0, -1.0, 0.0)])
     p.variations = 3
+    assert p.candidates == 4                             # the panel's default: each take the best of 4 draws
+    p.candidates = 2
     fake = types.SimpleNamespace(prompt="a horse walks forward", seconds=3.0, model="")
     _, s = operators.KIRIN_OT_generate._settings(fake, bpy.context)
     assert s["variations"] == 1 and "path" in s["spec"] and s["frame_start"] == bpy.context.scene.frame_start
+    assert s["request"].candidates == 2                  # the panel's Candidates reaches the request
     assert any("One take is made with path" in n for n in s["notes"])
     prog = operators._Progress()
     out = {}
