@@ -65,6 +65,8 @@ def main() -> None:
     ap.add_argument("--variants", default="none")
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--samples", type=int, default=2)
+    ap.add_argument("--candidates", type=int, default=None,
+                    help="draws per sample, the best kept (default: kirin generate's; 1 = the first draw)")
     a = ap.parse_args()
     ds = Path(a.dataset)
     items = [e for e in map(json.loads, (ds / "index.jsonl").read_text().splitlines())
@@ -82,7 +84,7 @@ def main() -> None:
                 continue
             prompt = min(e["captions"], key=len)          # the plainest caption ("A fox trots and turns right.")
             f = gen.features(gen.conditions(prompt, None, say=lambda s: None), a.seconds, seed=0,
-                             variations=a.samples)
+                             variations=a.samples, candidates=a.candidates)
             for clip in gen.clips(f, prompt=prompt):
                 m = analyse(clip)
                 if seg["kind"] == "gait":
