@@ -51,8 +51,9 @@ def image_enc():
 
 # ------------------------------------------------------------------------------------------------ shipped models
 def test_models_small_and_described():
-    total = sum(p.stat().st_size for p in DEFAULT_DIR.glob("*.onnx"))
-    assert total < 45e6     # leaves room for the denoiser in the 60 MB budget
+    encoders = sum((DEFAULT_DIR / f"{n}.onnx").stat().st_size for n in ("text_encoder", "image_encoder"))
+    assert encoders < 45e6     # leaves room for the denoiser and the prompt scorer in the 60 MB budget
+    assert sum(p.stat().st_size for p in DEFAULT_DIR.glob("*.onnx")) < 60e6       # every shipped network
     for name in ("text_encoder", "image_encoder"):
         m = json.loads((DEFAULT_DIR / f"{name}.json").read_text())
         assert m["size_bytes"] == (DEFAULT_DIR / m["file"]).stat().st_size

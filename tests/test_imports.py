@@ -21,6 +21,7 @@ TORCH_ALLOWED: frozenset[str] = frozenset({
     "kirin_core.diffusion.denoiser",      # the torch network (training, ONNX export)
     "kirin_core.diffusion.train",         # `kirin train`
     "kirin_core.diffusion.export_onnx",   # torch → ONNX
+    "kirin_core.diffusion.export_scorer", # `kirin export scorer`: trains the prompt scorer, torch → ONNX
     "kirin_core.diffusion.onnx_weights",  # ONNX → torch state dict (warm starts for training)
     "kirin_core.eval.evaluator",          # the contrastive text–motion evaluator (trained with torch)
 })

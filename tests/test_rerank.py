@@ -110,7 +110,7 @@ def test_the_onnx_export_scores_like_the_torch_network(tmp_path):
     bad = tmp_path / "bad.onnx"
     bad.write_bytes(b"not onnx")
     (tmp_path / "bad.json").write_text(json_path.read_text())
-    with pytest.raises(KirinError, match="cannot be loaded"):
+    with pytest.raises(KirinError, match="not a usable ONNX model"):
         PromptScorer(bad)
     with pytest.raises(KirinError, match="missing"):
         PromptScorer(tmp_path / "none.onnx")

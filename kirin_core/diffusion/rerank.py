@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..encoders.common import default_threads
+from ..encoders.common import make_session
 from ..errors import KirinError
 from ..fileio import read_kirin_json
 from ..motion.features import FEATURE_DIM, LAYOUT, FeatureStats
@@ -59,16 +59,7 @@ class PromptScorer:
             self.stats = FeatureStats(mean=meta["stats"]["mean"], std=meta["stats"]["std"])
         except (KeyError, TypeError, ValueError):
             raise KirinError(f"{json_path} lacks valid feature statistics.") from None
-        import onnxruntime as ort
-        so = ort.SessionOptions()
-        so.intra_op_num_threads = threads or default_threads()
-        so.inter_op_num_threads = 1
-        so.log_severity_level = 3
-        so.add_session_config_entry("session.intra_op.allow_spinning", "0")
-        try:
-            self.session = ort.InferenceSession(str(onnx_path), so, providers=["CPUExecutionProvider"])
-        except Exception as exc:  # noqa: BLE001 - onnxruntime raises several types for a bad file
-            raise KirinError(f"The prompt scorer {onnx_path} cannot be loaded ({type(exc).__name__}).") from None
+        self.session = make_session(onnx_path, threads)          # (the encoders' session: no spinning pool)
         if [i.name for i in self.session.get_inputs()] != SCORER_INPUTS or \
                 [o.name for o in self.session.get_outputs()] != [SCORER_OUTPUT]:
             raise KirinError(f"The prompt scorer {onnx_path} has other inputs or outputs than this Kirin expects.")
