@@ -17,8 +17,8 @@ from . import batch_motions
 FORMATS = ("glb", "fbx")
 MODES = ("clean", "paper")
 JOB_KEYS = {"id", "mesh", "preset", "strip_rig", "prompt", "prompts", "image", "seconds", "seed", "guidance",
-            "flight_guidance", "variations", "candidates", "motions", "formats", "engine", "in_place", "loop", "foot_lock", "fps",
-            "mode", "model", "force", "bone_names", "ground", "direct"}
+            "flight_guidance", "variations", "candidates", "motions", "formats", "engine", "in_place", "loop",
+            "foot_lock", "fps", "mode", "model", "force", "bone_names", "ground", "direct"}
 BOOL_KEYS = ("strip_rig", "in_place", "loop", "foot_lock", "force")
 TEXT_KEYS = ("mesh", "preset", "image", "engine", "model")
 MAX_PROMPTS = 64

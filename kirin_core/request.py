@@ -122,8 +122,9 @@ class GenerationRequest:
     Made valid or not at all: construction runs :func:`check_generation_inputs` and the length check, and stores the
     normalised values (prompt with single spaces, ``image`` the checked file's path or None, whole numbers as int).
     ``None`` for guidance, flight guidance, steps or method means the model's own (its json); for ``candidates``
-    (each variation the best of N draws, :mod:`kirin_core.diffusion.rerank`) the default, 4 with the shipped scorer. ``seconds`` is the
-    asked length; the pipeline clamps it to :data:`MIN_SECONDS`–:data:`MAX_SECONDS` when it runs, said so."""
+    (each variation the best of N draws, :mod:`kirin_core.diffusion.rerank`) the default, 4 with the shipped scorer.
+    ``seconds`` is the asked length; the pipeline clamps it to :data:`MIN_SECONDS`–:data:`MAX_SECONDS` when it runs,
+    said so."""
 
     prompt: str = ""
     image: str | None = None

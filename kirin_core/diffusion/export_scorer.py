@@ -87,7 +87,8 @@ def cli_export(args) -> int:
         if steps < 1:
             raise KirinError(f"The scorer needs at least one training step; got {steps}.")
         print(f"kirin: training the prompt scorer on {len(train)} clips of {args.dataset}, {steps} steps")
-        ev = train_evaluator([_split(train, i) for i in range(len(train))], [_caps(train, i) for i in range(len(train))],
+        clips = range(len(train))
+        ev = train_evaluator([_split(train, i) for i in clips], [_caps(train, i) for i in clips],
                              seconds=float("inf"), max_steps=steps, seed=int(args.seed),
                              say=lambda m: print(f"kirin: {m}"))
     extra = {"encoder_tag": encoder_tag("onnx"), "dataset": str(args.dataset), "commit": _commit(),

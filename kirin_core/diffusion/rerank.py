@@ -5,11 +5,12 @@ first draw does what was asked 60 % of the time, yet for 79 % of the prompts one
 scorer — the contrastive network of :mod:`kirin_core.eval.evaluator` (a 1-D conv motion encoder and an MLP over the
 prompt's mean MiniLM token feature, symmetric InfoNCE on the training captions), trained with its own seed and
 shipped as ``models/kirin_scorer.onnx`` + ``.json`` — ranks the N candidates by the cosine of their embeddings and
-the best is kept (the reranking of DALL·E's CLIP, here on motion). Measured in MODEL_CARD ("Best of N").
+the best is kept (the reranking of DALL·E's CLIP, here on motion). Measured in MODEL_CARD ("Prompt scorer").
 
-Run time is numpy + onnxruntime; the graph takes motions padded to :data:`SCORER_FRAMES` frames (B, 200, 425, normalised
-with the scorer's own statistics, kept in its json), their frame mask and the pooled prompt feature, and gives one
-cosine per motion. A motion longer than 200 frames is scored on its first 200 (10 s at 20 fps, the longest window).
+Run time is numpy + onnxruntime; the graph takes motions padded to :data:`SCORER_FRAMES` frames (B, 200, 425,
+normalised with the scorer's own statistics, kept in its json), their frame mask and the pooled prompt feature, and
+gives one cosine per motion. A motion longer than 200 frames is scored on its first 200 (10 s at 20 fps, the
+longest window).
 """
 from __future__ import annotations
 
@@ -31,7 +32,7 @@ SCORER_INPUTS = ["motion", "frame_mask", "text_pooled"]
 SCORER_OUTPUT = "similarity"
 SCORER_FRAMES = 200
 # Candidates per variation when a scorer is shipped and the prompt has words: on the held-out set best-of-4 took
-# most of best-of-8's gain at half its sampling time (MODEL_CARD "Best of N").
+# most of best-of-8's gain at half its sampling time (MODEL_CARD "Prompt scorer").
 DEFAULT_CANDIDATES = 4
 # At most this many rows sampled at once (variations × candidates): 16 variations already took 16 rows.
 MAX_ROWS = 16

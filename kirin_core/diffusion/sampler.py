@@ -205,9 +205,9 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
     (mask < 0.5), so a window's own prompt turns as much as its words say. ``rate_seed`` (default ``seed``) draws
     the variations' stride rates (:func:`draw_stride_rates`): a sequence's windows pass their first window's seed so
     that each animal keeps its rate across the joins. ``candidates`` N > 1 draws each variation N times (rows
-    k·N … k·N + N − 1 of the (K·N, T, D) result, each with its own noise, clock phase and priors, all with variation
-    k's stride rate and held features) for :mod:`kirin_core.diffusion.rerank` to choose from; N = 1 is the plain
-    sampler, row for row."""
+    k·N … k·N + N − 1 of the (K·N, T, D) result, each with its own noise, clock phase and priors, all with
+    variation k's stride rate and held features) for :mod:`kirin_core.diffusion.rerank` to choose from; N = 1 is
+    the plain sampler, row for row."""
     check_guidance(guidance)                  # the request's rules (kirin_core.request), for direct callers too
     if not 0.0 <= float(guidance_rescale) <= 1.0:
         raise KirinError(f"The guidance rescale must be from 0 to 1; got {guidance_rescale}.")
