@@ -133,3 +133,26 @@ def test_candidates_without_a_scorer_are_first_draws_said_and_the_batch_checks_t
     from kirin_addon.batch_jobs import JobError, check_job
     with pytest.raises(JobError, match="candidates"):
         check_job({"prompt": "a dog trots", "preset": "dog", "candidates": 0})
+
+
+def test_kirin_export_scorer_trains_and_writes_a_scorer_the_generator_reads(tmp_path):
+    """The command end to end on a small dataset: trains (3 steps), writes .onnx + .json, and the file loads and
+    scores; a second run without --overwrite is one sentence."""
+    pytest.importorskip("torch")
+    import os
+    import subprocess
+    import sys
+    from kirin_core.data.dataset import build
+    from kirin_core.diffusion.rerank import PromptScorer
+    build(tmp_path / "ds", 24, progress=False)
+    env = dict(os.environ, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1")
+    cmd = [sys.executable, "-m", "kirin_core", "export", "scorer", "--dataset", str(tmp_path / "ds"), "--steps", "3",
+           "--out", str(tmp_path / "sc.onnx")]
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT, timeout=300)
+    assert r.returncode == 0, r.stderr
+    meta = json.loads((tmp_path / "sc.json").read_text())
+    assert meta["training"]["steps"] == 3 and meta["format"] == "kirin-scorer" and meta["encoder_tag"]
+    sc = PromptScorer(tmp_path / "sc.onnx", threads=1)
+    assert np.isfinite(sc.score(np.zeros((2, 30, 425)), np.ones(384))).all()
+    again = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT, timeout=300)
+    assert again.returncode != 0 and "already exists" in again.stderr and again.stderr.strip().count("\n") == 0

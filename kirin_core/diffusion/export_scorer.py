@@ -78,7 +78,11 @@ def cli_export(args) -> int:
     from ..eval.evaluator import Evaluator, train_evaluator
     from ..eval.motion_eval import _caps, _split
     from .conditions import encoder_tag
+    from ..fileio import check_writable
     from .training_data import TrainingData
+    out = Path(args.out)
+    for p in (out.with_suffix(".onnx"), out.with_suffix(".json")):     # before minutes of training
+        check_writable(p, args.overwrite, make_parents=True)
     train = TrainingData(args.dataset, "onnx", split="train", progress=False)
     if args.evaluator:
         ev = Evaluator.load(args.evaluator)
