@@ -156,3 +156,22 @@ def test_kirin_export_scorer_trains_and_writes_a_scorer_the_generator_reads(tmp_
     assert np.isfinite(sc.score(np.zeros((2, 30, 425)), np.ones(384))).all()
     again = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT, timeout=300)
     assert again.returncode != 0 and "already exists" in again.stderr and again.stderr.strip().count("\n") == 0
+
+
+def test_a_draw_that_snaps_is_passed_over():
+    """A real synthesised trot and the same trot with one frame's pose snapped: the snapped one measures beyond the
+    jerk limit and is not chosen though it scores higher; when every draw snaps, the least jerky is kept."""
+    from kirin_core.diffusion.bench_direct import data_accel_p99
+    from kirin_core.diffusion.rerank import JERK_LIMIT, choose, peak_jerk
+    from kirin_core.motion.features import SLICES
+    from kirin_core.motion.jerk import DATA_ACCEL_P99
+    assert abs(data_accel_p99() - DATA_ACCEL_P99) / DATA_ACCEL_P99 < 0.02      # the shipped constant is the data's
+    trot = _synth([("trot", 3.0)])
+    snapped = trot.copy()
+    rot = SLICES["rotations_6d"]
+    snapped[30, rot] = _synth([("sit", 3.0)])[-1, rot]                       # one frame of a sitting pose
+    j = peak_jerk(np.stack([trot, snapped]))
+    assert j[0] < 1.0 < JERK_LIMIT < j[1], j
+    assert choose(np.array([0.2, 0.9]), 1, 2, j)[0] == 0                      # the better score snaps: passed over
+    assert choose(np.array([0.2, 0.9]), 1, 2)[0] == 1                         # (by the words alone it would win)
+    assert choose(np.array([0.9, 0.2]), 1, 2, np.array([3.0, 2.0]))[0] == 1  # all snap: the least jerky

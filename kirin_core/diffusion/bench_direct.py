@@ -24,6 +24,7 @@ import numpy as np
 from ..motion.clip import MotionClip
 from ..motion.features import FOOT_INDICES, SLICES, encode, initial_state, wrap_angle
 from ..motion.generated import FPS, decode_features, rest_from_features
+from ..motion.jerk import frame_accel
 from . import direct as D
 
 PATH_PROMPT = "A dog trots along."
@@ -37,14 +38,6 @@ TARGETS = {"path_error_pct": 2.0, "path_heading_deg": 15.0, "mark_error_pct_bl":
 def _clip(feats: np.ndarray, start=(0.0, 0.0, 0.0)) -> MotionClip:
     from ..body.model import load_default_model
     return decode_features(feats, rest_from_features(feats, load_default_model().rest_joints(None)), start=start)
-
-
-def frame_accel(clip: MotionClip) -> np.ndarray:
-    """(T−2,) the largest joint acceleration of each frame (second difference of world joint positions), in body
-    lengths per second squared: how hard the motion jerks there."""
-    p = clip.joint_positions()
-    a = np.linalg.norm(np.diff(p, 2, axis=0), axis=2).max(1) * clip.fps ** 2
-    return a / clip.body_length()
 
 
 def data_accel_p99(clips: int = DATA_CLIPS, seed: int = 0) -> float:

@@ -20,7 +20,7 @@ from ..motion.clip import MotionClip
 from ..motion.generated import FPS, generated_clip
 from .conditions import encoder_tag, get_encoders, stack_text
 from .onnx_model import OnnxDenoiser, load_model
-from .rerank import candidate_count, choose, load_scorer
+from .rerank import candidate_count, choose, load_scorer, peak_jerk
 from .sampler import Conditions, pooled_text
 
 
@@ -76,7 +76,8 @@ class Generator:
         ``known_mask`` inpaint, ``project`` constrains, ``free_priors`` keeps the sampling priors on the frames
         not held and ``rate_seed`` draws the stride rates (see :func:`kirin_core.diffusion.sampler.sample_features`).
         Each variation is the best of ``candidates`` draws by the prompt scorer (None: the default, 4 where a scorer
-        and a prompt are there; :func:`kirin_core.diffusion.rerank.candidate_count`)."""
+        and a prompt are there; :func:`kirin_core.diffusion.rerank.candidate_count`), passing over draws that jerk
+        far harder than our data ever does (:func:`kirin_core.diffusion.rerank.peak_jerk`)."""
         frames = max(int(round(seconds * FPS)), 2)
         n = candidate_count(candidates, variations, self.scorer, cond, say)
         f = self.denoiser.sample(cond, frames, seed=seed, guidance=guidance, variations=variations, steps=steps,
@@ -85,7 +86,7 @@ class Generator:
                                  rate_seed=rate_seed, candidates=n)
         if n == 1:
             return f
-        return f[choose(self.scorer.score(f, pooled_text(cond)), variations, n)]
+        return f[choose(self.scorer.score(f, pooled_text(cond)), variations, n, peak_jerk(f))]
 
     def clips(self, features: np.ndarray, skeleton: str | np.ndarray | None = "generated",
               prompt: str = "", lock: bool = True,

@@ -19,10 +19,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ..body.model import load_default_model
 from ..encoders.common import make_session
 from ..errors import KirinError
 from ..fileio import read_kirin_json
 from ..motion.features import FEATURE_DIM, LAYOUT, FeatureStats
+from ..motion.generated import decode_features, rest_from_features
+from ..motion.jerk import DATA_ACCEL_P99, frame_accel
 from ..request import check_candidates
 from .sampler import Conditions, pooled_text
 
@@ -118,12 +121,37 @@ def candidate_count(requested: int | None, variations: int, scorer: PromptScorer
     return n
 
 
-def choose(scores: np.ndarray, variations: int, candidates: int) -> np.ndarray:
-    """(K,) row index of each variation's best candidate among rows k·N … k·N + N − 1 of (K·N,) scores."""
+# A draw whose joints jerk harder than this × the data's 99th percentile (motion/jerk.py) is passed over while
+# another does not: ranked by the words alone, "the dog stops and looks around" took a draw with a 2.1× snap (the
+# synthesised look-around peaks at 0.03×; `kirin bench direct`'s joins 0.99 -> 1.85× with it).
+JERK_LIMIT = 1.5
+
+
+def peak_jerk(features: np.ndarray) -> np.ndarray:
+    """(R,) each (T, D) denormalised draw's peak frame acceleration over the data's 99th percentile, decoded on the
+    skeleton it implies (:func:`kirin_core.motion.jerk.frame_accel`)."""
+    template = load_default_model().rest_joints(None)
+    out = []
+    for f in np.asarray(features, np.float64):
+        a = frame_accel(decode_features(f, rest_from_features(f, template))) if len(f) > 2 else np.zeros(1)
+        out.append(float(np.max(a)) / DATA_ACCEL_P99 if np.all(np.isfinite(a)) else np.inf)
+    return np.array(out)
+
+
+def choose(scores: np.ndarray, variations: int, candidates: int, jerk: np.ndarray | None = None) -> np.ndarray:
+    """(K,) row index of each variation's best candidate among rows k·N … k·N + N − 1 of (K·N,) scores; with ``jerk``
+    (:func:`peak_jerk`) among the candidates under :data:`JERK_LIMIT` (all jerk: the least jerky)."""
     s = np.asarray(scores, np.float64).reshape(int(variations), int(candidates))
     s = np.where(np.isfinite(s), s, -np.inf)
+    if jerk is not None:
+        j = np.asarray(jerk, np.float64).reshape(s.shape)
+        ok = j <= JERK_LIMIT
+        s = np.where(ok, s, -np.inf)
+        none = ~ok.any(axis=1)
+        s[none] = -j[none]
     return np.arange(int(variations)) * int(candidates) + np.argmax(s, axis=1)
 
 
-__all__ = ["DEFAULT_CANDIDATES", "MAX_ROWS", "PromptScorer", "SCORER_FORMAT", "SCORER_FRAMES", "SCORER_INPUTS",
-           "SCORER_OUTPUT", "SCORER_VERSION", "candidate_count", "choose", "default_scorer_path", "load_scorer"]
+__all__ = ["DEFAULT_CANDIDATES", "JERK_LIMIT", "MAX_ROWS", "PromptScorer", "SCORER_FORMAT", "SCORER_FRAMES", "SCORER_INPUTS",
+           "SCORER_OUTPUT", "SCORER_VERSION", "candidate_count", "choose", "default_scorer_path", "load_scorer",
+           "peak_jerk"]
