@@ -5,7 +5,8 @@ first draw does what was asked 60 % of the time, yet for 79 % of the prompts one
 scorer — the contrastive network of :mod:`kirin_core.eval.evaluator` (a 1-D conv motion encoder and an MLP over the
 prompt's mean MiniLM token feature, symmetric InfoNCE on the training captions), trained with its own seed and
 shipped as ``models/kirin_scorer.onnx`` + ``.json`` — ranks the N candidates by the cosine of their embeddings and
-the best is kept (the reranking of DALL·E's CLIP, here on motion). Measured in MODEL_CARD ("Prompt scorer").
+the best is kept (the reranking of DALL·E's CLIP, here on motion), passing over draws that jerk far beyond our
+data (:func:`peak_jerk`). Measured in MODEL_CARD ("Prompt scorer").
 
 Run time is numpy + onnxruntime; the graph takes motions padded to :data:`SCORER_FRAMES` frames (B, 200, 425,
 normalised with the scorer's own statistics, kept in its json), their frame mask and the pooled prompt feature, and
@@ -152,6 +153,6 @@ def choose(scores: np.ndarray, variations: int, candidates: int, jerk: np.ndarra
     return np.arange(int(variations)) * int(candidates) + np.argmax(s, axis=1)
 
 
-__all__ = ["DEFAULT_CANDIDATES", "JERK_LIMIT", "MAX_ROWS", "PromptScorer", "SCORER_FORMAT", "SCORER_FRAMES", "SCORER_INPUTS",
-           "SCORER_OUTPUT", "SCORER_VERSION", "candidate_count", "choose", "default_scorer_path", "load_scorer",
-           "peak_jerk"]
+__all__ = ["DEFAULT_CANDIDATES", "JERK_LIMIT", "MAX_ROWS", "PromptScorer", "SCORER_FORMAT", "SCORER_FRAMES",
+           "SCORER_INPUTS", "SCORER_OUTPUT", "SCORER_VERSION", "candidate_count", "choose", "default_scorer_path",
+           "load_scorer", "peak_jerk"]
