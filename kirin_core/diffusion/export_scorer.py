@@ -77,9 +77,12 @@ def cli_export(args) -> int:
     then write ``--out``."""
     from ..eval.evaluator import Evaluator, train_evaluator
     from ..eval.motion_eval import _caps, _split
-    from .conditions import encoder_tag
     from ..fileio import check_writable
+    from .conditions import encoder_tag
     from .training_data import TrainingData
+    steps = int(args.steps)
+    if not args.evaluator and steps < 1:
+        raise KirinError(f"The scorer needs at least one training step; got {steps}.")
     out = Path(args.out)
     for p in (out.with_suffix(".onnx"), out.with_suffix(".json")):     # before minutes of training
         check_writable(p, args.overwrite, make_parents=True)
@@ -87,9 +90,6 @@ def cli_export(args) -> int:
     if args.evaluator:
         ev = Evaluator.load(args.evaluator)
     else:
-        steps = int(args.steps)
-        if steps < 1:
-            raise KirinError(f"The scorer needs at least one training step; got {steps}.")
         print(f"kirin: training the prompt scorer on {len(train)} clips of {args.dataset}, {steps} steps")
         clips = range(len(train))
         ev = train_evaluator([_split(train, i) for i in clips], [_caps(train, i) for i in clips],
