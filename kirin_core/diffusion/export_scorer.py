@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import warnings
 from pathlib import Path
 
@@ -64,14 +63,6 @@ def export_scorer(ev, stats: FeatureStats, out: str | os.PathLike, overwrite: bo
     return onnx_path, json_path
 
 
-def _commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                              cwd=Path(__file__).resolve().parent).stdout.strip()
-    except OSError:
-        return ""
-
-
 def cli_export(args) -> int:
     """Train on ``--dataset``'s training split (``--steps``, ``--seed``) or take a trained ``--evaluator`` file,
     then write ``--out``."""
@@ -79,6 +70,7 @@ def cli_export(args) -> int:
     from ..eval.motion_eval import _caps, _split
     from ..fileio import check_writable
     from .conditions import encoder_tag
+    from .train import _git_commit
     from .training_data import TrainingData
     steps = int(args.steps)
     if not args.evaluator and steps < 1:
@@ -95,7 +87,7 @@ def cli_export(args) -> int:
         ev = train_evaluator([_split(train, i) for i in clips], [_caps(train, i) for i in clips],
                              seconds=float("inf"), max_steps=steps, seed=int(args.seed),
                              say=lambda m: print(f"kirin: {m}"))
-    extra = {"encoder_tag": encoder_tag("onnx"), "dataset": str(args.dataset), "commit": _commit(),
+    extra = {"encoder_tag": encoder_tag("onnx"), "dataset": str(args.dataset), "commit": _git_commit(),
              "source": str(args.evaluator) if args.evaluator else "kirin export scorer"}
     onnx_path, json_path = export_scorer(ev, train.stats, args.out, overwrite=args.overwrite, extra=extra)
     print(f"{onnx_path} ({onnx_path.stat().st_size / 1e6:.1f} MB) and {json_path} written.")
