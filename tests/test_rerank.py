@@ -175,3 +175,58 @@ def test_a_draw_that_snaps_is_passed_over():
     assert choose(np.array([0.2, 0.9]), 1, 2, j)[0] == 0                      # the better score snaps: passed over
     assert choose(np.array([0.2, 0.9]), 1, 2)[0] == 1                         # (by the words alone it would win)
     assert choose(np.array([0.9, 0.2]), 1, 2, np.array([3.0, 2.0]))[0] == 1  # all snap: the least jerky
+
+
+def test_a_draw_that_jerks_at_a_seam_is_passed_over():
+    """Where a window meets motion it did not make — a sequence's join (the held frames easing to free), the frames
+    the next window will hold — the draws are held to the data's own 99th percentile: a real trot with a one-frame
+    snap inside the join loses to a calm one though it scores higher, the same snap away from every seam does not
+    count there, and a path's hold (the same at every frame) has no seam."""
+    from kirin_core.diffusion.direct import join_mask
+    from kirin_core.diffusion.rerank import SEAM_LIMIT, choose, peak_jerk, seam_frames
+    from kirin_core.motion.features import SLICES
+    mask = join_mask(60, 20)
+    seams = seam_frames(60, mask, tail=20)
+    assert seams[8:23].all() and seams[38:].all() and not seams[:7].any() and not seams[23:38].any()
+    assert not seam_frames(60, np.ones((1, 425))).any()                      # a path: held throughout, no seam
+    trot = _synth([("trot", 3.0)])[:60]
+    rot = SLICES["rotations_6d"]
+    sit = _synth([("sit", 3.0)])[-1, rot]
+
+    def snap(frame):                                     # one frame's pose pulled a third of the way to a sit
+        g = trot.copy()
+        g[frame, rot] = 0.7 * g[frame, rot] + 0.3 * sit
+        return g
+    at_seam, in_middle = snap(15), snap(30)
+    whole, near = peak_jerk(np.stack([trot, at_seam, in_middle]), seams)
+    assert near[0] <= SEAM_LIMIT < near[1] and near[2] == pytest.approx(near[0], rel=1e-6), (whole, near)
+    assert choose(np.array([0.2, 0.9]), 1, 2, whole[:2], near[:2])[0] == 0      # the snap at the join loses
+    assert choose(np.array([0.2, 0.9]), 1, 2, whole[[0, 2]], near[[0, 2]])[0] == 1   # elsewhere the words rank
+    assert choose(np.array([0.9, 0.2]), 1, 2, np.ones(2), np.array([1.4, 1.2]))[0] == 1   # none calm: the calmest
+    # measured behind what the sequence already holds: a draw that starts in another pose than the frames before it
+    # ends in jumps at the seam, which the draw alone cannot show
+    lie = _synth([("lie_down", 3.0)])[-30:]
+    head = np.arange(30) < 3                                                  # the seam: its first frames
+    alone = peak_jerk(lie[None], head)[1][0]
+    behind = peak_jerk(lie[None], head, trot[None, :30])[1][0]
+    assert alone <= SEAM_LIMIT < behind, (alone, behind)
+
+
+def test_a_sequence_keeps_its_joins_calm_on_both_sides(gen):
+    """Each window of a sequence but the last asks the generator to keep the frames the next window will hold calm,
+    and each after the first is judged at its join behind the frames before it."""
+    from kirin_core.diffusion import direct as D
+    seen = []
+
+    class Spy:
+        def conditions(self, *a, **k):
+            return gen.conditions(*a, **k)
+
+        def features(self, *a, **k):
+            before = k.get("seam_before")
+            seen.append((k.get("seam_tail", 0), None if before is None else before.shape[:2]))
+            return gen.features(*a, **k)
+    D.sequence_features(Spy(), [("A dog trots forward.", 2.0)] * 3, seed=5, say=QUIET, steps=4)
+    ov = int(round(D.OVERLAP * 20))
+    # each window after the first is measured behind the frames the sequence already has (less those it holds)
+    assert seen == [(ov, None), (ov, (1, 40 - ov)), (0, (1, 80 - ov))]

@@ -93,15 +93,19 @@ def sequence_features(gen, segments: Sequence[tuple[str, float]], seed: int = 0,
                              f"{limit:g} s — split it into two segments.")
         if progress is not None:
             sample_kw["progress"] = lambda step, steps, i=i: progress(i + step / max(steps, 1), len(segments))
+        # the frames the next window will hold are a seam of this one too (kept calm among its candidates)
+        tail = ov if i + 1 < len(segments) else 0
         if out is None:
-            out = _sample(gen, prompt, image, own, seed, guidance=guidance, say=say, variations=k, **sample_kw)
+            out = _sample(gen, prompt, image, own, seed, guidance=guidance, say=say, variations=k, seam_tail=tail,
+                          **sample_kw)
         else:
             frames = own + ov
             known = np.zeros((k, frames, FEATURE_DIM))
             known[:, :ov] = out[:, -ov:]
             # a new seed per window, the first window's stride rates (each animal keeps its own across the joins)
             f = _sample(gen, prompt, image, frames, (seed + 7919 * i) % 2 ** 32, known, join_mask(frames, ov), guidance,
-                        say, variations=k, free_priors=True, rate_seed=int(seed), **sample_kw)
+                        say, variations=k, free_priors=True, rate_seed=int(seed), seam_tail=tail,
+                        seam_before=out[:, :-ov], **sample_kw)
             out = np.concatenate([out[:, :-ov], f], 1)
     return out[0] if variations is None else out
 

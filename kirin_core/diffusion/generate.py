@@ -20,7 +20,7 @@ from ..motion.clip import MotionClip
 from ..motion.generated import FPS, generated_clip
 from .conditions import encoder_tag, get_encoders, stack_text
 from .onnx_model import OnnxDenoiser, load_model
-from .rerank import candidate_count, choose, load_scorer, peak_jerk
+from .rerank import candidate_count, choose, load_scorer, peak_jerk, seam_frames
 from .sampler import Conditions, pooled_text
 
 
@@ -71,13 +71,18 @@ class Generator:
                  progress: Callable[[int, int], None] | None = None, known: np.ndarray | None = None,
                  known_mask: np.ndarray | None = None, project=None, free_priors: bool = False,
                  rate_seed: int | None = None, candidates: int | None = None,
-                 say: Callable[[str], None] | None = None) -> np.ndarray:
+                 say: Callable[[str], None] | None = None, seam_tail: int = 0,
+                 seam_before: np.ndarray | None = None) -> np.ndarray:
         """(K, T, D) sampled features; ``progress(step, steps)`` after every denoising step; ``known`` /
         ``known_mask`` inpaint, ``project`` constrains, ``free_priors`` keeps the sampling priors on the frames
         not held and ``rate_seed`` draws the stride rates (see :func:`kirin_core.diffusion.sampler.sample_features`).
         Each variation is the best of ``candidates`` draws by the prompt scorer (None: the default, 4 where a scorer
         and a prompt are there; :func:`kirin_core.diffusion.rerank.candidate_count`), passing over draws that jerk
-        far harder than our data ever does (:func:`kirin_core.diffusion.rerank.peak_jerk`)."""
+        far harder than our data ever does (:func:`kirin_core.diffusion.rerank.peak_jerk`) and, where the draw meets
+        motion it did not make — where ``known_mask`` eases between held and free, and its last ``seam_tail`` frames
+        (which the next window of a sequence will hold) — over draws that jerk there beyond the data's 99th
+        percentile (:func:`kirin_core.diffusion.rerank.seam_frames`), measured behind ``seam_before`` ((K, B, D)
+        features a sequence already has ahead of this window) where given."""
         frames = max(int(round(seconds * FPS)), 2)
         n = candidate_count(candidates, variations, self.scorer, cond, say)
         f = self.denoiser.sample(cond, frames, seed=seed, guidance=guidance, variations=variations, steps=steps,
@@ -86,7 +91,13 @@ class Generator:
                                  rate_seed=rate_seed, candidates=n)
         if n == 1:
             return f
-        return f[choose(self.scorer.score(f, pooled_text(cond)), variations, n, peak_jerk(f))]
+        seams = seam_frames(frames, known_mask, tail=seam_tail)
+        if seams.any():
+            before = None if seam_before is None else np.repeat(np.asarray(seam_before, np.float64), n, 0)
+            jerk, seam_jerk = peak_jerk(f, seams, before)
+        else:
+            jerk, seam_jerk = peak_jerk(f), None
+        return f[choose(self.scorer.score(f, pooled_text(cond)), variations, n, jerk, seam_jerk)]
 
     def clips(self, features: np.ndarray, skeleton: str | np.ndarray | None = "generated",
               prompt: str = "", lock: bool = True,

@@ -128,31 +128,86 @@ def candidate_count(requested: int | None, variations: int, scorer: PromptScorer
 JERK_LIMIT = 1.5
 
 
-def peak_jerk(features: np.ndarray) -> np.ndarray:
+# Frames where a draw meets motion it did not make (a sequence's join, an in-between's end poses, a re-done range's
+# edges: :func:`seam_frames`) are held to the data's own 99th percentile: at one join of `kirin bench direct` the
+# draw kept by the words alone peaked at 1.01× there, inside the whole-draw guard.
+SEAM_LIMIT = 1.0
+SEAM_REACH = 2            # frames either side of a seam whose acceleration it moves (a second difference)
+
+
+def seam_frames(frames: int, known_mask: np.ndarray | None = None, head: int = 0, tail: int = 0) -> np.ndarray:
+    """(frames,) bool: the frames of a window near a seam — where ``known_mask`` (broadcastable to (K, frames, D)
+    or (frames, D)) changes between frames or eases between held and free, the first ``head`` and the last ``tail``
+    frames — each widened by :data:`SEAM_REACH`."""
+    t = int(frames)
+    seam = np.zeros(t, bool)
+    if known_mask is not None:
+        m = np.asarray(known_mask, np.float64)
+        m = m.reshape((1,) * (2 - m.ndim) + m.shape) if m.ndim < 2 else m
+        m = np.broadcast_to(m, m.shape[:-2] + (t, m.shape[-1]))
+        mt = m.reshape(-1, t, m.shape[-1]).max(axis=(0, 2))          # (any variation's, any feature's hold)
+        seam |= (mt > 0.0) & (mt < 1.0)
+        step = np.flatnonzero(np.diff(mt) != 0.0)
+        seam[step] = seam[np.minimum(step + 1, t - 1)] = True
+    seam[:max(int(head), 0)] = True
+    if int(tail) > 0:
+        seam[t - int(tail):] = True
+    at = np.flatnonzero(seam)
+    out = np.zeros(t, bool)
+    for d in range(-SEAM_REACH, SEAM_REACH + 1):
+        out[np.clip(at + d, 0, t - 1)] = True
+    return out if at.size else seam
+
+
+def peak_jerk(features: np.ndarray, seams: np.ndarray | None = None,
+              before: np.ndarray | None = None) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """(R,) each (T, D) denormalised draw's peak frame acceleration over the data's 99th percentile, decoded on the
-    skeleton it implies (:func:`kirin_core.motion.jerk.frame_accel`)."""
+    skeleton it implies (:func:`kirin_core.motion.jerk.frame_accel`); with ``seams`` ((T,) bool,
+    :func:`seam_frames`) also (R,) the peak over those frames alone (0 where there are none), measured with the
+    frames ``before`` ((R, B, D): what a sequence already holds ahead of the draw) in front of each draw and the
+    whole decoded once, as the sequence will be (its skeleton is the whole's)."""
     template = load_default_model().rest_joints(None)
-    out = []
-    for f in np.asarray(features, np.float64):
+    whole, near = [], []
+    for r, f in enumerate(np.asarray(features, np.float64)):
         a = frame_accel(decode_features(f, rest_from_features(f, template))) if len(f) > 2 else np.zeros(1)
-        out.append(float(np.max(a)) / DATA_ACCEL_P99 if np.all(np.isfinite(a)) else np.inf)
-    return np.array(out)
+        bad = not np.all(np.isfinite(a))
+        whole.append(np.inf if bad else float(np.max(a)) / DATA_ACCEL_P99)
+        if seams is None:
+            continue
+        lead = 0 if before is None else len(before[r])
+        g = f if before is None else np.concatenate([np.asarray(before[r], np.float64), f], 0)
+        if lead:
+            a = frame_accel(decode_features(g, rest_from_features(g, template)))
+        mask = np.r_[np.zeros(lead, bool), np.asarray(seams, bool)][1:-1]     # frame_accel's value i is frame i + 1's
+        pick = a[mask] if len(a) == len(mask) else a[:0]
+        near.append(np.inf if bad or not np.all(np.isfinite(a)) else
+                    (float(np.max(pick)) / DATA_ACCEL_P99 if pick.size else 0.0))
+    return np.array(whole) if seams is None else (np.array(whole), np.array(near))
 
 
-def choose(scores: np.ndarray, variations: int, candidates: int, jerk: np.ndarray | None = None) -> np.ndarray:
+def choose(scores: np.ndarray, variations: int, candidates: int, jerk: np.ndarray | None = None,
+           seam_jerk: np.ndarray | None = None) -> np.ndarray:
     """(K,) row index of each variation's best candidate among rows k·N … k·N + N − 1 of (K·N,) scores; with ``jerk``
-    (:func:`peak_jerk`) among the candidates under :data:`JERK_LIMIT` (all jerk: the least jerky)."""
+    (:func:`peak_jerk`) among the candidates under :data:`JERK_LIMIT` (all jerk: the least jerky), and with
+    ``seam_jerk`` among those also under :data:`SEAM_LIMIT` at their seams (none: the one calmest there)."""
     s = np.asarray(scores, np.float64).reshape(int(variations), int(candidates))
     s = np.where(np.isfinite(s), s, -np.inf)
     if jerk is not None:
         j = np.asarray(jerk, np.float64).reshape(s.shape)
         ok = j <= JERK_LIMIT
-        s = np.where(ok, s, -np.inf)
+        if seam_jerk is not None:
+            sj = np.asarray(seam_jerk, np.float64).reshape(s.shape)
+            calm = ok & (sj <= SEAM_LIMIT)
+            rows = calm.any(axis=1)
+            s = np.where(rows[:, None], np.where(calm, s, -np.inf),            # calm at the seams: by the words
+                         np.where(ok, -sj, -np.inf))                          # else the calmest there
+        else:
+            s = np.where(ok, s, -np.inf)
         none = ~ok.any(axis=1)
         s[none] = -j[none]
     return np.arange(int(variations)) * int(candidates) + np.argmax(s, axis=1)
 
 
 __all__ = ["DEFAULT_CANDIDATES", "JERK_LIMIT", "MAX_ROWS", "PromptScorer", "SCORER_FORMAT", "SCORER_FRAMES",
-           "SCORER_INPUTS", "SCORER_OUTPUT", "SCORER_VERSION", "candidate_count", "choose", "default_scorer_path",
-           "load_scorer", "peak_jerk"]
+           "SCORER_INPUTS", "SCORER_OUTPUT", "SCORER_VERSION", "SEAM_LIMIT", "SEAM_REACH", "candidate_count", "choose",
+           "default_scorer_path", "load_scorer", "peak_jerk", "seam_frames"]
