@@ -105,7 +105,7 @@ def sequence_features(gen, segments: Sequence[tuple[str, float]], seed: int = 0,
             # a new seed per window, the first window's stride rates (each animal keeps its own across the joins)
             f = _sample(gen, prompt, image, frames, (seed + 7919 * i) % 2 ** 32, known, join_mask(frames, ov), guidance,
                         say, variations=k, free_priors=True, rate_seed=int(seed), seam_tail=tail,
-                        seam_before=out[:, :-ov], **sample_kw)
+                        seam_before=out[:, :-ov][:, -MAX_FRAMES:], **sample_kw)   # (its last 10 s: the skeleton)
             out = np.concatenate([out[:, :-ov], f], 1)
     return out[0] if variations is None else out
 

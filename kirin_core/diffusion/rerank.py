@@ -6,7 +6,9 @@ scorer — the contrastive network of :mod:`kirin_core.eval.evaluator` (a 1-D co
 prompt's mean MiniLM token feature, symmetric InfoNCE on the training captions), trained with its own seed and
 shipped as ``models/kirin_scorer.onnx`` + ``.json`` — ranks the N candidates by the cosine of their embeddings and
 the best is kept (the reranking of DALL·E's CLIP, here on motion), passing over draws that jerk far beyond our
-data (:func:`peak_jerk`). Measured in MODEL_CARD ("Prompt scorer").
+data (:func:`peak_jerk`) and, where a draw meets motion it did not make (a sequence's join, an eased hold:
+:func:`seam_frames`), over draws that jerk there beyond the data's own 99th percentile. Measured in MODEL_CARD
+("Prompt scorer").
 
 Run time is numpy + onnxruntime; the graph takes motions padded to :data:`SCORER_FRAMES` frames (B, 200, 425,
 normalised with the scorer's own statistics, kept in its json), their frame mask and the pooled prompt feature, and
