@@ -137,10 +137,10 @@ SEAM_LIMIT = 1.0
 SEAM_REACH = 2            # frames either side of a seam whose acceleration it moves (a second difference)
 
 
-def seam_frames(frames: int, known_mask: np.ndarray | None = None, head: int = 0, tail: int = 0) -> np.ndarray:
+def seam_frames(frames: int, known_mask: np.ndarray | None = None, tail: int = 0) -> np.ndarray:
     """(frames,) bool: the frames of a window near a seam — where ``known_mask`` (broadcastable to (K, frames, D)
-    or (frames, D)) changes between frames or eases between held and free, the first ``head`` and the last ``tail``
-    frames — each widened by :data:`SEAM_REACH`."""
+    or (frames, D)) changes between frames or eases between held and free, and the last ``tail`` frames (the next
+    window's hold) — each widened by :data:`SEAM_REACH`."""
     t = int(frames)
     seam = np.zeros(t, bool)
     if known_mask is not None:
@@ -151,7 +151,6 @@ def seam_frames(frames: int, known_mask: np.ndarray | None = None, head: int = 0
         seam |= (mt > 0.0) & (mt < 1.0)
         step = np.flatnonzero(np.diff(mt) != 0.0)
         seam[step] = seam[np.minimum(step + 1, t - 1)] = True
-    seam[:max(int(head), 0)] = True
     if int(tail) > 0:
         seam[t - int(tail):] = True
     at = np.flatnonzero(seam)
