@@ -17,6 +17,7 @@ import numpy as np
 
 from ..errors import KirinError
 from ..motion.clip import MotionClip
+from ..motion.desnap import ease_draws
 from ..motion.generated import FPS, generated_clip
 from .conditions import encoder_tag, get_encoders, stack_text
 from .onnx_model import OnnxDenoiser, load_model
@@ -76,7 +77,8 @@ class Generator:
         """(K, T, D) sampled features; ``progress(step, steps)`` after every denoising step; ``known`` /
         ``known_mask`` inpaint, ``project`` constrains, ``free_priors`` keeps the sampling priors on the frames
         not held and ``rate_seed`` draws the stride rates (see :func:`kirin_core.diffusion.sampler.sample_features`).
-        Each variation is the best of ``candidates`` draws by the prompt scorer (None: the default, 4 where a scorer
+        Every draw's snaps are eased first (:func:`kirin_core.motion.desnap.ease_draws`; held frames kept). Each
+        variation is the best of ``candidates`` draws by the prompt scorer (None: the default, 4 where a scorer
         and a prompt are there; :func:`kirin_core.diffusion.rerank.candidate_count`), passing over draws that jerk
         far harder than our data ever does (:func:`kirin_core.diffusion.rerank.peak_jerk`) and, where the draw meets
         motion it did not make — where ``known_mask`` eases between held and free, and its last ``seam_tail`` frames
@@ -89,6 +91,7 @@ class Generator:
                                  method=method, flight_guidance=flight_guidance, progress=progress, known=known,
                                  known_mask=known_mask, project=project, free_priors=free_priors,
                                  rate_seed=rate_seed, candidates=n)
+        f = ease_draws(f, known_mask)
         if n == 1:
             return f
         seams = seam_frames(frames, known_mask, tail=seam_tail)
