@@ -85,9 +85,14 @@ def armature_skeleton(arm) -> np.ndarray:
 def bake_take(arm, clip, name: str, in_place: bool = False, loop: bool = False, frame_start: int = 1,
               prompt: str = "", source: str = "", foot_lock: bool = False):
     """Retarget ``clip`` onto ``arm`` (foot-locked on the rig's own skeleton when ``foot_lock``) and bake it as a new
-    action (assigned); returns the action."""
+    action (assigned); returns the action. The clip is re-timed onto the scene's whole frames first, so the lock
+    runs on the frames that are keyed (locked at 20 fps and re-timed after, a gallop's swinging paws dipped 3.5 % of
+    a body length under the floor at 24 fps)."""
+    from kirin_core.motion.resample import onto_whole_frames_clip
     from kirin_core.motion.retarget import clip_onto_skeleton
-    rot, root = clip_onto_skeleton(clip, armature_skeleton(arm), in_place=in_place,
+    scene = bpy.context.scene
+    timed = onto_whole_frames_clip(clip, scene.render.fps / scene.render.fps_base)
+    rot, root = clip_onto_skeleton(timed, armature_skeleton(arm), in_place=in_place,
                                    lock=foot_lock)
     if loop and len(rot) > 2:
         # loopable: the last frame repeats the first pose (root travel kept, so engines can use root motion)
@@ -96,7 +101,7 @@ def bake_take(arm, clip, name: str, in_place: bool = False, loop: bool = False, 
         root = np.concatenate([root, (root[-1] + step)[None]], 0)
         if in_place:
             root[-1] = root[0]
-    action = blender_io.bake_motion(arm, rot, root, fps=clip.fps, action_name=name, frame_start=frame_start)
+    action = blender_io.bake_motion(arm, rot, root, fps=timed.fps, action_name=name, frame_start=frame_start)
     action["kirin_take"] = True
     action["kirin_armature"] = arm.name
     action["kirin_loop"] = bool(loop)

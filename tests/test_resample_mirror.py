@@ -97,3 +97,45 @@ def test_left_turn_becomes_right_turn():
 ])
 def test_mirror_caption_words(text, want):
     assert mirror_caption(text) == want
+
+
+def _generated(prompt: str):
+    from pathlib import Path
+    model = Path(__file__).resolve().parents[1] / "models" / "kirin_denoiser.onnx"
+    if not model.exists():
+        pytest.skip("the shipped denoiser is not in models/")
+    from kirin_core.diffusion.generate import Generator
+    from kirin_core.pipeline import generate_clips
+    return generate_clips(Generator(threads=1), prompt, None, 4.0, seed=0, say=lambda m: None, lock=False)[0][0]
+
+
+def test_a_resampled_clip_carries_its_contacts_and_paw_targets():
+    from kirin_core.motion.resample import onto_whole_frames, onto_whole_frames_clip
+    clip = _generated("A dog trots forward.")
+    assert clip.contacts is not None and clip.paw_targets is not None
+    r = resample(clip, 30.0)
+    assert r.contacts.shape == (r.num_frames, 4) and r.paw_targets.shape == (r.num_frames, 4, 3)
+    src = np.minimum(np.floor(np.arange(r.num_frames) * 20.0 / 30.0 + 0.5).astype(int), clip.num_frames - 1)
+    np.testing.assert_array_equal(r.contacts, clip.contacts[src])          # the nearest frame's
+    np.testing.assert_allclose(r.paw_targets[::3], clip.paw_targets[::2][:len(r.paw_targets[::3])])  # shared times
+    w = onto_whole_frames_clip(clip, 24.0)
+    rot, root = onto_whole_frames(clip.rotation_matrices(), clip.root_translation, 20.0, 24.0)
+    np.testing.assert_allclose(w.rotation_matrices(), rot, atol=1e-12)    # the bake's own timing
+    np.testing.assert_allclose(w.root_translation, root, atol=1e-12)
+    assert w.fps == 24.0 and len(w.contacts) == w.num_frames
+
+
+def test_a_gallop_locked_at_the_scene_rate_keeps_its_paws_out_of_the_floor():
+    """Locked at 20 fps and re-timed after, a gallop's swinging paws dip into the floor on the frames between
+    (slerped rotations swing the paw on an arc); re-timed first and locked on the frames that are keyed, they do not
+    (what ``bake_take`` does)."""
+    from kirin_core.motion.footlock import lock_carried
+    from kirin_core.motion.resample import onto_whole_frames_clip
+    clip = _generated("A dog gallops forward.")
+    bl = clip.body_length()
+    locked = lock_carried(clip, clip.contacts, clip.paw_targets)
+    low = lambda c: float(c.joint_positions()[..., 2].min()) / bl  # noqa: E731
+    assert low(locked) > -0.002                                        # at 20 fps the lock keeps the floor ...
+    assert low(resample(locked, 24.0)) < -0.01                         # ... re-timed after, the paws dip
+    timed = onto_whole_frames_clip(clip, 24.0)
+    assert low(lock_carried(timed, timed.contacts, timed.paw_targets)) > -0.002

@@ -62,12 +62,48 @@ def onto_whole_frames(rotmats: np.ndarray, root: np.ndarray | None, fps: float,
     return quat_to_matrix(quats), root_new
 
 
-def resample(clip: MotionClip, fps: float) -> MotionClip:
-    """The clip at another frame rate (same duration, same first frame; metadata kept)."""
+def _carried(clip: MotionClip, frames: np.ndarray) -> dict:
+    """The contacts (nearest frame) and paw targets (linear) a clip carries, at fractional frame indices: a
+    resampled clip is the same motion, so it is foot-locked at its own rate with what the network said (locked
+    before resampling, a 20-fps gallop's swinging paws dip 3.5 % of a body length under the floor at 24 fps)."""
+    out: dict = {}
+    n = clip.num_frames
+    t = np.clip(np.asarray(frames, np.float64), 0.0, n - 1)
+    if clip.contacts is not None:
+        out["contacts"] = clip.contacts[np.minimum(np.floor(t + 0.5).astype(np.int64), n - 1)]
+    if clip.paw_targets is not None:
+        i0 = np.minimum(np.floor(t).astype(np.int64), max(n - 2, 0))
+        i1 = np.minimum(i0 + 1, n - 1)
+        w = (t - i0)[:, None, None]
+        out["paw_targets"] = (1.0 - w) * clip.paw_targets[i0] + w * clip.paw_targets[i1]
+    return out
+
+
+def _check_fps(fps: float) -> float:
     fps = float(fps)
     if not np.isfinite(fps) or fps <= 0:
         raise KirinError(f"Cannot resample a clip to {fps} fps; the frame rate must be a positive number.")
+    return fps
+
+
+def resample(clip: MotionClip, fps: float) -> MotionClip:
+    """The clip at another frame rate (same duration, same first frame; metadata, contacts and paw targets kept)."""
+    fps = _check_fps(fps)
     if abs(fps - clip.fps) < 1e-9:
         return clip.copy()
-    rot, trans = interpolate(clip, sample_times(clip.num_frames, clip.fps, fps))
-    return clip.copy(fps=fps, rotations=rot, root_translation=trans)
+    t = sample_times(clip.num_frames, clip.fps, fps)
+    rot, trans = interpolate(clip, t)
+    return clip.copy(fps=fps, rotations=rot, root_translation=trans, **_carried(clip, t))
+
+
+def onto_whole_frames_clip(clip: MotionClip, fps: float) -> MotionClip:
+    """The clip re-timed onto whole frames at ``fps`` as :func:`onto_whole_frames` does its arrays (first and last
+    frame kept, the span rounded to whole frames), with its contacts and paw targets: what a bake at the scene's rate
+    keys, so the foot lock can run on those very frames."""
+    fps = _check_fps(fps)
+    n_new = whole_frame_count(clip.num_frames, clip.fps, fps)
+    if n_new == clip.num_frames:
+        return clip.copy(fps=fps) if abs(fps - clip.fps) > 1e-9 else clip.copy()
+    t = np.linspace(0.0, clip.num_frames - 1, n_new)
+    rot, trans = interpolate(clip, t)
+    return clip.copy(fps=fps, rotations=rot, root_translation=trans, **_carried(clip, t))
