@@ -72,8 +72,9 @@ def ease_snaps(features: np.ndarray, rest_joints: np.ndarray,
     best, best_peak = f, np.inf
     for sigma in SNAP_SIGMAS:
         w = _window(snap, int(np.ceil(2 * sigma))) * (1.0 - keep)
+        body = f[:, BODY_COLUMNS]
         g = f.copy()
-        g[:, BODY_COLUMNS] += w[:, None] * (gaussian_filter1d(f[:, BODY_COLUMNS], sigma, axis=0, mode="nearest") - f[:, BODY_COLUMNS])
+        g[:, BODY_COLUMNS] = body + w[:, None] * (gaussian_filter1d(body, sigma, axis=0, mode="nearest") - body)
         a = peak(g)
         region = (w > 0)[1:-1]                                   # (accel's value i is frame i + 1's)
         p = float(a[region].max()) if region.any() and np.all(np.isfinite(a)) else np.inf

@@ -26,17 +26,24 @@ def interpolate(clip: MotionClip, frames: np.ndarray) -> tuple[np.ndarray, np.nd
     return interpolate_arrays(clip.rotations, clip.root_translation, frames)
 
 
+def _neighbours(n: int, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The frames either side of fractional frame indices (clipped to [0, n−1]) and the fraction between them."""
+    frames = np.clip(np.asarray(frames, dtype=np.float64), 0.0, n - 1)
+    i0 = np.minimum(np.floor(frames).astype(np.int64), max(n - 2, 0))
+    return i0, np.minimum(i0 + 1, n - 1), frames - i0
+
+
+def _linear(a: np.ndarray, i0: np.ndarray, i1: np.ndarray, frac: np.ndarray) -> np.ndarray:
+    w = frac.reshape((-1,) + (1,) * (a.ndim - 1))
+    return (1.0 - w) * a[i0] + w * a[i1]
+
+
 def interpolate_arrays(quats: np.ndarray, root: np.ndarray | None,
                        frames: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
     """(T, J, 4) quaternions and (T, 3) root offsets (or None) at fractional frame indices in [0, T-1]."""
-    n = len(quats)
-    frames = np.clip(np.asarray(frames, dtype=np.float64), 0.0, n - 1)
-    i0 = np.minimum(np.floor(frames).astype(np.int64), max(n - 2, 0))
-    i1 = np.minimum(i0 + 1, n - 1)
-    frac = frames - i0
+    i0, i1, frac = _neighbours(len(quats), frames)
     rot = quat_slerp(quats[i0], quats[i1], frac[:, None])
-    trans = None if root is None else (1.0 - frac)[:, None] * root[i0] + frac[:, None] * root[i1]
-    return rot, trans
+    return rot, None if root is None else _linear(np.asarray(root), i0, i1, frac)
 
 
 def whole_frame_count(num_frames: int, fps: float, new_fps: float) -> int:
@@ -67,15 +74,11 @@ def _carried(clip: MotionClip, frames: np.ndarray) -> dict:
     resampled clip is the same motion, so it is foot-locked at its own rate with what the network said (locked
     before resampling, a 20-fps gallop's swinging paws dip 3.5 % of a body length under the floor at 24 fps)."""
     out: dict = {}
-    n = clip.num_frames
-    t = np.clip(np.asarray(frames, np.float64), 0.0, n - 1)
+    i0, i1, frac = _neighbours(clip.num_frames, frames)
     if clip.contacts is not None:
-        out["contacts"] = clip.contacts[np.minimum(np.floor(t + 0.5).astype(np.int64), n - 1)]
+        out["contacts"] = clip.contacts[np.where(frac < 0.5, i0, i1)]
     if clip.paw_targets is not None:
-        i0 = np.minimum(np.floor(t).astype(np.int64), max(n - 2, 0))
-        i1 = np.minimum(i0 + 1, n - 1)
-        w = (t - i0)[:, None, None]
-        out["paw_targets"] = (1.0 - w) * clip.paw_targets[i0] + w * clip.paw_targets[i1]
+        out["paw_targets"] = _linear(clip.paw_targets, i0, i1, frac)
     return out
 
 
