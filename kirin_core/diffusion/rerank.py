@@ -26,6 +26,7 @@ from ..body.model import load_default_model
 from ..encoders.common import make_session
 from ..errors import KirinError
 from ..fileio import read_kirin_json
+from ..motion.desnap import held_frames
 from ..motion.features import FEATURE_DIM, LAYOUT, FeatureStats
 from ..motion.generated import decode_features, rest_from_features
 from ..motion.jerk import DATA_ACCEL_P99, frame_accel
@@ -144,10 +145,7 @@ def seam_frames(frames: int, known_mask: np.ndarray | None = None, tail: int = 0
     t = int(frames)
     seam = np.zeros(t, bool)
     if known_mask is not None:
-        m = np.asarray(known_mask, np.float64)
-        m = m.reshape((1,) * (2 - m.ndim) + m.shape) if m.ndim < 2 else m
-        m = np.broadcast_to(m, m.shape[:-2] + (t, m.shape[-1]))
-        mt = m.reshape(-1, t, m.shape[-1]).max(axis=(0, 2))          # (any variation's, any feature's hold)
+        mt = held_frames(known_mask, t, columns=None)                 # (any variation's, any feature's hold)
         seam |= (mt > 0.0) & (mt < 1.0)
         step = np.flatnonzero(np.diff(mt) != 0.0)
         seam[step] = seam[np.minimum(step + 1, t - 1)] = True

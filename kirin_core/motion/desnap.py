@@ -85,16 +85,19 @@ def ease_snaps(features: np.ndarray, rest_joints: np.ndarray,
     return best, best is not f
 
 
-def held_frames(known_mask: np.ndarray | None, frames: int) -> np.ndarray | None:
-    """(frames,) how much inpainting holds the body at each frame (the most over variations and the body's columns)
-    from a ``known_mask`` broadcastable to (K, frames, D) or (frames, D); None without one."""
+def held_frames(known_mask: np.ndarray | None, frames: int,
+                columns: np.ndarray | None = BODY_COLUMNS) -> np.ndarray | None:
+    """(frames,) how much inpainting holds each frame — the most over variations and ``columns`` (default the
+    body's; None: every feature) — from a ``known_mask`` broadcastable to (K, frames, D) or (frames, D); None
+    without one."""
     if known_mask is None:
         return None
     m = np.asarray(known_mask, np.float64)
     m = m.reshape((1,) * (2 - m.ndim) + m.shape) if m.ndim < 2 else m
     m = np.broadcast_to(m, m.shape[:-2] + (int(frames), m.shape[-1]))
-    body = m[..., BODY_COLUMNS] if m.shape[-1] == FEATURE_DIM else m
-    return body.reshape(-1, int(frames), body.shape[-1]).max(axis=(0, 2))
+    if columns is not None and m.shape[-1] == FEATURE_DIM:
+        m = m[..., columns]
+    return m.reshape(-1, int(frames), m.shape[-1]).max(axis=(0, 2))
 
 
 def ease_draws(features: np.ndarray, known_mask: np.ndarray | None = None) -> np.ndarray:
