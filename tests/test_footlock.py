@@ -376,3 +376,29 @@ def test_goals_out_of_reach_give_a_smooth_leg_not_a_flicker(walk):
     assert turn(out[:, legs]).max() <= turn(rot[:, legs]).max() + 15.0
     reached = forward_kinematics(out, rest, trans)[1][:, list(FOOT_IDS)]
     assert (np.linalg.norm(reached - goal, axis=-1) < np.linalg.norm(pos[:, list(FOOT_IDS)] - goal, axis=-1)).mean() > 0.9
+
+
+def test_a_swinging_paw_clears_the_floor_between_frames_too(monkeypatch):
+    """Played back (slerped between its 20-fps frames), a generated gallop locked on its frames swept its swinging
+    paws 3.9 % of a body length under the floor between them; the lock now lifts them at the frames either side
+    until the arc clears (a stance between two planted frames is left as it is: a planted paw cannot rise)."""
+    from pathlib import Path
+    if not (Path(__file__).resolve().parents[1] / "models" / "kirin_denoiser.onnx").exists():
+        pytest.skip("the shipped denoiser is not in models/")
+    import kirin_core.motion.footlock as FL
+    from kirin_core.diffusion.generate import Generator
+    from kirin_core.pipeline import generate_clips
+    clip = generate_clips(Generator(threads=1), "A dog gallops forward.", None, 4.0, seed=0, say=lambda m: None,
+                          lock=False)[0][0]
+    bl = clip.body_length()
+    ground = clip.rest_joints[list(FL.FOOT_IDS), 2]
+    swing = ~(clip.contacts[:-1] & clip.contacts[1:])
+
+    def swing_dip() -> float:
+        locked = FL.lock_carried(clip, clip.contacts, clip.paw_targets)
+        lows = FL.between_frame_lows(locked.rotation_matrices(), locked.rest_joints, locked.root_translation)
+        assert locked.joint_positions()[:, list(FL.FOOT_IDS), 2].min() > ground.min() - 0.002 * bl   # on the frames
+        return float((ground[None] - lows)[swing].max()) / bl
+    assert swing_dip() < 0.01
+    monkeypatch.setattr(FL, "BETWEEN_PASSES", 0)
+    assert swing_dip() > 0.02                                  # (without the passes)

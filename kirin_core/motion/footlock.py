@@ -299,6 +299,49 @@ REACH = 0.3               # body lengths a planted paw may be carried before it 
 CARRIED_OFFSETS = {"min_run": 1, "ease": True}
 
 
+BETWEEN = (0.2, 0.4, 0.5, 0.6, 0.8)    # where between two frames a paw's played-back height is read
+BETWEEN_PASSES = 3
+
+
+def between_frame_lows(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray) -> np.ndarray:
+    """(T − 1, 4) each paw's lowest height between frames t and t + 1 as the motion plays back (local rotations
+    slerped, the root linear: :func:`kirin_core.motion.resample.interpolate_arrays`)."""
+    from ..body.rotations import matrix_to_quat, quat_to_matrix
+    from .resample import interpolate_arrays
+    quats = matrix_to_quat(rot)
+    steps = np.arange(len(rot) - 1, dtype=np.float64)
+    lows = np.full((len(steps), 4), np.inf)
+    for u in BETWEEN:
+        q, tr = interpolate_arrays(quats, trans, steps + u)
+        lows = np.minimum(lows, forward_kinematics(quat_to_matrix(q), rest, tr)[1][:, list(FOOT_IDS), 2])
+    return lows
+
+
+def _clear_between_frames(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray, ground: np.ndarray,
+                          planted: np.ndarray, iters: int, damping: float, tolerance: float) -> np.ndarray:
+    """Local rotations whose swinging paws clear the floor between frames as well as on them: where a paw's arc
+    between two frames dips under its ground, its goal at each of those frames that is not planted is raised by the
+    dip (twice it beside a plant, which cannot rise) and the legs solved again, a few passes. Why: a 20-fps generated
+    gallop, locked on its frames, dipped 3–5 % of a body length under the floor between them (read at 100 fps)."""
+    if len(rot) < 2:
+        return rot
+    free = ~np.asarray(planted, bool)
+    for _ in range(BETWEEN_PASSES):
+        dip = np.maximum(ground[None, :] - between_frame_lows(rot, rest, trans), 0.0)          # (T − 1, 4)
+        if dip.max() <= tolerance:
+            break
+        both = free[:-1] & free[1:]
+        lift = np.zeros(free.shape)
+        lift[:-1] = np.maximum(lift[:-1], np.where(both, dip, 2.0 * dip) * free[:-1])
+        lift[1:] = np.maximum(lift[1:], np.where(both, dip, 2.0 * dip) * free[1:])
+        if not lift.any():
+            break
+        paws = forward_kinematics(rot, rest, trans)[1][:, list(FOOT_IDS)]
+        paws[..., 2] += lift
+        rot = _solve_legs(rot, rest, trans, paws, iters=iters, damping=damping)
+    return rot
+
+
 def lock_carried(clip: MotionClip, contacts: np.ndarray, paw_targets: np.ndarray | None = None) -> MotionClip:
     """:func:`lock_feet` of a motion whose contacts were said, not measured (a generated one): with
     :data:`CARRIED_OFFSETS`, swings clearing the floor, and a paw dragged along the floor unplanted stepped."""
@@ -387,6 +430,10 @@ def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int =
     if (paws[..., 2] < ground - 1e-4).any() or (upper < -1e-4 * bl).any():
         paws[..., 2] = np.maximum(paws[..., 2], ground)
         rot = _solve_legs(rot, rest, trans, paws, iters=iters, damping=0.05 * bl)
+    # 2c. between the frames: played back (slerped), a fast swing sweeps its paw on an arc below the line between two
+    #     frames' paws; a swinging paw whose arc dips under the floor is lifted at the frames on either side
+    if clearance > 0:
+        rot = _clear_between_frames(rot, rest, trans, ground, planted, iters, 0.05 * bl, 1e-3 * bl)
     # 3. the tail above the floor
     rot = _tail_above_floor(rot, rest, trans)
     return MotionClip.from_matrices(clip.fps, rot, trans, rest, beta=clip.beta, captions=clip.captions,
@@ -394,7 +441,7 @@ def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int =
                                     name=clip.name)
 
 
-__all__ = ["BODY_IDS", "CARRIED_OFFSETS", "LEG_CHAINS", "REACH", "SLIDE_LOW", "SWING_CLEARANCE", "TAIL_IDS",
-           "body_floor_lift", "lock_carried",
+__all__ = ["BETWEEN", "BETWEEN_PASSES", "BODY_IDS", "CARRIED_OFFSETS", "LEG_CHAINS", "REACH", "SLIDE_LOW",
+           "SWING_CLEARANCE", "TAIL_IDS", "between_frame_lows", "body_floor_lift", "lock_carried",
            "lock_feet", "lock_offsets", "slide_plants",
            "swing_floor"]
