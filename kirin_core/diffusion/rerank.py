@@ -132,9 +132,11 @@ JERK_LIMIT = 1.5
 
 
 # Frames where a draw meets motion it did not make (a sequence's join, an in-between's end poses, a re-done range's
-# edges: :func:`seam_frames`) are held to the data's own 99th percentile: at one join of `kirin bench direct` the
-# draw kept by the words alone peaked at 1.01× there, inside the whole-draw guard.
-SEAM_LIMIT = 1.0
+# edges: :func:`seam_frames`) are held under the data's own 99th percentile: at one join of `kirin bench direct` the
+# draw kept by the words alone peaked at 1.01× there, inside the whole-draw guard. 5 % under it, because a seam is
+# measured before the windows after it, which still change the skeleton the whole sequence is decoded on (seed 3 of
+# the bench: 1.00× when its window was chosen, 1.003× in the sequence as written).
+SEAM_LIMIT = 0.95
 SEAM_REACH = 2            # frames either side of a seam whose acceleration it moves (a second difference)
 
 
