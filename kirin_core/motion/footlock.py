@@ -18,11 +18,12 @@ import numpy as np
 
 from ..body.kinematics import forward_kinematics
 from ..body.legs import LEG_CHAIN_INDEX, PAWS, chain_lengths
-from ..body.rotations import axis_angle_to_matrix, rotation_between
+from ..body.rotations import axis_angle_to_matrix, matrix_to_quat, quat_to_matrix, rotation_between
 from ..body.skeleton import JOINT_NAMES, PARENTS
 from ..errors import KirinError
 from .clip import MotionClip
 from .features import contact_runs, foot_contacts
+from .resample import interpolate_arrays
 
 FOOT_IDS: tuple[int, ...] = tuple(int(j) for j in PAWS)
 
@@ -306,8 +307,6 @@ BETWEEN_PASSES = 3
 def between_frame_lows(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray) -> np.ndarray:
     """(T − 1, 4) each paw's lowest height between frames t and t + 1 as the motion plays back (local rotations
     slerped, the root linear: :func:`kirin_core.motion.resample.interpolate_arrays`)."""
-    from ..body.rotations import matrix_to_quat, quat_to_matrix
-    from .resample import interpolate_arrays
     quats = matrix_to_quat(rot)
     steps = np.arange(len(rot) - 1, dtype=np.float64)
     lows = np.full((len(steps), 4), np.inf)
