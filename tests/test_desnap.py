@@ -49,8 +49,9 @@ def snapped():
 def test_a_snap_is_eased_to_the_same_pose(snapped):
     stand, f = snapped
     assert _peak(f) > 1.5 * SNAP_LIMIT
-    g, eased = ease_snaps(f, _rest(f))
+    g, eased, peak = ease_snaps(f, _rest(f))
     assert eased and _peak(g) <= SNAP_TARGET + 0.05, _peak(g)
+    assert peak == pytest.approx(_peak(g))                         # the peak it hands the jerk guard
     near = np.flatnonzero(np.any(np.abs(g - f) > 1e-12, axis=1))
     assert near.min() >= 15 and near.max() <= 45                    # only the frames around the snap move ...
     np.testing.assert_array_equal(g[:, ~np.isin(np.arange(f.shape[1]), BODY_COLUMNS)],
@@ -60,12 +61,12 @@ def test_a_snap_is_eased_to_the_same_pose(snapped):
 
 def test_motion_without_snaps_and_held_frames_are_kept(snapped):
     trot = _synth([("trot", 3.0)])
-    g, eased = ease_snaps(trot, _rest(trot))
+    g, eased, _ = ease_snaps(trot, _rest(trot))
     assert not eased and g is not None and np.array_equal(g, trot)
     stand, f = snapped
     held = np.zeros(len(f))
     held[25:35] = 1.0                                               # a join held across the snap
-    g, _ = ease_snaps(f, _rest(f), held)
+    g, _, _ = ease_snaps(f, _rest(f), held)
     np.testing.assert_array_equal(g[25:35], f[25:35])
     assert held_frames(None, 10) is None
     mask = np.zeros((60, 425))
@@ -85,7 +86,9 @@ def test_the_shipped_networks_head_snaps_are_eased():
     gen = Generator(threads=1)
     cond = gen.conditions("a wolf surveys the area, head swivelling", None, lambda m: None)
     raw = gen.denoiser.sample(cond, 100, seed=0, variations=2, candidates=4)
-    eased = ease_draws(raw)
+    eased, peaks = ease_draws(raw)
+    # (measured on the drawn skeleton; the eased draw implies one a fraction of a percent apart)
+    np.testing.assert_allclose(peaks, peak_jerk(eased), rtol=0.01)
     assert peak_jerk(raw).max() > 3.0 and peak_jerk(eased).max() <= SNAP_TARGET, peak_jerk(eased)
     picked = gen.features(cond, 5.0, seed=0, variations=2, candidates=4)
     assert all(any(np.array_equal(p, e) for e in eased) for p in picked)

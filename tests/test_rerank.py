@@ -183,7 +183,7 @@ def test_a_draw_that_jerks_at_a_seam_is_passed_over():
     snap inside the join loses to a calm one though it scores higher, the same snap away from every seam does not
     count there, and a path's hold (the same at every frame) has no seam."""
     from kirin_core.diffusion.direct import join_mask
-    from kirin_core.diffusion.rerank import SEAM_LIMIT, choose, peak_jerk, seam_frames
+    from kirin_core.diffusion.rerank import SEAM_LIMIT, choose, peak_jerk, seam_frames, seam_jerk
     from kirin_core.motion.features import SLICES
     mask = join_mask(60, 20)
     seams = seam_frames(60, mask, tail=20)
@@ -198,7 +198,8 @@ def test_a_draw_that_jerks_at_a_seam_is_passed_over():
         g[frame, rot] = 0.7 * g[frame, rot] + 0.3 * sit
         return g
     at_seam, in_middle = snap(15), snap(30)
-    whole, near = peak_jerk(np.stack([trot, at_seam, in_middle]), seams)
+    draws = np.stack([trot, at_seam, in_middle])
+    whole, near = peak_jerk(draws), seam_jerk(draws, seams)
     assert near[0] <= SEAM_LIMIT < near[1] and near[2] == pytest.approx(near[0], rel=1e-6), (whole, near)
     assert choose(np.array([0.2, 0.9]), 1, 2, whole[:2], near[:2])[0] == 0      # the snap at the join loses
     assert choose(np.array([0.2, 0.9]), 1, 2, whole[[0, 2]], near[[0, 2]])[0] == 1   # elsewhere the words rank
@@ -207,8 +208,8 @@ def test_a_draw_that_jerks_at_a_seam_is_passed_over():
     # ends in jumps at the seam, which the draw alone cannot show
     lie = _synth([("lie_down", 3.0)])[-30:]
     head = np.arange(30) < 3                                                  # the seam: its first frames
-    alone = peak_jerk(lie[None], head)[1][0]
-    behind = peak_jerk(lie[None], head, trot[None, :30])[1][0]
+    alone = seam_jerk(lie[None], head)[0]
+    behind = seam_jerk(lie[None], head, trot[None, :30])[0]
     assert alone <= SEAM_LIMIT < behind, (alone, behind)
 
 

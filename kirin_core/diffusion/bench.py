@@ -5,9 +5,9 @@ One "generation" = a 4-second motion: tokenise and encode the prompt, encode the
 :mod:`kirin_core.diffusion.rerank`, against one draw as a ratio), score the candidates, decode to a clip.
 Reported: its median over ``--repeats`` runs, and the same sampling with the torch denoiser (the weights of
 ``--checkpoint`` when given, else a torch model of the same architecture with random weights: speed depends on the
-architecture only) and with 1000-step DDPM through ONNX, as ratios. torch is imported only for that comparison. A jump prompt is timed too: its
-variations that draw a jump add one denoiser row each on the noisier steps (the sampler's flight guidance), the
-slowest prompts there are.
+architecture only) and with 1000-step DDPM through ONNX, as ratios. torch is imported only for that comparison. A
+jump prompt is timed too: its variations that draw a jump add one denoiser row each on the noisier steps (the
+sampler's flight guidance), the slowest prompts there are.
 """
 from __future__ import annotations
 

@@ -21,7 +21,7 @@ from ..motion.desnap import ease_draws
 from ..motion.generated import FPS, generated_clip
 from .conditions import encoder_tag, get_encoders, stack_text
 from .onnx_model import OnnxDenoiser, load_model
-from .rerank import candidate_count, choose, load_scorer, peak_jerk, seam_frames
+from .rerank import candidate_count, choose, load_scorer, seam_frames, seam_jerk
 from .sampler import Conditions, pooled_text
 
 
@@ -91,16 +91,15 @@ class Generator:
                                  method=method, flight_guidance=flight_guidance, progress=progress, known=known,
                                  known_mask=known_mask, project=project, free_priors=free_priors,
                                  rate_seed=rate_seed, candidates=n)
-        f = ease_draws(f, known_mask)
+        f, jerk = ease_draws(f, known_mask)
         if n == 1:
             return f
         seams = seam_frames(frames, known_mask, tail=seam_tail)
+        at_seams = None
         if seams.any():
             before = None if seam_before is None else np.repeat(np.asarray(seam_before, np.float64), n, 0)
-            jerk, seam_jerk = peak_jerk(f, seams, before)
-        else:
-            jerk, seam_jerk = peak_jerk(f), None
-        return f[choose(self.scorer.score(f, pooled_text(cond)), variations, n, jerk, seam_jerk)]
+            at_seams = seam_jerk(f, seams, before)
+        return f[choose(self.scorer.score(f, pooled_text(cond)), variations, n, jerk, at_seams)]
 
     def clips(self, features: np.ndarray, skeleton: str | np.ndarray | None = "generated",
               prompt: str = "", lock: bool = True,

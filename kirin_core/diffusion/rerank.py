@@ -22,14 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..body.model import load_default_model
 from ..encoders.common import make_session
 from ..errors import KirinError
 from ..fileio import read_kirin_json
 from ..motion.desnap import held_frames
 from ..motion.features import FEATURE_DIM, LAYOUT, FeatureStats
-from ..motion.generated import decode_features, rest_from_features
-from ..motion.jerk import DATA_ACCEL_P99, frame_accel
+from ..motion.jerk import draw_accel
 from ..request import check_candidates
 from .sampler import Conditions, pooled_text
 
@@ -160,37 +158,39 @@ def seam_frames(frames: int, known_mask: np.ndarray | None = None, tail: int = 0
     return out if at.size else seam
 
 
-def peak_jerk(features: np.ndarray, seams: np.ndarray | None = None,
-              before: np.ndarray | None = None) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+def peak_jerk(features: np.ndarray) -> np.ndarray:
     """(R,) each (T, D) denormalised draw's peak frame acceleration over the data's 99th percentile, decoded on the
-    skeleton it implies (:func:`kirin_core.motion.jerk.frame_accel`); with ``seams`` ((T,) bool,
-    :func:`seam_frames`) also (R,) the peak over those frames alone (0 where there are none), measured with the
-    frames ``before`` ((R, B, D): what a sequence already holds ahead of the draw) in front of each draw and the
-    whole decoded once, as the sequence will be (its skeleton is the whole's)."""
-    template = load_default_model().rest_joints(None)
-    whole, near = [], []
+    skeleton it implies (:func:`kirin_core.motion.jerk.draw_accel`; inf where it does not decode to finite
+    positions). (The generator reads the same figure from :func:`kirin_core.motion.desnap.ease_draws`.)"""
+    out = []
+    for f in np.asarray(features, np.float64):
+        a = draw_accel(f)
+        out.append(float(np.max(a)) if np.all(np.isfinite(a)) else np.inf)
+    return np.array(out)
+
+
+def seam_jerk(features: np.ndarray, seams: np.ndarray, before: np.ndarray | None = None) -> np.ndarray:
+    """(R,) each (T, D) draw's peak frame acceleration over the data's 99th percentile on the ``seams`` frames
+    ((T,) bool, :func:`seam_frames`; 0 where there are none), measured with the frames ``before`` ((R, B, D): what a
+    sequence already holds ahead of the draw) in front of it and the whole decoded once, as the sequence will be (on
+    the skeleton the whole implies)."""
+    out = []
     for r, f in enumerate(np.asarray(features, np.float64)):
-        a = frame_accel(decode_features(f, rest_from_features(f, template))) if len(f) > 2 else np.zeros(1)
-        bad = not np.all(np.isfinite(a))
-        whole.append(np.inf if bad else float(np.max(a)) / DATA_ACCEL_P99)
-        if seams is None:
-            continue
         lead = 0 if before is None else len(before[r])
-        g = f if before is None else np.concatenate([np.asarray(before[r], np.float64), f], 0)
-        if lead:
-            a = frame_accel(decode_features(g, rest_from_features(g, template)))
-        mask = np.r_[np.zeros(lead, bool), np.asarray(seams, bool)][1:-1]     # frame_accel's value i is frame i + 1's
+        g = f if not lead else np.concatenate([np.asarray(before[r], np.float64), f], 0)
+        a = draw_accel(g)
+        mask = np.r_[np.zeros(lead, bool), np.asarray(seams, bool)][1:-1]     # draw_accel's value i is frame i + 1's
         pick = a[mask] if len(a) == len(mask) else a[:0]
-        near.append(np.inf if bad or not np.all(np.isfinite(a)) else
-                    (float(np.max(pick)) / DATA_ACCEL_P99 if pick.size else 0.0))
-    return np.array(whole) if seams is None else (np.array(whole), np.array(near))
+        out.append(np.inf if not np.all(np.isfinite(a)) else float(np.max(pick)) if pick.size else 0.0)
+    return np.array(out)
 
 
 def choose(scores: np.ndarray, variations: int, candidates: int, jerk: np.ndarray | None = None,
            seam_jerk: np.ndarray | None = None) -> np.ndarray:
     """(K,) row index of each variation's best candidate among rows k·N … k·N + N − 1 of (K·N,) scores; with ``jerk``
     (:func:`peak_jerk`) among the candidates under :data:`JERK_LIMIT` (all jerk: the least jerky), and with
-    ``seam_jerk`` among those also under :data:`SEAM_LIMIT` at their seams (none: the one calmest there)."""
+    ``seam_jerk`` (:func:`seam_jerk`) among those also under :data:`SEAM_LIMIT` at their seams (none: the one
+    calmest there)."""
     s = np.asarray(scores, np.float64).reshape(int(variations), int(candidates))
     s = np.where(np.isfinite(s), s, -np.inf)
     if jerk is not None:
@@ -211,4 +211,4 @@ def choose(scores: np.ndarray, variations: int, candidates: int, jerk: np.ndarra
 
 __all__ = ["DEFAULT_CANDIDATES", "JERK_LIMIT", "MAX_ROWS", "PromptScorer", "SCORER_FORMAT", "SCORER_FRAMES",
            "SCORER_INPUTS", "SCORER_OUTPUT", "SCORER_VERSION", "SEAM_LIMIT", "SEAM_REACH", "candidate_count", "choose",
-           "default_scorer_path", "load_scorer", "peak_jerk", "seam_frames"]
+           "default_scorer_path", "load_scorer", "peak_jerk", "seam_frames", "seam_jerk"]

@@ -17,8 +17,8 @@ from scipy.ndimage import gaussian_filter1d
 
 from ..body.model import load_default_model
 from .features import FEATURE_DIM, SLICES
-from .generated import decode_features, rest_from_features
-from .jerk import DATA_ACCEL_P99, frame_accel
+from .generated import rest_from_features
+from .jerk import draw_accel
 
 # A frame whose peak joint acceleration is over this × the data's 99th percentile is a snap (shakes and jumps in our
 # data peak at 1.0–1.7×, gallops 0.6–1.2×: the best-of-N guard's level, kirin_core.diffusion.rerank.JERK_LIMIT) ...
@@ -54,35 +54,33 @@ def _window(snap: np.ndarray, reach: int) -> np.ndarray:
 
 
 def ease_snaps(features: np.ndarray, rest_joints: np.ndarray,
-               held: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
-    """One (T, D) denormalised draw with its snaps eased, and whether any were. Measured decoded on ``rest_joints``
-    (the skeleton the draw implies, :func:`kirin_core.motion.generated.rest_from_features`); ``held`` ((T,) weights
-    in [0, 1], None: none) keeps inpainted frames as they are."""
+               held: np.ndarray | None = None) -> tuple[np.ndarray, bool, float]:
+    """One (T, D) denormalised draw with its snaps eased, whether any were, and the returned draw's peak frame
+    acceleration over the data's 99th percentile (inf where it does not decode to finite positions). Measured
+    decoded on ``rest_joints`` (the skeleton the draw implies, :func:`kirin_core.motion.generated.rest_from_features`);
+    ``held`` ((T,) weights in [0, 1], None: none) keeps inpainted frames as they are."""
     f = np.asarray(features, np.float64)
-    if f.ndim != 2 or len(f) < 5:
-        return f, False
-
-    def peak(g: np.ndarray) -> np.ndarray:
-        return frame_accel(decode_features(g, rest_joints)) / DATA_ACCEL_P99
-    accel = peak(f)
-    if not np.all(np.isfinite(accel)) or accel.max() <= SNAP_LIMIT:
-        return f, False
+    accel = draw_accel(f, rest_joints)
+    if not np.all(np.isfinite(accel)):
+        return f, False, np.inf
+    if f.ndim != 2 or len(f) < 5 or accel.max() <= SNAP_LIMIT:
+        return f, False, float(accel.max())
     snap = snap_frames(accel, len(f))
     keep = np.zeros(len(f)) if held is None else np.clip(np.asarray(held, np.float64).reshape(-1)[:len(f)], 0, 1)
-    best, best_peak = f, np.inf
+    best, best_peak, best_whole = f, np.inf, float(accel.max())
     for sigma in SNAP_SIGMAS:
         w = _window(snap, int(np.ceil(2 * sigma))) * (1.0 - keep)
         body = f[:, BODY_COLUMNS]
         g = f.copy()
         g[:, BODY_COLUMNS] = body + w[:, None] * (gaussian_filter1d(body, sigma, axis=0, mode="nearest") - body)
-        a = peak(g)
+        a = draw_accel(g, rest_joints)
         region = (w > 0)[1:-1]                                   # (accel's value i is frame i + 1's)
         p = float(a[region].max()) if region.any() and np.all(np.isfinite(a)) else np.inf
         if p < best_peak:
-            best, best_peak = g, p
+            best, best_peak, best_whole = g, p, float(a.max())
         if p <= SNAP_TARGET:
             break
-    return best, best is not f
+    return best, best is not f, best_whole
 
 
 def held_frames(known_mask: np.ndarray | None, frames: int,
@@ -100,13 +98,15 @@ def held_frames(known_mask: np.ndarray | None, frames: int,
     return m.reshape(-1, int(frames), m.shape[-1]).max(axis=(0, 2))
 
 
-def ease_draws(features: np.ndarray, known_mask: np.ndarray | None = None) -> np.ndarray:
-    """(R, T, D) draws with their snaps eased (:func:`ease_snaps`), each measured on the skeleton it implies; the
-    frames where ``known_mask`` holds the body are kept."""
+def ease_draws(features: np.ndarray, known_mask: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(R, T, D) draws with their snaps eased (:func:`ease_snaps`), each measured on the skeleton it implies (the
+    frames where ``known_mask`` holds the body kept), and (R,) each eased draw's peak frame acceleration over the
+    data's 99th percentile — what best of N's jerk guard reads (one decoding for both)."""
     f = np.asarray(features, np.float64)
     template = load_default_model().rest_joints(None)
     held = held_frames(known_mask, f.shape[1])
-    return np.stack([ease_snaps(g, rest_from_features(g, template), held)[0] for g in f])
+    out = [ease_snaps(g, rest_from_features(g, template), held) for g in f]
+    return np.stack([o[0] for o in out]), np.array([o[2] for o in out])
 
 
 __all__ = ["BODY_BLOCKS", "BODY_COLUMNS", "SNAP_LIMIT", "SNAP_SIGMAS", "SNAP_TARGET", "ease_draws", "ease_snaps",

@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..body.model import load_default_model
 from .clip import MotionClip
+from .generated import decode_features, rest_from_features
 
 # The 99th percentile of frame_accel over the first 24 clips `kirin data build` synthesises for seed 0, in body
 # lengths per second squared: `kirin_core.diffusion.bench_direct.data_accel_p99()` (134.7 when this was written;
@@ -21,4 +23,16 @@ def frame_accel(clip: MotionClip) -> np.ndarray:
     return a / clip.body_length()
 
 
-__all__ = ["DATA_ACCEL_P99", "frame_accel"]
+def draw_accel(features: np.ndarray, rest_joints: np.ndarray | None = None) -> np.ndarray:
+    """(T − 2,) a (T, D) denormalised draw's :func:`frame_accel` over :data:`DATA_ACCEL_P99`, decoded on
+    ``rest_joints`` (default: the skeleton the draw implies, :func:`kirin_core.motion.generated.rest_from_features`);
+    a draw of fewer than 3 frames gives (1,) zeros."""
+    f = np.asarray(features, np.float64)
+    if len(f) < 3:
+        return np.zeros(1)
+    if rest_joints is None:
+        rest_joints = rest_from_features(f, load_default_model().rest_joints(None))
+    return frame_accel(decode_features(f, rest_joints)) / DATA_ACCEL_P99
+
+
+__all__ = ["DATA_ACCEL_P99", "draw_accel", "frame_accel"]

@@ -61,12 +61,18 @@ def onto_whole_frames(rotmats: np.ndarray, root: np.ndarray | None, fps: float,
     ``new_fps`` (:func:`whole_frame_count` frames, first and last kept; slerp / linear). Why: keys on fractional
     scene frames make exporters disagree — glTF samples T keys, FBX bakes every whole frame (89 vs 90)."""
     rotmats = np.asarray(rotmats, dtype=np.float64)
-    n_new = whole_frame_count(len(rotmats), fps, new_fps)
-    if n_new == len(rotmats):
+    pos = whole_frame_times(len(rotmats), fps, new_fps)
+    if pos is None:
         return rotmats, root
-    pos = np.linspace(0.0, len(rotmats) - 1, n_new)
     quats, root_new = interpolate_arrays(matrix_to_quat(rotmats), None if root is None else np.asarray(root), pos)
     return quat_to_matrix(quats), root_new
+
+
+def whole_frame_times(num_frames: int, fps: float, new_fps: float) -> np.ndarray | None:
+    """Source-frame coordinates of a re-timing onto whole frames at ``new_fps`` (:func:`whole_frame_count` frames,
+    first and last kept), or None where the frame count stays (the frames are kept as they are)."""
+    n_new = whole_frame_count(num_frames, fps, new_fps)
+    return None if n_new == num_frames else np.linspace(0.0, num_frames - 1, n_new)
 
 
 def _carried(clip: MotionClip, frames: np.ndarray) -> dict:
@@ -104,9 +110,8 @@ def onto_whole_frames_clip(clip: MotionClip, fps: float) -> MotionClip:
     frame kept, the span rounded to whole frames), with its contacts and paw targets: what a bake at the scene's rate
     keys, so the foot lock can run on those very frames."""
     fps = _check_fps(fps)
-    n_new = whole_frame_count(clip.num_frames, clip.fps, fps)
-    if n_new == clip.num_frames:
-        return clip.copy(fps=fps) if abs(fps - clip.fps) > 1e-9 else clip.copy()
-    t = np.linspace(0.0, clip.num_frames - 1, n_new)
+    t = whole_frame_times(clip.num_frames, clip.fps, fps)
+    if t is None:
+        return clip.copy(fps=fps)
     rot, trans = interpolate(clip, t)
     return clip.copy(fps=fps, rotations=rot, root_translation=trans, **_carried(clip, t))
