@@ -11,7 +11,7 @@ from kirin_core.data.synth import Segment, synthesize
 from kirin_core.errors import KirinError
 from kirin_core.motion.clip import MotionClip
 from kirin_core.motion.features import FOOT_INDICES, foot_contacts
-from kirin_core.motion.footlock import LEG_CHAINS, lock_feet
+from kirin_core.motion.footlock import FOOT_IDS, LEG_CHAINS, lock_feet
 
 
 @pytest.fixture(scope="module")
@@ -52,10 +52,22 @@ def test_lock_feet_stops_sliding_and_sinking(walk):
         if p >= 0:
             np.testing.assert_allclose(np.linalg.norm(pos[:, j] - pos[:, p], axis=-1),
                                        np.linalg.norm(walk.rest_joints[j] - walk.rest_joints[p]), atol=1e-9)
-    # only the legs and the root height change
-    legs = {k for chain in LEG_CHAINS for k in chain}
+    # only the legs (their paws levelled where planted) and the root height change
+    legs = {k for chain in LEG_CHAINS for k in chain} | set(FOOT_IDS)
     others = [j for j in range(35) if j not in legs]
     np.testing.assert_allclose(fixed.rotations[:, others], bad.rotations[:, others], atol=1e-9)
+    # planted paws lie level (the jittered legs tilted them); swinging ones keep their own (local) rotation
+    g_bad, g_fixed = bad.global_transforms()[0], fixed.global_transforms()[0]
+    tilt = lambda g: np.degrees(np.arccos(np.clip(g[:, list(FOOT_IDS), 2, 2], -1, 1)))  # noqa: E731
+    planted = contacts > 0.5
+    assert tilt(g_bad)[planted].max() > 3.0 and tilt(g_fixed)[planted].max() < 0.1
+    swinging = np.zeros_like(planted)
+    for k in range(4):                              # frames more than the blend away from any plant
+        near = np.convolve(planted[:, k].astype(float), np.ones(9), mode="same") > 0
+        swinging[:, k] = ~near
+    paws = list(FOOT_IDS)
+    assert swinging.any() and np.allclose(fixed.rotations[:, paws][swinging], bad.rotations[:, paws][swinging],
+                                          atol=1e-9)
 
 
 def test_lock_feet_leaves_a_clean_walk_nearly_alone(walk):
