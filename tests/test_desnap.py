@@ -89,6 +89,9 @@ def test_the_shipped_networks_head_snaps_are_eased():
     eased, peaks = ease_draws(raw)
     # (measured on the drawn skeleton; the eased draw implies one a fraction of a percent apart)
     np.testing.assert_allclose(peaks, peak_jerk(eased), rtol=0.01)
-    assert peak_jerk(raw).max() > 3.0 and peak_jerk(eased).max() <= SNAP_TARGET, peak_jerk(eased)
+    before, after = peak_jerk(raw), peak_jerk(eased)
+    snapped = before > SNAP_LIMIT                      # draws under the limit are left as drawn
+    assert before.max() > 3.0 and after[snapped].max() <= SNAP_TARGET, after
+    assert np.array_equal(eased[~snapped], raw[~snapped])
     picked = gen.features(cond, 5.0, seed=0, variations=2, candidates=4)
     assert all(any(np.array_equal(p, e) for e in eased) for p in picked)

@@ -126,9 +126,10 @@ def test_a_resampled_clip_carries_its_contacts_and_paw_targets():
 
 
 def test_a_gallop_locked_at_the_scene_rate_keeps_its_paws_out_of_the_floor():
-    """Locked at 20 fps and re-timed after, a gallop's swinging paws dip into the floor on the frames between
-    (slerped rotations swing the paw on an arc); re-timed first and locked on the frames that are keyed, they do not
-    (what ``bake_take`` does)."""
+    """Re-timed first and locked on the frames that are keyed (what ``bake_take`` does), a gallop's paws keep the
+    floor at 24 fps. Locked at 20 fps and re-timed after, slerped rotations swing a paw on an arc below the line
+    between two frames; the lock's between-frame clearance (``footlock.BETWEEN``) keeps that dip within 1 % of a
+    body length (before it, 3.5 %)."""
     from kirin_core.motion.footlock import lock_carried
     from kirin_core.motion.resample import onto_whole_frames_clip
     clip = _generated("A dog gallops forward.")
@@ -136,6 +137,6 @@ def test_a_gallop_locked_at_the_scene_rate_keeps_its_paws_out_of_the_floor():
     locked = lock_carried(clip, clip.contacts, clip.paw_targets)
     low = lambda c: float(c.joint_positions()[..., 2].min()) / bl  # noqa: E731
     assert low(locked) > -0.002                                        # at 20 fps the lock keeps the floor ...
-    assert low(resample(locked, 24.0)) < -0.01                         # ... re-timed after, the paws dip
+    assert low(resample(locked, 24.0)) > -0.01                         # ... re-timed after, within 1 %
     timed = onto_whole_frames_clip(clip, 24.0)
     assert low(lock_carried(timed, timed.contacts, timed.paw_targets)) > -0.002
