@@ -41,6 +41,8 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
                              "export a denoiser checkpoint as a one-step ONNX graph + config json (torch)"),
     ("export", "scorer"): ("kirin_core.diffusion.export_scorer", "cli_export",
                            "train the prompt scorer that picks the best of N candidates, write ONNX + json (torch)"),
+    ("export", "gait-prior"): ("kirin_core.diffusion.export_gait_prior", "cli_export",
+                               "fit which gait a prompt names (its legs' footfall pattern) on a dataset's captions"),
     ("generate",): ("kirin_core.pipeline", "cli_generate",
                     "prompt (+ image) → motion clip .npz/.bvh through the ONNX run-time path"),
     ("direct",): ("kirin_core.diffusion.direct", "cli_direct",
@@ -187,6 +189,10 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
                            (("--evaluator",), dict(default=None, help="export this trained evaluator .pt instead")),
                            (("--out",), dict(default="models/kirin_scorer.onnx")),
                            (("--overwrite",), dict(action="store_true"))],
+    ("export", "gait-prior"): [(("--dataset",), dict(required=True,
+                                                      help="a `kirin data build` folder (its train split)")),
+                               (("--out",), dict(default=None, help="default models/kirin_gait_prior.json")),
+                               (("--overwrite",), dict(action="store_true"))],
     ("direct",): [(("spec",), dict(help='JSON: {"segments": [{"prompt", "seconds"}…]} | {"path": [[x, y(, t)]…], '
                                         '"prompt", "seconds"} | {"inbetween": {"from", "to"}, …} | '
                                         '{"redo": {"clip", "from", "to"}, "prompt"}')),

@@ -67,12 +67,17 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=2)
     ap.add_argument("--candidates", type=int, default=None,
                     help="draws per sample, the best kept (default: kirin generate's; 1 = the first draw)")
+    ap.add_argument("--gait-prior", default=None,
+                    help="gait prior .json (default: the shipped one); 'none': the legs as the network drew them")
+    ap.add_argument("--gaits-only", action="store_true", help="judge the gait clips only")
     a = ap.parse_args()
     ds = Path(a.dataset)
     items = [e for e in map(json.loads, (ds / "index.jsonl").read_text().splitlines())
              if e["split"] == "test" and len(e["segments"]) == 1]
     truth = [analyse(load_clip(ds / e["file"])) for e in items]
-    gen = Generator(a.model, threads=1)
+    gen = Generator(a.model, threads=1, gait_prior=None if a.gait_prior in (None, "none") else a.gait_prior)
+    if a.gait_prior == "none":
+        gen.gait_prior = None
     base = float(gen.denoiser.meta.get("guidance", 1.5))
     for v in a.variants.split(","):
         sampler.guide = guide_for(v, base)
@@ -80,7 +85,7 @@ def main() -> None:
         for e, t in zip(items, truth):
             seg = e["segments"][0]
             behaviour = BEHAVIOUR_JUDGE.get(seg["name"])
-            if seg["kind"] != "gait" and behaviour is None:
+            if seg["kind"] != "gait" and (behaviour is None or a.gaits_only):
                 continue
             prompt = min(e["captions"], key=len)          # the plainest caption ("A fox trots and turns right.")
             f = gen.features(gen.conditions(prompt, None, say=lambda s: None), a.seconds, seed=0,
@@ -96,7 +101,7 @@ def main() -> None:
                 else:
                     item = {"kind": behaviour, "expect": {"behaviour": behaviour}}
                     beh.setdefault(behaviour, []).append(judge_clip(item, clip, m)[0])
-        allb = [x for xs in beh.values() for x in xs]
+        allb = [x for xs in beh.values() for x in xs] or [np.nan]
         print(f"{v}: turning clips: heading ratio median {np.median(ratio):.2f}, |error| median {np.median(err):.0f}°; "
               f"gait clips: heading within 45° {100 * np.mean(heading_ok):.0f} %, footfall family {100 * np.mean(gait_ok):.0f} %; "
               f"behaviours {100 * np.mean(allb):.0f} % ("

@@ -17,7 +17,8 @@ import numpy as np
 
 from ..errors import KirinError
 from ..motion.clip import MotionClip
-from ..motion.desnap import ease_draws
+from ..motion.desnap import ease_draws, held_frames
+from ..motion.gait_prior import load_gait_prior, phase_draws
 from ..motion.generated import FPS, generated_clip
 from .conditions import encoder_tag, get_encoders, stack_text
 from .onnx_model import OnnxDenoiser, load_model
@@ -29,7 +30,7 @@ class Generator:
     """The loaded run-time models (denoiser + the encoders it was trained with); reuse it for many prompts."""
 
     def __init__(self, model: str | os.PathLike | None = None, threads: int | None = None, spin: bool = True,
-                 scorer: str | os.PathLike | None = None):
+                 scorer: str | os.PathLike | None = None, gait_prior: str | os.PathLike | None = None):
         self.denoiser: OnnxDenoiser = load_model(model, threads, spin)
         kind = self.denoiser.encoders
         self.text_enc, self.image_enc = get_encoders(kind)
@@ -46,6 +47,11 @@ class Generator:
         self.scorer = load_scorer(scorer, threads)
         if self.scorer is not None and scorer is None and self.scorer.meta.get("encoder_tag") != tag:
             self.scorer = None
+        # The gait a prompt names, whose footfall pattern each draw's legs are put in (kirin_core.motion.gait_prior);
+        # like the scorer, only where it reads this denoiser's text features.
+        self.gait_prior = load_gait_prior(gait_prior)
+        if self.gait_prior is not None and gait_prior is None and self.gait_prior.encoder_tag != tag:
+            self.gait_prior = None
 
     def conditions(self, prompt: str | None, image: str | os.PathLike | None,
                    say: Callable[[str], None] = print) -> Conditions:
@@ -77,7 +83,9 @@ class Generator:
         """(K, T, D) sampled features; ``progress(step, steps)`` after every denoising step; ``known`` /
         ``known_mask`` inpaint, ``project`` constrains, ``free_priors`` keeps the sampling priors on the frames
         not held and ``rate_seed`` draws the stride rates (see :func:`kirin_core.diffusion.sampler.sample_features`).
-        Every draw's snaps are eased first (:func:`kirin_core.motion.desnap.ease_draws`; held frames kept). Each
+        Every draw's legs are first put in the footfall pattern of the gait its prompt names
+        (:func:`kirin_core.motion.gait_prior.phase_draws`), and its snaps eased
+        (:func:`kirin_core.motion.desnap.ease_draws`; held frames kept in both). Each
         variation is the best of ``candidates`` draws by the prompt scorer (None: the default, 4 where a scorer
         and a prompt are there; :func:`kirin_core.diffusion.rerank.candidate_count`), passing over draws that jerk
         far harder than our data ever does (:func:`kirin_core.diffusion.rerank.peak_jerk`) and, where the draw meets
@@ -91,6 +99,7 @@ class Generator:
                                  method=method, flight_guidance=flight_guidance, progress=progress, known=known,
                                  known_mask=known_mask, project=project, free_priors=free_priors,
                                  rate_seed=rate_seed, candidates=n)
+        f = phase_draws(f, pooled_text(cond), self.gait_prior, FPS, held_frames(known_mask, frames))
         f, jerk = ease_draws(f, known_mask)
         if n == 1:
             return f

@@ -16,6 +16,8 @@ from ..motion.clip import load_clip
 from ..motion.events import FlightPrior, feature_apexes, flight_signal, prior_label
 from ..motion.features import FEATURE_DIM, SLICES, block_weights, encode, load_stats
 from ..motion.gait_phase import StrideModel, clip_strides, phase_clock, phase_features
+from ..motion.footfall import gait_spans
+from ..motion.gait_prior import GaitPrior, clip_gait_class
 from ..motion.generated import FPS
 from ..motion.stays import StayPrior, root_path_legs
 from ..motion.turns import TurnPrior
@@ -222,6 +224,26 @@ class TrainingData:
         """The sampling-time prior of the net turn (:mod:`kirin_core.motion.turns`), fitted on this split's captions
         (each caption's mean token feature → its clip's net heading change)."""
         return TurnPrior.fit(*self.caption_pooled(list(self.headings())))
+
+    def gait_prior(self, clips: np.ndarray | None = None) -> GaitPrior:
+        """The gait a prompt names (:mod:`kirin_core.motion.gait_prior`), fitted on this split's captions (each
+        caption's mean token feature → its clip's gait class) and each gait's Froude numbers (the clip's longest
+        steady gait span, measured as at run time); ``clips`` (indices) fits on those clips only."""
+        use = np.arange(len(self.entries)) if clips is None else np.asarray(clips, int)
+        labels = [clip_gait_class(e.get("segments", [])) for e in self.entries]
+        froude = np.full(len(self.entries), np.nan)
+        for i in use:
+            if labels[i] == "none":
+                continue
+            spans = [s for s in gait_spans(self.decoded(self.offsets[i], self.offsets[i + 1]), FPS) if s.steady]
+            if spans:
+                froude[i] = max(spans, key=lambda s: s.end - s.start).froude
+        keep = np.zeros(len(self.entries), bool)
+        keep[use] = True
+        pooled, clip = self.caption_pooled(list(range(len(self.entries))))
+        take = keep[clip]
+        return GaitPrior.fit(pooled[take], [labels[i] for i in clip[take]], froude[clip[take]],
+                             encoder_tag=self.encoder_tag)
 
     def decoded(self, a: int, b: int) -> np.ndarray:
         """Frames ``a:b`` of the cache in physical units. With the dataset's own statistics, which the cache holds: the
