@@ -1,5 +1,5 @@
 """Footfall phasing: read in which order a locomotion's legs land, and put them into a gait's footfall pattern by
-shifting each leg in time (numpy, scipy.signal).
+shifting each leg in time (numpy).
 
 Why (issue #17): the network draws steady strides whose legs land in the wrong order — its walks read as canters
 (hind pair, then fore pair), its gallops as bounds, its trots with the diagonals 20 % of a stride apart — though
@@ -27,7 +27,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.signal import hilbert
 
 from ..body.legs import LEG_CHAIN_INDEX
 from ..body.rotations import matrix_to_6d, sixd_to_matrix
@@ -61,6 +60,22 @@ class GaitSpan:
     def steady(self) -> bool:
         """Whether every leg keeps one phase to the left hind's over the span (a gait, not legs at odd rates)."""
         return bool(np.all(self.coherence >= MIN_COHERENCE))
+
+
+def _analytic_phase(x: np.ndarray) -> np.ndarray:
+    """(n, k) instantaneous phase of each column of real signals: the angle of the analytic signal (the FFT-based
+    Hilbert transform, as ``scipy.signal.hilbert`` builds it; done here with ``numpy.fft`` because importing
+    ``scipy.signal`` pulls in ``scipy.stats`` — 3 s on every new process)."""
+    n = len(x)
+    spectrum = np.fft.fft(x, axis=0)
+    h = np.zeros(n)
+    h[0] = 1.0
+    if n % 2 == 0:
+        h[n // 2] = 1.0
+        h[1:n // 2] = 2.0
+    else:
+        h[1:(n + 1) // 2] = 2.0
+    return np.angle(np.fft.ifft(spectrum * h[:, None], axis=0))
 
 
 def _leg_swing(features: np.ndarray) -> np.ndarray:
@@ -112,7 +127,7 @@ def gait_spans(features: np.ndarray, fps: float, planted: np.ndarray | None = No
         x = swing[a:b] - swing[a:b].mean(axis=0)
         if np.any(np.sqrt(2.0) * x.std(axis=0) < MIN_SWING * h):
             continue
-        theta = np.maximum.accumulate(np.unwrap(np.angle(hilbert(x, axis=0)), axis=0), axis=0)
+        theta = np.maximum.accumulate(np.unwrap(_analytic_phase(x), axis=0), axis=0)
         edge = min(max(int(round(0.1 * (b - a))), 1), (b - a) // 4)
         inner = slice(edge, (b - a) - edge)
         rates = np.median(np.diff(theta[inner], axis=0), axis=0)       # radians per frame, per leg
@@ -181,22 +196,21 @@ def lock_times(span: GaitSpan, pattern: np.ndarray) -> np.ndarray:
     rates = np.median(np.diff(theta, axis=0), axis=0)
     ref = int(np.argsort(rates)[1])                    # a middle rate of the four
     t = np.arange(n, dtype=np.float64)
+    offsets = np.linspace(0.0, 1.0, 40, endpoint=False)[:, None, None]      # (C, 1, 1) common offsets
+    cycles = np.arange(-2, 3)[None, :, None]                                # (1, M, 1) whole cycles
     best, best_cost = np.tile(t[:, None], (1, 4)), np.inf
     for p in (np.asarray(pattern, np.float64), _mirror(pattern)):
-        for c in np.linspace(0.0, 1.0, 40, endpoint=False):
-            src = np.empty((n, 4))
-            cost = 0.0
-            for k in range(4):
-                delta = span.landing[k] - span.landing[ref] - 2 * np.pi * (p[k] - p[ref] + c)
-                options = []
-                for m in (-2, -1, 0, 1, 2):
-                    st = _inverse_phase(theta[:, k], theta[:, ref] + delta + 2 * np.pi * m)
-                    options.append((float(np.abs(st - t).mean()), st))
-                e, st = min(options, key=lambda o: o[0])
-                src[:, k] = st
-                cost += e
-            if cost < best_cost - 1e-9:
-                best, best_cost = src, cost
+        picks, cost = [], np.zeros(len(offsets))
+        for k in range(4):
+            delta = span.landing[k] - span.landing[ref] - 2 * np.pi * (p[k] - p[ref] + offsets)
+            st = _inverse_phase(theta[:, k], theta[None, None, :, ref] + delta + 2 * np.pi * cycles)  # (C, M, n)
+            err = np.abs(st - t).mean(axis=-1)                                                    # (C, M)
+            m = np.argmin(err, axis=1)
+            picks.append(st[np.arange(len(offsets)), m])                                          # (C, n)
+            cost += err[np.arange(len(offsets)), m]
+        c = int(np.argmin(cost))
+        if cost[c] < best_cost - 1e-9:
+            best, best_cost = np.stack([q[c] for q in picks], axis=1), float(cost[c])
     return best
 
 

@@ -151,16 +151,17 @@ class GaitPrior:
 
 
 def phase_draw(features: np.ndarray, pooled: np.ndarray | None, prior: GaitPrior, fps: float,
-               held: np.ndarray | None = None) -> tuple[np.ndarray, list[str]]:
+               held: np.ndarray | None = None, planted: np.ndarray | None = None) -> tuple[np.ndarray, list[str]]:
     """One (T, D) draw with each steady gait span's legs put in the footfall pattern of the gait its prompt names
     at the span's speed (:meth:`GaitPrior.choose`; :func:`kirin_core.motion.footfall.rephase`), and the gait
     imposed on each span that was changed. A span whose prompt names no sure gait, or whose legs are already in
-    that gait, is left as drawn."""
+    that gait, is left as drawn. ``planted``: the draw's plants ((T, 4) bool; default
+    :func:`kirin_core.motion.footfall.planted_paws`)."""
     from .footfall import gait_spans, pattern_distance, planted_paws, rephase
     f = np.asarray(features, np.float64)
     if pooled is None:
         return f, []
-    planted = planted_paws(f)
+    planted = planted_paws(f) if planted is None else planted
     spans = [s for s in gait_spans(f, fps, planted) if s.steady]
     done = []
     for s in spans:
@@ -183,10 +184,15 @@ def phase_draw(features: np.ndarray, pooled: np.ndarray | None, prior: GaitPrior
 def phase_draws(features: np.ndarray, pooled: np.ndarray | None, prior: GaitPrior | None, fps: float,
                 held: np.ndarray | None = None) -> np.ndarray:
     """(R, T, D) draws, each through :func:`phase_draw` (unchanged without a prior or a prompt)."""
+    from ..body.model import load_default_model
+    from .footfall import planted_paws
+    from .generated import rest_from_features
     f = np.asarray(features, np.float64)
     if prior is None or pooled is None:
         return f
-    return np.stack([phase_draw(g, pooled, prior, fps, held)[0] for g in f])
+    template = load_default_model().rest_joints(None)
+    return np.stack([phase_draw(g, pooled, prior, fps, held, planted_paws(g, rest_from_features(g, template)))[0]
+                     for g in f])
 
 
 def load_gait_prior(path: str | os.PathLike | None = None) -> GaitPrior | None:
