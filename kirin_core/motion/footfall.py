@@ -12,15 +12,20 @@ How the order is read: each paw's fore–aft position relative to its shoulder o
 the heading frame) swings back through the stance and forward through the swing once a stride. Its analytic-signal
 phase θ_k(t) (the Hilbert transform of the centred signal) runs 2π a stride; a leg that lands a fraction φ_k of a
 stride after the left hind follows the same curve φ_k of a stride later, so φ_k = (θ_LH − θ_k) / 2π. Over a gait
-span (the root moving, the paws swinging) the circular mean of that difference is the leg's phase, and its
+span (the root moving, the paws swinging) the circular mean of that difference, corrected by where in its swing each
+leg lands (its phase at its own plants, those the foot lock will hold), is the leg's footfall phase, and its
 resultant length how steady it is.
 
-How a pattern is imposed: leg k is shifted by Δ_k = φ*_k − φ_k strides (wrapped to ±½; one common offset added to
-all four so the largest shift is as small as it can be, and the pattern's lead — which side leads — chosen the same
-way): its rotations, joint positions and contact at frame t become those at t − Δ_k·P (P the span's stride period),
-read a stride later or earlier where that falls off the clip (a steady gait repeats). At a span's inner ends the
+How a pattern is imposed: every leg is put on one clock — the swing phase of the leg of the median rate — at the
+pattern's offsets: leg k at frame t shows what it drew where its own swing phase is θ_ref(t) + δ_k, δ_k chosen so
+it lands the pattern's fraction of a stride after the reference (its swing phase at its own touch-downs, so a fore
+leg that lands at another point of its swing than the hinds is placed right). Of both leads (which side leads), one
+offset common to all four legs and a whole number of cycles for each, the choice that moves the legs least in time;
+where that reads past the span a stride is read a stride on or back (a steady gait repeats). For a steady span this
+is a shift of each leg by a fraction of its stride, the way an animator slides a leg's keys along the timeline: its
+rotations, joint positions and contact move; the root, spine, head and tail stay as drawn. At a span's inner ends the
 shift eases to zero over half a stride, so a walk that turns into a sit keeps its sit; frames that inpainting holds
-are kept. The velocity block of the shifted joints is recomputed from their new positions.
+are kept exactly. The velocity block of the moved joints is recomputed from their new positions.
 """
 from __future__ import annotations
 
@@ -29,8 +34,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..body.legs import LEG_CHAIN_INDEX
+from ..body.model import load_default_model
 from ..body.rotations import matrix_to_6d, sixd_to_matrix
 from .features import FEATURE_DIM, SLICES, contact_runs, rot_z
+from .generated import decode_features, generated_contacts, rest_from_features
 
 GRAVITY = 9.81
 MOVING_FROUDE = 0.02          # the root's Froude speed above which a span is locomotion (realism's own threshold)
@@ -154,10 +161,8 @@ def gait_spans(features: np.ndarray, fps: float, planted: np.ndarray | None = No
 def planted_paws(features: np.ndarray, rest_joints: np.ndarray | None = None) -> np.ndarray:
     """(T, 4) where each paw of generated features is planted, as the foot lock will plant it
     (:func:`kirin_core.motion.generated.generated_contacts`, on the skeleton the features imply by default)."""
-    from .generated import decode_features, generated_contacts, rest_from_features
     f = np.asarray(features, np.float64)
     if rest_joints is None:
-        from ..body.model import load_default_model
         rest_joints = rest_from_features(f, load_default_model().rest_joints(None))
     return generated_contacts(f, decode_features(f, rest_joints))
 

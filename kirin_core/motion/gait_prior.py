@@ -22,8 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..body.model import load_default_model
 from ..errors import KirinError
 from ..fileio import read_kirin_json, save_text
+from .footfall import gait_spans, pattern_distance, planted_paws, rephase
+from .generated import rest_from_features
 from .text_prior import fit_softmax, softmax
 
 GAIT_CLASSES: tuple[str, ...] = ("none", "walk", "trot", "pace", "canter", "gallop", "bound", "pronk")
@@ -33,11 +36,9 @@ DATA_GAIT_CLASS = {"walk": "walk", "trot": "trot", "pace": "pace", "canter": "ca
 MIN_NAMED = 0.5          # p(the text names some gait) at or above which the gait is read at all
 MIN_SURE = 0.6           # posterior of the chosen gait (text × speed) at or above which it is imposed
 MIN_LOG_SPREAD = 0.35    # floor of a gait's log-Froude spread (the synthesiser draws narrow speed bands)
+MIXED_SHARE = 0.3        # a clip whose second gait has this share of its gait time names no single gait
 FORMAT, VERSION = "kirin-gait-prior", 1
 DEFAULT_PATH = Path(__file__).resolve().parents[2] / "models" / "kirin_gait_prior.json"
-
-
-MIXED_SHARE = 0.3        # a clip whose second gait has this share of its gait time names no single gait
 
 
 def clip_gait_class(segments: list[dict]) -> str:
@@ -157,7 +158,6 @@ def phase_draw(features: np.ndarray, pooled: np.ndarray | None, prior: GaitPrior
     imposed on each span that was changed. A span whose prompt names no sure gait, or whose legs are already in
     that gait, is left as drawn. ``planted``: the draw's plants ((T, 4) bool; default
     :func:`kirin_core.motion.footfall.planted_paws`)."""
-    from .footfall import gait_spans, pattern_distance, planted_paws, rephase
     f = np.asarray(features, np.float64)
     if pooled is None:
         return f, []
@@ -184,9 +184,6 @@ def phase_draw(features: np.ndarray, pooled: np.ndarray | None, prior: GaitPrior
 def phase_draws(features: np.ndarray, pooled: np.ndarray | None, prior: GaitPrior | None, fps: float,
                 held: np.ndarray | None = None) -> np.ndarray:
     """(R, T, D) draws, each through :func:`phase_draw` (unchanged without a prior or a prompt)."""
-    from ..body.model import load_default_model
-    from .footfall import planted_paws
-    from .generated import rest_from_features
     f = np.asarray(features, np.float64)
     if prior is None or pooled is None:
         return f
@@ -202,5 +199,5 @@ def load_gait_prior(path: str | os.PathLike | None = None) -> GaitPrior | None:
     return GaitPrior.load(path)
 
 
-__all__ = ["DATA_GAIT_CLASS", "MIXED_SHARE", "clip_gait_class", "DEFAULT_PATH", "GAIT_CLASSES", "GaitPrior", "MIN_NAMED", "MIN_SURE", "data_patterns",
-           "load_gait_prior", "phase_draw", "phase_draws"]
+__all__ = ["DATA_GAIT_CLASS", "DEFAULT_PATH", "GAIT_CLASSES", "GaitPrior", "MIN_LOG_SPREAD", "MIN_NAMED", "MIN_SURE",
+           "MIXED_SHARE", "clip_gait_class", "data_patterns", "load_gait_prior", "phase_draw", "phase_draws"]
