@@ -45,7 +45,9 @@ MIN_STRIDES = 1.5             # a span shorter than this many strides is not a g
 MIN_STRIDE_S, MAX_STRIDE_S = 0.2, 2.5      # plausible stride periods (gait clock's range, narrowed)
 MIN_COHERENCE = 0.6           # circular resultant length of a leg's phase over the span: below it, not periodic
 MIN_SWING = 0.05              # paw's fore–aft swing amplitude in leg heights: below it, the leg does not step
-TOLERANCE = 0.04              # strides: a steady span whose legs are all this close to the pattern is left as it is
+# strides: a steady span whose legs are all this close to the pattern is left as it is — at 20 fps one frame is 0.07
+# to 0.14 of a stride (a gallop to a trot), so a touch-down is not placed finer than that (the target: 0.1)
+TOLERANCE = 0.08
 EASE_STRIDES = 0.5            # the shift eases in and out over this many strides at a span's inner ends
 
 
