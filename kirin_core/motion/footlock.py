@@ -19,7 +19,7 @@ import numpy as np
 
 from ..body.kinematics import forward_kinematics
 from ..body.legs import LEG_CHAIN_INDEX, PAWS, chain_lengths
-from ..body.rotations import axis_angle_to_matrix, matrix_to_quat, quat_slerp, quat_to_matrix, rotation_between
+from ..body.rotations import axis_angle_to_matrix, matrix_to_quat, quat_to_matrix, rotation_between
 from ..body.skeleton import JOINT_NAMES, PARENTS
 from ..errors import KirinError
 from .clip import MotionClip
@@ -291,35 +291,29 @@ def _solve_legs(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray, goal: np.n
     return rot
 
 
-def _level_planted_paws(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray, planted: np.ndarray,
-                        blend: int) -> np.ndarray:
-    """Local rotations whose planted paws lie level: each paw joint's world rotation loses its tilt (keeps only its
-    turn about the vertical, the rest pose's paws being level), fully on planted frames and fading over ``blend``
-    frames either side. Why: the IK bends the leg above a planted paw and the paw turns with it; a generated dog
-    gallop's planted fore paw stood tilted 13° on average, up to 33° (our data's walks and trots: under 3°, gallops
-    under 19°), and its pad went 1.3 % of the animal's height into the floor at 24 fps. The paws end their chains,
-    so no joint moves."""
-    t_len = len(rot)
-    w = np.zeros((t_len, 4))
-    for f in range(4):
-        for a, b in contact_runs(planted[:, f]):
-            for i in range(max(a - blend, 0), min(b + blend, t_len)):
-                gap = a - i if i < a else (i - b + 1 if i >= b else 0)
-                w[i, f] = max(w[i, f], 1.0 - gap / (blend + 1))
-    if not w.any():
+def _level_planted_paws(rot: np.ndarray, rest: np.ndarray, trans: np.ndarray, planted: np.ndarray) -> np.ndarray:
+    """Local rotations whose planted paws lie level: on the frames where a paw is planted its world rotation loses
+    its tilt (keeps only its turn about the vertical, the rest pose's paws being level); swinging paws keep their
+    drawn rotation. Why: the IK bends the leg above a planted paw and the paw turns with it; a generated dog gallop's
+    planted fore paw stood tilted 13° on average, up to 33° (our data's walks and trots: under 3°, gallops under
+    19°), and its pad went 1.3 % of the animal's height into the floor at 24 fps. The paws end their chains, so no
+    joint moves. (Fading the levelling over the lock's blend frames either side halves the paw's largest turn from
+    one frame to the next in that gallop, 86 → 43°, against 86° as drawn, but lifts a synthesised gallop's lowest point
+    in its last second 1.1 % of its height above its first, which ``tests/test_rig_floor.py`` reads as drift.)"""
+    planted = np.asarray(planted, bool)
+    if not planted.any():
         return rot
     rot = rot.copy()
     g_rot, _ = forward_kinematics(rot, rest, trans)
     for f, paw in enumerate(FOOT_IDS):
-        use = w[:, f] > 0
+        use = planted[:, f]
         if not use.any():
             continue
         q = matrix_to_quat(g_rot[use, paw])
         turn = q * np.array([1.0, 0.0, 0.0, 1.0])                   # the twist about world z (w, x, y, z order)
         norm = np.linalg.norm(turn, axis=-1, keepdims=True)
         turn = np.where(norm > 1e-9, turn / np.maximum(norm, 1e-12), np.array([1.0, 0.0, 0.0, 0.0]))
-        level = quat_to_matrix(quat_slerp(q, turn, w[use, f]))
-        rot[use, paw] = np.swapaxes(g_rot[use, PARENTS[paw]], -1, -2) @ level
+        rot[use, paw] = np.swapaxes(g_rot[use, PARENTS[paw]], -1, -2) @ quat_to_matrix(turn)
     return rot
 
 
@@ -467,7 +461,7 @@ def lock_feet(clip: MotionClip, contacts: np.ndarray | None = None, blend: int =
     if clearance > 0:
         rot = _clear_between_frames(rot, rest, trans, ground, planted, iters, 0.05 * bl, 1e-3 * bl)
     # 2d. planted paws level on the floor (their soles, not only their joints)
-    rot = _level_planted_paws(rot, rest, trans, planted, blend)
+    rot = _level_planted_paws(rot, rest, trans, planted)
     # 3. the tail above the floor
     rot = _tail_above_floor(rot, rest, trans)
     return MotionClip.from_matrices(clip.fps, rot, trans, rest, beta=clip.beta, captions=clip.captions,
