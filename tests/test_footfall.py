@@ -12,7 +12,8 @@ from kirin_core.data.synth.gaits import GAITS
 from kirin_core.eval.realism import analyse, gait_family
 from kirin_core.motion.features import SLICES, encode
 from kirin_core.motion.footfall import _interp_rows, gait_spans, lock_times, pattern_distance, planted_paws, rephase
-from kirin_core.motion.gait_prior import (GAIT_CLASSES, GaitPrior, clip_gait_class, data_patterns, phase_draw)
+from kirin_core.motion.gait_prior import (GAIT_CLASSES, GaitPrior, clip_gait_class, data_patterns, phase_draw,
+                                         phase_draws)
 from kirin_core.motion.generated import FPS, generated_clip
 
 
@@ -156,6 +157,9 @@ def test_phase_draw_puts_a_walk_prompt_into_a_walk():
         assert done == [] and np.array_equal(g, f)
     same, none = phase_draw(f, np.array([0.0, 0.0]), prior, FPS)
     assert none == [] and np.array_equal(same, f)
+    assert not prior.names_a_gait(np.array([0.0, 0.0])) and prior.names_a_gait(walk_text)
+    assert np.array_equal(phase_draws(f[None], np.array([0.0, 0.0]), prior, FPS)[0], f)
+    assert np.array_equal(phase_draws(f[None], walk_text, prior, FPS)[0], g)
 
 
 def test_the_shipped_gait_prior_reads_our_encoder():

@@ -97,14 +97,16 @@ class GaitPrior:
         """(classes,) p(gait class | text) for one prompt's pooled text feature."""
         return softmax(np.asarray(pooled, np.float64) @ self.weight + self.bias)
 
+    def names_a_gait(self, pooled: np.ndarray | None) -> bool:
+        """Whether the text names some gait at all (p ≥ :data:`MIN_NAMED`): without, no draw is looked at."""
+        return pooled is not None and 1.0 - float(self.text_probabilities(pooled)[0]) >= MIN_NAMED
+
     def choose(self, pooled: np.ndarray | None, froude: float) -> tuple[str | None, float]:
         """The gait a prompt names at a motion's Froude number and its posterior — (None, p) where the text names
         no gait, no gait is sure enough, or there is no text."""
-        if pooled is None:
-            return None, 0.0
+        if not self.names_a_gait(pooled):
+            return None, 0.0 if pooled is None else float(1.0 - self.text_probabilities(pooled)[0])
         p = self.text_probabilities(pooled)
-        if 1.0 - p[0] < MIN_NAMED:
-            return None, float(1.0 - p[0])
         mu, sd = self.log_froude[:, 0], self.log_froude[:, 1]
         known = np.isfinite(mu) & np.isfinite(sd)
         known[0] = False
@@ -185,7 +187,7 @@ def phase_draws(features: np.ndarray, pooled: np.ndarray | None, prior: GaitPrio
                 held: np.ndarray | None = None) -> np.ndarray:
     """(R, T, D) draws, each through :func:`phase_draw` (unchanged without a prior or a prompt)."""
     f = np.asarray(features, np.float64)
-    if prior is None or pooled is None:
+    if prior is None or pooled is None or not prior.names_a_gait(pooled):
         return f
     template = load_default_model().rest_joints(None)
     return np.stack([phase_draw(g, pooled, prior, fps, held, planted_paws(g, rest_from_features(g, template)))[0]
