@@ -110,6 +110,16 @@ def test_a_leg_stepping_at_its_own_rate_is_left_but_could_be_locked_to_the_other
     assert np.all(np.diff(times[:, 1:], axis=0) >= -1e-9)        # the other legs play forward (LF wraps a cycle)
 
 
+def test_the_velocity_block_is_recomputed_as_encode_has_it():
+    from kirin_core.motion.footfall import _recompute_leg_velocities
+    f = _features("trot")
+    g = f.copy()
+    g[:, SLICES["joint_velocities"]] = 0.0
+    _recompute_leg_velocities(g, FPS, np.ones(len(f), bool))
+    legs = (LEG_CHAIN_INDEX.reshape(-1)[:, None] * 3 + np.arange(3)).reshape(-1) + SLICES["joint_velocities"].start
+    np.testing.assert_allclose(g[:, legs], f[:, legs], atol=1e-9)
+
+
 def test_clip_gait_class_names_one_gait_or_none():
     seg = lambda name, a, b, kind="gait": {"name": name, "kind": kind, "start": a, "end": b}  # noqa: E731
     assert clip_gait_class([seg("trot", 0, 5)]) == "trot"

@@ -32,11 +32,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.ndimage import minimum_filter1d
 
 from ..body.legs import LEG_CHAIN_INDEX
 from ..body.model import load_default_model
 from ..body.rotations import matrix_to_6d, sixd_to_matrix
-from .features import FEATURE_DIM, SLICES, contact_runs, rot_z
+from .features import FEATURE_DIM, SLICES, contact_runs, decode, heading_yaw, rot_z
 from .generated import decode_features, generated_contacts, rest_from_features
 
 GRAVITY = 9.81
@@ -233,9 +234,7 @@ def _shift_weights(span: GaitSpan, frames: int, held: np.ndarray | None) -> np.n
         w = np.minimum(w, np.clip((span.end - 1 - t) / ease + 0.5, 0, 1))
     if held is not None:
         free = 1.0 - np.clip(np.asarray(held, np.float64), 0, 1)
-        k = int(np.ceil(ease))
-        pad = np.pad(free, k, mode="edge")
-        w = w * np.array([pad[i:i + 2 * k + 1].min() for i in range(frames)])
+        w = w * minimum_filter1d(free, 2 * int(np.ceil(ease)) + 1, mode="nearest")
     return w
 
 
@@ -250,12 +249,10 @@ def _recompute_leg_velocities(f: np.ndarray, fps: float, rows: np.ndarray) -> No
     """The velocity block of the leg joints on frames ``rows`` ((T,) bool: where they moved) from their root-relative
     positions and the root's motion; other frames keep theirs (held frames stay exactly as they were)."""
     t_len = len(f)
-    yaw = np.concatenate([[0.0], np.cumsum(f[:-1, SLICES["root_yaw_velocity"]][:, 0]) / fps])   # from frame 0's
+    clip = decode(f, load_default_model().rest_joints(None), fps)      # the root's path and heading, as decoded
+    root = clip.root_positions()
+    yaw = heading_yaw(clip.rotation_matrices()[:, 0])
     from_heading = rot_z(yaw)
-    v_world = np.einsum("tab,tb->ta", from_heading[:, :2, :2], f[:, SLICES["root_velocity"]])
-    root = np.zeros((t_len, 3))
-    root[1:, :2] = np.cumsum(v_world[:-1], axis=0) / fps
-    root[:, 2] = f[:, SLICES["root_height"]][:, 0]
     pos = f[:, SLICES["joint_positions"]].reshape(t_len, -1, 3)
     vel = f[:, SLICES["joint_velocities"]].reshape(t_len, -1, 3)
     joints = LEG_CHAIN_INDEX.reshape(-1)
