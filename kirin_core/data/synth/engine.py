@@ -24,9 +24,10 @@ from .channels import CH, NUM_CHANNELS, interpolate_keys, leg_channel, neutral, 
 from .footsteps import _runs, gait_stance, plan_feet
 from .gaits import GAITS
 from .ik import _rx, _ry, parent_pitch, solve_leg
-from .individual import ASYMMETRICAL, BACK_FLEX, NOD, Individual, back_kind
+from .individual import ASYMMETRICAL, Individual, back_kind
 from .morphology import Morphology, morphology
 from .program import Segment, normalise
+from .rhythm import stride_rhythm
 from .trajectory import _smooth, plan
 from ...motion.clip import MotionClip
 
@@ -177,22 +178,16 @@ def synthesize(program, rest_joints: np.ndarray, category: str = "", seed: int =
     mid_lh = traj.offsets[:, 2] + 0.5 * traj.duty
     bob = -gval("bob") * leg_len * amp * np.cos(harm * (cyc - 2 * np.pi * mid_lh))
     asym = gw @ np.array([k in ASYMMETRICAL for k in names], dtype=np.float64)
-    back_scale = (1.0 - asym) * BACK_FLEX[back][0] + asym * BACK_FLEX[back][1]
-    flex = gval("spine_flex") * amp * back_scale * ind.spine
-    ch[:, CH["spine_pitch"]] += flex * np.sin(cyc - 2 * np.pi * mid_lh)
-    ch[:, CH["pitch"]] += 0.3 * flex * np.sin(cyc - 2 * np.pi * mid_lh + 0.5)
     lateral = gw[:, names.index("walk")] + gw[:, names.index("pace")]
-    ch[:, CH["roll"]] += 0.04 * amp * lateral * np.sin(cyc - 2 * np.pi * traj.offsets[:, 2])
-    ch[:, CH["spine_yaw"]] += 0.03 * amp * lateral * np.sin(cyc - 2 * np.pi * traj.offsets[:, 2] + 1.0)
-    # head nod and tail swing, driven by the stride (added after the lagging springs in compose)
-    sym = 1.0 - asym
-    nod = amp * ind.nod * (sym * NOD[back] * np.sin(2 * (cyc - 2 * np.pi * mid_lh) + 1.2)
-                           + asym * 0.04 * np.sin(cyc - 2 * np.pi * mid_lh + 1.2))
-    tail_pitch_amp = amp * ind.tail * (gval("tail_swing") * (1.0 - lateral))
-    tail_yaw_amp = amp * ind.tail * 0.16 * lateral
-    lag = 0.35 * np.arange(7)                                   # radians of stride phase per tail joint
-    tail_arg = cyc[:, None] - 2 * np.pi * mid_lh[:, None] + ind.tail_phase - lag[None, :]
-    tail_w = np.linspace(0.10, 0.20, 7)[None, :]
+    # the spine's flexion and side bending, the head nod and the tail swing, driven by the stride (the one formula
+    # the run-time layer tops generated motion up to, kirin_core.motion.body_rhythm); nod and tail are added after
+    # the lagging springs in compose
+    rr = stride_rhythm(cyc - 2 * np.pi * mid_lh, cyc - 2 * np.pi * traj.offsets[:, 2], amp, harm, gval("spine_flex"),
+                       gval("tail_swing"), asym, lateral, back, ind)
+    ch[:, CH["spine_pitch"]] += rr["spine_pitch"]
+    ch[:, CH["pitch"]] += rr["pitch"]
+    ch[:, CH["roll"]] += rr["roll"]
+    ch[:, CH["spine_yaw"]] += rr["spine_yaw"]
     # ears: laid back with speed in a run, and a flick now and then (each ear on its own, a few per 10 s)
     ears = np.zeros((n, 2))
     ears += (0.5 * asym * amp)[:, None]
@@ -200,9 +195,8 @@ def synthesize(program, rest_joints: np.ndarray, category: str = "", seed: int =
     for side in range(2):
         for t0 in ear_rng.uniform(times[0], times[-1], size=ear_rng.poisson(0.35 * (times[-1] - times[0]))):
             ears[:, side] += 0.45 * np.exp(-0.5 * ((times - t0) / 0.06) ** 2)
-    rhythm = {"neck_pitch": nod,
-              "tail_pitch": tail_pitch_amp[:, None] * tail_w * np.sin(harm[:, None] * tail_arg),
-              "tail_yaw": tail_yaw_amp[:, None] * tail_w * np.sin(tail_arg), "ears": ears}
+    rhythm = {"neck_pitch": rr["neck_pitch"], "tail_pitch": rr["tail_pitch"], "tail_yaw": rr["tail_yaw"],
+              "ears": ears}
     ch[:, CH["spine_yaw"]] += np.clip(0.12 * traj.yaw_rate, -0.35, 0.35)
     lean = np.arctan(np.clip(traj.speed * traj.yaw_rate / 9.81, -0.6, 0.6))
     ch[:, CH["roll"]] += 0.5 * lean
