@@ -17,11 +17,14 @@ import numpy as np
 
 from ..errors import KirinError
 from ..motion.clip import MotionClip
+from ..data.synth.individual import back_kind
+from ..motion.body_rhythm import restore_draws
 from ..motion.desnap import ease_draws, held_frames
 from ..motion.gait_prior import load_gait_prior, phase_draws
 from ..motion.generated import FPS, generated_clip
 from .conditions import encoder_tag, get_encoders, stack_text
 from .onnx_model import OnnxDenoiser, load_model
+from .prompt_animals import prompt_species
 from .rerank import candidate_count, choose, load_scorer, seam_frames, seam_jerk
 from .sampler import Conditions, pooled_text
 
@@ -30,8 +33,11 @@ class Generator:
     """The loaded run-time models (denoiser + the encoders it was trained with); reuse it for many prompts."""
 
     def __init__(self, model: str | os.PathLike | None = None, threads: int | None = None, spin: bool = True,
-                 scorer: str | os.PathLike | None = None, gait_prior: str | os.PathLike | None = None):
+                 scorer: str | os.PathLike | None = None, gait_prior: str | os.PathLike | None = None,
+                 body_rhythm: bool = True):
         self.denoiser: OnnxDenoiser = load_model(model, threads, spin)
+        # whether each draw's trunk, neck and tail motion is topped up to the data's (kirin_core.motion.body_rhythm)
+        self.body_rhythm = bool(body_rhythm)
         kind = self.denoiser.encoders
         self.text_enc, self.image_enc = get_encoders(kind)
         self.kind = kind
@@ -70,7 +76,7 @@ class Generator:
         z_img = None
         if image is not None:
             z_img = self.image_enc.encode([image])[0]
-        return Conditions(z_text, mask, z_img)
+        return Conditions(z_text, mask, z_img, back_kind(prompt_species(prompt)))
 
     def features(self, cond: Conditions, seconds: float, seed: int = 0, guidance: float | None = None,
                  variations: int = 1, steps: int | None = None, method: str | None = None,
@@ -84,7 +90,8 @@ class Generator:
         ``known_mask`` inpaint, ``project`` constrains, ``free_priors`` keeps the sampling priors on the frames
         not held and ``rate_seed`` draws the stride rates (see :func:`kirin_core.diffusion.sampler.sample_features`).
         Every draw's legs are first put in the footfall pattern of the gait its prompt names
-        (:func:`kirin_core.motion.gait_prior.phase_draws`), and its snaps eased
+        (:func:`kirin_core.motion.gait_prior.phase_draws`), its trunk's, neck's and tail's stride-locked motion
+        topped up to our data's (:func:`kirin_core.motion.body_rhythm.restore_draws`), and its snaps eased
         (:func:`kirin_core.motion.desnap.ease_draws`; held frames kept in both). Each
         variation is the best of ``candidates`` draws by the prompt scorer (None: the default, 4 where a scorer
         and a prompt are there; :func:`kirin_core.diffusion.rerank.candidate_count`), passing over draws that jerk
@@ -99,7 +106,10 @@ class Generator:
                                  method=method, flight_guidance=flight_guidance, progress=progress, known=known,
                                  known_mask=known_mask, project=project, free_priors=free_priors,
                                  rate_seed=rate_seed, candidates=n)
-        f = phase_draws(f, pooled_text(cond), self.gait_prior, FPS, held_frames(known_mask, frames))
+        held = held_frames(known_mask, frames)
+        f = phase_draws(f, pooled_text(cond), self.gait_prior, FPS, held)
+        if self.body_rhythm:
+            f = restore_draws(f, FPS, cond.back, held)
         f, jerk = ease_draws(f, known_mask)
         if n == 1:
             return f

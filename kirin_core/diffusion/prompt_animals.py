@@ -64,4 +64,28 @@ def quadruped_prompt(prompt: str, say: Callable[[str], None] = print) -> str:
     return "".join(out)
 
 
-__all__ = ["NEAREST", "quadruped_prompt"]
+def _animal_words() -> dict[str, str]:
+    """Every word or phrase the captions use for an animal (``ANIMAL_WORDS``: the species' name and its synonyms,
+    lower case, with and without a plural s) → its species."""
+    from ..data.captions.vocabulary import ANIMAL_WORDS
+    out: dict[str, str] = {}
+    for species, words in ANIMAL_WORDS.items():
+        for w in (species.replace("_", " "), *words):
+            out[w.lower()] = out[w.lower() + "s"] = species
+    return out
+
+
+def prompt_species(prompt: str) -> str:
+    """The species the prompt names first ('dog', 'horse', …; multi-word names such as "mountain lion" included),
+    '' where it names none we know."""
+    words = [m.group(0).lower() for m in _WORD.finditer(prompt or "")]
+    names = _animal_words()
+    for i in range(len(words)):
+        for n in (3, 2, 1):
+            hit = names.get(" ".join(words[i:i + n]))
+            if hit and i + n <= len(words):
+                return hit
+    return ""
+
+
+__all__ = ["NEAREST", "prompt_species", "quadruped_prompt"]

@@ -49,11 +49,14 @@ FLIGHT_GUIDANCE_FROM = 0.4
 
 @dataclass
 class Conditions:
-    """One condition for all variations: text tokens (1, L, 384) + mask (1, L) or None; image (1280,) or None."""
+    """One condition for all variations: text tokens (1, L, 384) + mask (1, L) or None; image (1280,) or None;
+    ``back``: the kind of back of the animal the prompt names ('flexible', 'stiff', '' unknown), which sets how far
+    its trunk flexes in a stride (:mod:`kirin_core.motion.body_rhythm`)."""
 
     z_text: np.ndarray | None = None
     text_mask: np.ndarray | None = None
     z_img: np.ndarray | None = None
+    back: str = ""
 
     @property
     def mode(self) -> str:
