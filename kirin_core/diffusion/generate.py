@@ -90,8 +90,7 @@ class Generator:
         ``known_mask`` inpaint, ``project`` constrains, ``free_priors`` keeps the sampling priors on the frames
         not held and ``rate_seed`` draws the stride rates (see :func:`kirin_core.diffusion.sampler.sample_features`).
         Every draw's legs are first put in the footfall pattern of the gait its prompt names
-        (:func:`kirin_core.motion.gait_prior.phase_draws`), its trunk's, neck's and tail's stride-locked motion
-        topped up to our data's (:func:`kirin_core.motion.body_rhythm.restore_draws`), and its snaps eased
+        (:func:`kirin_core.motion.gait_prior.phase_draws`) and its snaps eased
         (:func:`kirin_core.motion.desnap.ease_draws`; held frames kept in both). Each
         variation is the best of ``candidates`` draws by the prompt scorer (None: the default, 4 where a scorer
         and a prompt are there; :func:`kirin_core.diffusion.rerank.candidate_count`), passing over draws that jerk
@@ -99,7 +98,9 @@ class Generator:
         motion it did not make — where ``known_mask`` eases between held and free, and its last ``seam_tail`` frames
         (which the next window of a sequence will hold) — over draws that jerk there beyond the data's 99th
         percentile (:func:`kirin_core.diffusion.rerank.seam_frames`), measured behind ``seam_before`` ((K, B, D)
-        features a sequence already has ahead of this window) where given."""
+        features a sequence already has ahead of this window) where given. The kept draws' trunk, neck and tail
+        stride-locked motion is then topped up to our data's (:func:`kirin_core.motion.body_rhythm.restore_draws`;
+        held frames kept)."""
         frames = max(int(round(seconds * FPS)), 2)
         n = candidate_count(candidates, variations, self.scorer, cond, say)
         f = self.denoiser.sample(cond, frames, seed=seed, guidance=guidance, variations=variations, steps=steps,
@@ -108,17 +109,16 @@ class Generator:
                                  rate_seed=rate_seed, candidates=n)
         held = held_frames(known_mask, frames)
         f = phase_draws(f, pooled_text(cond), self.gait_prior, FPS, held)
-        if self.body_rhythm:
-            f = restore_draws(f, FPS, cond.back, held)
         f, jerk = ease_draws(f, known_mask)
-        if n == 1:
-            return f
-        seams = seam_frames(frames, known_mask, tail=seam_tail)
-        at_seams = None
-        if seams.any():
-            before = None if seam_before is None else np.repeat(np.asarray(seam_before, np.float64), n, 0)
-            at_seams = seam_jerk(f, seams, before)
-        return f[choose(self.scorer.score(f, pooled_text(cond)), variations, n, jerk, at_seams)]
+        if n > 1:
+            seams = seam_frames(frames, known_mask, tail=seam_tail)
+            at_seams = None
+            if seams.any():
+                before = None if seam_before is None else np.repeat(np.asarray(seam_before, np.float64), n, 0)
+                at_seams = seam_jerk(f, seams, before)
+            f = f[choose(self.scorer.score(f, pooled_text(cond)), variations, n, jerk, at_seams)]
+        # the chosen draws only: the choice is the network's, and a quarter of the work
+        return restore_draws(f, FPS, cond.back, held) if self.body_rhythm else f
 
     def clips(self, features: np.ndarray, skeleton: str | np.ndarray | None = "generated",
               prompt: str = "", lock: bool = True,
