@@ -43,6 +43,8 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
                            "train the prompt scorer that picks the best of N candidates, write ONNX + json (torch)"),
     ("export", "gait-prior"): ("kirin_core.diffusion.export_gait_prior", "cli_export",
                                "fit which gait a prompt names (its legs' footfall pattern) on a dataset's captions"),
+    ("export", "behaviour-bank"): ("kirin_core.diffusion.export_behaviour_bank", "cli_export",
+                                   "the training captions (and what their clips do) a prompt's behaviour is read by"),
     ("generate",): ("kirin_core.pipeline", "cli_generate",
                     "prompt (+ image) → motion clip .npz/.bvh through the ONNX run-time path"),
     ("direct",): ("kirin_core.diffusion.direct", "cli_direct",
@@ -193,6 +195,13 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
                                                       help="a `kirin data build` folder (its train split)")),
                                (("--out",), dict(default=None, help="default models/kirin_gait_prior.json")),
                                (("--overwrite",), dict(action="store_true"))],
+    ("export", "behaviour-bank"): [(("--dataset",), dict(required=True,
+                                                          help="a `kirin data build` folder (its train split)")),
+                                   (("--most",), dict(type=int, default=12000,
+                                                      help="captions kept in all (every one-behaviour clip's)")),
+                                   (("--out",), dict(default=None,
+                                                     help="default models/kirin_behaviour_bank.npz")),
+                                   (("--overwrite",), dict(action="store_true"))],
     ("direct",): [(("spec",), dict(help='JSON: {"segments": [{"prompt", "seconds"}…]} | {"path": [[x, y(, t)]…], '
                                         '"prompt", "seconds"} | {"inbetween": {"from", "to"}, …} | '
                                         '{"redo": {"clip", "from", "to"}, "prompt"}')),

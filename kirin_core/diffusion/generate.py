@@ -25,6 +25,7 @@ from ..motion.generated import FPS, generated_clip
 from .conditions import encoder_tag, get_encoders, stack_text
 from .onnx_model import OnnxDenoiser, load_model
 from .prompt_animals import prompt_species
+from .prompt_behaviour import load_behaviour_bank
 from .rerank import candidate_count, choose, load_scorer, seam_frames, seam_jerk
 from .sampler import Conditions, pooled_text
 
@@ -34,7 +35,7 @@ class Generator:
 
     def __init__(self, model: str | os.PathLike | None = None, threads: int | None = None, spin: bool = True,
                  scorer: str | os.PathLike | None = None, gait_prior: str | os.PathLike | None = None,
-                 body_rhythm: bool = True):
+                 body_rhythm: bool = True, behaviour_bank: str | os.PathLike | None = None):
         self.denoiser: OnnxDenoiser = load_model(model, threads, spin)
         # whether each draw's trunk, neck and tail motion is topped up to the data's (kirin_core.motion.body_rhythm)
         self.body_rhythm = bool(body_rhythm)
@@ -58,13 +59,24 @@ class Generator:
         self.gait_prior = load_gait_prior(gait_prior)
         if self.gait_prior is not None and gait_prior is None and self.gait_prior.encoder_tag != tag:
             self.gait_prior = None
+        # the training captions a prompt's behaviour is read by, to add the words the network answers to
+        # (kirin_core.diffusion.prompt_behaviour); likewise only where they were read by this denoiser's encoder
+        self.behaviour_bank = load_behaviour_bank(behaviour_bank)
+        if self.behaviour_bank is not None and behaviour_bank is None and \
+                self.behaviour_bank.meta.get("encoder_tag") != tag:
+            self.behaviour_bank = None
 
     def conditions(self, prompt: str | None, image: str | os.PathLike | None,
                    say: Callable[[str], None] = print) -> Conditions:
         """The encoded conditions of a checked prompt and image (:class:`kirin_core.request.GenerationRequest` or
-        :func:`kirin_core.request.check_generation_inputs` checked them); an over-long prompt is truncated, said."""
+        :func:`kirin_core.request.check_generation_inputs` checked them); an over-long prompt is truncated, said.
+        A prompt whose nearest training captions agree on one behaviour is read with the captions' main words for
+        it added (:meth:`kirin_core.diffusion.prompt_behaviour.BehaviourBank.expand`)."""
         prompt = prompt or ""
         z_text = mask = None
+        species = prompt_species(prompt)
+        if prompt and self.behaviour_bank is not None:
+            prompt = self.behaviour_bank.expand(prompt, self.text_enc, species)
         if prompt:
             toks, truncated = self.text_enc.encode_with_truncation([prompt])
             if truncated[0]:
@@ -76,7 +88,7 @@ class Generator:
         z_img = None
         if image is not None:
             z_img = self.image_enc.encode([image])[0]
-        return Conditions(z_text, mask, z_img, back_kind(prompt_species(prompt)))
+        return Conditions(z_text, mask, z_img, back_kind(species))
 
     def features(self, cond: Conditions, seconds: float, seed: int = 0, guidance: float | None = None,
                  variations: int = 1, steps: int | None = None, method: str | None = None,
