@@ -70,6 +70,9 @@ def main() -> None:
     ap.add_argument("--gait-prior", default=None,
                     help="gait prior .json (default: the shipped one); 'none': the legs as the network drew them")
     ap.add_argument("--gaits-only", action="store_true", help="judge the gait clips only")
+    ap.add_argument("--behaviours-only", action="store_true", help="judge the behaviour clips only")
+    ap.add_argument("--behaviour-bank", default=None,
+                    help="behaviour bank .npz (default: the shipped one); 'none': prompts read as written")
     a = ap.parse_args()
     ds = Path(a.dataset)
     items = [e for e in map(json.loads, (ds / "index.jsonl").read_text().splitlines())
@@ -78,6 +81,11 @@ def main() -> None:
     gen = Generator(a.model, threads=1, gait_prior=None if a.gait_prior in (None, "none") else a.gait_prior)
     if a.gait_prior == "none":
         gen.gait_prior = None
+    if a.behaviour_bank == "none":
+        gen.behaviour_bank = None
+    elif a.behaviour_bank:
+        from kirin_core.diffusion.prompt_behaviour import BehaviourBank
+        gen.behaviour_bank = BehaviourBank.load(a.behaviour_bank)
     base = float(gen.denoiser.meta.get("guidance", 1.5))
     for v in a.variants.split(","):
         sampler.guide = guide_for(v, base)
@@ -86,6 +94,8 @@ def main() -> None:
             seg = e["segments"][0]
             behaviour = BEHAVIOUR_JUDGE.get(seg["name"])
             if seg["kind"] != "gait" and (behaviour is None or a.gaits_only):
+                continue
+            if seg["kind"] == "gait" and a.behaviours_only:
                 continue
             prompt = min(e["captions"], key=len)          # the plainest caption ("A fox trots and turns right.")
             f = gen.features(gen.conditions(prompt, None, say=lambda s: None), a.seconds, seed=0,
