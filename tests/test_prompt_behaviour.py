@@ -21,6 +21,17 @@ def test_animal_words_are_made_one():
     assert one_animal_word("a mountain lion stalks") == "a animal stalks"
 
 
+def test_the_species_a_prompt_names_and_its_back():
+    from kirin_core.data.synth.individual import back_kind
+    from kirin_core.diffusion.prompt_animals import prompt_species
+    got = {t: prompt_species(t) for t in ("a mountain lion prowls", "The kitty sits", "horses gallop", "foxes run",
+                                          "a robot walks", "")}
+    assert got == {"a mountain lion prowls": "cougar", "The kitty sits": "cat", "horses gallop": "horse",
+                   "foxes run": "fox", "a robot walks": "", "": ""}
+    assert [back_kind(prompt_species(t)) for t in ("a wolf trots", "a zebra trots", "it trots")] == \
+        ["flexible", "stiff", ""]
+
+
 def test_clip_labels():
     assert clip_label({"segments": [{"kind": "behaviour", "name": "rear_up"}]}) == "rear_up"
     assert clip_label({"segments": [{"kind": "gait", "name": "trot"}, {"kind": "gait", "name": "walk"}]}) == MOVING

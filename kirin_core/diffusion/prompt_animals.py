@@ -9,6 +9,7 @@ reads, so the text condition is one it was trained on.
 from __future__ import annotations
 
 import re
+from functools import lru_cache
 from typing import Callable
 
 _GROUPS: dict[str, tuple[str, ...]] = {
@@ -64,28 +65,31 @@ def quadruped_prompt(prompt: str, say: Callable[[str], None] = print) -> str:
     return "".join(out)
 
 
-def _animal_words() -> dict[str, str]:
+GENERIC_WORDS = ("four-legged animal", "animal", "creature", "quadruped")
+
+
+@lru_cache(maxsize=1)
+def animal_words() -> dict[str, str]:
     """Every word or phrase the captions use for an animal (``ANIMAL_WORDS``: the species' name and its synonyms,
-    lower case, with and without a plural s) → its species."""
+    lower case) → its species; the one list the prompt readers share."""
     from ..data.captions.vocabulary import ANIMAL_WORDS
-    out: dict[str, str] = {}
-    for species, words in ANIMAL_WORDS.items():
-        for w in (species.replace("_", " "), *words):
-            out[w.lower()] = out[w.lower() + "s"] = species
-    return out
+    return {w.lower(): species for species, words in ANIMAL_WORDS.items()
+            for w in (species.replace("_", " "), *words)}
 
 
 def prompt_species(prompt: str) -> str:
-    """The species the prompt names first ('dog', 'horse', …; multi-word names such as "mountain lion" included),
-    '' where it names none we know."""
+    """The species the prompt names first ('dog', 'horse', …; "mountain lion", "horses" included), '' where it
+    names none we know."""
     words = [m.group(0).lower() for m in _WORD.finditer(prompt or "")]
-    names = _animal_words()
+    names = animal_words()
     for i in range(len(words)):
         for n in (3, 2, 1):
-            hit = names.get(" ".join(words[i:i + n]))
+            phrase = " ".join(words[i:i + n])
+            hit = names.get(phrase) or next((names[phrase[:-k]] for k in (1, 2)
+                                             if phrase.endswith("es"[2 - k:]) and phrase[:-k] in names), None)
             if hit and i + n <= len(words):
                 return hit
     return ""
 
 
-__all__ = ["NEAREST", "prompt_species", "quadruped_prompt"]
+__all__ = ["GENERIC_WORDS", "NEAREST", "animal_words", "prompt_species", "quadruped_prompt"]

@@ -30,12 +30,11 @@ K = 10                  # neighbours that vote
 MIN_SHARE = 0.6         # of the neighbours' similarity-weighted votes, for a behaviour to be read
 MIN_SIMILARITY = 0.7    # the nearest caption's cosine similarity below which the prompt is not read at all
 MOVING, MIXED = "move", "mixed"          # labels of captions whose clips travel in a gait, or do several things
-_GENERIC = ("four-legged animal", "animal", "creature", "quadruped")
 
 
 def _animal_pattern() -> re.Pattern:
-    from ..data.captions.vocabulary import ANIMAL_WORDS
-    names = {w.lower() for k, v in ANIMAL_WORDS.items() for w in (k.replace("_", " "), *v)} | set(_GENERIC)
+    from .prompt_animals import GENERIC_WORDS, animal_words
+    names = set(animal_words()) | set(GENERIC_WORDS)
     alts = "|".join(re.escape(n) for n in sorted(names, key=len, reverse=True))
     return re.compile(r"\b(" + alts + r")(e?s)?\b", re.IGNORECASE)
 

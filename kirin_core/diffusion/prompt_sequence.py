@@ -31,9 +31,8 @@ _PRONOUN = re.compile(r"^(?:it|he|she|they)\s+(?=\w)", re.I)
 
 def _animal_words() -> list[str]:
     """Every animal word of the captions and the template's presets, longest first ("sled dog" before "dog")."""
-    from ..data.captions.vocabulary import ANIMAL_WORDS
-    words = {w for k, v in ANIMAL_WORDS.items() for w in (k.replace("_", " "), *v)}
-    words |= {"animal", "creature", "quadruped"}
+    from .prompt_animals import animal_words
+    words = set(animal_words()) | {"animal", "creature", "quadruped"}
     return sorted(words, key=len, reverse=True)
 
 
