@@ -79,3 +79,19 @@ def test_bad_bank_files_are_refused(tmp_path):
     q.write_bytes(b"not a zip")
     with pytest.raises(KirinError):
         BehaviourBank.load(q)
+
+
+@pytest.mark.skipif(not DEFAULT_PATH.is_file(), reason="no shipped behaviour bank")
+def test_a_prompt_with_no_room_for_the_added_words_is_read_as_asked():
+    from kirin_core.diffusion.generate import Generator
+    gen = Generator()
+    said = []
+    long = ("the goat slowly rises up high onto its two hind legs, front legs lifted off the ground and tucked, then "
+            "it comes down")                                          # 27 tokens: over 32 with the added words
+    n = len(gen.text_enc.encode_with_truncation([long])[0][0])
+    assert n <= 32 and gen.behaviour_bank.expand(long, gen.text_enc, "goat") != long
+    cond = gen.conditions(long, None, say=said.append)
+    assert not said and cond.z_text.shape[-2] == n                 # as asked, nothing said about its length
+    short = gen.conditions("the goat rises up on its hind legs", None, say=said.append)
+    assert not said and short.z_text.shape[-2] > len(gen.text_enc.encode_with_truncation(
+        ["the goat rises up on its hind legs"])[0][0])

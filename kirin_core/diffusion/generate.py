@@ -75,10 +75,14 @@ class Generator:
         prompt = prompt or ""
         z_text = mask = None
         species = prompt_species(prompt)
+        asked = prompt
         if prompt and self.behaviour_bank is not None:
             prompt = self.behaviour_bank.expand(prompt, self.text_enc, species)
         if prompt:
             toks, truncated = self.text_enc.encode_with_truncation([prompt])
+            if truncated[0] and prompt != asked:           # no room for the added words: the prompt as asked
+                prompt = asked
+                toks, truncated = self.text_enc.encode_with_truncation([prompt])
             if truncated[0]:
                 say(f"kirin: the prompt is longer than the text encoder's {toks[0].shape[0]} tokens; only its "
                     f"beginning is used.")

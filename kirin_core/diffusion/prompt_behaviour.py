@@ -73,10 +73,13 @@ class BehaviourBank:
     labels: np.ndarray             # (N,) int index into names
     names: list[str]               # behaviour names, then MOVING and MIXED
     meta: dict = field(default_factory=dict)
+    _unit: np.ndarray | None = field(default=None, repr=False, compare=False)   # float32 vectors, made once
 
     def read(self, vector: np.ndarray) -> tuple[str, float, float]:
         """(label, its share of the K nearest captions' similarity-weighted votes, nearest similarity)."""
-        sim = self.vectors.astype(np.float32) @ np.asarray(vector, np.float32) / 127.0
+        if self._unit is None or len(self._unit) != len(self.vectors):
+            self._unit = self.vectors.astype(np.float32) / 127.0
+        sim = self._unit @ np.asarray(vector, np.float32)
         top = np.argpartition(-sim, min(K, len(sim) - 1))[:K]
         w = np.maximum(sim[top], 0.0)
         votes = np.bincount(self.labels[top], weights=w, minlength=len(self.names))
