@@ -93,5 +93,9 @@ def test_a_prompt_with_no_room_for_the_added_words_is_read_as_asked():
     cond = gen.conditions(long, None, say=said.append)
     assert not said and cond.z_text.shape[-2] == n                 # as asked, nothing said about its length
     short = gen.conditions("the goat rises up on its hind legs", None, say=said.append)
-    assert not said and short.z_text.shape[-2] > len(gen.text_enc.encode_with_truncation(
+    assert short.z_text.shape[-2] > len(gen.text_enc.encode_with_truncation(
         ["the goat rises up on its hind legs"])[0][0])
+    from kirin_core.errors import Note
+    assert len(said) == 1 and isinstance(said[0], Note) and "'The goat rears up.'" in said[0]   # told, not warned
+    gen.conditions("A dog trots forward.", None, say=said.append)
+    assert len(said) == 1                                                  # a gait: read as written, nothing said

@@ -15,7 +15,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..errors import KirinError
+from ..errors import KirinError, Note
 from ..motion.clip import MotionClip
 from ..data.synth.individual import back_kind
 from ..motion.body_rhythm import restore_draws
@@ -83,6 +83,9 @@ class Generator:
             if truncated[0] and prompt != asked:           # no room for the added words: the prompt as asked
                 prompt = asked
                 toks, truncated = self.text_enc.encode_with_truncation([prompt])
+            if prompt != asked:
+                say(Note(f"kirin: the prompt is read with {prompt[len(asked):].lstrip(' .')!r} added (the words "
+                         f"the motion model answers to for what it asks)."))
             if truncated[0]:
                 say(f"kirin: the prompt is longer than the text encoder's {toks[0].shape[0]} tokens; only its "
                     f"beginning is used.")
