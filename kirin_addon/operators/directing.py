@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import bpy
 
-from kirin_core.errors import KirinError
+from kirin_core.errors import KirinError, Note
 
 from .common import (_NeedsScene, _poll_fail, _Progress, _sync_progress, busy, kirin_armature, NEED_RIG, NO_SCENE,
                      remember_prompt, scene_props, set_summary, take_base, unique_name)
@@ -323,7 +323,8 @@ class _DirectOperator:
         line = f"{self._verb} {act.name!r} ({clip.duration:.1f} s) on {arm.name!r} in {prog.elapsed:.1f} s."
         self.report({"INFO"}, line)
         notes = [m.removeprefix("kirin: ") for m in msgs]
-        set_summary(context, self._kind, [line, *notes], "WARNING" if notes else "INFO")
+        warned = any(not isinstance(m, Note) for m in msgs)        # a Note only tells how the request was read
+        set_summary(context, self._kind, [line, *notes], "WARNING" if warned else "INFO")
         return {"FINISHED"}
 
 
