@@ -10,8 +10,8 @@ from kirin_core.diffusion.direct import root_track
 from kirin_core.errors import KirinError
 from kirin_core.motion.features import FEATURE_DIM, SLICES
 from kirin_core.motion.generated import FPS
-from kirin_core.motion.turns import (MAX_SCALE, READ_TEMPERATURE, TURN_CLASSES, TURN_EDGES, TokenTurnPrior,
-                                     TurnPrior, gelu, turn_label, turn_projection)
+from kirin_core.motion.turns import (MAX_SCALE, TURN_CLASSES, TURN_EDGES, TurnPrior, turn_label,
+                                     turn_projection)
 
 YV = SLICES["root_yaw_velocity"].start
 
@@ -54,79 +54,6 @@ def test_prior_learns_the_words_direction_and_size_and_round_trips():
         TurnPrior.from_dict({})
     with pytest.raises(KirinError, match="finite"):
         TurnPrior.fit(x[:2], [0.0, np.nan])
-
-
-def _token_captions(rng, n):
-    """Synthetic captions of 4–9 random token features: a token whose feature 0 is +4 says "turns left" unless the
-    next token's feature 1 is +4 ("…its head": straight) — a turn the tokens' mean cannot tell from a look."""
-    tokens, heading = [], []
-    for _ in range(n):
-        t = rng.standard_normal((int(rng.integers(4, 10)), 8)).astype(np.float32)
-        kind = rng.integers(3)
-        if kind:
-            i = int(rng.integers(len(t) - 1))
-            t[i, 0] = 4.0
-            if kind == 2:
-                t[i + 1, 1] = 4.0
-        tokens.append(t)
-        heading.append(90.0 + 10.0 * rng.standard_normal() if kind == 1 else 0.0)
-    return tokens, np.array(heading)
-
-
-def test_token_reader_tells_a_turn_from_a_look_that_shares_its_words_and_round_trips():
-    pytest.importorskip("torch")
-    rng = np.random.default_rng(1)
-    tokens, heading = _token_captions(rng, 1500)
-    prior = TokenTurnPrior.fit(tokens, heading, hidden=16, epochs=30, seed=0)
-    test, truth = _token_captions(np.random.default_rng(2), 200)
-    read = np.array([np.argmax(prior.probabilities(t.astype(np.float64))) for t in test])
-    assert (read == turn_label(truth)).mean() > 0.9
-    pooled = TurnPrior.fit(np.stack([t.mean(0) for t in tokens]), heading, iters=300)
-    read_mean = np.array([np.argmax(pooled.probabilities(t.mean(0).astype(np.float64))) for t in test])
-    assert (read_mean == turn_label(truth)).mean() < 0.8       # the mean of the tokens cannot
-    left = test[int(np.flatnonzero(turn_label(truth) == turn_label(90.0))[0])].astype(np.float64)
-    p1, p = prior.probabilities(left, temperature=1.0), prior.probabilities(left)
-    assert prior.temperature == READ_TEMPERATURE and p.max() >= p1.max()      # sharpened
-    np.testing.assert_allclose(p, p1 ** (1 / READ_TEMPERATURE) / (p1 ** (1 / READ_TEMPERATURE)).sum(), rtol=1e-6)
-    assert prior.turning(left) > 0.5 and prior.turning(test[0][:0]) == pytest.approx(1 - prior.marginal[4])
-    q = prior.quartiles[turn_label(90.0)]
-    draws = np.degrees([prior.draw(left, np.random.default_rng(i)) for i in range(20)])
-    assert np.mean((draws >= q[0] - 1e-9) & (draws <= q[2] + 1e-9)) > 0.8 and abs(q[1] - 90.0) < 5
-    back = TurnPrior.from_dict(prior.to_dict())                 # the settings say which reader they are
-    assert isinstance(back, TokenTurnPrior)
-    np.testing.assert_allclose(back.probabilities(left), p)
-    with pytest.raises(KirinError, match="turn prior"):
-        TurnPrior.from_dict({**prior.to_dict(), "weight": [[0.0]]})
-    with pytest.raises(KirinError, match="turn prior"):
-        TokenTurnPrior.from_dict({"kind": "tokens"})
-    with pytest.raises(KirinError, match="finite"):
-        TokenTurnPrior.fit(tokens[:2], [0.0, np.nan])
-    torch = pytest.importorskip("torch")
-    x = np.linspace(-4, 4, 41)
-    np.testing.assert_allclose(gelu(x), torch.nn.functional.gelu(torch.tensor(x), approximate="tanh").numpy(),
-                               atol=1e-12)
-
-
-def test_shipped_turn_reader_reads_a_turn_and_a_head_turn_apart():
-    from kirin_core.diffusion.generate import Generator
-    from kirin_core.diffusion.sampler import real_tokens
-    gen = Generator()
-    reader = gen.denoiser.turn_prior
-    assert isinstance(reader, TokenTurnPrior)
-
-    def read(text):
-        return real_tokens(gen.conditions(text, None, say=lambda m: None))
-    assert reader.turning(read("A dog turns its head to the right.")) < 0.2
-    assert int(np.argmax(reader.probabilities(read("A fox trots and turns right.")))) == turn_label(-90.0)
-    assert int(np.argmax(reader.probabilities(read("A horse walks in a circle to the left.")))) == turn_label(360.0)
-    assert reader.turning(read("A cat stands still.")) < 0.2
-    # a prompt read as a turn is not expanded with a look by the behaviour bank; a head turn is
-    said = []
-    gen.conditions("a dog turns right", None, say=said.append)
-    assert gen.reads_turning(gen.text_enc.encode_tokens(["a dog turns right"])[0]) and not said
-    if gen.behaviour_bank is not None:
-        gen.conditions("a dog turns its head to the right", None, say=said.append)
-        assert len(said) == 1 and "looks to its right" in said[0]
 
 
 def test_projection_scales_the_networks_turn_to_the_drawn_size_in_its_own_direction_and_keeps_its_sway():
@@ -178,7 +105,7 @@ def test_training_checkpoints_and_exports_carry_the_prior(tmp_path):
     from kirin_core.diffusion.conditions import HashTextEncoder, stack_text
     from kirin_core.diffusion.export_onnx import checkpoint_extra, export_model
     from kirin_core.diffusion.onnx_model import load_model
-    from kirin_core.diffusion.sampler import Conditions, TURN_STREAM, real_tokens
+    from kirin_core.diffusion.sampler import Conditions, TURN_STREAM, pooled_text
     from kirin_core.diffusion.train import TorchStep, load_checkpoint_model
     from kirin_core.diffusion.training_data import TrainingData
     from tiny_denoiser import copy_without, train_tiny
@@ -192,12 +119,12 @@ def test_training_checkpoints_and_exports_carry_the_prior(tmp_path):
     assert extra["turn_prior"] == meta["turn_prior"] and "turn_prior" not in extra["provenance"]
     onnx_path, _ = export_model(model, stats, tmp_path / "den", extra={**extra, "encoders": "hash"})
     om = load_model(onnx_path, threads=1)
-    assert isinstance(om.turn_prior, TokenTurnPrior)         # training fits the token reader
+    assert om.turn_prior is not None
     z, m = stack_text(HashTextEncoder().encode_tokens(["a dog trots and turns left"]))
     cond = Conditions(z, m, None)
     f = om.sample(cond, 30, seed=4, variations=2, steps=6)
     rng = np.random.default_rng([4, TURN_STREAM])
-    drawn = [om.turn_prior.draw(real_tokens(cond), rng) for _ in range(2)]
+    drawn = [om.turn_prior.draw(pooled_text(cond), rng) for _ in range(2)]
     np.testing.assert_allclose(_net_turn(f), drawn, atol=1e-6)
     ts = TorchStep(model, meta.get("gait_clock"), meta.get("flight_prior"), meta["turn_prior"])
     from kirin_core.diffusion.sampler import sample_features

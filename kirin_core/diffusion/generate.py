@@ -71,21 +71,18 @@ class Generator:
         """The encoded conditions of a checked prompt and image (:class:`kirin_core.request.GenerationRequest` or
         :func:`kirin_core.request.check_generation_inputs` checked them); an over-long prompt is truncated, said.
         A prompt whose nearest training captions agree on one behaviour is read with the captions' main words for
-        it added (:meth:`kirin_core.diffusion.prompt_behaviour.BehaviourBank.expand`), unless it turns
-        (:meth:`reads_turning`)."""
+        it added (:meth:`kirin_core.diffusion.prompt_behaviour.BehaviourBank.expand`)."""
         prompt = prompt or ""
         z_text = mask = None
         species = prompt_species(prompt)
         asked = prompt
+        if prompt and self.behaviour_bank is not None:
+            prompt = self.behaviour_bank.expand(prompt, self.text_enc, species)
         if prompt:
             toks, truncated = self.text_enc.encode_with_truncation([prompt])
-            if self.behaviour_bank is not None and not self.reads_turning(toks[0]):
-                prompt = self.behaviour_bank.expand(prompt, self.text_enc, species)
-            if prompt != asked:
+            if truncated[0] and prompt != asked:           # no room for the added words: the prompt as asked
+                prompt = asked
                 toks, truncated = self.text_enc.encode_with_truncation([prompt])
-                if truncated[0]:                           # no room for the added words: the prompt as asked
-                    prompt = asked
-                    toks, truncated = self.text_enc.encode_with_truncation([prompt])
             if prompt != asked:
                 say(Note(f"kirin: the prompt is read with {prompt[len(asked):].lstrip(' .')!r} added (the words "
                          f"the motion model answers to for what it asks)."))
@@ -99,14 +96,6 @@ class Generator:
         if image is not None:
             z_img = self.image_enc.encode([image])[0]
         return Conditions(z_text, mask, z_img, back_kind(species))
-
-    def reads_turning(self, tokens: np.ndarray) -> bool:
-        """Whether the denoiser's turn reader (:class:`kirin_core.motion.turns.TokenTurnPrior`) reads a prompt's
-        (L, text_dim) token features as a turn (p ≥ 0.5 of turning 25° or more). Such a prompt is not expanded by the
-        behaviour bank: its nearest captions are looks ("a dog turns right" is nearest "The dog turns its head to
-        the right."), which the token reader tells apart and the bank, a mean of the tokens, does not."""
-        reader = getattr(self.denoiser, "turn_prior", None)
-        return bool(getattr(reader, "READS_TOKENS", False) and reader.turning(tokens) >= 0.5)
 
     def features(self, cond: Conditions, seconds: float, seed: int = 0, guidance: float | None = None,
                  variations: int = 1, steps: int | None = None, method: str | None = None,

@@ -118,14 +118,6 @@ def pooled_text(cond: Conditions) -> np.ndarray | None:
     return (zt * m[:, None]).sum(0) / m.sum()
 
 
-def real_tokens(cond: Conditions) -> np.ndarray | None:
-    """(L, text_dim) the prompt's real token features (the turn reader's input), None without text."""
-    if cond.z_text is None or cond.text_mask is None or float(np.max(cond.text_mask)) <= 0:
-        return None
-    zt = np.asarray(cond.z_text, np.float64).reshape(-1, TEXT_DIM)
-    return zt[np.asarray(cond.text_mask, np.float64).reshape(-1) > 0]
-
-
 def flight_feed(prior: FlightPrior, cond: Conditions, frames: int, seed: int, k: int) -> dict:
     """The flight-clock inputs of K variations: each one's jump apexes drawn from the text-conditioned prior on its
     own stream of the seed, the same in its conditional and unconditional row (a latent, like the gait clock; the
@@ -148,8 +140,7 @@ def prior_projection(step, cond: Conditions, seed: int, k: int,
     turn_prior, stay_prior = getattr(step, "turn_prior", None), getattr(step, "stay_prior", None)
     if turn_prior is not None:
         rng = np.random.default_rng([int(seed), TURN_STREAM])
-        text = real_tokens(cond) if getattr(turn_prior, "READS_TOKENS", False) else pooled
-        parts.append(turn_projection(np.array([turn_prior.draw(text, rng) for _ in range(k)]), FPS, free))
+        parts.append(turn_projection(np.array([turn_prior.draw(pooled, rng) for _ in range(k)]), FPS, free))
     if stay_prior is not None:
         rng = np.random.default_rng([int(seed), STAY_STREAM])
         parts.append(stay_projection(np.array([stay_prior.draw(pooled, rng) for _ in range(k)]), FPS, free))
@@ -295,5 +286,4 @@ def sample_features(step: StepFn, stats: FeatureStats, cond: Conditions, frames:
 
 __all__ = ["Conditions", "FLIGHT_GUIDANCE", "FLIGHT_GUIDANCE_FROM", "FLIGHT_STREAM", "MAX_SECONDS", "PHASE_STREAM",
            "RATE_STREAM", "SAMPLING_PRIORS", "STAY_STREAM", "TURN_STREAM", "StepFn", "clock_feed", "draw_phases",
-           "draw_stride_rates", "flight_feed", "guided_batch", "pooled_text", "prior_projection", "real_tokens",
-           "sample_features"]
+           "draw_stride_rates", "flight_feed", "guided_batch", "pooled_text", "prior_projection", "sample_features"]

@@ -327,7 +327,7 @@ def train(cfg: TrainConfig, progress: bool = True, max_steps: int | None = None)
     flight_prior = data.flight_prior().to_dict() if mcfg.flight else None
     # the sampling priors the shipped sampler uses (the stay prior was measured and not adopted, MODEL_CARD fifth
     # round; scripts/fit_sampling_priors.py adds it to an exported model)
-    sampling_priors = {"turn_prior": data.token_turn_prior().to_dict()}
+    sampling_priors = {"turn_prior": data.turn_prior().to_dict()}
     sched = make_schedule(cfg.train_steps, kind=cfg.schedule)
     sqrt_ac = torch.tensor(sched.sqrt_ac, dtype=torch.float32, device=device)
     sqrt_1m = torch.tensor(sched.sqrt_1m_ac, dtype=torch.float32, device=device)

@@ -20,7 +20,7 @@ from ..motion.footfall import gait_spans
 from ..motion.gait_prior import GaitPrior, clip_gait_class
 from ..motion.generated import FPS
 from ..motion.stays import StayPrior, root_path_legs
-from ..motion.turns import TokenTurnPrior, TurnPrior
+from ..motion.turns import TurnPrior
 from .conditions import IMAGE_DIM, MAX_TOKENS, TEXT_DIM, encoder_tag, get_encoders, stack_text
 
 
@@ -221,27 +221,9 @@ class TrainingData:
         return StayPrior.fit(*self.caption_pooled(list(self.root_paths())))
 
     def turn_prior(self) -> TurnPrior:
-        """The first sampling-time prior of the net turn (:mod:`kirin_core.motion.turns`), fitted on this split's
-        captions (each caption's mean token feature → its clip's net heading change)."""
+        """The sampling-time prior of the net turn (:mod:`kirin_core.motion.turns`), fitted on this split's captions
+        (each caption's mean token feature → its clip's net heading change)."""
         return TurnPrior.fit(*self.caption_pooled(list(self.headings())))
-
-    def caption_tokens(self, per_clip: list) -> tuple[list[np.ndarray], np.ndarray]:
-        """Every caption's (L, text_dim) token features (float32) and (N,) its clip's value of ``per_clip``."""
-        tokens, values = [], []
-        for i, value in enumerate(per_clip):
-            for ci in range(int(self.cap_offsets[i]), int(self.cap_offsets[i + 1])):
-                tok = self.tokens[self.tok_offsets[ci]:self.tok_offsets[ci + 1]]
-                if len(tok):
-                    tokens.append(np.asarray(tok, np.float32))
-                    values.append(value)
-        if not values:
-            raise KirinError("The text priors need captioned training clips.")
-        return tokens, np.array(values)
-
-    def token_turn_prior(self, progress=None) -> TokenTurnPrior:
-        """The sampling-time turn reader (:class:`kirin_core.motion.turns.TokenTurnPrior`), fitted on this split's
-        captions (each caption's token features → its clip's net heading change; torch, a minute)."""
-        return TokenTurnPrior.fit(*self.caption_tokens(list(self.headings())), progress=progress)
 
     def gait_prior(self, clips: np.ndarray | None = None) -> GaitPrior:
         """The gait a prompt names (:mod:`kirin_core.motion.gait_prior`), fitted on this split's captions (each
