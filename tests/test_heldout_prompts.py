@@ -30,9 +30,13 @@ def _item(kind, **expect):
     return {"id": "x", "kind": kind, "prompt": "x", "expect": expect}
 
 
-def test_the_set_is_large_covers_every_kind_and_stays_apart_from_the_captions(dog):
-    items = load_set()
-    assert len(items) >= 150
+FRESH_SET = ROOT / "data" / "eval" / "heldout_fresh.jsonl"
+
+
+@pytest.mark.parametrize("path, least", [(DEFAULT_SET, 150), (FRESH_SET, 100)], ids=["first", "fresh"])
+def test_the_set_is_large_covers_every_kind_and_stays_apart_from_the_captions(dog, path, least):
+    items = load_set(path)
+    assert len(items) >= least
     assert {it["kind"] for it in items} == set(KINDS)
     assert len({it["id"] for it in items}) == len(items)
     pairs = {}
