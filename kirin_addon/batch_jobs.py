@@ -23,7 +23,6 @@ BOOL_KEYS = ("strip_rig", "in_place", "loop", "foot_lock", "force")
 TEXT_KEYS = ("mesh", "preset", "image", "engine", "model")
 MAX_PROMPTS = 64
 MAX_MOTIONS = 256
-MAX_FPS = 240
 MAX_ID = 100
 MIN_SECONDS, MAX_SECONDS = 0.1, 60.0          # generation clamps to 1–10 s with a message; beyond this is a typo
 
@@ -130,7 +129,7 @@ def check_job(job: dict) -> None:
     _number(job, "flight_guidance", 0, pl.MAX_FLIGHT_GUIDANCE)
     _number(job, "variations", 1, pl.MAX_VARIATIONS, integer=True)
     _number(job, "candidates", 1, pl.MAX_CANDIDATES, integer=True)
-    _number(job, "fps", 1, MAX_FPS, integer=True)
+    _number(job, "fps", 1, pl.MAX_FPS, integer=True)
     if job.get("engine") and job["engine"].lower() != "none":
         key = job["engine"].lower().replace(".", "").replace(" ", "")
         engines = ("unity", "unreal", "godot")

@@ -137,7 +137,10 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
                           (("--species",), dict(default=None)), (("--quick",), dict(action="store_true")),
                           (("--no-pictures",), dict(action="store_true")), (("--json",), dict(action="store_true")),
                           (("--candidates",), dict(type=int, default=None,
-                                                   help="draws per clip, the best kept (default: kirin generate's)"))],
+                                                   help="draws per clip, the best kept (default: kirin generate's)")),
+                          (("--fps",), dict(type=float, default=None,
+                                            help="the model's clips written at this rate (default its 20; 30: what "
+                                                 "the add-on keys)"))],
     ("eval", "prompts"): [(("--samples",), dict(type=int, default=3)), (("--seconds",), dict(type=float, default=5.0)),
                           (("--candidates",), dict(type=int, default=None,
                                                    help="draws per sample, the best kept (default: kirin generate's; "
@@ -224,6 +227,9 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
                                            help="'generated' (bone lengths from the motion) or a template preset")),
                     (("--no-foot-lock",), dict(action="store_true",
                                                help="keep the network's raw output (no foot locking)")),
+                    (("--fps",), dict(type=float, default=None,
+                                      help="frame rate of the written clip (1-240; default the model's 20): "
+                                           "re-timed and foot-locked on those frames, as a player shows them")),
                     (("--whole-prompt",), dict(action="store_true",
                                                help="sample a prompt of actions one after another ('trots, then "
                                                     "lies down') in one window, not a window per action")),

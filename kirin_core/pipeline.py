@@ -23,8 +23,8 @@ from typing import Callable
 import numpy as np
 
 from .errors import KirinError, Note
-from .request import (MAX_CANDIDATES, MAX_FLIGHT_GUIDANCE, MAX_GUIDANCE, MAX_SECONDS, MAX_SEED, MAX_STEPS,
-                      MAX_VARIATIONS, MIN_SECONDS, GenerationRequest, check_generation_inputs)
+from .request import (MAX_CANDIDATES, MAX_FLIGHT_GUIDANCE, MAX_FPS, MAX_GUIDANCE, MAX_SECONDS, MAX_SEED,
+                      MAX_STEPS, MAX_VARIATIONS, MIN_SECONDS, GenerationRequest, check_fps, check_generation_inputs)
 
 MOTION_SUFFIXES = (".npz", ".bvh")
 
@@ -91,12 +91,13 @@ def clamp_seconds(seconds: float, say: Callable[[str], None] = print) -> float:
 def generate(request: GenerationRequest, generator=None, *, model: str | os.PathLike | None = None,
              skeleton="generated", say: Callable[[str], None] = print, lock: bool = True,
              progress: Callable[[float, str], None] | None = None,
-             compose: bool = True) -> tuple[list, object]:
+             compose: bool = True, fps: float | None = None) -> tuple[list, object]:
     """A checked request → ``request.variations`` MotionClips with ``generator`` (a loaded
     :class:`kirin_core.diffusion.generate.Generator`; loaded from ``model`` when None), foot-locked unless ``lock``
     is False (:mod:`kirin_core.motion.footlock`). A prompt of actions one after another ("trots, then lies down")
     is sampled as one window per action, joined (:mod:`kirin_core.diffusion.prompt_sequence`), unless ``compose``
-    is False.
+    is False. ``fps`` (None: the model's 20) is the written clips' frame rate: they are re-timed onto it and locked
+    on its frames.
 
     ``progress(fraction, message)`` is called as the work advances: encoding the conditions (to 5 %), every
     denoising step (to 85 %), decoding each clip (to 100 %) — see :data:`GENERATE_STAGES`. It may raise to cancel.
@@ -132,7 +133,7 @@ def generate(request: GenerationRequest, generator=None, *, model: str | os.Path
                                    candidates=r.candidates, say=say,
                                    progress=lambda i, n: report(s0 + (s1 - s0) * i / n, f"sampling step {i}/{n}"))
     report(d0, "decoding the motion")
-    clips = generator.clips(feats, skeleton, prompt=prompt, lock=lock,
+    clips = generator.clips(feats, skeleton, prompt=prompt, lock=lock, fps=fps,
                             progress=lambda k, n: report(d0 + (d1 - d0) * k / n, f"decoded take {k}/{n}"))
     return clips, cond
 
@@ -142,12 +143,14 @@ def generate_clips(generator, prompt: str | None, image: str | os.PathLike | Non
                    skeleton="generated", say: Callable[[str], None] = print, lock: bool = True,
                    method: str | None = None, flight_guidance: float | None = None,
                    progress: Callable[[float, str], None] | None = None,
-                   compose: bool = True, candidates: int | None = None) -> tuple[list, object]:
+                   compose: bool = True, candidates: int | None = None,
+                   fps: float | None = None) -> tuple[list, object]:
     """:func:`generate` from loose arguments: makes the :class:`GenerationRequest` (its checks) and runs it."""
     request = GenerationRequest(prompt=prompt, image=image or None, seconds=seconds, seed=seed, guidance=guidance,
                                 variations=variations, steps=steps, flight_guidance=flight_guidance, method=method,
                                 candidates=candidates)
-    return generate(request, generator, skeleton=skeleton, say=say, lock=lock, progress=progress, compose=compose)
+    return generate(request, generator, skeleton=skeleton, say=say, lock=lock, progress=progress, compose=compose,
+                    fps=fps)
 
 
 # The share of :func:`generate`'s progress each stage spans. Measured with the shipped model, one thread, 6 s and
@@ -169,11 +172,12 @@ def cli_generate(args) -> int:
                                 guidance=args.guidance, variations=args.variations, steps=args.steps,
                                 flight_guidance=getattr(args, "flight_guidance", None),
                                 method=getattr(args, "method", None), candidates=getattr(args, "candidates", None))
+    fps = None if getattr(args, "fps", None) is None else check_fps(args.fps)
     paths = output_paths(args.out, request.variations)
     for p in paths:                    # every output checked before the model loads and minutes of sampling
         check_writable(p, args.overwrite, make_parents=True)
     clips, cond = generate(request, Generator(args.model), skeleton=args.skeleton, say=say,
-                           lock=not args.no_foot_lock, compose=not getattr(args, "whole_prompt", False))
+                           lock=not args.no_foot_lock, compose=not getattr(args, "whole_prompt", False), fps=fps)
     for c, p in zip(clips, paths):
         p.parent.mkdir(parents=True, exist_ok=True)
         save_clip(c, p, args.overwrite)
@@ -183,7 +187,7 @@ def cli_generate(args) -> int:
 
 
 # (the request's bounds and check are re-exported: the batch schema and kirin_core.diffusion.direct read them here)
-__all__ = ["GENERATE_STAGES", "MAX_CANDIDATES", "MAX_FLIGHT_GUIDANCE", "MAX_GUIDANCE", "MAX_SECONDS", "MAX_SEED",
-           "MAX_STEPS", "MAX_VARIATIONS", "MIN_SECONDS", "MOTION_SUFFIXES", "GenerationRequest", "TemplateAsset",
-           "check_generation_inputs", "clamp_seconds", "cli_generate", "generate", "generate_clips", "load_motion",
+__all__ = ["GENERATE_STAGES", "MAX_CANDIDATES", "MAX_FLIGHT_GUIDANCE", "MAX_FPS", "MAX_GUIDANCE", "MAX_SECONDS",
+           "MAX_SEED", "MAX_STEPS", "MAX_VARIATIONS", "MIN_SECONDS", "MOTION_SUFFIXES", "GenerationRequest",
+           "TemplateAsset", "check_fps", "check_generation_inputs", "clamp_seconds", "cli_generate", "generate", "generate_clips", "load_motion",
            "template_asset"]

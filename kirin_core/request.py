@@ -30,6 +30,7 @@ MAX_VARIATIONS = 16
 MAX_CANDIDATES = 8
 MAX_SEED = 2 ** 32 - 1
 MAX_STEPS = 1000
+MAX_FPS = 240               # a written clip's frame rate (kirin generate --fps, a batch job's scene rate)
 # The length of one generated clip: the model is trained on clips of at most 10 s; under 1 s is no motion.
 MIN_SECONDS = 1.0
 MAX_SECONDS = 10.0
@@ -85,6 +86,17 @@ def check_seconds(seconds) -> float:
     if not math.isfinite(s):
         raise KirinError(f"The length must be a number of seconds; got {seconds}.")
     return s
+
+
+def check_fps(fps) -> float:
+    """A frame rate to write a clip at: a number from 1 to :data:`MAX_FPS`."""
+    try:
+        f = float(fps)
+    except (TypeError, ValueError):
+        f = math.nan
+    if not (math.isfinite(f) and 1.0 <= f <= MAX_FPS):
+        raise KirinError(f"The frame rate must be a number of frames per second from 1 to {MAX_FPS}; got {fps}.")
+    return f
 
 
 def check_generation_inputs(prompt: str | None, image: str | os.PathLike | None = None,
@@ -159,6 +171,7 @@ class GenerationRequest:
         return "text+image" if self.prompt and self.image else "text" if self.prompt else "image"
 
 
-__all__ = ["GenerationRequest", "MAX_CANDIDATES", "MAX_FLIGHT_GUIDANCE", "MAX_GUIDANCE", "MAX_SECONDS", "MAX_SEED",
-           "MAX_STEPS", "MAX_VARIATIONS", "MIN_SECONDS", "check_candidates", "check_flight_guidance",
+__all__ = ["GenerationRequest", "MAX_CANDIDATES", "MAX_FLIGHT_GUIDANCE", "MAX_FPS", "MAX_GUIDANCE", "MAX_SECONDS",
+           "MAX_SEED", "MAX_STEPS", "MAX_VARIATIONS", "MIN_SECONDS", "check_candidates", "check_flight_guidance",
+           "check_fps",
            "check_generation_inputs", "check_guidance", "check_seconds", "check_variations"]

@@ -414,3 +414,31 @@ def test_a_swinging_paw_clears_the_floor_between_frames_too(monkeypatch):
     assert swing_dip() < 0.01
     monkeypatch.setattr(FL, "BETWEEN_PASSES", 0)
     assert swing_dip() > 0.02                                  # (without the passes)
+
+
+def test_a_clip_written_at_a_players_rate_is_locked_on_those_frames():
+    """Between two planted frames the root goes straight while the body vaults over the paw, so the paw sinks by
+    the arc's sagitta: written at 30 fps (``kirin generate --fps 30``, as the add-on keys a 30-fps scene) the gallop is
+    re-timed first and locked on the frames shown, and sinks far less between them than locked at 20 fps."""
+    from pathlib import Path
+    if not (Path(__file__).resolve().parents[1] / "models" / "kirin_denoiser.onnx").exists():
+        pytest.skip("the shipped denoiser is not in models/")
+    import kirin_core.motion.footlock as FL
+    from kirin_core.diffusion.generate import Generator
+    from kirin_core.motion.generated import FPS
+    from kirin_core.pipeline import generate_clips
+    gen = Generator(threads=1)
+
+    from kirin_core.eval.realism import analyse
+
+    def deepest_between(clip) -> float:                       # played back at 100 fps, body lengths under z = 0
+        return analyse(clip).under_floor
+    native = generate_clips(gen, "A horse gallops forward.", None, 4.0, seed=1, say=lambda m: None)[0][0]
+    at30 = generate_clips(gen, "A horse gallops forward.", None, 4.0, seed=1, say=lambda m: None, fps=30)[0][0]
+    assert native.fps == FPS and at30.fps == 30.0
+    assert abs(at30.duration - native.duration) < 1.0 / FPS
+    assert at30.contacts.shape == (at30.num_frames, 4) and at30.paw_targets.shape == (at30.num_frames, 4, 3)
+    assert deepest_between(native) > 0.01                      # 20-fps frames: a planted paw sinks between them
+    assert deepest_between(at30) < 0.6 * deepest_between(native) and deepest_between(at30) < 0.01
+    paws = at30.joint_positions()[:, list(FL.FOOT_IDS), 2]    # on the frames themselves, on the floor
+    assert paws.min() > at30.rest_joints[list(FL.FOOT_IDS), 2].min() - 0.002 * at30.body_length()

@@ -82,7 +82,8 @@ class _FakeGenerator:
         self.calls.append(("features", seconds, kw))
         return np.zeros((kw["variations"], 4, 3))
 
-    def clips(self, feats, skeleton, prompt="", lock=True, progress=None):
+    def clips(self, feats, skeleton, prompt="", lock=True, progress=None, fps=None):
+        self.calls.append(("clips", fps))
         return [_Clip() for _ in feats]
 
 
@@ -96,12 +97,13 @@ def test_the_cli_checks_its_request_once_and_passes_it_down(monkeypatch, tmp_pat
     monkeypatch.setattr(gen_mod, "save_clip", lambda c, p, o: saved.append(p))
     args = argparse.Namespace(prompt="A  cat trots.", image=None, seconds=14.0, seed=3, guidance=None,
                               flight_guidance=None, variations=2, steps=None, method=None, skeleton="generated",
-                              no_foot_lock=False, model=None, out=str(tmp_path / "a.npz"), overwrite=False)
+                              no_foot_lock=False, model=None, out=str(tmp_path / "a.npz"), overwrite=False, fps=24)
     assert pipeline.cli_generate(args) == 0
     assert len(runs) == 1                                    # once per request (it ran twice before)
     assert fake.calls[0] == ("conditions", "A cat trots.", None)
     assert fake.calls[1][1] == 10.0 and fake.calls[1][2]["seed"] == 3 and fake.calls[1][2]["variations"] == 2
     assert [p.name for p in saved] == ["a_00.npz", "a_01.npz"]
+    assert fake.calls[2] == ("clips", 24.0)                  # the frame rate reaches the decoding
     assert "generating 10 s" in capsys.readouterr().err
 
 
@@ -134,3 +136,11 @@ def test_no_pipeline_generate_circle_and_no_dead_steps():
 def gen_module():
     from kirin_core.diffusion import generate
     return generate
+
+
+def test_a_frame_rate_to_write_at_is_checked_in_one_sentence():
+    from kirin_core.request import MAX_FPS, check_fps
+    assert check_fps(30) == 30.0 and check_fps("24") == 24.0
+    for bad in (0, -5, MAX_FPS + 1, float("nan"), "fast", None):
+        with pytest.raises(KirinError, match="frame rate must be a number of frames per second from 1 to"):
+            check_fps(bad)

@@ -51,7 +51,7 @@ class _FakeGenerator:
                 progress(i + 1, 10)
         return np.zeros((kw["variations"], 4, 3))
 
-    def clips(self, feats, skeleton, prompt="", lock=True, progress=None):
+    def clips(self, feats, skeleton, prompt="", lock=True, progress=None, fps=None):
         for k in range(len(feats)):
             if progress:
                 progress(k + 1, len(feats))

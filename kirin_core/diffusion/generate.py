@@ -141,10 +141,10 @@ class Generator:
 
     def clips(self, features: np.ndarray, skeleton: str | np.ndarray | None = "generated",
               prompt: str = "", lock: bool = True,
-              progress: Callable[[int, int], None] | None = None) -> list[MotionClip]:
+              progress: Callable[[int, int], None] | None = None, fps: float | None = None) -> list[MotionClip]:
         """Decode (K, T, D) features to clips on ``skeleton`` (a rest-joint array, a template preset name, or
-        "generated": the one the features imply), foot-locked unless ``lock`` is False; ``progress(k, K)`` after
-        each clip."""
+        "generated": the one the features imply), at ``fps`` (None: the model's 20; re-timed before the lock),
+        foot-locked unless ``lock`` is False; ``progress(k, K)`` after each clip."""
         rest = None
         if isinstance(skeleton, np.ndarray):
             rest = np.asarray(skeleton, np.float64)
@@ -153,7 +153,7 @@ class Generator:
             rest = load_default_model().rest_joints(str(skeleton))
         out = []
         for k, f in enumerate(features):
-            out.append(generated_clip(f, rest, lock=lock, captions=[prompt] if prompt else [],
+            out.append(generated_clip(f, rest, lock=lock, fps=fps, captions=[prompt] if prompt else [],
                                       source="kirin generate", name=f"kirin_{k}"))
             if progress is not None:
                 progress(k + 1, len(features))

@@ -66,11 +66,13 @@ def synthesised_clips(case: Case, seeds: list[int], seconds: float) -> list:
     return [synthesize(_synth_program(case, seconds), rest, category=case.species, seed=s).clip for s in seeds]
 
 
-def generated_clips(gen, case: Case, seeds: list[int], seconds: float, candidates: int | None = None) -> list:
+def generated_clips(gen, case: Case, seeds: list[int], seconds: float, candidates: int | None = None,
+                    fps: float | None = None) -> list:
     from ..pipeline import generate_clips
     out = []
     for s in seeds:
-        clips, _ = generate_clips(gen, case.prompt, None, seconds, seed=s, say=lambda m: None, candidates=candidates)
+        clips, _ = generate_clips(gen, case.prompt, None, seconds, seed=s, say=lambda m: None, candidates=candidates,
+                                  fps=fps)
         out += clips
     return out
 
@@ -148,9 +150,11 @@ def to_markdown(results: dict[str, list[dict]]) -> str:
 
 def evaluate(sources: list[str], cases: list[Case] | None = None, seeds: int = 4, seconds: float = 5.0,
              model: str | None = None, out: str | os.PathLike | None = None, pictures: bool = True,
-             say=lambda m: print(m, file=sys.stderr), candidates: int | None = None) -> dict:
+             say=lambda m: print(m, file=sys.stderr), candidates: int | None = None,
+             fps: float | None = None) -> dict:
     """Measure each source ('model', 'synth') on the cases; returns {source: [row, …]} and writes files to ``out``.
-    The model's clips are what ``kirin generate`` gives (``candidates`` per variation, None: its default)."""
+    The model's clips are what ``kirin generate`` gives (``candidates`` per variation, None: its default; at ``fps``,
+    None: the model's 20 — 30 is what the add-on keys at the default scene rate)."""
     cases = cases or default_cases()
     seed_list = list(range(seeds))
     results: dict[str, list[dict]] = {}
@@ -166,7 +170,7 @@ def evaluate(sources: list[str], cases: list[Case] | None = None, seeds: int = 4
                 if gen is None:
                     from ..diffusion.generate import Generator
                     gen = Generator(model)
-                clips = generated_clips(gen, case, seed_list, seconds, candidates)
+                clips = generated_clips(gen, case, seed_list, seconds, candidates, fps)
             else:
                 raise KirinError(f"Unknown realism source {source!r}; use model or synth.")
             by[case] = clips
@@ -239,8 +243,12 @@ def cli_eval_realism(args) -> int:
     if candidates is not None:
         from ..request import check_candidates
         check_candidates(candidates)
+    fps = None
+    if getattr(args, "fps", None) is not None:
+        from ..request import check_fps
+        fps = check_fps(args.fps)
     res = evaluate(sources, cases, seeds=args.seeds, seconds=args.seconds, model=args.model, out=args.out,
-                   pictures=not args.no_pictures, candidates=candidates)
+                   pictures=not args.no_pictures, candidates=candidates, fps=fps)
     print(json.dumps(res, indent=1, default=float) if args.json else to_markdown(res))
     if args.out:
         print(f"written: {Path(args.out) / 'realism.md'}, realism.json and pictures", file=sys.stderr)

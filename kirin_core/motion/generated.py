@@ -106,22 +106,32 @@ def decode_features(features: np.ndarray, rest_joints: np.ndarray, **meta) -> Mo
 
 
 def generated_clip(features: np.ndarray, rest_joints: np.ndarray | None = None, lock: bool = True,
-                   **meta) -> MotionClip:
+                   fps: float | None = None, **meta) -> MotionClip:
     """The run-time decoding of one generated (T, D) feature array: on ``rest_joints`` (default the skeleton the
     features imply, :func:`rest_from_features`), carrying where :func:`generated_contacts` says each paw is planted
     and where the joint-position block puts the paws (:func:`generated_paws`) — what the one foot lock needs on
     whatever skeleton the clip goes (:func:`kirin_core.motion.retarget.lock_on`). With ``lock`` it is foot-locked
     here, on its own skeleton (``kirin generate``'s file): planted paws held, the paws following the block
     elsewhere, easing off and onto their plants and clearing the floor in their swings
-    (:func:`kirin_core.motion.footlock.lock_carried`)."""
+    (:func:`kirin_core.motion.footlock.lock_carried`).
+
+    ``fps`` (None: the model's :data:`FPS`) re-times the clip onto whole frames at that rate, with what it carries,
+    before the lock, so the lock runs on the frames a player shows (as the add-on's bake does at the scene's rate):
+    between two planted frames the root goes straight where the body vaults over the paw, and the paw sinks by the
+    arc's sagitta — a gallop locked at 20 fps dipped up to 1.9 % of a body length under the floor between its frames,
+    locked at 30 fps at most 0.75 % (MODEL_CARD, "Between the frames")."""
     if rest_joints is None:
         rest_joints = rest_from_features(features, load_default_model().rest_joints(None))
     clip = decode_features(features, rest_joints, **meta)
     paws = generated_paws(features, clip)
     clip = clip.copy(contacts=generated_contacts(features, clip, paws), paw_targets=paws)
+    if fps is not None and abs(float(fps) - clip.fps) > 1e-9:
+        from .resample import onto_whole_frames_clip
+        clip = onto_whole_frames_clip(clip, fps)
     if not lock:
         return clip
-    return lock_carried(clip, clip.contacts, paws).copy(contacts=clip.contacts, paw_targets=paws)
+    return lock_carried(clip, clip.contacts, clip.paw_targets).copy(contacts=clip.contacts,
+                                                                     paw_targets=clip.paw_targets)
 
 
 def generated_contacts(features: np.ndarray, clip: MotionClip, paws: np.ndarray | None = None) -> np.ndarray:

@@ -42,6 +42,9 @@ CASES = [
     ("generate-steps-huge", PROMPT + ["--steps", "100000"] + OUT, "sampling steps must be from 1"),
     ("generate-seconds-nan", PROMPT + ["--seconds", "nan"] + OUT, "number of seconds"),
     ("generate-method-unknown", PROMPT + ["--method", "euler"] + OUT, "invalid choice"),
+    ("generate-fps-0", PROMPT + ["--fps", "0"] + OUT, "frame rate must be a number of frames per second"),
+    ("generate-fps-huge", PROMPT + ["--fps", "1000"] + OUT, "frames per second from 1 to 240"),
+    ("generate-fps-nan", PROMPT + ["--fps", "nan"] + OUT, "frame rate must be"),
     # ---- generate: prompt, image, model, output
     ("generate-empty-prompt", ["generate", "--prompt", "  "] + OUT, "prompt is empty"),
     ("generate-whitespace-prompt", ["generate", "--prompt", "\n\t "] + OUT, "prompt is empty"),
