@@ -50,8 +50,8 @@ def test_a_bank_built_from_captions_reads_a_new_wording(encoder, tmp_path):
     path = bank.save(tmp_path / "bank.npz")
     again = BehaviourBank.load(path)
     assert np.array_equal(again.vectors, bank.vectors) and again.names == bank.names
-    label, share, near, lead = again.read(_vector(encoder, "the bear rises onto its back legs"))
-    assert label == "rear_up" and near > 0.5 and lead > 0      # nearer a rearing caption than the trotting ones
+    label, share, near = again.read(_vector(encoder, "the bear rises onto its back legs"))
+    assert label == "rear_up" and near > 0.5
 
 
 def _vector(encoder, text):
@@ -67,11 +67,6 @@ def test_the_shipped_bank_expands_behaviours_and_leaves_gaits(encoder):
     assert bank.expand("A cat sits on its haunches.", encoder, "cat").endswith("The cat sits down.")
     for prompt in ("A dog trots forward.", "a horse gallops across the field", "a dog walks, then sits down"):
         assert bank.expand(prompt, encoder, "dog") == prompt
-    # a turn whose many nearest captions are one templated head turn, a moving caption as near: left as it is
-    label, share, _, lead = bank.read(_vector(encoder, "a dog turns right"))
-    assert label == "look_right" and share >= 0.6 and lead < 0.01
-    assert bank.expand("a dog turns right", encoder, "dog") == "a dog turns right"
-    assert bank.expand("The dog turns its head to the right.", encoder, "dog").endswith("The dog looks to its right.")
     assert bank.expand("", encoder) == ""
 
 

@@ -29,13 +29,6 @@ FORMAT, VERSION = "kirin-behaviour-bank", 1
 K = 10                  # neighbours that vote
 MIN_SHARE = 0.6         # of the neighbours' similarity-weighted votes, for a behaviour to be read
 MIN_SIMILARITY = 0.7    # the nearest caption's cosine similarity below which the prompt is not read at all
-# A moving or mixed caption at least this near (cosine, within this of the behaviour's nearest caption) makes the
-# reading ambiguous, and nothing is added: the vote can be carried by one templated sentence said of many animals
-# ("a dog turns right": ten "The <animal> turns its head to the right." against "A moose makes its way while turning
-# rightward." 0.008 below them). Chosen on our test split's 888 captions (0 / 0.01 / 0.02 / 0.03: behaviour captions
-# read right 111 / 110 / 109 / 109 of 120, moving and mixed ones given a behaviour 34 / 26 / 23 / 21 of 768; none
-# 49); MODEL_CARD "Behaviour bank".
-CLEAR_MARGIN = 0.01
 MOVING, MIXED = "move", "mixed"          # labels of captions whose clips travel in a gait, or do several things
 
 
@@ -82,9 +75,8 @@ class BehaviourBank:
     meta: dict = field(default_factory=dict)
     _unit: np.ndarray | None = field(default=None, repr=False, compare=False)   # float32 vectors, made once
 
-    def read(self, vector: np.ndarray) -> tuple[str, float, float, float]:
-        """(label, its share of the K nearest captions' similarity-weighted votes, nearest similarity, how much
-        nearer the label's nearest caption is than the nearest moving or mixed one)."""
+    def read(self, vector: np.ndarray) -> tuple[str, float, float]:
+        """(label, its share of the K nearest captions' similarity-weighted votes, nearest similarity)."""
         if self._unit is None or len(self._unit) != len(self.vectors):
             self._unit = self.vectors.astype(np.float32) / 127.0
         sim = self._unit @ np.asarray(vector, np.float32)
@@ -92,17 +84,14 @@ class BehaviourBank:
         w = np.maximum(sim[top], 0.0)
         votes = np.bincount(self.labels[top], weights=w, minlength=len(self.names))
         best = int(np.argmax(votes))
-        rest = np.isin(self.labels, [i for i, n in enumerate(self.names) if n in (MOVING, MIXED) and i != best])
-        own = float(sim[self.labels == best].max())
-        lead = own - float(sim[rest].max()) if rest.any() else np.inf
-        return self.names[best], float(votes[best] / max(votes.sum(), 1e-12)), float(sim[top].max()), lead
+        return self.names[best], float(votes[best] / max(votes.sum(), 1e-12)), float(sim[top].max())
 
     def expand(self, prompt: str, encoder, species: str = "") -> str:
         """The prompt, with "The <animal> <phrase>." added where its nearest captions agree on one behaviour."""
         if not prompt or not prompt.strip():
             return prompt
-        label, share, near, lead = self.read(sentence_vector(encoder, prompt))
-        if near < MIN_SIMILARITY or share < MIN_SHARE or label in (MOVING, MIXED) or lead < CLEAR_MARGIN:
+        label, share, near = self.read(sentence_vector(encoder, prompt))
+        if near < MIN_SIMILARITY or share < MIN_SHARE or label in (MOVING, MIXED):
             return prompt
         animal = species.replace("_", " ") if species else "animal"
         head = prompt.rstrip()
@@ -175,5 +164,5 @@ def load_behaviour_bank(path: str | os.PathLike | None = None) -> BehaviourBank 
     return BehaviourBank.load(path)
 
 
-__all__ = ["CLEAR_MARGIN", "DEFAULT_PATH", "K", "MIN_SHARE", "MIN_SIMILARITY", "MIXED", "MOVING", "BehaviourBank", "behaviour_phrase",
+__all__ = ["DEFAULT_PATH", "K", "MIN_SHARE", "MIN_SIMILARITY", "MIXED", "MOVING", "BehaviourBank", "behaviour_phrase",
            "build_bank", "clip_label", "load_behaviour_bank", "one_animal_word", "sentence_vector"]
