@@ -189,5 +189,5 @@ def cli_generate(args) -> int:
 # (the request's bounds and check are re-exported: the batch schema and kirin_core.diffusion.direct read them here)
 __all__ = ["GENERATE_STAGES", "MAX_CANDIDATES", "MAX_FLIGHT_GUIDANCE", "MAX_FPS", "MAX_GUIDANCE", "MAX_SECONDS",
            "MAX_SEED", "MAX_STEPS", "MAX_VARIATIONS", "MIN_SECONDS", "MOTION_SUFFIXES", "GenerationRequest",
-           "TemplateAsset", "check_fps", "check_generation_inputs", "clamp_seconds", "cli_generate", "generate", "generate_clips", "load_motion",
-           "template_asset"]
+           "TemplateAsset", "check_fps", "check_generation_inputs", "clamp_seconds", "cli_generate", "generate",
+           "generate_clips", "load_motion", "template_asset"]

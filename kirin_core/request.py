@@ -173,5 +173,4 @@ class GenerationRequest:
 
 __all__ = ["GenerationRequest", "MAX_CANDIDATES", "MAX_FLIGHT_GUIDANCE", "MAX_FPS", "MAX_GUIDANCE", "MAX_SECONDS",
            "MAX_SEED", "MAX_STEPS", "MAX_VARIATIONS", "MIN_SECONDS", "check_candidates", "check_flight_guidance",
-           "check_fps",
-           "check_generation_inputs", "check_guidance", "check_seconds", "check_variations"]
+           "check_fps", "check_generation_inputs", "check_guidance", "check_seconds", "check_variations"]

@@ -425,11 +425,10 @@ def test_a_clip_written_at_a_players_rate_is_locked_on_those_frames():
         pytest.skip("the shipped denoiser is not in models/")
     import kirin_core.motion.footlock as FL
     from kirin_core.diffusion.generate import Generator
+    from kirin_core.eval.realism import analyse
     from kirin_core.motion.generated import FPS
     from kirin_core.pipeline import generate_clips
     gen = Generator(threads=1)
-
-    from kirin_core.eval.realism import analyse
 
     def deepest_between(clip) -> float:                       # played back at 100 fps, body lengths under z = 0
         return analyse(clip).under_floor
