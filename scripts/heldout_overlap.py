@@ -2,7 +2,7 @@
 --dataset .cache/ds_gait [--set data/eval/heldout_prompts.jsonl] [--near 0.95]`).
 
 A held-out prompt measures words never trained on only if no training caption says it. Per prompt: whether it is,
-animal words, articles and punctuation aside, word for word one of the dataset's training captions, and the cosine
+animal words, articles ("a", "an", "the"), "it", "its", "is" and punctuation aside, word for word one of the dataset's training captions, and the cosine
 similarity of its nearest caption in the behaviour bank's space (:func:`kirin_core.diffusion.prompt_behaviour.
 sentence_vector`: the shipped text encoder's mean token feature, animal words made one); the bank holds every
 one-behaviour caption and a share of the rest, so "near" is a lower bound for the others. Prints the counts per kind
@@ -27,7 +27,8 @@ _ARTICLES = re.compile(r"\b(a|an|the|its|it|is)\b")
 
 
 def plain(text: str) -> str:
-    """A caption or prompt reduced to its words: animal words made one, articles and punctuation dropped."""
+    """A caption or prompt reduced to its words: animal words made one; articles, "it", "its", "is" and punctuation
+    dropped (so "The cat stays put." and "a kitty stays put" are one wording)."""
     words = re.sub(r"[^a-z ]+", " ", one_animal_word(text).lower())
     return " ".join(_ARTICLES.sub(" ", words).split())
 
