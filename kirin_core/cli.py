@@ -145,6 +145,8 @@ ARGUMENTS: dict[tuple[str, ...], list[tuple[tuple[str, ...], dict]]] = {
                           (("--candidates",), dict(type=int, default=None,
                                                    help="draws per sample, the best kept (default: kirin generate's; "
                                                         "1 = the network's first draw)")),
+                          (("--steps",), dict(type=int, default=None,
+                                              help="denoising steps (default: the model's)")),
                           (("--model",), dict(default=None)), (("--set",), dict(default=None, help="prompt set .jsonl")),
                           (("--kinds",), dict(nargs="*", default=None)),
                           (("--out",), dict(default=".cache/eval/heldout")), (("--json",), dict(action="store_true"))],

@@ -71,8 +71,8 @@ def load_motion(path: str | os.PathLike):
         try:
             return bvh.import_bvh(p)
         except KirinError:
-            from .body.model import load_default_model
-            return bvh.import_bvh(p, rest_joints=load_default_model().rest_joints(None))
+            from .body.model import template_rest_joints
+            return bvh.import_bvh(p, rest_joints=template_rest_joints(None))
     raise KirinError(f"{p.name} is not a motion file Kirin reads (.npz clip or .bvh).")
 
 

@@ -220,3 +220,27 @@ def test_info_on_smal_pickle(tmp_path, capsys):
     notpkl.write_bytes(b"nope")
     assert kirin_main(["model", "info", str(notpkl)]) == 2
     assert "not a readable SMAL model pickle" in capsys.readouterr().err
+
+
+def test_template_rest_joints_cached_per_file(tmp_path, toy_model, monkeypatch):
+    """The cached rest joints are the file's, a fresh copy each call, and read again when the file changes."""
+    from kirin_core.body import model as bm
+    toy_model.save(tmp_path / "kirin_quadruped.npz")
+    monkeypatch.setenv("KIRIN_MODELS", str(tmp_path))
+    saved = load_body_model(tmp_path / "kirin_quadruped.npz")
+    want = saved.rest_joints(None)
+    got = bm.template_rest_joints(None)
+    np.testing.assert_allclose(got, want)
+    got[:] = 0.0                                           # the caller's copy, not the cache
+    np.testing.assert_allclose(bm.template_rest_joints(None), want)
+    name = next(iter(toy_model.presets))
+    np.testing.assert_allclose(bm.template_rest_joints(name), saved.rest_joints(name))
+    toy_model.v_template = toy_model.v_template * 2.0        # a rebuilt template: another size, read again
+    import os
+    toy_model.save(tmp_path / "kirin_quadruped.npz", overwrite=True)
+    st = (tmp_path / "kirin_quadruped.npz").stat()
+    os.utime(tmp_path / "kirin_quadruped.npz", ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))
+    np.testing.assert_allclose(bm.template_rest_joints(None), want * 2.0, atol=1e-6)
+    monkeypatch.setenv("KIRIN_MODELS", str(tmp_path / "nowhere"))
+    with pytest.raises(KirinError, match="missing"):
+        bm.template_rest_joints(None)

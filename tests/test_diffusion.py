@@ -47,6 +47,33 @@ def test_posterior_and_last_step_return_x0():
     np.testing.assert_allclose(out, x0_true, atol=1e-9)
 
 
+
+def test_deterministic_ddim_draws_only_x_t_and_ddpm_draws_every_step():
+    """DDIM with η = 0 reads no noise after x_T, so it draws none (the speed of a generation); the result is the one
+    a loop drawing every step's noise gives, and DDPM still draws one per step."""
+    s = G.make_schedule(1000, 10)
+    shape = (2, 5, 3)
+
+    def denoise(x, t):                      # a predictor that depends on x_t, so every step matters
+        return np.tanh(x) * 0.5 + 0.01 * t[:, None, None]
+    ref_rng, x = np.random.default_rng(4), None
+    x = ref_rng.standard_normal(shape)
+    for t in range(s.num_steps - 1, -1, -1):
+        x0 = denoise(x.astype(np.float32), np.full(2, s.timestep_map[t])).astype(np.float64)
+        x = s.ddim_step(x0, x, t, ref_rng.standard_normal(shape))
+    rng = np.random.default_rng(4)
+    np.testing.assert_allclose(G.sample_loop(denoise, shape, s, rng, method="ddim"), x, atol=1e-12)
+    after = np.random.default_rng(4)
+    after.standard_normal(shape)                                 # x_T only
+    assert rng.random() == after.random()
+    for method, eta in (("ddpm", 0.0), ("ddim", 1.0)):          # these add noise, so they draw it every step
+        rng = np.random.default_rng(4)
+        G.sample_loop(denoise, shape, s, rng, method=method, eta=eta)
+        after = np.random.default_rng(4)
+        for _ in range(s.num_steps + 1):
+            after.standard_normal(shape)
+        assert rng.random() == after.random()
+
 def test_q_sample_statistics_and_guidance():
     s = G.make_schedule(1000)
     x0 = np.ones((4000, 1))

@@ -245,6 +245,28 @@ def load_default_model() -> BodyModel:
     return load_body_model(path)
 
 
+_REST_CACHE: dict[tuple, np.ndarray] = {}
+
+
+def template_rest_joints(preset: str | None = None) -> np.ndarray:
+    """(35, 3) rest joints of the shipped template (``preset`` None: its mean shape), a fresh copy each call.
+
+    Why a cache: generating one motion asked the template for its rest joints seven times (the footfall, ease, body
+    rhythm and decode stages each), and each read decompressed the whole 5 MB template — 0.09 s of a 1.7 s
+    generation. Keyed by the file's path, size and modification time, so a rebuilt template is read again."""
+    path = default_model_path()
+    try:
+        st = path.stat()
+    except OSError:
+        return load_default_model().rest_joints(preset)       # its one-sentence error
+    key = (str(path.resolve()), st.st_size, st.st_mtime_ns, preset)
+    if key not in _REST_CACHE:
+        if len(_REST_CACHE) > 64:
+            _REST_CACHE.clear()
+        _REST_CACHE[key] = np.asarray(load_body_model(path).rest_joints(preset), np.float64)
+    return _REST_CACHE[key].copy()
+
+
 def body_length(joints: np.ndarray) -> np.ndarray:
     """Body length used for every relative tolerance: distance from the jaw tip (Mouth) to the tail base (Tail1)."""
     return np.linalg.norm(joints[..., JOINT_INDEX["Mouth"], :] - joints[..., JOINT_INDEX["Tail1"], :], axis=-1)

@@ -36,8 +36,8 @@ TARGETS = {"path_error_pct": 2.0, "path_heading_deg": 15.0, "mark_error_pct_bl":
 
 
 def _clip(feats: np.ndarray, start=(0.0, 0.0, 0.0)) -> MotionClip:
-    from ..body.model import load_default_model
-    return decode_features(feats, rest_from_features(feats, load_default_model().rest_joints(None)), start=start)
+    from ..body.model import template_rest_joints
+    return decode_features(feats, rest_from_features(feats, template_rest_joints(None)), start=start)
 
 
 def data_accel_p99(clips: int = DATA_CLIPS, seed: int = 0) -> float:
@@ -67,9 +67,9 @@ def ground_speed(clip: MotionClip) -> float:
 def locked_skating(feats: np.ndarray, start=(0.0, 0.0, 0.0)) -> float:
     """The same figure on the clip as ``kirin direct`` writes it (foot-locked, :func:`generated_clip`), on the frames
     its foot lock plants: what the artist sees."""
-    from ..body.model import load_default_model
+    from ..body.model import template_rest_joints
     from ..motion.generated import generated_clip, generated_contacts
-    clip = generated_clip(feats, rest_from_features(feats, load_default_model().rest_joints(None)), start=start)
+    clip = generated_clip(feats, rest_from_features(feats, template_rest_joints(None)), start=start)
     p = clip.joint_positions()[:, FOOT_INDICES, :2]
     speed = np.linalg.norm(np.diff(p, axis=0), axis=2) * clip.fps / clip.body_length()
     planted = generated_contacts(feats, clip)[:-1]

@@ -528,11 +528,11 @@ def direct(gen, spec: dict, base: str | os.PathLike = ".", say: Say = print,
     skeleton = spec.get("skeleton", "generated")
     rest = own_rest if "skeleton" not in spec else None
     if skeleton not in (None, "", "generated"):
-        from ..body.model import load_default_model
-        rest = load_default_model().rest_joints(str(skeleton))
+        from ..body.model import template_rest_joints
+        rest = template_rest_joints(str(skeleton))
     if rest is None:
-        from ..body.model import load_default_model
-        rest = rest_from_features(feats, load_default_model().rest_joints(None))
+        from ..body.model import template_rest_joints
+        rest = rest_from_features(feats, template_rest_joints(None))
     out = generated_clip(feats, rest, lock=lock, start=start, captions=[caption] if caption else [],
                          source=f"kirin direct ({kind})", name=f"kirin_{kind}")
     for src, new_at, src_at, count in kept:           # the source takes' held frames, exactly as they were

@@ -149,8 +149,8 @@ class Generator:
         if isinstance(skeleton, np.ndarray):
             rest = np.asarray(skeleton, np.float64)
         elif skeleton not in (None, "", "generated"):
-            from ..body.model import load_default_model
-            rest = load_default_model().rest_joints(str(skeleton))
+            from ..body.model import template_rest_joints
+            rest = template_rest_joints(str(skeleton))
         out = []
         for k, f in enumerate(features):
             out.append(generated_clip(f, rest, lock=lock, fps=fps, captions=[prompt] if prompt else [],

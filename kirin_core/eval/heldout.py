@@ -146,9 +146,10 @@ def score(items: list[dict], clips_by_id: dict[str, list[MotionClip]]) -> dict:
 
 def evaluate(model: str | None = None, samples: int = 3, seconds: float = 5.0, path: str | None = None,
              kinds: list[str] | None = None, say=lambda m: print(m, file=sys.stderr),
-             candidates: int | None = None) -> dict:
+             candidates: int | None = None, steps: int | None = None) -> dict:
     """Generate every held-out prompt ``samples`` times through the run-time path (each sample the best of
-    ``candidates`` draws, None: ``kirin generate``'s default) and score it."""
+    ``candidates`` draws, None: ``kirin generate``'s default; ``steps`` denoising steps, None: the model's) and score
+    it."""
     from ..diffusion.generate import Generator
     from ..pipeline import generate_clips
     items = load_set(path)
@@ -160,7 +161,7 @@ def evaluate(model: str | None = None, samples: int = 3, seconds: float = 5.0, p
         if i % 20 == 0:
             say(f"held-out prompts: {i}/{len(items)}")
         clips[it["id"]] = generate_clips(gen, it["prompt"], None, seconds, seed=0, variations=samples,
-                                         say=lambda m: None, candidates=candidates)[0]
+                                         say=lambda m: None, candidates=candidates, steps=steps)[0]
     return score(items, clips)
 
 
@@ -179,8 +180,13 @@ def cli_eval_prompts(args) -> int:
     if getattr(args, "candidates", None) is not None:
         from ..request import check_candidates
         check_candidates(args.candidates)
+    steps = getattr(args, "steps", None)
+    if steps is not None:
+        from ..request import MAX_STEPS
+        if not 1 <= steps <= MAX_STEPS:
+            raise KirinError(f"--steps must be from 1 to {MAX_STEPS}; got {steps}.")
     res = evaluate(args.model, args.samples, args.seconds, args.set, args.kinds,
-                   candidates=getattr(args, "candidates", None))
+                   candidates=getattr(args, "candidates", None), steps=getattr(args, "steps", None))
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)

@@ -60,9 +60,9 @@ def _synth_program(case: Case, seconds: float):
 
 
 def synthesised_clips(case: Case, seeds: list[int], seconds: float) -> list:
-    from ..body.model import load_default_model
+    from ..body.model import template_rest_joints
     from ..data.synth.engine import synthesize
-    rest = load_default_model().rest_joints(case.species)
+    rest = template_rest_joints(case.species)
     return [synthesize(_synth_program(case, seconds), rest, category=case.species, seed=s).clip for s in seeds]
 
 

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..body.model import load_default_model
+from ..body.model import template_rest_joints
 from ..body.rotations import euler_to_matrix, matrix_to_6d, matrix_to_euler, sixd_to_matrix
 from ..body.skeleton import JOINT_INDEX, NUM_JOINTS
 from ..data.synth.gaits import GAITS
@@ -126,7 +126,7 @@ def restore_rhythm(features: np.ndarray, fps: float, back: str = "", held: np.nd
     f = np.array(features, dtype=np.float64, copy=True)
     frames = len(f)
     if planted is None:
-        planted = planted_paws(f, rest_from_features(f, load_default_model().rest_joints(None)))
+        planted = planted_paws(f, rest_from_features(f, template_rest_joints(None)))
     spans = [s for s in gait_spans(f, fps, planted) if s.steady]
     if not spans:
         return f

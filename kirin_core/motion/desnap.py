@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from ..body.model import load_default_model
+from ..body.model import template_rest_joints
 from .features import FEATURE_DIM, SLICES
 from .generated import rest_from_features
 from .jerk import draw_accel
@@ -103,7 +103,7 @@ def ease_draws(features: np.ndarray, known_mask: np.ndarray | None = None) -> tu
     frames where ``known_mask`` holds the body kept), and (R,) each eased draw's peak frame acceleration over the
     data's 99th percentile — what best of N's jerk guard reads (one decoding for both)."""
     f = np.asarray(features, np.float64)
-    template = load_default_model().rest_joints(None)
+    template = template_rest_joints(None)
     held = held_frames(known_mask, f.shape[1])
     out = [ease_snaps(g, rest_from_features(g, template), held) for g in f]
     return np.stack([o[0] for o in out]), np.array([o[2] for o in out])

@@ -35,7 +35,7 @@ import numpy as np
 from scipy.ndimage import minimum_filter1d
 
 from ..body.legs import LEG_CHAIN_INDEX
-from ..body.model import load_default_model
+from ..body.model import template_rest_joints
 from ..body.rotations import matrix_to_6d, sixd_to_matrix
 from .features import FEATURE_DIM, SLICES, contact_runs, decode, heading_yaw, rot_z
 from .generated import decode_features, generated_contacts, rest_from_features
@@ -166,7 +166,7 @@ def planted_paws(features: np.ndarray, rest_joints: np.ndarray | None = None) ->
     (:func:`kirin_core.motion.generated.generated_contacts`, on the skeleton the features imply by default)."""
     f = np.asarray(features, np.float64)
     if rest_joints is None:
-        rest_joints = rest_from_features(f, load_default_model().rest_joints(None))
+        rest_joints = rest_from_features(f, template_rest_joints(None))
     return generated_contacts(f, decode_features(f, rest_joints))
 
 
@@ -249,7 +249,7 @@ def _recompute_leg_velocities(f: np.ndarray, fps: float, rows: np.ndarray) -> No
     """The velocity block of the leg joints on frames ``rows`` ((T,) bool: where they moved) from their root-relative
     positions and the root's motion; other frames keep theirs (held frames stay exactly as they were)."""
     t_len = len(f)
-    clip = decode(f, load_default_model().rest_joints(None), fps)      # the root's path and heading, as decoded
+    clip = decode(f, template_rest_joints(None), fps)      # the root's path and heading, as decoded
     root = clip.root_positions()
     yaw = heading_yaw(clip.rotation_matrices()[:, 0])
     from_heading = rot_z(yaw)

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..body.model import load_default_model
+from ..body.model import template_rest_joints
 from ..errors import KirinError
 from ..fileio import read_kirin_json, save_text
 from .footfall import gait_spans, pattern_distance, planted_paws, rephase
@@ -189,7 +189,7 @@ def phase_draws(features: np.ndarray, pooled: np.ndarray | None, prior: GaitPrio
     f = np.asarray(features, np.float64)
     if prior is None or pooled is None or not prior.names_a_gait(pooled):
         return f
-    template = load_default_model().rest_joints(None)
+    template = template_rest_joints(None)
     return np.stack([phase_draw(g, pooled, prior, fps, held, planted_paws(g, rest_from_features(g, template)))[0]
                      for g in f])
 

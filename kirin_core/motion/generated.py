@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..body.kinematics import forward_kinematics
-from ..body.model import load_default_model
+from ..body.model import template_rest_joints
 from ..body.rotations import sixd_to_matrix
 from ..body.skeleton import FOOT_JOINTS, JOINT_INDEX, NUM_JOINTS, PARENTS
 from .clip import MotionClip
@@ -121,7 +121,7 @@ def generated_clip(features: np.ndarray, rest_joints: np.ndarray | None = None, 
     arc's sagitta — a gallop locked at 20 fps dipped up to 1.9 % of a body length under the floor between its frames,
     locked at 30 fps at most 0.75 % (MODEL_CARD, "Between the frames")."""
     if rest_joints is None:
-        rest_joints = rest_from_features(features, load_default_model().rest_joints(None))
+        rest_joints = rest_from_features(features, template_rest_joints(None))
     clip = decode_features(features, rest_joints, **meta)
     paws = generated_paws(features, clip)
     clip = clip.copy(contacts=generated_contacts(features, clip, paws), paw_targets=paws)

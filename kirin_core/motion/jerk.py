@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..body.model import load_default_model
+from ..body.model import template_rest_joints
 from .clip import MotionClip
 from .generated import decode_features, rest_from_features
 
@@ -31,7 +31,7 @@ def draw_accel(features: np.ndarray, rest_joints: np.ndarray | None = None) -> n
     if len(f) < 3:
         return np.zeros(1)
     if rest_joints is None:
-        rest_joints = rest_from_features(f, load_default_model().rest_joints(None))
+        rest_joints = rest_from_features(f, template_rest_joints(None))
     return frame_accel(decode_features(f, rest_joints)) / DATA_ACCEL_P99
 
 

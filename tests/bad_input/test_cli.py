@@ -140,6 +140,7 @@ CASES = [
                                             "--clips", "1"], "no index.jsonl"),
     # ---- evaluations and benchmarks: their numbers before any work
     ("eval-prompts-samples-0", ["eval", "prompts", "--samples", "0"], "at least one sample"),
+    ("eval-prompts-steps-0", ["eval", "prompts", "--steps", "0"], "--steps must be from 1 to 1000"),
     ("eval-realism-seeds-1", ["eval", "realism", "--seeds", "1", "--source", "synth"], "at least 2 seeds"),
     ("eval-realism-seconds-negative", ["eval", "realism", "--seconds", "-1", "--source", "synth"],
      "--seconds must be above 0"),
