@@ -103,7 +103,7 @@ def time_export(obj, arm, folder: Path, repeats: int = 3) -> dict:
     from . import export
 
     @contextmanager
-    def blenders_skin(objects, skinned):
+    def blenders_skin(objects, skinned, deform_only=False):
         yield []
     ours, theirs = [], []
     real = export.export_skin.skins_written_after

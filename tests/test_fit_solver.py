@@ -96,3 +96,48 @@ def test_part_chamfer_matches_each_part_within_itself():
     # without parts the swapped target is matched across
     _, nn_t0, _, _ = _chamfer(xa, target, point_tree(target, once=True))
     assert (t_regions[nn_t0[:400]] != x_regions[:400]).mean() > 0.5
+
+
+def test_normal_matching_pairs_surfaces_that_face_alike(model):
+    """A template point on a wall next to a floor: the nearest point is on the floor, the normal-aware match is on
+    the wall (whichever way the target's normals point); the posed normals of the rest template are its own."""
+    from kirin_core.rig.fit_solver import _normal_chamfer, _Problem
+    from kirin_core.rig.mesh_io import vertex_normals
+    g = np.arange(-10, 11) * 0.02
+    floor = np.stack(np.meshgrid(g, g, [0.0]), -1).reshape(-1, 3) + [0.3, 0.0, 0.0]     # z = 0, normal ±z
+    wall = np.stack(np.meshgrid([0.3], g, g + 0.2), -1).reshape(-1, 3)                  # x = 0.3, normal ±x
+    target = np.r_[floor, wall]
+    n_floor = len(floor)
+    normals = np.r_[np.tile([0.0, 0.0, 1.0], (n_floor, 1)), np.tile([-1.0, 0.0, 0.0], (len(wall), 1))]  # flipped
+    prob = _Problem(model, fit.FitConfig(n_template=200))
+    prob.match_normals(target, normals, weight=0.2)
+    xa = np.array([[0.33, 0.0, 0.01]])                                           # 3 cm off the wall, 1 cm above floor
+    xn = np.array([[1.0, 0.0, 0.0]])
+    _, nn_t, _, _ = _normal_chamfer(xa, xn, len(target), prob.normal_match)
+    assert nn_t[0] >= n_floor                                                    # a wall point
+    _, nn_plain = fit_solver.point_tree(target).query(xa)
+    assert nn_plain[0] < n_floor                                                 # nearest: the floor
+    rest = np.broadcast_to(np.eye(3), (NUM_JOINTS, 3, 3))
+    n0 = vertex_normals(model.v_template, model.faces)[prob.idx]
+    np.testing.assert_allclose(prob.posed_normals(rest, np.eye(3)), n0, atol=1e-9)
+    turn = axis_angle_to_matrix(np.array([0.0, 0.0, 0.7]))
+    np.testing.assert_allclose(prob.posed_normals(rest, turn), n0 @ turn.T, atol=1e-9)
+
+
+def test_fit_with_normals_rigs_a_held_out_animal_within_bound():
+    """The husky rigged with a template built without it, through rig_mesh (which passes the surface normals):
+    oriented right and its joints within the held-out bound, the match by normals on or off."""
+    from kirin_core.body.model import body_length
+    from kirin_core.data import quaternius as qz
+    from kirin_core.data.template import build
+    from kirin_core.rig.autorig import rig_mesh
+    from kirin_core.rig.mesh_io import check_mesh
+    model, _ = build(log=lambda m: None, species=tuple(s for s in qz.SPECIES if s != "husky"))
+    a = qz.load_asset("husky")
+    mesh = check_mesh(a.vertices, a.faces, "husky")
+    err = {}
+    for w in (0.0, 0.1):
+        r = rig_mesh(mesh, model, fit_config=fit.FitConfig(w_normal=w))
+        err[w] = float(np.linalg.norm(r.fit.joints - a.joints, axis=1).mean() / body_length(a.joints))
+        assert r.fit.confidence > 0.5
+    assert err[0.1] < 0.045 and err[0.0] < 0.045

@@ -26,7 +26,7 @@ from ..body.model import BodyModel, body_length
 from ..body.skeleton import JOINT_INDEX
 from ..body.skinning import linear_blend_skinning
 from .fit import FitConfig, FitResult, fit_template, refit_by_parts, support_points
-from .mesh_io import Mesh, sample_surface, vertex_normals
+from .mesh_io import Mesh, face_normals, sample_surface_faces, vertex_normals
 from .skin_transfer import legs_swapped, transfer_weights, vertex_regions
 
 Progress = Callable[[float, str], None]
@@ -203,7 +203,7 @@ def rig_mesh(mesh: Mesh, model: BodyModel, *, mode: str = "clean", max_influence
     cfg = fit_config or FitConfig()
     t0 = time.perf_counter()
     report(0.0, "sampling the surface")
-    pts = sample_surface(mesh.vertices, mesh.faces, cfg.n_samples, seed=cfg.seed)
+    pts, on_face = sample_surface_faces(mesh.vertices, mesh.faces, cfg.n_samples, seed=cfg.seed)
     report(0.01, "looking for a base under the animal")
     # A base plate or ground patch is left out of the fit (the template has nothing to match it; a plate 1.3× the
     # footprint turned every orientation hypothesis), and the animal itself resampled as densely as without it.
@@ -212,21 +212,26 @@ def rig_mesh(mesh: Mesh, model: BodyModel, *, mode: str = "clean", max_influence
     animal = np.ones(len(mesh.vertices), bool)              # the mesh's vertices that are not the support
     if up_hint is not None:
         share = float(support.mean())
-        dense = sample_surface(mesh.vertices, mesh.faces, int(cfg.n_samples / max(1.0 - share, 0.05)) + 1,
-                               seed=cfg.seed + 1)
-        pts, animal = dense[dense @ up_hint > top], mesh.vertices @ up_hint > top
+        dense, dense_face = sample_surface_faces(mesh.vertices, mesh.faces,
+                                                 int(cfg.n_samples / max(1.0 - share, 0.05)) + 1, seed=cfg.seed + 1)
+        pts, on_face, animal = dense[dense @ up_hint > top], dense_face[dense @ up_hint > top], \
+            mesh.vertices @ up_hint > top
         notes.append(f"A flat base or ground under the animal ({100 * share:.0f} % of the surface) was left out of "
                      f"the fit.")
     # Include vertices too (thin parts such as ears and tails are under-sampled by area).
     rng = np.random.default_rng(cfg.seed)
     verts = mesh.vertices[animal]
-    vsel = verts[rng.choice(len(verts), min(len(verts), cfg.n_samples // 3), replace=False)]
+    vpick = rng.choice(len(verts), min(len(verts), cfg.n_samples // 3), replace=False)
+    vsel = verts[vpick]
     pts = np.concatenate([pts, vsel])
+    normals = vertex_normals(mesh.vertices, mesh.faces)
+    pts_normals = np.concatenate([face_normals(mesh.vertices, mesh.faces)[on_face], normals[animal][vpick]])
     timings["sample"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     report(0.03, "preparing the fit")
-    fit = fit_template(model, pts, cfg, progress=lambda f, m: report(0.05 + 0.8 * f, m), up_hint=up_hint)
+    fit = fit_template(model, pts, cfg, progress=lambda f, m: report(0.05 + 0.8 * f, m), up_hint=up_hint,
+                       normals=pts_normals)
     fit.warnings[:0] = notes
     timings["fit"] = time.perf_counter() - t0
 
@@ -235,7 +240,7 @@ def rig_mesh(mesh: Mesh, model: BodyModel, *, mode: str = "clean", max_influence
     level = level_placement(fit, model)
     need_normals = mode == "clean"
     paws = animal if up_hint is None else _off_support(animal, mesh.faces)      # the animal, without its base
-    normals = vertex_normals(mesh.vertices, mesh.faces) if need_normals else None
+    normals = normals if need_normals else None
 
     def transfer(f: FitResult, labels: dict | None = None) -> np.ndarray:
         return transfer_weights(mesh.vertices, f.vertices, model.weights, faces=mesh.faces, normals=normals,

@@ -58,6 +58,13 @@ class FitConfig:
     w_beta: float = 1e-6             # β prior
     w_pose: float = 1e-6             # bind-pose prior (radians)
     damping: float = 1e-4
+    # correspondences by position and normal (w × scale_ref; 0: nearest points only) when the caller gives the
+    # surface normals (:meth:`kirin_core.rig.fit_solver._Problem.match_normals`), in the stages ``normal_stages`` says.
+    # Held out from the template (7 species), the polish alone at 0.2: joint error mean 4.05 → 3.75 %, worst (wolf)
+    # 6.97 → 4.75 %; the pose-free fits too, at 0.1: 3.67 / 5.33 %, but there a biped fitted as a plausible animal
+    # standing on end and 4 of the suite's 7 bipeds passed (MODEL_CARD, "Matching by normal").
+    w_normal: float = 0.2
+    normal_stages: str = "polish"    # "polish": the winner's last fit; "pose": the pose-free fits too; "all": the scan too
     tolerance: float = 2e-3          # stop when an iteration lowers the cost by less than this fraction
     seed: int = 0
     # Shape presets tried as starting points for the most promising orientations (those the model has).
@@ -230,14 +237,22 @@ def _fit_result(model: BodyModel, pts: np.ndarray, beta, rot, s, R, t, hyp: int)
 
 
 def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = None,
-                 hypotheses: np.ndarray | None = None, progress=None, up_hint: np.ndarray | None = None) -> FitResult:
+                 hypotheses: np.ndarray | None = None, progress=None, up_hint: np.ndarray | None = None,
+                 normals: np.ndarray | None = None) -> FitResult:
     """Fit ``model`` to asset surface ``points`` (N, 3). ``progress(fraction, message)`` is called as work advances;
-    ``up_hint`` (the normal of a base the animal stands on) keeps only the orientations within 45° of upright."""
+    ``up_hint`` (the normal of a base the animal stands on) keeps only the orientations within 45° of upright;
+    ``normals`` (N, 3), the surface's normal at each point (either sign), make the fits ``cfg.normal_stages`` names
+    match by position and normal (``cfg.w_normal``)."""
     cfg = cfg or FitConfig()
     rng = np.random.default_rng(cfg.seed)
     pts = np.asarray(points, dtype=np.float64)
+    nrm = None if normals is None or cfg.w_normal <= 0 else np.asarray(normals, dtype=np.float64)
+    if nrm is not None and nrm.shape != pts.shape:
+        raise ValueError("fit_template needs one normal per point")
     if len(pts) > cfg.n_samples:
-        pts = pts[rng.choice(len(pts), cfg.n_samples, replace=False)]
+        pick = rng.choice(len(pts), cfg.n_samples, replace=False)
+        pts = pts[pick]
+        nrm = None if nrm is None else nrm[pick]
     tree_t = point_tree(pts, once=True)
     prob = _Problem(model, cfg)
     if hypotheses is None:
@@ -253,8 +268,11 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
     # Coarse search over orientations on a light subsample: a few similarity+β steps each; the most promising go on.
     scan_cfg = FitConfig(**{**cfg.__dict__, "n_template": cfg.scan_template})
     scan_prob = _Problem(model, scan_cfg)
-    scan_pts = pts[rng.choice(len(pts), min(len(pts), cfg.scan_samples), replace=False)]
+    scan_pick = rng.choice(len(pts), min(len(pts), cfg.scan_samples), replace=False)
+    scan_pts = pts[scan_pick]
     scan_tree = point_tree(scan_pts, once=True)
+    if nrm is not None and cfg.normal_stages == "all":
+        scan_prob.match_normals(scan_pts, nrm[scan_pick], cfg.w_normal * scale_ref)
     # First rank every orientation by one Chamfer evaluation of the moment-matched template (no iterations), so the
     # iterated scan only looks at the plausible ones.
     rest_rot = np.broadcast_to(np.eye(3), (NUM_JOINTS, 3, 3)).copy()
@@ -324,8 +342,13 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
         work.skip(scan_prob, False, cfg.coarse_iterations)
     # Coarse to fine: the finalists' pose-free fits on a mid-size subset (most of the iterations, at a third of the
     # cost), then the winner alone polished on the full subsets.
-    mid_pts = pts[rng.choice(len(pts), min(len(pts), cfg.mid_samples), replace=False)]
+    mid_pick = rng.choice(len(pts), min(len(pts), cfg.mid_samples), replace=False)
+    mid_pts = pts[mid_pick]
     mid_tree = point_tree(mid_pts, once=True)
+    if nrm is not None:
+        if cfg.normal_stages != "polish":
+            mid_prob.match_normals(mid_pts, nrm[mid_pick], cfg.w_normal * scale_ref)
+        prob.match_normals(pts, nrm, cfg.w_normal * scale_ref)
     fitted = []
     for rank, (cost, i, params) in enumerate(finalists):
         params, cost = work.fit(mid_prob, True, cfg.fine_iterations, f"fitting the pose {rank + 1}/{len(finalists)}",

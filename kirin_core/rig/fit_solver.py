@@ -112,6 +112,28 @@ class _Problem:
         self._d_shape = (3 * nv, ne)
         self._buffers: dict[str, np.ndarray] = {}
         self.parts: tuple[np.ndarray, np.ndarray] | None = None    # (template subset regions, target regions)
+        self._faces, self._v_template = model.faces, model.v_template
+        self.normal_match: tuple[cKDTree, float] | None = None    # (target tree over [p, ±w·n], w): :meth:`match_normals`
+        self.n0: np.ndarray | None = None                          # the subset's rest normals (mean shape)
+
+    def match_normals(self, target: np.ndarray, target_normals: np.ndarray, weight: float) -> None:
+        """Find correspondences by position and normal from now on: nearest in [p, w·n] (either sign of n, so a
+        mesh with flipped faces matches alike), ``weight`` w in the target's units. Why: plain nearest points let the
+        template slide along the surface — held out from the template, the wolf's hips and tail base came out 8–14 %
+        of a body length behind the artist's at a Chamfer cost 3 % above that of the right fit (MODEL_CARD)."""
+        from .mesh_io import vertex_normals
+        p = np.asarray(target, np.float64)
+        n = np.asarray(target_normals, np.float64)
+        self.n0 = vertex_normals(self._v_template, self._faces)[self.idx]
+        self.normal_match = (cKDTree(np.vstack([np.hstack([p, weight * n]), np.hstack([p, -weight * n])]),
+                                     leafsize=LEAF), float(weight))
+
+    def posed_normals(self, g_rot: np.ndarray, R: np.ndarray) -> np.ndarray:
+        """(v, 3) the subset's normals under global joint rotations ``g_rot`` and the similarity's ``R`` (each
+        rest normal turned by its blended joint rotation; the shape's own effect on normals left out)."""
+        blend = np.einsum("vj,jab->vab", self.w_dense, g_rot)
+        n = np.einsum("ab,vbc,vc->va", R, blend, self.n0)
+        return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
 
     def buffer(self, name: str, shape: tuple[int, ...]) -> np.ndarray:
         """A scratch array of this shape kept between iterations (the Jacobian is rewritten whole every iteration;
@@ -229,6 +251,16 @@ def _chamfer(xa: np.ndarray, target: np.ndarray, tree_t: cKDTree,
     return d_tx, nn_t, d_xt, nn_x
 
 
+def _normal_chamfer(xa: np.ndarray, xn: np.ndarray, n_target: int, match: tuple[cKDTree, float]):
+    """:func:`_chamfer` with correspondences nearest in [p, w·n] (:meth:`_Problem.match_normals`)."""
+    tree6, w = match
+    d_tx, k = tree6.query(np.hstack([xa, w * xn]), workers=1)
+    nn_t = k % n_target
+    tx = point_tree(np.vstack([np.hstack([xa, w * xn]), np.hstack([xa, -w * xn])]))
+    d_xt, k = tx.query(tree6.data[:n_target], workers=1)
+    return d_tx, nn_t, d_xt, k % len(xa)
+
+
 def _part_chamfer(xa: np.ndarray, target: np.ndarray, x_regions: np.ndarray, t_regions: np.ndarray):
     """:func:`_chamfer` with each region matched within itself (one small tree per region and side)."""
     d_tx, nn_t = np.empty(len(xa)), np.empty(len(xa), dtype=np.int64)
@@ -267,7 +299,10 @@ def _linearise(prob: _Problem, target: np.ndarray, tree_t: cKDTree, cfg: "FitCon
     xa, J, g_rot = _jacobian(prob, beta, rot, s, R, free_pose)
     P = J.shape[0]
     xa = xa + t
-    d_tx, nn_t, d_xt, nn_x = _chamfer(xa, target, tree_t, prob.parts)
+    if prob.normal_match is not None and prob.parts is None:
+        d_tx, nn_t, d_xt, nn_x = _normal_chamfer(xa, prob.posed_normals(g_rot, R), len(target), prob.normal_match)
+    else:
+        d_tx, nn_t, d_xt, nn_x = _chamfer(xa, target, tree_t, prob.parts)
     unit = 1.0 / (scale_ref * np.sqrt(len(xa) + len(target)))
     r1 = (xa - target[nn_t]) * unit                                   # (V, 3) template → target
     r2 = (xa[nn_x] - target) * unit                                   # (N, 3) target → template
