@@ -64,7 +64,7 @@ class FitConfig:
     # 6.97 → 4.75 %; the pose-free fits too, at 0.1: 3.67 / 5.33 %, but there a biped fitted as a plausible animal
     # standing on end and 4 of the suite's 7 bipeds passed (MODEL_CARD, "Matching by normal").
     w_normal: float = 0.2
-    normal_stages: str = "polish"    # "polish": the winner's last fit; "pose": the pose-free fits too; "all": the scan too
+    normal_stages: str = "polish"    # "polish": the winner's last fit; "pose": the pose fits too; "all": the scan too
     tolerance: float = 2e-3          # stop when an iteration lowers the cost by less than this fraction
     seed: int = 0
     # Shape presets tried as starting points for the most promising orientations (those the model has).

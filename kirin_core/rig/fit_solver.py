@@ -113,7 +113,7 @@ class _Problem:
         self._buffers: dict[str, np.ndarray] = {}
         self.parts: tuple[np.ndarray, np.ndarray] | None = None    # (template subset regions, target regions)
         self._faces, self._v_template = model.faces, model.v_template
-        self.normal_match: tuple[cKDTree, float] | None = None    # (target tree over [p, ±w·n], w): :meth:`match_normals`
+        self.normal_match: tuple[cKDTree, float] | None = None    # (tree of [p, ±w·n], w): :meth:`match_normals`
         self.n0: np.ndarray | None = None                          # the subset's rest normals (mean shape)
 
     def match_normals(self, target: np.ndarray, target_normals: np.ndarray, weight: float) -> None:
