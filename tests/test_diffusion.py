@@ -47,7 +47,6 @@ def test_posterior_and_last_step_return_x0():
     np.testing.assert_allclose(out, x0_true, atol=1e-9)
 
 
-
 def test_deterministic_ddim_draws_only_x_t_and_ddpm_draws_every_step():
     """DDIM with η = 0 reads no noise after x_T, so it draws none (the speed of a generation); the result is the one
     a loop drawing every step's noise gives, and DDPM still draws one per step."""
@@ -56,7 +55,7 @@ def test_deterministic_ddim_draws_only_x_t_and_ddpm_draws_every_step():
 
     def denoise(x, t):                      # a predictor that depends on x_t, so every step matters
         return np.tanh(x) * 0.5 + 0.01 * t[:, None, None]
-    ref_rng, x = np.random.default_rng(4), None
+    ref_rng = np.random.default_rng(4)
     x = ref_rng.standard_normal(shape)
     for t in range(s.num_steps - 1, -1, -1):
         x0 = denoise(x.astype(np.float32), np.full(2, s.timestep_map[t])).astype(np.float64)
@@ -73,6 +72,7 @@ def test_deterministic_ddim_draws_only_x_t_and_ddpm_draws_every_step():
         for _ in range(s.num_steps + 1):
             after.standard_normal(shape)
         assert rng.random() == after.random()
+
 
 def test_q_sample_statistics_and_guidance():
     s = G.make_schedule(1000)
