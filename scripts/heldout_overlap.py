@@ -2,9 +2,10 @@
 --dataset .cache/ds_gait [--set data/eval/heldout_prompts.jsonl] [--near 0.95]`).
 
 A held-out prompt measures words never trained on only if no training caption says it. Per prompt: whether it is,
-animal words, articles ("a", "an", "the"), "it", "its", "is" and punctuation aside, word for word one of the dataset's training captions, and the cosine
-similarity of its nearest caption in the behaviour bank's space (:func:`kirin_core.diffusion.prompt_behaviour.
-sentence_vector`: the shipped text encoder's mean token feature, animal words made one); the bank holds every
+animal words, articles ("a", "an", "the"), "it", "its", "is" and punctuation aside, word for word one of the
+dataset's training captions, and the cosine similarity of its nearest caption in the behaviour bank's space
+(:func:`kirin_core.diffusion.prompt_behaviour.sentence_vector`: the shipped text encoder's mean token feature, animal
+words made one); the bank holds every
 one-behaviour caption and a share of the rest, so "near" is a lower bound for the others. Prints the counts per kind
 and every prompt that is said word for word or is at least ``--near`` similar."""
 from __future__ import annotations

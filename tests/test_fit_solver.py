@@ -141,3 +141,9 @@ def test_fit_with_normals_rigs_a_held_out_animal_within_bound():
         err[w] = float(np.linalg.norm(r.fit.joints - a.joints, axis=1).mean() / body_length(a.joints))
         assert r.fit.confidence > 0.5
     assert err[0.1] < 0.045 and err[0.0] < 0.045
+
+
+def test_an_unknown_normal_stage_is_refused(model):
+    """A misspelt FitConfig.normal_stages is one error, not silently the pose-free matching."""
+    with pytest.raises(ValueError, match="normal_stages"):
+        fit.fit_template(model, np.random.default_rng(0).normal(size=(300, 3)), fit.FitConfig(normal_stages="polsh"))

@@ -525,13 +525,12 @@ def direct(gen, spec: dict, base: str | os.PathLike = ".", say: Say = print,
         fa, fb = int(round(float(rd["from"]) * FPS)), int(round(float(rd["to"]) * FPS))
         kept = [(take, 0, 0, fa), (take, fb, fb, take.num_frames - fb)]
         caption = prompt
+    from ..body.model import template_rest_joints
     skeleton = spec.get("skeleton", "generated")
     rest = own_rest if "skeleton" not in spec else None
     if skeleton not in (None, "", "generated"):
-        from ..body.model import template_rest_joints
         rest = template_rest_joints(str(skeleton))
     if rest is None:
-        from ..body.model import template_rest_joints
         rest = rest_from_features(feats, template_rest_joints(None))
     out = generated_clip(feats, rest, lock=lock, start=start, captions=[caption] if caption else [],
                          source=f"kirin direct ({kind})", name=f"kirin_{kind}")

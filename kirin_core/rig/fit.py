@@ -39,6 +39,9 @@ from .fit_hypotheses import (SAGITTAL_GAIN, SAGITTAL_STEP_DEG, SUPPORT_BAND, SUP
 from .fit_solver import _chamfer, _fit_one, _moment_similarity, _Problem, point_tree  # noqa: F401 (re-export)
 
 
+NORMAL_STAGES = ("polish", "pose", "all")     # FitConfig.normal_stages: where the fit matches by normal
+
+
 @dataclass
 class FitConfig:
     """Weights and iteration counts of the fit (defaults tuned on the synthetic benchmark)."""
@@ -244,6 +247,8 @@ def fit_template(model: BodyModel, points: np.ndarray, cfg: FitConfig | None = N
     ``normals`` (N, 3), the surface's normal at each point (either sign), make the fits ``cfg.normal_stages`` names
     match by position and normal (``cfg.w_normal``)."""
     cfg = cfg or FitConfig()
+    if cfg.normal_stages not in NORMAL_STAGES:
+        raise ValueError(f"FitConfig.normal_stages must be one of {', '.join(NORMAL_STAGES)}")
     rng = np.random.default_rng(cfg.seed)
     pts = np.asarray(points, dtype=np.float64)
     nrm = None if normals is None or cfg.w_normal <= 0 else np.asarray(normals, dtype=np.float64)
